@@ -1,0 +1,106 @@
+"""Data types passed between datagen stages: source -> removal -> prompt -> canvas/outpaint -> shard.
+
+Images are RGB ``uint8`` (H, W, 3); masks are ``bool`` (H, W); alpha is ``float32`` (H, W) in [0, 1].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass
+class SlotAnnotation:
+    """One FILLED slot of an object-centric image: a candidate for removal.
+
+    ``slot_mask`` is the slot region as seen when it is empty (the cavity or seat), not the pick
+    object's mask. ``object_mask`` is the pick object sitting in this slot, in the end image.
+    ``start_image`` is the true image with this slot emptied when the source knows it (procedural
+    renderer: oracle removal); photo sources leave it ``None`` and a removal backend makes it.
+    """
+
+    slot_id: int
+    slot_mask: np.ndarray
+    object_mask: np.ndarray
+    start_image: np.ndarray | None = None
+    object_name: str = ""
+
+
+@dataclass
+class ObjectCentricImage:
+    """A photo or rendering of one placement object with some slots filled (the END image).
+
+    ``foreground_alpha`` marks what is pasted onto the canvas (placement object, contents, contact
+    shadow); the rest is background the outpainter replaces. Photos use all ones (the whole crop).
+    ``source_id`` is unique within a build and contains no dots (it prefixes sample keys).
+    """
+
+    source_id: str
+    task: str
+    end_image: np.ndarray
+    foreground_alpha: np.ndarray
+    slots: list[SlotAnnotation]
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(height, width)."""
+        return self.end_image.shape[0], self.end_image.shape[1]
+
+
+class Source(Protocol):
+    """A source of object-centric images for one or more tasks."""
+
+    name: str
+
+    def source_ids(self, task: str) -> list[str]:
+        """Deterministic, sorted list of the source ids this source provides for ``task``."""
+        ...
+
+    def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
+        """Load or render one source. Raises ``SampleError`` for a bad item (skipped and counted)."""
+        ...
+
+
+@dataclass
+class RemovalResult:
+    start_image: np.ndarray  # object-centric crop with the slot emptied, same size as the end image
+    info: dict[str, Any] = field(default_factory=dict)  # backend name, model id, fallback used, ...
+
+
+class Removal(Protocol):
+    name: str
+
+    def remove(self, image: ObjectCentricImage, slot: SlotAnnotation, prompt: dict[str, str], seed: int) -> RemovalResult:
+        ...
+
+
+PROMPT_KEYS = ("top", "bottom", "style", "objects", "background")
+
+
+@dataclass
+class PromptResult:
+    prompt: dict[str, str]  # exactly the keys of PROMPT_KEYS
+    info: dict[str, Any] = field(default_factory=dict)  # backend, model id, attempts, fallback
+
+
+class PromptGenerator(Protocol):
+    name: str
+
+    def generate(self, task: str, seed: int) -> PromptResult:
+        ...
+
+
+class Outpainter(Protocol):
+    name: str
+
+    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        """Fill the background around the placed object.
+
+        ``canvas_end``: (S, S, 3) canvas with the placed end crop (background pixels undefined);
+        ``canvas_alpha``: (S, S) float alpha of the placed foreground. Returns the full (S, S, 3)
+        end image and an info dict. The pipeline composites the start crop on the same background,
+        so start and end backgrounds are pixel-identical.
+        """
+        ...

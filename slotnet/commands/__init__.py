@@ -1,0 +1,1 @@
+"""Subcommands of the `slotnet` CLI (one module each)."""

@@ -1,0 +1,113 @@
+"""Image and mask I/O with errors that name the file (never a bare cv2 traceback).
+
+All images in this project are RGB ``uint8`` arrays of shape (H, W, 3); all masks are ``bool``
+arrays of shape (H, W). Files on disk are read with cv2 (BGR) and converted here, once.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from slotnet.errors import SampleError, UserError
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff")
+
+
+def decode_image(data: bytes, name: str) -> np.ndarray:
+    """Decode encoded image bytes to RGB uint8 (H, W, 3). ``name`` is used in the error."""
+    buf = np.frombuffer(data, dtype=np.uint8)
+    img = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+    if img is None:
+        raise SampleError(f"{name}: not a decodable image ({len(data)} bytes)")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def decode_mask(data: bytes, name: str, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Decode a mask PNG to bool (H, W): pixels > 127 are in the mask (any channel count)."""
+    buf = np.frombuffer(data, dtype=np.uint8)
+    mask = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE) if buf.size else None
+    if mask is None:
+        raise SampleError(f"{name}: not a decodable mask image ({len(data)} bytes)")
+    if shape is not None and mask.shape[:2] != tuple(shape):
+        raise SampleError(f"{name}: mask is {mask.shape[1]}x{mask.shape[0]}, image is {shape[1]}x{shape[0]}")
+    return mask > 127
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Read an image file to RGB uint8 (H, W, 3), or raise :class:`UserError` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"image {path} does not exist")
+    try:
+        return decode_image(path.read_bytes(), str(path))
+    except SampleError as err:
+        raise UserError(str(err)) from None
+
+
+def read_mask(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Read a mask file to bool (H, W); check its size against ``shape`` if given."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"mask {path} does not exist")
+    try:
+        return decode_mask(path.read_bytes(), str(path), shape)
+    except SampleError as err:
+        raise UserError(str(err)) from None
+
+
+def encode_jpeg(image: np.ndarray, quality: int = 95) -> bytes:
+    """RGB uint8 -> JPEG bytes (4:2:0, deterministic for the same input)."""
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise RuntimeError("cv2 failed to encode a JPEG")
+    return buf.tobytes()
+
+
+def encode_png(image: np.ndarray) -> bytes:
+    """RGB uint8 (H, W, 3) or gray (H, W) -> PNG bytes."""
+    arr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
+    ok, buf = cv2.imencode(".png", arr)
+    if not ok:
+        raise RuntimeError("cv2 failed to encode a PNG")
+    return buf.tobytes()
+
+
+def encode_mask_png(mask: np.ndarray) -> bytes:
+    """bool (H, W) -> single-channel 0/255 PNG bytes."""
+    return encode_png(np.where(mask, 255, 0).astype(np.uint8))
+
+
+def write_image(path: str | Path, image: np.ndarray) -> None:
+    """Write RGB uint8 or a bool/uint8 mask to ``path`` (format from the suffix), atomically."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise UserError(f"output folder {path.parent} does not exist")
+    if image.dtype == bool:
+        image = np.where(image, 255, 0).astype(np.uint8)
+    suffix = path.suffix.lower()
+    if suffix in (".jpg", ".jpeg"):
+        data = encode_jpeg(image)
+    elif suffix == ".png":
+        data = encode_png(image)
+    else:
+        raise UserError(f"{path}: unsupported image suffix {suffix!r} (use .png or .jpg)")
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_bytes(data)
+        tmp.replace(path)
+    except OSError as err:
+        raise UserError(f"cannot write {path}: {err.strerror}") from None
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """RGB uint8 -> gray uint8 with the ITU-R 601 weights cv2 uses."""
+    return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+
+
+def gray_difference(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """|gray(start) - gray(end)| as uint8 (H, W): the paper's difference image (before 3-channel copy)."""
+    if start.shape != end.shape:
+        raise UserError(f"start is {start.shape[1]}x{start.shape[0]} but end is {end.shape[1]}x{end.shape[0]}")
+    return cv2.absdiff(to_gray(start), to_gray(end))
