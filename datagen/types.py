@@ -25,6 +25,10 @@ class SlotAnnotation:
     object_mask: np.ndarray
     start_image: np.ndarray | None = None
     object_name: str = ""
+    # float32 (H, W) foreground alpha of ``start_image`` when it differs from the image's
+    # ``foreground_alpha`` (a pick object that stuck out past the placement object, e.g. bread above a
+    # toaster or a pen above a cup: without it that area is background in START). None: the same.
+    start_alpha: np.ndarray | None = None
 
 
 @dataclass

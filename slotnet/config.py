@@ -89,6 +89,12 @@ def _coerce(key: str, default: Any, value: Any, raw: str | None, origin: str) ->
     elif isinstance(default, float):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return float(value)
+        if isinstance(value, str):
+            # YAML 1.1 reads "1e-5" (no dot) as a string; accept it as the float it obviously is.
+            try:
+                return float(value)
+            except ValueError:
+                pass
     elif isinstance(default, str):
         if isinstance(value, str):
             return value

@@ -1,0 +1,135 @@
+"""Latency and peak memory of one Slot-Net prediction on CPU (random weights).
+
+For each config (tiny, vit_b) and dtype (fp32, bf16 autocast) it times, interleaved in one run:
+
+* ``predict``: ``SlotNet.predict(start, end)`` on a 480x640 RGB pair (resize, difference, normalise,
+  pad, one batched encoder call, decoder, unpad, resize back, threshold, score);
+* ``encoder``: one bare ``sam.vision_encoder`` call on a batch of 2 preprocessed images.
+
+Target: predict <= 1.10 x encoder (decoder + pre/post-processing add at most 10 %), and a vit_b fp32
+prediction peaks at <= 5 GB resident memory (VmHWM, reset before the measured call).
+
+    .venv/bin/python benchmarks/slotnet_latency.py --configs tiny,vit_b --reps 2 --json out.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+
+def _reset_peak_rss() -> bool:
+    """Reset the kernel's resident-set high-water mark (VmHWM) of this process; False if not allowed."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+        return True
+    except OSError:
+        return False
+
+
+def _peak_rss_gb() -> float:
+    """VmHWM of this process in GB (10^9 bytes), from /proc/self/status."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024 / 1e9
+    return float("nan")
+
+
+def _time(call: Callable[[], object]) -> float:
+    begin = time.perf_counter()
+    call()
+    return time.perf_counter() - begin
+
+
+def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str]) -> list[dict]:
+    from slotnet.model import SlotNet, SlotNetConfig, count_parameters
+
+    model = SlotNet(SlotNetConfig.from_preset(preset)).eval()
+    rng = np.random.default_rng(0)
+    start = rng.integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    end = start.copy()
+    end[100:220, 200:330] = rng.integers(0, 256, (120, 130, 3), dtype=np.uint8)
+    size = model.image_size
+    pixels = torch.randn(2, 3, size, size)
+    rows = []
+    for dtype_name in dtypes:
+        dtype = torch.bfloat16 if dtype_name == "bf16" else None
+
+        def encoder_call() -> None:
+            with torch.inference_mode(), (torch.autocast("cpu", dtype=torch.bfloat16) if dtype else _null()):
+                model.sam.vision_encoder(pixel_values=pixels)
+
+        def predict_call() -> None:
+            model.predict(start, end, dtype=dtype)
+
+        for _ in range(warmup):
+            encoder_call()
+            predict_call()
+        peak_note = None
+        if preset != "tiny" and dtype is None:
+            peak_note = _reset_peak_rss()
+        encoder_times, predict_times = [], []
+        for _ in range(reps):  # interleaved so load changes on the shared machine hit both alike
+            predict_times.append(_time(predict_call))
+            encoder_times.append(_time(encoder_call))
+        row = {
+            "config": preset, "dtype": dtype_name, "image_size": size, "params_m": round(count_parameters(model) / 1e6, 2),
+            "predict_s": round(statistics.median(predict_times), 4),
+            "encoder_b2_s": round(statistics.median(encoder_times), 4),
+            "ratio": round(statistics.median(p / e for p, e in zip(predict_times, encoder_times)), 3),
+            "reps": reps,
+        }
+        if peak_note is not None:
+            row["peak_rss_gb"] = round(_peak_rss_gb(), 2) if peak_note else None
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    del model
+    return rows
+
+
+class _null:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *args: object) -> None:
+        return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--configs", default="tiny,vit_b", help="comma-separated presets (default tiny,vit_b)")
+    parser.add_argument("--dtypes", default="fp32,bf16", help="comma-separated: fp32, bf16")
+    parser.add_argument("--reps", type=int, default=None, help="timed repetitions (default: tiny 10, others 2)")
+    parser.add_argument("--warmup", type=int, default=1)
+    parser.add_argument("--json", default=None, help="also write the rows to this file")
+    args = parser.parse_args(argv)
+    load_before = os.getloadavg()
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, load average {load_before[0]:.2f}",
+          flush=True)
+    rows = []
+    for preset in args.configs.split(","):
+        reps = args.reps if args.reps is not None else (10 if preset == "tiny" else 2)
+        rows += bench_config(preset, reps, args.warmup, args.dtypes.split(","))
+    load_after = os.getloadavg()
+    print(f"load average after: {load_after[0]:.2f}")
+    for row in rows:
+        verdict = "ok" if row["ratio"] <= 1.10 else "OVER"
+        peak = f", peak RSS {row['peak_rss_gb']} GB" if row.get("peak_rss_gb") is not None else ""
+        print(f"{row['config']:6s} {row['dtype']}: predict {row['predict_s']:.3f} s, bare encoder (batch 2) "
+              f"{row['encoder_b2_s']:.3f} s, ratio {row['ratio']:.3f} ({verdict} vs 1.10){peak}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "load_before": load_before, "load_after": load_after},
+                                              indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the `datagen` CLI (one module each: ``add_arguments(parser)``, ``run(args)``)."""

@@ -1,0 +1,182 @@
+"""Shared helpers of the generative backends: local model resolution, dtype/device, generators.
+
+Nothing here downloads. A model reference is a local folder/file, or a Hugging Face hub id that
+is already in the local cache (``huggingface-cli download ID`` beforehand). Backends call
+:func:`resolve_local` in ``available()`` (cheap: a stat or a cache lookup) and load with the
+returned path, so ``from_pretrained`` never touches the network.
+
+Under ``accelerate launch`` / ``torchrun`` each process uses its own GPU, ``cuda:$LOCAL_RANK``.
+Pipelines are loaded once per process (:func:`cached_load`) and shared between stages that use
+the same weights (removal.model and outpaint.refine_model are often the same folder).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import threading
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from slotnet.errors import UserError
+
+_HUB_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*/[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+_CACHE: dict[tuple, Any] = {}
+_CACHE_LOCK = threading.Lock()
+
+
+def resolve_local(ref: str | None) -> tuple[str | None, str]:
+    """Resolve a model reference WITHOUT network access.
+
+    Returns ``(local_path, how)``: ``local_path`` is a folder or file, or ``None`` with ``how``
+    saying why (``"not set"``, ``"... is not a folder, file or cached hub id"``).
+    """
+    if ref is None or str(ref).strip() == "":
+        return None, "not set"
+    ref = str(ref)
+    path = Path(ref).expanduser()
+    if path.exists():
+        return str(path.resolve()), f"local path {path}"
+    if not _HUB_ID.match(ref):
+        return None, f"{ref!r} does not exist and is not a hub id"
+    try:
+        from huggingface_hub import snapshot_download
+
+        snapshot = snapshot_download(ref, local_files_only=True)
+    except Exception:  # noqa: BLE001 - any miss (not cached, offline error) means "not local"
+        return None, f"hub id {ref!r} is not in the local Hugging Face cache"
+    return snapshot, f"hub id {ref} (local cache)"
+
+
+def require_local(cfg_key: str, ref: str | None) -> str:
+    """Like :func:`resolve_local` but a :class:`UserError` naming the config key when missing."""
+    path, how = resolve_local(ref)
+    if path is None:
+        raise UserError(f"{cfg_key}={ref!r}: {how}")
+    return path
+
+
+def check_paths(cfg_keys: dict[str, str | None]) -> tuple[bool, str]:
+    """``available()`` helper: ``({"removal.model": ref, ...})`` -> (ok, one-line reason)."""
+    found = []
+    for key, ref in cfg_keys.items():
+        path, how = resolve_local(ref)
+        if path is None:
+            return False, f"{key} {how}" if how == "not set" else f"{key}: {how}"
+        found.append(f"{key}={ref}")
+    return True, "models resolve locally (" + ", ".join(found) + ")"
+
+
+def local_rank() -> int:
+    """This process's rank on its machine (accelerate/torchrun set LOCAL_RANK), 0 otherwise."""
+    try:
+        return int(os.environ.get("LOCAL_RANK", "0"))
+    except ValueError:
+        return 0
+
+
+def select_device(requested: str = "auto") -> str:
+    """``auto`` -> ``cuda:LOCAL_RANK`` when CUDA is available, else ``cpu``; ``cuda`` -> ``cuda:LOCAL_RANK``."""
+    import torch
+
+    requested = str(requested or "auto")
+    if requested == "auto":
+        requested = "cuda" if torch.cuda.is_available() else "cpu"
+    if requested == "cuda":
+        if not torch.cuda.is_available():
+            raise UserError("device=cuda but CUDA is not available here (use device=auto or cpu)")
+        return f"cuda:{local_rank() % max(1, torch.cuda.device_count())}"
+    if requested.startswith("cuda:") and not torch.cuda.is_available():
+        raise UserError(f"device={requested} but CUDA is not available here")
+    if requested != "cpu" and not requested.startswith(("cuda:", "mps")):
+        raise UserError(f"device={requested!r}: use auto, cpu, cuda or cuda:N")
+    return requested
+
+
+def select_dtype(requested: str, device: str):  # noqa: ANN201 - torch.dtype
+    """``auto`` -> bf16 on a bf16-capable GPU, else fp16 on GPU, fp32 on CPU (fp16 matmuls crawl on CPU)."""
+    import torch
+
+    requested = str(requested or "auto")
+    table = {"fp32": torch.float32, "float32": torch.float32, "bf16": torch.bfloat16, "bfloat16": torch.bfloat16,
+             "fp16": torch.float16, "float16": torch.float16}
+    if requested == "auto":
+        if device.startswith("cuda"):
+            return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+        return torch.float32
+    if requested not in table:
+        raise UserError(f"dtype={requested!r}: use auto, fp32, bf16 or fp16")
+    return table[requested]
+
+
+def dtype_kwargs(dtype: Any) -> dict[str, Any]:
+    """The dtype keyword of ``from_pretrained``: diffusers >= 0.36 renamed ``torch_dtype`` to ``dtype``."""
+    try:
+        from diffusers.utils.deprecation_utils import _resolve_dtype  # noqa: F401 - only its presence matters
+    except ImportError:
+        return {"torch_dtype": dtype}
+    return {"dtype": dtype}
+
+
+def cpu_generator(seed: int):  # noqa: ANN201 - torch.Generator
+    """A fresh CPU generator for one work unit: the same seed gives the same noise on any device."""
+    import torch
+
+    return torch.Generator("cpu").manual_seed(int(seed) % (2**63))
+
+
+def derive_seed(seed: int, *parts: object) -> int:
+    """A sub-seed of ``seed`` (sha256 of the parts), e.g. one per retry attempt."""
+    text = ":".join(str(p) for p in (seed, *parts))
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little") % (2**63)
+
+
+def cached_load(key: tuple, loader: Callable[[], Any]) -> Any:
+    """Load once per process: stages asking for the same (class, path, dtype, device) share it."""
+    with _CACHE_LOCK:
+        if key not in _CACHE:
+            _CACHE[key] = loader()
+        return _CACHE[key]
+
+
+def clear_cache() -> None:
+    """Drop the loaded pipelines (tests, or freeing GPU memory between builds)."""
+    with _CACHE_LOCK:
+        _CACHE.clear()
+
+
+def quiet_diffusers() -> None:
+    """No per-call progress bars or info logs from diffusers/transformers in batch jobs."""
+    try:
+        from diffusers.utils import logging as dlogging
+
+        dlogging.set_verbosity_error()
+        dlogging.disable_progress_bar()
+    except Exception:  # noqa: BLE001 - cosmetic only
+        pass
+    try:
+        from transformers.utils import logging as tlogging
+
+        tlogging.set_verbosity_error()
+        tlogging.disable_progress_bar()
+    except Exception:  # noqa: BLE001
+        pass
+
+
+def to_pil(image: np.ndarray):  # noqa: ANN201 - PIL.Image
+    """RGB uint8 (H, W, 3) or gray uint8 (H, W) -> PIL image."""
+    from PIL import Image
+
+    return Image.fromarray(np.ascontiguousarray(image))
+
+
+def np_output_to_uint8(images: np.ndarray) -> np.ndarray:
+    """A diffusers ``output_type="np"`` batch, float (B, H, W, 3) in [0, 1] -> uint8 (B, H, W, 3)."""
+    return (np.clip(np.nan_to_num(images, nan=0.5), 0.0, 1.0) * 255.0).round().astype(np.uint8)
+
+
+def multiple_of(value: float, base: int = 8) -> int:
+    """Nearest multiple of ``base`` (at least ``base``)."""
+    return max(base, int(round(value / base)) * base)

@@ -1,0 +1,189 @@
+"""The output folder's bookkeeping: build identity, per-shard records (for resume), manifest.json.
+
+Layout of an output folder::
+
+    manifest.json                 the merged manifest (written by rank 0 when every shard is done)
+    train-000-000000.tar ...      complete shards only (``*.tar.tmp`` while being written)
+    .datagen/build.json           identity of the build that owns this folder (config hash, tasks, world size)
+    .datagen/shards/<shard>.json  one record per COMPLETE shard: count, sha256, bytes, skipped items
+
+Resume rule: a shard is kept when its file exists and its size and sha256 equal its record;
+anything else of this rank is deleted and redone. Records and manifest contain no timestamps, so a
+resumed build ends with the same manifest as an uninterrupted one.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from slotnet.config import canonical_json, config_hash
+from slotnet.errors import UserError
+from slotnet.triplets import MANIFEST_NAME, SPLITS
+
+from datagen.shards import TMP_SUFFIX, file_sha256
+
+STATE_DIR = ".datagen"
+BUILD_FILE = "build.json"
+FORMAT = "slotnet-triplets/1"
+# keys that change how a build runs but never what it produces
+NON_IDENTITY_KEYS = ("workers",)
+
+
+def identity_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in cfg.items() if k not in NON_IDENTITY_KEYS}
+
+
+def build_identity(cfg: Mapping[str, Any], tasks: list[str], world_size: int) -> str:
+    """sha256 of what determines the output: config (less ``workers``), task list, world size."""
+    return config_hash({"config": identity_config(cfg), "tasks": list(tasks), "world_size": int(world_size)})
+
+
+def state_dir(out: Path) -> Path:
+    return out / STATE_DIR
+
+
+def record_path(out: Path, shard_name: str) -> Path:
+    return state_dir(out) / "shards" / f"{shard_name}.json"
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def read_json(path: Path) -> Any | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def existing_identity(out: Path) -> tuple[str | None, str]:
+    """(identity, where it came from) of a previous build in ``out``; (None, "") for a fresh folder."""
+    build = read_json(state_dir(out) / BUILD_FILE)
+    if isinstance(build, dict) and "identity" in build:
+        return str(build["identity"]), str(state_dir(out) / BUILD_FILE)
+    manifest = read_json(out / MANIFEST_NAME)
+    if isinstance(manifest, dict) and "identity" in manifest:
+        return str(manifest["identity"]), str(out / MANIFEST_NAME)
+    return None, ""
+
+
+def datagen_files(out: Path) -> list[Path]:
+    """Everything a datagen build writes into ``out`` (never other files)."""
+    files = [p for p in out.glob("*.tar")] + [p for p in out.glob(f"*.tar{TMP_SUFFIX}")]
+    for name in (MANIFEST_NAME, MANIFEST_NAME + ".tmp"):
+        if (out / name).exists():
+            files.append(out / name)
+    return files
+
+
+def clear_output(out: Path) -> None:
+    """``--overwrite``: remove the previous build's shards, manifest and state (nothing else)."""
+    for path in datagen_files(out):
+        path.unlink(missing_ok=True)
+    shutil.rmtree(state_dir(out), ignore_errors=True)
+
+
+def prepare_output(out: Path, identity: str, summary: Mapping[str, Any], overwrite: bool, rank: int, log: Any) -> None:
+    """Refuse a folder of another build (unless ``overwrite``), then claim it for this build.
+
+    Rank 0 cleans and writes ``.datagen/build.json``; other ranks wait until it names this build
+    (under ``--overwrite``: a claim made at most 30 s before they started).
+    """
+    previous, where = existing_identity(out)
+    if previous is not None and previous != identity and not overwrite:
+        raise UserError(
+            f"--out {out}: holds a build of a different config ({where}: identity {previous[:12]}, this build "
+            f"{identity[:12]}); use a new folder or --overwrite"
+        )
+    if rank != 0:
+        started = time.time()
+        while True:
+            build = read_json(state_dir(out) / BUILD_FILE)
+            # under --overwrite only a claim made around this launch counts (rank 0 clears first)
+            fresh = not overwrite or (isinstance(build, dict) and float(build.get("claimed_at", 0)) >= started - 30)
+            if isinstance(build, dict) and build.get("identity") == identity and fresh:
+                return
+            time.sleep(0.2)
+    if overwrite and (previous is not None or datagen_files(out)):
+        log(f"--overwrite: removing the previous build in {out}")
+        clear_output(out)
+    write_json_atomic(state_dir(out) / BUILD_FILE, {"identity": identity, "claimed_at": time.time(), **summary})
+
+
+def shard_complete(out: Path, shard_name: str) -> dict[str, Any] | None:
+    """The shard's record if the shard file exists and matches it (size and sha256), else None."""
+    record = read_json(record_path(out, shard_name))
+    path = out / shard_name
+    if not isinstance(record, dict) or not path.is_file():
+        return None
+    if path.stat().st_size != record.get("bytes") or file_sha256(path) != record.get("sha256"):
+        return None
+    return record
+
+
+def package_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for module in ("datagen", "numpy", "cv2", "webdataset", "yaml"):
+        try:
+            mod = __import__(module)
+            versions[module] = str(getattr(mod, "__version__", "?"))
+        except ImportError:
+            versions[module] = "missing"
+    return versions
+
+
+def build_manifest(
+    cfg: Mapping[str, Any],
+    identity: str,
+    tasks: list[str],
+    world_size: int,
+    backends: Mapping[str, Mapping[str, Any]],
+    plan_summary: Mapping[str, Any],
+    records: Iterable[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """The merged manifest (no timestamps: a resumed build gives the same bytes)."""
+    shards = []
+    skipped: list[dict[str, Any]] = []
+    splits = {s: {"shards": 0, "triplets": 0, "sources": 0} for s in SPLITS}
+    for rec in records:
+        shards.append({k: rec[k] for k in ("name", "split", "rank", "index", "count", "sha256", "bytes", "sources")})
+        split = splits[rec["split"]]
+        split["shards"] += 1
+        split["triplets"] += int(rec["count"])
+        split["sources"] += len(rec["sources"])
+        skipped.extend(rec.get("skipped", []))
+    by_stage: dict[str, int] = {}
+    for item in skipped:
+        by_stage[item["stage"]] = by_stage.get(item["stage"], 0) + 1
+    return {
+        "format": FORMAT,
+        "identity": identity,
+        "config_hash": config_hash(identity_config(cfg)),
+        "config": json.loads(canonical_json(cfg)),
+        "tasks": list(tasks),
+        "world_size": int(world_size),
+        "versions": package_versions(),
+        "backends": {k: dict(v) for k, v in backends.items()},
+        "plan": dict(plan_summary),
+        "splits": splits,
+        "triplets": sum(s["triplets"] for s in splits.values()),
+        "shards": shards,
+        "skipped_count": len(skipped),
+        "skipped_by_stage": dict(sorted(by_stage.items())),
+        "skipped": skipped,
+    }
+
+
+def write_manifest(out: Path, manifest: Mapping[str, Any]) -> Path:
+    path = out / MANIFEST_NAME
+    write_json_atomic(path, manifest)
+    return path

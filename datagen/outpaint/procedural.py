@@ -1,0 +1,298 @@
+"""Procedural outpainting: a table-top background made from the prompt dict, under the placed object.
+
+The ``background`` prompt text picks the surface (wood grain, marble, stone, tablecloth, plain),
+``style`` the light (warm / cool / dim / bright) and both pick the distractor objects (cups, books,
+plates, jars, plants, ...), drawn as simple shaded shapes away from the placed object. Everything is
+drawn at half resolution and upsampled once, so a 1024² background takes a few milliseconds.
+
+``outpaint`` returns the full END image: the background composited under ``canvas_end`` with
+``canvas_alpha`` (pixels where alpha == 1 are exactly ``canvas_end``). ``background`` returns the
+background alone (the same pixels for the same prompt and seed), which is what a START crop with a
+different alpha (a pick object that stuck out past the placement object) must be composited on.
+"""
+from __future__ import annotations
+
+import hashlib
+from typing import Any, ClassVar
+
+import cv2
+import numpy as np
+
+from datagen.render.draw import hsv, value_noise
+
+SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
+_SURFACE_WORDS = (
+    ("checker", "checkered"), ("gingham", "checkered"), ("marble", "marble"), ("granite", "stone"),
+    ("stone", "stone"), ("concrete", "stone"), ("slate", "stone"), ("cloth", "cloth"), ("linen", "cloth"),
+    ("fabric", "cloth"), ("walnut", "wood"), ("oak", "wood"), ("wood", "wood"), ("pine", "wood"),
+    ("bamboo", "wood"), ("white", "plain"), ("plain", "plain"), ("laminate", "plain"),
+)
+_DISTRACTOR_WORDS = (
+    ("mug", "cup"), ("cup", "cup"), ("coffee", "cup"), ("plate", "plate"), ("dish", "plate"), ("book", "book"),
+    ("notebook", "book"), ("magazine", "book"), ("jar", "jar"), ("bottle", "jar"), ("vase", "plant"),
+    ("plant", "plant"), ("flower", "plant"), ("bowl", "bowl"), ("fruit", "bowl"), ("towel", "towel"),
+    ("napkin", "towel"), ("stapler", "box"), ("toaster", "box"), ("box", "box"), ("phone", "box"),
+)
+WORK_DIVISOR = 4  # the background is drawn at size / 4 and upsampled (soft, like a shallow depth of field)
+DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box")
+
+
+def _text_seed(text: str) -> int:
+    return int.from_bytes(hashlib.sha256(text.encode("utf-8")).digest()[:8], "big") >> 1
+
+
+def _find(text: str, table: tuple[tuple[str, str], ...]) -> list[str]:
+    """Matches of the word table in order of appearance in ``text`` (deduplicated)."""
+    hits = sorted((text.find(word), value) for word, value in table if word in text)
+    return list(dict.fromkeys(value for _, value in hits))
+
+
+class ProceduralOutpaint:
+    """Table textures, gradients, light and distractor objects from the prompt dict; no weights."""
+
+    name: ClassVar[str] = "procedural"
+    priority: ClassVar[int] = 10
+    auto: ClassVar[bool] = True
+
+    @classmethod
+    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
+        return True, "procedural table-top backgrounds (always available)"
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg
+
+    # ------------------------------------------------------------------------------------------
+    def scene_params(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> dict[str, Any]:
+        """Every choice of the background (JSON-able): surface, colours, light, distractors."""
+        rng = np.random.default_rng(seed)
+        background = str(prompt.get("background", "")).lower()
+        style = str(prompt.get("style", "")).lower()
+        surfaces = _find(background, _SURFACE_WORDS)
+        surface = surfaces[0] if surfaces else str(rng.choice(SURFACES))
+        if surface == "cloth" and "check" in background:
+            surface = "checkered"
+        tint = (1.0, 1.0, 1.0)
+        if "warm" in style or "cozy" in style or "evening" in style:
+            tint = (1.06, 1.0, 0.9)
+        elif "cool" in style:
+            tint = (0.93, 0.98, 1.06)
+        brightness = 0.8 if "dim" in style else (1.08 if "bright" in style else 1.0)
+        names = _find(background, _DISTRACTOR_WORDS)
+        extra = int(rng.integers(0, 3))
+        names += [str(n) for n in rng.choice(DISTRACTORS, size=extra)]
+        names = names[: int(rng.integers(1, 5))]
+        wall = ("wall" in background or "window" in background or rng.random() < 0.3) and ("top-down" not in style)
+        light_dir = float(rng.uniform(0, 2 * np.pi))
+        params: dict[str, Any] = {
+            "surface": surface,
+            "base_color": [round(c, 4) for c in self._surface_color(surface, rng)],
+            "accent_color": [round(c, 4) for c in hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.7), rng.uniform(0.5, 0.9))],
+            "grain_deg": round(float(rng.uniform(-25, 25)), 3),
+            "grain_period": round(float(rng.uniform(0.015, 0.04)), 4),
+            "tint": list(tint),
+            "brightness": brightness,
+            "light_dir_rad": round(light_dir, 4),
+            "light_falloff": round(float(rng.uniform(0.1, 0.3)), 4),
+            "vignette": round(float(rng.uniform(0.1, 0.3)), 4),
+            "wall": bool(wall),
+            "wall_frac": round(float(rng.uniform(0.12, 0.3)), 4),
+            "wall_color": [round(c, 4) for c in hsv(rng.uniform(0.05, 0.15), rng.uniform(0.0, 0.2), rng.uniform(0.75, 0.95))],
+            "texture_seed": int(rng.integers(0, 2**31 - 1)),
+            "distractors": self._place(names, size, canvas_alpha, rng),
+        }
+        return params
+
+    @staticmethod
+    def _surface_color(surface: str, rng: np.random.Generator) -> tuple[float, float, float]:
+        u = rng.uniform
+        return {
+            "wood": hsv(u(0.06, 0.1), u(0.35, 0.65), u(0.35, 0.8)),
+            "marble": hsv(u(0.0, 1.0), u(0.0, 0.05), u(0.85, 0.95)),
+            "stone": hsv(u(0.0, 1.0), u(0.0, 0.08), u(0.35, 0.65)),
+            "cloth": hsv(u(0.0, 1.0), u(0.2, 0.6), u(0.5, 0.85)),
+            "checkered": hsv(float(rng.choice([0.0, 0.6, 0.33])), u(0.5, 0.8), u(0.55, 0.8)),
+            "plain": hsv(u(0.0, 1.0), u(0.0, 0.12), u(0.75, 0.95)),
+        }[surface]
+
+    @staticmethod
+    def _place(names: list[str], size: int, canvas_alpha: np.ndarray | None, rng: np.random.Generator) -> list[dict[str, Any]]:
+        """Distractor positions (fractions of the side) that keep clear of the placed object."""
+        grid = 64
+        if canvas_alpha is not None and canvas_alpha.size:
+            occupied = cv2.resize(canvas_alpha.astype(np.float32), (grid, grid), interpolation=cv2.INTER_AREA) > 0.005
+        else:
+            occupied = np.zeros((grid, grid), bool)
+        placed: list[dict[str, Any]] = []
+        for name in names:
+            radius = float(rng.uniform(0.06, 0.12))
+            for _ in range(30):
+                x, y = float(rng.uniform(0.0, 1.0)), float(rng.uniform(0.05, 1.0))
+                r_cells = int(np.ceil((radius + 0.03) * grid))
+                cx, cy = int(x * grid), int(y * grid)
+                window = occupied[max(0, cy - r_cells):cy + r_cells + 1, max(0, cx - r_cells):cx + r_cells + 1]
+                clear_of_others = all(np.hypot(x - d["x"], y - d["y"]) > radius + d["r"] + 0.02 for d in placed)
+                if not window.any() and clear_of_others:
+                    color = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.75), rng.uniform(0.35, 0.95))
+                    placed.append({"kind": name, "x": round(x, 4), "y": round(y, 4), "r": round(radius, 4),
+                                   "angle": round(float(rng.uniform(0, 180)), 2), "color": [round(c, 4) for c in color]})
+                    break
+        return placed
+
+    # ------------------------------------------------------------------------------------------
+    def background(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        """The background alone, (size, size, 3) uint8, and its parameters."""
+        params = self.scene_params(size, canvas_alpha, prompt, seed)
+        work = max(64, size // WORK_DIVISOR)
+        rng = np.random.default_rng(params["texture_seed"])
+        img = self._surface(params, work, rng)
+        self._lighting(img, params, work)
+        for d in params["distractors"]:
+            self._distractor(img, d, work, params)
+        small = cv2.convertScaleAbs(img, alpha=255.0)
+        return cv2.resize(small, (size, size), interpolation=cv2.INTER_LINEAR), params
+
+    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        """Full END image (S, S, 3) uint8: the background under ``canvas_end`` by ``canvas_alpha``."""
+        size = canvas_end.shape[0]
+        bg, params = self.background(size, canvas_alpha, prompt, seed)
+        alpha = canvas_alpha.astype(np.float32, copy=False)
+        out = bg.copy()
+        x, y, w, h = cv2.boundingRect((alpha > 0).astype(np.uint8))
+        if w and h:  # blend only where the foreground is
+            a = alpha[y:y + h, x:x + w]
+            fg = canvas_end[y:y + h, x:x + w]
+            patch = cv2.blendLinear(fg, bg[y:y + h, x:x + w], a, 1.0 - a)
+            # where the foreground is opaque, keep its pixels bit for bit
+            cv2.copyTo(fg, (a >= 1.0).astype(np.uint8), patch)
+            out[y:y + h, x:x + w] = patch
+        info = {"backend": self.name, "model": None, "surface": params["surface"], "wall": params["wall"],
+                "distractors": [d["kind"] for d in params["distractors"]], "params": params}
+        return out, info
+
+    # ------------------------------------------------------------------------------------------
+    @staticmethod
+    def _surface(p: dict[str, Any], n: int, rng: np.random.Generator) -> np.ndarray:
+        base = np.asarray(p["base_color"], np.float32)
+        shape = (n, n)
+        surface = p["surface"]
+        yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n
+        if surface == "wood":
+            a = np.deg2rad(p["grain_deg"])
+            across = -np.sin(a) * xx + np.cos(a) * yy
+            warp = value_noise(rng, shape, n / 6, 2) * 0.02
+            t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / p["grain_period"]))
+            fine = value_noise(rng, shape, 2.0, 1) * 0.05
+            shade = 0.78 + 0.22 * (1 - t ** 2) + fine
+            # plank seams
+            seams = (np.abs(((across / 0.18) % 1.0) - 0.5) > 0.492).astype(np.float32)
+            img = base * (shade * (1 - 0.35 * seams))[..., None]
+        elif surface == "marble":
+            veins = np.abs(np.sin((xx + 0.6 * yy + value_noise(rng, shape, n / 4, 3) * 0.35) * 9.0))
+            img = base * (0.93 + 0.07 * veins ** 0.5)[..., None] - 0.18 * ((1 - veins) ** 20)[..., None]
+        elif surface == "stone":
+            img = base * (1.0 + 0.12 * value_noise(rng, shape, n / 20, 3) + 0.06 * value_noise(rng, shape, 1.5, 1))[..., None]
+        elif surface in ("cloth", "checkered"):
+            weave = np.sin(xx * n * 2.2) * np.sin(yy * n * 2.2) * 0.04
+            img = base * (1.0 + weave + 0.04 * value_noise(rng, shape, n / 10, 2))[..., None]
+            if surface == "checkered":
+                # gingham: coloured bands both ways, darker where they cross
+                period = 0.06
+                bands = (np.floor(xx / period) % 2 + np.floor(yy / period) % 2) * 0.5
+                light = np.float32([0.96, 0.95, 0.92])
+                img = (light * (1 - bands)[..., None] + base * bands[..., None] * (1.0 + 0.25 * (bands < 1))[..., None]) * (1.0 + weave)[..., None]
+        else:
+            img = base * (1.0 + 0.03 * value_noise(rng, shape, n / 8, 2))[..., None]
+        img = img.astype(np.float32)
+        if p["wall"]:
+            horizon = int(p["wall_frac"] * n)
+            wall = np.asarray(p["wall_color"], np.float32) * (0.92 + 0.08 * yy[:horizon] / max(p["wall_frac"], 1e-3))[..., None]
+            img[:horizon] = wall
+            img[horizon:horizon + max(1, n // 200)] *= 0.6  # the table's back edge
+        return img
+
+    @staticmethod
+    def _lighting(img: np.ndarray, p: dict[str, Any], n: int) -> None:
+        yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n - 0.5
+        a = p["light_dir_rad"]
+        ramp = 1.0 + p["light_falloff"] * (np.cos(a) * xx + np.sin(a) * yy) * 2
+        vignette = 1.0 - p["vignette"] * (xx * xx + yy * yy) * 2
+        gain = (ramp * vignette * p["brightness"]).astype(np.float32)
+        img *= gain[..., None]
+        img *= np.asarray(p["tint"], np.float32)
+        np.clip(img, 0.0, 1.0, out=img)
+
+    @staticmethod
+    def _distractor(img: np.ndarray, d: dict[str, Any], n: int, p: dict[str, Any]) -> None:
+        """Draw one distractor (shaded shapes + soft shadow) in a local window of ``img``."""
+        r = d["r"] * n
+        half = int(np.ceil(r * 1.6)) + 4
+        cx_full, cy_full = d["x"] * n, d["y"] * n
+        x0, y0 = int(cx_full) - half, int(cy_full) - half
+        xa, ya, xb, yb = max(0, x0), max(0, y0), min(n, x0 + 2 * half), min(n, y0 + 2 * half)
+        if xa >= xb or ya >= yb:
+            return
+        region = img[ya:yb, xa:xb]
+        shape = region.shape[:2]
+        cx, cy = cx_full - xa, cy_full - ya  # local coordinates
+        color = np.asarray(d["color"], np.float32)
+        a = p["light_dir_rad"]
+        sdx, sdy = -np.cos(a) * r * 0.25, -np.sin(a) * r * 0.25
+
+        def mask_of(draw: Any) -> np.ndarray:
+            mask = np.zeros(shape, np.uint8)
+            draw(mask)
+            return mask
+
+        def fill(draw: Any, rgb: np.ndarray, profile: str = "dome") -> None:
+            sub = mask_of(draw).astype(np.float32) / 255.0
+            if profile != "flat":
+                dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3)
+                edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
+                t = np.clip(dist / edge, 0, 1)
+                t = np.sqrt(t * (2 - t))  # rounded edge
+                gy, gx = np.gradient(t)
+                # the outward normal is -grad(t); the light comes from (cos a, sin a)
+                lit = 0.85 + 0.15 * t - 0.6 * edge * (np.cos(a) * gx + np.sin(a) * gy)
+                rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
+            else:
+                rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
+            region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
+
+        def shadow(draw: Any) -> None:
+            mask = cv2.warpAffine(mask_of(draw), np.float32([[1, 0, sdx], [0, 1, sdy]]), (shape[1], shape[0]))
+            soft = cv2.GaussianBlur(mask, (0, 0), max(1.0, r * 0.12)).astype(np.float32) / 255.0
+            region[...] *= (1.0 - 0.4 * soft)[..., None]
+
+        def circle(rad: float, x: float | None = None, y: float | None = None) -> Any:
+            x = cx if x is None else x
+            y = cy if y is None else y
+            return lambda m: cv2.circle(m, (int(round(x * 16)), int(round(y * 16))), int(round(rad * 16)), 255, -1, cv2.LINE_AA, 4)
+
+        def box(w: float, h: float, ang: float) -> Any:
+            pts = cv2.boxPoints(((cx, cy), (w, h), ang))
+            return lambda m: cv2.fillPoly(m, [np.round(pts * 16).astype(np.int32)], 255, cv2.LINE_AA, 4)
+
+        kind = d["kind"]
+        if kind in ("cup", "jar", "plant"):
+            shadow(circle(r * 0.75))
+            fill(circle(r * 0.75), color, "bevel")
+            inner = {"cup": np.float32([0.3, 0.18, 0.1]), "jar": color * 0.6, "plant": np.float32([0.2, 0.45, 0.18])}[kind]
+            fill(circle(r * (0.6 if kind != "plant" else 0.7)), inner, "dome" if kind == "plant" else "flat")
+            if kind == "cup":
+                fill(circle(r * 0.22, cx + r * 0.85, cy), color, "bevel")
+        elif kind in ("plate", "bowl"):
+            shadow(circle(r))
+            fill(circle(r), np.float32([0.95, 0.95, 0.93]) if kind == "plate" else color, "bevel")
+            fill(circle(r * 0.65), np.float32([0.9, 0.9, 0.88]) if kind == "plate" else color * 0.8, "flat")
+            if kind == "bowl":
+                for k in range(3):
+                    fill(circle(r * 0.25, cx + r * 0.3 * np.cos(k * 2.1), cy + r * 0.3 * np.sin(k * 2.1)), np.asarray(hsv(0.02 + 0.1 * k, 0.8, 0.8), np.float32))
+        else:  # book, towel, box: rectangles
+            w, h = {"book": (1.5 * r, 2.0 * r), "towel": (1.4 * r, 2.2 * r), "box": (1.6 * r, 1.1 * r)}[kind]
+            shadow(box(w, h, d["angle"]))
+            fill(box(w, h, d["angle"]), color, "bevel" if kind != "towel" else "flat")
+            if kind == "book":
+                fill(box(w * 0.9, h * 0.15, d["angle"]), np.float32([0.95, 0.92, 0.82]), "flat")
+
+
+BACKEND = ProceduralOutpaint

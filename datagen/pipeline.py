@@ -1,0 +1,591 @@
+"""The build pipeline: source -> removal -> prompt -> canvas -> outpaint -> shard, one way.
+
+Work is planned before anything runs, from the config alone:
+
+* **units**: (task, source_id, slot_id, aug_index); each derives its seed with
+  :func:`datagen.seeding.unit_seed`, so the output never depends on execution order;
+* **splits**: by source id, per task (``splits.val`` / ``splits.test`` fractions of the sources,
+  rounded), from a hash of (task, source_id) only, so a source is never in two splits;
+* **shards**: each shard owns a fixed list of sources (greedy packing to about
+  ``shards.max_samples`` triplets, estimated from one probe render per task); every triplet of a
+  source goes into that source's shard. Shard j of a split goes to rank ``j % world_size`` with name
+  ``{split}-{rank:03d}-{j // world_size:06d}.tar``. Fixed shard contents make resume exact and
+  ranks disjoint.
+
+Each source is loaded (rendered) once; each slot's removal runs once; each augmentation warps only
+its ROI. ``workers`` > 1 runs sources in a spawn pool; the main process writes the shards in plan
+order, so the bytes do not depend on ``workers``.
+"""
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, Sequence
+
+import cv2
+import numpy as np
+
+from datagen import canvas as cv
+from datagen import manifest as mf
+from datagen.outpaint import OUTPAINT
+from datagen.prompts import PROMPTS
+from datagen.removal import REMOVAL
+from datagen.removal.opencv import dilate
+from datagen.seeding import unit_fraction, unit_seed
+from datagen.shards import TMP_SUFFIX, ShardWriter, shard_name
+from datagen.sources import SOURCES
+from datagen.types import PROMPT_KEYS, ObjectCentricImage, PromptResult, SlotAnnotation
+from slotnet.config import Config, to_config
+from slotnet.errors import SampleError, UserError
+from slotnet.triplets import SPLITS, encode_triplet, slugify
+
+STAGES = ("source", "removal", "prompts", "outpaint")
+REGISTRIES = {"source": SOURCES, "removal": REMOVAL, "prompts": PROMPTS, "outpaint": OUTPAINT}
+CHANGE_DILATE_PX = 2  # start/end crop differences are grown by this before warping (bilinear support)
+
+Log = Callable[[str], None]
+
+
+def stderr_log(message: str) -> None:
+    print(f"datagen: {message}", file=sys.stderr, flush=True)
+
+
+# --------------------------------------------------------------------------------------------- config
+
+def validate_config(cfg: Config) -> None:
+    """Range checks the type checks of load_config cannot do (one-line UserErrors naming the key)."""
+    def need(ok: bool, key: str, what: str) -> None:
+        if not ok:
+            raise UserError(f"config: {key} must be {what}, got {_get(cfg, key)!r}")
+
+    need(cfg.num_sources >= 1, "num_sources", ">= 1")
+    need(cfg.per_slot >= 1, "per_slot", ">= 1")
+    need(cfg.workers >= 1, "workers", ">= 1")
+    need(cfg.canvas.size >= 16, "canvas.size", ">= 16")
+    need(isinstance(cfg.canvas.scale, list) and len(cfg.canvas.scale) == 2 and 0 < cfg.canvas.scale[0] <= cfg.canvas.scale[1] <= 1,
+         "canvas.scale", "[lo, hi] with 0 < lo <= hi <= 1")
+    need(cfg.canvas.rotation_deg >= 0, "canvas.rotation_deg", ">= 0")
+    need(0 <= cfg.canvas.margin < 0.5, "canvas.margin", "in [0, 0.5)")
+    need(0 <= cfg.splits.val < 1, "splits.val", "in [0, 1)")
+    need(0 <= cfg.splits.test < 1, "splits.test", "in [0, 1)")
+    need(cfg.splits.val + cfg.splits.test < 1, "splits.test", "such that splits.val + splits.test < 1")
+    need(cfg.shards.max_samples >= 1, "shards.max_samples", ">= 1")
+    need(1 <= cfg.shards.jpeg_quality <= 100, "shards.jpeg_quality", "in [1, 100]")
+    need(cfg.prompts.granularity in ("task", "source"), "prompts.granularity", "task or source")
+    need(cfg.prompts.variants >= 1, "prompts.variants", ">= 1")
+
+
+def _get(cfg: Mapping[str, Any], key: str) -> Any:
+    node: Any = cfg
+    for part in key.split("."):
+        node = node[part]
+    return node
+
+
+# ----------------------------------------------------------------------------------------- backends
+
+@dataclass(frozen=True)
+class BackendChoice:
+    name: str
+    reason: str
+
+
+def source_context(cfg: Config, source_name: str) -> dict[str, Any]:
+    """What later stages may know about the source: does it render true start images (oracle)?"""
+    cls = SOURCES.backend_class(source_name)
+    oracle = getattr(cls, "oracle", None)
+    if oracle is None:
+        oracle = getattr(cls, "oracle_starts", source_name == "procedural")
+    return {"oracle": bool(oracle), "source": source_name}
+
+
+def resolve_backends(cfg: Config) -> dict[str, BackendChoice]:
+    """``*.backend`` (auto or a name) -> the backend each stage uses, with the one-line reason."""
+    name, reason = SOURCES.resolve(cfg.source.backend, cfg, {})
+    choices = {"source": BackendChoice(name, reason)}
+    context = source_context(cfg, name)
+    for stage in ("removal", "prompts", "outpaint"):
+        chosen, why = REGISTRIES[stage].resolve(cfg[stage].backend, cfg, context)
+        choices[stage] = BackendChoice(chosen, why)
+    return choices
+
+
+class Stages:
+    """The four stage backends, created once per process."""
+
+    def __init__(self, cfg: Config, choices: Mapping[str, BackendChoice]) -> None:
+        self.cfg = cfg
+        self.names = {k: v.name for k, v in choices.items()}
+        self.source = SOURCES.create(self.names["source"], cfg)
+        self.removal = REMOVAL.create(self.names["removal"], cfg)
+        self.prompts = PROMPTS.create(self.names["prompts"], cfg)
+        self.outpaint = OUTPAINT.create(self.names["outpaint"], cfg)
+        self._prompt_cache: dict[tuple, PromptResult] = {}
+
+    def prompt(self, task: str, source_id: str, variant: int) -> PromptResult:
+        """Cached by (task, backend, model, granularity unit, variant): one generation per key."""
+        cfg = self.cfg.prompts
+        unit = task if cfg.granularity == "task" else source_id
+        key = (task, self.names["prompts"], cfg.model, cfg.granularity, unit, variant)
+        if key not in self._prompt_cache:
+            seed = unit_seed(self.cfg.seed, "prompt", task, cfg.granularity, unit, variant)
+            result = self.prompts.generate(task, seed)
+            if tuple(sorted(result.prompt)) != tuple(sorted(PROMPT_KEYS)):
+                raise SampleError(f"prompts backend {self.names['prompts']}: prompt keys {sorted(result.prompt)} != {list(PROMPT_KEYS)}")
+            self._prompt_cache[key] = result
+        return self._prompt_cache[key]
+
+
+# ------------------------------------------------------------------------------------------ planning
+
+@dataclass(frozen=True)
+class SourceRef:
+    task: str
+    source_id: str
+    split: str
+
+
+@dataclass
+class ShardPlan:
+    name: str
+    split: str
+    rank: int
+    index: int
+    sources: list[SourceRef]
+
+
+@dataclass
+class BuildPlan:
+    tasks: list[str]
+    world_size: int
+    shards: list[ShardPlan]
+    slots_estimate: dict[str, int]
+    split_sources: dict[str, int]
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "shards": len(self.shards),
+            "sources_per_split": dict(self.split_sources),
+            "slots_estimate": dict(self.slots_estimate),
+        }
+
+
+def assign_splits(task: str, source_ids: Sequence[str], val: float, test: float) -> dict[str, str]:
+    """source_id -> split. Sources ordered by a hash of (task, source_id) (seed-independent, so a
+    photo keeps its split across seeds); the first round(n*test) go to test, the next round(n*val) to val."""
+    ordered = sorted(source_ids, key=lambda sid: (unit_fraction(0, "split", task, sid), sid))
+    n = len(ordered)
+    n_test = int(math.floor(n * test + 0.5))
+    n_val = int(math.floor(n * val + 0.5))
+    if n_test + n_val >= n and n > 0:  # never leave train empty because of rounding
+        n_val = max(0, n - 1 - n_test)
+    out = {}
+    for i, sid in enumerate(ordered):
+        out[sid] = "test" if i < n_test else ("val" if i < n_test + n_val else "train")
+    return out
+
+
+def source_seed(cfg: Config, task: str, source_id: str) -> int:
+    return unit_seed(cfg.seed, "source", task, source_id)
+
+
+def probe_slots(stages: Stages, cfg: Config, task: str, source_ids: Sequence[str]) -> int:
+    """Filled slots of the first loadable source (1 if none loads): the shard-packing estimate."""
+    for sid in list(source_ids)[:3]:
+        try:
+            return max(1, len(stages.source.load(task, sid, source_seed(cfg, task, sid)).slots))
+        except SampleError:
+            continue
+    return 1
+
+
+def make_plan(cfg: Config, stages: Stages, tasks: Sequence[str], world_size: int) -> BuildPlan:
+    by_split: dict[str, list[tuple[SourceRef, int]]] = {s: [] for s in SPLITS}
+    estimates: dict[str, int] = {}
+    for task in tasks:
+        ids = sorted(stages.source.source_ids(task))
+        for sid in ids:
+            if "." in sid or not sid:
+                raise UserError(f"source {stages.names['source']}: source id {sid!r} of task {task!r} must be non-empty without dots")
+        estimates[task] = probe_slots(stages, cfg, task, ids) if ids else 0
+        splits = assign_splits(task, ids, cfg.splits.val, cfg.splits.test)
+        for sid in ids:
+            by_split[splits[sid]].append((SourceRef(task, sid, splits[sid]), estimates[task] * cfg.per_slot))
+    shards: list[ShardPlan] = []
+    for split in SPLITS:
+        groups: list[list[SourceRef]] = []
+        filled = 0
+        for ref, expected in by_split[split]:
+            if not groups or (filled + expected > cfg.shards.max_samples and groups[-1]):
+                groups.append([])
+                filled = 0
+            groups[-1].append(ref)
+            filled += expected
+        for j, group in enumerate(groups):
+            rank, index = j % world_size, j // world_size
+            shards.append(ShardPlan(shard_name(split, rank, index), split, rank, index, group))
+    return BuildPlan(list(tasks), world_size, shards, estimates, {s: len(v) for s, v in by_split.items()})
+
+
+# ------------------------------------------------------------------------------------- the triplets
+
+def sample_key(task: str, source_id: str, slot_id: int, aug: int) -> str:
+    safe = re.sub(r"[^A-Za-z0-9_\-]", "_", source_id)
+    return f"{slugify(task)}_{safe}_s{slot_id:02d}_a{aug:03d}"
+
+
+def _check_source(image: ObjectCentricImage) -> None:
+    h, w = image.size
+    if image.end_image.dtype != np.uint8 or image.end_image.ndim != 3 or image.end_image.shape[2] != 3:
+        raise SampleError(f"source {image.source_id}: end_image must be uint8 (H, W, 3), got {image.end_image.dtype} {image.end_image.shape}")
+    if image.foreground_alpha.shape != (h, w):
+        raise SampleError(f"source {image.source_id}: foreground_alpha {image.foreground_alpha.shape} != image {(h, w)}")
+    for slot in image.slots:
+        if slot.slot_mask.shape != (h, w) or slot.object_mask.shape != (h, w):
+            raise SampleError(f"source {image.source_id} slot {slot.slot_id}: mask shapes differ from the image {(h, w)}")
+
+
+@dataclass
+class SlotWork:
+    """Per-slot results shared by all augmentations of the slot (computed once)."""
+
+    slot: SlotAnnotation
+    start_crop: np.ndarray  # (h, w, 3) uint8
+    start_alpha: np.ndarray  # (h, w) float32: foreground alpha of the START crop
+    change: np.ndarray  # (h, w) bool: where start and end crops (or alphas) differ, dilated
+    removal_info: dict[str, Any]
+
+
+def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation) -> SlotWork:
+    cfg = stages.cfg
+    prompt = stages.prompt(image.task, image.source_id, 0).prompt
+    seed = unit_seed(cfg.seed, "removal", image.task, image.source_id, slot.slot_id)
+    result = stages.removal.remove(image, slot, prompt, seed)
+    start = result.start_image
+    if start.shape != image.end_image.shape or start.dtype != np.uint8:
+        raise SampleError(f"removal {stages.names['removal']}: start crop {start.shape} {start.dtype} != end crop {image.end_image.shape}")
+    # A source may know that the START foreground differs (an object sticking out of the placement)
+    start_alpha = getattr(slot, "start_alpha", None)
+    alpha = image.foreground_alpha.astype(np.float32, copy=False)
+    start_alpha = alpha if start_alpha is None else np.asarray(start_alpha, dtype=np.float32)
+    differs = np.any(start != image.end_image, axis=2) | (start_alpha != alpha)
+    change = dilate(differs, CHANGE_DILATE_PX)
+    return SlotWork(slot, start, start_alpha, change, dict(result.info))
+
+
+def make_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -> dict[str, Any]:
+    """One augmentation of one slot -> the encoded webdataset sample."""
+    cfg = stages.cfg
+    task, sid, slot_id = image.task, image.source_id, work.slot.slot_id
+    seed = unit_seed(cfg.seed, task, sid, slot_id, aug)
+    rng = np.random.default_rng(seed)
+    variant = aug % cfg.prompts.variants
+    prompt_result = stages.prompt(task, sid, variant)
+    prompt = prompt_result.prompt
+    size = cfg.canvas.size
+
+    transform = cv.sample_transform(image.size, cfg.canvas, rng)
+    matrix, roi = transform.matrix, transform.roi
+    x0, y0, x1, y1 = roi
+    end_roi = cv.warp_image(image.end_image, matrix, roi)
+    alpha_roi = cv.warp_alpha(image.foreground_alpha, matrix, roi)
+    slot_roi, object_roi, change_roi = cv.warp_masks([work.slot.slot_mask, work.slot.object_mask, work.change], matrix, roi)
+    if not slot_roi.any():
+        raise SampleError(f"source {sid} slot {slot_id} aug {aug}: slot mask is empty after the canvas transform")
+
+    canvas_end = np.zeros((size, size, 3), dtype=np.uint8)
+    cv.paste_roi(canvas_end, end_roi, roi)
+    canvas_alpha = np.zeros((size, size), dtype=np.float32)
+    cv.paste_roi(canvas_alpha, alpha_roi, roi)
+    background, outpaint_info = stages.outpaint.outpaint(canvas_end, canvas_alpha, prompt, unit_seed(seed, "outpaint"))
+    if background.shape != (size, size, 3) or background.dtype != np.uint8:
+        raise SampleError(f"outpaint {stages.names['outpaint']}: returned {background.shape} {background.dtype}, expected ({size}, {size}, 3) uint8")
+
+    # The pipeline composites BOTH crops on the same background: start == end wherever the crops agree.
+    end = background.copy()
+    end[y0:y1, x0:x1] = cv.blend(end_roi, background[y0:y1, x0:x1], alpha_roi)
+    start = end.copy()
+    changed = cv.sub_roi(roi, change_roi)
+    if changed is not None:
+        sx0, sy0, sx1, sy1 = changed
+        start_patch = cv.warp_image(work.start_crop, matrix, changed)
+        start_alpha_patch = cv.warp_alpha(work.start_alpha, matrix, changed)
+        blended = cv.blend(start_patch, background[sy0:sy1, sx0:sx1], start_alpha_patch)
+        inside = change_roi[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
+        region = start[sy0:sy1, sx0:sx1]
+        region[inside] = blended[inside]
+
+    extras: dict[str, Any] = {}
+    if cfg.canvas.pick_object_in_start:
+        extras["pick_object_in_start"] = cv.place_object_elsewhere(start, image.end_image, work.slot.object_mask, transform, seed)
+    if cfg.canvas.photometric_jitter:
+        start, extras["photometric_jitter"] = cv.photometric_jitter(start, seed)
+
+    slot_mask = cv.full_mask(slot_roi, roi, size)
+    object_mask = cv.full_mask(object_roi, roi, size)
+    meta = {
+        "task": task,
+        "source_id": sid,
+        "slot_id": slot_id,
+        "aug_index": aug,
+        "seed": seed,
+        "base_seed": cfg.seed,
+        "object_name": work.slot.object_name,
+        "transform": transform.to_dict(),
+        "backends": dict(stages.names),
+        "models": {"removal": work.removal_info.get("model"), "prompts": prompt_result.info.get("model"),
+                   "outpaint": outpaint_info.get("model")},
+        "removal": work.removal_info,
+        "prompt_info": dict(prompt_result.info, variant=variant, granularity=cfg.prompts.granularity),
+        "outpaint": outpaint_info,
+        "prompt": prompt,
+        "source_params": image.params,
+        **extras,
+    }
+    return encode_triplet(sample_key(task, sid, slot_id, aug), start, end, slot_mask, object_mask, meta, cfg.shards.jpeg_quality)
+
+
+@dataclass
+class SourceResult:
+    ref: SourceRef
+    samples: list[dict[str, Any]] = field(default_factory=list)
+    skipped: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _skip(ref: SourceRef, stage: str, reason: str, slot_id: int | None = None, aug: int | None = None, triplets: int = 1) -> dict[str, Any]:
+    return {"task": ref.task, "source_id": ref.source_id, "split": ref.split, "slot_id": slot_id,
+            "aug_index": aug, "stage": stage, "reason": str(reason), "triplets": triplets}
+
+
+def process_source(stages: Stages, ref: SourceRef) -> SourceResult:
+    """All triplets of one source (rendered/loaded ONCE). Bad items become skip records."""
+    cfg = stages.cfg
+    out = SourceResult(ref)
+    try:
+        image = stages.source.load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id))
+        _check_source(image)
+    except SampleError as err:
+        out.skipped.append(_skip(ref, "source", err, triplets=0))
+        return out
+    if not image.slots:
+        out.skipped.append(_skip(ref, "source", "no filled slots", triplets=0))
+        return out
+    for slot in sorted(image.slots, key=lambda s: s.slot_id):
+        try:
+            work = prepare_slot(stages, image, slot)
+        except SampleError as err:
+            out.skipped.append(_skip(ref, "removal", err, slot.slot_id, triplets=cfg.per_slot))
+            continue
+        for aug in range(cfg.per_slot):
+            try:
+                out.samples.append(make_triplet(stages, image, work, aug))
+            except SampleError as err:
+                out.skipped.append(_skip(ref, "triplet", err, slot.slot_id, aug))
+    return out
+
+
+# ---------------------------------------------------------------------------------- worker processes
+
+_WORKER_STAGES: Stages | None = None
+
+
+def _init_worker(cfg_dict: dict, choices: dict[str, tuple[str, str]]) -> None:
+    global _WORKER_STAGES
+    cv2.setNumThreads(1)  # one worker = one core; parallelism comes from `workers`
+    cfg = to_config(cfg_dict)
+    _WORKER_STAGES = Stages(cfg, {k: BackendChoice(*v) for k, v in choices.items()})
+
+
+def _work_source(ref: SourceRef) -> SourceResult:
+    assert _WORKER_STAGES is not None, "worker not initialised"
+    return process_source(_WORKER_STAGES, ref)
+
+
+def _results(stages: Stages, refs: list[SourceRef], choices: Mapping[str, BackendChoice], workers: int) -> Iterator[SourceResult]:
+    if workers <= 1 or len(refs) <= 1:
+        for ref in refs:
+            yield process_source(stages, ref)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    initargs = (stages.cfg.to_dict(), {k: (v.name, v.reason) for k, v in choices.items()})
+    with ctx.Pool(min(workers, len(refs)), initializer=_init_worker, initargs=initargs) as pool:
+        yield from pool.imap(_work_source, refs, chunksize=1)
+
+
+# ----------------------------------------------------------------------------------------- the build
+
+def dist_env() -> tuple[int, int]:
+    """(rank, world_size) from RANK/WORLD_SIZE (torchrun, accelerate) or SLURM; (0, 1) otherwise."""
+    for rank_key, world_key in (("RANK", "WORLD_SIZE"), ("SLURM_PROCID", "SLURM_NTASKS")):
+        if world_key in os.environ:
+            try:
+                world = int(os.environ[world_key])
+                rank = int(os.environ.get(rank_key, "0"))
+            except ValueError:
+                raise UserError(f"environment: {rank_key}/{world_key} must be integers") from None
+            if world < 1 or not 0 <= rank < world:
+                raise UserError(f"environment: {rank_key}={rank} is not in [0, {world_key}={world})")
+            return rank, world
+    return 0, 1
+
+
+@dataclass
+class BuildResult:
+    out: Path
+    manifest: dict[str, Any] | None
+    written: int  # triplets written by this process in this run
+    kept_shards: int
+    written_shards: int
+    seconds: float
+    rank: int
+    world_size: int
+
+
+def check_out_dir(out: Path) -> None:
+    parent = out.resolve().parent
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    if not parent.is_dir():
+        raise UserError(f"--out {out}: parent folder {parent} does not exist")
+    target = out if out.exists() else parent
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise UserError(f"--out {out}: folder {target} is not writable")
+
+
+def build(
+    cfg: Config,
+    tasks: Sequence[str],
+    out: str | Path,
+    overwrite: bool = False,
+    log: Log = stderr_log,
+    progress: bool = True,
+    rank_world: tuple[int, int] | None = None,
+) -> BuildResult:
+    """Run (or resume) a build of ``tasks`` into ``out``. Returns what this process did."""
+    t0 = time.perf_counter()
+    validate_config(cfg)
+    out = Path(out)
+    check_out_dir(out)
+    rank, world = rank_world if rank_world is not None else dist_env()
+    choices = resolve_backends(cfg)
+    if rank == 0:
+        for stage in STAGES:
+            log(choices[stage].reason)
+    identity = mf.build_identity(cfg, list(tasks), world)
+    out.mkdir(exist_ok=True)
+    mf.prepare_output(out, identity, {"tasks": list(tasks), "world_size": world}, overwrite, rank, log)
+    failed_marker = mf.state_dir(out) / f"rank-{rank:03d}.failed"
+    failed_marker.unlink(missing_ok=True)
+    try:
+        return _build_rank(cfg, tasks, out, choices, identity, rank, world, log, progress, t0)
+    except BaseException as err:
+        if world > 1:  # tell rank 0, which is waiting for this rank's shards
+            failed_marker.write_text(f"{type(err).__name__}: {err}\n")
+        raise
+
+
+def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: Mapping[str, BackendChoice], identity: str,
+                rank: int, world: int, log: Log, progress: bool, t0: float) -> BuildResult:
+
+    previous_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # workers = cores: keeps one-process numbers honest and lets workers scale
+    try:
+        stages = Stages(cfg, choices)
+        plan = make_plan(cfg, stages, tasks, world)
+        mine = [s for s in plan.shards if s.rank == rank]
+        pending: list[ShardPlan] = []
+        kept = 0
+        own_records: dict[str, dict[str, Any]] = {}
+        for shard in mine:
+            (out / (shard.name + TMP_SUFFIX)).unlink(missing_ok=True)  # left by a killed run
+            record = mf.shard_complete(out, shard.name)
+            if record is not None:
+                own_records[shard.name] = record
+                kept += 1
+                continue
+            (out / shard.name).unlink(missing_ok=True)
+            mf.record_path(out, shard.name).unlink(missing_ok=True)
+            pending.append(shard)
+        if kept and rank == 0:
+            log(f"resuming: keeping {kept} complete shard(s) of rank {rank}, redoing {len(pending)}")
+        written = _write_shards(stages, out, pending, choices, cfg.workers, progress and rank == 0, own_records)
+    finally:
+        cv2.setNumThreads(previous_threads)
+
+    manifest = None
+    if rank == 0:
+        records = _wait_for_records(out, plan, world, own_records)
+        manifest = mf.build_manifest(
+            cfg, identity, list(tasks), world,
+            {k: {"name": v.name, "reason": v.reason} for k, v in choices.items()},
+            plan.summary(), records,
+        )
+        mf.write_manifest(out, manifest)
+    return BuildResult(out, manifest, written, kept, len(pending), time.perf_counter() - t0, rank, world)
+
+
+def _write_shards(stages: Stages, out: Path, pending: list[ShardPlan], choices: Mapping[str, BackendChoice], workers: int,
+                  progress: bool, records: dict[str, dict[str, Any]]) -> int:
+    """Write the pending shards in plan order; their records are added to ``records``."""
+    refs = [ref for shard in pending for ref in shard.sources]
+    if not refs:
+        return 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(refs), unit="source", desc="datagen", file=sys.stderr, dynamic_ncols=True)
+    written = 0
+    results = _results(stages, refs, choices, workers)
+    try:
+        for shard in pending:
+            skipped: list[dict[str, Any]] = []
+            with ShardWriter(out / shard.name) as writer:
+                for ref in shard.sources:
+                    result = next(results)
+                    assert result.ref == ref, "results arrive in plan order"
+                    for sample in result.samples:
+                        writer.write(sample)
+                    skipped.extend(result.skipped)
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(triplets=written + writer.count, refresh=False)
+                info = writer.finish()
+            written += info.count
+            record = {"name": shard.name, "split": shard.split, "rank": shard.rank, "index": shard.index,
+                      "count": info.count, "sha256": info.sha256, "bytes": info.bytes,
+                      "sources": [f"{r.task}/{r.source_id}" for r in shard.sources], "skipped": skipped}
+            mf.write_json_atomic(mf.record_path(out, shard.name), record)
+            records[shard.name] = record
+    finally:
+        close = getattr(results, "close", None)
+        if close is not None:
+            close()
+        if bar is not None:
+            bar.close()
+    return written
+
+
+def _wait_for_records(out: Path, plan: BuildPlan, world: int, known: Mapping[str, dict[str, Any]],
+                      poll_s: float = 0.2) -> list[dict[str, Any]]:
+    """Rank 0: wait until every planned shard (of every rank) is complete, in plan order."""
+    records: dict[str, dict[str, Any]] = dict(known)
+    while True:
+        for shard in plan.shards:
+            if shard.name not in records:
+                rec = mf.shard_complete(out, shard.name)
+                if rec is not None:
+                    records[shard.name] = rec
+        if len(records) == len(plan.shards):
+            return [records[s.name] for s in plan.shards]
+        for other in range(1, world):
+            marker = mf.state_dir(out) / f"rank-{other:03d}.failed"
+            if marker.is_file():
+                raise UserError(f"rank {other} failed ({marker.read_text().strip()}); rerun the same command to resume")
+        time.sleep(poll_s)

@@ -1,0 +1,109 @@
+"""Flat seats seen from above: coasters, saucers, a serving board with round recesses, books lying
+flat. Each seat is a slot whose mask is the seat region (coaster top, saucer well, board recess,
+book cover); the pick object (cup, mug, glass, can, pen) rests on it.
+
+params: seat (coaster | saucer | board | book), seats ([lo, hi]), material, object.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_int
+from datagen.render.draw import Light, as_list, bevel_height, dome_height, ellipse_polygon, hsv, material_color, poly_coverage, rounded_rect_polygon
+from datagen.render.objects import draw_top
+from datagen.render.scene import Scene
+
+
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int) -> Scene:
+    seat = str(params.get("seat", "coaster"))
+    count = rand_int(rng, params.get("seats"), (2, 3))
+    material = str(params.get("material", "cork"))
+    kind = str(params["object"])
+    if seat == "coaster" and rng.random() < 0.4:
+        material = str(rng.choice(["cork", "wood", "ceramic", "fabric", "silicone"]))
+    color = material_color(rng, material)
+    square = seat == "coaster" and rng.random() < 0.4
+    if seat == "book":
+        seat_w, seat_h, gap = rng.uniform(0.7, 0.85), 1.0, rng.uniform(0.04, 0.12)
+    else:
+        seat_w = seat_h = 1.0
+        gap = rng.uniform(0.08, 0.25) if seat != "board" else rng.uniform(0.15, 0.3)
+    rows = 2 if (seat == "coaster" and count == 4 and rng.random() < 0.5) else 1
+    cols = int(np.ceil(count / rows))
+    pad = 0.2 if seat == "board" else 0.0
+    handle = 0.35 if (seat == "board" and rng.random() < 0.6) else 0.0
+    extent_w = cols * seat_w + (cols - 1) * gap + 2 * pad + handle
+    extent_h = rows * seat_h + (rows - 1) * gap + 2 * pad
+    # mugs' handles and cups reach past their seats
+    over = 0.25 if kind in ("mug", "cup") else 0.08
+    height, width, scale, ox, oy = canvas_for(extent_w + 2 * over, extent_h + 2 * over, size)
+    ox, oy = ox + over * scale, oy + over * scale
+    scene = Scene(height, width, light, rng)
+
+    centers = [(ox + (pad + c * (seat_w + gap) + seat_w / 2) * scale, oy + (pad + r * (seat_h + gap) + seat_h / 2) * scale)
+               for r in range(rows) for c in range(cols)][:count]
+    sw, sh = seat_w * scale, seat_h * scale
+    seat_regions: list[np.ndarray] = []
+    if seat == "board":
+        board = poly_coverage(scene.shape, [rounded_rect_polygon(ox + (extent_w - handle) * scale / 2, oy + extent_h * scale / 2, (extent_w - handle) * scale, extent_h * scale, 0.12 * scale)])
+        if handle:
+            hx = ox + (extent_w - handle / 2 - 0.02) * scale
+            grip = poly_coverage(scene.shape, [rounded_rect_polygon(hx, oy + extent_h * scale / 2, handle * scale * 1.1, 0.35 * scale, 0.15 * scale)])
+            hole = poly_coverage(scene.shape, [ellipse_polygon(hx + 0.05 * scale, oy + extent_h * scale / 2, 0.07 * scale, 0.07 * scale)])
+            board = np.clip(np.maximum(board, grip) - hole, 0, 1)
+        recesses = poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.46, sw * 0.46) for cx, cy in centers])
+        body_contact_shadow(scene, board, 0.05 * scale)
+        depth = 0.03 * scale
+        hmap = bevel_height(board, 0.05 * scale, 0.06 * scale) - bevel_height(recesses, 0.03 * scale, depth) * recesses
+        paint_body(scene, board, material, color, hmap, scale * 0.4, 0.15 * recesses)
+        seat_regions = [poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.46, sw * 0.46)]) >= 0.5 for cx, cy in centers]
+    else:
+        for index, (cx, cy) in enumerate(centers):
+            if seat == "book":
+                book_color = hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.8), rng.uniform(0.3, 0.85))
+                angle = rng.uniform(-5, 5)
+                pages = poly_coverage(scene.shape, [rounded_rect_polygon(cx + 0.01 * scale, cy + 0.01 * scale, sw, sh, 0.01 * scale, angle)])
+                cover = poly_coverage(scene.shape, [rounded_rect_polygon(cx - 0.015 * scale, cy - 0.01 * scale, sw * 0.98, sh * 0.985, 0.02 * scale, angle)])
+                body_contact_shadow(scene, pages, 0.08 * scale)
+                paint_body(scene, pages, "paper", (0.93, 0.9, 0.82), bevel_height(pages, 0.02 * scale, 0.04 * scale), scale * 0.1)
+                paint_body(scene, cover, "paper", book_color, bevel_height(cover, 0.02 * scale, 0.05 * scale), scale * 0.3)
+                title = poly_coverage(scene.shape, [rounded_rect_polygon(cx, cy - sh * 0.25, sw * 0.6, sh * 0.08, 0.01 * scale, angle)])
+                scene.paint(np.broadcast_to(np.float32((0.92, 0.88, 0.7)), scene.shape + (3,)), title * 0.85)
+                seat_regions.append(cover >= 0.5)
+                continue
+            poly = rounded_rect_polygon(cx, cy, sw, sh, 0.12 * sw) if square else ellipse_polygon(cx, cy, sw / 2, sh / 2)
+            cov = poly_coverage(scene.shape, [poly])
+            body_contact_shadow(scene, cov, 0.03 * scale)
+            if seat == "saucer":
+                well = poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.26, sw * 0.26)])
+                ring = poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.3, sw * 0.3)])
+                hmap = dome_height(cov, sw * 0.12, sw * 0.04) + 0.6 * bevel_height(ring, sw * 0.02, sw * 0.02) - bevel_height(well, sw * 0.03, sw * 0.03)
+                paint_body(scene, cov, "ceramic", color, hmap, scale * 0.3)
+                seat_regions.append(ring >= 0.5)
+            else:
+                hmap = bevel_height(cov, 0.025 * scale, 0.04 * scale)
+                paint_body(scene, cov, material, material_color(rng, material) if index and rng.random() < 0.3 else color, hmap, scale * 0.3)
+                seat_regions.append(cov >= 0.5)
+
+    filled = choose_filled(rng, count)
+    for index, ((cx, cy), region) in enumerate(zip(centers, seat_regions)):
+        slot = scene.add_slot(region, center=[round(cx, 2), round(cy, 2)], seat=seat)
+        if not filled[index]:
+            continue
+        if kind == "pen":
+            length = sh * rng.uniform(0.6, 0.85)
+            sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + rng.uniform(-0.05, 0.05) * sw, cy + rng.uniform(-0.05, 0.05) * sh, length, length * 0.09, float(rng.uniform(30, 150)))
+        else:
+            diameter = {"saucer": 0.62, "board": 0.88}.get(seat, rng.uniform(0.62, 0.82)) * sw
+            if kind == "mug":
+                diameter *= 1.2  # the mug's footprint includes its handle
+            jitter = 0.04 * sw if seat == "coaster" else 0.01 * sw
+            style = {"style": "ceramic"} if kind == "cup" else {}
+            sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + rng.uniform(-jitter, jitter), cy + rng.uniform(-jitter, jitter), diameter, diameter, float(rng.uniform(0, 360)), **style)
+        add_pick(scene, slot, kind, sprite, obj_h, obj_params)
+
+    scene.params.update({"placement": {"seat": seat, "seats": count, "rows": rows, "material": material, "color": as_list(color),
+                                       "square": bool(square), "handle": round(handle, 3), "scale_px": round(scale, 3)}})
+    return scene

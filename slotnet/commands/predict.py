@@ -1,0 +1,52 @@
+"""`slotnet predict`: the slot mask of a start/end pair or of two frames of a video."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="Slot-Net checkpoint folder")
+    parser.add_argument("--start", metavar="IMAGE", help="start frame: the slot still empty")
+    parser.add_argument("--end", metavar="IMAGE", help="end frame: the object placed in the slot")
+    parser.add_argument("--video", metavar="CLIP", help="a pick-place video instead of --start/--end")
+    parser.add_argument("--start-frame", type=int, default=0, help="with --video: start frame index (default 0)")
+    parser.add_argument("--end-frame", type=int, default=-1, help="with --video: end frame index, negative from the end")
+    parser.add_argument("--out", required=True, metavar="MASK.png", help="binary 0/255 mask PNG at the input size")
+    parser.add_argument("--overlay", metavar="PICTURE", help="also write the start image with the mask tinted")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda[:N] (default cpu)")
+    parser.add_argument("--dtype", choices=["fp32", "bf16"], default="fp32", help="bf16 = autocast (default fp32)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from slotnet.errors import UserError
+    from slotnet.imageio import write_image
+    from slotnet.inference import overlay_mask, read_pair, read_video_pair, resolve_device, resolve_dtype
+
+    if args.video and (args.start or args.end):
+        raise UserError("give either --video or --start/--end, not both")
+    if not args.video and not (args.start and args.end):
+        raise UserError("give --start and --end (or --video)")
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise UserError(f"--out {out}: the mask is written as PNG (use a .png name)")
+    for flag, path in (("--out", out), ("--overlay", Path(args.overlay) if args.overlay else None)):
+        if path is not None and not path.parent.is_dir():
+            raise UserError(f"{flag} {path}: folder {path.parent} does not exist")
+    device, dtype = resolve_device(args.device), resolve_dtype(args.dtype)
+    if args.video:
+        start, end = read_video_pair(args.video, args.start_frame, args.end_frame)
+    else:
+        start, end = read_pair(args.start, args.end)
+
+    from slotnet.model import SlotNet
+
+    model = SlotNet.from_pretrained(args.checkpoint, device=device)
+    prediction = model.predict(start, end, dtype=dtype)
+    write_image(out, prediction.mask)
+    if args.overlay:
+        write_image(args.overlay, overlay_mask(start, prediction.mask))
+    area = float(prediction.mask.mean()) * 100
+    print(f"score {prediction.score:.4f} (mean slot probability), mask {prediction.mask.shape[1]}x"
+          f"{prediction.mask.shape[0]}, {area:.2f}% of the image -> {out}")
+    return 0

@@ -1,0 +1,83 @@
+"""Inference helpers for robot code and the ``slotnet predict`` CLI: inputs, devices, overlays."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from slotnet.errors import UserError
+from slotnet.imageio import read_image
+
+DTYPES = {"fp32": None, "bf16": torch.bfloat16}
+
+
+def resolve_device(name: str) -> torch.device:
+    """'cpu' | 'cuda' | 'cuda:N' -> torch.device; :class:`UserError` when CUDA is not there."""
+    if name == "cpu":
+        return torch.device("cpu")
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise UserError(f"--device {name}: CUDA is not available on this machine")
+        return torch.device(name)
+    raise UserError(f"--device {name!r} is unknown (use cpu or cuda)")
+
+
+def resolve_dtype(name: str) -> torch.dtype | None:
+    """'fp32' -> None (plain float32), 'bf16' -> torch.bfloat16 (autocast)."""
+    if name not in DTYPES:
+        raise UserError(f"--dtype {name!r} is unknown (use fp32 or bf16)")
+    return DTYPES[name]
+
+
+def read_pair(start_path: str | Path, end_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read start and end RGB uint8 (H,W,3); :class:`UserError` if unreadable or of different sizes."""
+    start, end = read_image(start_path), read_image(end_path)
+    if start.shape != end.shape:
+        raise UserError(f"{end_path}: end image is {end.shape[1]}x{end.shape[0]} "
+                        f"but start image {start_path} is {start.shape[1]}x{start.shape[0]}")
+    return start, end
+
+
+def read_video_pair(path: str | Path, start_frame: int = 0, end_frame: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """Frames ``start_frame`` and ``end_frame`` of a video as RGB uint8 (H,W,3); negative = from the end.
+
+    Frames are decoded sequentially with cv2 (seeking is unreliable for some codecs).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"video {path} does not exist")
+    capture = cv2.VideoCapture(str(path))
+    try:
+        if not capture.isOpened():
+            raise UserError(f"video {path}: cv2 cannot open it")
+        frames: list[np.ndarray] = []
+        while True:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            frames.append(frame)
+    finally:
+        capture.release()
+    if not frames:
+        raise UserError(f"video {path}: no decodable frames")
+    picked = []
+    for flag, index in (("--start-frame", start_frame), ("--end-frame", end_frame)):
+        position = index if index >= 0 else len(frames) + index
+        if not 0 <= position < len(frames):
+            raise UserError(f"video {path}: {flag} {index} is out of range (the video has {len(frames)} frames)")
+        picked.append(cv2.cvtColor(frames[position], cv2.COLOR_BGR2RGB))
+    return picked[0], picked[1]
+
+
+def overlay_mask(image: np.ndarray, mask: np.ndarray, color: tuple[int, int, int] = (0, 255, 0),
+                 alpha: float = 0.45) -> np.ndarray:
+    """RGB uint8 (H,W,3) with the bool (H,W) mask tinted in ``color`` and outlined: RGB uint8 (H,W,3)."""
+    out = image.copy()
+    if mask.any():
+        tint = np.array(color, dtype=np.float32)
+        out[mask] = (image[mask].astype(np.float32) * (1 - alpha) + tint * alpha).round().astype(np.uint8)
+        contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(out, contours, -1, color, thickness=max(1, round(max(image.shape[:2]) / 300)))
+    return out

@@ -1,0 +1,307 @@
+"""The build pipeline in-process on a tiny synthetic source (discs as slots) with exact expectations:
+mask transfer through the recorded transform, start/end agreement, determinism, resume, splits,
+skip-and-count, refusal of another config."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, ClassVar
+
+import cv2
+import numpy as np
+import pytest
+
+from datagen import canvas as cv
+from datagen.outpaint import OUTPAINT
+from datagen.pipeline import assign_splits, build
+from datagen.shards import iter_shard_samples
+from datagen.sources import SOURCES
+from datagen.types import ObjectCentricImage, SlotAnnotation
+from slotnet.config import load_config
+from slotnet.errors import SampleError, UserError
+from slotnet.triplets import decode_triplet
+
+DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+TASK = "egg in egg carton"
+CROP_H, CROP_W = 60, 84
+SLOT_CENTRES = ((20, 30), (42, 30), (64, 30))
+SLOT_R, OBJECT_R = 9, 6
+
+
+def disc(cx: int, cy: int, r: int) -> np.ndarray:
+    yy, xx = np.mgrid[:CROP_H, :CROP_W]
+    return (xx - cx) ** 2 + (yy - cy) ** 2 <= r * r
+
+
+class DiscSource:
+    """Object-centric image: a tray (alpha 1) with 3 dark disc slots; slots 0 and 2 hold a bright object.
+
+    Source ids listed in ``FAIL`` raise SampleError (a source that fails to render)."""
+
+    name: ClassVar[str] = "discs"
+    priority: ClassVar[int] = 0
+    auto: ClassVar[bool] = False
+    oracle: ClassVar[bool] = True
+    FAIL: ClassVar[set[str]] = set()
+    LOADS: ClassVar[list[str]] = []
+
+    @classmethod
+    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
+        return True, "test source"
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg
+
+    def source_ids(self, task: str) -> list[str]:
+        return [f"{i:04d}" for i in range(self.cfg.num_sources)]
+
+    def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
+        DiscSource.LOADS.append(source_id)
+        if source_id in self.FAIL:
+            raise SampleError(f"source {source_id}: cannot render (test)")
+        rng = np.random.default_rng(seed)
+        tray = np.array(rng.integers(120, 200, size=3), dtype=np.uint8)
+        empty = np.empty((CROP_H, CROP_W, 3), np.uint8)
+        empty[:] = tray
+        alpha = np.zeros((CROP_H, CROP_W), np.float32)
+        alpha[8:52, 6:78] = 1.0
+        slot_masks = [disc(x, y, SLOT_R) for x, y in SLOT_CENTRES]
+        for m in slot_masks:
+            empty[m] = (40, 40, 40)
+        filled = (0, 2)
+        end = empty.copy()
+        object_masks = {}
+        for i in filled:
+            x, y = SLOT_CENTRES[i]
+            object_masks[i] = disc(x, y, OBJECT_R)
+            end[object_masks[i]] = (250, 240, 200)
+        slots = []
+        for i in filled:
+            start = end.copy()
+            start[object_masks[i]] = empty[object_masks[i]]
+            slots.append(SlotAnnotation(i, slot_masks[i], object_masks[i], start, "egg"))
+        return ObjectCentricImage(source_id, task, end, alpha, slots, {"tray": tray.tolist()})
+
+
+class FlatOutpaint:
+    """Background = a seeded vertical gradient (deterministic, cheap)."""
+
+    name: ClassVar[str] = "flat"
+    priority: ClassVar[int] = 0
+    auto: ClassVar[bool] = False
+
+    @classmethod
+    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
+        return True, "test outpainter"
+
+    def __init__(self, cfg: Any) -> None:
+        pass
+
+    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict, seed: int) -> tuple[np.ndarray, dict]:
+        rng = np.random.default_rng(seed)
+        size = canvas_end.shape[0]
+        top, bottom = rng.integers(0, 256, size=(2, 3))
+        ramp = np.linspace(0.0, 1.0, size)[:, None, None]
+        bg = (top * (1 - ramp) + bottom * ramp).astype(np.uint8)
+        return np.ascontiguousarray(np.broadcast_to(bg, (size, size, 3))), {"backend": "flat", "model": None}
+
+
+BACKEND = DiscSource  # importable as a source module
+
+
+@pytest.fixture(autouse=True)
+def _register(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+    import types
+
+    sources_mod = types.ModuleType("datagen_test_discs")
+    sources_mod.BACKEND = DiscSource  # type: ignore[attr-defined]
+    outpaint_mod = types.ModuleType("datagen_test_flat")
+    outpaint_mod.BACKEND = FlatOutpaint  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "datagen_test_discs", sources_mod)
+    monkeypatch.setitem(sys.modules, "datagen_test_flat", outpaint_mod)
+    monkeypatch.setitem(SOURCES.modules, "discs", "datagen_test_discs")
+    monkeypatch.setitem(OUTPAINT.modules, "flat", "datagen_test_flat")
+    monkeypatch.delenv("RANK", raising=False)
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    DiscSource.FAIL = set()
+    DiscSource.LOADS = []
+
+
+def make_cfg(*extra: str):
+    return load_config(DEFAULTS, None, [
+        "source.backend=discs", "outpaint.backend=flat", "canvas.size=96", "num_sources=5", "per_slot=2",
+        "shards.max_samples=6", "splits.val=0.2", "splits.test=0.2", *extra,
+    ])
+
+
+def run_build(out: Path, *extra: str, **kw: Any):
+    return build(make_cfg(*extra), [TASK], out, log=lambda m: None, progress=False, **kw)
+
+
+def folder_bytes(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.is_file()}
+
+
+def samples(out: Path) -> list[dict[str, Any]]:
+    manifest = json.loads((out / "manifest.json").read_text())
+    return [s for shard in manifest["shards"] for s in iter_shard_samples(out / shard["name"])]
+
+
+def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path: Path) -> None:
+    result = run_build(tmp_path / "out")
+    manifest = result.manifest
+    assert manifest is not None
+    # 5 sources x 2 filled slots x 2 augmentations
+    assert manifest["triplets"] == 20 and manifest["skipped_count"] == 0
+    assert manifest["splits"]["train"]["sources"] == 3 and manifest["splits"]["val"]["sources"] == 1
+    assert manifest["backends"]["removal"]["name"] == "oracle"  # auto picks oracle for an oracle source
+    assert all(s["count"] <= 6 for s in manifest["shards"])
+    all_samples = samples(tmp_path / "out")
+    assert len(all_samples) == 20
+    source = DiscSource(make_cfg())
+    for raw in all_samples:
+        assert set(raw) == {"__key__", "start.jpg", "end.jpg", "mask.png", "objmask.png", "json"}
+        assert "." not in raw["__key__"]
+        trip = decode_triplet(raw)
+        assert trip.start.shape == (96, 96, 3) and trip.slot_mask.shape == (96, 96)
+        meta = trip.meta
+        t = meta["transform"]
+        # the slot mask is EXACTLY the source slot mask warped (nearest) by the recorded transform
+        image = source.load(meta["task"], meta["source_id"], 0)
+        slot = next(s for s in image.slots if s.slot_id == meta["slot_id"])
+        matrix = np.array(t["matrix"])
+        roi = tuple(t["roi"])
+        warped_slot, warped_obj = cv.warp_masks([slot.slot_mask, slot.object_mask], matrix, roi)
+        np.testing.assert_array_equal(trip.slot_mask, cv.full_mask(warped_slot, roi, 96))
+        np.testing.assert_array_equal(trip.object_mask, cv.full_mask(warped_obj, roi, 96))
+        assert trip.slot_mask.any() and trip.object_mask.any()
+        assert (trip.object_mask <= trip.slot_mask).all()  # the object sits inside its slot
+        # start and end agree outside the dilated union of slot and object masks: EXACTLY, even
+        # after JPEG, outside the 16x16 JPEG blocks (MCUs) the union touches (+2 px chroma upsampling)
+        union = cv2.dilate((trip.slot_mask | trip.object_mask).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+        blocks = union.reshape(6, 16, 6, 16).any(axis=(1, 3))
+        touched = cv2.dilate(np.kron(blocks, np.ones((16, 16))).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        np.testing.assert_array_equal(trip.start[~touched], trip.end[~touched])
+        # and inside the object the start shows the empty slot (dark), the end the bright object
+        inner = cv2.erode(trip.object_mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        assert trip.end[inner].mean() > 180 and trip.start[inner].mean() < 90
+        assert meta["seed"] and set(meta["prompt"]) == {"top", "bottom", "style", "objects", "background"}
+        assert meta["backends"] == {"source": "discs", "removal": "oracle", "prompts": "template", "outpaint": "flat"}
+
+
+def test_uncompressed_start_equals_end_exactly_outside_the_change(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Before JPEG, the composite is pixel-identical outside the changed region."""
+    import datagen.pipeline as pipeline
+
+    captured = []
+
+    def capture(key, start, end, slot_mask, object_mask, meta, jpeg_quality=95):  # type: ignore[no-untyped-def]
+        captured.append((start, end, slot_mask, object_mask))
+        return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
+
+    monkeypatch.setattr(pipeline, "encode_triplet", capture)
+    run_build(tmp_path / "out", "num_sources=2")
+    assert len(captured) == 8
+    for start, end, slot_mask, object_mask in captured:
+        grown = cv2.dilate(object_mask.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
+        assert np.array_equal(start[~grown], end[~grown])
+        assert not np.array_equal(start[object_mask], end[object_mask])
+
+
+def test_same_config_gives_byte_identical_shards_and_each_source_is_rendered_once(tmp_path: Path) -> None:
+    run_build(tmp_path / "a")
+    loads_first = list(DiscSource.LOADS)
+    run_build(tmp_path / "b")
+    a, b = folder_bytes(tmp_path / "a"), folder_bytes(tmp_path / "b")
+    assert a.keys() == b.keys() and a == b
+    # one probe render for shard packing + exactly one render per source (not per slot / augmentation)
+    assert len(loads_first) == 1 + 5 and sorted(set(loads_first)) == [f"{i:04d}" for i in range(5)]
+    run_build(tmp_path / "c", "seed=1")
+    c = folder_bytes(tmp_path / "c")
+    assert c["manifest.json"] != a["manifest.json"]
+    assert any(c[n] != a[n] for n in a if n.endswith(".tar") and n in c)
+
+
+def test_resume_keeps_complete_shards_and_redoes_the_rest(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_build(out)
+    reference = folder_bytes(out)
+    tars = sorted(n for n in reference if n.endswith(".tar"))
+    assert len(tars) >= 3
+    (out / tars[0]).unlink()  # missing shard
+    (out / tars[1]).write_bytes(reference[tars[1]][:1000])  # truncated shard
+    (out / "manifest.json").unlink()
+    (out / (tars[2] + ".tmp")).write_bytes(b"partial")  # leftover temporary file
+    mtime_kept = (out / tars[-1]).stat().st_mtime_ns
+    DiscSource.LOADS = []
+    result = run_build(out)
+    assert folder_bytes(out) == reference
+    assert not (out / (tars[2] + ".tmp")).exists()
+    assert (out / tars[-1]).stat().st_mtime_ns == mtime_kept  # a complete shard was not rewritten
+    assert result.kept_shards == len(tars) - 2 and result.written_shards == 2
+
+
+def test_a_different_config_is_refused_unless_overwrite(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_build(out)
+    before = folder_bytes(out)
+    with pytest.raises(UserError, match="different config"):
+        run_build(out, "per_slot=3")
+    assert folder_bytes(out) == before  # nothing lost
+    (out / "notes.txt").write_text("mine")
+    result = run_build(out, "per_slot=3", overwrite=True)
+    assert result.manifest is not None and result.manifest["triplets"] == 30
+    assert (out / "notes.txt").read_text() == "mine"  # only datagen's own files are replaced
+    # workers does not change the output, so it is not part of the identity
+    run_build(out, "per_slot=3", "workers=2", rank_world=(0, 1))
+
+
+def test_a_failing_source_is_skipped_and_counted(tmp_path: Path) -> None:
+    DiscSource.FAIL = {"0003"}
+    result = run_build(tmp_path / "out")
+    manifest = result.manifest
+    assert manifest is not None
+    assert manifest["triplets"] == 16 and manifest["skipped_count"] == 1
+    item = manifest["skipped"][0]
+    assert item["source_id"] == "0003" and item["stage"] == "source" and "cannot render" in item["reason"]
+    assert manifest["skipped_by_stage"] == {"source": 1}
+    keys = [s["__key__"] for s in samples(tmp_path / "out")]
+    assert len(keys) == 16 and not any("_0003_" in k for k in keys)
+
+
+def test_splits_are_by_source_deterministic_and_disjoint() -> None:
+    ids = [f"{i:04d}" for i in range(40)]
+    a = assign_splits(TASK, ids, 0.1, 0.2)
+    assert a == assign_splits(TASK, list(reversed(ids)), 0.1, 0.2)
+    counts = {s: sum(1 for v in a.values() if v == s) for s in ("train", "val", "test")}
+    assert counts == {"train": 28, "val": 4, "test": 8}
+    # adding sources never moves an existing source from test/val into train order-wise: hash based
+    assert assign_splits(TASK, ids[:4], 0.1, 0.1) == {i: "train" for i in ids[:4]}
+
+
+def test_ranks_split_the_shards_and_their_union_is_the_one_process_build(tmp_path: Path) -> None:
+    """Two ranks as two threads of this process (rank 0 claims the folder and merges the manifest)."""
+    import threading
+
+    run_build(tmp_path / "one")
+    two = tmp_path / "two"
+    results: dict[str, Any] = {}
+
+    def rank1() -> None:
+        results["r1"] = run_build(two, rank_world=(1, 2))
+
+    thread = threading.Thread(target=rank1)
+    thread.start()
+    r0 = run_build(two, rank_world=(0, 2))
+    thread.join(timeout=60)
+    r1 = results["r1"]
+    assert r1.manifest is None and r1.written > 0 and r0.written > 0
+    assert r0.manifest is not None and r0.manifest["world_size"] == 2
+    names = [s["name"] for s in r0.manifest["shards"]]
+    assert {n.split("-")[1] for n in names} == {"000", "001"}
+
+    def by_key(out: Path) -> dict[str, dict]:
+        return {s["__key__"]: s for s in samples(out)}
+
+    assert by_key(tmp_path / "one") == by_key(two)

@@ -1,0 +1,116 @@
+"""Slot-Net rows (tiny checkpoints) and the SAM object-box baseline (tiny random SAM) in `slotnet evaluate`."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from slotnet.baselines import mask_box, sam_box  # noqa: E402
+from slotnet.cli import main as slotnet_main  # noqa: E402
+from slotnet.evaluate import evaluate  # noqa: E402
+from test_eval_data import make_triplets, write_plain  # noqa: E402
+
+
+def _iou_f1(pred: np.ndarray, gt: np.ndarray) -> tuple[float, float]:
+    inter, n_pred, n_gt = int((pred & gt).sum()), int(pred.sum()), int(gt.sum())
+    if n_pred + n_gt == 0:
+        return 1.0, 1.0
+    return inter / (n_pred + n_gt - inter), 2 * inter / (n_pred + n_gt)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread() -> object:
+    """Tiny models gain nothing from threads; one thread avoids OpenMP contention on a busy machine."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoints(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    from slotnet.model import SlotNet, SlotNetConfig
+
+    root = tmp_path_factory.mktemp("ckpts")
+    out = {}
+    for name, prompt in (("tiny_diff", "diff"), ("tiny_end", "end")):
+        model = SlotNet(SlotNetConfig.from_preset("tiny", prompt=prompt, image_size=64))
+        out[name] = model.save_pretrained(root / name)
+    return out
+
+
+def test_slotnet_rows_agree_with_model_predict(tmp_path: Path, tiny_checkpoints: dict[str, Path]) -> None:
+    from slotnet.model import SlotNet
+
+    triplets = make_triplets(5, seed=20)
+    folder = write_plain(tmp_path / "frames", triplets, "png")
+    result = evaluate([str(folder)], checkpoints=[str(p) for p in tiny_checkpoints.values()],
+                      baselines="image-diff", batch_size=2, device="cpu", worst=2)
+    methods = result["datasets"][str(folder)]["methods"]
+    assert list(methods) == ["image-diff", "slotnet:tiny_diff", "slotnet:tiny_end"]
+    assert result["methods"]["slotnet:tiny_diff"]["prompt"] == "diff"
+    assert result["methods"]["slotnet:tiny_end"]["label"] == "slotnet:tiny_end (prompt=end)"
+    assert result["worst"]["method"] == "slotnet:tiny_diff"  # the first Slot-Net gets the worst list
+    # Independent check: one model.predict per sample and hand-written IoU/F1 means.
+    for name, path in tiny_checkpoints.items():
+        model = SlotNet.from_pretrained(path)
+        scores = [_iou_f1(model.predict(t["start"], t["end"]).mask, t["slot"]) for t in triplets]
+        assert methods[f"slotnet:{name}"]["iou"] == pytest.approx(100 * np.mean([s[0] for s in scores]), abs=0.1)
+        assert methods[f"slotnet:{name}"]["f1"] == pytest.approx(100 * np.mean([s[1] for s in scores]), abs=0.1)
+
+
+def test_cli_slotnet_row_sheet_and_same_named_checkpoints(tmp_path: Path, tiny_checkpoints: dict[str, Path],
+                                                          capsys: pytest.CaptureFixture) -> None:
+    import shutil
+
+    folder = write_plain(tmp_path / "frames", make_triplets(3, seed=21))
+    for run in ("run_a", "run_b"):
+        shutil.copytree(tiny_checkpoints["tiny_diff"], tmp_path / run / "final")
+    out, sheet = tmp_path / "r.json", tmp_path / "worst.png"
+    code = slotnet_main(["evaluate", "--data", str(folder), "--checkpoint", str(tmp_path / "run_a" / "final"),
+                         "--checkpoint", str(tmp_path / "run_b" / "final"), "--baselines", "none",
+                         "--json", str(out), "--sheet", str(sheet), "--worst", "2", "--device", "cpu", "--quiet"])
+    assert code == 0
+    result = json.loads(out.read_text())
+    methods = result["datasets"][str(folder)]["methods"]
+    assert list(methods) == ["slotnet:run_a/final", "slotnet:run_b/final"]
+    # The same weights give the same scores.
+    assert methods["slotnet:run_a/final"]["iou"] == methods["slotnet:run_b/final"]["iou"]
+    assert "| slotnet:run_a/final (prompt=diff) |" in capsys.readouterr().out
+    assert sheet.is_file() and len(result["worst"]["cases"]) == 2
+
+
+def test_mask_box_and_sam_box_hand_computed() -> None:
+    mask = np.zeros((50, 100), dtype=bool)
+    mask[10:20, 30:61] = True
+    assert mask_box(mask) == (30, 10, 60, 19)
+    assert mask_box(np.zeros((4, 4), dtype=bool)) is None
+    # 100x50 -> long side 64: 64x32, scale 0.64 on both axes.
+    assert sam_box((30, 10, 60, 19), (50, 100), 64) == pytest.approx([19.2, 6.4, 38.4, 12.16])
+
+
+def test_object_box_row_with_tiny_sam(tmp_path: Path) -> None:
+    from transformers import SamModel
+
+    from slotnet.model import SlotNetConfig
+
+    sam_dir = tmp_path / "tiny_sam"
+    SamModel(SlotNetConfig.from_preset("tiny", image_size=64).sam_config()).save_pretrained(sam_dir)
+    triplets = make_triplets(4, seed=22)
+    triplets[3]["obj"] = None  # one sample without objmask: not scored by the objmask baselines
+    folder = write_plain(tmp_path / "frames", triplets, "png")
+    out = tmp_path / "r.json"
+    code = slotnet_main(["evaluate", "--data", str(folder), "--sam", str(sam_dir), "--json", str(out),
+                         "--device", "cpu", "--batch-size", "3", "--quiet"])
+    assert code == 0
+    entry = json.loads(out.read_text())["datasets"][str(folder)]
+    assert list(entry["methods"]) == ["image-diff", "object-mask", "object-box"]
+    assert entry["methods"]["object-box"]["n"] == 3 and entry["methods"]["image-diff"]["n"] == 4
+    assert "object-box: scored on 3 of 4 samples (1 have no objmask)" in entry["notes"]
+    assert 0.0 <= entry["methods"]["object-box"]["iou"] <= 100.0

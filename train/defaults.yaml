@@ -1,0 +1,63 @@
+# train defaults. Every key here can be set from a YAML file (--config) or as a dotted override on
+# the command line (train.lr=3e-4). Keys not listed here are rejected. The resolved config is
+# written to <output_dir>/config.yaml.
+seed: 0
+output_dir: runs/slotnet          # checkpoint-{step}/, best/, final/, logs/ (tensorboard), config.yaml
+data:
+  train: null                     # datagen output folder (its manifest's train split), a glob, or a list of shards
+  val: null                       # same; a folder uses its manifest's val split; null = no validation
+  train_split: train              # which manifest split data.train uses when it is a datagen folder
+  val_split: val
+  num_workers: 2                  # DataLoader workers per process (0 = load in the training process)
+  prefetch_factor: 2              # batches prefetched per worker
+  shuffle_buffer: 256             # samples in each stream's shuffle buffer
+  shuffle_initial: 64             # samples buffered before the first one is yielded
+  reseed_steps: null              # restart every data stream from a seed derived from (seed, rank, stream, segment)
+                                  # every this many steps; null = checkpointing_steps (so resuming from a
+                                  # checkpoint needs no replay)
+  val_max_samples: null           # cap on validation samples per rank (null = the whole val split)
+  augment:
+    hflip: 0.5                    # probability of a horizontal flip (the same for start, end and mask)
+    vflip: 0.0
+    brightness: 0.2               # colour jitter, the same for start and end: factor in [1-b, 1+b]
+    contrast: 0.2
+    saturation: 0.2
+    hue_deg: 0.0                  # hue shift in [-h, h] degrees
+    scale: [1.0, 1.0]             # random zoom (crop of the canvas) as a fraction of the side; [1,1] = off
+    pair_noise: 0.0               # std (0-255 scale) of independent Gaussian noise on start and end
+                                  # (robustness to sensor noise; 0 = off)
+model:
+  preset: tiny                    # tiny | vit_b | vit_l | vit_h
+  image_size: null                # square input side; null = the preset's (random init only)
+  patch_size: null                # ViT patch side; null = the preset's (random init only)
+  init_from: null                 # null (random init) | SAM source (HF folder or segment-anything .pth) | Slot-Net folder
+  prompt: diff                    # diff (gray |start - end|) | end (the end image)
+  train_parts: [vision_encoder, mask_decoder]   # everything else (prompt encoder, IoU head, unused tokens) frozen
+  gradient_checkpointing: false
+loss:
+  dice_weight: 1.0
+  bce_weight: 1.0
+  resolution: low                 # low: at the low-res logit grid (4 x embedding grid, target area-downsampled)
+                                  # input: logits upscaled bilinearly to image_size, nearest-resized mask
+train:
+  max_steps: 1000                 # optimizer steps (iteration based)
+  batch_size: 8                   # per process, per micro-batch
+  gradient_accumulation_steps: 1
+  lr: 1.0e-4
+  weight_decay: 0.01
+  betas: [0.9, 0.999]
+  max_grad_norm: 1.0              # 0 or null = no clipping
+  lr_scheduler: cosine            # cosine | constant (both after linear warmup)
+  lr_warmup_steps: 50
+  min_lr_ratio: 0.0               # cosine floor as a fraction of train.lr
+  mixed_precision: auto           # auto (bf16 on GPU, no on CPU) | no | bf16 | fp16
+  cpu: false                      # force CPU even when a GPU is visible
+  threads: null                   # torch intra-op threads per process (null = torch's default)
+  checkpointing_steps: 500        # accelerator.save_state to checkpoint-{step} every N steps
+  checkpoints_total_limit: 3      # keep at most this many checkpoint-* folders (null = all)
+  resume: null                    # null | latest | path to a checkpoint-{step} folder
+  validation_steps: 500           # validate on data.val every K steps (and at the end)
+  log_steps: 10                   # scalars to tensorboard every this many steps
+  image_steps: 200                # a start | prompt | prediction | ground truth image every M steps (0 = never)
+  log_with: tensorboard           # tensorboard | none
+  record_keys: false              # append every consumed sample key to <output_dir>/keys/rank-{r}.txt (data audit)
