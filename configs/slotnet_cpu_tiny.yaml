@@ -32,6 +32,7 @@ train:
   lr_warmup_steps: 100
   mixed_precision: "no"
   cpu: true
+  threads: 1                      # 1 compute thread + 1 loader worker = the 2 cores (2 threads + a worker oversubscribe)
   checkpointing_steps: 500
   checkpoints_total_limit: 2
   validation_steps: 500

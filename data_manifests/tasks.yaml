@@ -72,7 +72,7 @@ tasks:
      params: {cavity: round, rows: [2, 3], cols: [2, 4], material: wood, object: cylinder, object_fill: [0.7, 0.88]}}
   - {name: egg in egg carton, pick: egg, placement: egg carton,
      paper_images: 205, paper_synthetic: 36758, family: grid_tray,
-     params: {cavity: round, rows: [2, 3], cols: [3, 6], material: cardboard, object: egg, object_fill: [0.7, 0.85]}}
+     params: {cavity: round, rows: [2, 3], cols: [3, 6], material: cardboard, object: egg, object_fill: [0.7, 0.85], lid: 0.6}}
   - {name: egg in egg steamer, pick: egg, placement: egg steamer,
      paper_images: 13, paper_synthetic: 649, eval_task: true, family: grid_tray,
      params: {cavity: round, rows: [1, 2], cols: [3, 4], material: metal, object: egg, object_fill: [0.7, 0.85]}}
@@ -156,7 +156,7 @@ tasks:
      params: {layout: grid, cells: [2, 4], material: plastic, object: pepper, object_fill: [0.6, 0.8]}}
   - {name: pill in pill organizer, pick: pill, placement: pill organizer,
      paper_images: 15, paper_synthetic: 462, family: grid_tray,
-     params: {cavity: square, rows: [1, 2], cols: [4, 7], material: clear_plastic, object: pill, object_fill: [0.4, 0.6]}}
+     params: {cavity: square, rows: [1, 2], cols: [4, 7], material: clear_plastic, object: pill, object_fill: [0.4, 0.6], flaps: 0.8}}
   - {name: plant in vase, pick: plant, placement: vase,
      paper_images: 12, paper_synthetic: 387, family: holder,
      params: {kind: vase, openings: [1, 3], material: ceramic, object: plant}}

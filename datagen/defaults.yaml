@@ -31,6 +31,7 @@ removal:
   dtype: auto             # auto | fp32 | bf16 | fp16
   device: auto            # auto | cpu | cuda | cuda:N
   batch_size: 1           # units per pipeline call
+  max_side: 1024          # sdxl: crops with a longer side are inpainted downscaled to this (0: never); pixels outside the hole stay exact
 prompts:
   backend: auto           # auto | template | llama
   model: null             # causal LM folder or hub id (a Llama chat model)
@@ -56,6 +57,7 @@ outpaint:
   controlnet_depth: null    # diffusers/controlnet-zoe-depth-sdxl-1.0
   depth_model: null         # Intel/zoedepth-nyu-kitti (transformers ZoeDepthForDepthEstimation)
   refine_model: null        # SDXL inpainting for pass 2 (often the same as removal.model)
+  vae: null                 # optional VAE for both passes (madebyollin/sdxl-vae-fp16-fix for fp16)
   steps: 30
   guidance: 6.5
   inpaint_scale: 0.5      # controlnet conditioning scale of the inpaint ControlNet

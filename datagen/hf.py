@@ -31,10 +31,10 @@ def resolve_local(ref: str | None) -> tuple[str | None, str]:
     """Resolve a model reference WITHOUT network access.
 
     Returns ``(local_path, how)``: ``local_path`` is a folder or file, or ``None`` with ``how``
-    saying why (``"not set"``, ``"... is not a folder, file or cached hub id"``).
+    saying why (``"is not set"``, ``"... is not in the local Hugging Face cache"``).
     """
     if ref is None or str(ref).strip() == "":
-        return None, "not set"
+        return None, "is not set"
     ref = str(ref)
     path = Path(ref).expanduser()
     if path.exists():
@@ -64,7 +64,7 @@ def check_paths(cfg_keys: dict[str, str | None]) -> tuple[bool, str]:
     for key, ref in cfg_keys.items():
         path, how = resolve_local(ref)
         if path is None:
-            return False, f"{key} {how}" if how == "not set" else f"{key}: {how}"
+            return False, f"{key} {how}" if how == "is not set" else f"{key}: {how}"
         found.append(f"{key}={ref}")
     return True, "models resolve locally (" + ", ".join(found) + ")"
 
@@ -118,6 +118,32 @@ def dtype_kwargs(dtype: Any) -> dict[str, Any]:
     except ImportError:
         return {"torch_dtype": dtype}
     return {"dtype": dtype}
+
+
+def from_pretrained(cls: Any, path: str, **kwargs: Any) -> Any:
+    """``cls.from_pretrained(path, local_files_only=True)``, retrying with ``variant="fp16"``.
+
+    Some public repos (e.g. destitech/controlnet-inpaint-dreamer-sdxl) ship only ``*.fp16.safetensors``;
+    a folder downloaded with ``--include "*.fp16.*"`` looks the same.
+    """
+    try:
+        return cls.from_pretrained(path, local_files_only=True, **kwargs)
+    except (OSError, ValueError) as first:
+        if "variant" in kwargs:
+            raise
+        try:
+            return cls.from_pretrained(path, local_files_only=True, variant="fp16", **kwargs)
+        except (OSError, ValueError):
+            raise first from None
+
+
+def check_finite(images: np.ndarray, where: str) -> None:
+    """A diffusers float output with NaNs is a SampleError with the usual fix (fp16 SDXL VAE)."""
+    if not np.isfinite(images).all():
+        from slotnet.errors import SampleError
+
+        raise SampleError(f"{where}: the pipeline returned NaNs (the SDXL VAE overflows in fp16: set the *.vae key to "
+                          "madebyollin/sdxl-vae-fp16-fix, or dtype=bf16/fp32)")
 
 
 def cpu_generator(seed: int):  # noqa: ANN201 - torch.Generator

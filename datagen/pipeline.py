@@ -260,6 +260,7 @@ class SlotWork:
     start_alpha: np.ndarray  # (h, w) float32: foreground alpha of the START crop
     change: np.ndarray  # (h, w) bool: where start and end crops (or alphas) differ, dilated
     removal_info: dict[str, Any]
+    mask_stack: np.ndarray  # (h, w, 3) uint8: slot, object, change (warped together, once per augmentation)
 
 
 def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation) -> SlotWork:
@@ -276,7 +277,8 @@ def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation
     start_alpha = alpha if start_alpha is None else np.asarray(start_alpha, dtype=np.float32)
     differs = np.any(start != image.end_image, axis=2) | (start_alpha != alpha)
     change = dilate(differs, CHANGE_DILATE_PX)
-    return SlotWork(slot, start, start_alpha, change, dict(result.info))
+    mask_stack = cv.stack_masks([slot.slot_mask, slot.object_mask, change])
+    return SlotWork(slot, start, start_alpha, change, dict(result.info), mask_stack)
 
 
 def make_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -> dict[str, Any]:
@@ -295,28 +297,38 @@ def make_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug:
     x0, y0, x1, y1 = roi
     end_roi = cv.warp_image(image.end_image, matrix, roi)
     alpha_roi = cv.warp_alpha(image.foreground_alpha, matrix, roi)
-    slot_roi, object_roi, change_roi = cv.warp_masks([work.slot.slot_mask, work.slot.object_mask, work.change], matrix, roi)
+    slot_roi, object_roi, change_roi = cv.warp_mask_stack(work.mask_stack, 3, matrix, roi)
     if not slot_roi.any():
         raise SampleError(f"source {sid} slot {slot_id} aug {aug}: slot mask is empty after the canvas transform")
 
-    canvas_end = np.zeros((size, size, 3), dtype=np.uint8)
-    cv.paste_roi(canvas_end, end_roi, roi)
     canvas_alpha = np.zeros((size, size), dtype=np.float32)
     cv.paste_roi(canvas_alpha, alpha_roi, roi)
-    background, outpaint_info = stages.outpaint.outpaint(canvas_end, canvas_alpha, prompt, unit_seed(seed, "outpaint"))
+    outpaint_seed = unit_seed(seed, "outpaint")
+    background_only = getattr(stages.outpaint, "background", None)
+    if callable(background_only):
+        # a backend that can give the background alone: composite end AND start on it ourselves
+        # (a start crop whose pick object stuck out past the placement must not show it)
+        background, params = background_only(size, canvas_alpha, prompt, outpaint_seed)
+        outpaint_info = {"backend": stages.names["outpaint"], "model": None, "params": params}
+    else:
+        canvas_end = np.zeros((size, size, 3), dtype=np.uint8)
+        cv.paste_roi(canvas_end, end_roi, roi)
+        background, outpaint_info = stages.outpaint.outpaint(canvas_end, canvas_alpha, prompt, outpaint_seed)
     if background.shape != (size, size, 3) or background.dtype != np.uint8:
         raise SampleError(f"outpaint {stages.names['outpaint']}: returned {background.shape} {background.dtype}, expected ({size}, {size}, 3) uint8")
 
     # The pipeline composites BOTH crops on the same background: start == end wherever the crops agree.
-    end = background.copy()
-    end[y0:y1, x0:x1] = cv.blend(end_roi, background[y0:y1, x0:x1], alpha_roi)
-    start = end.copy()
     changed = cv.sub_roi(roi, change_roi)
     if changed is not None:
         sx0, sy0, sx1, sy1 = changed
+        start_background = background[sy0:sy1, sx0:sx1].copy()  # before `end` is drawn into the buffer
+    end = np.ascontiguousarray(background) if background.flags.writeable else background.copy()
+    end[y0:y1, x0:x1] = cv.blend(end_roi, end[y0:y1, x0:x1], alpha_roi)
+    start = end.copy()
+    if changed is not None:
         start_patch = cv.warp_image(work.start_crop, matrix, changed)
         start_alpha_patch = cv.warp_alpha(work.start_alpha, matrix, changed)
-        blended = cv.blend(start_patch, background[sy0:sy1, sx0:sx1], start_alpha_patch)
+        blended = cv.blend(start_patch, start_background, start_alpha_patch)
         inside = change_roi[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
         region = start[sy0:sy1, sx0:sx1]
         region[inside] = blended[inside]

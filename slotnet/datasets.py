@@ -215,7 +215,8 @@ def plain_folder_keys(folder: str | Path) -> dict[str, dict[str, str]]:
             if parts is None or parts[1] not in KNOWN_FIELDS:
                 continue
             keys.setdefault(parts[0], {})[parts[1]] = entry.name
-    return dict(sorted(keys.items()))
+    # A lone KEY.json (e.g. results written next to the frames) is not a sample.
+    return {key: names for key, names in sorted(keys.items()) if set(names) != {"json"}}
 
 
 def _iter_plain(folder: str, report: SkipReport) -> Iterator[RawSample]:

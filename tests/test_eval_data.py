@@ -231,6 +231,7 @@ def test_bad_samples_are_skipped_counted_and_named(tmp_path: Path, capsys: pytes
     (folder / "case_001.start.png").write_bytes(b"\xff\xd8 not an image")  # corrupt image
     cv2.imwrite(str(folder / "case_002.mask.png"), np.zeros((5, 5), np.uint8))  # mis-sized mask
     (folder / "case_003.mask.png").unlink()  # missing field
+    (folder / "results.json").write_text("{}")  # a lone json is not a sample: not reported
     out = tmp_path / "r.json"
     assert run_cli("--data", str(folder), "--json", str(out)) == 0
     entry = json.loads(out.read_text())["datasets"][str(folder)]
@@ -354,3 +355,24 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path, monkeypatch: pytest.Mo
     assert run_cli(*full) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and message in err and "\n" not in err
+
+
+def test_iter_triplets_gives_rgb_triplets_of_plain_png_files(tmp_path: Path) -> None:
+    from slotnet.datasets import iter_triplets
+
+    triplets = make_triplets(3, seed=15)
+    folder = write_plain(tmp_path / "frames", triplets, "png")
+    decoded = list(iter_triplets(str(folder)))
+    assert [t.key for t in decoded] == [t["key"] for t in triplets]
+    for got, want in zip(decoded, triplets):
+        assert np.array_equal(got.start, want["start"]) and np.array_equal(got.end, want["end"])  # PNG: lossless RGB
+        assert np.array_equal(got.slot_mask, want["slot"]) and got.task == want["meta"]["task"]
+
+
+def test_evaluate_api_rejects_a_dataset_given_twice(tmp_path: Path) -> None:
+    from slotnet.errors import UserError
+    from slotnet.evaluate import evaluate
+
+    folder = write_plain(tmp_path / "frames", make_triplets(1, seed=16))
+    with pytest.raises(UserError, match="given twice"):
+        evaluate([str(folder), str(folder)])

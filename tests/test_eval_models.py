@@ -114,3 +114,33 @@ def test_object_box_row_with_tiny_sam(tmp_path: Path) -> None:
     assert entry["methods"]["object-box"]["n"] == 3 and entry["methods"]["image-diff"]["n"] == 4
     assert "object-box: scored on 3 of 4 samples (1 have no objmask)" in entry["notes"]
     assert 0.0 <= entry["methods"]["object-box"]["iou"] <= 100.0
+
+
+def test_object_box_matches_transformers_sam_processor(tmp_path: Path) -> None:
+    """Our torchvision-free SAM pre/post-processing vs transformers' own (PIL) SAM image processor."""
+    import torch
+    from transformers import SamModel
+    from transformers.models.sam.image_processing_pil_sam import SamImageProcessorPil
+
+    from slotnet.baselines import ObjectBoxBaseline
+    from slotnet.datasets import EvalSample
+    from slotnet.model import SlotNetConfig
+
+    SamModel(SlotNetConfig.from_preset("tiny", image_size=64).sam_config()).save_pretrained(tmp_path / "sam")
+    baseline = ObjectBoxBaseline(tmp_path / "sam")
+    processor = SamImageProcessorPil(size={"longest_edge": 64}, pad_size={"height": 64, "width": 64})
+    rng = np.random.default_rng(23)
+    for height, width in ((50, 90), (120, 80)):
+        image = np.clip(rng.normal(120, 40, (height, width, 3)), 0, 255).astype(np.uint8)
+        objmask = np.zeros((height, width), dtype=bool)
+        objmask[height // 4:height // 2, width // 3:width // 2 + 5] = True
+        x0, y0, x1, y1 = mask_box(objmask)
+        inputs = processor(images=[image], return_tensors="pt")
+        (rh, rw), (oh, ow) = inputs["reshaped_input_sizes"][0].tolist(), inputs["original_sizes"][0].tolist()
+        boxes = torch.tensor([[[x0 * rw / ow, y0 * rh / oh, x1 * rw / ow, y1 * rh / oh]]])
+        with torch.inference_mode():
+            low_res = baseline.model(pixel_values=inputs["pixel_values"], input_boxes=boxes, multimask_output=False).pred_masks
+        reference = processor.post_process_masks(low_res, inputs["original_sizes"], inputs["reshaped_input_sizes"])[0][0, 0].numpy()
+        (ours,) = baseline.predict([EvalSample("k", "mem", objmask, objmask, {}, start=image)])
+        assert ours.shape == (height, width) and 0.05 < reference.mean() < 0.95  # a non-trivial mask
+        assert (ours & reference).sum() / (ours | reference).sum() > 0.98  # resize rounding only

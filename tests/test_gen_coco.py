@@ -12,7 +12,9 @@ from datagen.sources.coco import CocoSource, decode_segmentation, encode_rle
 from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import encode_png, read_image
+from tiny_models import torch_one_thread  # noqa: F401 - fixture
 
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 TASK = "mug on coaster"
 H, W = 40, 48

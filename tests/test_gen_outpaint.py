@@ -59,7 +59,7 @@ def test_sdxl_outpaint_end_to_end(tiny_models: dict[str, Path]) -> None:
 def test_available_names_the_first_missing_key(tiny_models: dict[str, Path]) -> None:
     overrides = [o for o in outpaint_overrides(tiny_models) if not o.startswith("outpaint.depth_model")]
     ok, reason = SDXLOutpaint.available(load_config(DEFAULTS, None, overrides), {})
-    assert not ok and reason == "outpaint.depth_model not set"
+    assert not ok and reason == "outpaint.depth_model is not set"
 
 
 def test_helpers_hand_cases() -> None:
@@ -76,3 +76,23 @@ def test_helpers_hand_cases() -> None:
     assert mask[0, 0] == 1.0 and mask[8, 8] == 0.0
     text, text_2 = outpaint_prompt(SCENE)
     assert text == "a kitchen, photo" and text_2 == "photo, a mug"
+
+
+def test_fp16_variant_only_folders_load(tmp_path: Path, tiny_models: dict[str, Path]) -> None:
+    """Repos such as destitech/controlnet-inpaint-dreamer-sdxl ship only *.fp16.safetensors."""
+    import torch
+    from diffusers import ControlNetModel
+
+    from datagen import hf
+
+    source = ControlNetModel.from_pretrained(tiny_models["cn_inpaint"])
+    source.save_pretrained(tmp_path / "cn", variant="fp16")
+    assert sorted(p.name for p in (tmp_path / "cn").iterdir()) == ["config.json", "diffusion_pytorch_model.fp16.safetensors"]
+    loaded = hf.from_pretrained(ControlNetModel, str(tmp_path / "cn"))
+    first = next(iter(source.state_dict()))
+    assert torch.equal(loaded.state_dict()[first], source.state_dict()[first])
+    with pytest.raises(OSError):
+        hf.from_pretrained(ControlNetModel, str(tmp_path))  # neither plain nor fp16 weights: the first error
+    cfg = load_config(DEFAULTS, None, [*outpaint_overrides(tiny_models), f"outpaint.vae={tmp_path / 'no_vae'}"])
+    ok, reason = SDXLOutpaint.available(cfg, {})
+    assert not ok and reason.startswith("outpaint.vae")

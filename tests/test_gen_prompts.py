@@ -74,7 +74,7 @@ def test_controlled_model_success_and_retry(forced_llama: Path) -> None:
 
 
 def test_available_and_messages(tiny_models: dict[str, Path]) -> None:
-    assert LlamaPrompts.available(make_cfg(), {}) == (False, "prompts.model not set")
+    assert LlamaPrompts.available(make_cfg(), {}) == (False, "prompts.model is not set")
     assert LlamaPrompts.available(make_cfg(f"prompts.model={tiny_models['llama']}"), {})[0]
     messages = chat_messages("egg in egg carton")
     assert [m["role"] for m in messages] == ["system", "user", "assistant", "user"]

@@ -81,7 +81,7 @@ def test_sdxl_second_round_runs_when_object_is_still_there(tiny_models: dict[str
     # threshold below any similarity: the check always says "object still there" -> lama second round
     cfg = make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=2",
                    "removal.residual_threshold=-2.0", "removal.fallback=lama", "removal.prefill=none",
-                   f"removal.lama_model={lama_file}")
+                   f"removal.lama_model={lama_file}", f"removal.vae={tiny_models['inpaint'] / 'vae'}")
     assert SDXLRemoval.available(cfg, {})[0]
     image, slot = make_image(56, 72)
     result = SDXLRemoval(cfg).remove(image, slot, SCENE, seed=3)
@@ -89,6 +89,7 @@ def test_sdxl_second_round_runs_when_object_is_still_there(tiny_models: dict[str
     known = image.end_image[~hole].astype(np.float64) / 255.0
     expected = np.round(known.mean(axis=0) * 255.0)
     assert result.info["fallback"] == "lama" and result.info["lama_model"] == str(lama_file.resolve())
+    assert result.info["vae"] == str(tiny_models["inpaint"] / "vae")  # the optional separate VAE folder loaded
     assert np.abs(result.start_image[hole].astype(float) - expected).max() <= 1.0
     np.testing.assert_array_equal(result.start_image[~hole], image.end_image[~hole])
 
@@ -109,7 +110,7 @@ def test_lama_backend_pads_to_8_and_pastes_back(lama_file: Path) -> None:
 
 def test_available_only_when_paths_resolve_locally(tmp_path: Path, tiny_models: dict[str, Path]) -> None:
     ok, reason = SDXLRemoval.available(make_cfg(), {})
-    assert not ok and reason == "removal.model not set"
+    assert not ok and reason == "removal.model is not set"
     ok, reason = SDXLRemoval.available(make_cfg("removal.model=nobody/not-a-cached-model-xyz"), {})
     assert not ok and "not in the local Hugging Face cache" in reason
     ok, reason = SDXLRemoval.available(make_cfg(f"removal.model={tmp_path / 'missing'}"), {})
@@ -153,3 +154,14 @@ def test_hf_device_dtype_and_generator(monkeypatch: pytest.MonkeyPatch) -> None:
     g1, g2 = hf.cpu_generator(5), hf.cpu_generator(5)
     assert torch.equal(torch.randn(4, generator=g1), torch.randn(4, generator=g2))
     assert hf.multiple_of(58) == 56 and hf.multiple_of(61) == 64 and hf.multiple_of(3) == 8
+
+
+def test_large_crops_are_inpainted_downscaled(tiny_models: dict[str, Path]) -> None:
+    cfg = make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=2", "removal.max_side=32")
+    backend = SDXLRemoval(cfg)
+    image, slot = make_image(58, 70)
+    assert backend._prepare(image, slot)[2] == (24, 32)  # 58x70 * 32/70 -> 26.5x32 -> multiples of 8
+    result = backend.remove(image, slot, SCENE, seed=1)
+    hole = dilate(slot.object_mask, 2)
+    assert result.start_image.shape == (58, 70, 3)
+    np.testing.assert_array_equal(result.start_image[~hole], image.end_image[~hole])

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from slotnet.errors import SampleError
 from slotnet.triplets import resolve_shards
 from train.data import (
     Augmentation,
@@ -145,3 +146,25 @@ def test_lr_schedule() -> None:
     assert math.isclose(lr_lambda(7, 4, 10, "cosine", 0.0), 0.5)
     assert math.isclose(lr_lambda(10, 4, 10, "cosine", 0.1), 0.1)
     assert lr_lambda(9, 4, 10, "constant", 0.0) == 1.0
+
+
+def test_reduced_jpeg_decode_matches_the_full_decode_and_still_catches_bad_jpegs(tmp_path: Path) -> None:
+    import webdataset as wds
+
+    from slotnet.triplets import decode_triplet
+    from train.data import jpeg_reduction, png_size
+
+    assert [jpeg_reduction(s, 128) for s in (128, 255, 256, 1024, 4096)] == [1, 1, 2, 8, 8]
+    folder = write_toy_dataset(tmp_path / "big", splits=("train",), per_shard=2, size=256)
+    raws = list(wds.WebDataset(resolve_shards(folder, "train"), shardshuffle=False))
+    assert png_size(raws[0]["mask.png"]) == (256, 256)
+    fast = decode_for_training(raws[0], 64, None, None)  # 256 px JPEGs decoded at 1/4 scale = 64 px
+    reference = decode_triplet(raws[0])
+    full_start = cv2.resize(reference.start, (64, 64), interpolation=cv2.INTER_AREA)
+    full_mask = cv2.resize(reference.slot_mask.astype(np.uint8), (64, 64), interpolation=cv2.INTER_NEAREST)
+    assert np.abs(fast["start"].astype(int) - full_start.astype(int)).mean() < 3.0
+    assert (fast["mask"] == full_mask.astype(bool)).all()
+    broken = dict(raws[1])
+    broken["end.jpg"] = broken["end.jpg"][:10]
+    with pytest.raises(SampleError, match="s0_001 field end.jpg"):
+        decode_for_training(broken, 64, None, None)

@@ -28,6 +28,7 @@ masks with nearest neighbour), so square datagen canvases are a plain resize.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import random
 import signal
@@ -41,6 +42,7 @@ import torch
 import webdataset as wds
 
 from slotnet.errors import SampleError, UserError
+from slotnet.imageio import decode_mask
 from slotnet.triplets import decode_triplet
 
 log = logging.getLogger("train")
@@ -174,27 +176,96 @@ def _add_noise(image: np.ndarray, std: float, rng: np.random.Generator) -> np.nd
     return np.clip(image.astype(np.float32) + noise + 0.5, 0, 255).astype(np.uint8)
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_REDUCED_COLOR = {1: cv2.IMREAD_COLOR, 2: cv2.IMREAD_REDUCED_COLOR_2, 4: cv2.IMREAD_REDUCED_COLOR_4,
+                  8: cv2.IMREAD_REDUCED_COLOR_8}
+
+
+def png_size(data: bytes) -> tuple[int, int] | None:
+    """(h, w) from a PNG's IHDR chunk without decoding (None if ``data`` is not a PNG)."""
+    if len(data) < 24 or data[:8] != _PNG_SIGNATURE or data[12:16] != b"IHDR":
+        return None
+    return int.from_bytes(data[20:24], "big"), int.from_bytes(data[16:20], "big")
+
+
+def jpeg_reduction(side: int, image_size: int) -> int:
+    """Largest factor in {1, 2, 4, 8} with ``side / factor >= image_size``: libjpeg decodes directly
+    at 1/factor scale (DCT-domain downscaling), several times faster than a full decode + resize."""
+    factor = 1
+    while factor < 8 and side // (factor * 2) >= image_size:
+        factor *= 2
+    return factor
+
+
+def _decode_reduced(sample: dict[str, Any], image_size: int) -> tuple[str, np.ndarray, np.ndarray, np.ndarray, str | None] | None:
+    """Fast path: start/end JPEGs decoded at a reduced scale, mask decoded in full then checked.
+
+    Returns (key, start, end, slot_mask, task) or None when the fast path does not apply (not JPEG,
+    no PNG mask, image not at least twice ``image_size``). Raises :class:`SampleError` like
+    :func:`decode_triplet`.
+    """
+    start_bytes, end_bytes, mask_bytes = sample.get("start.jpg"), sample.get("end.jpg"), sample.get("mask.png")
+    if start_bytes is None or end_bytes is None or mask_bytes is None:
+        return None
+    full = png_size(mask_bytes)
+    if full is None:
+        return None
+    factor = jpeg_reduction(max(full), image_size)
+    if factor == 1:
+        return None
+    key = str(sample.get("__key__", "?"))
+    label = f"{sample.get('__url__', '')}:{key}"
+    images = []
+    for name, data in (("start.jpg", start_bytes), ("end.jpg", end_bytes)):
+        buf = np.frombuffer(data, dtype=np.uint8)
+        image = cv2.imdecode(buf, _REDUCED_COLOR[factor]) if buf.size else None
+        if image is None:
+            raise SampleError(f"sample {label} field {name}: not a decodable image ({len(data)} bytes)")
+        images.append(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
+    expected = (-(-full[0] // factor), -(-full[1] // factor))
+    for name, image in zip(("start.jpg", "end.jpg"), images):
+        if image.shape[:2] != expected:
+            raise SampleError(f"sample {label} field {name}: image does not match the {full[1]}x{full[0]} mask")
+    mask = decode_mask(mask_bytes, f"sample {label} field mask.png")
+    task = None
+    if sample.get("json") is not None:
+        try:
+            task = json.loads(sample["json"]).get("task")
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            raise SampleError(f"sample {label} field json: not valid JSON") from None
+    return key, images[0], images[1], mask, task
+
+
 def decode_for_training(
     raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None
 ) -> dict[str, Any]:
     """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
 
-    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w). Raises :class:`SampleError` on a bad sample.
-    The mask is decoded with cv2 ourselves (webdataset's ``rgb8`` would make it 3-channel).
+    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w).
+    Raises :class:`SampleError` on a bad sample. The mask is decoded with cv2 ourselves (webdataset's
+    ``rgb8`` would make it 3-channel); the object mask is not needed for training and not decoded.
+    Images much larger than ``image_size`` are JPEG-decoded at 1/2, 1/4 or 1/8 scale first.
     """
-    triplet = decode_triplet(raw)
-    start, end, mask = triplet.start, triplet.end, triplet.slot_mask
+    zooming = augmentation is not None and rng is not None and augmentation.zooms
+    fast = None if zooming else _decode_reduced(raw, image_size)
+    if fast is not None:
+        key, start, end, mask, task = fast
+    else:
+        slim = {k: v for k, v in raw.items() if k != "objmask.png"}
+        triplet = decode_triplet(slim)
+        key, start, end, mask, task = triplet.key, triplet.start, triplet.end, triplet.slot_mask, triplet.task
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.crop(start, end, mask, rng)
     start, valid_hw = letterbox(start, image_size, cv2.INTER_AREA)
     end, _ = letterbox(end, image_size, cv2.INTER_AREA)
+    # (After a reduced decode the mask is still full size: nearest-resized straight to S.)
     mask_u8, _ = letterbox(mask.astype(np.uint8), image_size, cv2.INTER_NEAREST)
     mask = mask_u8.astype(bool)
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.photometric(start, end, mask, rng)
         if valid_hw != (image_size, image_size):
             valid_hw = (image_size, image_size)  # a flipped letterbox has its padding elsewhere: treat all as valid
-    return {"key": triplet.key, "task": triplet.task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw}
+    return {"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw}
 
 
 def collate(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -407,9 +478,11 @@ class TripletStream(torch.utils.data.IterableDataset):
         yield from self.stream_batches(stream, range(self.start_batch + worker, self.end_batch, self.num_streams))
 
 
-def _worker_ignores_sigint(_worker_id: int) -> None:
+def _init_worker(_worker_id: int) -> None:
     # Ctrl-C reaches the whole process group; the training process handles it, workers must not die first.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # One decode thread per worker: cv2's own thread pool would fight the training process for cores.
+    cv2.setNumThreads(1)
 
 
 def make_train_loader(
@@ -448,7 +521,7 @@ def make_train_loader(
     kwargs: dict[str, Any] = {}
     if workers > 0:
         kwargs.update(prefetch_factor=int(data["prefetch_factor"]), persistent_workers=False,
-                      worker_init_fn=_worker_ignores_sigint)
+                      worker_init_fn=_init_worker)
     return torch.utils.data.DataLoader(dataset, batch_size=None, num_workers=workers, **kwargs)
 
 

@@ -19,6 +19,7 @@ samples on every process. What happens, in order:
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -30,7 +31,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 import torch
@@ -412,7 +413,7 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
     if tcfg.record_keys:
         (output_dir / "keys").mkdir(parents=True, exist_ok=True)
         keys_file = open(output_dir / "keys" / f"rank-{rank}.txt", "a", buffering=1)
-    with StopFlag() as stop:
+    with StopFlag() as stop, _closing(keys_file):
         while state.step < max_steps:
             model.train()
             sums = {"loss": 0.0, "dice": 0.0, "bce": 0.0}
@@ -497,14 +498,21 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
             accelerator.wait_for_everyone()
         log.info("done at step %d: %s, %s (best step %d, val IoU %.2f)", state.step, output_dir / "final",
                  output_dir / "best", state.best_step, state.best_iou)
-    if keys_file is not None:
-        keys_file.close()
     total_bad = int(sum(d.get("bad_samples", 0) for d in _gather_objects(accelerator, data_state.state_dict())))
     if total_bad:
         log.warning("%d bad samples were skipped", total_bad)
     accelerator.end_training()
     return TrainResult(step=state.step, output_dir=output_dir, interrupted=interrupted, resumed_from=resumed_from,
                        val=last_val, bad_samples=total_bad)
+
+
+@contextlib.contextmanager
+def _closing(handle: Any) -> Iterator[None]:
+    try:
+        yield
+    finally:
+        if handle is not None:
+            handle.close()
 
 
 def _prompt_u8(start: torch.Tensor, end: torch.Tensor, prompt: str) -> torch.Tensor:

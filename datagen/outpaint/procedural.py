@@ -12,6 +12,7 @@ different alpha (a pick object that stuck out past the placement object) must be
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 from typing import Any, ClassVar
 
@@ -45,6 +46,66 @@ def _find(text: str, table: tuple[tuple[str, str], ...]) -> list[str]:
     """Matches of the word table in order of appearance in ``text`` (deduplicated)."""
     hits = sorted((text.find(word), value) for word, value in table if word in text)
     return list(dict.fromkeys(value for _, value in hits))
+
+
+PATTERN_VARIANTS = 6  # cached grey patterns per surface (x 4 flips x colours per call)
+
+
+@functools.lru_cache(maxsize=8)
+def _centred_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) coordinates in [-0.5, 0.5) of an n x n grid (cached; read-only)."""
+    yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n - 0.5
+    xx.setflags(write=False)
+    yy.setflags(write=False)
+    return xx, yy
+
+
+@functools.lru_cache(maxsize=64)
+def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
+    """A grey (n, n) float32 pattern around 1.0 for ``surface`` (checkered: (n, n, 2) bands + weave).
+
+    Generated once per process from a fixed seed per (surface, variant), so the background of a
+    given prompt and seed is the same in every process; cached because it is the costly part.
+    """
+    rng = np.random.default_rng(_text_seed(f"{surface}/{n}/{variant}"))
+    shape = (n, n)
+    yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n
+    if surface == "wood":
+        a = np.deg2rad(rng.uniform(-25, 25))
+        period = rng.uniform(0.02, 0.05)
+        plank = rng.uniform(0.14, 0.25)
+        across = -np.sin(a) * xx + np.cos(a) * yy
+        along = np.cos(a) * xx + np.sin(a) * yy
+        # each plank has its own grain phase; the grain wavers gently along the plank
+        plank_index = np.floor(across / plank)
+        phase = (np.sin(plank_index * 12.9898) * 43758.5453) % 1.0
+        warp = value_noise(rng, shape, n / 3, 2) * period * 0.6 + np.sin(along * rng.uniform(4, 9) + phase * 6.28) * period * 0.3
+        t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / period) + phase * 6.28)
+        streaks = cv2.blur(rng.standard_normal(shape).astype(np.float32), (15, 1))
+        seams = (np.abs(((across / plank) % 1.0) - 0.5) > 0.493).astype(np.float32)
+        tone = 1.0 + 0.08 * (phase - 0.5)
+        out = (0.8 + 0.2 * (1 - t ** 3) + 0.035 * streaks) * tone * (1 - 0.35 * seams)
+    elif surface == "marble":
+        field = value_noise(rng, shape, n / 3, 4)
+        veins = np.exp(-((field % 0.5 - 0.25) / 0.012) ** 2)  # thin veins along the field's level sets
+        fade = np.clip(value_noise(rng, shape, n / 4, 2) * 1.5 + 0.3, 0, 1)  # veins fade in and out
+        cloud = value_noise(rng, shape, n / 6, 3)
+        out = 0.96 + 0.04 * cloud - 0.3 * veins * fade
+    elif surface == "stone":
+        out = 1.0 + 0.12 * value_noise(rng, shape, n / 20, 3) + 0.06 * value_noise(rng, shape, 1.5, 1)
+    elif surface in ("cloth", "checkered"):
+        weave = 1.0 + np.sin(xx * n * 2.2) * np.sin(yy * n * 2.2) * 0.04 + 0.04 * value_noise(rng, shape, n / 10, 2)
+        if surface == "checkered":
+            period = rng.uniform(0.04, 0.08)
+            bands = (np.floor(xx / period) % 2 + np.floor(yy / period) % 2) * 0.5
+            out = np.stack([bands, weave], axis=-1)
+        else:
+            out = weave
+    else:
+        out = 1.0 + 0.03 * value_noise(rng, shape, n / 8, 2)
+    out = np.ascontiguousarray(out, dtype=np.float32)
+    out.setflags(write=False)
+    return out
 
 
 class ProceduralOutpaint:
@@ -87,8 +148,8 @@ class ProceduralOutpaint:
             "surface": surface,
             "base_color": [round(c, 4) for c in self._surface_color(surface, rng)],
             "accent_color": [round(c, 4) for c in hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.7), rng.uniform(0.5, 0.9))],
-            "grain_deg": round(float(rng.uniform(-25, 25)), 3),
-            "grain_period": round(float(rng.uniform(0.015, 0.04)), 4),
+            "pattern_variant": int(rng.integers(0, PATTERN_VARIANTS)),
+            "flip": [bool(rng.random() < 0.5), bool(rng.random() < 0.5)],
             "tint": list(tint),
             "brightness": brightness,
             "light_dir_rad": round(light_dir, 4),
@@ -97,7 +158,6 @@ class ProceduralOutpaint:
             "wall": bool(wall),
             "wall_frac": round(float(rng.uniform(0.12, 0.3)), 4),
             "wall_color": [round(c, 4) for c in hsv(rng.uniform(0.05, 0.15), rng.uniform(0.0, 0.2), rng.uniform(0.75, 0.95))],
-            "texture_seed": int(rng.integers(0, 2**31 - 1)),
             "distractors": self._place(names, size, canvas_alpha, rng),
         }
         return params
@@ -143,8 +203,7 @@ class ProceduralOutpaint:
         """The background alone, (size, size, 3) uint8, and its parameters."""
         params = self.scene_params(size, canvas_alpha, prompt, seed)
         work = max(64, size // WORK_DIVISOR)
-        rng = np.random.default_rng(params["texture_seed"])
-        img = self._surface(params, work, rng)
+        img = self._surface(params, work)
         self._lighting(img, params, work)
         for d in params["distractors"]:
             self._distractor(img, d, work, params)
@@ -154,16 +213,17 @@ class ProceduralOutpaint:
     def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
         """Full END image (S, S, 3) uint8: the background under ``canvas_end`` by ``canvas_alpha``."""
         size = canvas_end.shape[0]
-        bg, params = self.background(size, canvas_alpha, prompt, seed)
+        out_bg, params = self.background(size, canvas_alpha, prompt, seed)
+        bg = out_bg
         alpha = canvas_alpha.astype(np.float32, copy=False)
-        out = bg.copy()
-        x, y, w, h = cv2.boundingRect((alpha > 0).astype(np.uint8))
+        out = bg  # a fresh array: composite in place
+        x, y, w, h = cv2.boundingRect(cv2.compare(alpha, 0.0, cv2.CMP_GT))
         if w and h:  # blend only where the foreground is
             a = alpha[y:y + h, x:x + w]
             fg = canvas_end[y:y + h, x:x + w]
-            patch = cv2.blendLinear(fg, bg[y:y + h, x:x + w], a, 1.0 - a)
+            patch = cv2.blendLinear(fg, out[y:y + h, x:x + w], a, 1.0 - a)
             # where the foreground is opaque, keep its pixels bit for bit
-            cv2.copyTo(fg, (a >= 1.0).astype(np.uint8), patch)
+            cv2.copyTo(fg, cv2.compare(a, 1.0, cv2.CMP_GE), patch)
             out[y:y + h, x:x + w] = patch
         info = {"backend": self.name, "model": None, "surface": params["surface"], "wall": params["wall"],
                 "distractors": [d["kind"] for d in params["distractors"]], "params": params}
@@ -171,54 +231,38 @@ class ProceduralOutpaint:
 
     # ------------------------------------------------------------------------------------------
     @staticmethod
-    def _surface(p: dict[str, Any], n: int, rng: np.random.Generator) -> np.ndarray:
+    def _surface(p: dict[str, Any], n: int) -> np.ndarray:
+        """(n, n, 3) float32 surface: a cached grey pattern, flipped and coloured per call."""
+        pattern = _pattern(p["surface"], n, p["pattern_variant"])
+        flip_y, flip_x = p["flip"]
+        pattern = pattern[::-1 if flip_y else 1, ::-1 if flip_x else 1]
         base = np.asarray(p["base_color"], np.float32)
-        shape = (n, n)
-        surface = p["surface"]
-        yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n
-        if surface == "wood":
-            a = np.deg2rad(p["grain_deg"])
-            across = -np.sin(a) * xx + np.cos(a) * yy
-            warp = value_noise(rng, shape, n / 6, 2) * 0.02
-            t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / p["grain_period"]))
-            fine = value_noise(rng, shape, 2.0, 1) * 0.05
-            shade = 0.78 + 0.22 * (1 - t ** 2) + fine
-            # plank seams
-            seams = (np.abs(((across / 0.18) % 1.0) - 0.5) > 0.492).astype(np.float32)
-            img = base * (shade * (1 - 0.35 * seams))[..., None]
-        elif surface == "marble":
-            veins = np.abs(np.sin((xx + 0.6 * yy + value_noise(rng, shape, n / 4, 3) * 0.35) * 9.0))
-            img = base * (0.93 + 0.07 * veins ** 0.5)[..., None] - 0.18 * ((1 - veins) ** 20)[..., None]
-        elif surface == "stone":
-            img = base * (1.0 + 0.12 * value_noise(rng, shape, n / 20, 3) + 0.06 * value_noise(rng, shape, 1.5, 1))[..., None]
-        elif surface in ("cloth", "checkered"):
-            weave = np.sin(xx * n * 2.2) * np.sin(yy * n * 2.2) * 0.04
-            img = base * (1.0 + weave + 0.04 * value_noise(rng, shape, n / 10, 2))[..., None]
-            if surface == "checkered":
-                # gingham: coloured bands both ways, darker where they cross
-                period = 0.06
-                bands = (np.floor(xx / period) % 2 + np.floor(yy / period) % 2) * 0.5
-                light = np.float32([0.96, 0.95, 0.92])
-                img = (light * (1 - bands)[..., None] + base * bands[..., None] * (1.0 + 0.25 * (bands < 1))[..., None]) * (1.0 + weave)[..., None]
+        if p["surface"] == "checkered":
+            # gingham: pattern channels = (band level 0 / 0.5 / 1, weave)
+            light = np.float32([0.96, 0.95, 0.92])
+            bands, weave = pattern[..., 0:1], pattern[..., 1:2]
+            img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
         else:
-            img = base * (1.0 + 0.03 * value_noise(rng, shape, n / 8, 2))[..., None]
-        img = img.astype(np.float32)
+            img = base * pattern[..., None]
+        img = np.ascontiguousarray(img, dtype=np.float32)
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)
-            wall = np.asarray(p["wall_color"], np.float32) * (0.92 + 0.08 * yy[:horizon] / max(p["wall_frac"], 1e-3))[..., None]
-            img[:horizon] = wall
+            ramp = (0.92 + 0.08 * np.arange(horizon, dtype=np.float32) / max(horizon, 1))[:, None, None]
+            img[:horizon] = np.asarray(p["wall_color"], np.float32) * ramp
             img[horizon:horizon + max(1, n // 200)] *= 0.6  # the table's back edge
         return img
 
     @staticmethod
     def _lighting(img: np.ndarray, p: dict[str, Any], n: int) -> None:
-        yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n - 0.5
+        """Directional fall-off, vignette, brightness and colour tint (computed coarse: it is smooth)."""
+        coarse = 32
+        xx, yy = _centred_grid(coarse)
         a = p["light_dir_rad"]
-        ramp = 1.0 + p["light_falloff"] * (np.cos(a) * xx + np.sin(a) * yy) * 2
-        vignette = 1.0 - p["vignette"] * (xx * xx + yy * yy) * 2
+        ramp = 1.0 + p["light_falloff"] * 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
+        vignette = 1.0 - p["vignette"] * 2.0 * (xx * xx + yy * yy)
         gain = (ramp * vignette * p["brightness"]).astype(np.float32)
-        img *= gain[..., None]
-        img *= np.asarray(p["tint"], np.float32)
+        gain = cv2.resize(gain, (n, n), interpolation=cv2.INTER_LINEAR)
+        img *= gain[..., None] * np.asarray(p["tint"], np.float32)
         np.clip(img, 0.0, 1.0, out=img)
 
     @staticmethod
@@ -246,11 +290,12 @@ class ProceduralOutpaint:
         def fill(draw: Any, rgb: np.ndarray, profile: str = "dome") -> None:
             sub = mask_of(draw).astype(np.float32) / 255.0
             if profile != "flat":
-                dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3)
+                dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
                 edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
                 t = np.clip(dist / edge, 0, 1)
                 t = np.sqrt(t * (2 - t))  # rounded edge
-                gy, gx = np.gradient(t)
+                gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
+                gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
                 # the outward normal is -grad(t); the light comes from (cos a, sin a)
                 lit = 0.85 + 0.15 * t - 0.6 * edge * (np.cos(a) * gx + np.sin(a) * gy)
                 rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]

@@ -88,7 +88,10 @@ class SDXLOutpaint:
             import transformers  # noqa: F401
         except ImportError as err:
             return False, f"diffusers/transformers not importable: {err}"
-        return hf.check_paths({f"outpaint.{k}": cfg.outpaint[k] for k in MODEL_KEYS})
+        keys = {f"outpaint.{k}": cfg.outpaint[k] for k in MODEL_KEYS}
+        if cfg.outpaint.get("vae"):
+            keys["outpaint.vae"] = cfg.outpaint.vae
+        return hf.check_paths(keys)
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
@@ -98,12 +101,14 @@ class SDXLOutpaint:
         self.device = hf.select_device(oc.device)
         self.dtype = hf.select_dtype(oc.dtype, self.device)
         self.paths = {k: hf.require_local(f"outpaint.{k}", oc[k]) for k in MODEL_KEYS}
+        self.vae_path = hf.require_local("outpaint.vae", oc.vae) if oc.get("vae") else None
         self.pipe = hf.cached_load(("sdxl_controlnet", self.paths["model"], self.paths["controlnet_inpaint"],
-                                    self.paths["controlnet_depth"], str(self.dtype), self.device), self._load_controlnet_pipe)
+                                    self.paths["controlnet_depth"], self.vae_path, str(self.dtype), self.device),
+                                   self._load_controlnet_pipe)
         self.depth_processor, self.depth_model = hf.cached_load(
             ("zoedepth", self.paths["depth_model"], str(self.dtype), self.device), self._load_depth)
         # the refine pass uses the same loader (and cache) as removal: one copy when both name the same folder
-        self.refine = load_inpaint_pipeline(self.paths["refine_model"], None, self.dtype, self.device)
+        self.refine = load_inpaint_pipeline(self.paths["refine_model"], self.vae_path, self.dtype, self.device)
 
     def _load_controlnet_pipe(self) -> Any:
         from diffusers import ControlNetModel, StableDiffusionXLControlNetPipeline
@@ -111,10 +116,14 @@ class SDXLOutpaint:
         hf.quiet_diffusers()
         dtype_kw = hf.dtype_kwargs(self.dtype)
         try:
-            controlnets = [ControlNetModel.from_pretrained(self.paths[k], **dtype_kw, local_files_only=True)
-                           for k in ("controlnet_inpaint", "controlnet_depth")]
-            pipe = StableDiffusionXLControlNetPipeline.from_pretrained(
-                self.paths["model"], controlnet=controlnets, **dtype_kw, local_files_only=True, add_watermarker=False)
+            controlnets = [hf.from_pretrained(ControlNetModel, self.paths[k], **dtype_kw) for k in ("controlnet_inpaint", "controlnet_depth")]
+            extra: dict[str, Any] = {}
+            if self.vae_path is not None:
+                from diffusers import AutoencoderKL
+
+                extra["vae"] = hf.from_pretrained(AutoencoderKL, self.vae_path, **dtype_kw)
+            pipe = hf.from_pretrained(StableDiffusionXLControlNetPipeline, self.paths["model"], controlnet=controlnets,
+                                      **dtype_kw, add_watermarker=False, **extra)
         except (OSError, ValueError) as err:
             raise UserError(f"outpaint.model / controlnets: cannot load ({str(err).splitlines()[0]})") from None
         pipe.set_progress_bar_config(disable=True)
@@ -187,6 +196,7 @@ class SDXLOutpaint:
             control_guidance_end=[float(oc.inpaint_guidance_end), float(oc.depth_guidance_end)],
             generator=[hf.cpu_generator(u[3]) for u in units], output_type="np",
         ).images
+        hf.check_finite(np.asarray(pass1), "outpaint sdxl pass 1")
         pasted = [paste_object(bg, e, a) for bg, e, a in zip(back(pass1), ends, alphas)]
         blur_masks = [refine_mask(a, int(oc.refine_blur_px)) for a in alphas]
         refine_steps = max(int(oc.steps), int(np.ceil(1.0 / float(oc.refine_strength))))  # >= 1 denoising step
@@ -198,13 +208,14 @@ class SDXLOutpaint:
             guidance_scale=float(oc.guidance), generator=[hf.cpu_generator(hf.derive_seed(u[3], "refine")) for u in units],
             output_type="np",
         ).images
+        hf.check_finite(np.asarray(pass2), "outpaint sdxl pass 2")
         results = []
         for refined, base, mask, end, alpha, unit in zip(back(pass2), pasted, blur_masks, ends, alphas, units):
             m = mask[..., None]
             blended = (refined.astype(np.float32) * m + base.astype(np.float32) * (1.0 - m)).round().astype(np.uint8)
             full = paste_object(blended, end, alpha)
             info: dict[str, Any] = {
-                "backend": self.name, **{k: oc[k] for k in MODEL_KEYS}, "model_paths": dict(self.paths),
+                "backend": self.name, **{k: oc[k] for k in MODEL_KEYS}, "vae": oc.get("vae"), "model_paths": dict(self.paths),
                 "steps": int(oc.steps), "refine_steps": refine_steps, "guidance": float(oc.guidance),
                 "controlnet_conditioning_scale": [float(oc.inpaint_scale), float(oc.depth_scale)],
                 "control_guidance_end": [float(oc.inpaint_guidance_end), float(oc.depth_guidance_end)],

@@ -155,7 +155,7 @@ class LlamaPrompts:
         temperature = float(self.cfg.prompts.temperature)
         gen_kwargs: dict[str, Any] = {
             "max_new_tokens": int(self.cfg.prompts.max_new_tokens), "min_new_tokens": int(self.cfg.prompts.min_new_tokens),
-            "do_sample": temperature > 0, "pad_token_id": self.tokenizer.pad_token_id or self.tokenizer.eos_token_id,
+            "do_sample": temperature > 0, "pad_token_id": self.tokenizer.eos_token_id if self.tokenizer.pad_token_id is None else self.tokenizer.pad_token_id,
         }
         if temperature > 0:
             gen_kwargs.update(temperature=temperature, top_p=0.95, top_k=0)

@@ -4,7 +4,7 @@ Per work unit (one filled slot of one object-centric image)::
 
     hole    = dilate(object_mask, removal.dilate_px)               bool (H, W)
     prefill = cv2.inpaint | big-lama | nothing   (removal.prefill) at strength ~1 the object comes back otherwise
-    gen     = SDXL inpaint(prefill, hole) at a multiple of 8, resized back to (H, W)
+    gen     = SDXL inpaint(prefill, hole) at a multiple of 8 (long side <= removal.max_side), resized back to (H, W)
     alpha   = feathered hole (removal.feather_px), 1 on the object, 0 outside the hole
     start   = end * (1 - alpha) + gen * alpha                       pixels outside the hole are EXACTLY the end image
     if similarity(start[object], end[object]) > removal.residual_threshold:   the object is still there
@@ -74,11 +74,11 @@ def load_inpaint_pipeline(path: str, vae_path: str | None, dtype: Any, device: s
         from diffusers import AutoencoderKL, StableDiffusionXLInpaintPipeline
 
         hf.quiet_diffusers()
-        kwargs: dict[str, Any] = {**hf.dtype_kwargs(dtype), "local_files_only": True}
-        if vae_path is not None:
-            kwargs["vae"] = AutoencoderKL.from_pretrained(vae_path, **hf.dtype_kwargs(dtype), local_files_only=True)
+        kwargs: dict[str, Any] = {**hf.dtype_kwargs(dtype), "add_watermarker": False}
         try:
-            pipe = StableDiffusionXLInpaintPipeline.from_pretrained(path, **kwargs)
+            if vae_path is not None:
+                kwargs["vae"] = hf.from_pretrained(AutoencoderKL, vae_path, **hf.dtype_kwargs(dtype))
+            pipe = hf.from_pretrained(StableDiffusionXLInpaintPipeline, path, **kwargs)
         except (OSError, ValueError) as err:
             raise UserError(f"{path}: not a diffusers SDXL inpainting folder ({str(err).splitlines()[0]})") from None
         pipe.set_progress_bar_config(disable=True)
@@ -136,7 +136,9 @@ class SDXLRemoval:
         hole = dilate(slot.object_mask, int(self.cfg.removal.dilate_px))
         prefilled = self._fill(self.cfg.removal.prefill, image.end_image, hole)
         height, width = hole.shape
-        return prefilled, hole, (hf.multiple_of(height), hf.multiple_of(width))
+        max_side = int(self.cfg.removal.get("max_side", 0) or 0)
+        scale = min(1.0, max_side / max(height, width)) if max_side > 0 else 1.0  # SDXL memory grows with area
+        return prefilled, hole, (hf.multiple_of(height * scale), hf.multiple_of(width * scale))
 
     # --- the stage ---------------------------------------------------------------------------------
     def remove(self, image: ObjectCentricImage, slot: SlotAnnotation, prompt: dict[str, str], seed: int) -> RemovalResult:
@@ -164,6 +166,7 @@ class SDXLRemoval:
                     strength=float(self.cfg.removal.strength), guidance_scale=float(self.cfg.removal.guidance),
                     generator=[hf.cpu_generator(units[i][3]) for i in chunk], output_type="np",
                 ).images
+                hf.check_finite(np.asarray(out), f"removal sdxl ({units[chunk[0]][0].source_id})")
                 for i, img in zip(chunk, hf.np_output_to_uint8(np.asarray(out))):
                     generated[i] = img
         return [self._finish(units[i][0], units[i][1], prepared[i][1], generated[i], units[i][3]) for i in range(len(units))]

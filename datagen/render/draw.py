@@ -79,7 +79,8 @@ def rotate_points(points: np.ndarray, cx: float, cy: float, angle_deg: float) ->
 def inner_distance(coverage: np.ndarray) -> np.ndarray:
     """Distance (px, float32) from each inside pixel to the shape's edge; 0 outside."""
     inside = (coverage >= 0.5).astype(np.uint8)
-    return cv2.distanceTransform(inside, cv2.DIST_L2, 5) + (coverage - 0.5).clip(0, 0.5)
+    # the exact Euclidean transform: the 5x5 approximation leaves facets that show in the shading
+    return cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) + (coverage - 0.5).clip(0, 0.5)
 
 
 def dome_height(coverage: np.ndarray, radius: float, height: float) -> np.ndarray:

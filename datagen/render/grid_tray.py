@@ -2,16 +2,18 @@
 ice tray, pill organizer, bead box, ...). Each cavity is a slot; its mask is the cavity opening.
 
 params: cavity (round | square), rows, cols ([lo, hi]), material, object, object_fill ([lo, hi]:
-object size / cavity size).
+object size / cavity size), lid (probability of an open lid lying behind the tray, egg cartons), flaps (probability of one
+open lid per cell marked with the day, one-row pill organizers).
 """
 from __future__ import annotations
 
 from typing import Any
 
+import cv2
 import numpy as np
 
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_float, rand_int
-from datagen.render.draw import Light, as_list, bevel_height, dome_height, ellipse_polygon, material_color, poly_coverage, rounded_rect_polygon
+from datagen.render.draw import Light, as_list, bevel_height, dome_height, ellipse_polygon, hsv, material_color, poly_coverage, rounded_rect_polygon
 from datagen.render.objects import LONG_KINDS, draw_top
 from datagen.render.scene import Scene
 
@@ -27,14 +29,54 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     border = rng.uniform(0.15, 0.4)
     opening = rng.uniform(0.74, 0.88)  # cavity size / pitch
     extent_w, extent_h = cols + 2 * border, rows + 2 * border
-    height, width, scale, ox, oy = canvas_for(extent_w, extent_h, size)
+    # an egg carton usually lies open with its lid flat behind the tray (part of the placement object)
+    lid = bool(rng.random() < float(params.get("lid", 0.0)))
+    lid_h = extent_h * rng.uniform(0.8, 0.95) if lid else 0.0
+    hinge = 0.06 if lid else 0.0
+    # a one-row pill organizer: each cell's lid stands open behind it, marked with the day
+    flaps = rows == 1 and bool(rng.random() < float(params.get("flaps", 0.0)))
+    if flaps:
+        lid_h, hinge = rng.uniform(0.6, 0.8), 0.04
+    height, width, scale, ox, oy = canvas_for(extent_w, extent_h + lid_h + hinge, size)
     scene = Scene(height, width, light, rng)
     color = material_color(rng, material)
     corner = rng.uniform(0.1, 0.35) * scale
+    lid_cov = None
+    flap_params: dict[str, Any] = {}
+    if flaps:
+        flap_color = hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.7), rng.uniform(0.75, 0.95))
+        flap_polys = [rounded_rect_polygon(ox + (border + c + 0.5) * scale, oy + lid_h * scale / 2 + 0.02 * scale, opening * scale, lid_h * scale, 0.08 * scale) for c in range(cols)]
+        lid_cov = poly_coverage(scene.shape, flap_polys)
+        letters = "SMTWTFS" if cols == 7 else "".join(str(i + 1) for i in range(cols))
+        flap_params = {"color": as_list(flap_color), "letters": letters}
+        oy += (lid_h + hinge) * scale
+    elif lid:
+        lid_cov = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy + lid_h * scale / 2, extent_w * scale * 0.98, lid_h * scale, corner)])
+        strap = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy + (lid_h + hinge / 2) * scale, extent_w * scale * 0.9, hinge * scale * 1.6, 0.5)])
+        lid_cov = np.maximum(lid_cov, strap)
+        oy += (lid_h + hinge) * scale
 
     body = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy + extent_h * scale / 2, extent_w * scale, extent_h * scale, corner)])
     body_h = 0.08 * scale
-    body_contact_shadow(scene, body, body_h * 0.5)
+    body_contact_shadow(scene, body if lid_cov is None else np.maximum(body, lid_cov), body_h * 0.5)
+    if flaps and lid_cov is not None:
+        paint_body(scene, lid_cov, "clear_plastic", flap_color, bevel_height(lid_cov, 0.06 * scale, 0.05 * scale), scale * 0.3)
+        text = np.zeros(scene.shape, np.uint8)
+        font_scale = 0.022 * scale
+        for c, letter in enumerate(letters):
+            (tw, th), _ = cv2.getTextSize(letter, cv2.FONT_HERSHEY_SIMPLEX, font_scale, max(1, int(0.06 * scale)))
+            org = (int(ox + (border + c + 0.5) * scale - tw / 2), int(oy - (hinge + lid_h / 2) * scale + th / 2))
+            cv2.putText(text, letter, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 255, max(1, int(0.06 * scale)), cv2.LINE_AA)
+        ink = np.asarray(flap_color, np.float32) * 0.35
+        scene.paint(np.broadcast_to(ink, scene.shape + (3,)), text.astype(np.float32) / 255.0 * 0.9)
+    elif lid_cov is not None:
+        # the inside of the lid: a shallow moulded tray with a printed label
+        inner = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy - (hinge + lid_h / 2) * scale, extent_w * scale * 0.86, lid_h * scale * 0.82, corner * 0.8)])
+        lid_height = bevel_height(lid_cov, 0.1 * scale, 0.1 * scale) - bevel_height(inner, 0.12 * scale, 0.06 * scale) * inner
+        paint_body(scene, lid_cov, material, tuple(np.minimum(np.asarray(color) * 1.04, 1.0)), lid_height, scale * 0.5, 0.15 * inner)
+        label_color = hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.8), rng.uniform(0.4, 0.9))
+        label = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2 + rng.uniform(-0.2, 0.2) * scale, oy - (hinge + lid_h / 2) * scale, extent_w * scale * rng.uniform(0.3, 0.5), lid_h * scale * rng.uniform(0.2, 0.35), 0.05 * scale)])
+        scene.paint(np.broadcast_to(np.asarray(label_color, np.float32), scene.shape + (3,)), label * 0.85)
 
     pitch = scale
     cell_px = opening * pitch
@@ -51,7 +93,12 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     cavities = poly_coverage(scene.shape, cavity_polys)
     depth = 0.35 * cell_px
     if cavity == "round":
-        cavity_depth = dome_height(cavities, cell_px / 2, depth)  # bowl
+        # a spherical bowl per cell, analytic: a polygon's distance field would crease radially
+        yy, xx = np.mgrid[0:scene.height, 0:scene.width].astype(np.float32)
+        u = np.mod(xx - (ox + border * pitch), pitch) - pitch / 2
+        v = np.mod(yy - (oy + border * pitch), pitch) - pitch / 2
+        rr = (u * u + v * v) / (cell_px / 2) ** 2
+        cavity_depth = (depth * np.sqrt(np.clip(1.0 - rr, 0.0, 1.0))).astype(np.float32)  # bowl
     else:
         cavity_depth = bevel_height(cavities, cell_px * 0.22, depth)  # steep walls, flat floor
     height_map = bevel_height(body, 0.12 * scale, body_h) - cavity_depth * cavities
@@ -82,7 +129,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         add_pick(scene, slot, kind, sprite, obj_h * 0.4, obj_params)
 
     scene.params.update({
-        "placement": {"rows": rows, "cols": cols, "cavity": cavity, "material": material, "color": as_list(color),
+        "placement": {"rows": rows, "cols": cols, "cavity": cavity, "material": material, "color": as_list(color), "lid": lid, "flaps": flap_params or None,
                       "border": round(border, 4), "opening": round(opening, 4), "pitch_px": round(pitch, 3)},
     })
     return scene

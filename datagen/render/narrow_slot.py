@@ -84,7 +84,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             sx = ox + (0.3 + k + 0.5) * pitch
             slots_geo.append((sx, (top_y0 + top_y1) / 2, pitch * 0.55, (top_y1 - top_y0) * 0.7))
         # dividers between the slots, rising above the base
-        dividers = [rounded_rect_polygon(ox + (0.3 + k) * pitch, top_y0 - rise * scale * 0.25, pitch * 0.12, rise * scale * 0.55, pitch * 0.04) for k in range(count + 1)]
+        dividers = [rounded_rect_polygon(ox + (0.3 + k) * pitch, top_y0 - rise * scale * 0.2 + (top_y1 - top_y0) * 0.5, pitch * 0.2, rise * scale * 0.4 + (top_y1 - top_y0), pitch * 0.05) for k in range(count + 1)]
         div = poly_coverage(scene.shape, dividers)
         paint_body(scene, div, material, tuple(np.asarray(color) * 0.95), bevel_height(div, pitch * 0.05, pitch * 0.05), scale * 0.3)
 

@@ -111,6 +111,14 @@ class Patch:
         self.color[box] = base * cov[..., None] + self.color[box] * keep[..., None]
         self.alpha[box] = cov + self.alpha[box] * keep
 
+    def ellipse_height(self, cx: float, cy: float, rx: float, ry: float, angle_deg: float, height: float) -> np.ndarray:
+        """Analytic ellipsoid height (h, w): smooth normals for eggs, fruit, beads (no facets)."""
+        xx, yy = self.grid()
+        a = np.deg2rad(angle_deg)
+        u = (np.cos(a) * (xx - cx) + np.sin(a) * (yy - cy)) / max(rx, 1e-3)
+        v = (-np.sin(a) * (xx - cx) + np.cos(a) * (yy - cy)) / max(ry, 1e-3)
+        return (height * np.sqrt(np.clip(1.0 - u * u - v * v, 0.0, 1.0))).astype(np.float32)
+
     def sprite(self) -> Sprite:
         # straight colour: the parts were composited premultiplied-by-coverage onto transparent
         straight = np.where(self.alpha[..., None] > 1e-4, self.color / np.maximum(self.alpha, 1e-4)[..., None], 0.0)
@@ -146,8 +154,9 @@ def _egg(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np
     brown = bool(rng.random() < 0.5)
     color = hsv(rng.uniform(0.06, 0.09), rng.uniform(0.35, 0.55), rng.uniform(0.7, 0.88)) if brown else hsv(0.1, rng.uniform(0.03, 0.1), rng.uniform(0.9, 0.98))
     r = min(L, W) / 2
-    cov = p.cover(ellipse_polygon(cx, cy, r * rng.uniform(1.0, 1.12), r * rng.uniform(0.88, 1.0), ang))
-    p.part(cov, _noise_tint(p, color, 0.04, 3.0), dome=r, specular=0.12, shininess=12)
+    rx, ry = r * rng.uniform(1.0, 1.12), r * rng.uniform(0.88, 1.0)
+    cov = p.cover(ellipse_polygon(cx, cy, rx, ry, ang))
+    p.part(cov, _noise_tint(p, color, 0.04, 3.0), height=p.ellipse_height(cx, cy, rx, ry, ang, r), specular=0.15, shininess=14)
     return {"color": as_list(color), "brown": brown}
 
 
@@ -157,6 +166,7 @@ def _fruit(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: 
     r = min(L, W) / 2
     aspect = 1.25 if variety == "lemon" else rng.uniform(1.0, 1.08)
     cov = p.cover(ellipse_polygon(cx, cy, r, r / aspect, ang))
+    fruit_height = p.ellipse_height(cx, cy, r, r / aspect, ang, r)
     pitted = variety in ("orange", "tangerine", "lemon")
     albedo = _noise_tint(p, color, 0.08 if pitted else 0.05, 1.5 if pitted else 5.0)
     if variety in ("red apple", "peach"):
@@ -164,7 +174,7 @@ def _fruit(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: 
         xx, yy = p.grid()
         t = np.clip(0.5 + 0.5 * ((xx - cx) * np.cos(ang) + (yy - cy) * np.sin(ang)) / r, 0, 1) ** 2
         albedo = albedo * (1 - 0.5 * t[..., None]) + np.asarray(hsv(0.13, 0.6, 0.95), np.float32) * 0.5 * t[..., None]
-    p.part(cov, albedo, dome=r, specular=0.3 if variety != "peach" else 0.05, shininess=25)
+    p.part(cov, albedo, height=fruit_height, specular=0.3 if variety != "peach" else 0.05, shininess=25)
     if variety == "peach":
         crease = p.cover(capsule_polygon(cx - 0.7 * r * np.cos(np.deg2rad(ang)), cy - 0.7 * r * np.sin(np.deg2rad(ang)), cx, cy, r * 0.04))
         p.flat(crease * 0.5, tuple(np.asarray(color) * 0.6))
@@ -194,12 +204,13 @@ def _muffin(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng:
     cup = p.cover(ellipse_polygon(cx, cy, r, r))
     p.part(cup, np.asarray(paper, np.float32) * ridges[..., None], height=bevel_height(cup, r * 0.15, r * 0.15), specular=0.05)
     crumb = hsv(rng.uniform(0.05, 0.09), rng.uniform(0.5, 0.8), rng.uniform(0.35, 0.75))
-    top = p.cover(ellipse_polygon(cx + rng.uniform(-1, 1), cy + rng.uniform(-1, 1), r * 0.86, r * 0.84, ang))
+    tx, ty = cx + rng.uniform(-1, 1), cy + rng.uniform(-1, 1)
+    top = p.cover(ellipse_polygon(tx, ty, r * 0.86, r * 0.84, ang))
     albedo = _noise_tint(p, crumb, 0.18, max(1.5, r * 0.12))
     chips = (value_noise(p.rng, p.shape, max(1.5, r * 0.1), 1) > 1.0).astype(np.float32)
     chip_color = np.asarray((0.25, 0.13, 0.07) if rng.random() < 0.6 else (0.2, 0.2, 0.45), np.float32)
     albedo = albedo * (1 - chips[..., None]) + chip_color * chips[..., None]
-    height = dome_height(top, r * 0.8, r * 0.6) + 0.8 * r * 0.08 * value_noise(p.rng, p.shape, max(1.5, r * 0.15), 2)
+    height = p.ellipse_height(tx, ty, r * 0.86, r * 0.84, ang, r * 0.6) + 0.8 * r * 0.08 * value_noise(p.rng, p.shape, max(1.5, r * 0.15), 2)
     p.part(top, albedo, height=height, specular=0.04, shininess=8)
     return {"paper": as_list(paper), "crumb": as_list(crumb)}
 
@@ -218,7 +229,7 @@ def _bead(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     color = hsv(rng.uniform(0, 1), rng.uniform(0.5, 1.0), rng.uniform(0.6, 1.0))
     r = min(L, W) / 2
     cov = p.cover(ellipse_polygon(cx, cy, r, r))
-    p.part(cov, color, dome=r, specular=0.55, shininess=40)
+    p.part(cov, color, height=p.ellipse_height(cx, cy, r, r, 0.0, r), specular=0.55, shininess=40)
     p.part(p.cover(ellipse_polygon(cx, cy, r * 0.22, r * 0.22)), tuple(np.asarray(color) * 0.3), dome=-r * 0.2, specular=0.0)
     return {"color": as_list(color)}
 
@@ -282,7 +293,7 @@ def _bottle(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     cap = hsv(rng.uniform(0, 1), rng.uniform(0.4, 0.9), rng.uniform(0.5, 0.95))
     r = min(L, W) / 2
     body = p.cover(ellipse_polygon(cx, cy, r, r))
-    p.part(body, glass, dome=r, specular=0.6, shininess=45)
+    p.part(body, glass, height=p.ellipse_height(cx, cy, r, r, 0.0, r), specular=0.6, shininess=45)
     p.part(_ring(p, cx, cy, r * 0.5, r * 0.4), tuple(np.asarray(glass) * 0.8), dome=r * 0.05, specular=0.3)
     _disc(p, cx, cy, r * 0.36, cap, r * 0.08, 0.3)
     return {"glass": as_list(glass), "cap": as_list(cap)}
@@ -697,18 +708,18 @@ def draw_upright(
         params.update(_utensil(patch, *up(height / 2, 0), height, width * 3.0, -90.0 + lean_deg, rng))
     elif kind in ("plant", "flower"):
         stem_color = np.asarray(hsv(rng.uniform(0.25, 0.35), rng.uniform(0.5, 0.8), rng.uniform(0.3, 0.55)))
-        stems = int(rng.integers(3, 6)) if kind == "plant" else int(rng.integers(1, 3))
+        stems = int(rng.integers(3, 6)) if kind == "plant" else int(rng.integers(1, 4))
         for k in range(stems):
             spread = (k - (stems - 1) / 2) * (18.0 if kind == "plant" else 12.0) + rng.uniform(-6, 6)
             top = _axis(base_x, base_y, -90.0 + lean_deg + spread)
             length = height * rng.uniform(0.75, 1.0)
             patch.part(patch.cover(capsule_polygon(base_x, base_y, *top(length, 0), max(1.1, width * 0.05))), tuple(stem_color), dome=1.0, specular=0.05)
             if kind == "plant":
-                for u in np.linspace(0.35, 1.0, 3):
+                for u in np.linspace(0.6, 1.0, 3):
                     side = 1 if rng.random() < 0.5 else -1
                     lx, ly = top(length * u, 0)
-                    leaf = rotate_points(ellipse_polygon(lx, ly, max(2.0, width * 0.32), max(1.2, width * 0.12)), lx, ly, -90.0 + lean_deg + spread + side * 50)
-                    leaf = leaf + np.array(top(0, side * width * 0.25)) - (base_x, base_y)
+                    leaf = rotate_points(ellipse_polygon(lx, ly, max(2.0, width * 0.45), max(1.2, width * 0.16)), lx, ly, -90.0 + lean_deg + spread + side * 50)
+                    leaf = leaf + np.array(top(0, side * width * 0.35)) - (base_x, base_y)
                     patch.part(patch.cover(leaf), tuple(np.clip(stem_color * rng.uniform(0.9, 1.4), 0, 1)), dome=width * 0.08, specular=0.1)
             else:
                 fx, fy = top(length, 0)
@@ -717,8 +728,8 @@ def draw_upright(
                 for j in range(n_petals):
                     a = j * 360.0 / n_petals
                     q = _axis(fx, fy, a)
-                    patch.part(patch.cover(ellipse_polygon(*q(max(1.5, width * 0.28), 0), max(1.5, width * 0.28), max(1.2, width * 0.13), a)), petal, dome=width * 0.1, specular=0.1)
-                patch.part(patch.cover(ellipse_polygon(fx, fy, max(1.2, width * 0.14), max(1.2, width * 0.14))), hsv(0.12, 0.8, 0.8), dome=width * 0.1, specular=0.1)
+                    patch.part(patch.cover(ellipse_polygon(*q(max(1.5, width * 0.38), 0), max(1.5, width * 0.38), max(1.2, width * 0.17), a)), petal, dome=width * 0.1, specular=0.1)
+                patch.part(patch.cover(ellipse_polygon(fx, fy, max(1.2, width * 0.18), max(1.2, width * 0.18))), hsv(0.12, 0.8, 0.8), dome=width * 0.1, specular=0.1)
                 params.setdefault("petals", []).append(as_list(petal))
         params.update({"stems": stems})
     else:

@@ -71,6 +71,8 @@ class RenderResult:
     object_masks: dict[int, np.ndarray]
     object_names: dict[int, str]
     params: dict[str, Any]
+    # visible share of each slot region / each pick object (1.0: nothing in front of it)
+    visible_fraction: dict[int, float] = field(default_factory=dict)
 
 
 class Scene:
@@ -258,6 +260,7 @@ def finalize(scene: Scene, homography: np.ndarray | None) -> RenderResult:
     start_alphas: dict[int, np.ndarray] = {}
     object_masks: dict[int, np.ndarray] = {}
     object_names: dict[int, str] = {}
+    visible_fraction: dict[int, float] = {}
     for index, pick in enumerate(scene.picks):
         # only the pick's own box (object + shadow) changes: recomposite just that part
         boxes = [sprite_box(s_) for s_ in (pick.sprite, pick.shadow) if s_ is not None]
@@ -269,17 +272,22 @@ def finalize(scene: Scene, homography: np.ndarray | None) -> RenderResult:
         c, a = warp_pm(c, a)
         start_images[pick.slot_id] = _to_uint8(c, a)
         start_alphas[pick.slot_id] = a
-        object_masks[pick.slot_id] = warp_mask(solid[index] & ~later_union[index])
+        visible = solid[index] & ~later_union[index]
+        object_masks[pick.slot_id] = warp_mask(visible)
+        visible_fraction[pick.slot_id] = float(visible.sum()) / max(1, int(solid[index].sum()))
         object_names[pick.slot_id] = pick.name
     slot_masks: dict[int, np.ndarray] = {}
     for slot in scene.slots:
         mine = own.get(slot.slot_id)
         others = cover_count > (mine.astype(np.uint8) if mine is not None else 0)
         # the slot as seen when empty: the other slots' objects may still hide part of it
-        slot_masks[slot.slot_id] = warp_mask(slot.region & ~others)
+        seen = slot.region & ~others
+        slot_masks[slot.slot_id] = warp_mask(seen)
+        share = float(seen.sum()) / max(1, int(slot.region.sum()))
+        visible_fraction[slot.slot_id] = min(visible_fraction.get(slot.slot_id, 1.0), share)
     params = dict(scene.params)
     params["slots"] = [
         {"slot_id": s.slot_id, "filled": s.slot_id in filled, **s.params} for s in scene.slots
     ]
     params["picks"] = [{"slot_id": p.slot_id, "object": p.name, **p.params} for p in scene.picks]
-    return RenderResult(_to_uint8(end_c, end_a), end_a, start_images, start_alphas, slot_masks, object_masks, object_names, params)
+    return RenderResult(_to_uint8(end_c, end_a), end_a, start_images, start_alphas, slot_masks, object_masks, object_names, params, visible_fraction)

@@ -20,6 +20,7 @@ from slotnet.errors import SampleError
 
 DEFAULT_SIZE = 384
 DEFAULT_NUM_SOURCES = 8
+MIN_VISIBLE = 0.25  # a filled slot whose slot or object is less visible than this is not offered
 
 
 def _cfg_get(cfg: Any, dotted: str, default: Any) -> Any:
@@ -71,8 +72,8 @@ class ProceduralSource:
         slots = []
         for slot_id in sorted(result.start_images):
             slot_mask, object_mask = result.slot_masks[slot_id], result.object_masks[slot_id]
-            if not slot_mask.any() or not object_mask.any():
-                continue  # hidden behind another object: not a usable triplet
+            if not slot_mask.any() or not object_mask.any() or result.visible_fraction.get(slot_id, 1.0) < MIN_VISIBLE:
+                continue  # mostly hidden behind another object: not a usable triplet
             slots.append(SlotAnnotation(
                 slot_id=int(slot_id),
                 slot_mask=slot_mask,
@@ -86,6 +87,7 @@ class ProceduralSource:
         params: dict[str, Any] = dict(result.params)
         params["source_id"] = source_id
         params["empty_slots"] = [s for s in sorted(result.slot_masks) if s not in result.start_images]
+        params["offered_slots"] = [s.slot_id for s in slots]
         return ObjectCentricImage(
             source_id=source_id,
             task=spec.name,

@@ -1,0 +1,97 @@
+"""Triplets/s of `datagen build` on the embedded default (procedural source, oracle removal,
+template prompts, procedural outpaint) at ``canvas.size`` 1024, with 1 and 2 workers, and in the same
+run the encode floor of one triplet: cv2-encoding its two 1024² JPEGs (q95) and one PNG mask.
+
+    .venv/bin/python benchmarks/datagen_throughput.py [--num-sources 4] [--per-slot 4] [--workers 1 2]
+
+Prints per-triplet times, ``ratio = floor / per-triplet time`` (target >= 0.25 with one worker) and
+the speed-up of 2 workers over 1 (target >= 1.7 on 2 cores). Machine load is printed too: on a
+shared machine compare only figures of the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from datagen.pipeline import build  # noqa: E402
+from datagen.shards import iter_shard_samples  # noqa: E402
+from slotnet.config import load_config  # noqa: E402
+from slotnet.triplets import decode_triplet  # noqa: E402
+
+DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+# the backends `auto` picks for the embedded default, named so the generative modules are not probed
+EMBEDDED = ["source.backend=procedural", "removal.backend=oracle", "prompts.backend=template", "outpaint.backend=procedural"]
+
+
+def encode_floor_ms(shard: Path, repeats: int) -> float:
+    """Median ms to cv2-encode one triplet's start + end JPEG (q95) and slot-mask PNG (BGR ready)."""
+    trip = decode_triplet(next(iter_shard_samples(shard)))
+    start = cv2.cvtColor(trip.start, cv2.COLOR_RGB2BGR)
+    end = cv2.cvtColor(trip.end, cv2.COLOR_RGB2BGR)
+    mask = trip.slot_mask.view(np.uint8) * np.uint8(255)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cv2.imencode(".jpg", start, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imencode(".jpg", end, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imencode(".png", mask)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1000
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="egg in egg carton")
+    parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument("--num-sources", type=int, default=4)
+    parser.add_argument("--per-slot", type=int, default=4)
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--floor-repeats", type=int, default=30)
+    parser.add_argument("--keep", type=Path, help="keep the outputs under this folder")
+    args = parser.parse_args()
+
+    cv2.setNumThreads(1)
+    root = Path(tempfile.mkdtemp(prefix="datagen_bench_")) if args.keep is None else args.keep
+    print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    per_triplet: dict[int, float] = {}
+    floor = None
+    try:
+        for workers in args.workers:
+            out = root / f"w{workers}"
+            shutil.rmtree(out, ignore_errors=True)
+            cfg = load_config(DEFAULTS, None, [*EMBEDDED, f"canvas.size={args.size}", f"num_sources={args.num_sources}",
+                                               f"per_slot={args.per_slot}", f"workers={workers}", "shards.max_samples=100000"])
+            t0 = time.perf_counter()
+            result = build(cfg, [args.task], out, log=lambda m: None, progress=False, rank_world=(0, 1))
+            seconds = time.perf_counter() - t0
+            per_triplet[workers] = seconds / max(1, result.written) * 1000
+            print(f"workers={workers}: {result.written} triplets in {seconds:.2f} s = {result.written / seconds:.2f} triplets/s, "
+                  f"{per_triplet[workers]:.1f} ms/triplet (load average {os.getloadavg()[0]:.2f})")
+            if floor is None:
+                shard = out / result.manifest["shards"][0]["name"]  # type: ignore[index]
+                floor = encode_floor_ms(shard, args.floor_repeats)
+                print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms/triplet")
+        assert floor is not None
+        for workers, ms in per_triplet.items():
+            print(f"ratio = floor / per-triplet time = {floor:.2f} / {ms:.1f} = {floor / ms:.3f}  (workers={workers})")
+        if 1 in per_triplet and 2 in per_triplet:
+            print(f"speed-up 2 workers / 1 worker = {per_triplet[1] / per_triplet[2]:.2f}x")
+    finally:
+        if args.keep is None:
+            shutil.rmtree(root, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

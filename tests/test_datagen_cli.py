@@ -1,0 +1,204 @@
+"""`datagen` end to end on the real embedded default (procedural renderer): the CLI, byte-identical
+rebuilds, workers, SIGKILL + resume, two ranks, inspect/preview, and one-line exit-2 errors."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from datagen.cli import main as datagen_main
+from datagen.shards import iter_shard_samples
+from slotnet.triplets import decode_triplet
+
+PY = sys.executable
+TASK = "egg in egg carton"
+# explicit backends = what auto picks on the embedded default, without probing the generative ones
+FAST = ["source.backend=procedural", "removal.backend=oracle", "prompts.backend=template", "outpaint.backend=procedural",
+        "canvas.size=128", "source.size=128", "seed=0"]
+
+
+def env(**extra: str) -> dict[str, str]:
+    e = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK", "SLURM_PROCID", "SLURM_NTASKS")}
+    e.update(extra)
+    return e
+
+
+def datagen(*args: str, **extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "datagen", *args], capture_output=True, text=True, env=env(**extra), timeout=300)
+
+
+def shard_bytes(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(out.glob("*.tar"))}
+
+
+def samples_by_key(out: Path) -> dict[str, dict]:
+    manifest = json.loads((out / "manifest.json").read_text())
+    return {s["__key__"]: s for shard in manifest["shards"] for s in iter_shard_samples(out / shard["name"])}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One uninterrupted build with the FAST config and many small shards."""
+    out = tmp_path_factory.mktemp("ref") / "out"
+    proc = datagen("build", "--task", TASK, "--out", str(out), "--no-progress", "num_sources=5", "per_slot=2",
+                   "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", *FAST)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_the_documented_command_end_to_end(tmp_path: Path) -> None:
+    """`datagen build --task "egg in egg carton"` with auto backends, then inspect and preview."""
+    out = tmp_path / "D"
+    proc = subprocess.run([str(Path(PY).parent / "datagen"), "build", "--task", TASK, "--out", str(out),
+                           "num_sources=3", "per_slot=2", "seed=0", "canvas.size=128"],
+                          capture_output=True, text=True, env=env(), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = proc.stdout.strip().splitlines()
+    assert len(summary) == 1 and "triplets" in summary[0] and "shards" in summary[0] and "triplets/s" in summary[0]
+    assert str(out.resolve()) in summary[0]
+    assert "removal: auto -> oracle" in proc.stderr and "outpaint: auto -> procedural" in proc.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["triplets"] > 0 and manifest["backends"]["removal"]["name"] == "oracle"
+    assert manifest["triplets"] == sum(s["count"] for s in manifest["shards"])
+    for raw in samples_by_key(out).values():
+        assert set(raw) == {"__key__", "start.jpg", "end.jpg", "mask.png", "objmask.png", "json"}
+        trip = decode_triplet(raw)
+        assert trip.start.shape == trip.end.shape == (128, 128, 3)
+        mask = cv2.imdecode(np.frombuffer(raw["mask.png"], np.uint8), cv2.IMREAD_UNCHANGED)
+        assert mask.ndim == 2 and set(np.unique(mask)) <= {0, 255} and mask.any()
+        # start == end (decoded, bit for bit) outside the JPEG blocks touched by the dilated union
+        union = cv2.dilate((trip.slot_mask | trip.object_mask).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+        blocks = union.reshape(8, 16, 8, 16).any(axis=(1, 3))
+        touched = cv2.dilate(np.kron(blocks, np.ones((16, 16))).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        np.testing.assert_array_equal(trip.start[~touched], trip.end[~touched])
+        assert trip.meta["task"] == TASK and "matrix" in trip.meta["transform"]
+    proc = datagen("inspect", str(out), "--decode")
+    assert proc.returncode == 0 and f"{manifest['triplets']} triplets" in proc.stdout, proc.stderr
+    proc = datagen("preview", str(out), "--out", str(tmp_path / "sheet.png"), "--count", "3", "--tile", "64")
+    assert proc.returncode == 0, proc.stderr
+    assert cv2.imread(str(tmp_path / "sheet.png")).shape == (3 * 64, 3 * 64, 3)
+
+
+def test_same_command_twice_and_with_two_workers_gives_identical_bytes(reference: Path, tmp_path: Path) -> None:
+    again = tmp_path / "again"
+    proc = datagen("build", "--task", TASK, "--out", str(again), "--no-progress", "num_sources=5", "per_slot=2",
+                   "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", *FAST)
+    assert proc.returncode == 0, proc.stderr
+    assert (again / "manifest.json").read_bytes() == (reference / "manifest.json").read_bytes()
+    ref = shard_bytes(reference)
+    assert len(ref) >= 3 and shard_bytes(again) == ref
+    manifest = json.loads((reference / "manifest.json").read_text())
+    assert {s["split"] for s in manifest["shards"]} == {"train", "val", "test"}
+    sources = [set(s["sources"]) for s in manifest["shards"]]
+    assert sum(len(s) for s in sources) == len(set().union(*sources)) == 5  # no source in two shards/splits
+    workers = tmp_path / "workers"
+    proc = datagen("build", "--task", TASK, "--out", str(workers), "--no-progress", "num_sources=5", "per_slot=2",
+                   "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", "workers=2", *FAST)
+    assert proc.returncode == 0, proc.stderr
+    assert shard_bytes(workers) == ref
+
+
+def test_sigkill_mid_build_then_resume_gives_the_uninterrupted_result(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    cmd = [PY, "-m", "datagen", "build", "--task", TASK, "--out", str(out), "--no-progress", "num_sources=5", "per_slot=2",
+           "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", *FAST]
+    proc = subprocess.Popen(cmd, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("*.tar"))) < 1 and proc.poll() is None:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    done = set(shard_bytes(out))
+    assert 1 <= len(done) < len(shard_bytes(reference)), "the kill must land mid-build"
+    assert not (out / "manifest.json").exists()
+    resumed = datagen("build", "--task", TASK, "--out", str(out), "--no-progress", "num_sources=5", "per_slot=2",
+                      "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", *FAST)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "kept" in resumed.stdout
+    assert shard_bytes(out) == shard_bytes(reference)
+    assert (out / "manifest.json").read_bytes() == (reference / "manifest.json").read_bytes()
+    assert not list(out.glob("*.tmp"))
+
+
+def test_two_ranks_from_env_write_disjoint_shards_whose_union_is_the_one_process_build(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ranks"
+    args = ["build", "--task", TASK, "--out", str(out), "--no-progress", "num_sources=5", "per_slot=2",
+            "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", *FAST]
+    procs = [subprocess.Popen([PY, "-m", "datagen", *args], env=env(RANK=str(r), WORLD_SIZE="2"),
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in (0, 1)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    names = sorted(p.name for p in out.glob("*.tar"))
+    assert {n.split("-")[1] for n in names} == {"000", "001"}
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["world_size"] == 2 and sorted(s["name"] for s in manifest["shards"]) == names
+    assert samples_by_key(out) == samples_by_key(reference)
+
+
+def test_a_different_config_is_refused_and_nothing_is_lost(reference: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    before = shard_bytes(reference)
+    code = datagen_main(["build", "--task", TASK, "--out", str(reference), "--no-progress", "num_sources=5", "per_slot=3",
+                         "shards.max_samples=8", "splits.val=0.2", "splits.test=0.2", *FAST])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("error: --out") and "different config" in err[-1] and "--overwrite" in err[-1]
+    assert shard_bytes(reference) == before
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["build", "--task", "egg in egg cartn", "--out", "{tmp}/o"], "close matches: 'egg in egg carton'"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "removal.backend=sdxxl"], "unknown removal.backend 'sdxxl'"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "canvas.sise=64"], "unknown config key 'canvas.sise'"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "num_sources=many"], "num_sources must be int"),
+    (["build", "--task", TASK, "--out", "{tmp}/missing/o"], "does not exist"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "per_slot=0"], "per_slot must be >= 1"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "--source", "flickr"], "use procedural or coco:FILE"),
+    (["inspect", "{tmp}/nothing"], "not a datagen output folder"),
+    (["build", "--out", "{tmp}/o"], "--task"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    try:
+        code = datagen_main(argv)
+    except SystemExit as exit_:  # argparse usage errors
+        code = exit_.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error:") and needle in err[0], err
+    assert not (tmp_path / "o" / "manifest.json").exists()
+
+
+def test_inspect_reports_a_truncated_shard_in_one_line_with_exit_2(reference: Path, tmp_path: Path) -> None:
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(reference, broken)
+    shard = sorted(broken.glob("*.tar"))[0]
+    shard.write_bytes(shard.read_bytes()[:3000])
+    proc = datagen("inspect", str(broken))
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and shard.name in lines[0] and "truncated" in lines[0], proc.stderr
+    ok = datagen("inspect", str(reference))
+    assert ok.returncode == 0 and "OK" in ok.stdout
+
+
+def test_backends_lists_every_stage_with_reasons(capsys: pytest.CaptureFixture) -> None:
+    assert datagen_main(["backends"]) == 0
+    out = capsys.readouterr().out
+    assert "removal: auto -> oracle" in out and "outpaint: auto -> procedural" in out
+    assert "no  sdxl" in out and "removal.model" in out  # a generative backend says why it cannot run
+
+
+def test_webdataset_reads_the_shards(reference: Path) -> None:
+    import webdataset as wds
+
+    shard = sorted(reference.glob("train-*.tar"))[0]
+    keys = [s["__key__"] for s in wds.WebDataset(str(shard), shardshuffle=False)]
+    assert keys == [s["__key__"] for s in iter_shard_samples(shard)] and keys
