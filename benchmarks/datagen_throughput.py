@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import sys
@@ -40,14 +41,20 @@ def encode_floor_ms(shard: Path, repeats: int) -> float:
     start = cv2.cvtColor(trip.start, cv2.COLOR_RGB2BGR)
     end = cv2.cvtColor(trip.end, cv2.COLOR_RGB2BGR)
     mask = trip.slot_mask.view(np.uint8) * np.uint8(255)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cv2.imencode(".jpg", start, [cv2.IMWRITE_JPEG_QUALITY, 95])
         cv2.imencode(".jpg", end, [cv2.IMWRITE_JPEG_QUALITY, 95])
         cv2.imencode(".png", mask)
         times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1000
+        cpu.append(time.process_time() - c0)
+    return statistics.median(times) * 1000, statistics.median(cpu) * 1000
+
+
+def children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def main() -> int:
@@ -65,28 +72,35 @@ def main() -> int:
     root = Path(tempfile.mkdtemp(prefix="datagen_bench_")) if args.keep is None else args.keep
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     per_triplet: dict[int, float] = {}
-    floor = None
+    cpu_per_triplet: dict[int, float] = {}
+    floor = floor_cpu = None
     try:
         for workers in args.workers:
             out = root / f"w{workers}"
             shutil.rmtree(out, ignore_errors=True)
             cfg = load_config(DEFAULTS, None, [*EMBEDDED, f"canvas.size={args.size}", f"num_sources={args.num_sources}",
                                                f"per_slot={args.per_slot}", f"workers={workers}", "shards.max_samples=100000"])
-            t0 = time.perf_counter()
+            t0, c0, k0 = time.perf_counter(), time.process_time(), children_cpu()
             result = build(cfg, [args.task], out, log=lambda m: None, progress=False, rank_world=(0, 1))
             seconds = time.perf_counter() - t0
-            per_triplet[workers] = seconds / max(1, result.written) * 1000
+            main_cpu, worker_cpu = time.process_time() - c0, children_cpu() - k0
+            n = max(1, result.written)
+            per_triplet[workers] = seconds / n * 1000
+            cpu_per_triplet[workers] = (main_cpu + worker_cpu) / n * 1000
             print(f"workers={workers}: {result.written} triplets in {seconds:.2f} s = {result.written / seconds:.2f} triplets/s, "
-                  f"{per_triplet[workers]:.1f} ms/triplet (load average {os.getloadavg()[0]:.2f})")
+                  f"{per_triplet[workers]:.1f} ms/triplet wall; CPU {cpu_per_triplet[workers]:.1f} ms/triplet "
+                  f"(main {main_cpu / n * 1000:.1f}, workers {worker_cpu / n * 1000:.1f}); load average {os.getloadavg()[0]:.2f}")
             if floor is None:
                 shard = out / result.manifest["shards"][0]["name"]  # type: ignore[index]
-                floor = encode_floor_ms(shard, args.floor_repeats)
-                print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms/triplet")
-        assert floor is not None
+                floor, floor_cpu = encode_floor_ms(shard, args.floor_repeats)
+                print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms wall, {floor_cpu:.2f} ms CPU per triplet")
+        assert floor is not None and floor_cpu is not None
         for workers, ms in per_triplet.items():
-            print(f"ratio = floor / per-triplet time = {floor:.2f} / {ms:.1f} = {floor / ms:.3f}  (workers={workers})")
+            print(f"ratio = floor / per-triplet time = {floor:.2f} / {ms:.1f} = {floor / ms:.3f}  (workers={workers}, wall)")
+            print(f"        CPU-time ratio = {floor_cpu:.2f} / {cpu_per_triplet[workers]:.1f} = {floor_cpu / cpu_per_triplet[workers]:.3f}"
+                  f"  (workers={workers}; load-insensitive estimate)")
         if 1 in per_triplet and 2 in per_triplet:
-            print(f"speed-up 2 workers / 1 worker = {per_triplet[1] / per_triplet[2]:.2f}x")
+            print(f"speed-up 2 workers / 1 worker = {per_triplet[1] / per_triplet[2]:.2f}x (wall; needs 2 idle cores)")
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)

@@ -20,6 +20,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Callable
 
 import numpy as np
@@ -49,7 +50,34 @@ def _time(call: Callable[[], object]) -> float:
     return time.perf_counter() - begin
 
 
-def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str]) -> list[dict]:
+class _StubEncoder(torch.nn.Module):
+    """Stands in for the vision encoder: returns fixed embeddings (2B, C, g, g) at no cost."""
+
+    def __init__(self, embeddings: torch.Tensor) -> None:
+        super().__init__()
+        self.embeddings = embeddings
+
+    def forward(self, pixel_values: torch.Tensor) -> SimpleNamespace:
+        return SimpleNamespace(last_hidden_state=self.embeddings[: pixel_values.shape[0]])
+
+
+def time_overhead(model: "object", start: np.ndarray, end: np.ndarray, dtype: torch.dtype | None,
+                  reps: int) -> float:
+    """Median seconds of predict() with the encoder stubbed out: pre/post-processing + decoder + projection."""
+    sam = model.sam  # type: ignore[attr-defined]
+    channels = int(sam.config.vision_config.output_channels)
+    grid = int(sam.config.vision_config.image_size) // int(sam.config.vision_config.patch_size)
+    real_encoder = sam.vision_encoder
+    sam.vision_encoder = _StubEncoder(torch.randn(2, channels, grid, grid, generator=torch.Generator().manual_seed(0)))
+    try:
+        model.predict(start, end, dtype=dtype)  # type: ignore[attr-defined]
+        return statistics.median(_time(lambda: model.predict(start, end, dtype=dtype)) for _ in range(reps))  # type: ignore[attr-defined]
+    finally:
+        sam.vision_encoder = real_encoder
+
+
+def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str], overhead_only: bool = False,
+                 overhead_reps: int = 10) -> list[dict]:
     from slotnet.model import SlotNet, SlotNetConfig, count_parameters
 
     model = SlotNet(SlotNetConfig.from_preset(preset)).eval()
@@ -70,6 +98,13 @@ def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str]) -> list
         def predict_call() -> None:
             model.predict(start, end, dtype=dtype)
 
+        overhead = time_overhead(model, start, end, dtype, overhead_reps)
+        row: dict = {"config": preset, "dtype": dtype_name, "image_size": size,
+                     "params_m": round(count_parameters(model) / 1e6, 2), "overhead_s": round(overhead, 4)}
+        if overhead_only:
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+            continue
         for _ in range(warmup):
             encoder_call()
             predict_call()
@@ -80,13 +115,17 @@ def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str]) -> list
         for _ in range(reps):  # interleaved so load changes on the shared machine hit both alike
             predict_times.append(_time(predict_call))
             encoder_times.append(_time(encoder_call))
-        row = {
-            "config": preset, "dtype": dtype_name, "image_size": size, "params_m": round(count_parameters(model) / 1e6, 2),
+        encoder_median = statistics.median(encoder_times)
+        row.update({
             "predict_s": round(statistics.median(predict_times), 4),
             "encoder_b2_s": round(statistics.median(encoder_times), 4),
             "ratio": round(statistics.median(p / e for p, e in zip(predict_times, encoder_times)), 3),
+            # 1 + (everything but the encoder) / encoder: robust to load, the overhead is timed many times
+            "ratio_from_overhead": round(1 + overhead / encoder_median, 3),
+            "predict_times_s": [round(t, 3) for t in predict_times],
+            "encoder_times_s": [round(t, 3) for t in encoder_times],
             "reps": reps,
-        }
+        })
         if peak_note is not None:
             row["peak_rss_gb"] = round(_peak_rss_gb(), 2) if peak_note else None
         rows.append(row)
@@ -110,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reps", type=int, default=None, help="timed repetitions (default: tiny 10, others 2)")
     parser.add_argument("--warmup", type=int, default=1)
     parser.add_argument("--json", default=None, help="also write the rows to this file")
+    parser.add_argument("--overhead-only", action="store_true",
+                        help="only time predict() with the encoder stubbed out (no encoder call at all)")
+    parser.add_argument("--overhead-reps", type=int, default=10)
     args = parser.parse_args(argv)
     load_before = os.getloadavg()
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, load average {load_before[0]:.2f}",
@@ -117,14 +159,18 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for preset in args.configs.split(","):
         reps = args.reps if args.reps is not None else (10 if preset == "tiny" else 2)
-        rows += bench_config(preset, reps, args.warmup, args.dtypes.split(","))
+        rows += bench_config(preset, reps, args.warmup, args.dtypes.split(","), args.overhead_only, args.overhead_reps)
     load_after = os.getloadavg()
     print(f"load average after: {load_after[0]:.2f}")
     for row in rows:
-        verdict = "ok" if row["ratio"] <= 1.10 else "OVER"
+        if "ratio" not in row:
+            print(f"{row['config']:6s} {row['dtype']}: predict without the encoder {row['overhead_s']:.3f} s")
+            continue
+        verdict = "ok" if row["ratio_from_overhead"] <= 1.10 else "OVER"
         peak = f", peak RSS {row['peak_rss_gb']} GB" if row.get("peak_rss_gb") is not None else ""
         print(f"{row['config']:6s} {row['dtype']}: predict {row['predict_s']:.3f} s, bare encoder (batch 2) "
-              f"{row['encoder_b2_s']:.3f} s, ratio {row['ratio']:.3f} ({verdict} vs 1.10){peak}")
+              f"{row['encoder_b2_s']:.3f} s, ratio {row['ratio']:.3f}; predict without the encoder "
+              f"{row['overhead_s']:.3f} s -> ratio {row['ratio_from_overhead']:.3f} ({verdict} vs 1.10){peak}")
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "load_before": load_before, "load_after": load_after},
                                               indent=2) + "\n")

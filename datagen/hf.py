@@ -69,6 +69,14 @@ def check_paths(cfg_keys: dict[str, str | None]) -> tuple[bool, str]:
     return True, "models resolve locally (" + ", ".join(found) + ")"
 
 
+def missing_packages(*names: str) -> str | None:
+    """``None`` when every package is importable, else a reason; cheap (find_spec, no import)."""
+    import importlib.util
+
+    missing = [n for n in names if importlib.util.find_spec(n) is None]
+    return f"not installed: {', '.join(missing)}" if missing else None
+
+
 def local_rank() -> int:
     """This process's rank on its machine (accelerate/torchrun set LOCAL_RANK), 0 otherwise."""
     try:

@@ -210,9 +210,14 @@ def make_plan(cfg: Config, stages: Stages, tasks: Sequence[str], world_size: int
     estimates: dict[str, int] = {}
     for task in tasks:
         ids = sorted(stages.source.source_ids(task))
+        stems: dict[str, str] = {}
         for sid in ids:
             if "." in sid or not sid:
                 raise UserError(f"source {stages.names['source']}: source id {sid!r} of task {task!r} must be non-empty without dots")
+            stem = sample_key(task, sid, 0, 0)
+            if stem in stems:
+                raise UserError(f"source {stages.names['source']}: source ids {stems[stem]!r} and {sid!r} of task {task!r} give the same sample keys")
+            stems[stem] = sid
         estimates[task] = probe_slots(stages, cfg, task, ids) if ids else 0
         splits = assign_splits(task, ids, cfg.splits.val, cfg.splits.test)
         for sid in ids:
@@ -236,8 +241,12 @@ def make_plan(cfg: Config, stages: Stages, tasks: Sequence[str], world_size: int
 # ------------------------------------------------------------------------------------- the triplets
 
 def sample_key(task: str, source_id: str, slot_id: int, aug: int) -> str:
+    """``egg_in_egg_carton_0003_s02_a017``: task slug (unless the source id starts with it), source id,
+    slot, augmentation. Only letters, digits, '_' and '-' (webdataset splits keys at dots)."""
     safe = re.sub(r"[^A-Za-z0-9_\-]", "_", source_id)
-    return f"{slugify(task)}_{safe}_s{slot_id:02d}_a{aug:03d}"
+    slug = slugify(task)
+    stem = safe if safe.startswith(slug + "_") else f"{slug}_{safe}"
+    return f"{stem}_s{slot_id:02d}_a{aug:03d}"
 
 
 def _check_source(image: ObjectCentricImage) -> None:
@@ -504,7 +513,7 @@ def build(
 
 def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: Mapping[str, BackendChoice], identity: str,
                 rank: int, world: int, log: Log, progress: bool, t0: float) -> BuildResult:
-
+    """Plan, keep complete shards, write the pending ones of this rank; rank 0 merges the manifest."""
     previous_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # workers = cores: keeps one-process numbers honest and lets workers scale
     try:

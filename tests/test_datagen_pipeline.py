@@ -305,3 +305,64 @@ def test_ranks_split_the_shards_and_their_union_is_the_one_process_build(tmp_pat
         return {s["__key__"]: s for s in samples(out)}
 
     assert by_key(tmp_path / "one") == by_key(two)
+
+
+def test_prompt_variants_and_granularity(tmp_path: Path) -> None:
+    run_build(tmp_path / "task", "per_slot=3", "prompts.variants=2", "prompts.granularity=task")
+    metas = [json.loads(s["json"]) for s in samples(tmp_path / "task")]
+    by_variant: dict[int, set[str]] = {}
+    for m in metas:
+        assert m["prompt_info"]["variant"] == m["aug_index"] % 2
+        by_variant.setdefault(m["aug_index"] % 2, set()).add(json.dumps(m["prompt"], sort_keys=True))
+    # one prompt per (task, variant): every source shares it; the two variants differ
+    assert all(len(v) == 1 for v in by_variant.values()) and by_variant[0] != by_variant[1]
+    run_build(tmp_path / "source", "per_slot=1", "prompts.variants=1", "prompts.granularity=source")
+    per_source = {}
+    for m in (json.loads(s["json"]) for s in samples(tmp_path / "source")):
+        per_source.setdefault(m["source_id"], set()).add(json.dumps(m["prompt"], sort_keys=True))
+    assert all(len(v) == 1 for v in per_source.values()) and len(set.union(*per_source.values())) > 1
+
+
+def test_pick_object_in_start_and_photometric_jitter_are_off_by_default_and_work_when_on(tmp_path: Path) -> None:
+    small = "canvas.scale=[0.3,0.4]"  # leaves table area for the extra object
+    run_build(tmp_path / "plain", "num_sources=2", small)
+    plain = [decode_triplet(s) for s in samples(tmp_path / "plain")]
+    assert all("pick_object_in_start" not in t.meta and "photometric_jitter" not in t.meta for t in plain)
+    run_build(tmp_path / "pick", "num_sources=2", "canvas.pick_object_in_start=true", small)
+    placed = 0
+    for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "pick")), plain):
+        info = trip.meta["pick_object_in_start"]
+        np.testing.assert_array_equal(trip.slot_mask, ref.slot_mask)  # same transform, same slot
+        np.testing.assert_array_equal(trip.end, ref.end)  # only START gets the extra object
+        if info["placed"]:
+            placed += 1
+            x0, y0, x1, y1 = info["roi"]
+            crop_roi = trip.meta["transform"]["roi"]
+            assert x1 <= crop_roi[0] or x0 >= crop_roi[2] or y1 <= crop_roi[1] or y0 >= crop_roi[3]  # off the crop
+            patch_diff = np.abs(trip.start[y0:y1, x0:x1].astype(int) - trip.end[y0:y1, x0:x1]).mean()
+            assert patch_diff > 10
+    assert placed >= len(plain) // 2
+    run_build(tmp_path / "jitter", "num_sources=2", "canvas.photometric_jitter=true", small)
+    for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "jitter")), plain):
+        jit = trip.meta["photometric_jitter"]
+        assert 0.94 <= jit["gain"] <= 1.06 and 75 <= jit["jpeg_quality"] <= 95
+        np.testing.assert_array_equal(trip.end, ref.end)
+        far = ~(cv2.dilate((trip.slot_mask | trip.object_mask).astype(np.uint8), np.ones((25, 25), np.uint8)) > 0)
+        assert np.abs(trip.start[far].astype(int) - trip.end[far]).mean() > 0.5  # start differs everywhere a bit
+
+
+def test_opencv_removal_inpaints_only_the_dilated_object(tmp_path: Path) -> None:
+    from datagen.removal.opencv import OpenCVRemoval, dilate
+
+    cfg = make_cfg("removal.dilate_px=3")
+    image = DiscSource(cfg).load(TASK, "0000", 0)
+    slot = image.slots[0]
+    result = OpenCVRemoval(cfg).remove(image, slot, {}, 0)
+    hole = dilate(slot.object_mask, 3)
+    np.testing.assert_array_equal(result.start_image[~hole], image.end_image[~hole])
+    inner = cv2.erode(slot.object_mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    # the bright object is gone: the hole is filled from its dark-slot / tray surroundings
+    assert result.start_image[inner].mean() < image.end_image[inner].mean() - 60
+    # and with removal.backend=opencv a whole build runs (sources with no oracle use it via auto)
+    out = run_build(tmp_path / "cv", "removal.backend=opencv", "num_sources=2").manifest
+    assert out is not None and out["backends"]["removal"]["name"] == "opencv" and out["triplets"] == 8

@@ -1,6 +1,8 @@
 """Procedural outpainting: foreground kept bit for bit, prompt-driven, deterministic, clear of the object."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -38,6 +40,7 @@ def test_foreground_kept_exactly_background_elsewhere() -> None:
     expected = (canvas[half].astype(np.float32) + background[half]) / 2
     assert np.abs(out[half] - expected).max() <= 1.0
     assert info["backend"] == "procedural" and info["surface"] == "marble"
+    json.dumps(info)  # recorded in every sample's metadata
     assert {"cup", "book"} <= set(info["distractors"]) or len(info["distractors"]) < 2
 
 

@@ -6,6 +6,7 @@ import pytest
 
 from datagen.sources import SOURCES
 from datagen.sources.procedural import ProceduralSource
+from datagen.types import ObjectCentricImage
 from slotnet.errors import SampleError, UserError
 
 CFG = {"num_sources": 3, "source": {"size": 80}}
@@ -21,7 +22,7 @@ def test_backend_protocol_and_ids() -> None:
     assert all("." not in i for i in ids)
 
 
-def _arrays(image) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
+def _arrays(image: ObjectCentricImage) -> list[np.ndarray]:
     out = [image.end_image, image.foreground_alpha]
     for slot in image.slots:
         out += [slot.slot_mask, slot.object_mask, slot.start_image, slot.start_alpha]

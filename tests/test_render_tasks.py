@@ -79,3 +79,16 @@ def test_tilt_homography_keeps_the_bottom_corners() -> None:
     homography = tilt_homography(100, 200, keystone=0.1, squash=0.05, skew=0.0)
     corners = cv2.perspectiveTransform(np.float32([[[0, 0], [200, 0], [200, 100], [0, 100]]]), homography)[0]
     np.testing.assert_allclose(corners, [[10, 5], [190, 5], [200, 100], [0, 100]], atol=1e-3)
+
+
+def test_canvas_layout_and_partial_filling() -> None:
+    from datagen.render.common import canvas_for, choose_filled
+
+    # extent 2 x 1 at long side 100: margin 7 px, scale (100 - 14) / 2 = 43 px per unit
+    assert canvas_for(2.0, 1.0, 100) == (57, 100, 43.0, 7.0, 7.0)
+    rng = np.random.default_rng(0)
+    for count in (1, 2, 3, 12):
+        for _ in range(20):
+            filled = choose_filled(rng, count)
+            assert len(filled) == count and any(filled)
+            assert count == 1 or not all(filled)

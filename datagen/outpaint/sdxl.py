@@ -83,11 +83,9 @@ class SDXLOutpaint:
 
     @classmethod
     def available(cls, cfg: Config, context: dict) -> tuple[bool, str]:
-        try:
-            import diffusers  # noqa: F401
-            import transformers  # noqa: F401
-        except ImportError as err:
-            return False, f"diffusers/transformers not importable: {err}"
+        missing = hf.missing_packages("diffusers", "transformers")
+        if missing:
+            return False, missing
         keys = {f"outpaint.{k}": cfg.outpaint[k] for k in MODEL_KEYS}
         if cfg.outpaint.get("vae"):
             keys["outpaint.vae"] = cfg.outpaint.vae

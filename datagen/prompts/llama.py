@@ -129,11 +129,8 @@ class LlamaPrompts:
 
     @classmethod
     def available(cls, cfg: Config, context: dict) -> tuple[bool, str]:
-        try:
-            import transformers  # noqa: F401
-        except ImportError as err:
-            return False, f"transformers is not importable: {err}"
-        return hf.check_paths({"prompts.model": cfg.prompts.model})
+        missing = hf.missing_packages("transformers")
+        return (False, missing) if missing else hf.check_paths({"prompts.model": cfg.prompts.model})
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg

@@ -101,11 +101,8 @@ class SDXLRemoval:
             keys["removal.vae"] = cfg.removal.vae
         if "lama" in (cfg.removal.prefill, cfg.removal.fallback):
             keys["removal.lama_model"] = cfg.removal.lama_model
-        try:
-            import diffusers  # noqa: F401
-        except ImportError as err:
-            return False, f"diffusers is not importable: {err}"
-        return hf.check_paths(keys)
+        missing = hf.missing_packages("diffusers", "transformers")
+        return (False, missing) if missing else hf.check_paths(keys)
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg

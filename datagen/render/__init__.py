@@ -42,9 +42,12 @@ def render(family: str, params: dict[str, Any], size: int, seed: int, task: str 
     elevation = float(rng.uniform(35, 70))
     light = Light.from_angles(azimuth, elevation, ambient=float(rng.uniform(0.38, 0.55)))
     module = importlib.import_module(FAMILY_MODULES[family])
-    scene = module.build(params, rng, light, int(size))
+    # top views: the camera looks down at view_deg from the vertical; the scene is drawn from straight
+    # above (standing objects already showing their sides) and squashed by cos(view_deg)
+    view_deg = 0.0 if family in FRONT_VIEW_FAMILIES else float(rng.uniform(8.0, 28.0))
+    scene = module.build(params, rng, light, int(size), view_deg=view_deg)
     keystone = float(rng.uniform(0.0, 0.12))
-    squash = float(rng.uniform(0.0, 0.08))
+    squash = float(rng.uniform(0.0, 0.08)) if family in FRONT_VIEW_FAMILIES else float(1.0 - np.cos(np.deg2rad(view_deg)))
     skew = float(rng.uniform(-0.03, 0.03))
     homography = tilt_homography(scene.height, scene.width, keystone, squash, skew)
     result = finalize(scene, homography)
@@ -55,7 +58,7 @@ def render(family: str, params: dict[str, Any], size: int, seed: int, task: str 
         "seed": int(seed),
         "size": [scene.height, scene.width],
         "light": {"azimuth_deg": round(azimuth, 3), "elevation_deg": round(elevation, 3), "ambient": round(light.ambient, 4)},
-        "tilt": {"keystone": round(keystone, 4), "squash": round(squash, 4), "skew": round(skew, 4)},
+        "tilt": {"keystone": round(keystone, 4), "squash": round(squash, 4), "skew": round(skew, 4), "view_deg": round(view_deg, 3)},
         "task_params": params,
     })
     return result

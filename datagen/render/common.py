@@ -6,7 +6,7 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
-from datagen.render.draw import FINISH, Light, apply_shading, as_list, bevel_height, material_albedo, material_color, shade
+from datagen.render.draw import FINISH, apply_shading, material_albedo, shade
 from datagen.render.scene import Scene, Slot, Sprite, dilate, make_shadow, paste_mask, shadow_clip_radius
 
 MARGIN = 0.07  # fraction of the long side kept free around the object (shadows, tilt)
@@ -112,19 +112,3 @@ def add_pick(scene: Scene, slot: Slot, name: str, sprite: Sprite, height_px: flo
             window.alpha = soft_allowed(obj | slot.region[y0:y1, x0:x1], radius)
         shadow = make_shadow(sprite, scene.light, offset, blur_px=blur, strength=0.5, allowed=window)
     scene.add_pick(slot, name, sprite, shadow, **params)
-
-
-def light_params(light: Light) -> dict[str, Any]:
-    return {"direction": [round(c, 4) for c in light.direction], "ambient": round(light.ambient, 4)}
-
-
-def color_param(color: tuple[float, float, float]) -> list[float]:
-    return as_list(color)
-
-
-def pick_material_color(rng: np.random.Generator, material: str) -> tuple[float, float, float]:
-    return material_color(rng, material)
-
-
-def bevel(coverage: np.ndarray, width: float, height: float) -> np.ndarray:
-    return bevel_height(coverage, width, height)

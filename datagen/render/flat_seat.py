@@ -16,7 +16,7 @@ from datagen.render.objects import draw_top
 from datagen.render.scene import Scene
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
     seat = str(params.get("seat", "coaster"))
     count = rand_int(rng, params.get("seats"), (2, 3))
     material = str(params.get("material", "cork"))
@@ -38,6 +38,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     extent_h = rows * seat_h + (rows - 1) * gap + 2 * pad
     # mugs' handles and cups reach past their seats
     over = 0.25 if kind in ("mug", "cup") else 0.08
+    over += {"can": 1.6, "glass": 1.2, "mug": 0.8, "cup": 0.6}.get(kind, 0.0) * 0.9 * float(np.tan(np.deg2rad(view_deg)))
     height, width, scale, ox, oy = canvas_for(extent_w + 2 * over, extent_h + 2 * over, size)
     ox, oy = ox + over * scale, oy + over * scale
     scene = Scene(height, width, light, rng)
@@ -100,10 +101,16 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             if kind == "mug":
                 diameter *= 1.2  # the mug's footprint includes its handle
             jitter = 0.04 * sw if seat == "coaster" else 0.01 * sw
-            style = {"style": "ceramic"} if kind == "cup" else {}
-            sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + rng.uniform(-jitter, jitter), cy + rng.uniform(-jitter, jitter), diameter, diameter, float(rng.uniform(0, 360)), **style)
+            style: dict[str, Any] = {"style": "ceramic"} if kind == "cup" else {}
+            # seen from the front and above, a standing object's top rises above its base; the
+            # scene is squashed by cos(view) afterwards, so pre-scale the rise by 1 / cos(view)
+            tall = {"mug": 0.9, "cup": 0.7, "glass": 1.2, "can": 1.6}.get(kind, 0.0) * diameter * (0.85 if kind == "mug" else 1.0)
+            rise = tall * float(np.tan(np.deg2rad(view_deg)))
+            style["rise"] = rise
+            bx, by = cx + rng.uniform(-jitter, jitter), cy + rng.uniform(-jitter, jitter)
+            sprite, obj_h, obj_params = draw_top(kind, rng, light, bx, by - rise, diameter, diameter, float(rng.uniform(0, 360)), **style)
         add_pick(scene, slot, kind, sprite, obj_h, obj_params)
 
-    scene.params.update({"placement": {"seat": seat, "seats": count, "rows": rows, "material": material, "color": as_list(color),
+    scene.params.update({"placement": {"seat": seat, "view_deg": round(float(view_deg), 3), "seats": count, "rows": rows, "material": material, "color": as_list(color),
                                        "square": bool(square), "handle": round(handle, 3), "scale_px": round(scale, 3)}})
     return scene

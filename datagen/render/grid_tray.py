@@ -18,7 +18,7 @@ from datagen.render.objects import LONG_KINDS, draw_top
 from datagen.render.scene import Scene
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
     rows = rand_int(rng, params.get("rows"), (2, 3))
     cols = rand_int(rng, params.get("cols"), (3, 5))
     if rng.random() < 0.3 and rows != cols:  # sometimes the tray lies the other way round
@@ -124,12 +124,18 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             width_ = length * 0.4
         jitter = (1.0 - fill) * cell_px * 0.25
         angle = float(rng.uniform(0, 360))
-        sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + rng.uniform(-jitter, jitter), cy + rng.uniform(-jitter, jitter), length, width_, angle)
+        # cups and cans stand out of their cavity: seen obliquely, their top rises above the cavity
+        rise = {"cup": 0.5, "can": 0.5, "glass": 0.6}.get(kind, 0.0) * length * float(np.tan(np.deg2rad(view_deg)))
+        bx, by = cx + rng.uniform(-jitter, jitter), cy + rng.uniform(-jitter, jitter)
+        style: dict[str, Any] = {"rise": rise}
+        if kind == "cup":
+            style["style"] = "takeaway"  # a drink carrier holds takeaway cups
+        sprite, obj_h, obj_params = draw_top(kind, rng, light, bx, by - rise, length, width_, angle, **style)
         # an object sitting in a cavity sticks out less: the cavity hides part of its height
         add_pick(scene, slot, kind, sprite, obj_h * 0.4, obj_params)
 
     scene.params.update({
-        "placement": {"rows": rows, "cols": cols, "cavity": cavity, "material": material, "color": as_list(color), "lid": lid, "flaps": flap_params or None,
+        "placement": {"rows": rows, "cols": cols, "cavity": cavity, "material": material, "color": as_list(color), "lid": lid, "flaps": flap_params or None, "view_deg": round(float(view_deg), 3),
                       "border": round(border, 4), "opening": round(opening, 4), "pitch_px": round(pitch, 3)},
     })
     return scene

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_int
-from datagen.render.draw import Light, as_list, ellipse_polygon, hsv, material_color, poly_coverage
+from datagen.render.draw import Light, as_list, ellipse_polygon, material_color, poly_coverage
 from datagen.render.objects import draw_upright
 from datagen.render.scene import Scene, Sprite
 
@@ -31,7 +31,7 @@ def _profile(kind: str, rng: np.random.Generator, n: int = 40) -> tuple[np.ndarr
     return t, r
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
     kind = str(params.get("kind", "pen_cup"))
     count = rand_int(rng, params.get("openings"), (1, 3))
     material = str(params.get("material", "ceramic"))
@@ -116,20 +116,11 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         by = rim_y + depth_px
         lean = float(rng.uniform(-18, 18))
         sprite, obj_params = draw_upright(obj, rng, light, bx, by, h, w, lean)
-        hide = fronts[k][sprite.y0:sprite.y0 + sprite.alpha.shape[0], sprite.x0:sprite.x0 + sprite.alpha.shape[1]] if sprite.y0 >= 0 and sprite.x0 >= 0 else None
+        # hide what is below the rim outside the opening (inside the container or behind its wall)
         alpha = sprite.alpha.copy()
-        if hide is not None and hide.shape == alpha.shape:
-            alpha *= 1.0 - hide
-        else:
-            full = np.zeros(scene.shape, np.float32)
-            ya, xa = max(sprite.y0, 0), max(sprite.x0, 0)
-            yb, xb = min(sprite.y0 + alpha.shape[0], scene.height), min(sprite.x0 + alpha.shape[1], scene.width)
-            full[ya:yb, xa:xb] = fronts[k][ya:yb, xa:xb]
-            padded = np.ones(alpha.shape, np.float32)
-            padded[ya - sprite.y0:yb - sprite.y0, xa - sprite.x0:xb - sprite.x0] = 1.0 - full[ya:yb, xa:xb]
-            alpha *= padded
-        # the part below the opening's depth is inside the container: keep only what is above the rim
-        # or seen through the opening
+        ya, xa = max(sprite.y0, 0), max(sprite.x0, 0)
+        yb, xb = min(sprite.y0 + alpha.shape[0], scene.height), min(sprite.x0 + alpha.shape[1], scene.width)
+        alpha[ya - sprite.y0:yb - sprite.y0, xa - sprite.x0:xb - sprite.x0] *= 1.0 - fronts[k][ya:yb, xa:xb]
         add_pick(scene, slot, obj, Sprite(sprite.y0, sprite.x0, sprite.color, alpha), 0.0, obj_params, cast_shadow=False)
 
     scene.params.update({"placement": {"kind": kind, "openings": count, "material": material, "color": as_list(color),

@@ -39,6 +39,7 @@ TOP_KINDS = (
     "wood", "box", "food",
 )
 UPRIGHT_KINDS = ("bread", "book", "pen", "utensil", "plant", "flower")
+SIDE_KINDS = ("cup", "mug", "glass", "can")  # drawn with their side showing when seen obliquely (``rise``)
 LONG_KINDS = ("battery", "pen", "tube", "utensil", "tool", "glove", "lipstick")  # drawn along the long axis
 
 
@@ -52,6 +53,7 @@ class Patch:
         self.color = np.zeros((self.h, self.w, 3), np.float32)
         self.alpha = np.zeros((self.h, self.w), np.float32)
         self.light, self.rng = light, rng
+        self.rise = 0.0  # px the top of a standing object appears above its base (oblique view)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -225,7 +227,7 @@ def _ring(p: Patch, cx: float, cy: float, r_out: float, r_in: float) -> np.ndarr
     return np.clip(p.cover(ellipse_polygon(cx, cy, r_out, r_out)) - p.cover(ellipse_polygon(cx, cy, r_in, r_in)), 0, 1)
 
 
-def _bead(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _bead(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     color = hsv(rng.uniform(0, 1), rng.uniform(0.5, 1.0), rng.uniform(0.6, 1.0))
     r = min(L, W) / 2
     cov = p.cover(ellipse_polygon(cx, cy, r, r))
@@ -234,7 +236,7 @@ def _bead(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"color": as_list(color)}
 
 
-def _coin(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _coin(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     metal = str(rng.choice(["gold", "silver", "copper"]))
     color = {"gold": hsv(0.12, 0.55, 0.85), "silver": hsv(0.6, 0.05, 0.8), "copper": hsv(0.06, 0.6, 0.7)}[metal]
     r = min(L, W) / 2
@@ -244,7 +246,7 @@ def _coin(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"metal": metal}
 
 
-def _pill(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _pill(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     if rng.random() < 0.5:
         color = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.4), rng.uniform(0.85, 1.0))
         r = min(L, W) / 2 * 0.8
@@ -255,7 +257,7 @@ def _pill(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return _capsule(p, cx, cy, L, W, ang, rng)
 
 
-def _capsule(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _capsule(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     c1 = hsv(rng.uniform(0, 1), rng.uniform(0.5, 0.9), rng.uniform(0.6, 0.95))
     c2 = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.6), rng.uniform(0.8, 1.0))
     length, r = max(L, W) * 0.9, min(L, W) * 0.28
@@ -268,7 +270,7 @@ def _capsule(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"shape": "capsule", "colors": [as_list(c1), as_list(c2)]}
 
 
-def _ice_cube(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _ice_cube(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     color = hsv(rng.uniform(0.5, 0.58), rng.uniform(0.04, 0.15), rng.uniform(0.88, 0.98))
     s = min(L, W)
     cov = p.cover(rounded_rect_polygon(cx, cy, s, s * rng.uniform(0.9, 1.0), s * 0.18, ang))
@@ -277,7 +279,7 @@ def _ice_cube(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"color": as_list(color)}
 
 
-def _chocolate(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _chocolate(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     color = hsv(rng.uniform(0.04, 0.07), rng.uniform(0.5, 0.8), rng.uniform(0.18, 0.45))
     s = min(L, W)
     round_ = bool(rng.random() < 0.4)
@@ -288,7 +290,7 @@ def _chocolate(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"color": as_list(color), "round": round_}
 
 
-def _bottle(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _bottle(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     glass = hsv(float(rng.choice([0.3, 0.08, 0.55, 0.0])), rng.uniform(0.2, 0.7), rng.uniform(0.35, 0.85))
     cap = hsv(rng.uniform(0, 1), rng.uniform(0.4, 0.9), rng.uniform(0.5, 0.95))
     r = min(L, W) / 2
@@ -299,9 +301,10 @@ def _bottle(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"glass": as_list(glass), "cap": as_list(cap)}
 
 
-def _can(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _can(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     r = min(L, W) / 2
     band = hsv(rng.uniform(0, 1), rng.uniform(0.6, 1.0), rng.uniform(0.5, 0.9))
+    _side(p, cx, cy, r, r, band, 0.45)
     p.part(p.cover(ellipse_polygon(cx, cy, r, r)), band, dome=r * 0.25, specular=0.4)
     metal = (0.78, 0.79, 0.8)
     _disc(p, cx, cy, r * 0.9, metal, r * 0.1, 0.5)
@@ -312,14 +315,31 @@ def _can(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"band": as_list(band)}
 
 
-def _cup_like(p, cx, cy, L, W, ang, rng, kind: str, style: str | None = None):  # type: ignore[no-untyped-def]
+def _side(p: Patch, cx: float, cy: float, r_top: float, r_bottom: float, color: Color, specular: float = 0.3) -> None:
+    """The visible side of a standing cylinder whose top (centre cx, cy) is ``p.rise`` px above its
+    base: a (tapered) band shaded across its width, closed by the bottom circle."""
+    rise = p.rise
+    if rise <= 0.5:
+        return
+    side = np.array([[cx - r_top, cy], [cx + r_top, cy], [cx + r_bottom, cy + rise], [cx - r_bottom, cy + rise]])
+    cov = np.clip(p.cover(side) + p.cover(ellipse_polygon(cx, cy + rise, r_bottom, r_bottom)), 0, 1)
+    xx, yy = p.grid()
+    local_r = r_top + (r_bottom - r_top) * np.clip((yy - cy) / rise, 0, 1)
+    across = (xx - cx) / np.maximum(local_r, 1.0)
+    height = (np.sqrt(np.clip(1 - across ** 2, 0, 1)) * local_r).astype(np.float32)
+    p.part(cov, color, height=height, specular=specular, shininess=30)
+
+
+def _cup_like(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, kind: str, style: str | None = None) -> dict[str, Any]:
     r = min(L, W) / 2
     if kind == "mug" or (kind == "cup" and style != "takeaway"):
         has_handle = True
         body = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.7), rng.uniform(0.5, 0.97))
         r_body = r * (0.78 if kind == "mug" else 0.82)
+        _side(p, cx, cy, r_body, r_body * (0.97 if kind == "mug" else 0.7), body, 0.35)
         a = np.deg2rad(ang)
-        hx, hy = cx + np.cos(a) * r_body * 1.02, cy + np.sin(a) * r_body * 1.02
+        # the handle sits on the side, half-way down
+        hx, hy = cx + np.cos(a) * r_body * 1.02, cy + np.sin(a) * r_body * 1.02 + p.rise * 0.45
         h_out = r_body * (0.42 if kind == "mug" else 0.3)
         handle = np.clip(p.cover(ellipse_polygon(hx, hy, h_out, h_out * 0.8, ang)) - p.cover(ellipse_polygon(hx, hy, h_out * 0.55, h_out * 0.4, ang)), 0, 1)
         p.part(handle, body, dome=h_out * 0.25, specular=0.35, shininess=40)
@@ -339,6 +359,7 @@ def _cup_like(p, cx, cy, L, W, ang, rng, kind: str, style: str | None = None):  
     if kind == "cup":  # takeaway cup with a lid
         lid = hsv(0.0, 0.0, float(rng.choice([0.95, 0.15])) + rng.uniform(-0.03, 0.03))
         sleeve = hsv(rng.uniform(0.05, 0.1), rng.uniform(0.3, 0.6), rng.uniform(0.5, 0.8))
+        _side(p, cx, cy, r, r * 0.75, sleeve, 0.05)
         p.part(p.cover(ellipse_polygon(cx, cy, r, r)), sleeve, dome=r * 0.1, specular=0.05)
         lid_cov = p.cover(ellipse_polygon(cx, cy, r * 0.9, r * 0.9))
         p.part(lid_cov, lid, height=bevel_height(lid_cov, r * 0.2, r * 0.1), specular=0.35)
@@ -348,6 +369,7 @@ def _cup_like(p, cx, cy, L, W, ang, rng, kind: str, style: str | None = None):  
         return {"style": "takeaway", "lid": as_list(lid), "sleeve": as_list(sleeve)}
     # glass: thin rim, pale interior with a bright highlight arc
     tint = hsv(rng.uniform(0.45, 0.6), rng.uniform(0.03, 0.15), rng.uniform(0.8, 0.95))
+    _side(p, cx, cy, r * 0.9, r * 0.8, tuple(np.asarray(tint) * 0.95), 0.35)
     rim = p.cover(ellipse_polygon(cx, cy, r * 0.9, r * 0.9))
     p.part(rim, tint, dome=r * 0.08, specular=0.8, shininess=60)
     inner = p.cover(ellipse_polygon(cx, cy, r * 0.82, r * 0.82))
@@ -356,7 +378,7 @@ def _cup_like(p, cx, cy, L, W, ang, rng, kind: str, style: str | None = None):  
     return {"style": "glass", "tint": as_list(tint)}
 
 
-def _candle(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _candle(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     r = min(L, W) / 2
     _disc(p, cx, cy, r, (0.8, 0.8, 0.82), r * 0.1, 0.6)
     wax = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.4), rng.uniform(0.85, 1.0))
@@ -366,7 +388,7 @@ def _candle(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"wax": as_list(wax)}
 
 
-def _cylinder(p, cx, cy, L, W, ang, rng, wood: bool = False):  # type: ignore[no-untyped-def]
+def _cylinder(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, wood: bool = False) -> dict[str, Any]:
     r = min(L, W) / 2
     color = hsv(rng.uniform(0.07, 0.1), rng.uniform(0.35, 0.55), rng.uniform(0.6, 0.85)) if wood or rng.random() < 0.4 else hsv(rng.uniform(0, 1), rng.uniform(0.5, 0.9), rng.uniform(0.55, 0.9))
     cov = p.cover(ellipse_polygon(cx, cy, r, r))
@@ -380,7 +402,7 @@ def _cylinder(p, cx, cy, L, W, ang, rng, wood: bool = False):  # type: ignore[no
     return {"color": as_list(color), "wood": wood}
 
 
-def _lipstick(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _lipstick(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     r = min(L, W) / 2
     tube = (0.82, 0.68, 0.3) if rng.random() < 0.5 else (0.12, 0.12, 0.13)
     _disc(p, cx, cy, r, tube, r * 0.2, 0.6)
@@ -390,7 +412,7 @@ def _lipstick(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"tube": as_list(tube), "stick": as_list(stick)}
 
 
-def _jewelry(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _jewelry(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     r = min(L, W) / 2 * 0.8
     metal = (0.9, 0.75, 0.35) if rng.random() < 0.55 else (0.82, 0.83, 0.86)
     band = _ring(p, cx, cy, r, r * 0.72)
@@ -410,7 +432,7 @@ def _axis(cx: float, cy: float, ang: float) -> Callable[[float, float], tuple[fl
     return lambda u, v: (cx + ca * u - sa * v, cy + sa * u + ca * v)
 
 
-def _battery(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _battery(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     r = min(W / 2, L * 0.18)
     half = L / 2 - r * 0.2
@@ -422,7 +444,7 @@ def _battery(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"body": as_list(body), "top": as_list(top)}
 
 
-def _pen(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _pen(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     r = max(1.1, min(W / 2, L * 0.05))
     half = L / 2
@@ -435,7 +457,7 @@ def _pen(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"body": as_list(body), "cap": as_list(cap)}
 
 
-def _tube(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _tube(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     half, r = L / 2, W / 2
     color = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.7), rng.uniform(0.7, 0.98))
@@ -451,7 +473,7 @@ def _tube(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"color": as_list(color), "cap": as_list(capc)}
 
 
-def _utensil(p, cx, cy, L, W, ang, rng, which: str | None = None):  # type: ignore[no-untyped-def]
+def _utensil(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, which: str | None = None) -> dict[str, Any]:
     which = which or str(rng.choice(["spoon", "fork", "knife"]))
     at = _axis(cx, cy, ang)
     half = L / 2
@@ -474,7 +496,7 @@ def _utensil(p, cx, cy, L, W, ang, rng, which: str | None = None):  # type: igno
     return {"utensil": which, "handle": as_list(handle_color)}
 
 
-def _tool(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _tool(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     half = L / 2
     which = str(rng.choice(["screwdriver", "wrench"]))
@@ -493,7 +515,7 @@ def _tool(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"tool": which}
 
 
-def _glove(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _glove(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     color = hsv(rng.uniform(0, 1), rng.uniform(0.2, 0.8), rng.uniform(0.3, 0.9))
     half, hw = L / 2, W / 2
@@ -508,7 +530,7 @@ def _glove(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"color": as_list(color)}
 
 
-def _key(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _key(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     half = L / 2
     metal = (0.85, 0.7, 0.35) if rng.random() < 0.5 else (0.78, 0.79, 0.82)
@@ -524,7 +546,7 @@ def _key(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
     return {"metal": as_list(metal)}
 
 
-def _flat_box(p, cx, cy, L, W, ang, rng, kind: str):  # type: ignore[no-untyped-def]
+def _flat_box(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, kind: str) -> dict[str, Any]:
     at = _axis(cx, cy, ang)
     params: dict[str, Any] = {}
     if kind == "cards":
@@ -593,7 +615,7 @@ def _flat_box(p, cx, cy, L, W, ang, rng, kind: str):  # type: ignore[no-untyped-
     return params
 
 
-def _food(p, cx, cy, L, W, ang, rng):  # type: ignore[no-untyped-def]
+def _food(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     which = str(rng.choice(["fruit", "muffin", "cookie", "sandwich", "broccoli", "egg"]))
     if which == "fruit":
         return {"food": which, **_fruit(p, cx, cy, L, W, ang, rng)}
@@ -647,12 +669,20 @@ _HEIGHT = {"egg": 0.6, "fruit": 0.5, "muffin": 0.5, "bottle": 1.0, "cup": 0.8, "
 
 def draw_top(kind: str, rng: np.random.Generator, light: Light, cx: float, cy: float, length: float, width: float, angle: float, **style: Any) -> tuple[Sprite, float, dict[str, Any]]:
     """Draw ``kind`` seen from above in a (length x width) footprint centred at (cx, cy), rotated by
-    ``angle`` degrees (length along the angle). Returns (sprite, height px, params)."""
+    ``angle`` degrees (length along the angle). Returns (sprite, height px, params).
+
+    ``style["rise"]`` (px, optional): the object's top appears that far above its base, so a
+    standing cup / mug / glass / can shows its side below (cx, cy) down to (cx, cy + rise)."""
     if kind not in _TOP:
         raise ValueError(f"unknown pick object kind {kind!r} (known: {', '.join(sorted(_TOP))})")
+    rise = float(style.pop("rise", 0.0))
     extent = max(length, width) * 0.62 + 2
-    patch = Patch(cx, cy, extent, extent, light, rng)
+    # the patch also covers the side of a standing object, below its top
+    patch = Patch(cx, cy + rise / 2, extent, extent + rise / 2, light, rng)
+    patch.rise = rise if kind in SIDE_KINDS else 0.0
     params = _TOP[kind](patch, cx, cy, length, width, angle, rng, **style)
+    if patch.rise:
+        params["rise"] = round(rise, 2)
     height = _HEIGHT.get(kind, 0.25) * min(length, width)
     return patch.sprite(), height, {"kind": kind, "center": [round(cx, 2), round(cy, 2)], "footprint": [round(length, 2), round(width, 2)], "angle": round(angle, 2), **params}
 

@@ -237,13 +237,20 @@ def finalize(scene: Scene, homography: np.ndarray | None) -> RenderResult:
         a = cv2.warpPerspective(alpha, homography, (W, H), flags=cv2.INTER_LINEAR, borderValue=0)
         return c, np.clip(a, 0.0, 1.0)
 
+    def cut(color: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # blur tails below 1/255 are invisible: make the table exactly transparent there
+        faint = alpha < 1.0 / 255
+        alpha[faint] = 0.0
+        color[faint] = 0.0
+        return color, alpha
+
     def warp_mask(mask: np.ndarray) -> np.ndarray:
         if homography is None:
             return mask
         return cv2.warpPerspective(mask.astype(np.uint8), homography, (W, H), flags=cv2.INTER_NEAREST) > 0
 
     flat_c, flat_a = _compose(scene, None)
-    end_c, end_a = warp_pm(flat_c, flat_a)
+    end_c, end_a = cut(*warp_pm(flat_c, flat_a))
     # later_union[i]: what the picks drawn after pick i cover (they hide part of it)
     later_union = [np.zeros((H, W), bool) for _ in solid]
     running = np.zeros((H, W), bool)
@@ -269,7 +276,7 @@ def finalize(scene: Scene, homography: np.ndarray | None) -> RenderResult:
         c, a = flat_c.copy(), flat_a.copy()
         if y0 < y1 and x0 < x1:
             c[y0:y1, x0:x1], a[y0:y1, x0:x1] = _compose(scene, pick.slot_id, (y0, y1, x0, x1))
-        c, a = warp_pm(c, a)
+        c, a = cut(*warp_pm(c, a))
         start_images[pick.slot_id] = _to_uint8(c, a)
         start_alphas[pick.slot_id] = a
         visible = solid[index] & ~later_union[index]
