@@ -75,6 +75,9 @@ def main() -> int:
     cpu_per_triplet: dict[int, float] = {}
     floor = floor_cpu = None
     try:
+        # warm-up: imports and first-use costs of every backend are paid once per process, not per triplet
+        warm = load_config(DEFAULTS, None, [*EMBEDDED, "canvas.size=128", "num_sources=1", "per_slot=1"])
+        build(warm, [args.task], root / "warmup", log=lambda m: None, progress=False, rank_world=(0, 1))
         for workers in args.workers:
             out = root / f"w{workers}"
             shutil.rmtree(out, ignore_errors=True)

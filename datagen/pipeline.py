@@ -127,6 +127,34 @@ class Stages:
         self.prompts = PROMPTS.create(self.names["prompts"], cfg)
         self.outpaint = OUTPAINT.create(self.names["outpaint"], cfg)
         self._prompt_cache: dict[tuple, PromptResult] = {}
+        # the last shard-packing probe render, reused when that source is built (bounded: one image)
+        self._preloaded: tuple[tuple[str, str, int], ObjectCentricImage] | None = None
+        self._alpha_canvas: np.ndarray | None = None  # reused (S, S) float32 buffer: saves a 4 MB zero-fill per triplet
+        self._alpha_dirty: cv.Roi | None = None
+
+    def canvas_alpha(self, size: int, alpha_roi: np.ndarray, roi: cv.Roi) -> np.ndarray:
+        """(S, S) float32 canvas alpha with ``alpha_roi`` at ``roi`` and zeros elsewhere. The buffer is
+        reused by the next triplet: backends must not keep it past their call."""
+        if self._alpha_canvas is None or self._alpha_canvas.shape != (size, size):
+            self._alpha_canvas = np.zeros((size, size), dtype=np.float32)
+        elif self._alpha_dirty is not None:
+            x0, y0, x1, y1 = self._alpha_dirty
+            self._alpha_canvas[y0:y1, x0:x1] = 0.0
+        cv.paste_roi(self._alpha_canvas, alpha_roi, roi)
+        self._alpha_dirty = roi
+        return self._alpha_canvas
+
+    def load_source(self, task: str, source_id: str, seed: int, keep: bool = False) -> ObjectCentricImage:
+        """``source.load`` (deterministic), served from the probe cache when it holds this source."""
+        key = (task, source_id, seed)
+        if self._preloaded is not None and self._preloaded[0] == key:
+            image = self._preloaded[1]
+            self._preloaded = None
+            return image
+        image = self.source.load(task, source_id, seed)
+        if keep:
+            self._preloaded = (key, image)
+        return image
 
     def prompt(self, task: str, source_id: str, variant: int) -> PromptResult:
         """Cached by (task, backend, model, granularity unit, variant): one generation per key."""
@@ -199,7 +227,7 @@ def probe_slots(stages: Stages, cfg: Config, task: str, source_ids: Sequence[str
     """Filled slots of the first loadable source (1 if none loads): the shard-packing estimate."""
     for sid in list(source_ids)[:3]:
         try:
-            return max(1, len(stages.source.load(task, sid, source_seed(cfg, task, sid)).slots))
+            return max(1, len(stages.load_source(task, sid, source_seed(cfg, task, sid), keep=True).slots))
         except SampleError:
             continue
     return 1
@@ -310,8 +338,7 @@ def make_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug:
     if not slot_roi.any():
         raise SampleError(f"source {sid} slot {slot_id} aug {aug}: slot mask is empty after the canvas transform")
 
-    canvas_alpha = np.zeros((size, size), dtype=np.float32)
-    cv.paste_roi(canvas_alpha, alpha_roi, roi)
+    canvas_alpha = stages.canvas_alpha(size, alpha_roi, roi)
     outpaint_seed = unit_seed(seed, "outpaint")
     background_only = getattr(stages.outpaint, "background", None)
     if callable(background_only):
@@ -389,7 +416,7 @@ def process_source(stages: Stages, ref: SourceRef) -> SourceResult:
     cfg = stages.cfg
     out = SourceResult(ref)
     try:
-        image = stages.source.load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id))
+        image = stages.load_source(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id))
         _check_source(image)
     except SampleError as err:
         out.skipped.append(_skip(ref, "source", err, triplets=0))

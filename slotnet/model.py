@@ -327,7 +327,7 @@ class SlotNet(nn.Module):
         """Lists of RGB uint8 (H_i,W_i,3) -> one :class:`SlotPrediction` per pair, each at its own size.
 
         Pairs of one size are batched together, up to ``batch_size`` pairs per encoder call (default
-        8 up to 512 px, else 1: a 1024 px pair already needs ~3 GB for the global-attention biases).
+        8 up to 512 px, else 1: one 1024 px ViT-B pair peaks at ~4.5 GB resident in fp32).
         ``dtype=torch.bfloat16`` runs under autocast. :class:`UserError` when a start and its end differ in size.
         """
         if batch_size is None:
@@ -383,7 +383,7 @@ class SlotNet(nn.Module):
             param.requires_grad_(part in parts and name not in frozen)
 
     def never_trained_parameter_names(self) -> list[str]:
-        """Names of the parameters that get no gradient in Slot-Net's forward (always frozen)."""
+        """Names of the parameters Slot-Net never trains (see ALWAYS_FROZEN_PREFIXES; both tied names listed)."""
         names = []
         used_mlp = "sam.mask_decoder.output_hypernetworks_mlps.0."
         for name, _ in self.named_parameters(remove_duplicate=False):

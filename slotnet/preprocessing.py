@@ -61,6 +61,21 @@ def letterbox_uint8(images: torch.Tensor, image_size: int) -> tuple[torch.Tensor
     return padded, valid_hw
 
 
+def letterbox_masks(masks: torch.Tensor, image_size: int) -> tuple[torch.Tensor, tuple[int, int]]:
+    """Ground-truth masks bool/uint8 (B, H, W) -> float {0, 1} (B, 1, S, S) aligned with ``prepare_inputs``.
+
+    Same geometry as the images (longest side to S, pad bottom/right with 0); a resized pixel is
+    in the mask when its bilinear (antialiased) coverage is >= 0.5. Returns the valid (h, w) too,
+    e.g. for :func:`valid_region_mask` to leave the padding out of a loss.
+    """
+    valid_hw = resized_shape(int(masks.shape[-2]), int(masks.shape[-1]), image_size)
+    target = (masks > 0).float().unsqueeze(1)
+    if tuple(target.shape[-2:]) != valid_hw:
+        target = F.interpolate(target, size=valid_hw, mode="bilinear", align_corners=False, antialias=True)
+        target = (target >= 0.5).float()
+    return F.pad(target, (0, image_size - valid_hw[1], 0, image_size - valid_hw[0])), valid_hw
+
+
 def gray_uint8(images: torch.Tensor) -> torch.Tensor:
     """RGB uint8 (B, 3, H, W) -> gray uint8 (B, 1, H, W), bit-identical to cv2.COLOR_RGB2GRAY."""
     weights = torch.tensor(_GRAY_WEIGHTS, dtype=torch.int32, device=images.device).view(1, 3, 1, 1)

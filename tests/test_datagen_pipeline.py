@@ -215,8 +215,8 @@ def test_same_config_gives_byte_identical_shards_and_each_source_is_rendered_onc
     run_build(tmp_path / "b")
     a, b = folder_bytes(tmp_path / "a"), folder_bytes(tmp_path / "b")
     assert a.keys() == b.keys() and a == b
-    # one probe render for shard packing + exactly one render per source (not per slot / augmentation)
-    assert len(loads_first) == 1 + 5 and sorted(set(loads_first)) == [f"{i:04d}" for i in range(5)]
+    # exactly one render per source (not per slot or augmentation; the shard-packing probe is reused)
+    assert sorted(loads_first) == [f"{i:04d}" for i in range(5)]
     run_build(tmp_path / "c", "seed=1")
     c = folder_bytes(tmp_path / "c")
     assert c["manifest.json"] != a["manifest.json"]

@@ -96,6 +96,18 @@ def test_logits_to_original_crops_padding_then_resizes() -> None:
     assert out.shape == (1, 1, 50, 70) and torch.allclose(out, torch.full_like(out, 5.0), atol=1e-5)
 
 
+def test_letterbox_masks_follows_the_image_geometry() -> None:
+    masks = torch.zeros(1, 50, 70, dtype=torch.bool)
+    masks[0, 25:, 35:] = True  # bottom-right quarter
+    target, valid_hw = prep.letterbox_masks(masks, 64)
+    assert valid_hw == (46, 64) and target.shape == (1, 1, 64, 64)
+    assert set(target.unique().tolist()) == {0.0, 1.0}
+    assert target[0, 0, 40, 60] == 1 and target[0, 0, 10, 10] == 0 and not target[0, 0, 46:].any()
+    assert target[0, 0, :46].sum().item() == pytest.approx(46 * 64 / 4, rel=0.08)
+    same, _ = prep.letterbox_masks(torch.ones(2, 64, 64, dtype=torch.uint8), 64)
+    assert torch.equal(same, torch.ones(2, 1, 64, 64))
+
+
 def test_prediction_score_is_mean_probability_in_mask() -> None:
     prediction = _to_prediction(np.array([[0.0, 2.0], [-1.0, 2.0]], dtype=np.float32))
     assert prediction.mask.tolist() == [[False, True], [False, True]]

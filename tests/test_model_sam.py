@@ -162,6 +162,7 @@ def test_init_from_both_layouts_gives_identical_state_dicts_and_masks(sam_source
         code, out, _ = _run(["init", "--from-sam", src, "--out", tmp_path / name], capsys)
         assert code == 0 and "image size 64" in out
     first, second = (load_file(str(tmp_path / n / "model.safetensors")) for n in ("c1", "c2"))
+    assert (tmp_path / "c1" / "model.safetensors").read_bytes() == (tmp_path / "c2" / "model.safetensors").read_bytes()
     assert first.keys() == second.keys() and all(torch.equal(first[k], second[k]) for k in first)
     assert json.loads((tmp_path / "c1" / "config.json").read_text()) == json.loads(
         (tmp_path / "c2" / "config.json").read_text())
@@ -243,3 +244,23 @@ def test_overlay_tints_only_the_mask() -> None:
     assert out[10, 20].tolist() == [0, 255, 0]  # the outline
     assert out[2, 2].tolist() == [100, 100, 100] and np.array_equal(out[~mask], image[~mask])
     assert np.array_equal(overlay_mask(image, np.zeros((40, 40), bool)), image)
+
+
+@pytest.mark.parametrize("preset", ["vit_b", "vit_l", "vit_h"])
+def test_real_sam_architectures_are_inferred_from_original_key_shapes(preset: str) -> None:
+    from transformers import SamModel
+
+    expected = SlotNetConfig.from_preset(preset).sam_config()
+    with torch.device("meta"):  # shapes only: no memory, no init time
+        state = SamModel(expected).state_dict()
+    original = sam_convert.hf_to_original(state)
+    assert "image_encoder.blocks.0.attn.qkv.weight" in original
+    config, name = sam_convert.infer_sam_config(sam_convert.original_to_hf(original), preset)
+    assert name == preset
+    for sub in ("vision_config", "prompt_encoder_config", "mask_decoder_config"):
+        got, want = getattr(config, sub).to_dict(), getattr(expected, sub).to_dict()
+        for key in ("hidden_size", "num_hidden_layers", "num_attention_heads", "mlp_dim", "image_size", "patch_size",
+                    "window_size", "global_attn_indexes", "output_channels", "num_pos_feats", "iou_head_hidden_dim",
+                    "mask_input_channels", "attention_downsample_rate", "num_multimask_outputs"):
+            if key in want:
+                assert list(np.atleast_1d(got[key])) == list(np.atleast_1d(want[key])), (sub, key)

@@ -37,6 +37,7 @@ model:
 loss:
   dice_weight: 1.0
   bce_weight: 1.0
+  dice_eps: 1.0                   # smoothing of the soft Dice (SAM: 1); small slots on a coarse grid want less
   resolution: low                 # low: at the low-res logit grid (4 x embedding grid, target area-downsampled)
                                   # input: logits upscaled bilinearly to image_size, nearest-resized mask
 train:

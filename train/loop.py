@@ -434,6 +434,7 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
                     losses = mask_loss(
                         low_res, mask, image_size=image_size, resolution=cfg.loss.resolution,
                         dice_weight=float(cfg.loss.dice_weight), bce_weight=float(cfg.loss.bce_weight),
+                        dice_eps=float(cfg.loss.dice_eps),
                     )
                     _check_finite(accelerator, losses["loss"], state.step + 1, batch["keys"])
                     accelerator.backward(losses["loss"])

@@ -27,7 +27,9 @@ def target_at(mask: torch.Tensor, size: int) -> torch.Tensor:
 def dice_loss(logits: torch.Tensor, target: torch.Tensor, eps: float = 1.0) -> torch.Tensor:
     """Soft Dice loss, 1 - (2 |p t| + eps) / (|p| + |t| + eps) per image, mean over the batch.
 
-    ``logits`` and ``target`` (B, 1, h, w); ``eps`` = 1 keeps empty-mask images finite (SAM's choice).
+    ``logits`` and ``target`` (B, 1, h, w); ``eps`` = 1 keeps empty-mask images finite (SAM's choice at 256 x 256 logits).
+    With few target pixels (small slots, a coarse grid) eps = 1 rewards predicting nothing: predicting
+    0 on a 2-pixel target already scores 1/3, so use a smaller eps there.
     """
     prob = torch.sigmoid(logits.float()).flatten(1)
     target = target.float().flatten(1)
@@ -49,6 +51,7 @@ def mask_loss(
     resolution: str = "low",
     dice_weight: float = 1.0,
     bce_weight: float = 1.0,
+    dice_eps: float = 1.0,
 ) -> dict[str, torch.Tensor]:
     """``{"loss", "dice", "bce"}`` for low-res logits (B, 1, s, s) and the mask (B, S, S)."""
     if resolution == "low":
@@ -59,6 +62,6 @@ def mask_loss(
         target = mask.float().unsqueeze(1)
     else:
         raise ValueError(f"loss.resolution must be 'low' or 'input', got {resolution!r}")
-    dice = dice_loss(logits, target)
+    dice = dice_loss(logits, target, eps=dice_eps)
     bce = bce_loss(logits, target)
     return {"loss": dice_weight * dice + bce_weight * bce, "dice": dice, "bce": bce}
