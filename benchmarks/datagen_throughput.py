@@ -65,6 +65,7 @@ def main() -> int:
     parser.add_argument("--per-slot", type=int, default=4)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--floor-repeats", type=int, default=30)
+    parser.add_argument("--repeat", type=int, default=1, help="run each worker count this many times, interleaved; keep the fastest")
     parser.add_argument("--keep", type=Path, help="keep the outputs under this folder")
     args = parser.parse_args()
 
@@ -78,7 +79,7 @@ def main() -> int:
         # warm-up: imports and first-use costs of every backend are paid once per process, not per triplet
         warm = load_config(DEFAULTS, None, [*EMBEDDED, "canvas.size=128", "num_sources=1", "per_slot=1"])
         build(warm, [args.task], root / "warmup", log=lambda m: None, progress=False, rank_world=(0, 1))
-        for workers in args.workers:
+        for workers in [w for _ in range(args.repeat) for w in args.workers]:
             out = root / f"w{workers}"
             shutil.rmtree(out, ignore_errors=True)
             cfg = load_config(DEFAULTS, None, [*EMBEDDED, f"canvas.size={args.size}", f"num_sources={args.num_sources}",
@@ -88,6 +89,9 @@ def main() -> int:
             seconds = time.perf_counter() - t0
             main_cpu, worker_cpu = time.process_time() - c0, children_cpu() - k0
             n = max(1, result.written)
+            if workers in per_triplet and per_triplet[workers] <= seconds / n * 1000:
+                print(f"workers={workers}: {seconds:.2f} s (slower repeat, not kept)")
+                continue
             per_triplet[workers] = seconds / n * 1000
             cpu_per_triplet[workers] = (main_cpu + worker_cpu) / n * 1000
             print(f"workers={workers}: {result.written} triplets in {seconds:.2f} s = {result.written / seconds:.2f} triplets/s, "
@@ -104,6 +108,8 @@ def main() -> int:
                   f"  (workers={workers}; load-insensitive estimate)")
         if 1 in per_triplet and 2 in per_triplet:
             print(f"speed-up 2 workers / 1 worker = {per_triplet[1] / per_triplet[2]:.2f}x (wall; needs 2 idle cores)")
+            print(f"        CPU-time bound = {cpu_per_triplet[1] / (cpu_per_triplet[2] / 2):.2f}x "
+                  f"(1-worker CPU / half the 2-worker CPU: the speed-up 2 idle cores would give with perfect balance)")
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)

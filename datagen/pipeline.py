@@ -18,6 +18,7 @@ order, so the bytes do not depend on ``workers``.
 """
 from __future__ import annotations
 
+import functools
 import math
 import multiprocessing
 import os
@@ -117,20 +118,33 @@ def resolve_backends(cfg: Config) -> dict[str, BackendChoice]:
 
 
 class Stages:
-    """The four stage backends, created once per process."""
+    """The four stage backends of one process, each created (models loaded) on first use: the main
+    process of a ``workers`` > 1 build only plans, so it never loads removal/prompt/outpaint models."""
 
     def __init__(self, cfg: Config, choices: Mapping[str, BackendChoice]) -> None:
         self.cfg = cfg
         self.names = {k: v.name for k, v in choices.items()}
-        self.source = SOURCES.create(self.names["source"], cfg)
-        self.removal = REMOVAL.create(self.names["removal"], cfg)
-        self.prompts = PROMPTS.create(self.names["prompts"], cfg)
-        self.outpaint = OUTPAINT.create(self.names["outpaint"], cfg)
         self._prompt_cache: dict[tuple, PromptResult] = {}
         # the last shard-packing probe render, reused when that source is built (bounded: one image)
         self._preloaded: tuple[tuple[str, str, int], ObjectCentricImage] | None = None
         self._alpha_canvas: np.ndarray | None = None  # reused (S, S) float32 buffer: saves a 4 MB zero-fill per triplet
         self._alpha_dirty: cv.Roi | None = None
+
+    @functools.cached_property
+    def source(self) -> Any:
+        return SOURCES.create(self.names["source"], self.cfg)
+
+    @functools.cached_property
+    def removal(self) -> Any:
+        return REMOVAL.create(self.names["removal"], self.cfg)
+
+    @functools.cached_property
+    def prompts(self) -> Any:
+        return PROMPTS.create(self.names["prompts"], self.cfg)
+
+    @functools.cached_property
+    def outpaint(self) -> Any:
+        return OUTPAINT.create(self.names["outpaint"], self.cfg)
 
     def canvas_alpha(self, size: int, alpha_roi: np.ndarray, roi: cv.Roi) -> np.ndarray:
         """(S, S) float32 canvas alpha with ``alpha_roi`` at ``roi`` and zeros elsewhere. The buffer is
@@ -318,85 +332,135 @@ def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation
     return SlotWork(slot, start, start_alpha, change, dict(result.info), mask_stack)
 
 
-def make_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -> dict[str, Any]:
-    """One augmentation of one slot -> the encoded webdataset sample."""
+@dataclass
+class Placement:
+    """One augmentation of one slot placed on the canvas (ROI arrays; the canvas is ``roi`` of S x S)."""
+
+    aug: int
+    seed: int
+    variant: int
+    prompt_result: PromptResult
+    transform: cv.CanvasTransform
+    end_roi: np.ndarray  # (rh, rw, 3) uint8
+    alpha_roi: np.ndarray  # (rh, rw) float32
+    slot_roi: np.ndarray  # (rh, rw) bool
+    object_roi: np.ndarray  # (rh, rw) bool
+    change_roi: np.ndarray  # (rh, rw) bool
+
+
+def place(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -> Placement:
+    """Sample the unit's transform and warp the end crop, alpha and masks into its ROI."""
     cfg = stages.cfg
-    task, sid, slot_id = image.task, image.source_id, work.slot.slot_id
-    seed = unit_seed(cfg.seed, task, sid, slot_id, aug)
+    seed = unit_seed(cfg.seed, image.task, image.source_id, work.slot.slot_id, aug)
     rng = np.random.default_rng(seed)
     variant = aug % cfg.prompts.variants
-    prompt_result = stages.prompt(task, sid, variant)
-    prompt = prompt_result.prompt
-    size = cfg.canvas.size
-
+    prompt_result = stages.prompt(image.task, image.source_id, variant)
     transform = cv.sample_transform(image.size, cfg.canvas, rng)
     matrix, roi = transform.matrix, transform.roi
-    x0, y0, x1, y1 = roi
     end_roi = cv.warp_image(image.end_image, matrix, roi)
     alpha_roi = cv.warp_alpha(image.foreground_alpha, matrix, roi)
     slot_roi, object_roi, change_roi = cv.warp_mask_stack(work.mask_stack, 3, matrix, roi)
     if not slot_roi.any():
-        raise SampleError(f"source {sid} slot {slot_id} aug {aug}: slot mask is empty after the canvas transform")
+        raise SampleError(f"source {image.source_id} slot {work.slot.slot_id} aug {aug}: slot mask is empty after the canvas transform")
+    return Placement(aug, seed, variant, prompt_result, transform, end_roi, alpha_roi, slot_roi, object_roi, change_roi)
 
-    canvas_alpha = stages.canvas_alpha(size, alpha_roi, roi)
-    outpaint_seed = unit_seed(seed, "outpaint")
+
+def outpaint_backgrounds(stages: Stages, placements: Sequence[Placement]) -> list[tuple[np.ndarray, dict[str, Any]]]:
+    """The background (S, S, 3) uint8 + info of each placement, through the outpaint backend.
+
+    A backend with ``background(size, canvas_alpha, prompt, seed)`` gives the background alone; the
+    pipeline then composites end AND start on it (a start crop whose pick object stuck out past the
+    placement object must not show it). Otherwise ``outpaint`` (or ``outpaint_batch`` when
+    ``outpaint.batch_size`` > 1) returns the full end image, which serves as the shared background.
+    """
+    cfg = stages.cfg
+    size = cfg.canvas.size
     background_only = getattr(stages.outpaint, "background", None)
+    batched = getattr(stages.outpaint, "outpaint_batch", None)
+    results: list[tuple[np.ndarray, dict[str, Any]]] = []
     if callable(background_only):
-        # a backend that can give the background alone: composite end AND start on it ourselves
-        # (a start crop whose pick object stuck out past the placement must not show it)
-        background, params = background_only(size, canvas_alpha, prompt, outpaint_seed)
-        outpaint_info = {"backend": stages.names["outpaint"], "model": None, "params": params}
+        for p in placements:
+            canvas_alpha = stages.canvas_alpha(size, p.alpha_roi, p.transform.roi)
+            background, params = background_only(size, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint"))
+            results.append((background, {"backend": stages.names["outpaint"], "model": None, "params": params}))
     else:
-        canvas_end = np.zeros((size, size, 3), dtype=np.uint8)
-        cv.paste_roi(canvas_end, end_roi, roi)
-        background, outpaint_info = stages.outpaint.outpaint(canvas_end, canvas_alpha, prompt, outpaint_seed)
-    if background.shape != (size, size, 3) or background.dtype != np.uint8:
-        raise SampleError(f"outpaint {stages.names['outpaint']}: returned {background.shape} {background.dtype}, expected ({size}, {size}, 3) uint8")
+        units = []
+        for p in placements:
+            roi = p.transform.roi
+            canvas_end = cv.paste_roi(np.zeros((size, size, 3), dtype=np.uint8), p.end_roi, roi)
+            canvas_alpha = cv.paste_roi(np.zeros((size, size), dtype=np.float32), p.alpha_roi, roi)
+            units.append((canvas_end, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint")))
+        if callable(batched) and len(units) > 1:
+            results = list(batched(units))
+        else:
+            results = [stages.outpaint.outpaint(*unit) for unit in units]
+    for background, _ in results:
+        if background.shape != (size, size, 3) or background.dtype != np.uint8:
+            raise SampleError(f"outpaint {stages.names['outpaint']}: returned {background.shape} {background.dtype}, expected ({size}, {size}, 3) uint8")
+    return results
 
+
+def finish_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, p: Placement,
+                   background: np.ndarray, outpaint_info: dict[str, Any]) -> dict[str, Any]:
+    """Composite start and end on the same background and encode the webdataset sample."""
+    cfg = stages.cfg
+    size = cfg.canvas.size
+    transform = p.transform
+    matrix, roi = transform.matrix, transform.roi
+    x0, y0, x1, y1 = roi
     # The pipeline composites BOTH crops on the same background: start == end wherever the crops agree.
-    changed = cv.sub_roi(roi, change_roi)
+    changed = cv.sub_roi(roi, p.change_roi)
     if changed is not None:
         sx0, sy0, sx1, sy1 = changed
         start_background = background[sy0:sy1, sx0:sx1].copy()  # before `end` is drawn into the buffer
-    end = np.ascontiguousarray(background) if background.flags.writeable else background.copy()
-    end[y0:y1, x0:x1] = cv.blend(end_roi, end[y0:y1, x0:x1], alpha_roi)
+    # the background array is ours (a fresh array per call): draw END into it instead of copying 3 MB
+    end = background if background.flags.writeable and background.flags.c_contiguous else background.copy()
+    end[y0:y1, x0:x1] = cv.blend(p.end_roi, end[y0:y1, x0:x1], p.alpha_roi)
     start = end.copy()
     if changed is not None:
         start_patch = cv.warp_image(work.start_crop, matrix, changed)
         start_alpha_patch = cv.warp_alpha(work.start_alpha, matrix, changed)
         blended = cv.blend(start_patch, start_background, start_alpha_patch)
-        inside = change_roi[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
+        inside = p.change_roi[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
         region = start[sy0:sy1, sx0:sx1]
         region[inside] = blended[inside]
 
     extras: dict[str, Any] = {}
     if cfg.canvas.pick_object_in_start:
-        extras["pick_object_in_start"] = cv.place_object_elsewhere(start, image.end_image, work.slot.object_mask, transform, seed)
+        extras["pick_object_in_start"] = cv.place_object_elsewhere(start, image.end_image, work.slot.object_mask, transform, p.seed)
     if cfg.canvas.photometric_jitter:
-        start, extras["photometric_jitter"] = cv.photometric_jitter(start, seed)
+        start, extras["photometric_jitter"] = cv.photometric_jitter(start, p.seed)
 
-    slot_mask = cv.full_mask(slot_roi, roi, size)
-    object_mask = cv.full_mask(object_roi, roi, size)
+    slot_mask = cv.full_mask(p.slot_roi, roi, size)
+    object_mask = cv.full_mask(p.object_roi, roi, size)
     meta = {
-        "task": task,
-        "source_id": sid,
-        "slot_id": slot_id,
-        "aug_index": aug,
-        "seed": seed,
+        "task": image.task,
+        "source_id": image.source_id,
+        "slot_id": work.slot.slot_id,
+        "aug_index": p.aug,
+        "seed": p.seed,
         "base_seed": cfg.seed,
         "object_name": work.slot.object_name,
         "transform": transform.to_dict(),
         "backends": dict(stages.names),
-        "models": {"removal": work.removal_info.get("model"), "prompts": prompt_result.info.get("model"),
+        "models": {"removal": work.removal_info.get("model"), "prompts": p.prompt_result.info.get("model"),
                    "outpaint": outpaint_info.get("model")},
         "removal": work.removal_info,
-        "prompt_info": dict(prompt_result.info, variant=variant, granularity=cfg.prompts.granularity),
+        "prompt_info": dict(p.prompt_result.info, variant=p.variant, granularity=cfg.prompts.granularity),
         "outpaint": outpaint_info,
-        "prompt": prompt,
+        "prompt": p.prompt_result.prompt,
         "source_params": image.params,
         **extras,
     }
-    return encode_triplet(sample_key(task, sid, slot_id, aug), start, end, slot_mask, object_mask, meta, cfg.shards.jpeg_quality)
+    key = sample_key(image.task, image.source_id, work.slot.slot_id, p.aug)
+    return encode_triplet(key, start, end, slot_mask, object_mask, meta, cfg.shards.jpeg_quality)
+
+
+def make_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -> dict[str, Any]:
+    """One augmentation of one slot -> the encoded webdataset sample (place, outpaint, composite)."""
+    placement = place(stages, image, work, aug)
+    ((background, info),) = outpaint_backgrounds(stages, [placement])
+    return finish_triplet(stages, image, work, placement, background, info)
 
 
 @dataclass
@@ -430,11 +494,27 @@ def process_source(stages: Stages, ref: SourceRef) -> SourceResult:
         except SampleError as err:
             out.skipped.append(_skip(ref, "removal", err, slot.slot_id, triplets=cfg.per_slot))
             continue
-        for aug in range(cfg.per_slot):
+        # augmentations go through outpaint in groups of outpaint.batch_size (1: one at a time)
+        group = max(1, int(cfg.outpaint.batch_size))
+        for first in range(0, cfg.per_slot, group):
+            placements = []
+            for aug in range(first, min(first + group, cfg.per_slot)):
+                try:
+                    placements.append(place(stages, image, work, aug))
+                except SampleError as err:
+                    out.skipped.append(_skip(ref, "canvas", err, slot.slot_id, aug))
+            if not placements:
+                continue
             try:
-                out.samples.append(make_triplet(stages, image, work, aug))
+                backgrounds = outpaint_backgrounds(stages, placements)
             except SampleError as err:
-                out.skipped.append(_skip(ref, "triplet", err, slot.slot_id, aug))
+                out.skipped.extend(_skip(ref, "outpaint", err, slot.slot_id, p.aug) for p in placements)
+                continue
+            for p, (background, info) in zip(placements, backgrounds):
+                try:
+                    out.samples.append(finish_triplet(stages, image, work, p, background, info))
+                except SampleError as err:
+                    out.skipped.append(_skip(ref, "triplet", err, slot.slot_id, p.aug))
     return out
 
 

@@ -51,7 +51,7 @@ class SlotNetMethod:
     needs_objmask = False
 
     def __init__(self, model: Any, name: str, checkpoint: str | None = None,
-                 dtype: Any = None, batch_size: int = 8) -> None:
+                 dtype: Any = None, batch_size: int | None = None) -> None:
         self.model = model
         self.name = name
         self.prompt = str(model.prompt)
@@ -88,7 +88,7 @@ def _dtype(name: str | None) -> Any:
 
 
 def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype: str | None = None,
-                         batch_size: int = 8) -> list[SlotNetMethod]:
+                         batch_size: int | None = None) -> list[SlotNetMethod]:
     """Checkpoint folders (or loaded models, or ``(name, model)`` pairs) -> Slot-Net rows.
 
     Two folders with the same name (``a/final``, ``b/final``) get ``slotnet:a/final``, ``slotnet:b/final``.
@@ -217,7 +217,7 @@ def evaluate_dataset(
     spec: str,
     methods: Sequence[Method],
     split: str = "test",
-    batch_size: int = 8,
+    batch_size: int | None = None,
     workers: int = 2,
     worst: WorstCases | None = None,
     worst_method: str | None = None,
@@ -231,7 +231,9 @@ def evaluate_dataset(
     unscored = {m.name: 0 for m in methods}
     total = 0
     started = time.perf_counter()
-    for batch in _batches(iter_samples(spec, split, color=color, gray=gray, workers=workers, report=report), batch_size):
+    # None: stream 8 samples at a time and let SlotNet.predict_batch size its encoder calls
+    # (8 pairs up to 512 px, 1 above: a 1024 px ViT-B batch of 8 would need ~36 GB).
+    for batch in _batches(iter_samples(spec, split, color=color, gray=gray, workers=workers, report=report), batch_size or 8):
         total += len(batch)
         for method in methods:
             predictions = method.predict(batch)
@@ -274,7 +276,7 @@ def evaluate(
     checkpoints: Sequence[Any] = (),
     baselines: Sequence[str] | str | None = None,
     split: str = "test",
-    batch_size: int = 8,
+    batch_size: int | None = None,
     device: str = "auto",
     dtype: str | None = None,
     sam: str | None = None,
@@ -303,7 +305,7 @@ def evaluate(
         names, notes = parse_baselines(baselines, sam)
     else:
         names, notes = parse_baselines(",".join(baselines) if baselines else "none", sam)
-    if batch_size < 1:
+    if batch_size is not None and batch_size < 1:
         raise UserError(f"--batch-size {batch_size}: must be at least 1")
     needs_torch = bool(checkpoints) or "object-box" in names
     resolved_device = resolve_device(device) if needs_torch else "cpu"

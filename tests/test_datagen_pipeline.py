@@ -105,6 +105,12 @@ class FlatOutpaint:
         bg = (top * (1 - ramp) + bottom * ramp).astype(np.uint8)
         return np.ascontiguousarray(np.broadcast_to(bg, (size, size, 3))), {"backend": "flat", "model": None}
 
+    BATCHES: ClassVar[list[int]] = []
+
+    def outpaint_batch(self, units: list) -> list[tuple[np.ndarray, dict]]:
+        FlatOutpaint.BATCHES.append(len(units))
+        return [self.outpaint(*unit) for unit in units]
+
 
 BACKEND = DiscSource  # importable as a source module
 
@@ -366,3 +372,27 @@ def test_opencv_removal_inpaints_only_the_dilated_object(tmp_path: Path) -> None
     # and with removal.backend=opencv a whole build runs (sources with no oracle use it via auto)
     out = run_build(tmp_path / "cv", "removal.backend=opencv", "num_sources=2").manifest
     assert out is not None and out["backends"]["removal"]["name"] == "opencv" and out["triplets"] == 8
+
+
+def test_outpaint_batches_follow_batch_size_and_do_not_change_the_samples(tmp_path: Path) -> None:
+    FlatOutpaint.BATCHES = []
+    run_build(tmp_path / "one", "per_slot=3", "num_sources=2")
+    assert FlatOutpaint.BATCHES == []  # batch_size 1: plain outpaint() calls
+    run_build(tmp_path / "two", "per_slot=3", "num_sources=2", "outpaint.batch_size=2")
+    # 2 sources x 2 filled slots x 3 augmentations: groups of 2 + 1 (a group of one calls outpaint())
+    assert FlatOutpaint.BATCHES == [2, 2, 2, 2]
+    one = {k: v for k, v in ((s["__key__"], s) for s in samples(tmp_path / "one"))}
+    two = {k: v for k, v in ((s["__key__"], s) for s in samples(tmp_path / "two"))}
+    assert one == two
+
+
+def test_template_prompt_uses_the_task_names_and_is_seeded() -> None:
+    from datagen.prompts.template import TemplatePrompts
+
+    gen = TemplatePrompts(make_cfg())
+    a, b, c = gen.generate(TASK, 1), gen.generate(TASK, 1), gen.generate(TASK, 2)
+    assert list(a.prompt) == ["top", "bottom", "style", "objects", "background"]
+    assert a.prompt["top"] == "egg" and a.prompt["bottom"] == "egg carton"
+    assert "egg" in a.prompt["objects"] and "egg carton" in a.prompt["objects"]
+    assert a.prompt == b.prompt and a.prompt != c.prompt
+    assert gen.generate("cup on saucer", 1).prompt["bottom"] == "saucer"

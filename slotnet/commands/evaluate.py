@@ -34,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="contact sheet of the worst cases: start | diff | prediction | ground truth")
     parser.add_argument("--sheet-method", default=None, metavar="NAME",
                         help="method whose worst cases are kept (default: first Slot-Net, else first baseline)")
-    parser.add_argument("--batch-size", type=int, default=8, metavar="N", help="samples per Slot-Net/SAM batch")
+    parser.add_argument("--batch-size", type=int, default=None, metavar="N",
+                        help="pairs per Slot-Net/SAM encoder call (default: 8 up to 512 px inputs, 1 above)")
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (Slot-Net and SAM)")
     parser.add_argument("--dtype", default="fp32", choices=("fp32", "bf16"), help="Slot-Net inference precision")
     parser.add_argument("--sam", default=None, metavar="DIR", help="transformers SAM folder for the object-box baseline")
