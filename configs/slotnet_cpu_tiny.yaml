@@ -1,6 +1,7 @@
-# A tiny Slot-Net trained from scratch on 2 CPU cores in <= 15 minutes (see README "train slotnet").
-#   datagen build --task all --out data/slots canvas.size=256 ...
+# A tiny Slot-Net trained from scratch on 2 CPU cores in about 15 minutes (README "train slotnet").
+#   datagen build --task all --out data/slots canvas.size=256 "canvas.scale=[0.5,0.8]" num_sources=6 per_slot=2
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=data/slots data.val=data/slots output_dir=runs/cpu_tiny
+# 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
 output_dir: runs/slotnet_cpu_tiny
 data:
   num_workers: 1
@@ -14,6 +15,10 @@ data:
     contrast: 0.25
     saturation: 0.25
     hue_deg: 10.0
+    pair_prob: 0.5
+    pair_gain: 0.08
+    pair_offset: 8.0
+    pair_noise: 2.0
 model:
   preset: tiny
   image_size: 128
@@ -21,9 +26,9 @@ model:
   prompt: diff
   train_parts: [vision_encoder, mask_decoder]
 loss:
-  resolution: low
+  resolution: input               # 128 x 128: small slots cover too few cells of the 32 x 32 grid
 train:
-  max_steps: 3000
+  max_steps: 2500
   batch_size: 8
   lr: 1.0e-3
   weight_decay: 0.01

@@ -17,7 +17,7 @@ COMMANDS = {
     "preview": ("datagen.commands.preview", "contact sheet of a build: start | end | slot overlay"),
     "inspect": ("datagen.commands.inspect", "check the shards of a build against its manifest and print the counts"),
     "backends": ("datagen.commands.backends", "list each stage's backends and whether they can run here"),
-    "export-coco": ("datagen.commands.export_coco", "export annotated photos (COCO json) for the coco source"),
+    "export-coco": ("datagen.commands.export_coco", "write procedural sources as COCO json + images (the format of --source coco:FILE)"),
 }
 
 

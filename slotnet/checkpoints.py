@@ -73,7 +73,9 @@ def save_slotnet(model: "SlotNet", directory: str | Path) -> Path:
     state = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items() if k != TIED_KEY}
     (directory / CONFIG_NAME).write_text(json.dumps(model.config.to_dict(), indent=2, sort_keys=True) + "\n")
     tmp = directory / (WEIGHTS_NAME + ".tmp")
-    save_file(state, str(tmp), metadata={"format": "pt", "model_type": "slotnet"})
+    # ONE metadata key: safetensors writes metadata in hash-map order, so two keys would make the
+    # bytes of identical weights differ from run to run (the model type lives in config.json).
+    save_file(state, str(tmp), metadata={"format": "pt"})
     tmp.replace(directory / WEIGHTS_NAME)
     return directory
 

@@ -82,7 +82,8 @@ def export_safetensors(model: SlotNet, out_dir: str | Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / SAFETENSORS_NAME
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items() if k != TIED_KEY}
-    save_file(state, str(path), metadata={"format": "pt", "slotnet_config": json.dumps(model.config.to_dict())})
+    # one metadata key: safetensors orders metadata by hash map, two keys make identical exports differ
+    save_file(state, str(path), metadata={"slotnet_config": json.dumps(model.config.to_dict(), sort_keys=True)})
     return path
 
 

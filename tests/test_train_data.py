@@ -168,3 +168,19 @@ def test_reduced_jpeg_decode_matches_the_full_decode_and_still_catches_bad_jpegs
     broken["end.jpg"] = broken["end.jpg"][:10]
     with pytest.raises(SampleError, match="s0_001 field end.jpg"):
         decode_for_training(broken, 64, None, None)
+
+
+def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
+    image = np.full((8, 8, 3), 100, np.uint8)
+    aug = Augmentation(pair_prob=1.0, pair_gain=0.1, pair_offset=10.0)
+    differing = 0
+    for seed in range(10):
+        out_start, out_end, _ = aug.photometric(image, image.copy(), np.zeros((8, 8), bool), np.random.default_rng(seed))
+        # Gain/offset are uniform over a frame (no noise here) ...
+        assert len(np.unique(out_start)) == 1 and len(np.unique(out_end)) == 1
+        assert 80 <= int(out_start[0, 0, 0]) <= 120 and 80 <= int(out_end[0, 0, 0]) <= 120
+        differing += int(out_start[0, 0, 0] != out_end[0, 0, 0])
+    assert differing >= 8  # ... and drawn separately for the two frames
+    off = Augmentation(pair_prob=0.0, pair_gain=0.1, pair_offset=10.0)
+    same_start, same_end, _ = off.photometric(image, image.copy(), np.zeros((8, 8), bool), np.random.default_rng(1))
+    assert (same_start == image).all() and (same_end == image).all()

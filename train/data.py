@@ -2,8 +2,9 @@
 
 Layout of the training stream (per process = per rank):
 
-* The shard list is split between ranks with ``wds.split_by_node`` (``shards[rank::world]``); a rank
-  that would get no shard uses all of them (with its own seed) and a warning says so.
+* The shard list is split between ranks by the rule of ``wds.split_by_node`` (``shards[rank::world]``,
+  with the rank given explicitly by accelerate rather than read from the environment); a rank that
+  would get no shard uses all of them (with its own seed) and a warning says so.
 * The rank's stream is served by ``L = max(1, num_workers)`` *logical streams*. Global micro-batch
   ``b`` always comes from logical stream ``b % L``; a logical stream splits the rank's shards like
   ``wds.split_by_worker`` (``shards[l::L]``, or all of them when there are fewer shards than streams).
@@ -90,6 +91,9 @@ class Augmentation:
     saturation: float = 0.0
     hue_deg: float = 0.0
     scale: tuple[float, float] = (1.0, 1.0)
+    pair_prob: float = 0.0
+    pair_gain: float = 0.0
+    pair_offset: float = 0.0
     pair_noise: float = 0.0
 
     @classmethod
@@ -105,6 +109,9 @@ class Augmentation:
             saturation=float(aug.get("saturation", 0.0)),
             hue_deg=float(aug.get("hue_deg", 0.0)),
             scale=(float(scale[0]), float(scale[1])),
+            pair_prob=float(aug.get("pair_prob", 0.0)),
+            pair_gain=float(aug.get("pair_gain", 0.0)),
+            pair_offset=float(aug.get("pair_offset", 0.0)),
             pair_noise=float(aug.get("pair_noise", 0.0)),
         )
 
@@ -144,9 +151,10 @@ class Augmentation:
             # The contrast pivot is the START frame's mean grey so both frames get the same affine map.
             pivot = float(cv2.cvtColor(np.ascontiguousarray(start), cv2.COLOR_RGB2GRAY).mean())
             start, end = (_jitter(im, gains, pivot) for im in (start, end))
-        if self.pair_noise > 0:
-            start = _add_noise(start, self.pair_noise, rng)
-            end = _add_noise(end, self.pair_noise, rng)
+        if self.pair_prob > 0 and rng.random() < self.pair_prob:
+            # Camera differences between the two frames (exposure, sensor noise): independent per frame.
+            start = _camera_jitter(start, self.pair_gain, self.pair_offset, self.pair_noise, rng)
+            end = _camera_jitter(end, self.pair_gain, self.pair_offset, self.pair_noise, rng)
         return np.ascontiguousarray(start), np.ascontiguousarray(end), np.ascontiguousarray(mask)
 
 
@@ -171,9 +179,12 @@ def _jitter(image: np.ndarray, gains: list[tuple[str, float]], pivot: float) -> 
     return np.clip(pixels + 0.5, 0, 255).astype(np.uint8)
 
 
-def _add_noise(image: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
-    noise = rng.normal(0.0, std, size=image.shape).astype(np.float32)
-    return np.clip(image.astype(np.float32) + noise + 0.5, 0, 255).astype(np.uint8)
+def _camera_jitter(image: np.ndarray, gain: float, offset: float, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """x * U(1-gain, 1+gain) + U(-offset, offset) + N(0, noise^2), on uint8 (S, S, 3)."""
+    pixels = image.astype(np.float32) * float(rng.uniform(1 - gain, 1 + gain)) + float(rng.uniform(-offset, offset))
+    if noise > 0:
+        pixels += rng.normal(0.0, noise, size=image.shape).astype(np.float32)
+    return np.clip(pixels + 0.5, 0, 255).astype(np.uint8)
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

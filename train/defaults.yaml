@@ -24,8 +24,13 @@ data:
     saturation: 0.2
     hue_deg: 0.0                  # hue shift in [-h, h] degrees
     scale: [1.0, 1.0]             # random zoom (crop of the canvas) as a fraction of the side; [1,1] = off
-    pair_noise: 0.0               # std (0-255 scale) of independent Gaussian noise on start and end
-                                  # (robustness to sensor noise; 0 = off)
+    # Camera differences between the frames, drawn INDEPENDENTLY for start and end (the only
+    # augmentation that is not shared): with probability pair_prob, x * U(1 +- pair_gain)
+    # + U(+-pair_offset) + N(0, pair_noise^2) on the 0-255 scale. Robustness to exposure and noise.
+    pair_prob: 0.0
+    pair_gain: 0.0
+    pair_offset: 0.0
+    pair_noise: 0.0
 model:
   preset: tiny                    # tiny | vit_b | vit_l | vit_h
   image_size: null                # square input side; null = the preset's (random init only)

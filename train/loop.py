@@ -327,6 +327,8 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
     resumed_from = None
     if tcfg.resume == "latest" and resume_path is None:
         log.info("train.resume=latest: no checkpoint in %s, starting from step 0", output_dir)
+    elif resume_path is None and list_checkpoints(output_dir):
+        log.warning("%s already holds checkpoints; starting from step 0 (train.resume=latest continues them)", output_dir)
     if resume_path is not None:
         accelerator.load_state(str(resume_path))
         resumed_from = str(resume_path)
