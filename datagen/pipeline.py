@@ -312,6 +312,10 @@ class SlotWork:
     change: np.ndarray  # (h, w) bool: where start and end crops (or alphas) differ, dilated
     removal_info: dict[str, Any]
     mask_stack: np.ndarray  # (h, w, 3) uint8: slot, object, change (warped together, once per augmentation)
+    # (h, w) float32: what an outpainter must keep, min(END alpha, START alpha); None when they agree.
+    # An object sticking out past the placement object is foreground in END only: the background
+    # under it must be painted too, or START (composited on that image) would still show it.
+    keep_alpha: np.ndarray | None = None
 
 
 def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation) -> SlotWork:
@@ -329,7 +333,8 @@ def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation
     differs = np.any(start != image.end_image, axis=2) | (start_alpha != alpha)
     change = dilate(differs, CHANGE_DILATE_PX)
     mask_stack = cv.stack_masks([slot.slot_mask, slot.object_mask, change])
-    return SlotWork(slot, start, start_alpha, change, dict(result.info), mask_stack)
+    keep_alpha = None if start_alpha is alpha else np.minimum(alpha, start_alpha)
+    return SlotWork(slot, start, start_alpha, change, dict(result.info), mask_stack, keep_alpha)
 
 
 @dataclass
@@ -346,6 +351,7 @@ class Placement:
     slot_roi: np.ndarray  # (rh, rw) bool
     object_roi: np.ndarray  # (rh, rw) bool
     change_roi: np.ndarray  # (rh, rw) bool
+    keep_alpha_roi: np.ndarray | None = None  # (rh, rw) float32, see SlotWork.keep_alpha
 
 
 def place(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -> Placement:
@@ -362,7 +368,9 @@ def place(stages: Stages, image: ObjectCentricImage, work: SlotWork, aug: int) -
     slot_roi, object_roi, change_roi = cv.warp_mask_stack(work.mask_stack, 3, matrix, roi)
     if not slot_roi.any():
         raise SampleError(f"source {image.source_id} slot {work.slot.slot_id} aug {aug}: slot mask is empty after the canvas transform")
-    return Placement(aug, seed, variant, prompt_result, transform, end_roi, alpha_roi, slot_roi, object_roi, change_roi)
+    keep_alpha_roi = None if work.keep_alpha is None else cv.warp_alpha(work.keep_alpha, matrix, roi)
+    return Placement(aug, seed, variant, prompt_result, transform, end_roi, alpha_roi, slot_roi, object_roi,
+                     change_roi, keep_alpha_roi)
 
 
 def outpaint_backgrounds(stages: Stages, placements: Sequence[Placement]) -> list[tuple[np.ndarray, dict[str, Any]]]:
@@ -388,7 +396,8 @@ def outpaint_backgrounds(stages: Stages, placements: Sequence[Placement]) -> lis
         for p in placements:
             roi = p.transform.roi
             canvas_end = cv.paste_roi(np.zeros((size, size, 3), dtype=np.uint8), p.end_roi, roi)
-            canvas_alpha = cv.paste_roi(np.zeros((size, size), dtype=np.float32), p.alpha_roi, roi)
+            keep_alpha = p.alpha_roi if p.keep_alpha_roi is None else p.keep_alpha_roi
+            canvas_alpha = cv.paste_roi(np.zeros((size, size), dtype=np.float32), keep_alpha, roi)
             units.append((canvas_end, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint")))
         if callable(batched) and len(units) > 1:
             results = list(batched(units))

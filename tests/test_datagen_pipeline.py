@@ -396,3 +396,74 @@ def test_template_prompt_uses_the_task_names_and_is_seeded() -> None:
     assert "egg" in a.prompt["objects"] and "egg carton" in a.prompt["objects"]
     assert a.prompt == b.prompt and a.prompt != c.prompt
     assert gen.generate("cup on saucer", 1).prompt["bottom"] == "saucer"
+
+
+class StickOutSource(DiscSource):
+    """Slot 0's object is tall: in END it also covers a bar above the tray (outside the tray's alpha).
+    Its START (object removed) has the tray's alpha only, so the bar must become background."""
+
+    name: ClassVar[str] = "stickout"
+    BAR = (slice(0, 8), slice(24, 36))  # rows, cols of the part above the tray
+
+    def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
+        image = super().load(task, source_id, seed)
+        end = image.end_image.copy()
+        end[self.BAR] = (255, 0, 0)
+        alpha = image.foreground_alpha.copy()
+        alpha[self.BAR] = 1.0
+        slots = []
+        for slot in image.slots:
+            start = slot.start_image.copy()
+            if slot.slot_id == 0:
+                start_alpha = image.foreground_alpha.copy()  # the bar is gone with the object
+            else:
+                start[self.BAR] = (255, 0, 0)  # another slot emptied: the tall object stays
+                start_alpha = None
+            slots.append(SlotAnnotation(slot.slot_id, slot.slot_mask, slot.object_mask, start, "egg", start_alpha))
+        return ObjectCentricImage(source_id, task, end, alpha, slots, image.params)
+
+
+class PastingOutpaint(FlatOutpaint):
+    """Like the SDXL outpainter: returns the background with the kept foreground pasted back."""
+
+    name: ClassVar[str] = "pasting"
+
+    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict, seed: int) -> tuple[np.ndarray, dict]:
+        background, info = super().outpaint(canvas_end, canvas_alpha, prompt, seed)
+        a = canvas_alpha[..., None]
+        return (background * (1 - a) + canvas_end * a).round().astype(np.uint8), info
+
+
+def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpainter(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+    import types
+
+    import datagen.pipeline as pipeline
+
+    for mod_name, cls, registry, name in (("datagen_test_stick", StickOutSource, SOURCES, "stickout"),
+                                          ("datagen_test_paste", PastingOutpaint, OUTPAINT, "pasting")):
+        module = types.ModuleType(mod_name)
+        module.BACKEND = cls  # type: ignore[attr-defined]
+        monkeypatch.setitem(sys.modules, mod_name, module)
+        monkeypatch.setitem(registry.modules, name, mod_name)
+    captured = []
+
+    def capture(key, start, end, slot_mask, object_mask, meta, jpeg_quality=95):  # type: ignore[no-untyped-def]
+        captured.append((meta["slot_id"], start, end))
+        return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
+
+    monkeypatch.setattr(pipeline, "encode_triplet", capture)
+    run_build(tmp_path / "out", "num_sources=2", "source.backend=stickout", "outpaint.backend=pasting",
+              "canvas.rotation_deg=0")
+
+    def red(image: np.ndarray) -> np.ndarray:
+        return (image[..., 0] > 200) & (image[..., 1] < 60) & (image[..., 2] < 60)
+
+    assert {slot_id for slot_id, _, _ in captured} == {0, 2}
+    for slot_id, start, end in captured:
+        assert red(end).sum() > 4  # the tall object is in every END
+        if slot_id == 0:
+            assert red(start).sum() == 0  # removed with its object: background, no ghost
+        else:
+            assert red(start).sum() == red(end).sum()
