@@ -41,7 +41,7 @@ from datagen.removal.opencv import dilate
 from datagen.seeding import unit_fraction, unit_seed
 from datagen.shards import TMP_SUFFIX, ShardWriter, shard_name
 from datagen.sources import SOURCES
-from datagen.types import PROMPT_KEYS, ObjectCentricImage, PromptResult, SlotAnnotation
+from datagen.types import PROMPT_KEYS, ObjectCentricImage, PromptResult, RemovalResult, SlotAnnotation
 from slotnet.config import Config, to_config
 from slotnet.errors import SampleError, UserError
 from slotnet.triplets import SPLITS, encode_triplet, slugify
@@ -318,11 +318,36 @@ class SlotWork:
     keep_alpha: np.ndarray | None = None
 
 
-def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation) -> SlotWork:
+def remove_slots(stages: Stages, image: ObjectCentricImage, slots: Sequence[SlotAnnotation]) -> list[RemovalResult | SampleError]:
+    """The removal result of each slot, or the SampleError that one slot raised.
+
+    A backend with ``remove_batch`` gets the slots in groups of ``removal.batch_size`` (one pipeline
+    call each); a failing group is retried slot by slot so one bad slot does not cost the others.
+    """
     cfg = stages.cfg
     prompt = stages.prompt(image.task, image.source_id, 0).prompt
-    seed = unit_seed(cfg.seed, "removal", image.task, image.source_id, slot.slot_id)
-    result = stages.removal.remove(image, slot, prompt, seed)
+    units = [(image, slot, prompt, unit_seed(cfg.seed, "removal", image.task, image.source_id, slot.slot_id)) for slot in slots]
+    batched = getattr(stages.removal, "remove_batch", None)
+    group = max(1, int(cfg.removal.batch_size))
+    results: list[RemovalResult | SampleError] = []
+    for first in range(0, len(units), group):
+        chunk = units[first:first + group]
+        if callable(batched) and len(chunk) > 1:
+            try:
+                results.extend(batched(chunk))
+                continue
+            except SampleError:
+                pass  # fall through: find the slot that fails
+        for unit in chunk:
+            try:
+                results.append(stages.removal.remove(*unit))
+            except SampleError as err:
+                results.append(err)
+    return results
+
+
+def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation, result: RemovalResult) -> SlotWork:
+    """Per-slot work shared by all augmentations, from the removal ``result`` of ``slot``."""
     start = result.start_image
     if start.shape != image.end_image.shape or start.dtype != np.uint8:
         raise SampleError(f"removal {stages.names['removal']}: start crop {start.shape} {start.dtype} != end crop {image.end_image.shape}")
@@ -497,9 +522,12 @@ def process_source(stages: Stages, ref: SourceRef) -> SourceResult:
     if not image.slots:
         out.skipped.append(_skip(ref, "source", "no filled slots", triplets=0))
         return out
-    for slot in sorted(image.slots, key=lambda s: s.slot_id):
+    slots = sorted(image.slots, key=lambda s: s.slot_id)
+    for slot, removed in zip(slots, remove_slots(stages, image, slots)):
         try:
-            work = prepare_slot(stages, image, slot)
+            if isinstance(removed, SampleError):
+                raise removed
+            work = prepare_slot(stages, image, slot, removed)
         except SampleError as err:
             out.skipped.append(_skip(ref, "removal", err, slot.slot_id, triplets=cfg.per_slot))
             continue

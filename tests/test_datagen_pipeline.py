@@ -467,3 +467,31 @@ def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpain
             assert red(start).sum() == 0  # removed with its object: background, no ghost
         else:
             assert red(start).sum() == red(end).sum()
+
+
+def test_removal_batches_follow_batch_size_and_do_not_change_the_samples(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+    import types
+
+    from datagen.removal import REMOVAL
+    from datagen.removal.opencv import OpenCVRemoval
+
+    class BatchedOpenCV(OpenCVRemoval):
+        name: ClassVar[str] = "batched"
+        BATCHES: ClassVar[list[int]] = []
+
+        def remove_batch(self, units: list) -> list:
+            BatchedOpenCV.BATCHES.append(len(units))
+            return [self.remove(*unit) for unit in units]
+
+    module = types.ModuleType("datagen_test_batched_removal")
+    module.BACKEND = BatchedOpenCV  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "datagen_test_batched_removal", module)
+    monkeypatch.setitem(REMOVAL.modules, "batched", "datagen_test_batched_removal")
+    run_build(tmp_path / "one", "num_sources=2", "removal.backend=batched")
+    assert BatchedOpenCV.BATCHES == []  # batch_size 1: plain remove() calls
+    run_build(tmp_path / "two", "num_sources=2", "removal.backend=batched", "removal.batch_size=4")
+    assert BatchedOpenCV.BATCHES == [2, 2]  # both filled slots of each source in one call
+    one = {s["__key__"]: s for s in samples(tmp_path / "one")}
+    two = {s["__key__"]: s for s in samples(tmp_path / "two")}
+    assert one == two and len(one) == 8
