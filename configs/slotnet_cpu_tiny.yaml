@@ -28,7 +28,7 @@ model:
 loss:
   resolution: input               # 128 x 128: small slots cover too few cells of the 32 x 32 grid
 train:
-  max_steps: 2500
+  max_steps: 3600
   batch_size: 8
   lr: 1.0e-3
   weight_decay: 0.01
