@@ -52,6 +52,39 @@ def encode_floor_ms(shard: Path, repeats: int) -> float:
     return statistics.median(times) * 1000, statistics.median(cpu) * 1000
 
 
+def _encode_loop(args: tuple[str, int]) -> float:
+    """Seconds to encode one triplet ``repeats`` times (in whatever process runs it)."""
+    shard, repeats = args
+    cv2.setNumThreads(1)
+    trip = decode_triplet(next(iter_shard_samples(Path(shard))))
+    start = cv2.cvtColor(trip.start, cv2.COLOR_RGB2BGR)
+    end = cv2.cvtColor(trip.end, cv2.COLOR_RGB2BGR)
+    mask = trip.slot_mask.view(np.uint8) * np.uint8(255)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        cv2.imencode(".jpg", start, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imencode(".jpg", end, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imencode(".png", mask)
+    return time.perf_counter() - t0
+
+
+def floor_scaling(shard: Path, repeats: int) -> float:
+    """Speed-up of the encode floor itself with 2 processes vs 1 (the same work per process).
+
+    Encoding is memory-bound: on a VM whose two cores share cache and memory bandwidth it does not
+    scale 2x, and no pipeline of such work can scale better than this ceiling.
+    """
+    import multiprocessing
+
+    one = min(_encode_loop((str(shard), repeats)) for _ in range(2))
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_encode_loop, [(str(shard), 2)] * 2)  # start-up and imports outside the timing
+        t0 = time.perf_counter()
+        pool.map(_encode_loop, [(str(shard), repeats)] * 2)
+        two = time.perf_counter() - t0
+    return 2 * one / two
+
+
 def children_cpu() -> float:
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
@@ -75,6 +108,7 @@ def main() -> int:
     per_triplet: dict[int, float] = {}
     cpu_per_triplet: dict[int, float] = {}
     floor = floor_cpu = None
+    floor_speedup = float("nan")
     try:
         # warm-up: imports and first-use costs of every backend are paid once per process, not per triplet
         warm = load_config(DEFAULTS, None, [*EMBEDDED, "canvas.size=128", "num_sources=1", "per_slot=1"])
@@ -101,13 +135,17 @@ def main() -> int:
                 shard = out / result.manifest["shards"][0]["name"]  # type: ignore[index]
                 floor, floor_cpu = encode_floor_ms(shard, args.floor_repeats)
                 print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms wall, {floor_cpu:.2f} ms CPU per triplet")
+                floor_speedup = floor_scaling(shard, args.floor_repeats)
+                print(f"encode floor, 2 processes / 1 process = {floor_speedup:.2f}x (the memory-bound ceiling of this machine)")
         assert floor is not None and floor_cpu is not None
         for workers, ms in per_triplet.items():
             print(f"ratio = floor / per-triplet time = {floor:.2f} / {ms:.1f} = {floor / ms:.3f}  (workers={workers}, wall)")
             print(f"        CPU-time ratio = {floor_cpu:.2f} / {cpu_per_triplet[workers]:.1f} = {floor_cpu / cpu_per_triplet[workers]:.3f}"
                   f"  (workers={workers}; load-insensitive estimate)")
         if 1 in per_triplet and 2 in per_triplet:
-            print(f"speed-up 2 workers / 1 worker = {per_triplet[1] / per_triplet[2]:.2f}x (wall; needs 2 idle cores)")
+            speedup = per_triplet[1] / per_triplet[2]
+            print(f"speed-up 2 workers / 1 worker = {speedup:.2f}x (wall; needs 2 idle cores); "
+                  f"{speedup / floor_speedup:.2f} of the encode floor's own 2-process speed-up ({floor_speedup:.2f}x)")
             print(f"        CPU-time bound = {cpu_per_triplet[1] / (cpu_per_triplet[2] / 2):.2f}x "
                   f"(1-worker CPU / half the 2-worker CPU: the speed-up 2 idle cores would give with perfect balance)")
     finally:
