@@ -492,8 +492,6 @@ class TripletStream(torch.utils.data.IterableDataset):
 def _init_worker(_worker_id: int) -> None:
     # Ctrl-C reaches the whole process group; the training process handles it, workers must not die first.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # One decode thread per worker: cv2's own thread pool would fight the training process for cores.
-    cv2.setNumThreads(1)
 
 
 def make_train_loader(
@@ -533,6 +531,10 @@ def make_train_loader(
     if workers > 0:
         kwargs.update(prefetch_factor=int(data["prefetch_factor"]), persistent_workers=False,
                       worker_init_fn=_init_worker)
+        # One decode thread per worker (workers are the parallelism; cv2's pool would fight the training
+        # process for cores). Set in THIS process before the workers fork: a forked child that touches
+        # a thread pool its parent had started (cv2.setNumThreads included) can deadlock.
+        cv2.setNumThreads(1)
     return torch.utils.data.DataLoader(dataset, batch_size=None, num_workers=workers, **kwargs)
 
 
