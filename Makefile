@@ -17,6 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
+	mkdir -p $(dir $(DEMO_OUT))
 	$(BIN)/datagen build --task "egg in egg carton" --out $(DEMO_OUT) --overwrite
 	$(BIN)/datagen preview $(DEMO_OUT) --out $(DEMO_OUT)/preview.png
 	@echo "shards: $(DEMO_OUT)   preview: $(DEMO_OUT)/preview.png"
