@@ -37,13 +37,13 @@ from datagen import manifest as mf
 from datagen.outpaint import OUTPAINT
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
-from datagen.removal.opencv import dilate
 from datagen.seeding import unit_fraction, unit_seed
 from datagen.shards import TMP_SUFFIX, ShardWriter, shard_name
 from datagen.sources import SOURCES
 from datagen.types import PROMPT_KEYS, ObjectCentricImage, PromptResult, RemovalResult, SlotAnnotation
 from slotnet.config import Config, to_config
 from slotnet.errors import SampleError, UserError
+from slotnet.imageio import dilate_mask
 from slotnet.triplets import SPLITS, encode_triplet, slugify
 
 STAGES = ("source", "removal", "prompts", "outpaint")
@@ -356,7 +356,7 @@ def prepare_slot(stages: Stages, image: ObjectCentricImage, slot: SlotAnnotation
     alpha = image.foreground_alpha.astype(np.float32, copy=False)
     start_alpha = alpha if start_alpha is None else np.asarray(start_alpha, dtype=np.float32)
     differs = np.any(start != image.end_image, axis=2) | (start_alpha != alpha)
-    change = dilate(differs, CHANGE_DILATE_PX)
+    change = dilate_mask(differs, CHANGE_DILATE_PX)
     mask_stack = cv.stack_masks([slot.slot_mask, slot.object_mask, change])
     keep_alpha = None if start_alpha is alpha else np.minimum(alpha, start_alpha)
     return SlotWork(slot, start, start_alpha, change, dict(result.info), mask_stack, keep_alpha)

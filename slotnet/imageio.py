@@ -113,6 +113,14 @@ def write_image(path: str | Path, image: np.ndarray) -> None:
         raise UserError(f"cannot write {path}: {err.strerror}") from None
 
 
+def dilate_mask(mask: np.ndarray, radius_px: int) -> np.ndarray:
+    """bool (H, W) -> bool (H, W) grown by ``radius_px`` pixels with an elliptic kernel."""
+    if radius_px <= 0:
+        return mask.copy()
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
+    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
+
+
 def to_gray(image: np.ndarray) -> np.ndarray:
     """RGB uint8 -> gray uint8 with the ITU-R 601 weights cv2 uses."""
     return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)

@@ -358,7 +358,8 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_by_default_and_work
 
 
 def test_opencv_removal_inpaints_only_the_dilated_object(tmp_path: Path) -> None:
-    from datagen.removal.opencv import OpenCVRemoval, dilate
+    from datagen.removal.opencv import OpenCVRemoval
+    from slotnet.imageio import dilate_mask as dilate
 
     cfg = make_cfg("removal.dilate_px=3")
     image = DiscSource(cfg).load(TASK, "0000", 0)

@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from datagen import hf
-from datagen.removal.lama import LamaRemoval, dilate
+from datagen.removal.lama import LamaRemoval
+from slotnet.imageio import dilate_mask as dilate
 from datagen.removal.sdxl import SDXLRemoval, feather_alpha, patch_similarity, removal_prompts
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config

@@ -13,26 +13,14 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-import cv2
 import numpy as np
 
 from datagen import hf
 from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.config import Config
+from datagen.removal.opencv import opencv_fill
 from slotnet.errors import UserError
-
-
-def dilate(mask: np.ndarray, radius_px: int) -> np.ndarray:
-    """bool (H, W) -> bool (H, W) grown by ``radius_px`` with an elliptic kernel."""
-    if radius_px <= 0:
-        return mask.copy()
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
-    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
-
-
-def opencv_fill(image: np.ndarray, hole: np.ndarray) -> np.ndarray:
-    """cv2.inpaint (TELEA, radius 3) of ``hole`` (bool (H, W)) in RGB uint8 ``image`` (H, W, 3)."""
-    return cv2.inpaint(image, hole.astype(np.uint8) * 255, 3, cv2.INPAINT_TELEA)
+from slotnet.imageio import dilate_mask
 
 
 class LamaInpainter:
@@ -87,7 +75,7 @@ class LamaRemoval:
         self.lama = load_lama(cfg, self.device)
 
     def remove(self, image: ObjectCentricImage, slot: SlotAnnotation, prompt: dict[str, str], seed: int) -> RemovalResult:
-        hole = dilate(slot.object_mask, int(self.cfg.removal.dilate_px))
+        hole = dilate_mask(slot.object_mask, int(self.cfg.removal.dilate_px))
         start = self.lama.fill(image.end_image, hole)
         info: dict[str, Any] = {"backend": self.name, "model": self.cfg.removal.lama_model, "model_path": self.lama.path,
                                 "dilate_px": int(self.cfg.removal.dilate_px)}

@@ -8,16 +8,14 @@ import numpy as np
 
 from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.errors import SampleError
+from slotnet.imageio import dilate_mask
 
 INPAINT_RADIUS = 3
 
 
-def dilate(mask: np.ndarray, px: int) -> np.ndarray:
-    """bool (H, W) mask grown by ``px`` pixels (elliptic kernel)."""
-    if px <= 0:
-        return mask.copy()
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1, 2 * px + 1))
-    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
+def opencv_fill(image: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    """cv2.inpaint (TELEA) of ``hole`` (bool (H, W)) in RGB uint8 ``image`` (H, W, 3)."""
+    return cv2.inpaint(image, hole.astype(np.uint8) * 255, INPAINT_RADIUS, cv2.INPAINT_TELEA)
 
 
 class OpenCVRemoval:
@@ -38,8 +36,8 @@ class OpenCVRemoval:
         """Start crop (H, W, 3) uint8: the end crop with the dilated object region inpainted."""
         if not slot.object_mask.any():
             raise SampleError(f"source {image.source_id} slot {slot.slot_id}: empty object mask, nothing to remove")
-        hole = dilate(slot.object_mask, self.dilate_px)
-        start = cv2.inpaint(image.end_image, hole.astype(np.uint8) * 255, INPAINT_RADIUS, cv2.INPAINT_TELEA)
+        hole = dilate_mask(slot.object_mask, self.dilate_px)
+        start = opencv_fill(image.end_image, hole)
         # cv2.inpaint leaves pixels outside the hole untouched; enforce it so start == end there exactly
         start = np.where(hole[..., None], start, image.end_image)
         return RemovalResult(start, {"backend": self.name, "model": None, "dilate_px": self.dilate_px, "method": "telea"})

@@ -22,10 +22,12 @@ import cv2
 import numpy as np
 
 from datagen import hf
-from datagen.removal.lama import dilate, load_lama, opencv_fill
+from datagen.removal.lama import load_lama
+from datagen.removal.opencv import opencv_fill
 from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.config import Config
 from slotnet.errors import UserError
+from slotnet.imageio import dilate_mask
 
 FILL_CHOICES = ("none", "opencv", "lama")
 
@@ -130,7 +132,7 @@ class SDXLRemoval:
 
     def _prepare(self, image: ObjectCentricImage, slot: SlotAnnotation) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
         """(prefilled end image, hole, working (h, w) as multiples of 8)."""
-        hole = dilate(slot.object_mask, int(self.cfg.removal.dilate_px))
+        hole = dilate_mask(slot.object_mask, int(self.cfg.removal.dilate_px))
         prefilled = self._fill(self.cfg.removal.prefill, image.end_image, hole)
         height, width = hole.shape
         max_side = int(self.cfg.removal.get("max_side", 0) or 0)

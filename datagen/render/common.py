@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 
 from datagen.render.draw import FINISH, apply_shading, material_albedo, shade
-from datagen.render.scene import Scene, Slot, Sprite, dilate, make_shadow, paste_mask, shadow_clip_radius
+from datagen.render.scene import Scene, Slot, Sprite, make_shadow, paste_mask, shadow_clip_radius
+from slotnet.imageio import dilate_mask
 
 MARGIN = 0.07  # fraction of the long side kept free around the object (shadows, tilt)
 
@@ -90,7 +91,7 @@ def paint_body(
 
 def soft_allowed(region: np.ndarray, radius: int) -> np.ndarray:
     """Float (h, w): 1 well inside ``region`` dilated by ``radius``, fading to 0 at its border."""
-    grown = dilate(region, radius).astype(np.float32)
+    grown = dilate_mask(region, radius).astype(np.float32)
     return cv2.GaussianBlur(grown, (0, 0), max(0.5, radius / 2.0)) * grown
 
 

@@ -181,13 +181,6 @@ def make_shadow(sprite: Sprite, light: Light, height_px: float, blur_px: float, 
     return out
 
 
-def dilate(mask: np.ndarray, radius: int) -> np.ndarray:
-    if radius <= 0:
-        return mask.copy()
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    return cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
-
-
 def shadow_clip_radius(scene: Scene) -> int:
     """How far (px) a pick object's shadow may reach beyond its object and slot masks."""
     return max(2, int(round(0.01 * max(scene.height, scene.width))))
