@@ -3,6 +3,7 @@
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=data/slots data.val=data/slots output_dir=runs/cpu_tiny
 # 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
 # Measured (unloaded 2-core machine): 3600 steps in 13m18s; held-out test split IoU 53.7 vs image-diff 31.1.
+# Unseen tasks (benchmarks/heldout_unseen_tasks.sh): IoU 51.1 / 58.6 vs image-diff 23.3 / 27.8 (same / plain style).
 output_dir: runs/slotnet_cpu_tiny
 data:
   num_workers: 1
