@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -66,12 +68,26 @@ def measure_matmul(side: int = 2048, repeats: int = 5) -> float:
     return 2 * side**3 / best
 
 
+# a busy neighbour: decode a 1024² JPEG at 1/4 scale in a loop (what the loader does), single-threaded
+NEIGHBOUR = """
+import cv2, numpy as np
+cv2.setNumThreads(1)
+image = (np.indices((1024, 1024)).sum(0)[..., None] % 255).astype(np.uint8).repeat(3, 2)
+ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 95])
+while True:
+    cv2.imdecode(buf, cv2.IMREAD_REDUCED_COLOR_4)
+"""
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=30, help="timed train steps for (a) and (b)")
     parser.add_argument("--workers", type=int, default=None, help="loader workers for (b) (default: the config's)")
     parser.add_argument("--samples", type=int, default=96, help="1024² triplets written for the loader")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
+    parser.add_argument("--shards", choices=("datagen", "noise"), default="datagen",
+                        help="datagen: real 1024² triplets from `datagen build` (embedded default); "
+                             "noise: random-noise images, the worst case for JPEG decoding")
     args = parser.parse_args()
 
     from slotnet.model import SlotNet, SlotNetConfig
@@ -101,9 +117,38 @@ def main() -> int:
     synthetic_s = time.perf_counter() - t0
     results["a_synthetic_samples_per_s"] = args.steps * batch_size / synthetic_s
 
+    # (a') the same synthetic steps while another process decodes JPEGs on the other core: the
+    # co-run ceiling. On a VM whose cores share cache and memory bandwidth, compute slows down when
+    # the loader works beside it, however well the loader hides its own latency.
+    neighbour = subprocess.Popen([sys.executable, "-c", NEIGHBOUR])
+    try:
+        time.sleep(1.0)
+        t0 = time.perf_counter()
+        for _ in range(args.steps):
+            _train_step(model, optimizer, batch, image_size)
+        corun_s = time.perf_counter() - t0
+    finally:
+        neighbour.kill()
+        neighbour.wait()
+    results["a_with_decoding_neighbour_samples_per_s"] = args.steps * batch_size / corun_s
+    results["corun_ceiling"] = results["a_with_decoding_neighbour_samples_per_s"] / results["a_synthetic_samples_per_s"]
+
     with tempfile.TemporaryDirectory() as tmp:
-        data = write_toy_dataset(Path(tmp) / "big", splits=("train", "train"), per_shard=args.samples // 2, size=1024)
+        if args.shards == "noise":
+            data = write_toy_dataset(Path(tmp) / "big", splits=("train", "train"), per_shard=args.samples // 2, size=1024)
+        else:
+            from datagen.pipeline import build
+            from slotnet.config import load_config
+
+            data = Path(tmp) / "big"
+            per_source = 12  # about: 3 filled slots x 4 augmentations
+            datagen_cfg = load_config(Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml", None, [
+                "canvas.size=1024", f"num_sources={max(2, args.samples // per_source)}", "per_slot=4",
+                "splits.val=0.0", "splits.test=0.0", "shards.max_samples=48"])
+            build(datagen_cfg, ["egg in egg carton", "mug on coaster"], data, log=lambda m: None, progress=False,
+                  rank_world=(0, 1))
         shards = resolve_shards(data, "train")
+        results["shards"] = args.shards
 
         def loader(num_workers: int, batches: int):
             loader_cfg = _config([f"data.num_workers={num_workers}"])
