@@ -44,6 +44,7 @@ import webdataset as wds
 
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import decode_mask
+from slotnet.preprocessing import resized_shape
 from slotnet.triplets import decode_triplet
 
 log = logging.getLogger("train")
@@ -69,8 +70,7 @@ def letterbox(image: np.ndarray, size: int, interpolation: int) -> tuple[np.ndar
     Returns the padded image and the (h, w) of its valid region (SAM's letterbox).
     """
     height, width = image.shape[:2]
-    scale = size / max(height, width)
-    new_h, new_w = int(height * scale + 0.5), int(width * scale + 0.5)
+    new_h, new_w = resized_shape(height, width, size)  # the same geometry as SlotNet.predict
     if (new_h, new_w) != (height, width):
         image = cv2.resize(np.ascontiguousarray(image), (new_w, new_h), interpolation=interpolation)
     if (new_h, new_w) == (size, size):
