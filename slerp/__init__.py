@@ -1,0 +1,1 @@
+"""SLeRP placement: from one human demonstration to 6-DoF placements in the robot's view."""
