@@ -4,6 +4,8 @@ seed: 0
 num_sources: 8            # object-centric images per task
 per_slot: 4               # augmentations per filled slot (the paper uses 100)
 workers: 1                # processes on this machine (ranks across machines come from accelerate/RANK)
+ranks:
+  timeout_s: 600          # rank 0 gives up on a rank whose heartbeat has not changed for this long (a rerun resumes)
 source:
   backend: auto           # auto | procedural | coco
   coco: null              # COCO annotations json (datagen build --source coco:FILE)

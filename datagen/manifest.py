@@ -6,6 +6,8 @@ Layout of an output folder::
     train-000-000000.tar ...      complete shards only (``*.tar.tmp`` while being written)
     .datagen/build.json           identity of the build that owns this folder (config hash, tasks, world size)
     .datagen/shards/<shard>.json  one record per COMPLETE shard: count, sha256, bytes, skipped items
+    .datagen/ranks/<rank>.heartbeat   rewritten every few seconds while that rank builds
+    .datagen/ranks/<rank>.failed      the error that stopped that rank (multi-rank builds)
 
 Resume rule: a shard is kept when its file exists and its size and sha256 equal its record;
 anything else of this rank is deleted and redone. Records and manifest contain no timestamps, so a
@@ -13,25 +15,25 @@ resumed build ends with the same manifest as an uninterrupted one.
 """
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
 import platform
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
+from datagen.shards import TMP_SUFFIX, file_sha256
 from slotnet.config import canonical_json, config_hash
 from slotnet.errors import UserError
 from slotnet.triplets import MANIFEST_NAME, SPLITS
-
-from datagen.shards import TMP_SUFFIX, file_sha256
 
 STATE_DIR = ".datagen"
 BUILD_FILE = "build.json"
 FORMAT = "slotnet-triplets/1"
 # keys that change how a build runs but never what it produces
-NON_IDENTITY_KEYS = ("workers",)
+NON_IDENTITY_KEYS = ("workers", "ranks")
 
 
 def identity_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
@@ -51,11 +53,16 @@ def record_path(out: Path, shard_name: str) -> Path:
     return state_dir(out) / "shards" / f"{shard_name}.json"
 
 
-def write_json_atomic(path: Path, data: Any) -> None:
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``<path>.tmp`` and rename it: readers see the old file or the new, whole."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def read_json(path: Path) -> Any | None:
@@ -92,11 +99,12 @@ def clear_output(out: Path) -> None:
     shutil.rmtree(state_dir(out), ignore_errors=True)
 
 
-def prepare_output(out: Path, identity: str, summary: Mapping[str, Any], overwrite: bool, rank: int, log: Any) -> None:
+def prepare_output(out: Path, identity: str, summary: Mapping[str, Any], overwrite: bool, rank: int,
+                   log: Callable[[str], None], timeout_s: float) -> None:
     """Refuse a folder of another build (unless ``overwrite``), then claim it for this build.
 
     Rank 0 cleans and writes ``.datagen/build.json``; other ranks wait until it names this build
-    (under ``--overwrite``: a claim made at most 30 s before they started).
+    (under ``--overwrite``: a claim made at most 30 s before they started), at most ``timeout_s``.
     """
     previous, where = existing_identity(out)
     if previous is not None and previous != identity and not overwrite:
@@ -105,13 +113,16 @@ def prepare_output(out: Path, identity: str, summary: Mapping[str, Any], overwri
             f"{identity[:12]}); use a new folder or --overwrite"
         )
     if rank != 0:
-        started = time.time()
+        started, waited_since = time.time(), time.monotonic()
         while True:
             build = read_json(state_dir(out) / BUILD_FILE)
             # under --overwrite only a claim made around this launch counts (rank 0 clears first)
             fresh = not overwrite or (isinstance(build, dict) and float(build.get("claimed_at", 0)) >= started - 30)
             if isinstance(build, dict) and build.get("identity") == identity and fresh:
                 return
+            if time.monotonic() - waited_since > timeout_s:
+                raise UserError(f"rank {rank}: rank 0 did not claim {out} for this build within {timeout_s:g} s "
+                                f"({state_dir(out) / BUILD_FILE}, ranks.timeout_s); start rank 0 with the same command")
             time.sleep(0.2)
     if overwrite and (previous is not None or datagen_files(out)):
         log(f"--overwrite: removing the previous build in {out}")
@@ -130,14 +141,23 @@ def shard_complete(out: Path, shard_name: str) -> dict[str, Any] | None:
     return record
 
 
+# manifest key -> installed distribution whose version is recorded (read from its metadata: importing
+# webdataset would import torch, about 1.2 s per build)
+VERSION_DISTRIBUTIONS = {"numpy": "numpy", "webdataset": "webdataset", "yaml": "PyYAML"}
+
+
 def package_versions() -> dict[str, str]:
-    versions = {"python": platform.python_version()}
-    for module in ("datagen", "numpy", "cv2", "webdataset", "yaml"):
+    """Versions of what produced the shards: python, datagen, numpy, cv2, webdataset, yaml."""
+    import cv2  # imported by every build anyway; its wheel has several names (opencv-python, -headless, -contrib)
+
+    import datagen
+
+    versions = {"python": platform.python_version(), "datagen": datagen.__version__, "cv2": cv2.__version__}
+    for key, distribution in VERSION_DISTRIBUTIONS.items():
         try:
-            mod = __import__(module)
-            versions[module] = str(getattr(mod, "__version__", "?"))
-        except ImportError:
-            versions[module] = "missing"
+            versions[key] = importlib.metadata.version(distribution)
+        except importlib.metadata.PackageNotFoundError:
+            versions[key] = "missing"
     return versions
 
 

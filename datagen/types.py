@@ -1,11 +1,16 @@
 """Data types passed between datagen stages: source -> removal -> prompt -> canvas/outpaint -> shard.
 
 Images are RGB ``uint8`` (H, W, 3); masks are ``bool`` (H, W); alpha is ``float32`` (H, W) in [0, 1].
+
+Each stage's backend satisfies the stage Protocol (``Source``, ``Removal``, ``PromptGenerator``,
+``Outpainter``). A backend may also offer an optional method, declared as its own runtime-checkable
+Protocol (``BatchRemoval``, ``BatchOutpainter``, ``BackgroundPainter``); the pipeline tests for it with
+``isinstance`` and falls back to the required method when it is absent.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -54,9 +59,14 @@ class ObjectCentricImage:
 
 
 class Source(Protocol):
-    """A source of object-centric images for one or more tasks."""
+    """A source of object-centric images for one or more tasks.
 
-    name: str
+    ``oracle`` (class attribute): the slots carry true start images (a renderer); a source that does
+    not set it is treated as a photo source (False), so ``auto`` picks a real removal backend.
+    """
+
+    name: ClassVar[str]
+    oracle: ClassVar[bool]
 
     def source_ids(self, task: str) -> list[str]:
         """Deterministic, sorted list of the source ids this source provides for ``task``."""
@@ -73,10 +83,25 @@ class RemovalResult:
     info: dict[str, Any] = field(default_factory=dict)  # backend name, model id, fallback used, ...
 
 
+# one removal unit: the end image, the slot to empty, the scene prompt, the unit's seed
+RemovalUnit = tuple[ObjectCentricImage, SlotAnnotation, dict[str, str], int]
+
+
 class Removal(Protocol):
-    name: str
+    name: ClassVar[str]
 
     def remove(self, image: ObjectCentricImage, slot: SlotAnnotation, prompt: dict[str, str], seed: int) -> RemovalResult:
+        """The start image of one unit (same size as ``image.end_image``). ``SampleError``: skip the slot."""
+        ...
+
+
+@runtime_checkable
+class BatchRemoval(Protocol):
+    """Optional: several units in one call (``removal.batch_size`` of them, e.g. one diffusion batch)."""
+
+    def remove_batch(self, units: Sequence[RemovalUnit]) -> list[RemovalResult]:
+        """One result per unit, in order, each equal to ``remove(*unit)``. A ``SampleError`` fails the
+        whole group; the pipeline then retries its units one by one with ``remove``."""
         ...
 
 
@@ -90,16 +115,22 @@ class PromptResult:
 
 
 class PromptGenerator(Protocol):
-    name: str
+    name: ClassVar[str]
 
     def generate(self, task: str, seed: int) -> PromptResult:
         ...
 
 
-class Outpainter(Protocol):
-    name: str
+# one outpaint unit: (S, S, 3) uint8 canvas with the placed end crop, (S, S) float32 alpha of what to
+# keep, the scene prompt, the unit's seed
+OutpaintUnit = tuple[np.ndarray, np.ndarray, dict[str, str], int]
 
-    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+
+class Outpainter(Protocol):
+    name: ClassVar[str]
+
+    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str],
+                 seed: int) -> tuple[np.ndarray, dict[str, Any]]:
         """Fill the background around the placed object.
 
         ``canvas_end``: (S, S, 3) canvas with the placed end crop (background pixels undefined);
@@ -107,4 +138,29 @@ class Outpainter(Protocol):
         end image and an info dict. The pipeline composites the start crop on the same background,
         so start and end backgrounds are pixel-identical.
         """
+        ...
+
+
+@runtime_checkable
+class BatchOutpainter(Protocol):
+    """Optional: several canvases of one size in one call (used when ``outpaint.batch_size`` > 1)."""
+
+    def outpaint_batch(self, units: Sequence[OutpaintUnit]) -> list[tuple[np.ndarray, dict[str, Any]]]:
+        """One ``outpaint(*unit)`` result per unit, in order."""
+        ...
+
+
+@runtime_checkable
+class BackgroundPainter(Protocol):
+    """Optional, and preferred over ``outpaint`` when present: paint the background alone.
+
+    The pipeline then composites both END and START on it, so an object that sticks out past the
+    placement object in END only leaves no trace in START.
+    """
+
+    def background(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str],
+                   seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        """(size, size, 3) uint8 background (nothing of the foreground) and its parameters (a JSON-able
+        dict recorded as ``outpaint.params``). ``canvas_alpha`` (size, size) float32 is where the
+        foreground will be pasted; the array is reused after the call, so do not keep it."""
         ...

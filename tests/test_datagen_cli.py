@@ -158,7 +158,9 @@ def test_a_different_config_is_refused_and_nothing_is_lost(reference: Path, tmp_
     (["build", "--task", TASK, "--out", "{tmp}/o", "removal.backend=sdxxl"], "unknown removal.backend 'sdxxl'"),
     (["build", "--task", TASK, "--out", "{tmp}/o", "canvas.sise=64"], "unknown config key 'canvas.sise'"),
     (["build", "--task", TASK, "--out", "{tmp}/o", "num_sources=many"], "num_sources must be int"),
-    (["build", "--task", TASK, "--out", "{tmp}/missing/o"], "does not exist"),
+    (["build", "--task", TASK, "--out", "{tmp}/file.txt/o"], "file.txt is not a folder"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "ranks.timeout_s=0"], "ranks.timeout_s must be > 0"),
+    (["build", "--task", TASK, "--out", "{tmp}/o", "ranks.timeout_s=soon"], "ranks.timeout_s must be int"),
     (["build", "--task", TASK, "--out", "{tmp}/o", "per_slot=0"], "per_slot must be >= 1"),
     (["build", "--task", TASK, "--out", "{tmp}/o", "--source", "flickr"], "use procedural or coco:FILE"),
     (["inspect", "{tmp}/nothing"], "not a datagen output folder"),
@@ -166,6 +168,7 @@ def test_a_different_config_is_refused_and_nothing_is_lost(reference: Path, tmp_
 ])
 def test_bad_input_is_one_line_and_exit_2(argv: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    (tmp_path / "file.txt").write_text("a file, not a folder")
     try:
         code = datagen_main(argv)
     except SystemExit as exit_:  # argparse usage errors

@@ -198,7 +198,7 @@ def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path
 
 def test_uncompressed_start_equals_end_exactly_outside_the_change(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Before JPEG, the composite is pixel-identical outside the changed region."""
-    import datagen.pipeline as pipeline
+    from datagen.pipeline import compose
 
     captured = []
 
@@ -206,7 +206,7 @@ def test_uncompressed_start_equals_end_exactly_outside_the_change(tmp_path: Path
         captured.append((start, end, slot_mask, object_mask))
         return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
 
-    monkeypatch.setattr(pipeline, "encode_triplet", capture)
+    monkeypatch.setattr(compose, "encode_triplet", capture)
     run_build(tmp_path / "out", "num_sources=2")
     assert len(captured) == 8
     for start, end, slot_mask, object_mask in captured:
@@ -440,7 +440,7 @@ def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpain
     import sys
     import types
 
-    import datagen.pipeline as pipeline
+    from datagen.pipeline import compose
 
     for mod_name, cls, registry, name in (("datagen_test_stick", StickOutSource, SOURCES, "stickout"),
                                           ("datagen_test_paste", PastingOutpaint, OUTPAINT, "pasting")):
@@ -454,7 +454,7 @@ def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpain
         captured.append((meta["slot_id"], start, end))
         return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
 
-    monkeypatch.setattr(pipeline, "encode_triplet", capture)
+    monkeypatch.setattr(compose, "encode_triplet", capture)
     run_build(tmp_path / "out", "num_sources=2", "source.backend=stickout", "outpaint.backend=pasting",
               "canvas.rotation_deg=0")
 

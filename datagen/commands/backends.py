@@ -21,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(DEFAULTS, args.config, args.overrides)
     try:
         source_name, _ = REGISTRIES["source"].resolve(cfg.source.backend, cfg, {})
-        context = source_context(cfg, source_name)
+        context = source_context(source_name)
     except UserError:
         source_name, context = None, {}  # the source line below says why
     for stage, registry in REGISTRIES.items():

@@ -1,0 +1,141 @@
+"""All triplets of one source, and the pool of spawn processes that builds sources in parallel.
+
+A source is loaded (rendered) once; each slot's removal runs once; each augmentation warps only its
+ROI. Bad items become skip records (counted in the manifest), never a failed build. Results come
+back in plan order whatever ``workers`` is, so the bytes written do not depend on it.
+"""
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from typing import Any, Generator, Mapping, Sequence
+
+import cv2
+
+from datagen.pipeline.compose import AlphaCanvas, check_source, finish_triplet, outpaint_backgrounds, place, prepare_slot, remove_slots
+from datagen.pipeline.planning import SourceRef, source_seed
+from datagen.pipeline.stages import StageBackends
+from slotnet.config import Config, to_config
+from slotnet.errors import SampleError, UserError
+
+
+@dataclass
+class SourceResult:
+    ref: SourceRef
+    samples: list[dict[str, Any]] = field(default_factory=list)  # encoded webdataset samples, in key order
+    skipped: list[dict[str, Any]] = field(default_factory=list)  # skip records (see skip_record)
+
+
+def skip_record(ref: SourceRef, stage: str, reason: str | Exception, slot_id: int | None = None, aug: int | None = None,
+                triplets: int = 1) -> dict[str, Any]:
+    """One skipped item for the manifest: where, which stage, why, and how many triplets it cost."""
+    return {"task": ref.task, "source_id": ref.source_id, "split": ref.split, "slot_id": slot_id,
+            "aug_index": aug, "stage": stage, "reason": str(reason), "triplets": triplets}
+
+
+class SourceWorker:
+    """What one process does with one source: load it, remove each filled slot, then place,
+    outpaint and composite ``per_slot`` augmentations of each slot."""
+
+    def __init__(self, cfg: Config, backends: StageBackends) -> None:
+        self.cfg = cfg
+        self.backends = backends
+        self.alpha_canvas = AlphaCanvas()
+
+    def process(self, ref: SourceRef) -> SourceResult:
+        cfg, backends, names = self.cfg, self.backends, self.backends.names
+        out = SourceResult(ref)
+        try:
+            image = backends.sources.load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id))
+            check_source(image)
+        except SampleError as err:
+            out.skipped.append(skip_record(ref, "source", err, triplets=0))
+            return out
+        if not image.slots:
+            out.skipped.append(skip_record(ref, "source", "no filled slots", triplets=0))
+            return out
+        slots = sorted(image.slots, key=lambda s: s.slot_id)
+        prompt = backends.prompts.get(image.task, image.source_id, 0).prompt
+        removed_slots = remove_slots(backends.removal, image, slots, prompt, cfg.seed, cfg.removal.batch_size)
+        for slot, removed in zip(slots, removed_slots, strict=True):
+            try:
+                if isinstance(removed, SampleError):
+                    raise removed
+                work = prepare_slot(image, slot, removed, names["removal"])
+            except SampleError as err:
+                out.skipped.append(skip_record(ref, "removal", err, slot.slot_id, triplets=cfg.per_slot))
+                continue
+            # augmentations go through outpaint in groups of outpaint.batch_size (1: one at a time)
+            group = max(1, int(cfg.outpaint.batch_size))
+            for first in range(0, cfg.per_slot, group):
+                placements = []
+                for aug in range(first, min(first + group, cfg.per_slot)):
+                    try:
+                        placements.append(place(image, work, aug, backends.prompts, cfg.canvas, cfg.seed))
+                    except SampleError as err:
+                        out.skipped.append(skip_record(ref, "canvas", err, slot.slot_id, aug))
+                if not placements:
+                    continue
+                try:
+                    backgrounds = outpaint_backgrounds(backends.outpaint, names["outpaint"], placements, cfg.canvas.size,
+                                                       self.alpha_canvas)
+                except SampleError as err:
+                    out.skipped.extend(skip_record(ref, "outpaint", err, slot.slot_id, p.aug) for p in placements)
+                    continue
+                for p, (background, info) in zip(placements, backgrounds, strict=True):
+                    try:
+                        out.samples.append(finish_triplet(
+                            image, work, p, background, info, canvas_cfg=cfg.canvas, base_seed=cfg.seed,
+                            granularity=cfg.prompts.granularity, jpeg_quality=cfg.shards.jpeg_quality, backend_names=names))
+                    except SampleError as err:
+                        out.skipped.append(skip_record(ref, "triplet", err, slot.slot_id, p.aug))
+        return out
+
+
+# ---------------------------------------------------------------------------------- worker processes
+
+_WORKER: SourceWorker | None = None  # one per spawn process, made by _init_worker
+
+
+def _init_worker(cfg_dict: dict, names: dict[str, str]) -> None:
+    global _WORKER
+    cv2.setNumThreads(1)  # one worker = one core; parallelism comes from `workers`
+    cfg = to_config(cfg_dict)
+    _WORKER = SourceWorker(cfg, StageBackends(cfg, names))
+
+
+def _work_source(ref: SourceRef) -> SourceResult:
+    if _WORKER is None:
+        raise RuntimeError("datagen worker process was not initialised")
+    return _WORKER.process(ref)
+
+
+def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mapping[str, str],
+                   workers: int) -> Generator[SourceResult, None, None]:
+    """The result of each of ``refs``, in order: in this process, or in ``workers`` spawn processes.
+
+    A worker process that dies (killed, out of memory) is a one-line error naming the source, not a
+    hang; the shards written before it stay, so a rerun resumes.
+    """
+    if workers <= 1 or len(refs) <= 1:
+        for ref in refs:
+            yield worker.process(ref)
+        return
+    pool = ProcessPoolExecutor(min(workers, len(refs)), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(worker.cfg.to_dict(), dict(names)))
+    finished = False
+    try:
+        results = pool.map(_work_source, refs)
+        for ref in refs:
+            try:
+                result = next(results)
+            except BrokenProcessPool:
+                raise UserError(f"a datagen worker process died while building source {ref.task}/{ref.source_id} "
+                                f"(killed, or out of memory?); rerun the same command to resume") from None
+            yield result
+        finished = True
+    finally:
+        # on an error (or an abandoned generator) do not wait for the queued sources
+        pool.shutdown(wait=finished, cancel_futures=not finished)
