@@ -23,12 +23,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+# this checkout's packages before an installed copy (the project imports are inside the functions)
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from datagen.pipeline import build  # noqa: E402
-from datagen.shards import iter_shard_samples  # noqa: E402
-from slotnet.config import load_config  # noqa: E402
-from slotnet.triplets import decode_triplet  # noqa: E402
 
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 # the backends `auto` picks for the embedded default, named so the generative modules are not probed
@@ -37,6 +33,9 @@ EMBEDDED = ["source.backend=procedural", "removal.backend=oracle", "prompts.back
 
 def encode_floor_ms(shard: Path, repeats: int) -> float:
     """Median ms to cv2-encode one triplet's start + end JPEG (q95) and slot-mask PNG (BGR ready)."""
+    from datagen.shards import iter_shard_samples
+    from slotnet.triplets import decode_triplet
+
     trip = decode_triplet(next(iter_shard_samples(shard)))
     start = cv2.cvtColor(trip.start, cv2.COLOR_RGB2BGR)
     end = cv2.cvtColor(trip.end, cv2.COLOR_RGB2BGR)
@@ -54,6 +53,9 @@ def encode_floor_ms(shard: Path, repeats: int) -> float:
 
 def _encode_loop(args: tuple[str, int]) -> float:
     """Seconds to encode one triplet ``repeats`` times (in whatever process runs it)."""
+    from datagen.shards import iter_shard_samples
+    from slotnet.triplets import decode_triplet
+
     shard, repeats = args
     cv2.setNumThreads(1)
     trip = decode_triplet(next(iter_shard_samples(Path(shard))))
@@ -91,6 +93,9 @@ def children_cpu() -> float:
 
 
 def main() -> int:
+    from datagen.pipeline import build
+    from slotnet.config import load_config
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="egg in egg carton")
     parser.add_argument("--size", type=int, default=1024)
@@ -132,7 +137,8 @@ def main() -> int:
                   f"{per_triplet[workers]:.1f} ms/triplet wall; CPU {cpu_per_triplet[workers]:.1f} ms/triplet "
                   f"(main {main_cpu / n * 1000:.1f}, workers {worker_cpu / n * 1000:.1f}); load average {os.getloadavg()[0]:.2f}")
             if floor is None:
-                shard = out / result.manifest["shards"][0]["name"]  # type: ignore[index]
+                assert result.manifest is not None  # rank 0 of a one-rank build
+                shard = out / result.manifest["shards"][0]["name"]
                 floor, floor_cpu = encode_floor_ms(shard, args.floor_repeats)
                 print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms wall, {floor_cpu:.2f} ms CPU per triplet")
                 floor_speedup = floor_scaling(shard, args.floor_repeats)

@@ -2,7 +2,7 @@
 every sample has the five fields (optionally decoded and checked: sizes, binary non-empty masks)."""
 from __future__ import annotations
 
-import tarfile
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,18 +42,15 @@ def inspect_build(folder: str | Path, decode: bool = False) -> InspectReport:
         if file_sha256(path) != entry.get("sha256"):
             raise UserError(f"{path}: sha256 differs from manifest.json (corrupt or changed shard)")
         count = 0
-        try:
-            for sample in iter_shard_samples(path):
-                missing = [f for f in FIELDS if f not in sample]
-                if missing:
-                    raise UserError(f"{path}: sample {sample['__key__']} lacks field(s) {', '.join(missing)}")
-                if decode:
-                    _check_sample(path, sample)
-                task = _task_of(sample)
-                report.per_task[task] = report.per_task.get(task, 0) + 1
-                count += 1
-        except (tarfile.TarError, EOFError, OSError) as err:
-            raise UserError(f"{path}: truncated or corrupt shard ({err})") from None
+        for sample in iter_shard_samples(path):  # SampleError (a UserError) naming the shard if it is damaged
+            missing = [f for f in FIELDS if f not in sample]
+            if missing:
+                raise UserError(f"{path}: sample {sample['__key__']} lacks field(s) {', '.join(missing)}")
+            if decode:
+                _check_sample(path, sample)
+            task = _task_of(sample)
+            report.per_task[task] = report.per_task.get(task, 0) + 1
+            count += 1
         if count != entry.get("count"):
             raise UserError(f"{path}: {count} samples, manifest.json says {entry.get('count')}")
         report.shards += 1
@@ -64,8 +61,6 @@ def inspect_build(folder: str | Path, decode: bool = False) -> InspectReport:
 
 
 def _task_of(sample: dict[str, Any]) -> str:
-    import json
-
     try:
         return str(json.loads(sample["json"]).get("task", "?"))
     except ValueError:

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 
 from datagen.shards import iter_shard_samples
-from slotnet.errors import SampleError, UserError
+from slotnet.errors import UserError
 from slotnet.triplets import decode_triplet, resolve_shards
 
 SLOT_COLOUR = np.array([255, 40, 40], dtype=np.float32)  # red: the slot
@@ -29,19 +29,15 @@ def contact_sheet(folder: str | Path, count: int = 8, tile: int = 256, split: st
     """RGB sheet (rows*tile, 3*tile, 3) of the first ``count`` samples of ``folder``."""
     rows = []
     for shard in resolve_shards(folder, split):
-        try:
-            for raw in iter_shard_samples(shard):
-                trip = decode_triplet(raw, origin=shard)
-                panels = [trip.start, trip.end, overlay(trip.start, trip.slot_mask, trip.object_mask)]
-                row = np.concatenate([cv2.resize(p, (tile, tile), interpolation=cv2.INTER_AREA) for p in panels], axis=1)
-                cv2.rectangle(row, (0, 0), (row.shape[1] - 1, row.shape[0] - 1), (255, 255, 255), 1)
-                rows.append(row)
-                if len(rows) >= count:
-                    return np.concatenate(rows, axis=0)
-        except (OSError, EOFError, ValueError) as err:  # tarfile errors are OSError/ValueError subclasses
-            raise UserError(f"shard {shard}: cannot be read ({err}); run datagen inspect") from None
-        except SampleError as err:
-            raise UserError(str(err)) from None
+        # a damaged shard or sample is a SampleError (a UserError) naming it: one line, exit 2
+        for raw in iter_shard_samples(shard):
+            trip = decode_triplet(raw, origin=shard)
+            panels = [trip.start, trip.end, overlay(trip.start, trip.slot_mask, trip.object_mask)]
+            row = np.concatenate([cv2.resize(p, (tile, tile), interpolation=cv2.INTER_AREA) for p in panels], axis=1)
+            cv2.rectangle(row, (0, 0), (row.shape[1] - 1, row.shape[0] - 1), (255, 255, 255), 1)
+            rows.append(row)
+            if len(rows) >= count:
+                return np.concatenate(rows, axis=0)
     if not rows:
         raise UserError(f"{folder}: no samples to preview")
     return np.concatenate(rows, axis=0)

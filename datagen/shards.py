@@ -17,9 +17,10 @@ import os
 import tarfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from types import TracebackType
+from typing import IO, Any, Iterator, cast
 
-from slotnet.errors import UserError
+from slotnet.errors import SampleError, UserError
 
 TMP_SUFFIX = ".tmp"
 FIXED_MTIME = 0
@@ -33,7 +34,7 @@ class _HashingFile:
     """A write-only file object that sha256-hashes and counts what goes through it."""
 
     def __init__(self, path: Path) -> None:
-        self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
+        self._file = open(path, "wb")  # closed in close(), after the fsync
         self.sha256 = hashlib.sha256()
         self.nbytes = 0
 
@@ -73,7 +74,8 @@ class ShardWriter:
             self._stream = _HashingFile(self.tmp_path)
         except OSError as err:
             raise UserError(f"cannot write shard {self.tmp_path}: {err.strerror}") from None
-        self._tar = tarfile.open(fileobj=self._stream, mode="w|", format=tarfile.USTAR_FORMAT)  # type: ignore[arg-type]
+        # the tar stream only calls write() and close(): a hashing file is enough
+        self._tar = tarfile.open(fileobj=cast(IO[bytes], self._stream), mode="w|", format=tarfile.USTAR_FORMAT)
         self.count = 0
 
     def write(self, sample: dict[str, Any]) -> None:
@@ -103,7 +105,7 @@ class ShardWriter:
     def abort(self) -> None:
         try:
             self._tar.close()
-        except Exception:  # noqa: BLE001 - best effort on the error path
+        except (OSError, ValueError, tarfile.TarError):  # best effort on the error path: the temporary file goes anyway
             pass
         self._stream.close()
         self.tmp_path.unlink(missing_ok=True)
@@ -111,7 +113,7 @@ class ShardWriter:
     def __enter__(self) -> "ShardWriter":
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:  # type: ignore[no-untyped-def]
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         if exc_type is not None:
             self.abort()
 
@@ -125,22 +127,30 @@ def file_sha256(path: str | Path) -> str:
 
 
 def iter_shard_samples(path: str | Path) -> Iterator[dict[str, Any]]:
-    """Raw samples (``__key__`` + field -> bytes) of a shard, in file order; raises
-    ``tarfile.TarError`` / ``EOFError`` on a truncated or corrupt file."""
+    """Raw samples (``__key__`` + field -> bytes) of a shard, in file order.
+
+    A missing, truncated or corrupt file raises :class:`SampleError` naming the file (one line, exit 2
+    from the CLIs), after the samples before the damage were yielded.
+    """
     current: dict[str, Any] | None = None
-    with tarfile.open(path, "r|") as tar:
-        for member in tar:
-            if not member.isfile():
-                continue
-            key, _, field = member.name.partition(".")
-            fh = tar.extractfile(member)
-            data = fh.read() if fh is not None else b""
-            if len(data) != member.size:
-                raise EOFError(f"member {member.name} is truncated")
-            if current is None or current["__key__"] != key:
-                if current is not None:
-                    yield current
-                current = {"__key__": key}
-            current[field] = data
+    try:
+        with tarfile.open(path, "r|") as tar:
+            for member in tar:
+                if not member.isfile():
+                    continue
+                key, _, field = member.name.partition(".")
+                fh = tar.extractfile(member)
+                data = fh.read() if fh is not None else b""
+                if len(data) != member.size:
+                    raise EOFError(f"member {member.name} is truncated")
+                if current is None or current["__key__"] != key:
+                    if current is not None:
+                        yield current
+                    current = {"__key__": key}
+                current[field] = data
+    except FileNotFoundError:
+        raise SampleError(f"{path}: shard file does not exist") from None
+    except (tarfile.TarError, EOFError, OSError) as err:
+        raise SampleError(f"{path}: truncated or corrupt shard ({err})") from None
     if current is not None:
         yield current

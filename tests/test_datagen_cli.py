@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 import cv2
 import numpy as np
@@ -205,3 +206,104 @@ def test_webdataset_reads_the_shards(reference: Path) -> None:
     shard = sorted(reference.glob("train-*.tar"))[0]
     keys = [s["__key__"] for s in wds.WebDataset(str(shard), shardshuffle=False)]
     assert keys == [s["__key__"] for s in iter_shard_samples(shard)] and keys
+
+
+def test_preview_and_inspect_of_a_corrupt_shard_are_one_line_errors_naming_it(reference: Path, tmp_path: Path) -> None:
+    import hashlib
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(reference, broken)
+    shard = sorted(broken.glob("*.tar"))[0]
+    data = bytearray(shard.read_bytes())
+    data[100:300] = b"x" * 200  # the first member's tar header: "invalid header"
+    shard.write_bytes(bytes(data))
+    proc = datagen("preview", str(broken), "--out", str(tmp_path / "sheet.png"), "--count", "50")
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:"), proc.stderr
+    assert shard.name in lines[0] and "corrupt" in lines[0]
+    # a manifest that agrees with the damaged bytes: inspect gets past the sha256 check to the tar itself
+    manifest = json.loads((broken / "manifest.json").read_text())
+    entry = next(e for e in manifest["shards"] if e["name"] == shard.name)
+    entry.update(bytes=len(data), sha256=hashlib.sha256(bytes(data)).hexdigest())
+    (broken / "manifest.json").write_text(json.dumps(manifest))
+    proc = datagen("inspect", str(broken))
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and shard.name in lines[0] and "corrupt" in lines[0], proc.stderr
+
+
+def test_out_is_created_like_mkdir_p_and_the_manifest_has_versions_without_importing_torch(tmp_path: Path) -> None:
+    """The README's `--out data/slots` on a fresh clone; versions come from package metadata."""
+    import importlib.metadata
+
+    code = ("import sys; from datagen.cli import main; rc = main(sys.argv[1:]); "
+            "print('imported:', sorted(m for m in ('torch', 'webdataset') if m in sys.modules)); sys.exit(rc)")
+    proc = subprocess.run([PY, "-c", code, "build", "--task", TASK, "--out", "new/nested/dir", "--no-progress",
+                           "num_sources=2", "per_slot=1", *FAST], cwd=tmp_path, capture_output=True, text=True, env=env(), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "imported: []" in proc.stdout  # webdataset (and torch with it) cost ~1.2 s per build
+    manifest = json.loads((tmp_path / "new" / "nested" / "dir" / "manifest.json").read_text())
+    assert manifest["triplets"] > 0
+    versions = manifest["versions"]
+    assert versions["numpy"] == np.__version__ and versions["cv2"] == cv2.__version__
+    assert versions["webdataset"] == importlib.metadata.version("webdataset")
+    assert versions["yaml"] == importlib.metadata.version("PyYAML") and versions["datagen"]
+
+
+@pytest.fixture
+def started() -> Iterator[list[subprocess.Popen]]:
+    """Processes a test starts; any still running at the end are killed (a failed test leaves none behind)."""
+    procs: list[subprocess.Popen] = []
+    yield procs
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def test_a_rank_killed_with_sigkill_makes_rank_0_fail_in_one_line_and_a_rerun_resumes(
+        tmp_path: Path, started: list[subprocess.Popen]) -> None:
+    """Rank 1 dies without a word (SIGKILL): rank 0 stops when its heartbeat is ranks.timeout_s old."""
+    timeout_s = 5
+    args = ["build", "--task", TASK, "--no-progress", "num_sources=6", "per_slot=2", "shards.max_samples=4",
+            "splits.val=0", "splits.test=0", f"ranks.timeout_s={timeout_s}", *FAST]
+
+    def launch(out: Path, rank: int) -> subprocess.Popen:
+        started.append(subprocess.Popen([PY, "-m", "datagen", *args, "--out", str(out)], env=env(RANK=str(rank), WORLD_SIZE="2"),
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        return started[-1]
+
+    def both(out: Path) -> None:
+        procs = [launch(out, r) for r in (0, 1)]
+        outs = [p.communicate(timeout=300) for p in procs]
+        assert [p.returncode for p in procs] == [0, 0], outs
+
+    reference = tmp_path / "reference"
+    both(reference)
+    rank1_shards = sorted(p.name for p in reference.glob("*-001-*.tar"))
+    assert len(rank1_shards) >= 2
+
+    out = tmp_path / "killed"
+    rank0, rank1 = launch(out, 0), launch(out, 1)
+    heartbeat = out / ".datagen" / "ranks" / "1.heartbeat"
+    deadline = time.time() + 120
+    while time.time() < deadline and not heartbeat.is_file() and rank1.poll() is None:
+        time.sleep(0.005)
+    rank1.kill()  # SIGKILL: no failure marker, no last words
+    rank1.communicate()
+    killed_at = time.monotonic()
+    assert rank1.returncode == -signal.SIGKILL
+    assert sorted(p.name for p in out.glob("*-001-*.tar")) != rank1_shards, "the kill must land mid-build"
+    _, stderr = rank0.communicate(timeout=120)
+    waited = time.monotonic() - killed_at
+    errors = [line for line in stderr.splitlines() if line.startswith("error:")]
+    assert rank0.returncode == 2 and "Traceback" not in stderr, stderr
+    assert errors == [f"error: rank 1 sent no heartbeat for {timeout_s} s ({heartbeat}, ranks.timeout_s); "
+                      "rerun the same command to resume"], stderr
+    assert waited < timeout_s + 30
+    assert not (out / "manifest.json").exists()
+
+    both(out)  # the same command again, both ranks: resumes
+    assert shard_bytes(out) == shard_bytes(reference)
+    assert (out / "manifest.json").read_bytes() == (reference / "manifest.json").read_bytes()
+    assert not list(out.glob("*.tmp"))

@@ -121,9 +121,9 @@ def _register(monkeypatch: pytest.MonkeyPatch) -> None:
     import types
 
     sources_mod = types.ModuleType("datagen_test_discs")
-    sources_mod.BACKEND = DiscSource  # type: ignore[attr-defined]
+    sources_mod.__dict__["BACKEND"] = DiscSource
     outpaint_mod = types.ModuleType("datagen_test_flat")
-    outpaint_mod.BACKEND = FlatOutpaint  # type: ignore[attr-defined]
+    outpaint_mod.__dict__["BACKEND"] = FlatOutpaint
     monkeypatch.setitem(sys.modules, "datagen_test_discs", sources_mod)
     monkeypatch.setitem(sys.modules, "datagen_test_flat", outpaint_mod)
     monkeypatch.setitem(SOURCES.modules, "discs", "datagen_test_discs")
@@ -202,14 +202,15 @@ def test_uncompressed_start_equals_end_exactly_outside_the_change(tmp_path: Path
 
     captured = []
 
-    def capture(key, start, end, slot_mask, object_mask, meta, jpeg_quality=95):  # type: ignore[no-untyped-def]
+    def capture(key: str, start: np.ndarray, end: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray, meta: dict,
+                jpeg_quality: int = 95) -> dict[str, Any]:
         captured.append((start, end, slot_mask, object_mask))
         return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
 
     monkeypatch.setattr(compose, "encode_triplet", capture)
     run_build(tmp_path / "out", "num_sources=2")
     assert len(captured) == 8
-    for start, end, slot_mask, object_mask in captured:
+    for start, end, _slot_mask, object_mask in captured:
         grown = cv2.dilate(object_mask.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
         assert np.array_equal(start[~grown], end[~grown])
         assert not np.array_equal(start[object_mask], end[object_mask])
@@ -336,7 +337,7 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_by_default_and_work
     assert all("pick_object_in_start" not in t.meta and "photometric_jitter" not in t.meta for t in plain)
     run_build(tmp_path / "pick", "num_sources=2", "canvas.pick_object_in_start=true", small)
     placed = 0
-    for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "pick")), plain):
+    for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "pick")), plain, strict=True):
         info = trip.meta["pick_object_in_start"]
         np.testing.assert_array_equal(trip.slot_mask, ref.slot_mask)  # same transform, same slot
         np.testing.assert_array_equal(trip.end, ref.end)  # only START gets the extra object
@@ -349,7 +350,7 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_by_default_and_work
             assert patch_diff > 10
     assert placed >= len(plain) // 2
     run_build(tmp_path / "jitter", "num_sources=2", "canvas.photometric_jitter=true", small)
-    for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "jitter")), plain):
+    for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "jitter")), plain, strict=True):
         jit = trip.meta["photometric_jitter"]
         assert 0.94 <= jit["gain"] <= 1.06 and 75 <= jit["jpeg_quality"] <= 95
         np.testing.assert_array_equal(trip.end, ref.end)
@@ -445,12 +446,13 @@ def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpain
     for mod_name, cls, registry, name in (("datagen_test_stick", StickOutSource, SOURCES, "stickout"),
                                           ("datagen_test_paste", PastingOutpaint, OUTPAINT, "pasting")):
         module = types.ModuleType(mod_name)
-        module.BACKEND = cls  # type: ignore[attr-defined]
+        module.__dict__["BACKEND"] = cls
         monkeypatch.setitem(sys.modules, mod_name, module)
         monkeypatch.setitem(registry.modules, name, mod_name)
     captured = []
 
-    def capture(key, start, end, slot_mask, object_mask, meta, jpeg_quality=95):  # type: ignore[no-untyped-def]
+    def capture(key: str, start: np.ndarray, end: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray, meta: dict,
+                jpeg_quality: int = 95) -> dict[str, Any]:
         captured.append((meta["slot_id"], start, end))
         return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
 
@@ -486,7 +488,7 @@ def test_removal_batches_follow_batch_size_and_do_not_change_the_samples(tmp_pat
             return [self.remove(*unit) for unit in units]
 
     module = types.ModuleType("datagen_test_batched_removal")
-    module.BACKEND = BatchedOpenCV  # type: ignore[attr-defined]
+    module.__dict__["BACKEND"] = BatchedOpenCV
     monkeypatch.setitem(sys.modules, "datagen_test_batched_removal", module)
     monkeypatch.setitem(REMOVAL.modules, "batched", "datagen_test_batched_removal")
     run_build(tmp_path / "one", "num_sources=2", "removal.backend=batched")
@@ -496,3 +498,24 @@ def test_removal_batches_follow_batch_size_and_do_not_change_the_samples(tmp_pat
     one = {s["__key__"]: s for s in samples(tmp_path / "one")}
     two = {s["__key__"]: s for s in samples(tmp_path / "two")}
     assert one == two and len(one) == 8
+
+
+def test_a_rank_other_than_0_waits_for_the_claim_of_rank_0_at_most_ranks_timeout_s(tmp_path: Path) -> None:
+    import time
+
+    t0 = time.monotonic()
+    with pytest.raises(UserError, match=r"rank 1: rank 0 did not claim .* within 1 s"):
+        run_build(tmp_path / "out", "ranks.timeout_s=1", rank_world=(1, 2))
+    assert time.monotonic() - t0 < 30
+
+
+def test_optional_backend_methods_are_found_by_their_protocols() -> None:
+    from datagen.outpaint.procedural import ProceduralOutpaint
+    from datagen.removal.opencv import OpenCVRemoval
+    from datagen.types import BackgroundPainter, BatchOutpainter, BatchRemoval
+
+    flat = FlatOutpaint(None)
+    assert isinstance(flat, BatchOutpainter) and not isinstance(flat, BackgroundPainter)
+    painter = ProceduralOutpaint(make_cfg())
+    assert isinstance(painter, BackgroundPainter)
+    assert not isinstance(OpenCVRemoval(make_cfg()), BatchRemoval)

@@ -13,7 +13,7 @@ DEFAULTS = Path(__file__).resolve().parents[1] / "defaults.yaml"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", action="append", required=True, metavar="TASK",
                         help='task name, e.g. "egg in egg carton" (repeatable; "all" = the whole registry)')
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (its parent must exist)")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created with its parents if missing)")
     parser.add_argument("--config", type=Path, metavar="YAML", help="YAML with datagen keys (see datagen/defaults.yaml)")
     parser.add_argument("--overwrite", action="store_true", help="replace a previous build in DIR (otherwise resume or refuse)")
     parser.add_argument("--source", metavar="procedural|coco:FILE", help="source of object-centric images (default: source.backend)")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slotnet.config import load_config
+from slotnet.config import Config, load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import encode_png
 
@@ -31,11 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config overrides, e.g. num_sources=2 seed=1")
 
 
-def export(cfg, tasks: list[str], out: Path, foreground: bool = True) -> dict:  # noqa: ANN001 - Config
+def export(cfg: Config, tasks: list[str], out: Path, foreground: bool = True) -> dict:
     """Render ``num_sources`` procedural sources per task into ``out``; returns the COCO dict written."""
+    from datagen.manifest import write_text_atomic
     from datagen.pipeline import source_seed
-    from datagen.sources.coco import PREDICATE, encode_rle
     from datagen.sources import SOURCES
+    from datagen.sources.coco import PREDICATE, encode_rle
 
     source = SOURCES.create("procedural", cfg)
     image_dir = out / "images"
@@ -58,10 +59,11 @@ def export(cfg, tasks: list[str], out: Path, foreground: bool = True) -> dict:  
             height, width = image.size
             relations = []
 
-            def add(mask: np.ndarray, role: str, **extra: object) -> int:
+            # image_id / cat_id bound as defaults: the values of this iteration, not the loop's last
+            def add(mask: np.ndarray, role: str, image_id: int = image_id, cat_id: int = cat_id, **extra: object) -> int:
                 nonlocal next_ann
                 ys, xs = np.nonzero(mask)
-                bbox = [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)] if xs.size else [0, 0, 0, 0]
+                bbox = [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)] if xs.size else [0] * 4
                 dataset["annotations"].append({"id": next_ann, "image_id": image_id, "category_id": cat_id, "role": role,
                                                "segmentation": encode_rle(mask), "area": int(mask.sum()), "bbox": bbox,
                                                "iscrowd": 0, **extra})
@@ -78,13 +80,12 @@ def export(cfg, tasks: list[str], out: Path, foreground: bool = True) -> dict:  
                                       "relations": relations, "procedural_source_id": image.source_id})
     if skipped:
         dataset["info"]["skipped"] = skipped
-    tmp = out / "annotations.json.tmp"
-    tmp.write_text(json.dumps(dataset, indent=1))
-    tmp.replace(out / "annotations.json")
+    write_text_atomic(out / "annotations.json", json.dumps(dataset, indent=1))
     return dataset
 
 
 def run(args: argparse.Namespace) -> int:
+    from datagen.pipeline.run import make_out_dir
     from datagen.tasks import resolve_tasks
 
     cfg = load_config(DEFAULTS, args.config, args.overrides)
@@ -92,8 +93,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     if (out / "annotations.json").exists() and not args.overwrite:
         raise UserError(f"--out {out}: annotations.json exists (use --overwrite)")
-    if not out.parent.exists():
-        raise UserError(f"--out {out}: parent folder {out.parent} does not exist")
+    make_out_dir(out)
     dataset = export(cfg, tasks, out, foreground=args.foreground)
     print(f"datagen export-coco: {len(dataset['images'])} images, {len(dataset['annotations'])} annotations, "
           f"{len(tasks)} tasks -> {out / 'annotations.json'} (images in {out / 'images'})", flush=True)

@@ -21,6 +21,10 @@ def run(args: argparse.Namespace) -> int:
     if args.count < 1 or args.tile < 16:
         raise UserError("--count must be >= 1 and --tile >= 16")
     sheet = contact_sheet(args.folder, args.count, args.tile, args.split)
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)  # like mkdir -p
+    except OSError as err:
+        raise UserError(f"--out {args.out}: cannot create folder {args.out.parent} ({err.strerror})") from None
     write_image(args.out, sheet)
     print(f"datagen: preview of {sheet.shape[0] // args.tile} samples -> {args.out}")
     return 0
