@@ -2,6 +2,7 @@
 merge the manifest once every rank's shards are complete."""
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -74,7 +75,8 @@ def build(
     mf.prepare_output(out, identity, {"tasks": list(tasks), "world_size": world}, overwrite, rank, log, timeout_s)
     failed_path(out, rank).unlink(missing_ok=True)
     try:
-        with Heartbeat(out, rank, beat_interval(timeout_s)):
+        # only rank 0 of a multi-rank build reads heartbeats
+        with Heartbeat(out, rank, beat_interval(timeout_s)) if world > 1 else contextlib.nullcontext():
             return _build_rank(cfg, tasks, out, choices, identity, rank, world, log, progress, t0)
     except BaseException as err:
         if world > 1:  # tell rank 0, which is waiting for this rank's shards

@@ -125,7 +125,7 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
         return
     pool = ProcessPoolExecutor(min(workers, len(refs)), mp_context=multiprocessing.get_context("spawn"),
                                initializer=_init_worker, initargs=(worker.cfg.to_dict(), dict(names)))
-    finished = False
+    delivered = 0
     try:
         results = pool.map(_work_source, refs)
         for ref in refs:
@@ -134,8 +134,9 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
             except BrokenProcessPool:
                 raise UserError(f"a datagen worker process died while building source {ref.task}/{ref.source_id} "
                                 f"(killed, or out of memory?); rerun the same command to resume") from None
+            delivered += 1
             yield result
-        finished = True
     finally:
-        # on an error (or an abandoned generator) do not wait for the queued sources
+        # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
+        finished = delivered == len(refs)
         pool.shutdown(wait=finished, cancel_futures=not finished)
