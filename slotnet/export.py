@@ -1,4 +1,4 @@
-"""Export a Slot-Net checkpoint to ONNX or to one self-contained safetensors file.
+"""Export a Slot-Net to ONNX (the single-file safetensors export is ``SlotNet.save_single_file``).
 
 ONNX graph (``slotnet.onnx``), opset 17, dynamic batch:
 
@@ -13,24 +13,20 @@ grayscale difference and SAM's normalisation; it holds exactly
 :meth:`SlotNet.prepare_letterboxed` + forward + upscale, so with the host-side
 ``slotnet.preprocessing.letterbox_uint8`` it gives the numbers of ``SlotNet.predict``.
 ``valid_hw`` is needed because SAM pads with zeros *after* normalisation (not a uint8 colour).
-
-safetensors (``slotnet.safetensors``): the state dict with the Slot-Net config JSON in the file
-metadata (key ``slotnet_config``); ``load_safetensors_export`` rebuilds the model from it alone.
 """
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 
 from slotnet.errors import UserError
-from slotnet.model import TIED_KEY, SlotNet
+from slotnet.model import SlotNet
 
 ONNX_NAME = "slotnet.onnx"
-SAFETENSORS_NAME = "slotnet.safetensors"
 ONNX_OPSET = 17
 
 
@@ -74,35 +70,15 @@ def export_onnx(model: SlotNet, out_dir: str | Path) -> Path:
     return path
 
 
-def export_safetensors(model: SlotNet, out_dir: str | Path) -> Path:
-    """Write ``out_dir/slotnet.safetensors`` with the config in its metadata."""
-    from safetensors.torch import save_file
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / SAFETENSORS_NAME
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items() if k != TIED_KEY}
-    # one metadata key: safetensors orders metadata by hash map, two keys make identical exports differ
-    save_file(state, str(path), metadata={"slotnet_config": json.dumps(model.config.to_dict(), sort_keys=True)})
-    return path
-
-
-def load_safetensors_export(path: str | Path) -> SlotNet:
-    """Rebuild a :class:`SlotNet` from a file written by :func:`export_safetensors`."""
-    from safetensors import safe_open
-    from safetensors.torch import load_file
-
-    from slotnet.checkpoints import load_state_strict
-    from slotnet.model import SlotNetConfig
-
-    path = Path(path)
+def check_onnx(model: SlotNet, path: str | Path) -> float:
+    """Max absolute logit difference between onnxruntime and PyTorch on a random batch of 2."""
     try:
-        with safe_open(str(path), framework="pt") as handle:
-            metadata = handle.metadata() or {}
-    except Exception as err:  # safetensors' own error types
-        raise UserError(f"{path}: not a readable safetensors file ({err})") from None
-    if "slotnet_config" not in metadata:
-        raise UserError(f"{path}: metadata field slotnet_config is missing (not a Slot-Net export)")
-    model = SlotNet(SlotNetConfig.from_dict(json.loads(metadata["slotnet_config"]), source=str(path)))
-    load_state_strict(model, load_file(str(path)), str(path), allowed_missing=(TIED_KEY,))
-    return model.eval()
+        import onnxruntime
+    except ImportError:
+        raise UserError("--check needs onnxruntime: pip install 'slotnet-factory[export]' (or --no-check)") from None
+    inputs = example_inputs(model, batch=2, seed=1)
+    session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    onnx_logits = session.run(None, {"start": inputs[0].numpy(), "end": inputs[1].numpy(), "valid_hw": inputs[2].numpy()})[0]
+    with torch.inference_mode():
+        torch_logits = OnnxSlotNet(model).eval()(*inputs).numpy()
+    return float(np.abs(onnx_logits - torch_logits).max())

@@ -23,14 +23,16 @@ import contextlib
 import copy
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 import torch
 from torch import nn
 
 from slotnet import preprocessing as prep
+from slotnet import state_dicts
 from slotnet.errors import UserError
+from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE
 
 PROMPT_MODES = ("diff", "end")
 PROMPT_PROJECTIONS = ("linear", "none")
@@ -52,9 +54,12 @@ ALWAYS_FROZEN_PREFIXES = (
     "sam.mask_decoder.iou_prediction_head.",
 )
 
-# The tied parameter that HF save_pretrained (and we) leave out of the weights file.
-TIED_KEY = "sam.prompt_encoder.shared_embedding.positional_embedding"
-TIED_SOURCE = "sam.shared_image_embedding.positional_embedding"
+# HF ties the prompt encoder's Fourier matrix to the image-wide one (one nn.Parameter under two
+# names). SlotNet.state_dict() lists it once, under _TIED_SOURCE, so no saver (save_pretrained,
+# accelerate's save_state) meets two names for one storage; load_state_dict fills _TIED_KEY back in.
+_TIED_KEY = "sam." + SAM_TIED_KEY
+_TIED_SOURCE = "sam." + SAM_TIED_SOURCE
+SINGLE_FILE_METADATA_KEY = "slotnet_config"  # the config JSON inside a single-file .safetensors export
 
 
 def _sam_dicts(preset: str, image_size: int | None, patch_size: int | None) -> dict[str, dict[str, Any]]:
@@ -230,6 +235,8 @@ class SlotNet(nn.Module):
                     self.prompt_projection.bias.zero_()
             else:
                 self.prompt_projection = nn.Identity()
+        self.register_state_dict_post_hook(_drop_tied_duplicate)
+        self.register_load_state_dict_pre_hook(_fill_tied_duplicate)
         self.set_trainable(["vision_encoder", "mask_decoder"])
 
     # ---- sizes -------------------------------------------------------------------------------
@@ -334,7 +341,7 @@ class SlotNet(nn.Module):
             batch_size = 8 if self.image_size <= 512 else 1
         if len(starts) != len(ends):
             raise UserError(f"{len(starts)} start images but {len(ends)} end images")
-        for index, (start, end) in enumerate(zip(starts, ends)):
+        for index, (start, end) in enumerate(zip(starts, ends, strict=True)):
             for name, image in (("start", start), ("end", end)):
                 if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
                     raise UserError(f"pair {index}: {name} image must be RGB uint8 (H,W,3), got {image.dtype} {image.shape}")
@@ -402,30 +409,60 @@ class SlotNet(nn.Module):
 
     # ---- checkpoints -------------------------------------------------------------------------
     def save_pretrained(self, directory: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` (no ``module.`` prefix, tied key left out)."""
-        from slotnet.checkpoints import save_slotnet
+        """Write ``config.json`` + ``model.safetensors`` to ``directory`` (created); return it.
 
-        return save_slotnet(self, directory)
+        The weights are ``state_dict()``: ``sam.*`` and ``prompt_projection.*`` keys, no ``module.``
+        prefix, the tied duplicate left out. Identical weights give identical bytes.
+        """
+        return state_dicts.write_model_folder(directory, self.config.to_dict(), self.state_dict())
+
+    def save_single_file(self, path: str | Path) -> Path:
+        """Write one ``.safetensors`` file with the config JSON in its metadata (``from_pretrained`` reads it)."""
+        return state_dicts.write_single_file(path, SINGLE_FILE_METADATA_KEY, self.config.to_dict(), self.state_dict())
 
     @classmethod
-    def from_pretrained(cls, directory: str | Path, device: str | torch.device | None = None) -> "SlotNet":
-        """Load a folder written by :meth:`save_pretrained`; :class:`UserError` if it is not a Slot-Net."""
-        from slotnet.checkpoints import load_slotnet
+    def from_pretrained(cls, path: str | Path, device: str | torch.device | None = None) -> "SlotNet":
+        """A folder written by :meth:`save_pretrained` (or a file of :meth:`save_single_file`), loaded strictly, in eval mode.
 
-        return load_slotnet(directory, device=device)
-
-    @classmethod
-    def from_sam(cls, src: str | Path, prompt: str = "diff", prompt_projection: str = "linear") -> "SlotNet":
-        """Start from SAM weights: a transformers SAM folder or an original segment-anything ``.pth``."""
-        from slotnet.sam_convert import load_sam
-
-        sam_config, state_dict, preset = load_sam(src)
-        config = SlotNetConfig.from_sam_config(sam_config, prompt=prompt, prompt_projection=prompt_projection, preset=preset)
+        :class:`UserError` naming the file and field when it is not a Slot-Net checkpoint.
+        """
+        if Path(path).is_file() and Path(path).suffix == ".safetensors":
+            config_dict, state = state_dicts.read_single_file(path, SINGLE_FILE_METADATA_KEY, kind="Slot-Net")
+            config, source = SlotNetConfig.from_dict(config_dict, source=str(path)), str(path)
+        else:
+            config_dict = state_dicts.read_folder_config(path, kind="Slot-Net")
+            config = SlotNetConfig.from_dict(config_dict, source=str(Path(path) / state_dicts.CONFIG_NAME))
+            state, source = state_dicts.read_folder_weights(path)
         model = cls(config)
-        from slotnet.checkpoints import load_sam_weights
+        state_dicts.load_state_strict(model, state, source)
+        model.eval()
+        return model.to(device) if device is not None else model
 
-        load_sam_weights(model, state_dict, str(src))
-        return model
+    def load_sam_state_dict(self, sam_state: Mapping[str, torch.Tensor], source: str) -> None:
+        """Load transformers ``SamModel`` keys (no prefix) into ``self.sam`` strictly; the prompt projection keeps its init.
+
+        ``sam_state`` may hold both tied names (a ``SamModel.state_dict()``) or only the source one.
+        """
+        prefixed = {f"sam.{k}": v for k, v in sam_state.items() if k != SAM_TIED_KEY}
+        if _TIED_SOURCE not in prefixed and SAM_TIED_KEY in sam_state:
+            prefixed[_TIED_SOURCE] = sam_state[SAM_TIED_KEY]
+        own = {k: v for k, v in self.state_dict().items() if not k.startswith("sam.")}
+        state_dicts.load_state_strict(self, {**prefixed, **own}, source)
+        self.eval()
+
+
+def _drop_tied_duplicate(module: SlotNet, state: dict[str, Any], prefix: str, local_metadata: Any) -> None:
+    """state_dict post-hook: list the tied Fourier matrix once (under its source name) while it is tied."""
+    sam = module.sam
+    if sam.prompt_encoder.shared_embedding.positional_embedding is sam.shared_image_embedding.positional_embedding:
+        state.pop(prefix + _TIED_KEY, None)
+
+
+def _fill_tied_duplicate(module: nn.Module, state: dict[str, Any], prefix: str, local_metadata: Any, strict: bool,
+                         missing_keys: list[str], unexpected_keys: list[str], error_msgs: list[str]) -> None:
+    """load_state_dict pre-hook: the tied name takes the source's tensor (it is the same parameter)."""
+    if prefix + _TIED_KEY not in state and prefix + _TIED_SOURCE in state:
+        state[prefix + _TIED_KEY] = state[prefix + _TIED_SOURCE]
 
 
 def _to_prediction(logits: np.ndarray) -> SlotPrediction:

@@ -1,28 +1,27 @@
-"""Read SAM weights in either public layout and convert them to transformers ``SamModel`` keys.
+"""SAM key logic: Meta's segment-anything names <-> transformers ``SamModel`` names, and the architecture from shapes.
 
-Layouts:
+Only names and shapes live here; reading SAM files (a transformers folder or an original ``.pth``)
+is :func:`slotnet.checkpoints.load_sam`.
 
-* **transformers folder** (``SamModel.save_pretrained``, e.g. facebook/sam-vit-base saved locally):
-  ``config.json`` (``model_type: sam``) + ``model.safetensors`` (or sharded safetensors with an
-  index, or ``pytorch_model.bin``).
-* **original segment-anything checkpoint** (``sam_vit_b_01ec64.pth`` ...): a ``torch.save``-d
-  state dict with Meta's key names. It is read with ``torch.load(weights_only=True)``, renamed with
-  the rules of transformers' ``models/sam/convert_sam_to_hf.py`` (:data:`KEYS_TO_MODIFY_MAPPING`),
-  and the architecture is inferred from the tensor shapes (:func:`infer_sam_config`).
+* :func:`original_to_hf`: the renaming rules of transformers' ``models/sam/convert_sam_to_hf.py``
+  (:data:`KEYS_TO_MODIFY_MAPPING`); both tied positional keys are filled.
+* :func:`hf_to_original`: the inverse (used by the tests to write a ``.pth``).
+* :func:`infer_sam_config`: a ``SamConfig`` from the tensor shapes of an HF-named state dict.
 
-:func:`hf_to_original` is the inverse renaming (used by the tests to write a ``.pth``).
+The original layout is ``Sam.state_dict()`` of ``segment_anything/build_sam.py``: exactly the
+keys of ``sam_vit_b_01ec64.pth`` (``tests/data/sam_original_keys.json``); ``pixel_mean`` and
+``pixel_std`` are non-persistent buffers there, so a release file does not hold them (some
+re-saved files do: they are dropped).
 """
 from __future__ import annotations
 
-import json
 import re
-from pathlib import Path
 from typing import Any, Mapping
 
 import torch
 
-from slotnet.checkpoints import describe_keys, unwrap_state_dict
 from slotnet.errors import UserError
+from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE
 
 # Verbatim from transformers/models/sam/convert_sam_to_hf.py (order matters: applied in sequence).
 KEYS_TO_MODIFY_MAPPING: dict[str, str] = {
@@ -51,8 +50,7 @@ KEYS_TO_MODIFY_MAPPING: dict[str, str] = {
 _HYPERNET_PATTERN = re.compile(r".*\.output_hypernetworks_mlps\.(\d+)\.layers\.(\d+).*")
 _MLP_HF_PATTERN = re.compile(
     r"(.*\.(?:output_hypernetworks_mlps\.\d+|iou_prediction_head)\.)(proj_in|layers\.0|proj_out)(\..*)")
-_TIED_HF = ("prompt_encoder.shared_embedding.positional_embedding", "shared_image_embedding.positional_embedding")
-# Buffers of the original Sam module that the HF model does not have.
+# Non-persistent buffers of the original Sam module, present in some re-saved files; HF has no such keys.
 ORIGINAL_ONLY_KEYS = ("pixel_mean", "pixel_std")
 
 # Known SAM sizes: vision hidden -> (preset name, heads). Heads cannot be read from shapes when
@@ -75,20 +73,20 @@ def original_to_hf(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]
             layer = int(match.group(2))
             key = key.replace(f"layers.{layer}", {0: "proj_in", 1: "layers.0", 2: "proj_out"}[layer])
         converted[key] = value
-    if _TIED_HF[0] in converted:
-        converted[_TIED_HF[1]] = converted[_TIED_HF[0]]
+    if SAM_TIED_KEY in converted:
+        converted[SAM_TIED_SOURCE] = converted[SAM_TIED_KEY]
     return converted
 
 
 def hf_to_original(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """transformers SamModel keys -> Meta segment-anything keys (inverse of :func:`original_to_hf`).
 
-    Adds SAM's ``pixel_mean``/``pixel_std`` buffers (3,1,1) like a real ``sam_vit_*.pth``.
+    The tied duplicate is left out: the original has the Fourier matrix only inside the prompt encoder.
     """
     out: dict[str, torch.Tensor] = {}
     for key, value in state.items():
-        if key == _TIED_HF[1]:
-            continue  # the original has it only inside the prompt encoder
+        if key == SAM_TIED_SOURCE:
+            continue
         new = key
         mlp = _MLP_HF_PATTERN.match(new)
         if mlp:
@@ -112,8 +110,6 @@ def hf_to_original(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]
         if new.startswith("vision_encoder."):
             new = "image_encoder." + new[len("vision_encoder."):].replace("layers.", "blocks.", 1)
         out[new] = value
-    out["pixel_mean"] = torch.tensor([123.675, 116.28, 103.53]).view(-1, 1, 1)
-    out["pixel_std"] = torch.tensor([58.395, 57.12, 57.375]).view(-1, 1, 1)
     return out
 
 
@@ -193,87 +189,9 @@ def infer_sam_config(state: Mapping[str, torch.Tensor], source: str) -> tuple[An
     return config, preset_name(config)
 
 
-def _read_hf_folder(folder: Path) -> tuple[Any, dict[str, torch.Tensor]]:
-    from safetensors.torch import load_file
-    from transformers import SamConfig
-
-    config_path = folder / "config.json"
-    try:
-        data = json.loads(config_path.read_text())
-    except (OSError, ValueError) as err:
-        raise UserError(f"{config_path}: not a readable JSON file ({err})") from None
-    if data.get("model_type") == "slotnet":
-        raise UserError(f"{folder} is a Slot-Net checkpoint, not SAM weights (use it as --checkpoint)")
-    if data.get("model_type") != "sam":
-        raise UserError(f"{config_path}: model_type is {data.get('model_type')!r}, not 'sam'")
-    try:
-        config = SamConfig.from_dict(data)
-    except Exception as err:  # strict config validation errors
-        raise UserError(f"{config_path}: not a valid SamConfig ({err})") from None
-    state: dict[str, torch.Tensor] = {}
-    if (folder / "model.safetensors").is_file():
-        state = load_file(str(folder / "model.safetensors"))
-    elif (folder / "model.safetensors.index.json").is_file():
-        index = json.loads((folder / "model.safetensors.index.json").read_text())
-        for shard in sorted(set(index["weight_map"].values())):
-            state.update(load_file(str(folder / shard)))
-    elif (folder / "pytorch_model.bin").is_file():
-        state = torch.load(folder / "pytorch_model.bin", map_location="cpu", weights_only=True)
-    else:
-        raise UserError(f"{folder}: no model.safetensors or pytorch_model.bin")
-    state = unwrap_state_dict(state, str(folder))
-    if all(k.startswith("sam.") for k in state):  # saved from a wrapper with base_model_prefix
-        state = {k[4:]: v for k, v in state.items()}
-    return config, state
-
-
-def _read_original(path: Path) -> tuple[Any, dict[str, torch.Tensor], str]:
-    try:
-        raw = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # pickle / zip / weights_only errors
-        raise UserError(f"{path}: cannot be read with torch.load(weights_only=True) ({str(err).splitlines()[0]})") from None
-    if not isinstance(raw, Mapping):
-        raise UserError(f"{path}: holds a {type(raw).__name__}, not a state dict")
-    state = unwrap_state_dict(raw, str(path))
-    if not any(k.startswith("image_encoder.") for k in state):
-        raise UserError(f"{path}: no image_encoder.* keys (not an original segment-anything checkpoint; "
-                        f"keys start with {describe_keys(sorted({k.split('.')[0] for k in state}), 4)})")
-    hf_state = original_to_hf(state)
-    _fill_tied(hf_state)
-    config, preset = infer_sam_config(hf_state, str(path))
-    return config, hf_state, preset
-
-
-def _fill_tied(state: dict[str, torch.Tensor]) -> None:
-    """Give both tied positional keys a value when the file holds only one of them."""
-    for key, other in (_TIED_HF, _TIED_HF[::-1]):
-        if key in state and other not in state:
-            state[other] = state[key]
-
-
 def preset_name(config: Any) -> str:
     """'vit_b' / 'vit_l' / 'vit_h' when ``config`` is that SAM architecture at 1024 px, else 'custom'."""
     known = _KNOWN_VISION.get(int(config.vision_config.hidden_size))
     if known and int(config.vision_config.image_size) == 1024 and int(config.mask_decoder_config.hidden_size) == 256:
         return known[0]
     return "custom"
-
-
-def load_sam(src: str | Path) -> tuple[Any, dict[str, torch.Tensor], str]:
-    """SAM weights from a transformers folder or an original ``.pth`` -> (SamConfig, HF state dict, preset).
-
-    The state dict has SamModel keys with both tied positional keys filled.
-    """
-    path = Path(src)
-    if path.is_dir():
-        if not (path / "config.json").is_file():
-            raise UserError(f"{path}: no config.json (not a transformers SAM folder)")
-        config, state = _read_hf_folder(path)
-        _fill_tied(state)
-        preset = preset_name(config)
-    elif path.is_file():
-        config, state, preset = _read_original(path)
-    else:
-        raise UserError(f"SAM weights {path} do not exist")
-    config._attn_implementation = "sdpa"
-    return config, state, preset

@@ -2,16 +2,19 @@
 from __future__ import annotations
 
 import json
+import logging
 
 import cv2
 import numpy as np
 import pytest
 import torch
+from safetensors.torch import load_file
 
 from slotnet import preprocessing as prep
 from slotnet.errors import UserError
 from slotnet.imageio import gray_difference
 from slotnet.model import SlotNet, SlotNetConfig, _to_prediction
+from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE, read_safetensors_metadata
 
 
 def boost_logits(model: SlotNet, target_std: float = 3.0) -> SlotNet:
@@ -96,18 +99,6 @@ def test_logits_to_original_crops_padding_then_resizes() -> None:
     assert out.shape == (1, 1, 50, 70) and torch.allclose(out, torch.full_like(out, 5.0), atol=1e-5)
 
 
-def test_letterbox_masks_follows_the_image_geometry() -> None:
-    masks = torch.zeros(1, 50, 70, dtype=torch.bool)
-    masks[0, 25:, 35:] = True  # bottom-right quarter
-    target, valid_hw = prep.letterbox_masks(masks, 64)
-    assert valid_hw == (46, 64) and target.shape == (1, 1, 64, 64)
-    assert set(target.unique().tolist()) == {0.0, 1.0}
-    assert target[0, 0, 40, 60] == 1 and target[0, 0, 10, 10] == 0 and not target[0, 0, 46:].any()
-    assert target[0, 0, :46].sum().item() == pytest.approx(46 * 64 / 4, rel=0.08)
-    same, _ = prep.letterbox_masks(torch.ones(2, 64, 64, dtype=torch.uint8), 64)
-    assert torch.equal(same, torch.ones(2, 1, 64, 64))
-
-
 def test_prediction_score_is_mean_probability_in_mask() -> None:
     prediction = _to_prediction(np.array([[0.0, 2.0], [-1.0, 2.0]], dtype=np.float32))
     assert prediction.mask.tolist() == [[False, True], [False, True]]
@@ -153,7 +144,7 @@ def test_predict_returns_mask_at_input_size(model: SlotNet, hw: tuple[int, int])
 def test_predict_batch_equals_single_predictions(model: SlotNet) -> None:
     pairs = [_pair(seed=5, hw=(50, 70)), _pair(seed=6, hw=(40, 40)), _pair(seed=7, hw=(50, 70))]
     batch = model.predict_batch([p[0] for p in pairs], [p[1] for p in pairs], batch_size=2)
-    for (start, end), prediction in zip(pairs, batch):
+    for (start, end), prediction in zip(pairs, batch, strict=True):
         single = model.predict(start, end)
         assert np.allclose(single.logits, prediction.logits, atol=1e-5)
         assert prediction.score == pytest.approx(single.score, abs=1e-5)
@@ -210,7 +201,7 @@ def test_two_inits_are_identical_and_leave_the_global_rng_alone() -> None:
     first = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8))
     assert torch.equal(torch.rand(3), expected)
     second = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8))
-    for (name, a), (_, b) in zip(first.state_dict().items(), second.state_dict().items()):
+    for (name, a), (_, b) in zip(first.state_dict().items(), second.state_dict().items(), strict=True):
         assert torch.equal(a, b), name
     eye = torch.eye(64).view(64, 64, 1, 1)
     assert torch.equal(first.prompt_projection.weight, eye) and not first.prompt_projection.bias.any()
@@ -226,10 +217,56 @@ def test_save_load_gives_identical_logits(model: SlotNet, tmp_path) -> None:
     inputs = model.prepare_inputs(_tensor(start), _tensor(end))
     with torch.no_grad():
         assert torch.equal(model(*inputs), loaded(*inputs))
-    from safetensors.torch import load_file
-
     keys = load_file(str(tmp_path / "ckpt" / "model.safetensors")).keys()
     assert not any(k.startswith("module.") for k in keys) and "prompt_projection.weight" in keys
+    assert keys == model.state_dict().keys()
+
+
+def test_identical_weights_give_identical_bytes(model: SlotNet, tmp_path) -> None:
+    model.save_pretrained(tmp_path / "a")
+    SlotNet.from_pretrained(tmp_path / "a").save_pretrained(tmp_path / "b")
+    for name in ("config.json", "model.safetensors"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["config.json", "model.safetensors"]  # no .tmp left
+    metadata = read_safetensors_metadata(tmp_path / "a" / "model.safetensors")
+    assert metadata == {"format": "pt"}  # ONE key: two would be written in hash order (bytes differ run to run)
+
+
+def test_state_dict_lists_the_tied_positional_matrix_once(model: SlotNet) -> None:
+    """SAM's two tied names are one parameter: state_dict() has it once, load_state_dict(strict) fills the other."""
+    tied, source = f"sam.{SAM_TIED_KEY}", f"sam.{SAM_TIED_SOURCE}"
+    assert model.sam.prompt_encoder.shared_embedding.positional_embedding is model.sam.shared_image_embedding.positional_embedding
+    state = model.state_dict()
+    assert source in state and tied not in state
+    assert len({t.untyped_storage().data_ptr() for t in state.values()}) == len(state)  # no two names share storage
+    # also under a wrapper's prefix (DDP's `module.`), which is what accelerate's save_state sees
+    wrapper = torch.nn.ModuleDict({"module": model})
+    wrapped = wrapper.state_dict()
+    assert f"module.{source}" in wrapped and f"module.{tied}" not in wrapped
+    other = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8))
+    torch.nn.ModuleDict({"module": other}).load_state_dict(wrapped, strict=True)
+    assert torch.equal(other.sam.prompt_encoder.shared_embedding.positional_embedding, state[source])
+    assert other.sam.prompt_encoder.shared_embedding.positional_embedding is other.sam.shared_image_embedding.positional_embedding
+    # untied on purpose (two parameters): both names are kept, nothing is lost
+    untied = other.sam.prompt_encoder.shared_embedding
+    untied.positional_embedding = torch.nn.Parameter(untied.positional_embedding.detach() + 1)
+    assert torch.equal(other.state_dict()[tied], state[source] + 1)
+
+
+def test_accelerate_save_finds_no_shared_tensor(model: SlotNet, tmp_path, caplog) -> None:
+    """accelerate's safetensors save printed "Removed shared tensor ..." for the tied matrix at every checkpoint."""
+    from accelerate import PartialState
+    from accelerate.utils import save
+
+    PartialState()
+    with caplog.at_level(logging.WARNING):
+        save(model.state_dict(), tmp_path / "raw.safetensors", safe_serialization=True)
+    assert "shared tensor" not in caplog.text
+    raw = load_file(str(tmp_path / "raw.safetensors"))
+    assert raw.keys() == model.state_dict().keys()
+    reference = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8))
+    reference.load_state_dict(raw, strict=True)
+    assert all(torch.equal(v, model.state_dict()[k]) for k, v in reference.state_dict().items())
 
 
 def test_end_prompt_and_no_projection_round_trip(tmp_path) -> None:

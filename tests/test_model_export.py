@@ -1,17 +1,20 @@
 """`slotnet export`: ONNX (checked with onnxruntime) and single-file safetensors (tiny 64 px)."""
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+from pathlib import Path
 
 import numpy as np
+import onnxruntime
 import pytest
 import torch
 
 from slotnet import preprocessing as prep
 from slotnet.cli import main
 from slotnet.model import SlotNet, SlotNetConfig
-
-onnxruntime = pytest.importorskip("onnxruntime")
+from slotnet.state_dicts import read_safetensors_metadata
 
 
 @pytest.fixture(scope="module")
@@ -26,13 +29,21 @@ def checkpoint(tmp_path_factory):
     return root
 
 
-def test_onnx_matches_pytorch(checkpoint, capsys) -> None:
-    code = main(["export", "--checkpoint", str(checkpoint / "ckpt"), "--out", str(checkpoint / "onnx"),
-                 "--format", "onnx"])
-    out = capsys.readouterr().out
-    assert code == 0 and "max |logit difference|" in out
+@pytest.fixture(scope="module")
+def onnx_export(checkpoint) -> tuple[Path, str]:
+    """``slotnet export --format onnx`` of the checkpoint, once per module: (slotnet.onnx, stdout)."""
+    out = checkpoint / "onnx"
+    with contextlib.redirect_stdout(io.StringIO()) as stdout:
+        code = main(["export", "--checkpoint", str(checkpoint / "ckpt"), "--out", str(out), "--format", "onnx"])
+    assert code == 0
+    return out / "slotnet.onnx", stdout.getvalue()
+
+
+def test_onnx_matches_pytorch(checkpoint, onnx_export) -> None:
+    onnx_path, out = onnx_export
+    assert float(out.split("max |logit difference| ")[1].split()[0]) < 1e-4  # the CLI's own --check
     model = SlotNet.from_pretrained(checkpoint / "ckpt")
-    session = onnxruntime.InferenceSession(str(checkpoint / "onnx" / "slotnet.onnx"), providers=["CPUExecutionProvider"])
+    session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     assert [i.name for i in session.get_inputs()] == ["start", "end", "valid_hw"]
     rng = np.random.default_rng(3)
     for batch in (1, 3):  # dynamic batch axis
@@ -49,10 +60,8 @@ def test_onnx_matches_pytorch(checkpoint, capsys) -> None:
         np.testing.assert_allclose(onnx_logits, torch_logits, atol=1e-4, rtol=0)
 
 
-def test_onnx_with_host_letterbox_equals_predict(checkpoint) -> None:
-    onnx_path = checkpoint / "onnx" / "slotnet.onnx"
-    if not onnx_path.is_file():
-        pytest.skip("needs test_onnx_matches_pytorch's export")
+def test_onnx_with_host_letterbox_equals_predict(checkpoint, onnx_export) -> None:
+    onnx_path, _ = onnx_export
     model = SlotNet.from_pretrained(checkpoint / "ckpt")
     rng = np.random.default_rng(4)
     start = rng.integers(0, 256, (50, 70, 3), dtype=np.uint8)
@@ -73,11 +82,8 @@ def test_safetensors_export_rebuilds_the_model(checkpoint, capsys) -> None:
     code = main(["export", "--checkpoint", str(checkpoint / "ckpt"), "--out", str(checkpoint / "st"),
                  "--format", "safetensors"])
     assert code == 0
-    from safetensors import safe_open
-
     path = checkpoint / "st" / "slotnet.safetensors"
-    with safe_open(str(path), framework="pt") as handle:
-        assert json.loads(handle.metadata()["slotnet_config"])["prompt"] == "diff"
+    assert json.loads(read_safetensors_metadata(path)["slotnet_config"])["prompt"] == "diff"
     exported = SlotNet.from_pretrained(path)
     original = SlotNet.from_pretrained(checkpoint / "ckpt")
     for key, value in original.state_dict().items():

@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import json
+import re
 import warnings
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -12,6 +14,7 @@ import torch
 from safetensors.torch import load_file
 
 from slotnet import sam_convert
+from slotnet.checkpoints import slotnet_from_sam
 from slotnet.cli import main
 from slotnet.errors import UserError
 from slotnet.imageio import read_image, write_image
@@ -19,7 +22,7 @@ from slotnet.model import SlotNet, SlotNetConfig
 
 
 @pytest.fixture(scope="module")
-def sam_sources(tmp_path_factory) -> dict[str, Path]:
+def sam_sources(tmp_path_factory) -> dict[str, Any]:
     """One tiny random SAM written as a transformers folder and as an original segment-anything .pth."""
     root = tmp_path_factory.mktemp("sam")
     torch.manual_seed(7)
@@ -39,25 +42,28 @@ def sam_sources(tmp_path_factory) -> dict[str, Path]:
     write_image(root / "start.png", start)
     write_image(root / "end.png", end)
     return {"root": root, "hf": root / "hf_sam", "pth": root / "sam_tiny.pth", "start": root / "start.png",
-            "end": root / "end.png", "state": sam.state_dict()}  # type: ignore[dict-item]
+            "end": root / "end.png", "state": sam.state_dict()}
+
+
+RELEASE_KEYS = Path(__file__).parent / "data" / "sam_original_keys.json"
+
+
+def release_keys(preset: str) -> dict[str, list[int]]:
+    """Key -> shape of the original release file of ``preset`` (``sam_vit_b_01ec64.pth`` ...), committed as data."""
+    return json.loads(RELEASE_KEYS.read_text())[preset]
+
+
+def _numbered(key: str) -> str:
+    return re.sub(r"\.(blocks|layers)\.\d+\.", r".\1.N.", key)
 
 
 def test_original_key_names_follow_segment_anything(sam_sources) -> None:
     hf_state = sam_sources["state"]
     original = torch.load(sam_sources["pth"], weights_only=True)
-    for key in ("image_encoder.patch_embed.proj.weight", "image_encoder.pos_embed", "image_encoder.blocks.3.attn.rel_pos_h",
-                "image_encoder.blocks.0.norm1.weight", "image_encoder.neck.1.weight", "image_encoder.neck.2.weight",
-                "prompt_encoder.pe_layer.positional_encoding_gaussian_matrix", "prompt_encoder.point_embeddings.3.weight",
-                "prompt_encoder.not_a_point_embed.weight", "prompt_encoder.mask_downscaling.6.bias",
-                "prompt_encoder.no_mask_embed.weight", "mask_decoder.output_upscaling.3.weight",
-                "mask_decoder.output_upscaling.1.bias", "mask_decoder.output_hypernetworks_mlps.1.layers.2.bias",
-                "mask_decoder.iou_prediction_head.layers.1.weight", "mask_decoder.transformer.layers.1.norm4.weight",
-                "mask_decoder.transformer.norm_final_attn.bias", "mask_decoder.transformer.final_attn_token_to_image.q_proj.weight",
-                "pixel_mean", "pixel_std"):
-        assert key in original, key
-    # every HF key but the duplicated tied one, plus SAM's pixel_mean/pixel_std buffers
-    assert len(original) == len(hf_state) - 1 + 2
-    assert not any("layer_norm" in k or "proj_in" in k or "vision_encoder" in k for k in original)
+    # The same names as the real sam_vit_b_01ec64.pth, up to the number of blocks/layers
+    assert {_numbered(k) for k in original} == {_numbered(k) for k in release_keys("vit_b")}
+    # every HF key but the duplicated tied one
+    assert len(original) == len(hf_state) - 1
     assert set(sam_convert.original_to_hf(original)) == set(hf_state)
 
 
@@ -91,15 +97,17 @@ def test_architecture_is_inferred_from_shapes(sam_sources) -> None:
 
 
 def test_both_layouts_load_identical_weights_and_outputs(sam_sources) -> None:
-    from_hf = SlotNet.from_sam(sam_sources["hf"])
-    from_pth = SlotNet.from_sam(sam_sources["pth"])
+    from_hf = slotnet_from_sam(sam_sources["hf"])
+    from_pth = slotnet_from_sam(sam_sources["pth"])
     assert from_hf.config.to_dict() == from_pth.config.to_dict()
     hf_state, pth_state = from_hf.state_dict(), from_pth.state_dict()
     assert hf_state.keys() == pth_state.keys()
     for key in hf_state:
         assert torch.equal(hf_state[key], pth_state[key]), key
+    sam_state = from_hf.sam.state_dict()  # both tied names
+    assert sam_state.keys() == sam_sources["state"].keys()
     for key, value in sam_sources["state"].items():  # and they are SAM's own weights
-        assert torch.equal(hf_state[f"sam.{key}"], value), key
+        assert torch.equal(sam_state[key], value), key
     start, end = read_image(sam_sources["start"]), read_image(sam_sources["end"])
     a, b = from_hf.predict(start, end), from_pth.predict(start, end)
     assert np.array_equal(a.logits, b.logits) and 0 < a.mask.mean() < 1
@@ -112,9 +120,9 @@ def test_old_hub_config_fields_are_dropped(sam_sources, tmp_path) -> None:
     config = json.loads((tmp_path / "old_sam" / "config.json").read_text())
     config["vision_config"].update({"dropout": 0.0, "projection_dim": 512, "do_sample": False, "bad_words_ids": None})
     (tmp_path / "old_sam" / "config.json").write_text(json.dumps(config))
-    model = SlotNet.from_sam(tmp_path / "old_sam")
+    model = slotnet_from_sam(tmp_path / "old_sam")
     assert not {"dropout", "projection_dim", "do_sample"} & set(model.config.sam["vision_config"])
-    assert model.config.to_dict() == SlotNet.from_sam(sam_sources["hf"]).config.to_dict()
+    assert model.config.to_dict() == slotnet_from_sam(sam_sources["hf"]).config.to_dict()
 
 
 def test_wrapped_checkpoint_is_unwrapped_with_a_warning(sam_sources, tmp_path) -> None:
@@ -122,11 +130,11 @@ def test_wrapped_checkpoint_is_unwrapped_with_a_warning(sam_sources, tmp_path) -
     torch.save({"model": {f"module.{k}": v for k, v in original.items()}, "epoch": 3}, tmp_path / "medsam.pth")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        model = SlotNet.from_sam(tmp_path / "medsam.pth")
+        model = slotnet_from_sam(tmp_path / "medsam.pth")
     messages = [str(w.message) for w in caught]
     assert any("unwrapped the state dict stored under key 'model'" in m for m in messages), messages
     assert any("stripped the 'module.' prefix" in m for m in messages), messages
-    reference = SlotNet.from_sam(sam_sources["pth"]).state_dict()
+    reference = slotnet_from_sam(sam_sources["pth"]).state_dict()
     assert all(torch.equal(v, reference[k]) for k, v in model.state_dict().items())
 
 
@@ -138,17 +146,17 @@ def test_missing_and_unexpected_keys_are_named(sam_sources, tmp_path) -> None:
     del broken["mask_decoder.transformer.layers.0.norm2.bias"]
     torch.save(broken, tmp_path / "broken.pth")
     with pytest.raises(UserError, match="key mask_decoder.iou_token.weight is missing"):
-        SlotNet.from_sam(tmp_path / "broken.pth")
+        slotnet_from_sam(tmp_path / "broken.pth")
     broken["mask_decoder.iou_token.weight"] = original["mask_decoder.iou_token.weight"]
     torch.save(broken, tmp_path / "broken.pth")
     with pytest.raises(UserError) as err:
-        SlotNet.from_sam(tmp_path / "broken.pth")
+        slotnet_from_sam(tmp_path / "broken.pth")
     message = str(err.value)
     assert "missing keys sam.mask_decoder.transformer.layers.0.layer_norm2.bias" in message
     assert "unexpected keys sam.mask_decoder.extra_head.weight" in message
     (tmp_path / "junk.pth").write_bytes(b"not a checkpoint")
     with pytest.raises(UserError, match="junk.pth: cannot be read with torch.load"):
-        SlotNet.from_sam(tmp_path / "junk.pth")
+        slotnet_from_sam(tmp_path / "junk.pth")
 
 
 def _run(argv: list[str], capsys) -> tuple[int, str, str]:
@@ -197,7 +205,7 @@ def _write_clip(path: Path, frames: list[np.ndarray]) -> None:
 
 def test_predict_from_video_frames(sam_sources, tmp_path, capsys) -> None:
     checkpoint = tmp_path / "ckpt"
-    SlotNet.from_sam(sam_sources["pth"]).save_pretrained(checkpoint)
+    slotnet_from_sam(sam_sources["pth"]).save_pretrained(checkpoint)
     start, end = read_image(sam_sources["start"]), read_image(sam_sources["end"])
     _write_clip(tmp_path / "clip.mp4", [start, start, end, end])
     code, out, _ = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4", "--start-frame", "0",
@@ -211,7 +219,7 @@ def test_predict_from_video_frames(sam_sources, tmp_path, capsys) -> None:
 
 def test_predict_bad_inputs_exit_2_with_one_line(sam_sources, tmp_path, capsys) -> None:
     checkpoint = tmp_path / "ckpt"
-    SlotNet.from_sam(sam_sources["pth"]).save_pretrained(checkpoint)
+    slotnet_from_sam(sam_sources["pth"]).save_pretrained(checkpoint)
     (tmp_path / "broken.png").write_bytes(b"\x89PNG garbage")
     write_image(tmp_path / "small.png", np.zeros((20, 30, 3), np.uint8))
     cases = [
@@ -246,17 +254,21 @@ def test_overlay_tints_only_the_mask() -> None:
     assert np.array_equal(overlay_mask(image, np.zeros((40, 40), bool)), image)
 
 
+def _release_state(preset: str) -> dict[str, torch.Tensor]:
+    """A state dict with the release's names and shapes; tensor i holds the value i (a stride-0 view: no memory)."""
+    return {key: torch.tensor(float(i)).expand(shape) for i, (key, shape) in enumerate(release_keys(preset).items())}
+
+
 @pytest.mark.parametrize("preset", ["vit_b", "vit_l", "vit_h"])
-def test_real_sam_architectures_are_inferred_from_original_key_shapes(preset: str) -> None:
+def test_real_sam_release_keys_convert_to_a_strict_hf_sam(preset: str) -> None:
+    """The committed names/shapes of Meta's release files -> HF SamModel keys, loaded strictly, architecture inferred."""
     from transformers import SamModel
 
-    expected = SlotNetConfig.from_preset(preset).sam_config()
-    with torch.device("meta"):  # shapes only: no memory, no init time
-        state = SamModel(expected).state_dict()
-    original = sam_convert.hf_to_original(state)
-    assert "image_encoder.blocks.0.attn.qkv.weight" in original
-    config, name = sam_convert.infer_sam_config(sam_convert.original_to_hf(original), preset)
+    original = _release_state(preset)
+    hf_state = sam_convert.original_to_hf(original)
+    config, name = sam_convert.infer_sam_config(hf_state, preset)
     assert name == preset
+    expected = SlotNetConfig.from_preset(preset).sam_config()
     for sub in ("vision_config", "prompt_encoder_config", "mask_decoder_config"):
         got, want = getattr(config, sub).to_dict(), getattr(expected, sub).to_dict()
         for key in ("hidden_size", "num_hidden_layers", "num_attention_heads", "mlp_dim", "image_size", "patch_size",
@@ -264,3 +276,27 @@ def test_real_sam_architectures_are_inferred_from_original_key_shapes(preset: st
                     "mask_input_channels", "attention_downsample_rate", "num_multimask_outputs"):
             if key in want:
                 assert list(np.atleast_1d(got[key])) == list(np.atleast_1d(want[key])), (sub, key)
+    with torch.device("meta"):  # shapes only: no memory, no init time
+        sam = SamModel(config)
+    sam.load_state_dict(hf_state, strict=True, assign=True)  # raises on a missing, unexpected or mis-shaped key
+    loaded = sam.state_dict()
+    assert float(loaded["vision_encoder.layers.3.attn.qkv.weight"][0, 0]) == list(original).index(
+        "image_encoder.blocks.3.attn.qkv.weight")
+    gaussian = float(original["prompt_encoder.pe_layer.positional_encoding_gaussian_matrix"][0, 0])
+    assert float(loaded["shared_image_embedding.positional_embedding"][0, 0]) == gaussian
+    # and back: the inverse the tests use to write .pth files gives exactly the release layout
+    with torch.device("meta"):
+        reference = SamModel(expected).state_dict()
+    assert {k: list(v.shape) for k, v in sam_convert.hf_to_original(reference).items()} == release_keys(preset)
+
+
+def test_release_keys_fit_a_slotnet_strictly() -> None:
+    """Slot-Net's state dict is the release's SAM (prefixed, tied duplicate once) plus the prompt projection."""
+    from slotnet.state_dicts import SAM_TIED_KEY
+
+    hf_state = sam_convert.original_to_hf(_release_state("vit_b"))
+    config, preset = sam_convert.infer_sam_config(hf_state, "vit_b")
+    with torch.device("meta"):
+        model = SlotNet(SlotNetConfig.from_sam_config(config, preset=preset))
+    expected = {k: tuple(v.shape) for k, v in model.state_dict().items() if not k.startswith("prompt_projection.")}
+    assert expected == {f"sam.{k}": tuple(v.shape) for k, v in hf_state.items() if k != SAM_TIED_KEY}

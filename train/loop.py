@@ -160,6 +160,7 @@ def _flat_hparams(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def build_model(cfg: Config):  # -> SlotNet
     """The model of ``cfg.model``: random preset, SAM weights, or a Slot-Net checkpoint folder."""
+    from slotnet.checkpoints import slotnet_from_sam
     from slotnet.model import SlotNet, SlotNetConfig
 
     model_cfg = cfg.model
@@ -179,7 +180,7 @@ def build_model(cfg: Config):  # -> SlotNet
             if model.prompt != model_cfg.prompt:
                 raise UserError(f"model.prompt is {model_cfg.prompt!r} but the checkpoint {source} uses {model.prompt!r}")
         else:
-            model = SlotNet.from_sam(source, prompt=model_cfg.prompt)
+            model = slotnet_from_sam(source, prompt=model_cfg.prompt)
         if model_cfg.image_size is not None and int(model_cfg.image_size) != model.image_size:
             raise UserError(
                 f"model.image_size is {model_cfg.image_size} but model.init_from {source} is a {model.image_size} px model"

@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from slotnet.checkpoints import slotnet_from_sam
     from slotnet.errors import UserError
     from slotnet.model import SlotNet, SlotNetConfig, count_parameters
 
@@ -29,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     if args.from_sam:
         if args.image_size is not None:
             raise UserError("--image-size only goes with --preset (SAM weights fix the size)")
-        model = SlotNet.from_sam(args.from_sam, prompt=args.prompt, prompt_projection=args.prompt_projection)
+        model = slotnet_from_sam(args.from_sam, prompt=args.prompt, prompt_projection=args.prompt_projection)
     else:
         model = SlotNet(SlotNetConfig.from_preset(args.preset, prompt=args.prompt,
                                                   prompt_projection=args.prompt_projection, image_size=args.image_size))
