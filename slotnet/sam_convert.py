@@ -50,7 +50,7 @@ KEYS_TO_MODIFY_MAPPING: dict[str, str] = {
 _HYPERNET_PATTERN = re.compile(r".*\.output_hypernetworks_mlps\.(\d+)\.layers\.(\d+).*")
 _MLP_HF_PATTERN = re.compile(
     r"(.*\.(?:output_hypernetworks_mlps\.\d+|iou_prediction_head)\.)(proj_in|layers\.0|proj_out)(\..*)")
-# Non-persistent buffers of the original Sam module, present in some re-saved files; HF has no such keys.
+# Non-persistent buffers of the original Sam module (not in the release files; some re-saved files hold them): dropped.
 ORIGINAL_ONLY_KEYS = ("pixel_mean", "pixel_std")
 
 # Known SAM sizes: vision hidden -> (preset name, heads). Heads cannot be read from shapes when

@@ -258,9 +258,12 @@ def test_accelerate_save_finds_no_shared_tensor(model: SlotNet, tmp_path, caplog
     from accelerate import PartialState
     from accelerate.utils import save
 
-    PartialState()
-    with caplog.at_level(logging.WARNING):
-        save(model.state_dict(), tmp_path / "raw.safetensors", safe_serialization=True)
+    PartialState()  # accelerate's logger needs it; reset below so later tests start without accelerate state
+    try:
+        with caplog.at_level(logging.WARNING):
+            save(model.state_dict(), tmp_path / "raw.safetensors", safe_serialization=True)
+    finally:
+        PartialState._reset_state()
     assert "shared tensor" not in caplog.text
     raw = load_file(str(tmp_path / "raw.safetensors"))
     assert raw.keys() == model.state_dict().keys()
