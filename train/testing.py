@@ -63,3 +63,26 @@ def write_toy_dataset(
         entries.append({"name": name, "split": split, "count": per_shard, "sha256": digest})
     (out / MANIFEST_NAME).write_text(json.dumps({"shards": entries}, indent=1))
     return out
+
+
+def boosted_tiny_slotnet(image_size: int = 64, patch_size: int = 8, target_std: float = 3.0, seed: int = 0) -> Any:
+    """A tiny random-weight :class:`~slotnet.model.SlotNet` whose masks are non-trivial (some pixels on, some off).
+
+    Random SAM weights give logits of ~1e-4 around a constant; the logits are linear in the last
+    layer of the used hypernetwork MLP, so scaling its weight and bias (an exact rescale) makes them
+    O(``target_std``) on a toy pair. Deterministic for one ``seed``.
+    """
+    import torch
+
+    from slotnet.model import SlotNet, SlotNetConfig
+    from slotnet.preprocessing import images_to_tensor
+
+    model = SlotNet(SlotNetConfig.from_preset("tiny", image_size=image_size, patch_size=patch_size)).eval()
+    start, end, _ = toy_triplet(np.random.default_rng(seed), image_size)
+    with torch.no_grad():
+        low_res = model(*model.prepare_inputs(images_to_tensor([start]), images_to_tensor([end])))
+        factor = target_std / float(low_res.std())
+        last = model.sam.mask_decoder.output_hypernetworks_mlps[0].proj_out
+        last.weight.mul_(factor)
+        last.bias.mul_(factor)
+    return model

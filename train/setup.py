@@ -1,0 +1,275 @@
+"""Setting up a training run: config checks, accelerator, model, optimizer, resume, data.
+
+:func:`setup_run` turns a resolved config into a :class:`TrainingRun` that holds everything the loop
+(:mod:`train.loop`) needs; it has no side effects beyond creating ``output_dir`` (with its parents),
+the log file and, on the main process, ``config.yaml``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import torch
+
+from slotnet.config import Config, save_config
+from slotnet.errors import UserError
+from slotnet.triplets import resolve_shards
+from train.checkpointing import TrainState, list_checkpoints, register_model_hooks, resolve_resume
+from train.data import DataState, make_train_loader
+from train.validation import ValidationData, describe, resolve_validation_data
+
+log = logging.getLogger("train")
+
+
+@dataclass
+class TrainingRun:
+    """A set-up run. ``model`` is what ``accelerator.prepare`` returned (DDP-wrapped with several
+    processes); ``unwrapped`` is the :class:`~slotnet.model.SlotNet` itself (same parameters)."""
+
+    cfg: Config
+    output_dir: Path
+    accelerator: Any
+    model: torch.nn.Module
+    unwrapped: Any  # SlotNet
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LambdaLR
+    trainable: list[torch.nn.Parameter]
+    state: TrainState
+    data_state: DataState
+    batches: Iterator[dict[str, Any]]  # the training stream, exactly the micro-batches still to run
+    val_data: ValidationData | None
+    no_val_reason: str  # why there is no validation ("" when there is)
+    mixed_precision: str
+    log_with: str | None
+    resumed_from: str | None = None
+
+    @property
+    def max_steps(self) -> int:
+        return int(self.cfg.train.max_steps)
+
+    @property
+    def accumulation(self) -> int:
+        return int(self.cfg.train.gradient_accumulation_steps)
+
+
+def lr_lambda(step: int, warmup_steps: int, max_steps: int, schedule: str, min_ratio: float) -> float:
+    """LR multiplier after ``step`` optimizer steps: linear warmup to 1, then cosine to ``min_ratio`` or constant."""
+    if warmup_steps > 0 and step < warmup_steps:
+        return (step + 1) / warmup_steps
+    if schedule == "constant":
+        return 1.0
+    span = max(1, max_steps - warmup_steps)
+    progress = min(1.0, (step - warmup_steps) / span)
+    return min_ratio + (1.0 - min_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+def check_config(cfg: Config) -> None:
+    """The loop's own range checks; :class:`UserError` naming the key."""
+    tcfg = cfg.train
+    if tcfg.max_steps < 1:
+        raise UserError(f"train.max_steps must be >= 1, got {tcfg.max_steps}")
+    if tcfg.batch_size < 1 or tcfg.gradient_accumulation_steps < 1:
+        raise UserError("train.batch_size and train.gradient_accumulation_steps must be >= 1")
+    if tcfg.checkpointing_steps < 1 or tcfg.validation_steps < 1:
+        raise UserError("train.checkpointing_steps and train.validation_steps must be >= 1")
+    if tcfg.lr_scheduler not in ("cosine", "constant"):
+        raise UserError(f"train.lr_scheduler must be cosine or constant, got {tcfg.lr_scheduler!r}")
+    if tcfg.mixed_precision not in ("auto", "no", "bf16", "fp16"):
+        raise UserError(f"train.mixed_precision must be auto, no, bf16 or fp16, got {tcfg.mixed_precision!r}")
+    if cfg.loss.resolution not in ("low", "input"):
+        raise UserError(f"loss.resolution must be low or input, got {cfg.loss.resolution!r}")
+    if cfg.data.train in (None, "", []):
+        raise UserError("data.train is not set (a datagen output folder, a glob or a list of shards)")
+
+
+def resolve_data(spec: Any, split: str, key: str) -> list[str]:
+    """Shard paths of ``data.train`` (a datagen folder uses ``split``); UserError names the key."""
+    try:
+        return resolve_shards(spec, split)
+    except UserError as err:
+        raise UserError(f"{key}: {err}") from None
+
+
+def flat_hparams(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Flatten the config for tensorboard hparams (only str/int/float/bool values; the rest as JSON)."""
+    out: dict[str, Any] = {}
+    for key, value in cfg.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flat_hparams(value, name + "/"))
+        elif isinstance(value, (bool, int, float, str)):
+            out[name] = value
+        else:
+            out[name] = json.dumps(value)
+    return out
+
+
+def build_model(cfg: Config) -> Any:  # SlotNet
+    """The model of ``cfg.model``: random preset, SAM weights, or a Slot-Net checkpoint folder."""
+    from slotnet.model import SlotNet, SlotNetConfig
+
+    model_cfg = cfg.model
+    init_from = model_cfg.init_from
+    if init_from in (None, ""):
+        model = SlotNet(SlotNetConfig.from_preset(
+            model_cfg.preset, prompt=model_cfg.prompt, image_size=model_cfg.image_size, patch_size=model_cfg.patch_size
+        ))
+    else:
+        source = Path(str(init_from))
+        if not source.exists():
+            raise UserError(f"model.init_from: {source} does not exist")
+        config_json = source / "config.json"
+        is_slotnet = source.is_dir() and config_json.is_file() and '"slotnet"' in config_json.read_text()
+        if is_slotnet:
+            model = SlotNet.from_pretrained(source)
+            if model.prompt != model_cfg.prompt:
+                raise UserError(f"model.prompt is {model_cfg.prompt!r} but the checkpoint {source} uses {model.prompt!r}")
+        else:
+            model = SlotNet.from_sam(source, prompt=model_cfg.prompt)
+        if model_cfg.image_size is not None and int(model_cfg.image_size) != model.image_size:
+            raise UserError(
+                f"model.image_size is {model_cfg.image_size} but model.init_from {source} is a {model.image_size} px model"
+            )
+    model.set_trainable(list(model_cfg.train_parts))
+    if model_cfg.gradient_checkpointing:
+        model.gradient_checkpointing_enable()
+    return model
+
+
+def setup_logging(output_dir: Path, is_main: bool) -> None:
+    """The ``train`` logger: stdout + ``<output_dir>/train.log`` on the main process, warnings only elsewhere."""
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    for handler in list(log.handlers):
+        log.removeHandler(handler)
+        handler.close()
+    if not is_main:
+        log.addHandler(logging.NullHandler())
+        log.setLevel(logging.WARNING)
+        return
+    fmt = logging.Formatter("%(asctime)s %(levelname)s %(message)s", "%H:%M:%S")
+    stream = logging.StreamHandler(sys.stdout)
+    stream.setFormatter(fmt)
+    log.addHandler(stream)
+    file_handler = logging.FileHandler(output_dir / "train.log")
+    file_handler.setFormatter(fmt)
+    log.addHandler(file_handler)
+
+
+def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | None]:
+    """(Accelerator, resolved mixed precision, tracker name or None)."""
+    from accelerate import Accelerator
+    from accelerate.utils import ProjectConfiguration
+
+    tcfg = cfg.train
+    use_cpu = bool(tcfg.cpu) or not torch.cuda.is_available()
+    mixed_precision = tcfg.mixed_precision
+    if mixed_precision == "auto":
+        mixed_precision = "no" if use_cpu else "bf16"
+    log_with = None if tcfg.log_with in (None, "none") else str(tcfg.log_with)
+    accelerator = Accelerator(
+        mixed_precision=mixed_precision,
+        gradient_accumulation_steps=int(tcfg.gradient_accumulation_steps),
+        log_with=log_with,
+        project_config=ProjectConfiguration(project_dir=str(output_dir), logging_dir=str(output_dir / "logs")),
+        cpu=use_cpu,
+    )
+    return accelerator, mixed_precision, log_with
+
+
+def make_optimizer(cfg: Config, model: torch.nn.Module) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR,
+                                                                  list[torch.nn.Parameter]]:
+    """AdamW over the trainable parameters and its warmup + cosine/constant schedule."""
+    tcfg = cfg.train
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    if not trainable:
+        raise UserError(f"model.train_parts {list(cfg.model.train_parts)} leaves nothing to train")
+    optimizer = torch.optim.AdamW(trainable, lr=float(tcfg.lr), betas=tuple(tcfg.betas), weight_decay=float(tcfg.weight_decay))
+    warmup, max_steps, schedule, floor = int(tcfg.lr_warmup_steps), int(tcfg.max_steps), str(tcfg.lr_scheduler), float(tcfg.min_lr_ratio)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_lambda(s, warmup, max_steps, schedule, floor))
+    return optimizer, scheduler, trainable
+
+
+def restore(accelerator: Any, state: TrainState, resume_path: Path, accumulation: int) -> DataState:
+    """``accelerator.load_state`` (model, optimizer, scheduler, RNG, TrainState) -> this rank's data position."""
+    accelerator.load_state(str(resume_path))
+    rank, world = accelerator.process_index, accelerator.num_processes
+    if state.world_size == world and len(state.data) == world:
+        data_state = DataState()
+        data_state.load_state_dict(state.data[rank])
+        how = f"data position restored (micro-batch {data_state.batches})"
+    else:
+        # Different process count: the old streams cannot be continued; start fresh ones at this step.
+        data_state = DataState(batches=state.step * accumulation)
+        how = f"data streams restarted (checkpoint has {state.world_size} processes, this run {world})"
+    log.info("resumed from %s at step %d: model, optimizer, scheduler, RNG restored; %s", resume_path, state.step, how)
+    state.world_size = world
+    return data_state
+
+
+def setup_run(cfg: Config) -> TrainingRun:
+    """Everything before the first step (see module doc). Collective with several processes."""
+    from accelerate.utils import set_seed
+
+    check_config(cfg)
+    tcfg = cfg.train
+    output_dir = Path(str(cfg.output_dir))
+    output_dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: missing parents too
+    if tcfg.threads:
+        torch.set_num_threads(int(tcfg.threads))
+    accelerator, mixed_precision, log_with = make_accelerator(cfg, output_dir)
+    rank, world = accelerator.process_index, accelerator.num_processes
+    setup_logging(output_dir, accelerator.is_main_process)
+    set_seed(int(cfg.seed) + rank)  # per-rank torch/numpy/random seeds; the data streams have their own
+
+    train_shards = resolve_data(cfg.data.train, cfg.data.train_split, "data.train")
+    val_data, no_val_reason = resolve_validation_data(cfg.data.val, cfg.data.val_split, cfg.data.val_max_samples)
+    if val_data is None:
+        log.warning("%s: validation is skipped and best/ = final/", no_val_reason)
+
+    model = build_model(cfg)
+    optimizer, scheduler, trainable = make_optimizer(cfg, model)
+    prepared, optimizer = accelerator.prepare(model, optimizer)
+    state = TrainState(world_size=world)
+    accelerator.register_for_checkpointing(scheduler)
+    accelerator.register_for_checkpointing(state)
+    register_model_hooks(accelerator)
+
+    accumulation = int(tcfg.gradient_accumulation_steps)
+    resume_path = resolve_resume(tcfg.resume, output_dir)
+    if tcfg.resume == "latest" and resume_path is None:
+        log.info("train.resume=latest: no checkpoint in %s, starting from step 0", output_dir)
+    elif resume_path is None and list_checkpoints(output_dir):
+        log.warning("%s already holds checkpoints; starting from step 0 (train.resume=latest continues them)", output_dir)
+    data_state = DataState() if resume_path is None else restore(accelerator, state, resume_path, accumulation)
+    if accelerator.is_main_process:
+        save_config(cfg, output_dir / "config.yaml")
+    if log_with is not None:
+        accelerator.init_trackers("slotnet", config=flat_hparams(cfg) if state.step == 0 else None)
+
+    max_steps = int(tcfg.max_steps)
+    reseed_steps = int(cfg.data.reseed_steps or tcfg.checkpointing_steps)
+    unwrapped = accelerator.unwrap_model(prepared)
+    loader = make_train_loader(
+        train_shards, cfg, image_size=unwrapped.image_size, rank=rank, world_size=world,
+        start_batch=data_state.batches, end_batch=max_steps * accumulation,
+        segment_batches=reseed_steps * accumulation, positions=data_state.positions,
+    )
+    log.info(
+        "training %s px Slot-Net (%s, %d trainable params) on %d train shards; validation on %s; %d process(es), "
+        "batch %d x %d accumulation, steps %d -> %d, mixed precision %s",
+        unwrapped.image_size, cfg.model.preset if cfg.model.init_from is None else cfg.model.init_from,
+        sum(p.numel() for p in trainable), len(train_shards), describe(val_data) if val_data else "nothing", world,
+        tcfg.batch_size, accumulation, state.step, max_steps, mixed_precision,
+    )
+    return TrainingRun(
+        cfg=cfg, output_dir=output_dir, accelerator=accelerator, model=prepared, unwrapped=unwrapped,
+        optimizer=optimizer, scheduler=scheduler, trainable=trainable, state=state, data_state=data_state,
+        batches=iter(loader), val_data=val_data, no_val_reason=no_val_reason, mixed_precision=mixed_precision,
+        log_with=log_with, resumed_from=str(resume_path) if resume_path is not None else None,
+    )
