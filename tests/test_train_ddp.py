@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from safetensors.torch import load_file
 
+from slotnet.evaluate import evaluate
+
 FAST = ["model.image_size=64", "train.batch_size=2", "data.shuffle_buffer=8", "data.shuffle_initial=4",
         "train.log_steps=1", "train.image_steps=0", "train.lr_warmup_steps=1"]
 
@@ -70,12 +72,21 @@ def test_two_cpu_processes_stay_in_step_on_disjoint_data_and_resume(data: Path, 
     assert keys[0] and keys[1] and not keys[0] & keys[1], "ranks must read disjoint shards"
 
     ckpt = run / "checkpoint-4"
-    assert {"random_states_0.pkl", "random_states_1.pkl", "model.safetensors", "optimizer.bin"} <= {
-        p.name for p in ckpt.iterdir()}
+    assert {"random_states_0.pkl", "random_states_1.pkl", "model", "optimizer.bin"} <= {p.name for p in ckpt.iterdir()}
     state = json.loads((ckpt / "train_state.json").read_text())
     assert state["world_size"] == 2 and [d["batches"] for d in state["data"]] == [4, 4]
-    weights = load_file(run / "final" / "model.safetensors")
-    assert weights and not any(k.startswith("module.") for k in weights)
+    for folder in (run / "final", ckpt / "model"):  # no DDP "module." prefix in what is saved as a model
+        weights = load_file(folder / "model.safetensors")
+        assert weights and not any(k.startswith("module.") for k in weights)
+    assert "Removed shared tensor" not in first.stdout + first.stderr + second.stdout + second.stderr
+
+    # Validation split over two ranks: every val sample once, and the score slotnet evaluate gives.
+    val_count = sum(s["count"] for s in manifest["shards"] if s["split"] == "val")
+    scores = json.loads((run / "best" / "val_scores.json").read_text())
+    assert scores["n"] == val_count
+    reference = evaluate([str(data)], checkpoints=[run / "best"], baselines="none", split="val")
+    # 0.1 points (issue 9): the ranks ran with 1 thread, this process may use more (float rounding).
+    assert scores["iou"] == pytest.approx(reference["datasets"][str(data)]["methods"]["slotnet:best"]["iou"], abs=0.1)
 
 
 def test_sigterm_to_a_running_training_saves_a_checkpoint(data: Path, tmp_path: Path) -> None:

@@ -15,7 +15,7 @@ data:
   reseed_steps: null              # restart every data stream from a seed derived from (seed, rank, stream, segment)
                                   # every this many steps; null = checkpointing_steps (so resuming from a
                                   # checkpoint needs no replay)
-  val_max_samples: null           # cap on validation samples per rank (null = the whole val split)
+  val_max_samples: null           # validate on the first N val samples, all processes together (null = the whole split)
   augment:
     hflip: 0.5                    # probability of a horizontal flip (the same for start, end and mask)
     vflip: 0.0
