@@ -11,16 +11,23 @@ the same weights (removal.model and outpaint.refine_model are often the same fol
 """
 from __future__ import annotations
 
-import hashlib
-import os
+import importlib
 import re
 import threading
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+# local_rank and derive_seed are re-exported for the stages (one rank and one seed helper in the project).
+from slotnet.devices import local_rank as local_rank
+from slotnet.devices import resolve_device, resolve_dtype
 from slotnet.errors import UserError
+from slotnet.seeding import derive_seed as derive_seed
+
+if TYPE_CHECKING:
+    import PIL.Image
+    import torch
 
 _HUB_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*/[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _CACHE: dict[tuple, Any] = {}
@@ -45,7 +52,7 @@ def resolve_local(ref: str | None) -> tuple[str | None, str]:
         from huggingface_hub import snapshot_download
 
         snapshot = snapshot_download(ref, local_files_only=True)
-    except Exception:  # noqa: BLE001 - any miss (not cached, offline error) means "not local"
+    except Exception:  # any miss (not cached, an offline error of any type) means "not local"
         return None, f"hub id {ref!r} is not in the local Hugging Face cache"
     return snapshot, f"hub id {ref} (local cache)"
 
@@ -77,55 +84,24 @@ def missing_packages(*names: str) -> str | None:
     return f"not installed: {', '.join(missing)}" if missing else None
 
 
-def local_rank() -> int:
-    """This process's rank on its machine (accelerate/torchrun set LOCAL_RANK), 0 otherwise."""
-    try:
-        return int(os.environ.get("LOCAL_RANK", "0"))
-    except ValueError:
-        return 0
-
-
 def select_device(requested: str = "auto") -> str:
-    """``auto`` -> ``cuda:LOCAL_RANK`` when CUDA is available, else ``cpu``; ``cuda`` -> ``cuda:LOCAL_RANK``."""
-    import torch
-
-    requested = str(requested or "auto")
-    if requested == "auto":
-        requested = "cuda" if torch.cuda.is_available() else "cpu"
-    if requested == "cuda":
-        if not torch.cuda.is_available():
-            raise UserError("device=cuda but CUDA is not available here (use device=auto or cpu)")
-        return f"cuda:{local_rank() % max(1, torch.cuda.device_count())}"
-    if requested.startswith("cuda:") and not torch.cuda.is_available():
-        raise UserError(f"device={requested} but CUDA is not available here")
-    if requested != "cpu" and not requested.startswith(("cuda:", "mps")):
-        raise UserError(f"device={requested!r}: use auto, cpu, cuda or cuda:N")
-    return requested
+    """``device=`` of a datagen stage -> a device string (``cpu``, ``cuda:LOCAL_RANK``, ``cuda:N``); see :mod:`slotnet.devices`."""
+    return str(resolve_device(requested, option="device"))
 
 
-def select_dtype(requested: str, device: str):  # noqa: ANN201 - torch.dtype
-    """``auto`` -> bf16 on a bf16-capable GPU, else fp16 on GPU, fp32 on CPU (fp16 matmuls crawl on CPU)."""
-    import torch
-
-    requested = str(requested or "auto")
-    table = {"fp32": torch.float32, "float32": torch.float32, "bf16": torch.bfloat16, "bfloat16": torch.bfloat16,
-             "fp16": torch.float16, "float16": torch.float16}
-    if requested == "auto":
-        if device.startswith("cuda"):
-            return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
-        return torch.float32
-    if requested not in table:
-        raise UserError(f"dtype={requested!r}: use auto, fp32, bf16 or fp16")
-    return table[requested]
+def select_dtype(requested: str, device: str) -> "torch.dtype":
+    """``dtype=`` of a datagen stage for ``device``: :func:`slotnet.devices.resolve_dtype` (no fp16, and bf16
+    only with native bf16, on CPU)."""
+    return resolve_dtype(requested, device, option="dtype")
 
 
 def dtype_kwargs(dtype: Any) -> dict[str, Any]:
     """The dtype keyword of ``from_pretrained``: diffusers >= 0.36 renamed ``torch_dtype`` to ``dtype``."""
     try:
-        from diffusers.utils.deprecation_utils import _resolve_dtype  # noqa: F401 - only its presence matters
+        renamed = hasattr(importlib.import_module("diffusers.utils.deprecation_utils"), "_resolve_dtype")
     except ImportError:
-        return {"torch_dtype": dtype}
-    return {"dtype": dtype}
+        renamed = False
+    return {"dtype": dtype} if renamed else {"torch_dtype": dtype}
 
 
 def from_pretrained(cls: Any, path: str, **kwargs: Any) -> Any:
@@ -154,17 +130,11 @@ def check_finite(images: np.ndarray, where: str) -> None:
                           "madebyollin/sdxl-vae-fp16-fix, or dtype=bf16/fp32)")
 
 
-def cpu_generator(seed: int):  # noqa: ANN201 - torch.Generator
+def cpu_generator(seed: int) -> "torch.Generator":
     """A fresh CPU generator for one work unit: the same seed gives the same noise on any device."""
     import torch
 
     return torch.Generator("cpu").manual_seed(int(seed) % (2**63))
-
-
-def derive_seed(seed: int, *parts: object) -> int:
-    """A sub-seed of ``seed`` (sha256 of the parts), e.g. one per retry attempt."""
-    text = ":".join(str(p) for p in (seed, *parts))
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little") % (2**63)
 
 
 def cached_load(key: tuple, loader: Callable[[], Any]) -> Any:
@@ -188,18 +158,18 @@ def quiet_diffusers() -> None:
 
         dlogging.set_verbosity_error()
         dlogging.disable_progress_bar()
-    except Exception:  # noqa: BLE001 - cosmetic only
+    except Exception:  # cosmetic only: an old or partial diffusers must not stop a build
         pass
     try:
         from transformers.utils import logging as tlogging
 
         tlogging.set_verbosity_error()
         tlogging.disable_progress_bar()
-    except Exception:  # noqa: BLE001
+    except Exception:  # cosmetic only, as above
         pass
 
 
-def to_pil(image: np.ndarray):  # noqa: ANN201 - PIL.Image
+def to_pil(image: np.ndarray) -> "PIL.Image.Image":
     """RGB uint8 (H, W, 3) or gray uint8 (H, W) -> PIL image."""
     from PIL import Image
 

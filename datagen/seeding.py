@@ -1,29 +1,14 @@
-"""Per-unit seeds: every unit of work derives its own seed from what it is, never from a shared stream.
+"""Per-unit seeds of datagen: :func:`slotnet.seeding.derive_seed` under its datagen names.
 
     unit_seed(cfg.seed, "aug", task, source_id, slot_id, aug_index)  # -> int in [0, 2**63)
 
-The seed of a unit therefore does not depend on how many units ran before it, on which rank or
-worker runs it, or on whether the build was resumed: that is what makes builds reproducible.
+``unit_seed`` IS ``derive_seed`` (same bytes), so shards built before the move reproduce exactly.
 """
 from __future__ import annotations
 
-import hashlib
-import json
-from typing import Any
+from slotnet.seeding import SEED_BITS, derive_fraction, derive_seed
 
-SEED_BITS = 63
+unit_seed = derive_seed
+unit_fraction = derive_fraction
 
-
-def unit_seed(base_seed: int, *parts: Any) -> int:
-    """A 63-bit seed from sha256 of ``[base_seed, *parts]`` (parts: str / int / float / bool / None).
-
-    The encoding is canonical JSON, so ``unit_seed(0, "a", 1)`` differs from ``unit_seed(0, "a1")``.
-    """
-    payload = json.dumps([int(base_seed), *parts], separators=(",", ":"), ensure_ascii=True)
-    digest = hashlib.sha256(payload.encode("ascii")).digest()
-    return int.from_bytes(digest[:8], "big") >> (64 - SEED_BITS)
-
-
-def unit_fraction(base_seed: int, *parts: Any) -> float:
-    """A deterministic number in [0, 1) from the same hash (used to order sources for splits)."""
-    return unit_seed(base_seed, *parts) / float(1 << SEED_BITS)
+__all__ = ["SEED_BITS", "unit_fraction", "unit_seed"]

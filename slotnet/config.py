@@ -5,6 +5,9 @@
 
 Rules (the contract for every CLI of this project):
 
+* A YAML file may start from others: ``_base_: ../common.yaml`` (or a list), relative to the file;
+  the bases are merged first, the file over them; a cycle is an error naming the file.
+
 * Only keys present in the defaults may be set; an unknown key is a :class:`UserError` that names
   the key, where it came from, and the close matches.
 * An override value is parsed as YAML (``true``, ``3``, ``1e-5``, ``[a, b]``) and must match the type
@@ -25,6 +28,7 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 from slotnet.errors import UserError
+from slotnet.fsutil import atomic_write_text
 
 
 class Config(dict):
@@ -70,6 +74,38 @@ def read_yaml(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise UserError(f"config file {path}: top level must be a mapping, got {type(data).__name__}")
     return data
+
+
+def config_layers(path: str | Path, _chain: tuple[Path, ...] = ()) -> list[tuple[Path, dict]]:
+    """The YAML mappings a config file stands for, in merge order: its ``_base_`` files, then itself.
+
+    ``_base_`` (top level only) is a path or a list of paths, relative to the file that names
+    it. Bases are merged in the order given, each under the file (a later layer wins), and may
+    have bases of their own. A cycle, or a ``_base_`` that is not a path, is a :class:`UserError`
+    naming the file.
+    """
+    path = Path(path)
+    resolved = path.resolve()
+    if resolved in _chain:
+        names = " -> ".join(str(p) for p in (*_chain[_chain.index(resolved):], resolved))
+        raise UserError(f"config file {path}: _base_ makes a cycle ({names})")
+    data = read_yaml(path)
+    if "_base_" not in data:
+        return [(path, data)]
+    base = data.pop("_base_")
+    bases = base if isinstance(base, list) else [base]
+    if not bases or not all(isinstance(b, str) and b.strip() for b in bases):
+        raise UserError(f"config file {path}: _base_ must be a file path or a list of file paths, got {base!r}")
+    layers: list[tuple[Path, dict]] = []
+    for name in bases:
+        base_path = Path(name).expanduser()
+        if not base_path.is_absolute():
+            base_path = path.parent / base_path
+        if not base_path.is_file():
+            raise UserError(f"config file {path}: _base_ {name} does not exist ({base_path})")
+        layers.extend(config_layers(base_path, (*_chain, resolved)))
+    layers.append((path, data))
+    return layers
 
 
 def _type_name(value: Any) -> str:
@@ -135,16 +171,12 @@ def set_dotted(cfg: dict, key: str, value: Any, origin: str, raw: str | None = N
     """Set ``a.b.c`` in ``cfg``; the key must already exist and the type must match."""
     parts = key.split(".")
     node: Any = cfg
-    for i, part in enumerate(parts[:-1]):
+    for part in parts[:-1]:
         if not isinstance(node, dict) or part not in node or not isinstance(node[part], dict):
             raise _unknown(key, cfg, origin)
         node = node[part]
     leaf = parts[-1]
     if not isinstance(node, dict) or leaf not in node:
-        # mappings whose default is empty are open: user-named entries are allowed there
-        if isinstance(node, dict) and node.get("__open__", False):
-            node[leaf] = value
-            return
         raise _unknown(key, cfg, origin)
     default = node[leaf]
     if isinstance(default, dict) and isinstance(value, dict):
@@ -179,12 +211,11 @@ def load_config(
     config_file: str | Path | None = None,
     overrides: Iterable[str] = (),
 ) -> Config:
-    """Resolve defaults <- YAML file <- dotted ``key=value`` overrides into a :class:`Config`."""
+    """Resolve defaults <- YAML file (after its ``_base_`` files) <- dotted ``key=value`` overrides into a :class:`Config`."""
     cfg = copy.deepcopy(dict(defaults)) if isinstance(defaults, Mapping) else read_yaml(defaults)
     if config_file is not None:
-        user = read_yaml(config_file)
-        user.pop("_base_", None)
-        merge_into(cfg, user, origin=f"config file {config_file}")
+        for path, layer in config_layers(config_file):
+            merge_into(cfg, layer, origin=f"config file {path}")
     for text in overrides:
         key, value, raw = parse_override(text)
         set_dotted(cfg, key, value, origin=f"override {text!r}", raw=raw)
@@ -210,9 +241,5 @@ def config_hash(cfg: Any) -> str:
 
 
 def save_config(cfg: Mapping, path: str | Path) -> None:
-    """Write the resolved config as YAML (what was actually run)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(yaml.safe_dump(json.loads(json.dumps(cfg, default=str)), sort_keys=False))
-    tmp.replace(path)
+    """Write the resolved config as YAML (what was actually run), atomically."""
+    atomic_write_text(path, yaml.safe_dump(json.loads(json.dumps(cfg, default=str)), sort_keys=False))

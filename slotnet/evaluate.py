@@ -22,7 +22,6 @@ sheet: ``sheet_method`` if given, else the first Slot-Net checkpoint, else the f
 from __future__ import annotations
 
 import heapq
-import json
 import math
 import sys
 import time
@@ -35,7 +34,9 @@ import numpy as np
 
 from slotnet.baselines import DEFAULT_DIFF_THRESHOLD, Method, build_baseline, parse_baselines
 from slotnet.datasets import EvalSample, SkipReport, describe_data, iter_samples, manifest_count
+from slotnet.devices import resolve_device
 from slotnet.errors import UserError
+from slotnet.fsutil import atomic_write_json
 from slotnet.imageio import decode_image, to_gray
 from slotnet.metrics import METRIC_NAMES, MeanScores, mask_scores
 from slotnet.sheet import DEFAULT_CELL, SheetRow, mask_thumbnail, thumbnail, write_sheet
@@ -68,32 +69,15 @@ class SlotNetMethod:
         return [prediction.mask for prediction in predictions]
 
 
-def resolve_device(device: str) -> str:
-    """``auto`` -> ``cuda`` when available, else ``cpu``; anything else is passed through."""
-    if device != "auto":
-        return device
-    import torch
-
-    return "cuda" if torch.cuda.is_available() else "cpu"
-
-
-def _dtype(name: str | None) -> Any:
-    if name in (None, "fp32", "float32"):
-        return None
-    if name in ("bf16", "bfloat16"):
-        import torch
-
-        return torch.bfloat16
-    raise UserError(f"--dtype {name}: use fp32 or bf16")
-
-
 def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype: str | None = None,
                          batch_size: int | None = None) -> list[SlotNetMethod]:
     """Checkpoint folders (or loaded models, or ``(name, model)`` pairs) -> Slot-Net rows.
 
     Two folders with the same name (``a/final``, ``b/final``) get ``slotnet:a/final``, ``slotnet:b/final``.
     """
-    torch_dtype = _dtype(dtype)
+    from slotnet.devices import autocast_dtype, resolve_dtype
+
+    torch_dtype = autocast_dtype(resolve_dtype(dtype or "fp32", device))
     entries: list[tuple[str, Any, str | None]] = []
     for item in checkpoints:
         if isinstance(item, (str, Path)):
@@ -237,7 +221,7 @@ def evaluate_dataset(
         total += len(batch)
         for method in methods:
             predictions = method.predict(batch)
-            for sample, prediction in zip(batch, predictions):
+            for sample, prediction in zip(batch, predictions, strict=True):
                 if prediction is None:
                     unscored[method.name] += 1
                     continue
@@ -308,7 +292,7 @@ def evaluate(
     if batch_size is not None and batch_size < 1:
         raise UserError(f"--batch-size {batch_size}: must be at least 1")
     needs_torch = bool(checkpoints) or "object-box" in names
-    resolved_device = resolve_device(device) if needs_torch else "cpu"
+    resolved_device = str(resolve_device(device)) if needs_torch else "cpu"
     methods: list[Method] = [build_baseline(n, diff_threshold, sam, resolved_device) for n in names]
     methods += load_slotnet_methods(checkpoints, resolved_device, dtype, batch_size)
     if not methods:
@@ -418,11 +402,5 @@ def format_markdown(result: dict[str, Any]) -> str:
 
 
 def write_json(path: str | Path, result: dict[str, Any]) -> None:
-    """Write ``result`` as strict JSON (no NaN), atomically."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
-        tmp.replace(path)
-    except OSError as err:
-        raise UserError(f"cannot write {path}: {err.strerror}") from None
+    """Write ``result`` as strict JSON (no NaN), atomically (missing parent folders are created)."""
+    atomic_write_json(path, result, indent=2, allow_nan=False)

@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from slotnet.errors import SampleError, UserError
+from slotnet.fsutil import atomic_write_bytes
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff")
 
@@ -92,10 +93,11 @@ def encode_mask_png(mask: np.ndarray) -> bytes:
 
 
 def write_image(path: str | Path, image: np.ndarray) -> None:
-    """Write RGB uint8 or a bool/uint8 mask to ``path`` (format from the suffix), atomically."""
+    """Write RGB uint8 or a bool/uint8 mask to ``path`` (format from the suffix), atomically.
+
+    Missing parent folders are created (``mkdir -p``); a failed write is a :class:`UserError` naming ``path``.
+    """
     path = Path(path)
-    if not path.parent.is_dir():
-        raise UserError(f"output folder {path.parent} does not exist")
     if image.dtype == bool:
         image = np.where(image, 255, 0).astype(np.uint8)
     suffix = path.suffix.lower()
@@ -105,12 +107,7 @@ def write_image(path: str | Path, image: np.ndarray) -> None:
         data = encode_png(image)
     else:
         raise UserError(f"{path}: unsupported image suffix {suffix!r} (use .png or .jpg)")
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_bytes(data)
-        tmp.replace(path)
-    except OSError as err:
-        raise UserError(f"cannot write {path}: {err.strerror}") from None
+    atomic_write_bytes(path, data)
 
 
 def dilate_mask(mask: np.ndarray, radius_px: int) -> np.ndarray:

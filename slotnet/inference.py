@@ -1,34 +1,18 @@
-"""Inference helpers for robot code and the ``slotnet predict`` CLI: inputs, devices, overlays."""
+"""Inference inputs for robot code and the ``slotnet predict`` CLI: a start/end pair from files or a video.
+
+Devices and dtypes are parsed by :mod:`slotnet.devices`, overlays drawn by :mod:`slotnet.sheet`
+(``overlay_mask`` is re-exported here for robot code that imported it from this module).
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
 import cv2
 import numpy as np
-import torch
 
 from slotnet.errors import UserError
 from slotnet.imageio import read_image
-
-DTYPES = {"fp32": None, "bf16": torch.bfloat16}
-
-
-def resolve_device(name: str) -> torch.device:
-    """'cpu' | 'cuda' | 'cuda:N' -> torch.device; :class:`UserError` when CUDA is not there."""
-    if name == "cpu":
-        return torch.device("cpu")
-    if name.startswith("cuda"):
-        if not torch.cuda.is_available():
-            raise UserError(f"--device {name}: CUDA is not available on this machine")
-        return torch.device(name)
-    raise UserError(f"--device {name!r} is unknown (use cpu or cuda)")
-
-
-def resolve_dtype(name: str) -> torch.dtype | None:
-    """'fp32' -> None (plain float32), 'bf16' -> torch.bfloat16 (autocast)."""
-    if name not in DTYPES:
-        raise UserError(f"--dtype {name!r} is unknown (use fp32 or bf16)")
-    return DTYPES[name]
+from slotnet.sheet import overlay_mask as overlay_mask
 
 
 def read_pair(start_path: str | Path, end_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -69,15 +53,3 @@ def read_video_pair(path: str | Path, start_frame: int = 0, end_frame: int = -1)
             raise UserError(f"video {path}: {flag} {index} is out of range (the video has {len(frames)} frames)")
         picked.append(cv2.cvtColor(frames[position], cv2.COLOR_BGR2RGB))
     return picked[0], picked[1]
-
-
-def overlay_mask(image: np.ndarray, mask: np.ndarray, color: tuple[int, int, int] = (0, 255, 0),
-                 alpha: float = 0.45) -> np.ndarray:
-    """RGB uint8 (H,W,3) with the bool (H,W) mask tinted in ``color`` and outlined: RGB uint8 (H,W,3)."""
-    out = image.copy()
-    if mask.any():
-        tint = np.array(color, dtype=np.float32)
-        out[mask] = (image[mask].astype(np.float32) * (1 - alpha) + tint * alpha).round().astype(np.uint8)
-        contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        cv2.drawContours(out, contours, -1, color, thickness=max(1, round(max(image.shape[:2]) / 300)))
-    return out

@@ -37,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=int, default=None, metavar="N",
                         help="pairs per Slot-Net/SAM encoder call (default: 8 up to 512 px inputs, 1 above)")
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (Slot-Net and SAM)")
-    parser.add_argument("--dtype", default="fp32", choices=("fp32", "bf16"), help="Slot-Net inference precision")
+    parser.add_argument("--dtype", default="fp32",
+                        help="Slot-Net inference precision: fp32, bf16 (on CPU only with native bf16) or auto")
     parser.add_argument("--sam", default=None, metavar="DIR", help="transformers SAM folder for the object-box baseline")
     parser.add_argument("--diff-threshold", type=int, default=DEFAULT_DIFF_THRESHOLD, metavar="T",
                         help=f"image-diff: gray |start - end| > T (default {DEFAULT_DIFF_THRESHOLD})")
@@ -45,16 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the table")
 
 
-def _check_output(path: str | None, option: str) -> None:
-    if path is not None and not Path(path).parent.is_dir():
-        raise UserError(f"{option} {path}: folder {Path(path).parent} does not exist")
-
-
 def run(args: argparse.Namespace) -> int:
     from slotnet import evaluate as ev
+    from slotnet.fsutil import atomic_write_text
 
-    for path, option in ((args.json, "--json"), (args.markdown, "--markdown"), (args.sheet, "--sheet")):
-        _check_output(path, option)
+    # Output files are written atomically; missing parent folders are created (mkdir -p).
     if args.sheet is not None and Path(args.sheet).suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise UserError(f"--sheet {args.sheet}: use a .png or .jpg file name")
     if args.worst < 0:
@@ -87,8 +83,5 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         ev.write_json(args.json, result)
     if args.markdown is not None:
-        try:
-            Path(args.markdown).write_text(ev.format_markdown(result))
-        except OSError as err:
-            raise UserError(f"--markdown {args.markdown}: cannot write ({err.strerror})") from None
+        atomic_write_text(args.markdown, ev.format_markdown(result))
     return 0

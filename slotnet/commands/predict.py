@@ -14,14 +14,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--end-frame", type=int, default=-1, help="with --video: end frame index, negative from the end")
     parser.add_argument("--out", required=True, metavar="MASK.png", help="binary 0/255 mask PNG at the input size")
     parser.add_argument("--overlay", metavar="PICTURE", help="also write the start image with the mask tinted")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda[:N] (default cpu)")
-    parser.add_argument("--dtype", choices=["fp32", "bf16"], default="fp32", help="bf16 = autocast (default fp32)")
+    parser.add_argument("--device", default="cpu", help="auto, cpu, cuda or cuda:N (default cpu)")
+    parser.add_argument("--dtype", default="fp32",
+                        help="fp32, bf16 (autocast; on CPU only with native bf16) or auto (default fp32)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from slotnet.devices import autocast_dtype, resolve_device, resolve_dtype
     from slotnet.errors import UserError
     from slotnet.imageio import write_image
-    from slotnet.inference import overlay_mask, read_pair, read_video_pair, resolve_device, resolve_dtype
+    from slotnet.inference import read_pair, read_video_pair
+    from slotnet.sheet import overlay_mask
 
     if args.video and (args.start or args.end):
         raise UserError("give either --video or --start/--end, not both")
@@ -30,10 +33,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise UserError(f"--out {out}: the mask is written as PNG (use a .png name)")
-    for flag, path in (("--out", out), ("--overlay", Path(args.overlay) if args.overlay else None)):
-        if path is not None and not path.parent.is_dir():
-            raise UserError(f"{flag} {path}: folder {path.parent} does not exist")
-    device, dtype = resolve_device(args.device), resolve_dtype(args.dtype)
+    device = resolve_device(args.device)
+    dtype = autocast_dtype(resolve_dtype(args.dtype, device))
     if args.video:
         start, end = read_video_pair(args.video, args.start_frame, args.end_frame)
     else:
@@ -43,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     model = SlotNet.from_pretrained(args.checkpoint, device=device)
     prediction = model.predict(start, end, dtype=dtype)
-    write_image(out, prediction.mask)
+    write_image(out, prediction.mask)  # missing parent folders are created, like mkdir -p
     if args.overlay:
         write_image(args.overlay, overlay_mask(start, prediction.mask))
     area = float(prediction.mask.mean()) * 100

@@ -1,0 +1,151 @@
+"""Atomic file and folder writes: the one way this project puts an output in place.
+
+A reader (or a resumed run) sees either the old file or the complete new one, never a partial
+write: the data goes to a temporary sibling (same folder, so the rename stays on one file
+system), is flushed and fsynced, then renamed over the target with :func:`os.replace`.
+
+    atomic_write_json(out / "result.json", result)
+    with atomic_path(out / "model.safetensors") as tmp:   # for writers that want a path
+        save_file(state, str(tmp))
+    with atomic_directory(out / "final") as tmp_dir:      # a folder appears complete or not at all
+        model.save_pretrained(tmp_dir)
+
+Missing parent folders are created (``mkdir -p``). A write that fails on the file system
+(permission, full disk, a parent that is a file) is a :class:`~slotnet.errors.UserError` naming the
+target; the temporary is removed.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Any, Iterator
+
+from slotnet.errors import UserError
+
+TMP_SUFFIX = ".tmp"
+
+
+def temp_sibling(path: str | Path) -> Path:
+    """A unique ``<name>.<random>.tmp`` next to ``path`` (two writers never share a temporary)."""
+    path = Path(path)
+    return path.with_name(f"{path.name}.{uuid.uuid4().hex[:12]}{TMP_SUFFIX}")
+
+
+def _make_parent(path: Path) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"cannot create folder {path.parent} for {path}: {err.strerror or err}") from None
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make the rename itself durable (POSIX); silently skipped where folders cannot be opened."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, *, fsync: bool = True) -> Iterator[Path]:
+    """Yield a temporary path to write ``path`` through; on success it is renamed to ``path``.
+
+    For writers that take a file name (``safetensors.save_file``, ``cv2.imwrite``, a tar writer).
+    If the block raises, the temporary is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    _make_parent(path)
+    tmp = temp_sibling(path)
+    try:
+        yield tmp
+        if fsync and tmp.is_file():
+            with open(tmp, "rb+") as handle:
+                os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise UserError(f"cannot write {path}: {err.strerror or err}") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    if fsync:
+        _fsync_dir(path.parent)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, *, fsync: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically; returns ``path``."""
+    path = Path(path)
+    with atomic_path(path, fsync=False) as tmp:
+        with open(tmp, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            if fsync:
+                os.fsync(handle.fileno())
+    if fsync:
+        _fsync_dir(path.parent)
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str, *, encoding: str = "utf-8", fsync: bool = True) -> Path:
+    """Write ``text`` to ``path`` atomically; returns ``path``."""
+    return atomic_write_bytes(path, text.encode(encoding), fsync=fsync)
+
+
+def atomic_write_json(
+    path: str | Path,
+    data: Any,
+    *,
+    indent: int | None = 2,
+    sort_keys: bool = False,
+    allow_nan: bool = False,
+    fsync: bool = True,
+) -> Path:
+    """Write ``data`` as JSON (strict by default: NaN/inf are a ``ValueError``) plus a newline, atomically."""
+    text = json.dumps(data, indent=indent, sort_keys=sort_keys, allow_nan=allow_nan) + "\n"
+    return atomic_write_text(path, text, fsync=fsync)
+
+
+@contextlib.contextmanager
+def atomic_directory(path: str | Path, *, replace: bool = True) -> Iterator[Path]:
+    """Yield an empty temporary folder; on success it becomes ``path`` (replacing an old ``path``).
+
+    An existing ``path`` is moved aside first and deleted only after the new folder is in place,
+    so at every moment either the old or the new complete folder exists under a known name.
+    With ``replace=False`` an existing ``path`` is a :class:`UserError`. If the block raises, the
+    temporary folder is deleted and ``path`` is left as it was.
+    """
+    path = Path(path)
+    _make_parent(path)
+    if path.exists() and not replace:
+        raise UserError(f"{path} already exists")
+    tmp = temp_sibling(path)
+    old: Path | None = None
+    try:
+        tmp.mkdir()
+        yield tmp
+        if path.exists():
+            old = temp_sibling(path)
+            os.replace(path, old)
+        os.replace(tmp, path)
+    except OSError as err:
+        if old is not None and not path.exists():
+            os.replace(old, path)  # put the previous folder back
+            old = None
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise UserError(f"cannot write folder {path}: {err.strerror or err}") from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _fsync_dir(path.parent)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
