@@ -21,8 +21,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tarfile
-import zlib
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -34,16 +32,20 @@ import numpy as np
 
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import decode_image, decode_mask
-from slotnet.triplets import (
+from slotnet.shardio import (
     MANIFEST_NAME,
-    Triplet,
-    decode_triplet,
-    is_plain_folder,
-    read_manifest,
+    SHARD_LIST_SUFFIXES,
+    ShardReadError,
+    is_manifest_folder,
+    iter_tar_samples,
+    manifest_splits,
     resolve_shards,
+    split_member_name,
 )
+from slotnet.shardio import manifest_count as manifest_count
+from slotnet.triplets import Triplet, decode_triplet, is_plain_folder
 
-# Field names a sample may carry (after lower-casing and mapping .jpeg to .jpg).
+# Field names a sample may carry (after slotnet.shardio.normalise_field: lower case, .jpeg -> .jpg).
 START_FIELDS = ("start.jpg", "start.png")
 END_FIELDS = ("end.jpg", "end.png")
 KNOWN_FIELDS = frozenset(START_FIELDS + END_FIELDS + ("mask.png", "objmask.png", "json"))
@@ -129,21 +131,8 @@ class EvalSample:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return tuple(self.slot_mask.shape)  # type: ignore[return-value]
-
-
-def _normalise_field(suffix: str) -> str:
-    suffix = suffix.lower()
-    return suffix[: -len(".jpeg")] + ".jpg" if suffix.endswith(".jpeg") else suffix
-
-
-def _split_name(name: str) -> tuple[str, str] | None:
-    """``dir/KEY.start.jpg`` -> (``dir/KEY``, ``start.jpg``), the webdataset rule (first dot of the basename)."""
-    head, _, base = name.rpartition("/")
-    if "." not in base:
-        return None
-    key, _, suffix = base.partition(".")
-    return (f"{head}/{key}" if head else key), _normalise_field(suffix)
+        height, width = self.slot_mask.shape[:2]
+        return int(height), int(width)
 
 
 # --------------------------------------------------------------------------------------------- shards
@@ -151,54 +140,13 @@ def _split_name(name: str) -> tuple[str, str] | None:
 
 def _iter_tar(path: str, report: SkipReport) -> Iterator[RawSample]:
     """Samples of one tar shard in stream order; a missing, corrupt or truncated shard is reported."""
-    if not os.path.isfile(path):
-        report.add(f"shard {path}: file does not exist")
-        return
-    done = 0
-    current: RawSample | None = None
     try:
-        with tarfile.open(path, mode="r|*") as tar:
-            for member in tar:
-                if not member.isfile():
-                    continue
-                parts = _split_name(member.name)
-                if parts is None or parts[0].rpartition("/")[2].startswith("__"):
-                    continue
-                key, name = parts
-                if current is not None and (key != current.key or name in current.fields):
-                    yield current
-                    done += 1
-                    current = None
-                if current is None:
-                    current = RawSample(key, path, {})
-                handle = tar.extractfile(member)
-                current.fields[name] = handle.read() if handle is not None else b""
-                if len(current.fields[name]) != member.size:
-                    raise tarfile.ReadError("unexpected end of data")
-    except (tarfile.TarError, OSError, EOFError, zlib.error) as err:
-        lost = f"; its last, incomplete sample {current.key} was skipped" if current is not None else ""
-        report.add(f"shard {path}: truncated or corrupt tar after {done} samples ({err}){lost}")
-        return
-    if not _has_end_marker(path):
-        # Cut at a member boundary: tarfile stops silently, the last sample may lack fields.
-        lost = f"; its last, possibly incomplete sample {current.key} was skipped" if current is not None else ""
-        report.add(f"shard {path}: truncated tar (no end-of-archive blocks) after {done} samples{lost}")
-        return
-    if current is not None:
-        yield current
-
-
-def _has_end_marker(path: str) -> bool:
-    """An uncompressed tar ends with zero blocks (two 512-byte blocks, then zero padding)."""
-    if not path.endswith(".tar"):
-        return True  # compressed: a truncated stream already raised EOFError
-    with open(path, "rb") as handle:
-        handle.seek(0, os.SEEK_END)
-        size = handle.tell()
-        if size < 1024:
-            return size == 0
-        handle.seek(size - 1024)
-        return not any(handle.read(1024))
+        for sample in iter_tar_samples(path):
+            key = sample.pop("__key__")
+            sample.pop("__url__", None)
+            yield RawSample(key, path, sample)
+    except ShardReadError as err:
+        report.add(str(err))
 
 
 # --------------------------------------------------------------------------------------- plain folders
@@ -211,7 +159,7 @@ def plain_folder_keys(folder: str | Path) -> dict[str, dict[str, str]]:
         for entry in entries:
             if not entry.is_file():
                 continue
-            parts = _split_name(entry.name)
+            parts = split_member_name(entry.name)
             if parts is None or parts[1] not in KNOWN_FIELDS:
                 continue
             keys.setdefault(parts[0], {})[parts[1]] = entry.name
@@ -310,7 +258,8 @@ def decode_sample(raw: RawSample, color: bool = True, gray: bool = False) -> Eva
 
 
 def describe_data(spec: str, split: str = "test") -> tuple[str, list[str]]:
-    """(``"plain"`` | ``"shards"``, sources): the plain folder, or the shard paths of ``spec``.
+    """(``"plain"`` | ``"shards"``, sources): the plain folder, or the shard paths of ``spec``
+    (:func:`slotnet.shardio.resolve_shards`: folders, globs, brace lists, ``.txt`` lists).
 
     Raises :class:`UserError` when the spec names nothing readable (no file, empty split).
     """
@@ -318,39 +267,15 @@ def describe_data(spec: str, split: str = "test") -> tuple[str, list[str]]:
     path = Path(text)
     if is_plain_folder(path):
         return "plain", [text]
-    if path.is_dir() and (path / MANIFEST_NAME).is_file():
-        manifest = read_manifest(path)
-        shards = resolve_shards(text, split)
-        if not shards:
-            present = sorted({str(s.get("split")) for s in manifest["shards"] if isinstance(s, dict)})
-            raise UserError(f"{path / MANIFEST_NAME}: no shards of split {split!r} (splits present: {', '.join(present) or 'none'})")
-        return "shards", shards
-    if path.is_dir() and not any(path.glob("*.tar")):
+    if path.is_dir() and not is_manifest_folder(path) and not any(path.glob("*.tar")):
         raise UserError(f"data {text}: folder has no {MANIFEST_NAME}, no .tar shards and no KEY.start.* files")
-    if path.is_file() and path.suffix.lower() in (".txt", ".lst"):
-        # A shard list: one path or glob per line, relative to the list file; '#' starts a comment.
-        lines = [line.split("#", 1)[0].strip() for line in path.read_text().splitlines()]
-        entries = [str(path.parent / line) if not os.path.isabs(line) else line for line in lines if line]
-        if not entries:
-            raise UserError(f"data {text}: the shard list is empty")
-        return "shards", [s for entry in entries for s in describe_data(entry, split)[1]]
-    if "{" in text and "}" in text:
-        import braceexpand
-
-        shards = [s for pattern in braceexpand.braceexpand(text) for s in resolve_shards(pattern, split)]
-        return "shards", shards
-    return "shards", resolve_shards(text, split)
-
-
-def manifest_count(spec: str, split: str = "test") -> int | None:
-    """The number of samples the manifest promises for ``split`` (None when ``spec`` has no manifest)."""
-    path = Path(spec)
-    if not (path.is_dir() and (path / MANIFEST_NAME).is_file()):
-        return None
-    shards = [s for s in read_manifest(path)["shards"] if isinstance(s, dict) and s.get("split") == split]
-    if not shards or not all(isinstance(s.get("count"), int) for s in shards):
-        return None
-    return sum(int(s["count"]) for s in shards)
+    shards = resolve_shards(text, split)
+    if not shards and is_manifest_folder(path):
+        present = ", ".join(manifest_splits(path)) or "none"
+        raise UserError(f"{path / MANIFEST_NAME}: no shards of split {split!r} (splits present: {present})")
+    if not shards and path.suffix.lower() in SHARD_LIST_SUFFIXES:
+        raise UserError(f"data {text}: the shard list names no shards of split {split!r}")
+    return "shards", shards
 
 
 def iter_raw_samples(spec: str, split: str = "test", report: SkipReport | None = None) -> Iterator[RawSample]:

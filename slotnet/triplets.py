@@ -12,12 +12,16 @@ A webdataset sample is one (start, end, slot mask) triplet::
 Plain folders use the same names unpacked: ``KEY.start.jpg|png``, ``KEY.end.jpg|png``,
 ``KEY.mask.png`` and optionally ``KEY.objmask.png`` and ``KEY.json``.
 
+Field names are compared after :func:`slotnet.shardio.normalise_field` (lower case, ``.jpeg`` is
+``.jpg``), so ``start.jpeg`` members decode like ``start.jpg`` everywhere.
+
 A datagen output folder holds ``manifest.json`` with a ``shards`` list of
-``{"name", "split", "count", "sha256"}``; :func:`resolve_shards` turns any data spec into shard paths.
+``{"name", "split", "count", "sha256"}``; :func:`slotnet.shardio.resolve_shards` turns any shard
+spec into shard paths (``MANIFEST_NAME``, ``read_manifest`` and ``resolve_shards`` are re-exported
+here for older imports).
 """
 from __future__ import annotations
 
-import glob
 import json
 import re
 from dataclasses import dataclass, field
@@ -26,10 +30,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from slotnet.errors import SampleError, UserError
+from slotnet.errors import SampleError
 from slotnet.imageio import decode_image, decode_mask, encode_jpeg, encode_mask_png
+from slotnet.shardio import MANIFEST_NAME, normalise_fields
+from slotnet.shardio import read_manifest as read_manifest
+from slotnet.shardio import resolve_shards as resolve_shards
 
-MANIFEST_NAME = "manifest.json"
 SPLITS = ("train", "val", "test")
 REQUIRED_FIELDS = ("start.jpg", "end.jpg", "mask.png")
 _KEY_RE = re.compile(r"^[A-Za-z0-9_\-]+$")
@@ -101,6 +107,7 @@ def decode_triplet(sample: dict[str, Any], origin: str = "") -> Triplet:
     Raises :class:`SampleError` naming the sample key, the shard (``origin`` or ``__url__``) and the
     field, for a missing field, an undecodable image, or a mask of the wrong size.
     """
+    sample = normalise_fields(sample)
     key = str(sample.get("__key__", "?"))
     where = origin or str(sample.get("__url__", ""))
     label = f"{where}:{key}" if where else key
@@ -125,47 +132,6 @@ def decode_triplet(sample: dict[str, Any], origin: str = "") -> Triplet:
         except (ValueError, UnicodeDecodeError):
             raise SampleError(f"sample {label} field json: not valid JSON") from None
     return Triplet(key, start, end, slot_mask, object_mask, meta)
-
-
-def read_manifest(folder: str | Path) -> dict[str, Any]:
-    path = Path(folder) / MANIFEST_NAME
-    if not path.is_file():
-        raise UserError(f"{folder} is not a datagen output folder (no {MANIFEST_NAME})")
-    try:
-        manifest = json.loads(path.read_text())
-    except ValueError as err:
-        raise UserError(f"{path}: not valid JSON ({err})") from None
-    if not isinstance(manifest, dict) or not isinstance(manifest.get("shards"), list):
-        raise UserError(f"{path}: field 'shards' is missing or not a list")
-    return manifest
-
-
-def resolve_shards(spec: str | Path | Sequence[str | Path], split: str | None = None) -> list[str]:
-    """Turn a data spec into a sorted list of shard paths.
-
-    ``spec`` is a datagen output folder (its manifest's shards of ``split``), a glob or brace-free
-    path of ``.tar`` files, or a list of those. Raises :class:`UserError` when nothing matches.
-    """
-    if isinstance(spec, (list, tuple)):
-        out: list[str] = []
-        for item in spec:
-            out.extend(resolve_shards(item, split))
-        return out
-    text = str(spec)
-    path = Path(text)
-    if path.is_dir() and (path / MANIFEST_NAME).is_file():
-        manifest = read_manifest(path)
-        names = [s["name"] for s in manifest["shards"] if split is None or s.get("split") == split]
-        return [str(path / n) for n in sorted(names)]
-    if path.is_dir():
-        shards = sorted(glob.glob(str(path / "*.tar")))
-        if shards:
-            return shards
-        raise UserError(f"{text}: folder has no {MANIFEST_NAME} and no .tar shards")
-    matches = sorted(glob.glob(text))
-    if not matches:
-        raise UserError(f"data {text!r} matches no shard file or folder")
-    return matches
 
 
 def is_plain_folder(path: str | Path) -> bool:

@@ -344,7 +344,7 @@ def test_brace_and_text_shard_lists_and_a_corrupt_shard(tmp_path: Path) -> None:
         (["--baselines", "image-diff,magic"], "unknown baseline 'magic'"),
         (["--baselines", "object-box"], "object-box needs --sam"),
         (["--checkpoint", "no_such_ckpt"], "--checkpoint no_such_ckpt"),
-        (["--json", "no_dir/r.json"], "--json no_dir/r.json"),
+        (["--json", "frames/case_000.json/r.json"], "--json frames/case_000.json/r.json: frames/case_000.json is a file"),
     ],
 )
 def test_user_errors_exit_2_with_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -376,3 +376,13 @@ def test_evaluate_api_rejects_a_dataset_given_twice(tmp_path: Path) -> None:
     folder = write_plain(tmp_path / "frames", make_triplets(1, seed=16))
     with pytest.raises(UserError, match="given twice"):
         evaluate([str(folder), str(folder)])
+
+
+def test_outputs_into_missing_folders_are_created(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    write_plain(tmp_path / "frames", make_triplets(2, seed=17))
+    monkeypatch.chdir(tmp_path)
+    assert run_cli("--data", "frames", "--json", "new/deep/r.json", "--markdown", "new/r.md", "--sheet", "new/s/sheet.png",
+                   "--quiet") == 0
+    assert json.loads((tmp_path / "new/deep/r.json").read_text())["datasets"]
+    assert (tmp_path / "new/r.md").read_text().startswith("## Slot segmentation") and (tmp_path / "new/s/sheet.png").is_file()
+    assert not list((tmp_path / "new").rglob("*.tmp"))  # atomic writes leave no temporaries

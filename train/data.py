@@ -45,6 +45,7 @@ import webdataset as wds
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import decode_mask
 from slotnet.preprocessing import resized_shape
+from slotnet.shardio import normalise_fields
 from slotnet.triplets import decode_triplet
 
 log = logging.getLogger("train")
@@ -257,6 +258,7 @@ def decode_for_training(
     ``rgb8`` would make it 3-channel); the object mask is not needed for training and not decoded.
     Images much larger than ``image_size`` are JPEG-decoded at 1/2, 1/4 or 1/8 scale first.
     """
+    raw = normalise_fields(raw)  # start.jpeg / START.JPG members decode like start.jpg (as in evaluation)
     zooming = augmentation is not None and rng is not None and augmentation.zooms
     fast = None if zooming else _decode_reduced(raw, image_size)
     if fast is not None:

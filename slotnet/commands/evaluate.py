@@ -46,11 +46,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the table")
 
 
+def _file_in_the_way(path: str | None) -> Path | None:
+    """The first existing non-folder among the parents of ``path`` (None when it can be created)."""
+    if path is None:
+        return None
+    for parent in Path(path).parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     from slotnet import evaluate as ev
     from slotnet.fsutil import atomic_write_text
 
-    # Output files are written atomically; missing parent folders are created (mkdir -p).
+    # Output files are written atomically; missing parent folders are created (mkdir -p). Fail
+    # before a long evaluation on a path that can never be written.
+    for path, option in ((args.json, "--json"), (args.markdown, "--markdown"), (args.sheet, "--sheet")):
+        blocking = _file_in_the_way(path)
+        if blocking is not None:
+            raise UserError(f"{option} {path}: {blocking} is a file, not a folder")
     if args.sheet is not None and Path(args.sheet).suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise UserError(f"--sheet {args.sheet}: use a .png or .jpg file name")
     if args.worst < 0:
