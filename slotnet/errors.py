@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import functools
 import sys
-from typing import Callable, TypeVar
+from typing import Callable, ParamSpec
 
 EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
 
-F = TypeVar("F", bound=Callable[..., int | None])
+P = ParamSpec("P")
 
 
 class UserError(Exception):
@@ -26,18 +27,21 @@ class SampleError(UserError):
     """One bad data item (sample, source image, annotation). Batch jobs skip and count these."""
 
 
-def cli_entry(func: F) -> F:
-    """Wrap a CLI ``main`` so a :class:`UserError` becomes ``error: ...`` on stderr and exit code 2."""
+def cli_entry(func: Callable[P, int | None]) -> Callable[P, int]:
+    """Wrap a CLI ``main`` so a :class:`UserError` becomes ``error: ...`` on stderr and exit code 2.
+
+    Usage errors of argparse get the same one-line form from :class:`slotnet.cli_common.OneLineParser`.
+    """
 
     @functools.wraps(func)
-    def wrapper(*args, **kwargs):  # type: ignore[no-untyped-def]
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> int:
         try:
-            return func(*args, **kwargs)
+            return int(func(*args, **kwargs) or 0)
         except UserError as err:
             print(f"error: {err}", file=sys.stderr)
             return EXIT_USER_ERROR
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
-            return 130
+            return EXIT_INTERRUPTED
 
-    return wrapper  # type: ignore[return-value]
+    return wrapper

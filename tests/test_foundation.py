@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import json
+import sys
+import types
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 import pytest
@@ -76,10 +79,10 @@ class _Fast:
     name, priority, auto = "fast", 100, True
 
     @classmethod
-    def available(cls, cfg, context):  # type: ignore[no-untyped-def]
+    def available(cls, cfg: Mapping[str, Any], context: Any) -> tuple[bool, str]:
         return (cfg.get("model") is not None, "model is not set" if cfg.get("model") is None else "model set")
 
-    def __init__(self, cfg) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, cfg: Mapping[str, Any]) -> None:
         self.cfg = cfg
 
 
@@ -87,16 +90,14 @@ class _Slow(_Fast):
     name, priority = "slow", 10
 
     @classmethod
-    def available(cls, cfg, context):  # type: ignore[no-untyped-def]
+    def available(cls, cfg: Mapping[str, Any], context: Any) -> tuple[bool, str]:
         return True, "always"
 
 
 def test_registry_auto_prefers_available_high_priority(monkeypatch: pytest.MonkeyPatch) -> None:
-    import types, sys
-
     for mod_name, cls in (("_fake_fast", _Fast), ("_fake_slow", _Slow)):
         module = types.ModuleType(mod_name)
-        module.BACKEND = cls  # type: ignore[attr-defined]
+        vars(module)["BACKEND"] = cls
         monkeypatch.setitem(sys.modules, mod_name, module)
     reg = BackendRegistry("removal", {"fast": "_fake_fast", "slow": "_fake_slow", "broken": "_no_such_module_x"})
     name, reason = reg.resolve("auto", {"model": None})
@@ -177,3 +178,168 @@ def test_resolve_shards_from_manifest_and_glob(tmp_path: Path) -> None:
     assert len(resolve_shards(str(tmp_path / "*.tar"))) == 2
     with pytest.raises(UserError, match="matches no shard"):
         resolve_shards(str(tmp_path / "nothing-*.tar"))
+
+
+# ------------------------------------------------------------------------------------- config _base_
+
+
+def test_base_files_are_merged_under_the_file(tmp_path: Path) -> None:
+    (tmp_path / "common").mkdir()
+    (tmp_path / "common" / "root.yaml").write_text("seed: 1\nname: root\ncanvas:\n  size: 64\n")
+    (tmp_path / "common" / "mid.yaml").write_text("_base_: root.yaml\nname: mid\nlr: 0.5\n")  # relative to mid.yaml
+    (tmp_path / "other.yaml").write_text("flag: true\nlr: 0.25\n")
+    (tmp_path / "top.yaml").write_text("_base_: [common/mid.yaml, other.yaml]\ncanvas:\n  scale: [0.1, 0.2]\n")
+    cfg = load_config(DEFAULTS, tmp_path / "top.yaml", ["seed=5"])
+    assert (cfg.seed, cfg.name, cfg.lr, cfg.flag) == (5, "mid", 0.25, True)  # later layers win, overrides last
+    assert cfg.canvas == {"size": 64, "scale": [0.1, 0.2]} and "_base_" not in cfg
+
+
+@pytest.mark.parametrize("files, message", [
+    ({"a.yaml": "_base_: b.yaml\n", "b.yaml": "_base_: a.yaml\n"}, r"config file .*a\.yaml: _base_ makes a cycle"),
+    ({"a.yaml": "_base_: a.yaml\nseed: 1\n"}, "_base_ makes a cycle"),
+    ({"a.yaml": "_base_: nowhere.yaml\n"}, r"config file .*a\.yaml: _base_ nowhere\.yaml does not exist"),
+    ({"a.yaml": "_base_: {x: 1}\n"}, r"a\.yaml: _base_ must be a file path"),
+    ({"a.yaml": "_base_: b.yaml\n", "b.yaml": "sede: 1\n"}, r"config file .*b\.yaml: unknown config key 'sede'"),
+])
+def test_base_errors_name_the_file(tmp_path: Path, files: dict[str, str], message: str) -> None:
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    with pytest.raises(UserError, match=message):
+        load_config(DEFAULTS, tmp_path / "a.yaml")
+
+
+# ---------------------------------------------------------------------------------------------- seeds
+
+
+def test_one_seed_derivation_and_datagen_unit_seed_is_byte_compatible() -> None:
+    from datagen.seeding import unit_fraction, unit_seed
+    from slotnet.seeding import derive_fraction, derive_seed
+
+    # Golden values of datagen's unit_seed before it moved (json [seed, *parts] -> sha256 -> 63 bits):
+    # existing shards reproduce only if these never change.
+    assert unit_seed(0) == 7520536977032167579
+    assert unit_seed(0, "a", 1) == 7376671040889259502
+    assert unit_seed(7, "aug", "egg in egg carton", "src_01", 3, 2) == 3212237308296096185
+    assert unit_seed(123, "prompt", "t", None, True, 1.5) == 7099095022668856603
+    assert unit_seed is derive_seed and unit_fraction is derive_fraction
+    assert derive_seed(0, "a", 1) != derive_seed(0, "a1") != derive_seed(0, "a", "1")
+    assert 0 <= derive_fraction(3, "x") < 1 and all(0 <= derive_seed(s, "k") < 2**63 for s in range(50))
+
+
+# -------------------------------------------------------------------------------------- devices/dtypes
+
+
+def test_devices_and_dtypes_are_parsed_in_one_place(monkeypatch: pytest.MonkeyPatch) -> None:
+    import torch
+
+    from datagen import hf
+    from slotnet import devices
+
+    assert devices.resolve_device("cpu") == torch.device("cpu") and devices.resolve_device("CPU").type == "cpu"
+    assert devices.resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    with pytest.raises(UserError, match="--device 'tpu' is unknown"):
+        devices.resolve_device("tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(UserError, match="device=? ?cuda:1: CUDA is not available|CUDA is not available"):
+            devices.resolve_device("cuda:1")
+        assert hf.select_device("auto") == "cpu"
+    assert devices.resolve_dtype("fp32", "cpu") == torch.float32 == devices.resolve_dtype("no", "cpu")
+    with pytest.raises(UserError, match="--dtype fp16: fp16 on CPU"):
+        devices.resolve_dtype("fp16", "cpu")
+    with pytest.raises(UserError, match="dtype='int3' is unknown|dtype 'int3' is unknown"):
+        hf.select_dtype("int3", "cpu")
+    # bf16 on CPU follows the CPU: native (AVX512-BF16/AMX) -> allowed and auto; otherwise refused / fp32.
+    for native in (True, False):
+        monkeypatch.setattr(devices, "_this_cpu_has_native_bf16", lambda native=native: native)
+        assert devices.resolve_dtype("auto", "cpu") == (torch.bfloat16 if native else torch.float32)
+        if native:
+            assert devices.resolve_dtype("bf16", torch.device("cpu")) == torch.bfloat16
+        else:
+            with pytest.raises(UserError, match="no native bf16"):
+                devices.resolve_dtype("bfloat16", "cpu")
+    assert devices.autocast_dtype(torch.float32) is None and devices.autocast_dtype(torch.bfloat16) == torch.bfloat16
+    assert devices.mixed_precision_name(torch.float32) == "no" and devices.dtype_name(None) == "fp32"
+
+
+def test_native_bf16_detection_needs_avx512_kernels_and_a_bf16_flag() -> None:
+    from slotnet.devices import cpu_has_native_bf16
+
+    assert cpu_has_native_bf16("AVX512", frozenset({"avx512f", "avx512_bf16"}))
+    assert cpu_has_native_bf16("AVX512", frozenset({"amx_bf16", "amx_tile"}))
+    assert not cpu_has_native_bf16("AVX512", frozenset({"avx512f"}))  # AVX-512 without bf16 (e.g. Skylake)
+    assert not cpu_has_native_bf16("AVX2", frozenset({"avx2", "avx512_bf16"}))  # torch runs its AVX2 kernels
+    assert not cpu_has_native_bf16("DEFAULT", frozenset())
+
+
+# ------------------------------------------------------------------------------------- atomic writes
+
+
+def test_atomic_writes_create_parents_and_leave_no_temporaries(tmp_path: Path) -> None:
+    from slotnet.fsutil import atomic_directory, atomic_path, atomic_write_bytes, atomic_write_json, atomic_write_text
+
+    target = tmp_path / "a" / "b" / "r.json"
+    atomic_write_json(target, {"x": 1})
+    assert json.loads(target.read_text()) == {"x": 1}
+    with pytest.raises(ValueError):
+        atomic_write_json(target, {"x": float("nan")})  # strict JSON; the old file stays
+    assert json.loads(target.read_text()) == {"x": 1}
+    atomic_write_text(tmp_path / "t.txt", "héllo")
+    assert atomic_write_bytes(tmp_path / "t.bin", b"\x00\x01").read_bytes() == b"\x00\x01"
+    with pytest.raises(RuntimeError), atomic_path(tmp_path / "w.bin") as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("writer died")
+    assert not (tmp_path / "w.bin").exists()
+    (tmp_path / "final").mkdir()
+    (tmp_path / "final" / "old.txt").write_text("old")
+    with atomic_directory(tmp_path / "final") as folder:
+        (folder / "new.txt").write_text("new")
+        assert (tmp_path / "final" / "old.txt").is_file()  # the old folder stays until the new one is complete
+    assert sorted(p.name for p in (tmp_path / "final").iterdir()) == ["new.txt"]
+    assert not [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(UserError, match="cannot create folder .*file"):
+        atomic_write_text(tmp_path / "file" / "inner.txt", "y")
+
+
+# ----------------------------------------------------------------------------------------- CLI errors
+
+
+@pytest.mark.parametrize("prog, argv, needle", [
+    ("slotnet", ["predict", "--no-such-flag"], "slotnet predict:"),
+    ("slotnet", ["predict", "--checkpoint", "c", "--out", "m.png", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    ("slotnet", ["bogus"], "invalid choice: 'bogus'"),
+    ("slotnet", [], "a command is required"),
+    ("train", ["slotnet", "--config", "missing.yaml"], "config file missing.yaml does not exist"),
+    ("train", ["slotnet", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    ("train", ["slotnet", "train.max_stepz=3"], "unknown config key 'train.max_stepz'"),
+    ("datagen", ["build", "--no-such-flag"], "datagen build:"),
+])
+def test_usage_errors_are_one_line_and_exit_2(prog: str, argv: list[str], needle: str, tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    main = importlib.import_module(f"{prog}.cli").main
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], captured.err
+    assert captured.out == ""
+
+
+def test_usage_errors_of_the_installed_commands(tmp_path: Path) -> None:
+    """The console scripts themselves (a real process): one line on stderr, exit status 2."""
+    import subprocess
+
+    bin_dir = Path(sys.executable).parent
+    for argv in (["slotnet", "predict", "--no-such-flag"], ["train", "slotnet", "--config", "missing.yaml"]):
+        proc = subprocess.run([str(bin_dir / argv[0]), *argv[1:]], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 2 and proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1, proc.stderr
+
+
+def test_help_exits_0(capsys: pytest.CaptureFixture) -> None:
+    from slotnet.cli import main
+
+    assert main(["--help"]) == 0 and "predict" in capsys.readouterr().out
+    assert main(["evaluate", "--help"]) == 0 and "--data" in capsys.readouterr().out
