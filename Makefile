@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_OUT ?= demo_out/egg_in_egg_carton
 
-.PHONY: install demo test bench clean
+.PHONY: install demo lint test clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,9 +22,12 @@ demo: $(STAMP)
 	$(BIN)/datagen preview $(DEMO_OUT) --out $(DEMO_OUT)/preview.png
 	@echo "shards: $(DEMO_OUT)   preview: $(DEMO_OUT)/preview.png"
 
-test: $(STAMP)
-	# pytest exits 5 when it collects no test; that is not a failure of the suite
-	$(BIN)/python -m pytest -q --timeout=900 tests; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+# Every pytest exit status but 0 fails here, "no tests collected" (5) included: only .ci/run may accept 5.
+test: lint
+	$(BIN)/python -m pytest -q --timeout=900 tests
 
 clean:
 	rm -rf $(VENV) demo_out *.egg-info

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -36,7 +37,8 @@ def make_triplets(count: int, seed: int = 0, objmask: bool = True) -> list[dict]
         height, width = int(rng.integers(36, 80)), int(rng.integers(36, 80))
         base = rng.integers(60, 200, size=3)
         start = np.clip(base + rng.normal(0, 18, (height, width, 3)), 0, 255).astype(np.uint8)
-        end = np.clip(start.astype(np.int16) + rng.integers(-40, 41, (height, width, 1)) * (rng.random((height, width, 1)) < 0.05), 0, 255).astype(np.uint8)
+        speckle = rng.integers(-40, 41, (height, width, 1)) * (rng.random((height, width, 1)) < 0.05)
+        end = np.clip(start.astype(np.int16) + speckle, 0, 255).astype(np.uint8)
         y0, x0 = int(rng.integers(0, height - 20)), int(rng.integers(0, width - 20))
         sh, sw = int(rng.integers(8, 20)), int(rng.integers(8, 20))
         slot = np.zeros((height, width), dtype=bool)
@@ -80,8 +82,10 @@ def write_manifest(folder: Path, shards: list[tuple[str, str, int]]) -> Path:
     return folder / "manifest.json"
 
 
-def reference_means(folder: Path, threshold: int = 50) -> dict[str, dict[str, float]]:
+def reference_means(folder: Path, threshold: int = 50) -> dict[str, Any]:
     """INDEPENDENT implementation (no slotnet import): cv2 reads + numpy, mean over images in %.
+
+    Returns ``{method: {"iou", "f1", "n"}}`` plus ``"_per_image_diff_iou": {key: image-diff IoU}``.
 
     image-diff: |gray(start) - gray(end)| > threshold on the decoder's gray; object-mask: objmask.
     Per image IoU = |P&G| / |P|G|, F1 = 2|P&G| / (|P| + |G|), both 1 when P and G are empty.
@@ -112,8 +116,9 @@ def reference_means(folder: Path, threshold: int = 50) -> dict[str, dict[str, fl
             sums["object-mask"][0] += iou
             sums["object-mask"][1] += f1
             sums["object-mask"][2] += 1
-    out = {name: {"iou": 100 * s[0] / s[2], "f1": 100 * s[1] / s[2], "n": s[2]} for name, s in sums.items() if s[2]}
-    out["_per_image_diff_iou"] = per_image  # type: ignore[assignment]
+    out: dict[str, Any] = {name: {"iou": 100 * s[0] / s[2], "f1": 100 * s[1] / s[2], "n": s[2]}
+                           for name, s in sums.items() if s[2]}
+    out["_per_image_diff_iou"] = per_image
     return out
 
 
@@ -316,7 +321,7 @@ def test_reader_gray_and_colour_modes_agree_with_cv2(tmp_path: Path) -> None:
     colour = list(iter_samples(str(shard), color=True, gray=True, workers=2))
     gray = list(iter_samples(str(shard), color=False, gray=True, workers=0))
     assert [s.key for s in colour] == [s.key for s in gray] == [t["key"] for t in triplets]
-    for c, g, t in zip(colour, gray, triplets):
+    for c, g, t in zip(colour, gray, triplets, strict=True):
         assert g.start is None and c.start is not None and c.start.shape == t["start"].shape
         reference = cv2.imdecode(np.frombuffer(c.start_bytes, np.uint8), cv2.IMREAD_GRAYSCALE)
         assert np.array_equal(g.start_gray, reference) and np.array_equal(c.start_gray, reference)
@@ -364,7 +369,7 @@ def test_iter_triplets_gives_rgb_triplets_of_plain_png_files(tmp_path: Path) -> 
     folder = write_plain(tmp_path / "frames", triplets, "png")
     decoded = list(iter_triplets(str(folder)))
     assert [t.key for t in decoded] == [t["key"] for t in triplets]
-    for got, want in zip(decoded, triplets):
+    for got, want in zip(decoded, triplets, strict=True):
         assert np.array_equal(got.start, want["start"]) and np.array_equal(got.end, want["end"])  # PNG: lossless RGB
         assert np.array_equal(got.slot_mask, want["slot"]) and got.task == want["meta"]["task"]
 

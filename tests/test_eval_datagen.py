@@ -26,6 +26,10 @@ def build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+def _gray(data: bytes) -> np.ndarray:
+    return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE).astype(np.int32)
+
+
 def _independent_image_diff(shards: list[Path], threshold: int = 50) -> tuple[int, float, float]:
     """(n, mean IoU %, mean F1 %) of gray |start - end| > threshold, reading the tars directly."""
     ious, f1s = [], []
@@ -36,10 +40,9 @@ def _independent_image_diff(shards: list[Path], threshold: int = 50) -> tuple[in
                 key, _, field = member.name.partition(".")
                 samples.setdefault(key, {})[field] = tar.extractfile(member).read()
         for fields in samples.values():
-            def gray(name: str) -> np.ndarray:
-                return cv2.imdecode(np.frombuffer(fields[name], np.uint8), cv2.IMREAD_GRAYSCALE).astype(np.int32)
-            pred = np.abs(gray("start.jpg") - gray("end.jpg")) > threshold
-            gt = gray("mask.png") > 127
+            start, end, mask = (_gray(fields[name]) for name in ("start.jpg", "end.jpg", "mask.png"))
+            pred = np.abs(start - end) > threshold
+            gt = mask > 127
             inter, total = int((pred & gt).sum()), int(pred.sum()) + int(gt.sum())
             ious.append(1.0 if total == 0 else inter / (total - inter))
             f1s.append(1.0 if total == 0 else 2 * inter / total)

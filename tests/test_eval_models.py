@@ -6,13 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_eval_data import make_triplets, write_plain
 
-pytest.importorskip("torch")
-
-from slotnet.baselines import mask_box, sam_box  # noqa: E402
-from slotnet.cli import main as slotnet_main  # noqa: E402
-from slotnet.evaluate import evaluate  # noqa: E402
-from test_eval_data import make_triplets, write_plain  # noqa: E402
+from slotnet.baselines import mask_box, sam_box
+from slotnet.cli import main as slotnet_main
+from slotnet.evaluate import evaluate
 
 
 def _iou_f1(pred: np.ndarray, gt: np.ndarray) -> tuple[float, float]:

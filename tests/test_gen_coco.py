@@ -1,19 +1,20 @@
 """source ``coco``: the format, bad annotations (skipped and counted), export-coco -> build round trip."""
 from __future__ import annotations
 
-import copy
 import json
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 import pytest
+import tiny_models
 
 from datagen.sources.coco import CocoSource, decode_segmentation, encode_rle
 from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import encode_png, read_image
-from tiny_models import torch_one_thread  # noqa: F401 - fixture
 
+torch_one_thread = tiny_models.torch_one_thread  # the fixture, by name
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 TASK = "mug on coaster"
@@ -26,7 +27,7 @@ def object_mask() -> np.ndarray:
     return mask
 
 
-def write_dataset(folder: Path, mutate=None) -> Path:  # noqa: ANN001 - a callable(dict) -> None
+def write_dataset(folder: Path, mutate: Callable[[dict[str, Any]], Any] | None = None) -> Path:
     """Two images of TASK: image 1 (polygon slot + compressed-RLE object), image 2 (uncompressed RLE)."""
     images = folder / "images"
     images.mkdir(parents=True, exist_ok=True)
@@ -83,7 +84,7 @@ def test_reads_polygons_and_both_rle_kinds(tmp_path: Path) -> None:
     assert image.params["slot_annotation_ids"] == [10] and image.params["object_annotation_ids"] == [11]
 
 
-def _drop(key: str, index: int):  # noqa: ANN202
+def _drop(key: str, index: int) -> Callable[[dict[str, Any]], Any]:
     return lambda d: d[key].pop(index)
 
 
@@ -150,11 +151,11 @@ def test_export_coco_round_trip(tmp_path: Path) -> None:
     coco, procedural = CocoSource(cfg), Procedural(cfg)
     proc_ids = sorted(procedural.source_ids(TASK))[:2]
     assert len(coco.source_ids(TASK)) == 2
-    for coco_id, proc_id in zip(coco.source_ids(TASK), proc_ids):
+    for coco_id, proc_id in zip(coco.source_ids(TASK), proc_ids, strict=True):
         mine, theirs = coco.load(TASK, coco_id, 0), procedural.load(TASK, proc_id, source_seed(cfg, TASK, proc_id))
         np.testing.assert_array_equal(mine.end_image, theirs.end_image)  # PNG: lossless
         assert len(mine.slots) == len(theirs.slots)
-        for a, b in zip(mine.slots, theirs.slots):
+        for a, b in zip(mine.slots, theirs.slots, strict=True):
             np.testing.assert_array_equal(a.slot_mask, b.slot_mask)
             np.testing.assert_array_equal(a.object_mask, b.object_mask)
         np.testing.assert_array_equal(mine.foreground_alpha > 0.5, (theirs.foreground_alpha > 0.5) | np.logical_or.reduce(
@@ -170,8 +171,9 @@ def test_export_coco_round_trip(tmp_path: Path) -> None:
 def test_example_manifest_loads() -> None:
     folder = Path(__file__).resolve().parents[1] / "data_manifests" / "examples"
     path = folder / "coco_mug_on_coaster.json"
-    if not path.exists():
-        pytest.skip("example not written yet")
+    # The example ships with the repository (README): a missing one is a failure, not a skip.
+    assert path.is_file(), f"{path}: the shipped COCO example is missing"
+    assert (folder / "images").is_dir(), f"{folder / 'images'}: the example's images are missing"
     cfg = load_config(DEFAULTS, None, [f"source.coco={path}", f"source.images={folder / 'images'}"])
     source = CocoSource(cfg)
     ids = source.source_ids(TASK)

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from slotnet.metrics import MeanScores, batch_mask_scores, mask_scores
 
@@ -50,7 +51,6 @@ def test_uint8_input_is_treated_as_bool_and_shapes_must_match() -> None:
 
 
 def test_batch_scores_match_per_image_hand_values() -> None:
-    torch = pytest.importorskip("torch")
     empty = np.zeros((3, 4), dtype=bool)
     pred = torch.from_numpy(np.stack([PRED, empty, empty, GT]))
     gt = torch.from_numpy(np.stack([GT, empty, GT, GT]))
