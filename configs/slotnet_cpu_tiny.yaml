@@ -4,14 +4,12 @@
 # 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
 # Measured (unloaded 2-core machine): 3600 steps in 13m18s; held-out test split IoU 53.7 vs image-diff 31.1.
 # Unseen tasks (benchmarks/heldout_unseen_tasks.sh): IoU 51.1 / 58.6 vs image-diff 23.3 / 27.8 (same / plain style).
+# Only what differs from train/defaults.yaml is listed (preset tiny, batch 8, Dice + CE are the defaults).
 output_dir: runs/slotnet_cpu_tiny
 data:
   num_workers: 1
-  shuffle_buffer: 256
-  shuffle_initial: 64
   val_max_samples: 256
   augment:
-    hflip: 0.5
     vflip: 0.5
     brightness: 0.25
     contrast: 0.25
@@ -22,26 +20,16 @@ data:
     pair_offset: 8.0
     pair_noise: 2.0
 model:
-  preset: tiny
   image_size: 128
-  init_from: null
-  prompt: diff
-  train_parts: [vision_encoder, mask_decoder]
 loss:
   resolution: input               # 128 x 128: small slots cover too few cells of the 32 x 32 grid
 train:
   max_steps: 3600
-  batch_size: 8
   lr: 1.0e-3
-  weight_decay: 0.01
-  max_grad_norm: 1.0
-  lr_scheduler: cosine
   lr_warmup_steps: 100
   mixed_precision: "no"
   cpu: true
   threads: 1                      # 1 compute thread + 1 loader worker = the 2 cores (2 threads + a worker oversubscribe)
-  checkpointing_steps: 500
   checkpoints_total_limit: 2
-  validation_steps: 500
   log_steps: 50
   image_steps: 500

@@ -343,3 +343,33 @@ def test_help_exits_0(capsys: pytest.CaptureFixture) -> None:
 
     assert main(["--help"]) == 0 and "predict" in capsys.readouterr().out
     assert main(["evaluate", "--help"]) == 0 and "--data" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------------------- configs
+
+
+@pytest.mark.parametrize("name", ["slotnet_cpu_tiny.yaml", "slotnet_vit_b.yaml"])
+def test_shipped_configs_list_only_what_differs_from_the_defaults(name: str) -> None:
+    """A key equal to its train/defaults.yaml value is allowed only as a paper value, marked with its source."""
+    import yaml
+
+    repo = Path(__file__).resolve().parents[1]
+    defaults = yaml.safe_load((repo / "train" / "defaults.yaml").read_text())
+    path = repo / "configs" / name
+    lines = path.read_text().splitlines()
+
+    def marked(key: str) -> bool:
+        return any(line.strip().startswith(f"{key}:") and "paper" in line for line in lines)
+
+    def walk(config: Mapping[str, Any], default: Mapping[str, Any], parents: tuple[str, ...]) -> list[str]:
+        same = []
+        for key, value in config.items():
+            assert key in default, f"{path}: unknown key {'.'.join((*parents, key))}"
+            if isinstance(value, dict):
+                same += walk(value, default[key], (*parents, key))
+            elif value == default[key] and not (marked(key) or any(marked(p) for p in parents)):
+                same.append(".".join((*parents, key)))
+        return same
+
+    assert walk(yaml.safe_load(path.read_text()), defaults, ()) == []
+    load_config(repo / "train" / "defaults.yaml", path)  # and it resolves
