@@ -17,7 +17,6 @@ import argparse
 import json
 import shutil
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -40,7 +39,8 @@ def generate(folder: Path, count: int, size: int, seed: int = 0, per_shard: int 
         image = image.astype(np.uint8)
         for _ in range(25):
             colour = tuple(int(c) for c in rng.integers(0, 256, 3))
-            cv2.circle(image, (int(rng.integers(0, size)), int(rng.integers(0, size))), int(rng.integers(size // 40, size // 8)), colour, -1)
+            centre = (int(rng.integers(0, size)), int(rng.integers(0, size)))
+            cv2.circle(image, centre, int(rng.integers(size // 40, size // 8)), colour, -1)
         image = cv2.GaussianBlur(image, (5, 5), 0)
         backgrounds.append(np.clip(image + rng.normal(0, 4, image.shape), 0, 255).astype(np.uint8))
     shards = []
@@ -65,23 +65,13 @@ def generate(folder: Path, count: int, size: int, seed: int = 0, per_shard: int 
 
 
 def time_decode_triplet(folder: Path) -> tuple[int, float]:
-    """The foundation decoder over every sample (RGB), reading tars with tarfile, one thread."""
-    from slotnet.datasets import _split_name
+    """The foundation decoder over every sample (RGB), reading tars with slotnet.shardio, one thread."""
+    from slotnet.shardio import iter_tar_samples
     from slotnet.triplets import decode_triplet, resolve_shards
 
     count, started = 0, time.perf_counter()
     for shard in resolve_shards(str(folder), "test"):
-        sample: dict = {}
-        with tarfile.open(shard, "r|") as tar:
-            for member in tar:
-                key, field = _split_name(member.name)
-                if sample and key != sample["__key__"]:
-                    decode_triplet(sample, shard)
-                    count += 1
-                    sample = {}
-                sample["__key__"] = key
-                sample[field] = tar.extractfile(member).read()
-        if sample:
+        for sample in iter_tar_samples(shard):
             decode_triplet(sample, shard)
             count += 1
     return count, time.perf_counter() - started
