@@ -37,7 +37,6 @@ from slotnet.shardio import read_manifest as read_manifest
 from slotnet.shardio import resolve_shards as resolve_shards
 
 SPLITS = ("train", "val", "test")
-REQUIRED_FIELDS = ("start.jpg", "end.jpg", "mask.png")
 _KEY_RE = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 

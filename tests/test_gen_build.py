@@ -1,7 +1,6 @@
 """The issue's "Done when" command on tiny save_pretrained folders, and `datagen backends` truth."""
 from __future__ import annotations
 
-import io
 import json
 import tarfile
 from pathlib import Path
@@ -11,7 +10,6 @@ import pytest
 
 from datagen.cli import main
 from slotnet.imageio import decode_image
-from tiny_models import tiny_models, torch_one_thread  # noqa: F401 - fixtures
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 TASK = "mug on coaster"

@@ -7,14 +7,12 @@ from typing import Any, Callable
 
 import numpy as np
 import pytest
-import tiny_models
 
 from datagen.sources.coco import CocoSource, decode_segmentation, encode_rle
 from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import encode_png, read_image
 
-torch_one_thread = tiny_models.torch_one_thread  # the fixture, by name
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 TASK = "mug on coaster"

@@ -8,7 +8,6 @@ import pytest
 
 from datagen.outpaint.sdxl import SDXLOutpaint, depth_to_control, neutral_canvas, outpaint_prompt, paste_object, refine_mask
 from slotnet.config import load_config
-from tiny_models import tiny_models, torch_one_thread  # noqa: F401 - fixtures
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"

@@ -5,11 +5,11 @@ import json
 from pathlib import Path
 
 import pytest
+from tiny_models import BAD_SCENE, GOOD_SCENE
 
 from datagen.prompts.llama import LlamaPrompts, PromptParseError, chat_messages, parse_scene
 from datagen.types import PROMPT_KEYS
 from slotnet.config import load_config
-from tiny_models import BAD_SCENE, GOOD_SCENE, forced_llama, tiny_models, torch_one_thread  # noqa: F401 - fixtures
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"

@@ -9,12 +9,11 @@ import torch
 
 from datagen import hf
 from datagen.removal.lama import LamaRemoval
-from slotnet.imageio import dilate_mask as dilate
 from datagen.removal.sdxl import SDXLRemoval, feather_alpha, patch_similarity, removal_prompts
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
 from slotnet.errors import UserError
-from tiny_models import tiny_models, torch_one_thread  # noqa: F401 - fixtures
+from slotnet.imageio import dilate_mask as dilate
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
