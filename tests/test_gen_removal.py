@@ -9,12 +9,11 @@ import torch
 
 from datagen import hf
 from datagen.removal.lama import LamaRemoval
-from slotnet.imageio import dilate_mask as dilate
 from datagen.removal.sdxl import SDXLRemoval, feather_alpha, patch_similarity, removal_prompts
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
 from slotnet.errors import UserError
-from tiny_models import tiny_models, torch_one_thread  # noqa: F401 - fixtures
+from slotnet.imageio import dilate_mask as dilate
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
@@ -144,7 +143,18 @@ def test_mask_helpers_hand_cases() -> None:
 
 def test_hf_device_dtype_and_generator(monkeypatch: pytest.MonkeyPatch) -> None:
     assert hf.select_device("auto") == ("cuda:0" if torch.cuda.is_available() else "cpu")
-    assert hf.select_dtype("auto", "cpu") == torch.float32 and hf.select_dtype("bf16", "cpu") == torch.bfloat16
+    from slotnet.devices import cpu_has_native_bf16
+
+    native = cpu_has_native_bf16()  # bf16 on CPU only where the CPU has it in hardware (slotnet.devices)
+    assert hf.select_dtype("auto", "cpu") == (torch.bfloat16 if native else torch.float32)
+    assert hf.select_dtype("fp32", "cpu") == torch.float32
+    if native:
+        assert hf.select_dtype("bf16", "cpu") == torch.bfloat16
+    else:
+        with pytest.raises(UserError, match="no native bf16"):
+            hf.select_dtype("bf16", "cpu")
+    with pytest.raises(UserError, match="fp16 on CPU"):
+        hf.select_dtype("fp16", "cpu")
     with pytest.raises(UserError):
         hf.select_dtype("int3", "cpu")
     monkeypatch.setenv("LOCAL_RANK", "3")
