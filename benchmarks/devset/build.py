@@ -1,0 +1,138 @@
+"""Build the cross-domain dev set: photographic triplets, half removal style, half video style.
+
+    python benchmarks/devset/build.py --out DIR --n 120 --seed 1234 [--size 256] [--photos FOLDER]
+
+Writes a plain folder that ``slotnet evaluate --data DIR`` reads::
+
+    DIR/devset.json                     what was built: seed, size, count, photographs, generator knobs
+    DIR/KEY.start.jpg  KEY.end.jpg      the two shots (JPEG at each shot's own quality)
+    DIR/KEY.mask.png   KEY.objmask.png  slot opening / visible pick object in the end frame (0/255)
+    DIR/KEY.json                        {"task": "devset_removal" | "devset_video", "style": ..., "name": ..., ...}
+
+Sample i has style removal for even i and video for odd i; its seed is derived from (--seed, i)
+alone, so any subset of samples is the same whatever --n is, and the same command writes the same
+bytes. A run resumes: samples whose KEY.json exists are kept (KEY.json is written last).
+The photographs come from pinned wheels fetched into --cache (see benchmarks/devset/assets.py).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+import cv2  # noqa: E402
+
+from benchmarks.devset.assets import PhotoLibrary  # noqa: E402
+from benchmarks.devset.compose import STYLES, DevsetConfig, Sample, generate_sample  # noqa: E402
+from datagen.seeding import unit_seed  # noqa: E402
+from slotnet.errors import UserError, cli_entry  # noqa: E402
+from slotnet.imageio import encode_mask_png  # noqa: E402
+from slotnet.triplets import check_key, slugify  # noqa: E402
+
+INFO_NAME = "devset.json"
+GENERATOR_VERSION = 1
+
+
+def default_cache() -> Path:
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "slotnet_devset"
+
+
+def sample_style(index: int) -> str:
+    return STYLES[index % 2]
+
+
+def sample_key(index: int, style: str) -> str:
+    return check_key(f"devset_{index:04d}_{style}")
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
+
+def write_sample(out: Path, key: str, sample: Sample, meta: dict) -> None:
+    """The five files of one sample; KEY.json last, so its presence marks a complete sample."""
+    _write_atomic(out / f"{key}.start.jpg", sample.start_jpeg)
+    _write_atomic(out / f"{key}.end.jpg", sample.end_jpeg)
+    _write_atomic(out / f"{key}.mask.png", encode_mask_png(sample.slot_mask))
+    _write_atomic(out / f"{key}.objmask.png", encode_mask_png(sample.object_mask))
+    _write_atomic(out / f"{key}.json", (json.dumps(meta, sort_keys=True, indent=1) + "\n").encode())
+
+
+def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLibrary | None = None,
+          cache: str | Path | None = None, photos: str | Path | None = None, quiet: bool = False) -> dict:
+    """Build (or resume) the dev set in ``out``; returns the ``devset.json`` content."""
+    if n < 1:
+        raise UserError(f"--n {n}: must be at least 1")
+    if not 32 <= size <= 2048:
+        raise UserError(f"--size {size}: must be in 32..2048")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if library is None:
+        library = PhotoLibrary.from_folder(photos) if photos is not None else PhotoLibrary.from_pinned(cache or default_cache())
+    cfg = DevsetConfig(size=size)
+    identity = {"generator_version": GENERATOR_VERSION, "seed": int(seed), "size": int(size),
+                "photos": library.origin, "photo_files": library.names(), "config": cfg.__dict__}
+    info_path = out / INFO_NAME
+    if info_path.is_file():
+        previous = json.loads(info_path.read_text())
+        if previous.get("identity") != json.loads(json.dumps(identity)):
+            raise UserError(f"{info_path}: this folder holds a dev set built with other settings "
+                            "(seed, size, photographs or generator); use another --out")
+    cv2.setNumThreads(1)
+    started = time.perf_counter()
+    built = kept = 0
+    for index in range(n):
+        style = sample_style(index)
+        key = sample_key(index, style)
+        if (out / f"{key}.json").is_file():
+            kept += 1
+            continue
+        sample_seed = unit_seed(seed, "devset", index)
+        sample = generate_sample(library, style, sample_seed, cfg)
+        meta = dict(sample.meta)
+        meta.update({"task": f"devset_{style}", "key": key, "index": index,
+                     "name": slugify(f"{meta['object_family']} in {meta['placement']} {style}")})
+        write_sample(out, key, sample, meta)
+        built += 1
+        if not quiet and (built % 20 == 0 or index == n - 1):
+            rate = built / max(time.perf_counter() - started, 1e-9)
+            print(f"devset: {index + 1}/{n} samples ({rate:.1f}/s)", file=sys.stderr)
+    info = {"identity": identity, "count": n, "styles": {s: sum(sample_style(i) == s for i in range(n)) for s in STYLES}}
+    _write_atomic(info_path, (json.dumps(info, indent=1, sort_keys=True) + "\n").encode())
+    if not quiet:
+        print(f"devset: {out}: {built} built, {kept} kept, {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    return info
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", required=True, help="output folder (plain triplet folder)")
+    parser.add_argument("--n", type=int, default=120, help="number of triplets (default 120, half of each style)")
+    parser.add_argument("--seed", type=int, default=1234, help="base seed (default 1234)")
+    parser.add_argument("--size", type=int, default=256, help="output side in pixels (default 256)")
+    parser.add_argument("--photos", default=None, metavar="FOLDER",
+                        help="use the image files of FOLDER instead of the pinned wheels' photographs")
+    parser.add_argument("--cache", default=None, metavar="DIR",
+                        help=f"where the pinned photographs are kept (default {default_cache()})")
+    parser.add_argument("--quiet", action="store_true")
+    return parser.parse_args(argv)
+
+
+@cli_entry
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    build(args.out, args.n, args.seed, args.size, cache=args.cache, photos=args.photos, quiet=args.quiet)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
