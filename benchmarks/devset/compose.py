@@ -52,7 +52,8 @@ class DevsetConfig:
     max_tilt: float = 35.0
     fov: tuple[float, float] = (40.0, 60.0)
     fill: tuple[float, float] = (0.15, 0.8)            # placement object's share of the frame
-    object_to_slot: tuple[float, float] = (0.4, 0.8)   # pick object's footprint / slot opening (area)
+    object_to_slot: tuple[float, float] = (0.4, 0.8)   # pick object's footprint / slot opening (area), removal style
+    video_object_to_slot: tuple[float, float] = (0.5, 0.88)
     distractors: tuple[int, int] = (0, 5)
     wall_probability: float = 0.35
     jpeg: tuple[int, int] = (70, 95)
@@ -63,6 +64,9 @@ class DevsetConfig:
     video_shake_px: float = 0.6
     video_relight: float = 0.06
     video_other_slot_probability: float = 0.2
+    # pick objects of the placement object's own material (a white egg in a white carton), per style
+    matched_material: tuple[float, float] = (0.75, 0.15)
+    video_edge_probability: float = 0.35                # in start the object is half out of view (brought in by hand)
 
 
 @dataclass
@@ -109,6 +113,7 @@ class Sample:
     end_jpeg: bytes
     slot_mask: np.ndarray
     object_mask: np.ndarray
+    start_object_mask: np.ndarray  # where the pick object is seen in start (empty in the removal style); not written
     meta: dict[str, Any] = field(default_factory=dict)
 
 
@@ -247,6 +252,7 @@ class Placement:
     height: float
     depth: float
     ops: list[Op]
+    material: Photo
 
     @property
     def floor(self) -> float:
@@ -353,7 +359,8 @@ def build_placement(rng: np.random.Generator, kind: str, pose: np.ndarray, libra
     if kind == "mat" and rng.random() < 0.6:  # printed slot outlines on the mat
         ink = np.full((frame.height, frame.width, 3), rng.uniform(0.0, 1.0, 3), np.float32)
         ops.append(Op(height + 1e-4, frame.canvas(ink, np.clip(sum(band(frame, h, 1.2, outside=True) for h in holes), 0, 1))))
-    return Placement(kind, outline, holes, families, height, depth, ops)
+    material_photo = Photo("placement_material", np.clip(top_rgb * 255.0 + 0.5, 0, 255).astype(np.uint8), "texture")
+    return Placement(kind, outline, holes, families, height, depth, ops, material_photo)
 
 
 # -------------------------------------------------------------------------------------------- scene
@@ -517,11 +524,16 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     placement = build_placement(rng, kind, pose, library, camera, ppu, light_dir, layout)
 
     # the pick object and the other slots' contents
-    ratio = float(rng.uniform(*cfg.object_to_slot))
+    ratio = float(rng.uniform(*(cfg.object_to_slot if style == "removal" else cfg.video_object_to_slot)))
     obj_family, pick_foot = _fill_in_hole(placement.holes[pick_index], placement.hole_families[pick_index], ratio, rng)
-    obj_photo = _pick(rng, library.all)
+    # some pick objects are of the placement object's own material (a white egg in a white carton):
+    # then little of the object differs from its empty slot by more than a few grey levels
+    matched = rng.random() < cfg.matched_material[STYLES.index(style)]
+    obj_photo = placement.material if matched else _pick(rng, library.all)
+    if matched:  # lit like the floor of a well, sides barely darker: the object hardly stands out
+        obj_photo = Photo(obj_photo.name, np.clip(obj_photo.image * rng.uniform(0.65, 0.95), 0, 255).astype(np.uint8), "texture")
     obj_height = float(rng.uniform(0.3, 1.2) * math.sqrt(polygon_area(pick_foot)))
-    obj_shading = {"cover": float(rng.uniform(0.15, 0.7)), "side": float(rng.uniform(0.45, 0.8)),
+    obj_shading = {"cover": float(rng.uniform(0.15, 0.7)), "side": float(rng.uniform(0.75, 0.95) if matched else rng.uniform(0.45, 0.8)),
                    "specular": float(rng.uniform(0.15, 0.45)) if rng.random() < 0.4 else 0.0}
     obj_seed = int(rng.integers(0, 2 ** 31))
 
@@ -581,8 +593,16 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
             foot = pick_foot - pick_foot.mean(axis=0) + hole.mean(axis=0)
             c = hole.astype(np.float32).reshape(-1, 1, 2)
             if all(cv2.pointPolygonTest(c, (float(x), float(y)), True) >= 0 for x, y in foot):
-                start_ops = solid_ops(pick_solid(foot, placement.floor, None), camera)
+                start_ops = solid_ops(pick_solid(foot, placement.floor, "pick"), camera)
                 start_where = f"slot{j}"
+        if not start_ops and rng.random() < cfg.video_edge_probability:
+            side = int(rng.integers(4))
+            along, across = rng.uniform(0.15, 0.85) * n, rng.uniform(-0.02, 0.06) * n
+            px = [(along, across), (n - across, along), (along, n - across), (across, along)][side]
+            spot = camera.unproject(np.array([px]))[0]
+            local = pick_foot - pick_foot.mean(axis=0)
+            start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, "pick"), camera)
+            start_where = "frame_edge"
         if not start_ops:
             local = pick_foot - pick_foot.mean(axis=0)
             radius = float(np.linalg.norm(local, axis=1).max())
@@ -590,10 +610,10 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
             if spot is None:  # no room on the table in view: it lies on the placement object's top
                 spot = placement.outline.mean(axis=0)
                 start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot,
-                                                 placement.height, None), camera)
+                                                 placement.height, "pick"), camera)
                 start_where = "tray_top"
             else:
-                start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, None), camera)
+                start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, "pick"), camera)
                 start_where = "table"
     end_ops = solid_ops(pick_solid(pick_foot, placement.floor, "pick"), camera)
 
@@ -621,7 +641,7 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     else:
         shots = [Shot.sample(rng, cfg.video_gain_sigma, cfg.video_wb_sigma, cfg.jpeg, cfg.video_shake_px, cfg.video_relight),
                  Shot.sample(rng, cfg.video_gain_sigma, cfg.video_wb_sigma, cfg.jpeg, 0.0, cfg.video_relight)]
-    start_render, _ = _render(camera, table, wall, scene_ops + start_ops, light_dir)
+    start_render, start_cover = _render(camera, table, wall, scene_ops + start_ops, light_dir)
     end_render, pick_cover = _render(camera, table, wall, scene_ops + end_ops, light_dir)
     start, start_jpeg = develop(start_render, light, shots[0], cfg.size)
     end, end_jpeg = develop(end_render, light, shots[1], cfg.size)
@@ -634,10 +654,10 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     object_mask = _downsample_mask(pick_cover, cfg.size)
     meta = {
         "style": style, "seed": int(seed), "placement": kind, "slots": len(placement.holes), "slot_index": pick_index,
-        "other_slots": contents, "object_family": obj_family, "object_photo": obj_photo.name,
+        "other_slots": contents, "object_family": obj_family, "object_photo": obj_photo.name, "matched_material": bool(matched),
         "object_to_slot_area": round(ratio, 4), "table_photo": table_photo.name, "wall_photo": wall_name,
         "distractors": distractor_names, "start_location": start_where,
         "camera": {"tilt_deg": round(tilt, 3), "fov_deg": round(fov, 3), "azimuth_deg": round(azimuth, 3), "fill": round(fill, 4)},
         "shots": {"start": shots[0].describe(), "end": shots[1].describe()},
     }
-    return Sample(start, end, start_jpeg, end_jpeg, slot_mask, object_mask, meta)
+    return Sample(start, end, start_jpeg, end_jpeg, slot_mask, object_mask, _downsample_mask(start_cover, cfg.size), meta)
