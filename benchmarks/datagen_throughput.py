@@ -33,10 +33,10 @@ EMBEDDED = ["source.backend=procedural", "removal.backend=oracle", "prompts.back
 
 def encode_floor_ms(shard: Path, repeats: int) -> float:
     """Median ms to cv2-encode one triplet's start + end JPEG (q95) and slot-mask PNG (BGR ready)."""
-    from datagen.shards import iter_shard_samples
+    from slotnet.shardio import iter_tar_samples
     from slotnet.triplets import decode_triplet
 
-    trip = decode_triplet(next(iter_shard_samples(shard)))
+    trip = decode_triplet(next(iter_tar_samples(shard)))
     start = cv2.cvtColor(trip.start, cv2.COLOR_RGB2BGR)
     end = cv2.cvtColor(trip.end, cv2.COLOR_RGB2BGR)
     mask = trip.slot_mask.view(np.uint8) * np.uint8(255)
@@ -53,12 +53,12 @@ def encode_floor_ms(shard: Path, repeats: int) -> float:
 
 def _encode_loop(args: tuple[str, int]) -> float:
     """Seconds to encode one triplet ``repeats`` times (in whatever process runs it)."""
-    from datagen.shards import iter_shard_samples
+    from slotnet.shardio import iter_tar_samples
     from slotnet.triplets import decode_triplet
 
     shard, repeats = args
     cv2.setNumThreads(1)
-    trip = decode_triplet(next(iter_shard_samples(Path(shard))))
+    trip = decode_triplet(next(iter_tar_samples(Path(shard))))
     start = cv2.cvtColor(trip.start, cv2.COLOR_RGB2BGR)
     end = cv2.cvtColor(trip.end, cv2.COLOR_RGB2BGR)
     mask = trip.slot_mask.view(np.uint8) * np.uint8(255)

@@ -10,9 +10,10 @@ from typing import Any
 import cv2
 import numpy as np
 
-from datagen.shards import file_sha256, iter_shard_samples
+from datagen.shards import file_sha256
 from slotnet.errors import SampleError, UserError
-from slotnet.triplets import SPLITS, decode_triplet, read_manifest
+from slotnet.shardio import iter_tar_samples, read_manifest
+from slotnet.triplets import SPLITS, decode_triplet
 
 FIELDS = ("start.jpg", "end.jpg", "mask.png", "objmask.png", "json")
 
@@ -42,7 +43,7 @@ def inspect_build(folder: str | Path, decode: bool = False) -> InspectReport:
         if file_sha256(path) != entry.get("sha256"):
             raise UserError(f"{path}: sha256 differs from manifest.json (corrupt or changed shard)")
         count = 0
-        for sample in iter_shard_samples(path):  # SampleError (a UserError) naming the shard if it is damaged
+        for sample in iter_tar_samples(path):  # ShardReadError (a UserError) naming the shard if it is damaged
             missing = [f for f in FIELDS if f not in sample]
             if missing:
                 raise UserError(f"{path}: sample {sample['__key__']} lacks field(s) {', '.join(missing)}")

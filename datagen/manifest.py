@@ -3,7 +3,7 @@
 Layout of an output folder::
 
     manifest.json                 the merged manifest (written by rank 0 when every shard is done)
-    train-000-000000.tar ...      complete shards only (``*.tar.tmp`` while being written)
+    train-000-000000.tar ...      complete shards only (``*.tar.<random>.tmp`` while being written)
     .datagen/build.json           identity of the build that owns this folder (config hash, tasks, world size)
     .datagen/shards/<shard>.json  one record per COMPLETE shard: count, sha256, bytes, skipped items
     .datagen/ranks/<rank>.heartbeat   rewritten every few seconds while that rank builds
@@ -17,16 +17,16 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
-import os
 import platform
 import shutil
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
-from datagen.shards import TMP_SUFFIX, file_sha256
+from datagen.shards import file_sha256
 from slotnet.config import canonical_json, config_hash
 from slotnet.errors import UserError
+from slotnet.fsutil import TMP_SUFFIX, atomic_write_json, temporary_target
 from slotnet.triplets import MANIFEST_NAME, SPLITS
 
 STATE_DIR = ".datagen"
@@ -53,16 +53,10 @@ def record_path(out: Path, shard_name: str) -> Path:
     return state_dir(out) / "shards" / f"{shard_name}.json"
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``<path>.tmp`` and rename it: readers see the old file or the new, whole."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
+def write_json(path: Path, data: Any, fsync: bool = True) -> None:
+    """A state or manifest file, atomically (:func:`slotnet.fsutil.atomic_write_json`): sorted keys,
+    indent 1, so the same content gives the same bytes."""
+    atomic_write_json(path, data, indent=1, sort_keys=True, fsync=fsync)
 
 
 def read_json(path: Path) -> Any | None:
@@ -85,10 +79,13 @@ def existing_identity(out: Path) -> tuple[str | None, str]:
 
 def datagen_files(out: Path) -> list[Path]:
     """Everything a datagen build writes into ``out`` (never other files)."""
-    files = [p for p in out.glob("*.tar")] + [p for p in out.glob(f"*.tar{TMP_SUFFIX}")]
-    for name in (MANIFEST_NAME, MANIFEST_NAME + ".tmp"):
-        if (out / name).exists():
-            files.append(out / name)
+    files = sorted(out.glob("*.tar"))
+    for path in sorted(out.glob(f"*{TMP_SUFFIX}")):  # temporaries a killed build left
+        target = temporary_target(path.name)
+        if target is not None and (target.endswith(".tar") or target == MANIFEST_NAME):
+            files.append(path)
+    if (out / MANIFEST_NAME).exists():
+        files.append(out / MANIFEST_NAME)
     return files
 
 
@@ -127,7 +124,7 @@ def prepare_output(out: Path, identity: str, summary: Mapping[str, Any], overwri
     if overwrite and (previous is not None or datagen_files(out)):
         log(f"--overwrite: removing the previous build in {out}")
         clear_output(out)
-    write_json_atomic(state_dir(out) / BUILD_FILE, {"identity": identity, "claimed_at": time.time(), **summary})
+    write_json(state_dir(out) / BUILD_FILE, {"identity": identity, "claimed_at": time.time(), **summary})
 
 
 def shard_complete(out: Path, shard_name: str) -> dict[str, Any] | None:
@@ -205,5 +202,5 @@ def build_manifest(
 
 def write_manifest(out: Path, manifest: Mapping[str, Any]) -> Path:
     path = out / MANIFEST_NAME
-    write_json_atomic(path, manifest)
+    write_json(path, manifest)
     return path

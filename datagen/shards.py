@@ -1,28 +1,29 @@
 """Reproducible webdataset shards, written under a temporary name and renamed when complete.
 
-A shard ``{split}-{rank:03d}-{index:06d}.tar`` is first written as ``<name>.tmp``; only a fully
-written, closed and fsynced file gets its final name, so a ``*.tar`` file in an output folder is
-always complete. Tar headers are fixed (mtime 0, uid/gid 0, user/group "datagen", mode 0444) and the
-members of a sample are in sorted field order, so the same samples give byte-identical shards.
+A shard ``{split}-{rank:03d}-{index:06d}.tar`` is first written as a temporary sibling
+(:func:`slotnet.fsutil.atomic_path`: ``<name>.<random>.tmp``); only a fully written, closed and
+fsynced file gets its final name, so a ``*.tar`` file in an output folder is always complete. Tar
+headers are fixed (mtime 0, uid/gid 0, user/group "datagen", mode 0444) and the members of a sample
+are in sorted field order, so the same samples give byte-identical shards.
 
 The layout is ``webdataset.TarWriter``'s (``<key>.<field>`` members, fields sorted, plain USTAR
 stream mode), written with :mod:`tarfile` directly: importing webdataset imports torch, which costs
-3-5 s in every build process and spawn worker (tests check webdataset reads these shards).
+3-5 s in every build process and spawn worker (tests check webdataset reads these shards). Shards
+are read back with :func:`slotnet.shardio.iter_tar_samples`, the project's one tar reader.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
-import os
 import tarfile
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Iterator, cast
+from typing import IO, Any, cast
 
-from slotnet.errors import SampleError, UserError
+from slotnet.fsutil import atomic_path
 
-TMP_SUFFIX = ".tmp"
 FIXED_MTIME = 0
 
 
@@ -34,7 +35,7 @@ class _HashingFile:
     """A write-only file object that sha256-hashes and counts what goes through it."""
 
     def __init__(self, path: Path) -> None:
-        self._file = open(path, "wb")  # closed in close(), after the fsync
+        self._file = open(path, "wb")  # closed in close()
         self.sha256 = hashlib.sha256()
         self.nbytes = 0
 
@@ -47,10 +48,7 @@ class _HashingFile:
         self._file.flush()
 
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
+        self._file.close()  # atomic_path fsyncs the file before it renames it
 
 
 @dataclass(frozen=True)
@@ -62,21 +60,30 @@ class ShardInfo:
 
 
 class ShardWriter:
-    """Write one shard: ``write(sample)`` for each sample dict (bytes values), then ``finish()``.
+    """Write one shard: ``with ShardWriter(path) as w:``, ``w.write(sample)`` for each sample dict
+    (bytes values), ``info = w.finish()``.
 
-    Leaving the ``with`` block through an exception removes the temporary file.
+    ``finish()`` closes the tar and returns its count, sha256 and size; the end of the block then
+    gives it its final name (fsynced first), so the caller can record the shard before it appears.
+    Leaving the block through an exception removes the temporary file and leaves ``path`` as it was.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.tmp_path = self.path.with_name(self.path.name + TMP_SUFFIX)
-        try:
-            self._stream = _HashingFile(self.tmp_path)
-        except OSError as err:
-            raise UserError(f"cannot write shard {self.tmp_path}: {err.strerror}") from None
-        # the tar stream only calls write() and close(): a hashing file is enough
-        self._tar = tarfile.open(fileobj=cast(IO[bytes], self._stream), mode="w|", format=tarfile.USTAR_FORMAT)
         self.count = 0
+        self._info: ShardInfo | None = None
+        self._stack: contextlib.ExitStack | None = None
+
+    def __enter__(self) -> "ShardWriter":
+        with contextlib.ExitStack() as stack:
+            # an OSError here is a UserError naming the shard, and the temporary is removed
+            self.tmp_path = stack.enter_context(atomic_path(self.path))
+            self._stream = _HashingFile(self.tmp_path)
+            stack.callback(self._stream.close)
+            # the tar stream only calls write() and close(): a hashing file is enough
+            self._tar = tarfile.open(fileobj=cast(IO[bytes], self._stream), mode="w|", format=tarfile.USTAR_FORMAT)
+            self._stack = stack.pop_all()
+        return self
 
     def write(self, sample: dict[str, Any]) -> None:
         """One sample: ``__key__`` plus field -> bytes; members ``<key>.<field>`` in sorted field order."""
@@ -96,26 +103,24 @@ class ShardWriter:
         self.count += 1
 
     def finish(self) -> ShardInfo:
-        """Close, fsync and rename to the final name; returns count, sha256 and size."""
-        self._tar.close()
-        self._stream.close()
-        os.replace(self.tmp_path, self.path)
-        return ShardInfo(self.path.name, self.count, self._stream.sha256.hexdigest(), self._stream.nbytes)
-
-    def abort(self) -> None:
-        try:
+        """Close the tar (the shard keeps its temporary name until the block ends); returns count, sha256 and size."""
+        if self._info is None:
             self._tar.close()
-        except (OSError, ValueError, tarfile.TarError):  # best effort on the error path: the temporary file goes anyway
-            pass
-        self._stream.close()
-        self.tmp_path.unlink(missing_ok=True)
-
-    def __enter__(self) -> "ShardWriter":
-        return self
+            self._stream.close()
+            self._info = ShardInfo(self.path.name, self.count, self._stream.sha256.hexdigest(), self._stream.nbytes)
+        return self._info
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
-        if exc_type is not None:
-            self.abort()
+        stack, self._stack = self._stack, None
+        if stack is None:
+            return
+        if exc_type is None:
+            self.finish()
+            stack.close()  # atomic_path fsyncs the file and renames it to its final name
+            return
+        with contextlib.suppress(OSError, ValueError, tarfile.TarError):  # the temporary file goes anyway
+            self._tar.close()
+        stack.__exit__(exc_type, exc, tb)  # closes the file; atomic_path removes it; the exception propagates
 
 
 def file_sha256(path: str | Path) -> str:
@@ -124,33 +129,3 @@ def file_sha256(path: str | Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def iter_shard_samples(path: str | Path) -> Iterator[dict[str, Any]]:
-    """Raw samples (``__key__`` + field -> bytes) of a shard, in file order.
-
-    A missing, truncated or corrupt file raises :class:`SampleError` naming the file (one line, exit 2
-    from the CLIs), after the samples before the damage were yielded.
-    """
-    current: dict[str, Any] | None = None
-    try:
-        with tarfile.open(path, "r|") as tar:
-            for member in tar:
-                if not member.isfile():
-                    continue
-                key, _, field = member.name.partition(".")
-                fh = tar.extractfile(member)
-                data = fh.read() if fh is not None else b""
-                if len(data) != member.size:
-                    raise EOFError(f"member {member.name} is truncated")
-                if current is None or current["__key__"] != key:
-                    if current is not None:
-                        yield current
-                    current = {"__key__": key}
-                current[field] = data
-    except FileNotFoundError:
-        raise SampleError(f"{path}: shard file does not exist") from None
-    except (tarfile.TarError, EOFError, OSError) as err:
-        raise SampleError(f"{path}: truncated or corrupt shard ({err})") from None
-    if current is not None:
-        yield current

@@ -17,8 +17,10 @@ target; the temporary is removed.
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import os
+import re
 import shutil
 import uuid
 from pathlib import Path
@@ -27,12 +29,31 @@ from typing import Any, Iterator
 from slotnet.errors import UserError
 
 TMP_SUFFIX = ".tmp"
+# ``<target>.<12 hex>.tmp`` (this module) or ``<target>.tmp`` (the writers it replaced: a resumed run
+# still meets their leftovers)
+_TEMP_NAME = re.compile(r"(?P<target>.+?)(?:\.[0-9a-f]{12})?" + re.escape(TMP_SUFFIX))
 
 
 def temp_sibling(path: str | Path) -> Path:
     """A unique ``<name>.<random>.tmp`` next to ``path`` (two writers never share a temporary)."""
     path = Path(path)
     return path.with_name(f"{path.name}.{uuid.uuid4().hex[:12]}{TMP_SUFFIX}")
+
+
+def temporary_target(name: str) -> str | None:
+    """The file name a temporary stands in for (``a.tar.0123456789ab.tmp`` and ``a.tar.tmp`` -> ``a.tar``), else None."""
+    match = _TEMP_NAME.fullmatch(name)
+    return match.group("target") if match else None
+
+
+def leftover_temporaries(path: str | Path) -> list[Path]:
+    """The temporaries of ``path`` that a killed writer left next to it, sorted (files or folders).
+
+    A resumed run deletes them before it writes ``path`` again; only its own writer may be running.
+    """
+    path = Path(path)
+    candidates = path.parent.glob(glob.escape(path.name) + "*" + TMP_SUFFIX)
+    return sorted(p for p in candidates if temporary_target(p.name) == path.name)
 
 
 def _make_parent(path: Path) -> None:

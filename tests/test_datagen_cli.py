@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from datagen.cli import main as datagen_main
-from datagen.shards import iter_shard_samples
+from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
 
 PY = sys.executable
@@ -41,8 +41,10 @@ def shard_bytes(out: Path) -> dict[str, bytes]:
 
 
 def samples_by_key(out: Path) -> dict[str, dict]:
+    """key -> sample of a build, without ``__url__`` (the shard path), so two folders compare equal."""
     manifest = json.loads((out / "manifest.json").read_text())
-    return {s["__key__"]: s for shard in manifest["shards"] for s in iter_shard_samples(out / shard["name"])}
+    return {s["__key__"]: {k: v for k, v in s.items() if k != "__url__"}
+            for shard in manifest["shards"] for s in iter_tar_samples(out / shard["name"])}
 
 
 @pytest.fixture(scope="module")
@@ -205,7 +207,7 @@ def test_webdataset_reads_the_shards(reference: Path) -> None:
 
     shard = sorted(reference.glob("train-*.tar"))[0]
     keys = [s["__key__"] for s in wds.WebDataset(str(shard), shardshuffle=False)]
-    assert keys == [s["__key__"] for s in iter_shard_samples(shard)] and keys
+    assert keys == [s["__key__"] for s in iter_tar_samples(shard)] and keys
 
 
 def test_preview_and_inspect_of_a_corrupt_shard_are_one_line_errors_naming_it(reference: Path, tmp_path: Path) -> None:

@@ -14,11 +14,11 @@ import pytest
 from datagen import canvas as cv
 from datagen.outpaint import OUTPAINT
 from datagen.pipeline import assign_splits, build
-from datagen.shards import iter_shard_samples
 from datagen.sources import SOURCES
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
+from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
 
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
@@ -150,8 +150,10 @@ def folder_bytes(out: Path) -> dict[str, bytes]:
 
 
 def samples(out: Path) -> list[dict[str, Any]]:
+    """The samples of a build, without ``__url__`` (the shard path), so two folders compare equal."""
     manifest = json.loads((out / "manifest.json").read_text())
-    return [s for shard in manifest["shards"] for s in iter_shard_samples(out / shard["name"])]
+    return [{k: v for k, v in s.items() if k != "__url__"}
+            for shard in manifest["shards"] for s in iter_tar_samples(out / shard["name"])]
 
 
 def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path: Path) -> None:
@@ -239,12 +241,13 @@ def test_resume_keeps_complete_shards_and_redoes_the_rest(tmp_path: Path) -> Non
     (out / tars[0]).unlink()  # missing shard
     (out / tars[1]).write_bytes(reference[tars[1]][:1000])  # truncated shard
     (out / "manifest.json").unlink()
-    (out / (tars[2] + ".tmp")).write_bytes(b"partial")  # leftover temporary file
+    (out / (tars[2] + ".0123456789ab.tmp")).write_bytes(b"partial")  # leftover temporary (slotnet.fsutil's name)
+    (out / (tars[2] + ".tmp")).write_bytes(b"partial")  # and one of the older writer's name
     mtime_kept = (out / tars[-1]).stat().st_mtime_ns
     DiscSource.LOADS = []
     result = run_build(out)
     assert folder_bytes(out) == reference
-    assert not (out / (tars[2] + ".tmp")).exists()
+    assert not (out / (tars[2] + ".tmp")).exists() and not (out / (tars[2] + ".0123456789ab.tmp")).exists()
     assert (out / tars[-1]).stat().st_mtime_ns == mtime_kept  # a complete shard was not rewritten
     assert result.kept_shards == len(tars) - 2 and result.written_shards == 2
 

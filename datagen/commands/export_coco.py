@@ -9,14 +9,14 @@ reads back exactly the masks the renderer drew. Masks are written as compressed 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from slotnet.config import Config, load_config
 from slotnet.errors import SampleError, UserError
-from slotnet.imageio import encode_png
+from slotnet.fsutil import atomic_write_json
+from slotnet.imageio import write_image
 
 DEFAULTS = Path(__file__).resolve().parents[1] / "defaults.yaml"
 
@@ -33,7 +33,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def export(cfg: Config, tasks: list[str], out: Path, foreground: bool = True) -> dict:
     """Render ``num_sources`` procedural sources per task into ``out``; returns the COCO dict written."""
-    from datagen.manifest import write_text_atomic
     from datagen.pipeline import source_seed
     from datagen.sources import SOURCES
     from datagen.sources.coco import PREDICATE, encode_rle
@@ -55,7 +54,7 @@ def export(cfg: Config, tasks: list[str], out: Path, foreground: bool = True) ->
                 continue
             image_id = len(dataset["images"]) + 1
             file_name = f"{image.source_id}.png"
-            (image_dir / file_name).write_bytes(encode_png(image.end_image))
+            write_image(image_dir / file_name, image.end_image)  # atomic, like every output
             height, width = image.size
             relations = []
 
@@ -80,7 +79,7 @@ def export(cfg: Config, tasks: list[str], out: Path, foreground: bool = True) ->
                                       "relations": relations, "procedural_source_id": image.source_id})
     if skipped:
         dataset["info"]["skipped"] = skipped
-    write_text_atomic(out / "annotations.json", json.dumps(dataset, indent=1))
+    atomic_write_json(out / "annotations.json", dataset, indent=1)
     return dataset
 
 

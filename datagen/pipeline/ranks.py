@@ -19,6 +19,7 @@ from typing import Any, Mapping
 from datagen import manifest as mf
 from datagen.pipeline.planning import BuildPlan
 from slotnet.errors import UserError
+from slotnet.fsutil import atomic_write_text
 
 
 def dist_env() -> tuple[int, int]:
@@ -67,10 +68,11 @@ class Heartbeat:
 
     def beat(self) -> None:
         self.beats += 1
+        beat = {"rank": self.rank, "beat": self.beats, "pid": os.getpid(), "host": socket.gethostname()}
         try:
-            mf.write_json_atomic(self.path, {"rank": self.rank, "beat": self.beats, "pid": os.getpid(), "host": socket.gethostname()})
-        except OSError:
-            pass  # the next beat tries again (e.g. rank 0 clearing the folder under --overwrite)
+            mf.write_json(self.path, beat, fsync=False)  # liveness, not durability: no fsync every beat
+        except UserError:
+            pass  # a failed write; the next beat tries again (e.g. rank 0 clearing the folder under --overwrite)
 
     def _run(self) -> None:
         while not self._stop.wait(self.interval):
@@ -89,8 +91,8 @@ class Heartbeat:
 def mark_failed(out: Path, rank: int, err: BaseException) -> None:
     """Tell rank 0 that this rank stopped with an error (it is waiting for this rank's shards)."""
     try:
-        mf.write_text_atomic(failed_path(out, rank), f"{type(err).__name__}: {err}\n")
-    except OSError:
+        atomic_write_text(failed_path(out, rank), f"{type(err).__name__}: {err}\n")
+    except UserError:
         pass  # rank 0 then learns it from the missing heartbeat
 
 

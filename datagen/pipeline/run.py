@@ -17,9 +17,10 @@ from datagen.pipeline.planning import ShardPlan, make_plan
 from datagen.pipeline.ranks import Heartbeat, beat_interval, dist_env, failed_path, mark_failed, wait_for_records
 from datagen.pipeline.stages import STAGES, BackendChoice, Log, StageBackends, resolve_backends, stderr_log, validate_config
 from datagen.pipeline.workers import SourceWorker, source_results
-from datagen.shards import TMP_SUFFIX, ShardWriter
+from datagen.shards import ShardWriter
 from slotnet.config import Config
 from slotnet.errors import UserError
+from slotnet.fsutil import leftover_temporaries
 
 
 @dataclass
@@ -114,11 +115,12 @@ def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: dict[str,
 
 def _keep_complete_shards(out: Path, mine: list[ShardPlan]) -> tuple[list[ShardPlan], dict[str, dict[str, Any]]]:
     """(shards to write, records of the complete ones kept). Anything else of these shards (a
-    ``*.tmp`` left by a killed run, a shard that does not match its record) is deleted."""
+    temporary left by a killed run, a shard that does not match its record) is deleted."""
     pending: list[ShardPlan] = []
     kept: dict[str, dict[str, Any]] = {}
     for shard in mine:
-        (out / (shard.name + TMP_SUFFIX)).unlink(missing_ok=True)
+        for leftover in leftover_temporaries(out / shard.name):
+            leftover.unlink(missing_ok=True)
         record = mf.shard_complete(out, shard.name)
         if record is not None:
             kept[shard.name] = record
@@ -158,11 +160,13 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
                         bar.update(1)
                         bar.set_postfix(triplets=written + writer.count, refresh=False)
                 info = writer.finish()
+                record = {"name": shard.name, "split": shard.split, "rank": shard.rank, "index": shard.index,
+                          "count": info.count, "sha256": info.sha256, "bytes": info.bytes,
+                          "sources": [f"{r.task}/{r.source_id}" for r in shard.sources], "skipped": skipped}
+                # the record first, then the shard's final name (the end of the block): a *.tar in
+                # the folder always has its record, so a run killed at any moment resumes it
+                mf.write_json(mf.record_path(out, shard.name), record)
             written += info.count
-            record = {"name": shard.name, "split": shard.split, "rank": shard.rank, "index": shard.index,
-                      "count": info.count, "sha256": info.sha256, "bytes": info.bytes,
-                      "sources": [f"{r.task}/{r.source_id}" for r in shard.sources], "skipped": skipped}
-            mf.write_json_atomic(mf.record_path(out, shard.name), record)
             records[shard.name] = record
     finally:
         results.close()
