@@ -1,4 +1,4 @@
-"""State dicts and the files that hold them (a leaf: imports only torch, safetensors and slotnet.errors).
+"""State dicts and the files that hold them (a leaf: imports only torch, safetensors, slotnet.errors and slotnet.fsutil).
 
 * :func:`save_safetensors` / :func:`load_safetensors` / :func:`read_safetensors_metadata`: one
   weights file, written atomically with exactly ONE metadata key. safetensors writes its metadata
@@ -15,14 +15,14 @@
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import torch
 
 from slotnet.errors import UserError
+from slotnet.fsutil import atomic_path, atomic_write_text
 
 CONFIG_NAME = "config.json"
 WEIGHTS_NAME = "model.safetensors"
@@ -85,17 +85,6 @@ def load_state_strict(model: torch.nn.Module, state: Mapping[str, torch.Tensor],
     model.load_state_dict(dict(state), strict=True)
 
 
-def _write_atomically(path: Path, write: Callable[[Path], object]) -> None:
-    """``write(tmp_path)`` then rename over ``path``: a reader never sees a half-written file."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise UserError(f"cannot write {path}: {err.strerror or err}") from None
-
-
 def save_safetensors(state: Mapping[str, torch.Tensor], path: str | Path, metadata_key: str, metadata_value: str) -> Path:
     """Write contiguous CPU copies of ``state`` to ``path`` with the single metadata entry given.
 
@@ -106,7 +95,8 @@ def save_safetensors(state: Mapping[str, torch.Tensor], path: str | Path, metada
 
     path = Path(path)
     tensors = {k: v.detach().to("cpu").contiguous() for k, v in state.items()}
-    _write_atomically(path, lambda tmp: save_file(tensors, str(tmp), metadata={metadata_key: metadata_value}))
+    with atomic_path(path) as tmp:  # a reader never sees a half-written file
+        save_file(tensors, str(tmp), metadata={metadata_key: metadata_value})
     return path
 
 
@@ -134,9 +124,7 @@ def read_safetensors_metadata(path: str | Path) -> dict[str, str]:
 def write_model_folder(directory: str | Path, config: Mapping[str, Any], state: Mapping[str, torch.Tensor]) -> Path:
     """Write ``directory/config.json`` (sorted keys) and ``directory/model.safetensors``; return ``directory``."""
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(dict(config), indent=2, sort_keys=True) + "\n"
-    _write_atomically(directory / CONFIG_NAME, lambda tmp: tmp.write_text(text))
+    atomic_write_text(directory / CONFIG_NAME, json.dumps(dict(config), indent=2, sort_keys=True) + "\n")
     save_safetensors(state, directory / WEIGHTS_NAME, "format", "pt")
     return directory
 
@@ -173,8 +161,6 @@ def read_folder_weights(directory: str | Path) -> tuple[dict[str, torch.Tensor],
 def write_single_file(path: str | Path, metadata_key: str, config: Mapping[str, Any],
                       state: Mapping[str, torch.Tensor]) -> Path:
     """One safetensors file with the config JSON (sorted keys) as its only metadata entry."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     return save_safetensors(state, path, metadata_key, json.dumps(dict(config), sort_keys=True))
 
 

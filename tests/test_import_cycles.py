@@ -204,8 +204,10 @@ def test_no_import_cycles(package: str) -> None:
 
 
 def test_slotnet_model_is_below_its_checkpoint_and_export_code() -> None:
-    """The model module imports none of checkpoints / export / sam_convert; state_dicts imports no project module but errors."""
+    """The model module imports none of checkpoints / export / sam_convert; state_dicts imports no project
+    module but errors and the atomic writes (fsutil, itself a leaf above errors)."""
     graph = import_graph()
     assert not graph["slotnet.model"] & {"slotnet.checkpoints", "slotnet.export", "slotnet.sam_convert"}
-    assert graph["slotnet.state_dicts"] <= {"slotnet.errors"}
+    assert graph["slotnet.state_dicts"] <= {"slotnet.errors", "slotnet.fsutil"}
+    assert graph["slotnet.fsutil"] <= {"slotnet.errors"}
     assert "slotnet.checkpoints" not in graph["slotnet.sam_convert"]
