@@ -9,6 +9,7 @@ system), is flushed and fsynced, then renamed over the target with :func:`os.rep
         save_file(state, str(tmp))
     with atomic_directory(out / "final") as tmp_dir:      # a folder appears complete or not at all
         model.save_pretrained(tmp_dir)
+    publish_directory(shared_tmp_dir, out / "checkpoint-9")  # a folder several processes filled
 
 Missing parent folders are created (``mkdir -p``). A write that fails on the file system
 (permission, full disk, a parent that is a file) is a :class:`~slotnet.errors.UserError` naming the
@@ -150,23 +151,43 @@ def atomic_directory(path: str | Path, *, replace: bool = True) -> Iterator[Path
     if path.exists() and not replace:
         raise UserError(f"{path} already exists")
     tmp = temp_sibling(path)
-    old: Path | None = None
     try:
         tmp.mkdir()
         yield tmp
-        if path.exists():
-            old = temp_sibling(path)
-            os.replace(path, old)
-        os.replace(tmp, path)
     except OSError as err:
-        if old is not None and not path.exists():
-            os.replace(old, path)  # put the previous folder back
-            old = None
         shutil.rmtree(tmp, ignore_errors=True)
         raise UserError(f"cannot write folder {path}: {err.strerror or err}") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    try:
+        publish_directory(tmp, path)
+    except UserError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def publish_directory(complete: str | Path, path: str | Path) -> Path:
+    """Rename the complete folder ``complete`` to ``path`` (same file system), replacing an older ``path``.
+
+    For a folder that several processes fill under a name they agree on (a training checkpoint);
+    :func:`atomic_directory` is this plus the temporary. An existing ``path`` is moved aside first and
+    deleted only after the new folder is in place, so either the old or the new complete folder is
+    there under ``path``. A failed rename is a :class:`UserError` (the old folder is put back).
+    """
+    complete, path = Path(complete), Path(path)
+    old: Path | None = None
+    try:
+        if path.exists():
+            old = temp_sibling(path)
+            os.replace(path, old)
+        os.replace(complete, path)
+    except OSError as err:
+        if old is not None and not path.exists():
+            os.replace(old, path)  # put the previous folder back
+            old = None
+        raise UserError(f"cannot write folder {path}: {err.strerror or err}") from None
     _fsync_dir(path.parent)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+    return path

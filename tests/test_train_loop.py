@@ -20,8 +20,9 @@ from safetensors.torch import load_file
 from slotnet.cli import main as slotnet_main
 from slotnet.errors import UserError
 from slotnet.evaluate import evaluate
-from slotnet.imageio import write_image
+from slotnet.imageio import read_image, write_image
 from slotnet.model import SlotNet
+from slotnet.sheet import GUTTER_PX, HEADER_PX
 from slotnet.triplets import resolve_shards
 from train import checkpointing
 from train.checkpointing import MODEL_DIR, STATE_FILE, list_checkpoints, save_checkpoint
@@ -84,6 +85,9 @@ def test_cli_run_then_resume_continues_with_the_exact_checkpoint_set(data: Path,
     assert _checkpoints(run) == {"checkpoint-2", "checkpoint-4"}
     assert list((run / "logs").rglob("events.out.tfevents.*")), "no tensorboard events"
     assert sorted(p.name for p in (run / "images").iterdir()) == ["step-0000002.png", "step-0000004.png"]
+    cell = 64 + 2 * GUTTER_PX  # start | prompt | prediction | truth, each drawn 1:1 under a header
+    assert read_image(run / "images" / "step-0000004.png").shape == (HEADER_PX + cell, 4 * cell, 3)
+    assert json.loads((run / "best" / "val_scores.json").read_text())["step"] in (2, 4)
     for folder in ("final", "best"):
         assert {"config.json", "model.safetensors"} <= {p.name for p in (run / folder).iterdir()}
     saved = (run / "config.yaml").read_text()
@@ -337,6 +341,21 @@ def test_checkpoints_are_pruned_only_after_a_new_one_is_complete(tmp_path: Path,
         "checkpoint-3", "checkpoint-4"]  # the .partial of the failed save is gone too
     assert min(complete_at_removal) >= limit
     run.accelerator.end_training()
+
+
+def test_mixed_precision_auto_is_fp32_on_cpu_and_follows_the_device_rules() -> None:
+    from slotnet.devices import cpu_has_native_bf16
+    from train.setup import resolve_mixed_precision
+
+    assert resolve_mixed_precision("auto", use_cpu=True) == "no"  # even on a CPU with native bf16: the CPU recipe
+    assert resolve_mixed_precision("no", use_cpu=True) == "no"
+    with pytest.raises(UserError, match="train.mixed_precision fp16"):
+        resolve_mixed_precision("fp16", use_cpu=True)
+    if cpu_has_native_bf16():
+        assert resolve_mixed_precision("bf16", use_cpu=True) == "bf16"
+    else:
+        with pytest.raises(UserError, match="no native bf16"):
+            resolve_mixed_precision("bf16", use_cpu=True)
 
 
 def test_resume_refuses_a_checkpoint_of_another_model(tmp_path: Path) -> None:

@@ -11,9 +11,11 @@ save-hook pattern: no ``module.`` prefix, the tied key left out). So a checkpoin
 and ``accelerator.load_state`` reads the weights back from ``model/`` through the matching load hook
 (bit-exact; an older checkpoint without ``model/`` still loads accelerate's own ``model.safetensors``).
 
-Every folder appears atomically: it is written as ``NAME.partial`` and renamed when complete; an old
-one is renamed to ``NAME.deleting`` before it is removed. Old checkpoints are pruned only after the
-new one is complete, so a failed save leaves every earlier checkpoint in place.
+Every folder appears atomically (:mod:`slotnet.fsutil`): a checkpoint is written by every rank as
+``NAME.partial`` (a name the ranks agree on) and published when complete; an export is an
+:func:`~slotnet.fsutil.atomic_directory`. An old checkpoint is renamed to ``NAME.deleting`` before
+it is removed. Old checkpoints are pruned only after the new one is complete, so a failed save
+leaves every earlier checkpoint in place.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ from typing import Any, Mapping
 import torch
 
 from slotnet.errors import UserError
+from slotnet.fsutil import atomic_directory, atomic_write_json, leftover_temporaries, publish_directory
 
 log = logging.getLogger("train")
 
@@ -141,13 +144,6 @@ def remove_folder(path: Path) -> None:
     shutil.rmtree(doomed)
 
 
-def _publish(partial: Path, target: Path) -> None:
-    """Rename a complete ``partial`` folder to ``target``, replacing an older ``target``."""
-    if target.exists():
-        remove_folder(target)
-    os.replace(partial, target)
-
-
 def prune_checkpoints(output_dir: Path, limit: int | None, keep: Path) -> list[Path]:
     """Remove the oldest checkpoints so that at most ``limit`` remain, never ``keep`` (the one just saved).
 
@@ -186,10 +182,10 @@ def save_checkpoint(accelerator: Any, output_dir: Path, step: int, state: TrainS
     accelerator.wait_for_everyone()
     accelerator.save_state(str(partial))
     if accelerator.is_main_process:
-        (partial / STATE_FILE).write_text(json.dumps(state.state_dict(), indent=1))
+        atomic_write_json(partial / STATE_FILE, state.state_dict(), indent=1)
     accelerator.wait_for_everyone()  # every rank's random_states_{rank}.pkl is in place
     if accelerator.is_main_process:
-        _publish(partial, target)
+        publish_directory(partial, target)
         for old in prune_checkpoints(output_dir, limit, keep=target):
             log.info("removed %s (train.checkpoints_total_limit=%s)", old, limit)
     accelerator.wait_for_everyone()
@@ -197,14 +193,26 @@ def save_checkpoint(accelerator: Any, output_dir: Path, step: int, state: TrainS
     return target
 
 
-def export_model(accelerator: Any, model: torch.nn.Module, target: Path) -> Path:
-    """``model.save_pretrained`` into ``target`` (replacing it atomically) on the main process; collective."""
+def _remove_leftovers(target: Path) -> None:
+    """Temporary folders of ``target`` that a killed run left (and the ``.partial`` of older versions)."""
+    for leftover in [*leftover_temporaries(target), target.with_name(target.name + PARTIAL_SUFFIX)]:
+        if leftover.is_dir():
+            shutil.rmtree(leftover)
+
+
+def export_model(accelerator: Any, model: torch.nn.Module, target: Path,
+                 json_files: Mapping[str, Any] | None = None) -> Path:
+    """``model.save_pretrained`` into ``target`` (replacing it atomically) on the main process; collective.
+
+    ``json_files`` (file name -> JSON data, e.g. ``val_scores.json``) are written into the same
+    folder before it appears, so the model and its scores are published together.
+    """
     if accelerator.is_main_process:
-        partial = target.with_name(target.name + PARTIAL_SUFFIX)
-        if partial.exists():
-            shutil.rmtree(partial)
-        model.save_pretrained(partial)
-        _publish(partial, target)
+        _remove_leftovers(target)
+        with atomic_directory(target) as folder:
+            model.save_pretrained(folder)
+            for name, data in (json_files or {}).items():
+                atomic_write_json(folder / name, data, indent=1)
     accelerator.wait_for_everyone()
     return target
 
@@ -212,10 +220,8 @@ def export_model(accelerator: Any, model: torch.nn.Module, target: Path) -> Path
 def copy_export(accelerator: Any, source: Path, target: Path) -> Path:
     """Copy an exported folder (``final`` -> ``best`` when there was no validation); collective."""
     if accelerator.is_main_process:
-        partial = target.with_name(target.name + PARTIAL_SUFFIX)
-        if partial.exists():
-            shutil.rmtree(partial)
-        shutil.copytree(source, partial)
-        _publish(partial, target)
+        _remove_leftovers(target)
+        with atomic_directory(target) as folder:
+            shutil.copytree(source, folder, dirs_exist_ok=True)
     accelerator.wait_for_everyone()
     return target

@@ -56,7 +56,7 @@ train:
   lr_scheduler: cosine            # cosine | constant (both after linear warmup)
   lr_warmup_steps: 50
   min_lr_ratio: 0.0               # cosine floor as a fraction of train.lr
-  mixed_precision: auto           # auto (bf16 on GPU, no on CPU) | no | bf16 | fp16
+  mixed_precision: auto           # auto (bf16 on GPU, fp16 on a GPU without bf16, no on CPU) | no | bf16 | fp16
   cpu: false                      # force CPU even when a GPU is visible
   threads: null                   # torch intra-op threads per process (null = torch's default)
   checkpointing_steps: 500        # accelerator.save_state to checkpoint-{step} every N steps

@@ -21,7 +21,6 @@ step through an all-reduce, so they stay in step). A non-finite loss stops with
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import signal
 import threading
@@ -174,16 +173,21 @@ def log_step(run: TrainingRun, out: StepOutput, samples_per_s: float) -> dict[st
     return scalars
 
 
+PANEL_COLUMNS = ("start", "prompt", "prediction", "ground truth")
+
+
 def prediction_panel(start: torch.Tensor, prompt: torch.Tensor, pred: torch.Tensor, gt: torch.Tensor) -> np.ndarray:
-    """One row ``start | prompt | prediction | ground truth`` as uint8 (S, 4S, 3).
+    """One named row ``start | prompt | prediction | ground truth`` (:func:`slotnet.sheet.render_grid`).
 
-    ``start``/``prompt`` uint8 (3, S, S); ``pred``/``gt`` bool (S, S) (drawn white on black).
+    ``start``/``prompt`` uint8 (3, S, S); ``pred``/``gt`` bool (S, S) (drawn white on black). Each
+    image is drawn 1:1 in a cell of side ``S + 2 * GUTTER_PX``: uint8 (HEADER_PX + C, 4 * C, 3).
     """
-    def rgb(mask: torch.Tensor) -> np.ndarray:
-        return np.repeat((mask.cpu().numpy().astype(np.uint8) * 255)[..., None], 3, axis=2)
+    from slotnet.sheet import GUTTER_PX, render_grid
 
-    tiles = [start.permute(1, 2, 0).cpu().numpy(), prompt.permute(1, 2, 0).cpu().numpy(), rgb(pred), rgb(gt)]
-    return np.concatenate(tiles, axis=1)
+    images = [start.permute(1, 2, 0).cpu().numpy(), prompt.permute(1, 2, 0).cpu().numpy(),
+              pred.cpu().numpy().astype(bool), gt.cpu().numpy().astype(bool)]
+    cell = max(image.shape[0] for image in images) + 2 * GUTTER_PX
+    return render_grid([images], cell=cell, columns=PANEL_COLUMNS)
 
 
 def log_prediction_image(run: TrainingRun, out: StepOutput) -> Path:
@@ -230,9 +234,7 @@ def validate_and_keep_best(run: TrainingRun, step: int) -> dict[str, Any] | None
     accelerator.log({"val/iou": scores["iou"], "val/f1": scores["f1"]}, step=step)
     if scores["iou"] > run.state.best_iou:
         run.state.best_iou, run.state.best_step = float(scores["iou"]), step
-        export_model(accelerator, run.unwrapped, run.output_dir / "best")
-        if accelerator.is_main_process:
-            (run.output_dir / "best" / "val_scores.json").write_text(json.dumps({"step": step, **scores}, indent=1))
+        export_model(accelerator, run.unwrapped, run.output_dir / "best", {"val_scores.json": {"step": step, **scores}})
     return scores
 
 

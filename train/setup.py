@@ -162,6 +162,20 @@ def setup_logging(output_dir: Path, is_main: bool) -> None:
     log.addHandler(file_handler)
 
 
+def resolve_mixed_precision(name: str, use_cpu: bool) -> str:
+    """``train.mixed_precision`` -> accelerate's ``no`` / ``bf16`` / ``fp16`` (:mod:`slotnet.devices` rules).
+
+    ``auto`` is bf16 on a GPU with bf16 (fp16 on an older one) and fp32 (``no``) on CPU, even on a
+    CPU with native bf16: the CPU recipe is fp32, bf16 there is opt-in (``train.mixed_precision=bf16``,
+    refused where the CPU would emulate it). fp16 on CPU is refused.
+    """
+    from slotnet.devices import mixed_precision_name, resolve_dtype
+
+    if name == "auto" and use_cpu:
+        name = "no"
+    return mixed_precision_name(resolve_dtype(name, "cpu" if use_cpu else "cuda", option="train.mixed_precision"))
+
+
 def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | None]:
     """(Accelerator, resolved mixed precision, tracker name or None)."""
     from accelerate import Accelerator
@@ -169,9 +183,7 @@ def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | Non
 
     tcfg = cfg.train
     use_cpu = bool(tcfg.cpu) or not torch.cuda.is_available()
-    mixed_precision = tcfg.mixed_precision
-    if mixed_precision == "auto":
-        mixed_precision = "no" if use_cpu else "bf16"
+    mixed_precision = resolve_mixed_precision(tcfg.mixed_precision, use_cpu)
     log_with = None if tcfg.log_with in (None, "none") else str(tcfg.log_with)
     accelerator = Accelerator(
         mixed_precision=mixed_precision,

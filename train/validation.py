@@ -15,15 +15,14 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 import torch
 
-from slotnet.datasets import EvalSample, RawSample, SkipReport, decode_sample, describe_data, iter_raw_samples, manifest_count
+from slotnet.datasets import EvalSample, RawSample, SkipReport, decode_sample, describe_data, iter_raw_samples
 from slotnet.errors import SampleError, UserError
 from slotnet.metrics import METRIC_NAMES, MeanScores, mask_scores
-from slotnet.triplets import MANIFEST_NAME
+from slotnet.shardio import is_manifest_folder, manifest_count, resolve_shards
 
 if TYPE_CHECKING:
     from slotnet.model import SlotNet
@@ -66,8 +65,8 @@ def resolve_validation_data(spec: Any, split: str, max_samples: int | None) -> t
     kept: list[str] = []
     expected: int | None = 0
     for item in specs:
-        count = manifest_count(item, split)
-        if (Path(item) / MANIFEST_NAME).is_file() and not count:
+        count = manifest_count(item, split)  # None: not a datagen folder, or its shards have no counts
+        if count == 0 or (count is None and is_manifest_folder(item) and not resolve_shards(item, split)):
             continue  # a datagen folder without this split
         try:
             describe_data(item, split)
