@@ -14,6 +14,8 @@ prediction peaks at <= 5 GB resident memory (VmHWM, reset before the measured ca
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import json
 import os
 import statistics
@@ -21,10 +23,15 @@ import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import torch
+
+from slotnet.errors import cli_entry
+
+if TYPE_CHECKING:
+    from slotnet.model import SlotNet
 
 
 def _reset_peak_rss() -> bool:
@@ -61,25 +68,39 @@ class _StubEncoder(torch.nn.Module):
         return SimpleNamespace(last_hidden_state=self.embeddings[: pixel_values.shape[0]])
 
 
-def time_overhead(model: "object", start: np.ndarray, end: np.ndarray, dtype: torch.dtype | None,
+def time_overhead(model: "SlotNet", start: np.ndarray, end: np.ndarray, dtype: torch.dtype | None,
                   reps: int) -> float:
     """Median seconds of predict() with the encoder stubbed out: pre/post-processing + decoder + projection."""
-    sam = model.sam  # type: ignore[attr-defined]
+    sam = model.sam
     channels = int(sam.config.vision_config.output_channels)
     grid = int(sam.config.vision_config.image_size) // int(sam.config.vision_config.patch_size)
     real_encoder = sam.vision_encoder
     sam.vision_encoder = _StubEncoder(torch.randn(2, channels, grid, grid, generator=torch.Generator().manual_seed(0)))
     try:
-        model.predict(start, end, dtype=dtype)  # type: ignore[attr-defined]
-        return statistics.median(_time(lambda: model.predict(start, end, dtype=dtype)) for _ in range(reps))  # type: ignore[attr-defined]
+        model.predict(start, end, dtype=dtype)
+        return statistics.median(_time(lambda: model.predict(start, end, dtype=dtype)) for _ in range(reps))
     finally:
         sam.vision_encoder = real_encoder
 
 
+def encoder_call(model: "SlotNet", pixels: torch.Tensor, dtype: torch.dtype | None) -> None:
+    """One bare vision-encoder call on preprocessed ``pixels`` (B, 3, S, S), autocast to ``dtype`` (None: fp32)."""
+    autocast = torch.autocast("cpu", dtype=dtype) if dtype is not None else contextlib.nullcontext()
+    with torch.inference_mode(), autocast:
+        model.sam.vision_encoder(pixel_values=pixels)
+
+
+def predict_call(model: "SlotNet", start: np.ndarray, end: np.ndarray, dtype: torch.dtype | None) -> None:
+    model.predict(start, end, dtype=dtype)
+
+
 def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str], overhead_only: bool = False,
                  overhead_reps: int = 10) -> list[dict]:
+    from slotnet.devices import autocast_dtype, dtype_name, resolve_dtype
     from slotnet.model import SlotNet, SlotNetConfig, count_parameters
 
+    # parsed before the model is built: a dtype this CPU cannot run fast is a one-line error
+    resolved = [autocast_dtype(resolve_dtype(name, "cpu", option="--dtypes")) for name in dtypes]
     model = SlotNet(SlotNetConfig.from_preset(preset)).eval()
     rng = np.random.default_rng(0)
     start = rng.integers(0, 256, (480, 640, 3), dtype=np.uint8)
@@ -88,38 +109,31 @@ def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str], overhea
     size = model.image_size
     pixels = torch.randn(2, 3, size, size)
     rows = []
-    for dtype_name in dtypes:
-        dtype = torch.bfloat16 if dtype_name == "bf16" else None
-
-        def encoder_call() -> None:
-            with torch.inference_mode(), (torch.autocast("cpu", dtype=torch.bfloat16) if dtype else _null()):
-                model.sam.vision_encoder(pixel_values=pixels)
-
-        def predict_call() -> None:
-            model.predict(start, end, dtype=dtype)
-
+    for dtype in resolved:
+        encode = functools.partial(encoder_call, model, pixels, dtype)
+        predict = functools.partial(predict_call, model, start, end, dtype)
         overhead = time_overhead(model, start, end, dtype, overhead_reps)
-        row: dict = {"config": preset, "dtype": dtype_name, "image_size": size,
+        row: dict = {"config": preset, "dtype": dtype_name(dtype), "image_size": size,
                      "params_m": round(count_parameters(model) / 1e6, 2), "overhead_s": round(overhead, 4)}
         if overhead_only:
             rows.append(row)
             print(json.dumps(row), flush=True)
             continue
         for _ in range(warmup):
-            encoder_call()
-            predict_call()
+            encode()
+            predict()
         peak_note = None
         if preset != "tiny" and dtype is None:
             peak_note = _reset_peak_rss()
         encoder_times, predict_times = [], []
         for _ in range(reps):  # interleaved so load changes on the shared machine hit both alike
-            predict_times.append(_time(predict_call))
-            encoder_times.append(_time(encoder_call))
+            predict_times.append(_time(predict))
+            encoder_times.append(_time(encode))
         encoder_median = statistics.median(encoder_times)
         row.update({
             "predict_s": round(statistics.median(predict_times), 4),
             "encoder_b2_s": round(statistics.median(encoder_times), 4),
-            "ratio": round(statistics.median(p / e for p, e in zip(predict_times, encoder_times)), 3),
+            "ratio": round(statistics.median(p / e for p, e in zip(predict_times, encoder_times, strict=True)), 3),
             # 1 + (everything but the encoder) / encoder: robust to load, the overhead is timed many times
             "ratio_from_overhead": round(1 + overhead / encoder_median, 3),
             "predict_times_s": [round(t, 3) for t in predict_times],
@@ -130,22 +144,15 @@ def bench_config(preset: str, reps: int, warmup: int, dtypes: list[str], overhea
             row["peak_rss_gb"] = round(_peak_rss_gb(), 2) if peak_note else None
         rows.append(row)
         print(json.dumps(row), flush=True)
-    del model
     return rows
 
 
-class _null:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *args: object) -> None:
-        return None
-
-
+@cli_entry
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", default="tiny,vit_b", help="comma-separated presets (default tiny,vit_b)")
-    parser.add_argument("--dtypes", default="fp32,bf16", help="comma-separated: fp32, bf16")
+    parser.add_argument("--dtypes", default="fp32,bf16",
+                        help="comma-separated: fp32, bf16 (bf16 only on a CPU with native bf16), auto")
     parser.add_argument("--reps", type=int, default=None, help="timed repetitions (default: tiny 10, others 2)")
     parser.add_argument("--warmup", type=int, default=1)
     parser.add_argument("--json", default=None, help="also write the rows to this file")
