@@ -18,6 +18,7 @@ Tiny models say nothing about real-model speed: they measure the backends' own o
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import tempfile
@@ -43,9 +44,9 @@ def best_of(fn: Callable[[int], Any], reps: int) -> float:
 
 
 def stage_benchmark(args: argparse.Namespace) -> dict[str, Any]:
+    import tiny_models
     import torch
 
-    import tiny_models
     from datagen.outpaint import OUTPAINT
     from datagen.pipeline import source_seed
     from datagen.prompts import PROMPTS
@@ -98,7 +99,7 @@ def stage_benchmark(args: argparse.Namespace) -> dict[str, Any]:
         for _ in range(args.reps):
             for stage, backends in stages.items():
                 for name, backend in backends.items():
-                    t = best_of(lambda rep: calls[stage](backend, rep), 1)
+                    t = best_of(functools.partial(calls[stage], backend), 1)
                     seconds[stage][name] = min(seconds[stage].get(name, float("inf")), t)
         slots = len(image.slots)
         per_triplet = {}

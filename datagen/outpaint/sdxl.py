@@ -114,7 +114,8 @@ class SDXLOutpaint:
         hf.quiet_diffusers()
         dtype_kw = hf.dtype_kwargs(self.dtype)
         try:
-            controlnets = [hf.from_pretrained(ControlNetModel, self.paths[k], **dtype_kw) for k in ("controlnet_inpaint", "controlnet_depth")]
+            controlnets = [hf.from_pretrained(ControlNetModel, self.paths[k], **dtype_kw)
+                           for k in ("controlnet_inpaint", "controlnet_depth")]
             extra: dict[str, Any] = {}
             if self.vae_path is not None:
                 from diffusers import AutoencoderKL
@@ -155,11 +156,13 @@ class SDXLOutpaint:
         resized = torch.nn.functional.interpolate(predicted[:, None].float(), size=size, mode="bicubic", align_corners=False)
         return [depth_to_control(d[0].cpu().numpy()) for d in resized]
 
-    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str],
+                 seed: int) -> tuple[np.ndarray, dict[str, Any]]:
         """(S, S, 3) canvas + (S, S) alpha -> (full end image (S, S, 3), info)."""
         return self.outpaint_batch([(canvas_end, canvas_alpha, prompt, seed)])[0]
 
-    def outpaint_batch(self, units: Sequence[tuple[np.ndarray, np.ndarray, dict[str, str], int]]) -> list[tuple[np.ndarray, dict[str, Any]]]:
+    def outpaint_batch(self, units: Sequence[tuple[np.ndarray, np.ndarray, dict[str, str], int]]
+                       ) -> list[tuple[np.ndarray, dict[str, Any]]]:
         """Several canvases of the same size, ``outpaint.batch_size`` per pipeline call."""
         results: list[tuple[np.ndarray, dict[str, Any]]] = []
         batch_size = max(1, int(self.cfg.outpaint.batch_size))
@@ -176,7 +179,7 @@ class SDXLOutpaint:
         ends = [u[0] for u in units]
         alphas = [u[1].astype(np.float32) for u in units]
         texts = [outpaint_prompt(u[2]) for u in units]
-        neutral = [neutral_canvas(e, a) for e, a in zip(ends, alphas)]
+        neutral = [neutral_canvas(e, a) for e, a in zip(ends, alphas, strict=True)]
         depth = self.depth_maps(neutral)
 
         def batch01(images: list[np.ndarray]) -> np.ndarray:
@@ -195,7 +198,7 @@ class SDXLOutpaint:
             generator=[hf.cpu_generator(u[3]) for u in units], output_type="np",
         ).images
         hf.check_finite(np.asarray(pass1), "outpaint sdxl pass 1")
-        pasted = [paste_object(bg, e, a) for bg, e, a in zip(back(pass1), ends, alphas)]
+        pasted = [paste_object(bg, e, a) for bg, e, a in zip(back(pass1), ends, alphas, strict=True)]
         blur_masks = [refine_mask(a, int(oc.refine_blur_px)) for a in alphas]
         refine_steps = max(int(oc.steps), int(np.ceil(1.0 / float(oc.refine_strength))))  # >= 1 denoising step
         pass2 = self.refine(
@@ -208,7 +211,7 @@ class SDXLOutpaint:
         ).images
         hf.check_finite(np.asarray(pass2), "outpaint sdxl pass 2")
         results = []
-        for refined, base, mask, end, alpha, unit in zip(back(pass2), pasted, blur_masks, ends, alphas, units):
+        for refined, base, mask, end, alpha, unit in zip(back(pass2), pasted, blur_masks, ends, alphas, units, strict=True):
             m = mask[..., None]
             blended = (refined.astype(np.float32) * m + base.astype(np.float32) * (1.0 - m)).round().astype(np.uint8)
             full = paste_object(blended, end, alpha)

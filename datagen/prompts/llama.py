@@ -92,7 +92,8 @@ def parse_scene(text: str) -> dict[str, str]:
 
 def chat_messages(task: str) -> list[dict[str, str]]:
     """System prompt, one worked example (the paper's), then the task."""
-    ask = "Task: {}. Describe the pick object (top), the placement object (bottom), a photo style, the objects' looks and a realistic everyday background."
+    ask = ("Task: {}. Describe the pick object (top), the placement object (bottom), a photo style, the objects' looks "
+           "and a realistic everyday background.")
     return [
         {"role": "system", "content": SYSTEM_PROMPT},
         {"role": "user", "content": ask.format(EXAMPLE_TASK)},
@@ -150,9 +151,10 @@ class LlamaPrompts:
         text = self.tokenizer.apply_chat_template(chat_messages(task), tokenize=False, add_generation_prompt=True)
         inputs = self.tokenizer(text, return_tensors="pt", add_special_tokens=False).to(self.device)
         temperature = float(self.cfg.prompts.temperature)
+        pad_token_id = self.tokenizer.eos_token_id if self.tokenizer.pad_token_id is None else self.tokenizer.pad_token_id
         gen_kwargs: dict[str, Any] = {
             "max_new_tokens": int(self.cfg.prompts.max_new_tokens), "min_new_tokens": int(self.cfg.prompts.min_new_tokens),
-            "do_sample": temperature > 0, "pad_token_id": self.tokenizer.eos_token_id if self.tokenizer.pad_token_id is None else self.tokenizer.pad_token_id,
+            "do_sample": temperature > 0, "pad_token_id": pad_token_id,
         }
         if temperature > 0:
             gen_kwargs.update(temperature=temperature, top_p=0.95, top_k=0)

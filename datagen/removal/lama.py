@@ -18,7 +18,6 @@ import numpy as np
 from datagen import hf
 from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.config import Config
-from datagen.removal.opencv import opencv_fill
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask
 

@@ -166,7 +166,7 @@ class SDXLRemoval:
                     generator=[hf.cpu_generator(units[i][3]) for i in chunk], output_type="np",
                 ).images
                 hf.check_finite(np.asarray(out), f"removal sdxl ({units[chunk[0]][0].source_id})")
-                for i, img in zip(chunk, hf.np_output_to_uint8(np.asarray(out))):
+                for i, img in zip(chunk, hf.np_output_to_uint8(np.asarray(out)), strict=True):
                     generated[i] = img
         return [self._finish(units[i][0], units[i][1], prepared[i][1], generated[i], units[i][3]) for i in range(len(units))]
 

@@ -259,7 +259,8 @@ class CocoSource:
         else:
             alpha = np.ones((height, width), dtype=np.float32)
         params = {"coco_file": str(self.path), "coco_image_id": image_id, "file_name": info["file_name"],
-                  "slot_annotation_ids": sorted(object_of_slot), "object_annotation_ids": [object_of_slot[s] for s in sorted(object_of_slot)]}
+                  "slot_annotation_ids": sorted(object_of_slot),
+                  "object_annotation_ids": [object_of_slot[s] for s in sorted(object_of_slot)]}
         return ObjectCentricImage(source_id=source_id, task=task, end_image=end_image, foreground_alpha=alpha, slots=slots, params=params)
 
 
