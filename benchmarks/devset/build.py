@@ -32,6 +32,7 @@ from benchmarks.devset.assets import PhotoLibrary  # noqa: E402
 from benchmarks.devset.compose import STYLES, DevsetConfig, Sample, generate_sample  # noqa: E402
 from datagen.seeding import unit_seed  # noqa: E402
 from slotnet.errors import UserError, cli_entry  # noqa: E402
+from slotnet.fsutil import atomic_write_bytes, atomic_write_json  # noqa: E402
 from slotnet.imageio import encode_mask_png  # noqa: E402
 from slotnet.triplets import check_key, slugify  # noqa: E402
 
@@ -52,19 +53,14 @@ def sample_key(index: int, style: str) -> str:
     return check_key(f"devset_{index:04d}_{style}")
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    tmp.replace(path)
-
-
 def write_sample(out: Path, key: str, sample: Sample, meta: dict) -> None:
     """The five files of one sample; KEY.json last, so its presence marks a complete sample."""
-    _write_atomic(out / f"{key}.start.jpg", sample.start_jpeg)
-    _write_atomic(out / f"{key}.end.jpg", sample.end_jpeg)
-    _write_atomic(out / f"{key}.mask.png", encode_mask_png(sample.slot_mask))
-    _write_atomic(out / f"{key}.objmask.png", encode_mask_png(sample.object_mask))
-    _write_atomic(out / f"{key}.json", (json.dumps(meta, sort_keys=True, indent=1) + "\n").encode())
+    # atomic against a kill; no fsync per file: a devset is rebuilt, not recovered after a power cut
+    atomic_write_bytes(out / f"{key}.start.jpg", sample.start_jpeg, fsync=False)
+    atomic_write_bytes(out / f"{key}.end.jpg", sample.end_jpeg, fsync=False)
+    atomic_write_bytes(out / f"{key}.mask.png", encode_mask_png(sample.slot_mask), fsync=False)
+    atomic_write_bytes(out / f"{key}.objmask.png", encode_mask_png(sample.object_mask), fsync=False)
+    atomic_write_json(out / f"{key}.json", meta, indent=1, sort_keys=True, fsync=False)
 
 
 def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLibrary | None = None,
@@ -107,7 +103,7 @@ def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLib
             rate = built / max(time.perf_counter() - started, 1e-9)
             print(f"devset: {index + 1}/{n} samples ({rate:.1f}/s)", file=sys.stderr)
     info = {"identity": identity, "count": n, "styles": {s: sum(sample_style(i) == s for i in range(n)) for s in STYLES}}
-    _write_atomic(info_path, (json.dumps(info, indent=1, sort_keys=True) + "\n").encode())
+    atomic_write_json(info_path, info, indent=1, sort_keys=True)
     if not quiet:
         print(f"devset: {out}: {built} built, {kept} kept, {time.perf_counter() - started:.1f} s", file=sys.stderr)
     return info
