@@ -8,6 +8,21 @@ so there is no dark fringe under the alpha edge), alpha bilinear (zero border), 
 Only the region of interest (ROI: the canvas bounding box of the placed crop) is ever warped; the
 rest of the canvas is background. Every transform parameter is kept in :class:`CanvasTransform`
 and written to the sample json.
+
+:func:`apply_style` then turns the composited START / END pair into one of two styles and adds
+what a camera adds (domain randomization; every draw from the unit seed, every choice recorded):
+
+* ``"removal"`` (the paper's synthetic data): START is END with the pick object gone;
+* ``"video"`` (a human demonstration): the pick object also lies elsewhere on the table in START.
+  The share is ``canvas.video_fraction``; the per-sample choice is ``unit_fraction(seed, "style")``;
+* clutter in BOTH frames: copies of the pick object and smaller copies of the placement object on
+  the free table (never over the placed object, so no mask changes);
+* the scene's light in BOTH frames alike: a smooth lighting gradient, a soft cast shadow across the
+  frame, specular glare, defocus blur;
+* the camera, drawn INDEPENDENTLY for START and END (neither is the clean frame): motion blur,
+  exposure, white balance, sensor noise and a JPEG round trip (``canvas.photometric_jitter``).
+
+The slot and object masks are never touched here: they stay the exact warps of the source masks.
 """
 from __future__ import annotations
 
@@ -18,7 +33,9 @@ from typing import Any, Mapping, Sequence
 import cv2
 import numpy as np
 
-from datagen.seeding import unit_seed
+from datagen.seeding import unit_fraction, unit_seed
+from datagen.types import ObjectCentricImage, SlotAnnotation
+from slotnet.errors import UserError
 
 Roi = tuple[int, int, int, int]  # x0, y0, x1, y1 (x1, y1 exclusive)
 
@@ -188,57 +205,413 @@ def sub_roi(roi: Roi, mask_patch: np.ndarray, pad: int = 1) -> Roi | None:
     return roi[0] + x0, roi[1] + y0, roi[0] + x1, roi[1] + y1
 
 
+
+STYLES = ("removal", "video")
+
+
+@dataclass(frozen=True)
+class StyleSettings:
+    """The ``canvas.*`` keys of :func:`apply_style` (defaults = datagen/defaults.yaml)."""
+
+    video_fraction: float = 0.5
+    photometric_jitter: bool = True
+    jitter_exposure: float = 0.12
+    jitter_white_balance: float = 0.06
+    jitter_noise: float = 4.0
+    jitter_jpeg: tuple[int, int] = (60, 95)
+    motion_blur_prob: float = 0.2
+    motion_blur_max: float = 0.02
+    defocus_prob: float = 0.25
+    defocus_max: float = 0.006
+    light_gradient: float = 0.35
+    shadow_prob: float = 0.35
+    glare_prob: float = 0.25
+    clutter_copies: tuple[int, int] = (0, 2)
+    clutter_placements: tuple[int, int] = (0, 1)
+
+    @classmethod
+    def from_config(cls, canvas_cfg: Mapping[str, Any]) -> "StyleSettings":
+        d = cls()
+        get = lambda key: canvas_cfg.get(key, getattr(d, key))  # noqa: E731
+        fraction = 1.0 if canvas_cfg.get("pick_object_in_start", False) else float(get("video_fraction"))
+        return cls(
+            video_fraction=fraction,
+            photometric_jitter=bool(get("photometric_jitter")),
+            jitter_exposure=float(get("jitter_exposure")),
+            jitter_white_balance=float(get("jitter_white_balance")),
+            jitter_noise=float(get("jitter_noise")),
+            jitter_jpeg=tuple(int(v) for v in get("jitter_jpeg")),  # type: ignore[arg-type]
+            motion_blur_prob=float(get("motion_blur_prob")),
+            motion_blur_max=float(get("motion_blur_max")),
+            defocus_prob=float(get("defocus_prob")),
+            defocus_max=float(get("defocus_max")),
+            light_gradient=float(get("light_gradient")),
+            shadow_prob=float(get("shadow_prob")),
+            glare_prob=float(get("glare_prob")),
+            clutter_copies=tuple(int(v) for v in get("clutter_copies")),  # type: ignore[arg-type]
+            clutter_placements=tuple(int(v) for v in get("clutter_placements")),  # type: ignore[arg-type]
+        )
+
+
+def _value(cfg: Mapping[str, Any], key: str) -> Any:
+    node: Any = cfg
+    for part in key.split("."):
+        node = node[part]
+    return node
+
+
+def need(cfg: Mapping[str, Any], ok: bool, key: str, what: str) -> None:
+    """One-line UserError naming the key, as datagen's validate_config writes it."""
+    if not ok:
+        raise UserError(f"config: {key} must be {what}, got {_value(cfg, key)!r}")
+
+
+def _is_range(value: Any, lo: float, hi: float, integer: bool = False) -> bool:
+    kinds = (int,) if integer else (int, float)
+    return (isinstance(value, list) and len(value) == 2 and all(isinstance(v, kinds) and not isinstance(v, bool) for v in value)
+            and lo <= value[0] <= value[1] <= hi)
+
+
+def validate_config(cfg: Mapping[str, Any]) -> None:
+    """Range checks of the domain-randomization keys (types are checked by load_config): the
+    ``canvas.*`` style and camera keys here, and the procedural renderer's ``source.*`` and the
+    procedural outpainter's ``outpaint.*`` randomization keys. One-line UserError naming the key."""
+    src = cfg["source"]
+    need(cfg, 0.0 <= src.perspective_deg <= 60.0, "source.perspective_deg", "in [0, 60]")
+    need(cfg, _is_range(src.focal, 0.2, 20.0), "source.focal", "[lo, hi] with 0.2 <= lo <= hi <= 20")
+    need(cfg, 0.0 <= src.texture_prob <= 1.0, "source.texture_prob", "in [0, 1]")
+    need(cfg, 0.0 <= src.pick_texture_prob <= 1.0, "source.pick_texture_prob", "in [0, 1]")
+    need(cfg, _is_range(src.specular_gain, 0.0, 10.0), "source.specular_gain", "[lo, hi] with 0 <= lo <= hi <= 10")
+    out = cfg["outpaint"]
+    need(cfg, out.work_side >= 64, "outpaint.work_side", ">= 64")
+    need(cfg, 0.0 <= out.texture_prob <= 1.0, "outpaint.texture_prob", "in [0, 1]")
+    need(cfg, _is_range(out.distractors, 0, 32, integer=True), "outpaint.distractors", "[lo, hi] integers with 0 <= lo <= hi <= 32")
+    need(cfg, 0.0 <= out.clutter_near <= 1.0, "outpaint.clutter_near", "in [0, 1]")
+    c = cfg["canvas"]
+    for key in ("video_fraction", "motion_blur_prob", "defocus_prob", "shadow_prob", "glare_prob"):
+        need(cfg, 0.0 <= c[key] <= 1.0, f"canvas.{key}", "in [0, 1]")
+    need(cfg, 0.0 <= c.jitter_exposure < 1.0, "canvas.jitter_exposure", "in [0, 1)")
+    need(cfg, 0.0 <= c.jitter_white_balance < 1.0, "canvas.jitter_white_balance", "in [0, 1)")
+    need(cfg, 0.0 <= c.jitter_noise <= 64.0, "canvas.jitter_noise", "in [0, 64] (grey levels)")
+    need(cfg, _is_range(c.jitter_jpeg, 1, 100, integer=True), "canvas.jitter_jpeg", "[lo, hi] integers with 1 <= lo <= hi <= 100")
+    need(cfg, 0.0 <= c.motion_blur_max <= 0.2, "canvas.motion_blur_max", "in [0, 0.2] (fraction of the side)")
+    need(cfg, 0.0 <= c.defocus_max <= 0.05, "canvas.defocus_max", "in [0, 0.05] (fraction of the side)")
+    need(cfg, 0.0 <= c.light_gradient < 1.0, "canvas.light_gradient", "in [0, 1)")
+    need(cfg, _is_range(c.clutter_copies, 0, 16, integer=True), "canvas.clutter_copies", "[lo, hi] integers with 0 <= lo <= hi <= 16")
+    need(cfg, _is_range(c.clutter_placements, 0, 4, integer=True), "canvas.clutter_placements", "[lo, hi] integers with 0 <= lo <= hi <= 4")
+
+
+def sample_style(seed: int, video_fraction: float) -> str:
+    """``"video"`` for a ``video_fraction`` share of unit seeds, else ``"removal"`` (deterministic)."""
+    return "video" if video_fraction > 0 and unit_fraction(seed, "style") < video_fraction else "removal"
+
+
+def free_table(transform: CanvasTransform, alpha_roi: np.ndarray, pad: int = 2) -> np.ndarray:
+    """bool (S, S): True where the table is free, i.e. outside the placed foreground (alpha > 0),
+    grown by ``pad`` px (so a pasted object never touches a slot or the pick object)."""
+    size = transform.canvas_size
+    occupied = full_mask(alpha_roi > 0, transform.roi, size)
+    if pad > 0:
+        occupied = cv2.dilate(occupied.view(np.uint8), np.ones((2 * pad + 1, 2 * pad + 1), np.uint8)).view(bool)
+    return ~occupied
+
+
+def _cutout(crop: np.ndarray, mask: np.ndarray, alpha: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """The bounding-box patch of ``mask`` in ``crop`` and its soft alpha, or None when empty."""
+    bx, by, bw, bh = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    if bw == 0 or bh == 0:
+        return None
+    patch = np.ascontiguousarray(crop[by:by + bh, bx:bx + bw])
+    if alpha is None:
+        patch_alpha = cv2.GaussianBlur(mask[by:by + bh, bx:bx + bw].astype(np.float32), (3, 3), 0)
+    else:
+        patch_alpha = np.ascontiguousarray(alpha[by:by + bh, bx:bx + bw], dtype=np.float32)
+    return patch, patch_alpha
+
+
+def _paste_free(
+    frames: Sequence[np.ndarray],
+    patch: np.ndarray,
+    patch_alpha: np.ndarray,
+    factor: float,
+    free: np.ndarray,
+    rng: np.random.Generator,
+    attempts: int = 24,
+    shadow: bool = True,
+) -> dict[str, Any]:
+    """Paste ``patch`` (rotated at random, scaled by ``factor``) on every frame of ``frames`` (in
+    place, identically) where its alpha lies wholly on ``free`` table; a soft contact shadow goes
+    under it. ``free`` is updated (the pasted object is occupied now). Returns what was done."""
+    size = free.shape[0]
+    rotation = float(rng.uniform(-180.0, 180.0))
+    ph, pw = patch.shape[:2]
+    for attempt in range(attempts):
+        center = (float(rng.uniform(0, size - 1)), float(rng.uniform(0, size - 1)))
+        matrix = affine_matrix((ph, pw), factor, rotation, center)
+        corners = np.array([[-0.5, -0.5], [pw - 0.5, -0.5], [-0.5, ph - 0.5], [pw - 0.5, ph - 0.5]])
+        pts = transform_points(matrix, corners)
+        if pts[:, 0].min() < 0 or pts[:, 1].min() < 0 or pts[:, 0].max() >= size or pts[:, 1].max() >= size:
+            continue
+        roi = bbox_roi(pts, size, pad=1)
+        if roi[2] <= roi[0] or roi[3] <= roi[1]:
+            continue
+        warped_alpha = warp_alpha(patch_alpha, matrix, roi)
+        body = warped_alpha > 0
+        if not body.any() or not free[roi[1]:roi[3], roi[0]:roi[2]][body].all():
+            continue
+        warped = warp_image(patch, matrix, roi)
+        shadow_info: dict[str, Any] | None = None
+        if shadow:
+            # a soft contact shadow, offset a little, under the object (clipped to the ROI)
+            dx, dy = rng.uniform(-0.08, 0.08, 2) * max(roi[2] - roi[0], roi[3] - roi[1])
+            strength = float(rng.uniform(0.2, 0.5))
+            shifted = cv2.warpAffine(warped_alpha, np.float32([[1, 0, dx], [0, 1, dy]]), warped_alpha.shape[::-1])
+            soft = cv2.GaussianBlur(shifted, (0, 0), max(1.0, 0.04 * max(roi[2] - roi[0], roi[3] - roi[1])))
+            shade = 1.0 - strength * soft * free[roi[1]:roi[3], roi[0]:roi[2]]
+            shadow_info = {"dx": round(float(dx), 3), "dy": round(float(dy), 3), "strength": round(strength, 4)}
+        for frame in frames:
+            region = frame[roi[1]:roi[3], roi[0]:roi[2]]
+            if shadow:
+                region[...] = cv2.convertScaleAbs(region.astype(np.float32) * shade[..., None])
+            region[...] = blend(warped, region, warped_alpha)
+        free[roi[1]:roi[3], roi[0]:roi[2]] &= ~body
+        return {"placed": True, "center_x": round(center[0], 4), "center_y": round(center[1], 4), "factor": round(factor, 6),
+                "rotation_deg": round(rotation, 6), "roi": list(roi), "attempts": attempt + 1, "shadow": shadow_info}
+    return {"placed": False, "why": "no free table area outside the placed crop"}
+
+
 def place_object_elsewhere(
     start: np.ndarray,
     end_crop: np.ndarray,
     object_mask: np.ndarray,
     transform: CanvasTransform,
     seed: int,
+    free: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """``canvas.pick_object_in_start``: paste the pick object (cut from the END crop with its mask) on
-    the table away from the placed crop, in place on ``start`` (S, S, 3). Returns what was done."""
+    """The video style: paste the pick object (cut from the END crop with its mask) on the free table
+    away from the placed object, in place on ``start`` (S, S, 3) only. ``free`` (S, S) bool: where it
+    may go (default: outside the placed crop's bounding box). Tries the placed scale (x 0.85-1.15),
+    then smaller (a farther object). Returns what was done."""
     rng = np.random.default_rng(unit_seed(seed, "pick_object_in_start"))
-    ys, xs = np.nonzero(object_mask)
-    if ys.size == 0:
+    cut = _cutout(end_crop, object_mask)
+    if cut is None:
         return {"placed": False, "why": "empty object mask"}
-    y0, y1, x0, x1 = int(ys.min()), int(ys.max()) + 1, int(xs.min()), int(xs.max()) + 1
-    patch = np.ascontiguousarray(end_crop[y0:y1, x0:x1])
-    patch_alpha = cv2.GaussianBlur(object_mask[y0:y1, x0:x1].astype(np.float32), (3, 3), 0)
-    size = transform.canvas_size
-    crop_roi = transform.roi
-    rotation = float(rng.uniform(-180.0, 180.0))
-    for attempt in range(32):
-        center = (float(rng.uniform(0, size - 1)), float(rng.uniform(0, size - 1)))
-        matrix = affine_matrix(patch.shape[:2], transform.factor, rotation, center)
-        ph, pw = patch.shape[:2]
-        corners = np.array([[-0.5, -0.5], [pw - 0.5, -0.5], [-0.5, ph - 0.5], [pw - 0.5, ph - 0.5]])
-        pts = transform_points(matrix, corners)
-        inside = pts[:, 0].min() >= 0 and pts[:, 1].min() >= 0 and pts[:, 0].max() < size and pts[:, 1].max() < size
-        roi = bbox_roi(pts, size, pad=1)
-        overlaps = roi[0] < crop_roi[2] and crop_roi[0] < roi[2] and roi[1] < crop_roi[3] and crop_roi[1] < roi[3]
-        if inside and not overlaps and roi[2] > roi[0] and roi[3] > roi[1]:
-            warped = warp_image(patch, matrix, roi)
-            warped_alpha = warp_alpha(patch_alpha, matrix, roi)
-            region = start[roi[1]:roi[3], roi[0]:roi[2]]
-            region[...] = blend(warped, region, warped_alpha)
-            return {"placed": True, "center_x": round(center[0], 4), "center_y": round(center[1], 4),
-                    "rotation_deg": round(rotation, 6), "roi": list(roi), "attempts": attempt + 1}
-    return {"placed": False, "why": "no free table area outside the placed crop"}
+    if free is None:
+        free = np.ones((transform.canvas_size,) * 2, bool)
+        x0, y0, x1, y1 = transform.roi
+        free[y0:y1, x0:x1] = False
+    jitter = float(rng.uniform(0.85, 1.15))
+    info: dict[str, Any] = {"placed": False, "why": "no free table area outside the placed crop"}
+    for shrink in (1.0, 0.75, 0.5):
+        info = _paste_free([start], cut[0], cut[1], transform.factor * jitter * shrink, free, rng, attempts=24)
+        if info["placed"]:
+            return info
+    return info
 
 
-def photometric_jitter(image: np.ndarray, seed: int) -> tuple[np.ndarray, dict[str, Any]]:
-    """``canvas.photometric_jitter``: small brightness gain/offset, Gaussian noise and a JPEG round
-    trip (RGB uint8 (S, S, 3) -> same), so start and end differ slightly everywhere."""
+def paste_clutter(
+    frames: Sequence[np.ndarray],
+    image: ObjectCentricImage,
+    slot: SlotAnnotation,
+    transform: CanvasTransform,
+    free: np.ndarray,
+    seed: int,
+    settings: StyleSettings,
+) -> list[dict[str, Any]]:
+    """Copies of the pick object and smaller copies of the placement object on the free table of
+    every frame alike (in place). Returns one record per attempted copy."""
+    rng = np.random.default_rng(unit_seed(seed, "clutter"))
+    lo, hi = settings.clutter_copies
+    copies = int(rng.integers(lo, hi + 1)) if hi > lo else lo
+    lo, hi = settings.clutter_placements
+    placements = int(rng.integers(lo, hi + 1)) if hi > lo else lo
+    out: list[dict[str, Any]] = []
+    if placements:
+        whole = _cutout(image.end_image, image.foreground_alpha > 0, image.foreground_alpha)
+        for _ in range(placements if whole is not None else 0):
+            info = _paste_free(frames, whole[0], whole[1], transform.factor * float(rng.uniform(0.3, 0.7)), free, rng, attempts=12, shadow=False)
+            out.append({"kind": "placement_object", **info})
+    if copies:
+        pick = _cutout(image.end_image, slot.object_mask)
+        for _ in range(copies if pick is not None else 0):
+            info = _paste_free(frames, pick[0], pick[1], transform.factor * float(rng.uniform(0.75, 1.2)), free, rng, attempts=12)
+            out.append({"kind": "pick_object", **info})
+    return out
+
+
+def _smooth_field(rng: np.random.Generator, size: int, cells: int = 4) -> np.ndarray:
+    """A smooth (size, size) float32 field in about [-1, 1]: a random linear ramp + low-frequency noise."""
+    coarse = 32
+    yy, xx = np.mgrid[0:coarse, 0:coarse].astype(np.float32) / (coarse - 1) - 0.5
+    a = float(rng.uniform(0, 2 * np.pi))
+    field = 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
+    noise = cv2.resize(rng.standard_normal((cells, cells)).astype(np.float32), (coarse, coarse), interpolation=cv2.INTER_CUBIC)
+    field = 0.6 * field + 0.4 * np.clip(noise, -2, 2) / 2
+    return cv2.resize(field.astype(np.float32), (size, size), interpolation=cv2.INTER_LINEAR)
+
+
+def scene_light(size: int, seed: int, settings: StyleSettings) -> tuple[np.ndarray | None, np.ndarray | None, float, dict[str, Any]]:
+    """The scene's light, the same on both frames: gain (S, S) (gradient x cast shadow), additive glare
+    (S, S) in grey levels, and a defocus sigma (px; 0: sharp). None where there is nothing."""
+    rng = np.random.default_rng(unit_seed(seed, "scene_light"))
+    info: dict[str, Any] = {}
+    gain: np.ndarray | None = None
+    if settings.light_gradient > 0:
+        amount = float(rng.uniform(0.0, settings.light_gradient))
+        gain = 1.0 + amount * _smooth_field(rng, size)
+        info["gradient"] = round(amount, 4)
+    if settings.shadow_prob > 0 and rng.random() < settings.shadow_prob:
+        # a shadow from something out of view: a big blurred polygon (or bars, as of a window frame)
+        work = min(size, 256)
+        mask = np.zeros((work, work), np.uint8)
+        bars = bool(rng.random() < 0.3)
+        if bars:
+            angle = float(rng.uniform(0, np.pi))
+            for _ in range(int(rng.integers(1, 4))):
+                offset = float(rng.uniform(-0.5, 0.5)) * work
+                width = float(rng.uniform(0.03, 0.12)) * work
+                c, s_ = np.cos(angle), np.sin(angle)
+                mid = np.array([work / 2 + offset * -s_, work / 2 + offset * c])
+                d = np.array([c, s_]) * work * 1.5
+                n = np.array([-s_, c]) * width / 2
+                pts = np.array([mid - d - n, mid + d - n, mid + d + n, mid - d + n], np.int32)
+                cv2.fillPoly(mask, [pts], 255)
+        else:
+            cx, cy = rng.uniform(-0.2, 1.2, 2) * work
+            angles = np.sort(rng.uniform(0, 2 * np.pi, 6))
+            radii = rng.uniform(0.3, 0.9, 6) * work
+            pts = np.stack([cx + radii * np.cos(angles), cy + radii * np.sin(angles)], 1)
+            cv2.fillPoly(mask, [pts.astype(np.int32)], 255)
+        blur = float(rng.uniform(0.003, 0.05)) * work
+        soft = cv2.GaussianBlur(mask.astype(np.float32) / 255.0, (0, 0), max(0.5, blur))
+        strength = float(rng.uniform(0.2, 0.55))
+        shade = 1.0 - strength * cv2.resize(soft, (size, size), interpolation=cv2.INTER_LINEAR)
+        gain = shade if gain is None else gain * shade
+        info["cast_shadow"] = {"bars": bars, "blur_px": round(blur * size / work, 3), "strength": round(strength, 4)}
+    glare: np.ndarray | None = None
+    if settings.glare_prob > 0 and rng.random() < settings.glare_prob:
+        work = 64
+        spots = np.zeros((work, work), np.float32)
+        count = int(rng.integers(1, 4))
+        for _ in range(count):
+            cx, cy = rng.uniform(0, work, 2)
+            rx, ry = rng.uniform(0.02, 0.15, 2) * work
+            yy, xx = np.mgrid[0:work, 0:work].astype(np.float32)
+            spots += np.exp(-(((xx - cx) / rx) ** 2 + ((yy - cy) / ry) ** 2)).astype(np.float32) * float(rng.uniform(0.3, 1.0))
+        amplitude = float(rng.uniform(40.0, 140.0))
+        glare = cv2.resize(np.clip(spots, 0, 1.5), (size, size), interpolation=cv2.INTER_CUBIC) * amplitude
+        info["glare"] = {"spots": count, "amplitude": round(amplitude, 3)}
+    sigma = 0.0
+    if settings.defocus_prob > 0 and settings.defocus_max > 0 and rng.random() < settings.defocus_prob:
+        sigma = float(rng.uniform(0.25, 1.0)) * settings.defocus_max * size
+        info["defocus_sigma_px"] = round(sigma, 4)
+    return gain, glare, sigma, info
+
+
+def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None, sigma: float) -> np.ndarray:
+    """``image * gain + glare``, then the defocus blur (RGB uint8 (S, S, 3) -> new array)."""
+    out = image
+    if gain is not None or glare is not None:
+        f = image.astype(np.float32)
+        if gain is not None:
+            f *= gain[..., None]
+        if glare is not None:
+            f += glare[..., None]
+        out = cv2.convertScaleAbs(f)
+    if sigma > 0.3:
+        out = cv2.GaussianBlur(out, (0, 0), sigma)
+    return out if out is not image else image.copy()
+
+
+def motion_blur(image: np.ndarray, seed: int, settings: StyleSettings) -> tuple[np.ndarray, dict[str, Any] | None]:
+    """Camera motion blur of one frame (a line kernel) with probability ``motion_blur_prob``."""
+    rng = np.random.default_rng(unit_seed(seed, "motion_blur"))
+    if settings.motion_blur_prob <= 0 or settings.motion_blur_max <= 0 or rng.random() >= settings.motion_blur_prob:
+        return image, None
+    length = float(rng.uniform(0.2, 1.0)) * settings.motion_blur_max * image.shape[0]
+    if length < 1.5:
+        return image, None
+    angle = float(rng.uniform(0, 180))
+    k = int(np.ceil(length)) | 1
+    kernel = np.zeros((k, k), np.float32)
+    c = (k - 1) / 2.0
+    dx, dy = np.cos(np.deg2rad(angle)) * length / 2, np.sin(np.deg2rad(angle)) * length / 2
+    cv2.line(kernel, (int(round((c - dx) * 16)), int(round((c - dy) * 16))), (int(round((c + dx) * 16)), int(round((c + dy) * 16))), 1.0, 1, cv2.LINE_AA, 4)
+    kernel /= max(float(kernel.sum()), 1e-6)
+    return cv2.filter2D(image, -1, kernel, borderType=cv2.BORDER_REFLECT), {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
+
+
+def photometric_jitter(image: np.ndarray, seed: int, settings: StyleSettings | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains), an
+    offset, Gaussian sensor noise and a JPEG round trip (RGB uint8 (S, S, 3) -> same)."""
+    settings = settings or StyleSettings()
     rng = np.random.default_rng(unit_seed(seed, "photometric_jitter"))
-    gain = float(rng.uniform(0.94, 1.06))
+    e, w = settings.jitter_exposure, settings.jitter_white_balance
+    gain = float(rng.uniform(1.0 - e, 1.0 + e))
+    balance = rng.uniform(1.0 - w, 1.0 + w, 3)
     offset = float(rng.uniform(-6.0, 6.0))
-    noise_sigma = float(rng.uniform(0.0, 2.5))
-    quality = int(rng.integers(75, 96))
-    out = image.astype(np.float32) * gain + offset
+    noise_sigma = float(rng.uniform(0.0, settings.jitter_noise))
+    q_lo, q_hi = settings.jitter_jpeg
+    quality = int(rng.integers(q_lo, q_hi + 1))
+    scale = (gain * balance).astype(np.float32)
+    out = image.astype(np.float32) * scale + offset
     if noise_sigma > 0:
         out += rng.normal(0.0, noise_sigma, size=out.shape).astype(np.float32)
-    out = np.clip(np.rint(out), 0, 255).astype(np.uint8)
-    ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if ok:
-        out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    return out, {"gain": round(gain, 6), "offset": round(offset, 6), "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}
+    out = cv2.convertScaleAbs(out)
+    if quality < 100:
+        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        if ok:
+            out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    return out, {"gain": round(gain, 6), "white_balance": [round(float(b), 6) for b in balance], "offset": round(offset, 6),
+                 "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}
+
+
+def apply_style(
+    start: np.ndarray,
+    end: np.ndarray,
+    image: ObjectCentricImage,
+    slot: SlotAnnotation,
+    transform: CanvasTransform,
+    alpha_roi: np.ndarray,
+    seed: int,
+    canvas_cfg: Mapping[str, Any],
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """The composited START / END (S, S, 3) uint8 -> the styled pair and the sample-json extras.
+
+    ``image`` / ``slot``: the object-centric source and the slot of this triplet (the pick object is
+    cut from ``image.end_image`` with ``slot.object_mask``); ``transform`` / ``alpha_roi``: the
+    placement and the placed END alpha in its ROI; ``seed``: the unit seed. ``start`` and ``end``
+    may be modified in place. The masks of the triplet are not affected by anything done here.
+    """
+    settings = StyleSettings.from_config(canvas_cfg)
+    extras: dict[str, Any] = {}
+    needs_table = settings.video_fraction > 0 or settings.clutter_copies[1] > 0 or settings.clutter_placements[1] > 0
+    free = free_table(transform, alpha_roi) if needs_table else None
+    if free is not None and (settings.clutter_copies[1] > 0 or settings.clutter_placements[1] > 0):
+        extras["clutter"] = paste_clutter([start, end], image, slot, transform, free, seed, settings)
+    style = sample_style(seed, settings.video_fraction)
+    if style == "video":
+        info = place_object_elsewhere(start, image.end_image, slot.object_mask, transform, seed, free)
+        extras["pick_object_in_start"] = info
+        if not info["placed"]:
+            style = "removal"  # nowhere to put it: honestly a removal-style triplet
+    extras["style"] = style
+    gain, glare, sigma, light_info = scene_light(transform.canvas_size, seed, settings)
+    if light_info:
+        start, end = light_frame(start, gain, glare, sigma), light_frame(end, gain, glare, sigma)
+        extras["scene_light"] = light_info
+    camera: dict[str, Any] = {}
+    for name in ("start", "end"):
+        frame = start if name == "start" else end
+        frame_seed = unit_seed(seed, "camera", name)
+        frame, blur = motion_blur(frame, frame_seed, settings)
+        record: dict[str, Any] = {"motion_blur": blur}
+        if settings.photometric_jitter:
+            frame, record["photometric_jitter"] = photometric_jitter(frame, frame_seed, settings)
+        camera[name] = record
+        if name == "start":
+            start = frame
+        else:
+            end = frame
+    extras["camera"] = camera
+    return start, end, extras

@@ -9,6 +9,12 @@ source:
   coco: null              # COCO annotations json (datagen build --source coco:FILE)
   images: null            # image folder of the COCO source (--images DIR)
   size: 384               # procedural renders: long side of the object-centric image, px
+  # procedural renders, domain randomization (datagen/render/randomize.py):
+  perspective_deg: 35.0   # camera tilt off the drawn view, uniform in [0, r] deg (top views: off top-down; front views: half)
+  focal: [0.9, 2.5]       # focal length range in units of the render's long side (small = strong perspective)
+  texture_prob: 0.5       # share of placement-object surfaces with a photo-statistics texture (noise, wood, stone, fabric, paper, print)
+  pick_texture_prob: 0.3  # share of pick objects with a texture / print overlay
+  specular_gain: [0.5, 2.0]  # range of a multiplier of every material's specular highlight
 splits:
   val: 0.1                # fraction of SOURCE images (never of triplets) in val
   test: 0.1
@@ -45,11 +51,28 @@ prompts:
   device: auto
 canvas:
   size: 1024
-  scale: [0.3, 0.6]       # placed crop long side as a fraction of the canvas side
+  scale: [0.15, 0.8]      # placed crop long side as a fraction of the canvas side (small to frame-filling placement objects)
   rotation_deg: 30.0      # rotation uniformly in [-r, r]
   margin: 0.02            # keep the placed crop this fraction of the side inside the canvas
-  pick_object_in_start: false  # also put the pick object elsewhere on the table in START (as in a real video)
-  photometric_jitter: false    # small brightness / noise / JPEG differences between start and end
+  # style (datagen/canvas.py apply_style); each sample's json says "style": "removal" | "video"
+  video_fraction: 0.5     # share of video-style triplets: the pick object also lies elsewhere on the table in START
+  pick_object_in_start: false  # legacy switch: true = every triplet video style (same as video_fraction: 1.0)
+  clutter_copies: [0, 2]  # copies of the pick object on the free table, in START and END alike
+  clutter_placements: [0, 1]  # smaller copies of the placement object on the free table, in START and END alike
+  # the scene's light, the same on START and END
+  light_gradient: 0.35    # amplitude of a smooth lighting gradient over the frame (0: off)
+  shadow_prob: 0.35       # probability of a soft cast shadow across the frame
+  glare_prob: 0.25        # probability of specular glare spots
+  defocus_prob: 0.25      # probability of defocus blur
+  defocus_max: 0.006      # its largest Gaussian sigma, as a fraction of the canvas side
+  # the camera, drawn independently for START and END (neither frame is the clean one)
+  motion_blur_prob: 0.2   # probability of motion blur, per frame
+  motion_blur_max: 0.02   # its longest streak, as a fraction of the canvas side
+  photometric_jitter: true     # exposure, white balance, sensor noise and JPEG differences, per frame:
+  jitter_exposure: 0.12        #   gain in [1 - e, 1 + e]
+  jitter_white_balance: 0.06   #   per-channel gain in [1 - w, 1 + w]
+  jitter_noise: 4.0            #   Gaussian noise sigma up to this, grey levels
+  jitter_jpeg: [60, 95]        #   a JPEG round trip at a quality in this range
 outpaint:
   backend: auto           # auto | procedural | sdxl
   model: null             # SDXL base for pass 1 (SG161222/RealVisXL_V4.0)
@@ -69,3 +92,8 @@ outpaint:
   dtype: auto
   device: auto
   batch_size: 1
+  # procedural backgrounds, domain randomization (datagen/outpaint/procedural.py):
+  work_side: 512          # the background is drawn at min(canvas.size, this) px and upsampled
+  texture_prob: 0.6       # share of tables (and walls, textured distractors) with a photo-statistics texture instead of the named surface
+  distractors: [1, 6]     # distractor objects on the table (cups, books, printed sheets, mats, pens, ...)
+  clutter_near: 0.5       # share of distractors allowed right beside (and under) the placed object: sharp edges and colours near the slot

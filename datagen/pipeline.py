@@ -80,6 +80,7 @@ def validate_config(cfg: Config) -> None:
     need(1 <= cfg.shards.jpeg_quality <= 100, "shards.jpeg_quality", "in [1, 100]")
     need(cfg.prompts.granularity in ("task", "source"), "prompts.granularity", "task or source")
     need(cfg.prompts.variants >= 1, "prompts.variants", ">= 1")
+    cv.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
 
 
 def _get(cfg: Mapping[str, Any], key: str) -> Any:
@@ -459,11 +460,7 @@ def finish_triplet(stages: Stages, image: ObjectCentricImage, work: SlotWork, p:
         region = start[sy0:sy1, sx0:sx1]
         region[inside] = blended[inside]
 
-    extras: dict[str, Any] = {}
-    if cfg.canvas.pick_object_in_start:
-        extras["pick_object_in_start"] = cv.place_object_elsewhere(start, image.end_image, work.slot.object_mask, transform, p.seed)
-    if cfg.canvas.photometric_jitter:
-        start, extras["photometric_jitter"] = cv.photometric_jitter(start, p.seed)
+    start, end, extras = cv.apply_style(start, end, image, work.slot, transform, p.alpha_roi, p.seed, cfg.canvas)
 
     slot_mask = cv.full_mask(p.slot_roi, roi, size)
     object_mask = cv.full_mask(p.object_roi, roi, size)

@@ -134,10 +134,17 @@ def _register(monkeypatch: pytest.MonkeyPatch) -> None:
     DiscSource.LOADS = []
 
 
+# removal style, no scene light, clutter or camera effects: START equals END outside the change;
+# the placement scale of the earlier default (the discs stay several px wide on a 96 px canvas)
+PLAIN = ("canvas.scale=[0.3,0.6]", "canvas.video_fraction=0", "canvas.photometric_jitter=false", "canvas.light_gradient=0", "canvas.shadow_prob=0",
+         "canvas.glare_prob=0", "canvas.defocus_prob=0", "canvas.motion_blur_prob=0", "canvas.clutter_copies=[0,0]",
+         "canvas.clutter_placements=[0,0]")
+
+
 def make_cfg(*extra: str):
     return load_config(DEFAULTS, None, [
         "source.backend=discs", "outpaint.backend=flat", "canvas.size=96", "num_sources=5", "per_slot=2",
-        "shards.max_samples=6", "splits.val=0.2", "splits.test=0.2", *extra,
+        "shards.max_samples=6", "splits.val=0.2", "splits.test=0.2", *PLAIN, *extra,
     ])
 
 
@@ -329,32 +336,39 @@ def test_prompt_variants_and_granularity(tmp_path: Path) -> None:
     assert all(len(v) == 1 for v in per_source.values()) and len(set.union(*per_source.values())) > 1
 
 
-def test_pick_object_in_start_and_photometric_jitter_are_off_by_default_and_work_when_on(tmp_path: Path) -> None:
+def test_pick_object_in_start_and_photometric_jitter_are_off_in_the_plain_config_and_work_when_on(tmp_path: Path) -> None:
     small = "canvas.scale=[0.3,0.4]"  # leaves table area for the extra object
     run_build(tmp_path / "plain", "num_sources=2", small)
     plain = [decode_triplet(s) for s in samples(tmp_path / "plain")]
-    assert all("pick_object_in_start" not in t.meta and "photometric_jitter" not in t.meta for t in plain)
+    assert all(t.meta["style"] == "removal" and "pick_object_in_start" not in t.meta for t in plain)
+    assert all("photometric_jitter" not in t.meta["camera"]["start"] for t in plain)
     run_build(tmp_path / "pick", "num_sources=2", "canvas.pick_object_in_start=true", small)
     placed = 0
     for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "pick")), plain):
         info = trip.meta["pick_object_in_start"]
         np.testing.assert_array_equal(trip.slot_mask, ref.slot_mask)  # same transform, same slot
         np.testing.assert_array_equal(trip.end, ref.end)  # only START gets the extra object
+        assert trip.meta["style"] == ("video" if info["placed"] else "removal")
         if info["placed"]:
             placed += 1
             x0, y0, x1, y1 = info["roi"]
-            crop_roi = trip.meta["transform"]["roi"]
-            assert x1 <= crop_roi[0] or x0 >= crop_roi[2] or y1 <= crop_roi[1] or y0 >= crop_roi[3]  # off the crop
-            patch_diff = np.abs(trip.start[y0:y1, x0:x1].astype(int) - trip.end[y0:y1, x0:x1]).mean()
-            assert patch_diff > 10
+            patch_diff = np.abs(trip.start[y0:y1, x0:x1].astype(int) - trip.end[y0:y1, x0:x1]).max(axis=2)
+            assert patch_diff.mean() > 10
+            # it lies on the free table: nowhere over the placed tray (its alpha warped by the transform)
+            t = trip.meta["transform"]
+            tray = np.zeros((CROP_H, CROP_W), np.float32)
+            tray[8:52, 6:78] = 1.0
+            over_tray = cv.warp_alpha(tray, np.array(t["matrix"]), (0, 0, 96, 96))[y0:y1, x0:x1] > 0
+            assert not (over_tray & (patch_diff > 40)).any()
     assert placed >= len(plain) // 2
     run_build(tmp_path / "jitter", "num_sources=2", "canvas.photometric_jitter=true", small)
     for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "jitter")), plain):
-        jit = trip.meta["photometric_jitter"]
-        assert 0.94 <= jit["gain"] <= 1.06 and 75 <= jit["jpeg_quality"] <= 95
-        np.testing.assert_array_equal(trip.end, ref.end)
+        np.testing.assert_array_equal(trip.slot_mask, ref.slot_mask)
         far = ~(cv2.dilate((trip.slot_mask | trip.object_mask).astype(np.uint8), np.ones((25, 25), np.uint8)) > 0)
-        assert np.abs(trip.start[far].astype(int) - trip.end[far]).mean() > 0.5  # start differs everywhere a bit
+        for frame in ("start", "end"):  # both frames differ a bit everywhere from the clean render
+            jit = trip.meta["camera"][frame]["photometric_jitter"]
+            assert 0.88 <= jit["gain"] <= 1.12 and 60 <= jit["jpeg_quality"] <= 95
+            assert np.abs(getattr(trip, frame)[far].astype(int) - getattr(ref, frame)[far]).mean() > 0.5
 
 
 def test_opencv_removal_inpaints_only_the_dilated_object(tmp_path: Path) -> None:

@@ -62,14 +62,19 @@ def test_surface_follows_the_prompt(text: str, surface: str) -> None:
     assert params["surface"] == surface
 
 
-def test_distractors_keep_clear_of_the_object() -> None:
-    backend = ProceduralOutpaint({})
+def test_distractors_keep_clear_of_the_object_unless_drawn_near() -> None:
     alpha = np.zeros((S, S), np.float32)
     alpha[32:96, 32:96] = 1.0
-    for seed in range(10):
-        params = backend.scene_params(S, alpha, PROMPT, seed)
-        for d in params["distractors"]:
-            # distance from the distractor's centre to the object's box exceeds its radius
-            dx = max(32 / S - d["x"], 0.0, d["x"] - 96 / S)
-            dy = max(32 / S - d["y"], 0.0, d["y"] - 96 / S)
-            assert np.hypot(dx, dy) > d["r"]
+    for near, backend in ((0.0, ProceduralOutpaint({"outpaint": {"clutter_near": 0.0}})), (0.5, ProceduralOutpaint({}))):
+        close = 0
+        for seed in range(10):
+            params = backend.scene_params(S, alpha, PROMPT, seed)
+            for d in params["distractors"]:
+                # distance from the distractor's centre to the object's box exceeds its radius
+                dx = max(32 / S - d["x"], 0.0, d["x"] - 96 / S)
+                dy = max(32 / S - d["y"], 0.0, d["y"] - 96 / S)
+                if d["near"]:
+                    close += np.hypot(dx, dy) <= d["r"]
+                else:
+                    assert np.hypot(dx, dy) > d["r"]
+        assert (close > 0) == (near > 0)  # clutter_near lets some come right up to (under) the object

@@ -2,8 +2,11 @@
 
 The ``background`` prompt text picks the surface (wood grain, marble, stone, tablecloth, plain),
 ``style`` the light (warm / cool / dim / bright) and both pick the distractor objects (cups, books,
-plates, jars, plants, ...), drawn as simple shaded shapes away from the placed object. Everything is
-drawn at half resolution and upsampled once, so a 1024² background takes a few milliseconds.
+plates, jars, plants, printed sheets, mats, pens, boards, tins ...), drawn as simple shaded shapes, some
+textured, away from the placed object or (``outpaint.clutter_near``) right beside it. With probability
+``outpaint.texture_prob`` the table is a photo-statistics texture (datagen.render.textures) instead of
+the named surface. Everything is drawn at ``outpaint.work_side`` (at most the canvas side) and
+upsampled once.
 
 ``outpaint`` returns the full END image: the background composited under ``canvas_end`` with
 ``canvas_alpha`` (pixels where alpha == 1 are exactly ``canvas_end``). ``background`` returns the
@@ -20,6 +23,7 @@ import cv2
 import numpy as np
 
 from datagen.render.draw import hsv, value_noise
+from datagen.render.textures import TEXTURE_KINDS, random_palette, random_texture
 
 SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
 _SURFACE_WORDS = (
@@ -34,8 +38,35 @@ _DISTRACTOR_WORDS = (
     ("plant", "plant"), ("flower", "plant"), ("bowl", "bowl"), ("fruit", "bowl"), ("towel", "towel"),
     ("napkin", "towel"), ("stapler", "box"), ("toaster", "box"), ("box", "box"), ("phone", "box"),
 )
-WORK_DIVISOR = 4  # the background is drawn at size / 4 and upsampled (soft, like a shallow depth of field)
-DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box")
+DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box", "sheet", "mat", "pen", "board", "tin")
+TEXTURED = ("sheet", "mat", "board", "box", "book", "towel", "tin")  # kinds drawn with a texture when textured
+TEXTURE_KINDS_OF = {"sheet": ("paper", "print"), "mat": ("fabric", "pattern", "noise"), "board": ("wood", "stone"),
+                    "towel": ("fabric", "pattern"), "tin": ("print", "pattern")}
+TEXTURE_POOL_PIXELS = 1 << 24  # cached surface textures per work size: this many pixels (uint8 RGB: 48 MiB)
+
+
+def _cfg_get(cfg: Any, dotted: str, default: Any) -> Any:
+    node = cfg
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node or node[part] is None:
+            return default
+        node = node[part]
+    return node
+
+
+def texture_pool_size(n: int) -> int:
+    """How many cached surface textures of side ``n`` a process keeps (16 to 256)."""
+    return int(max(16, min(256, TEXTURE_POOL_PIXELS // max(1, n * n))))
+
+
+@functools.lru_cache(maxsize=256)
+def _texture_tile(n: int, variant: int) -> np.ndarray:
+    """A photo-statistics texture (n, n, 3) uint8 from a fixed seed per (n, variant), cached: the
+    costly part of a textured table, so each process makes each one once (same bytes everywhere)."""
+    tex, _ = random_texture(np.random.default_rng(_text_seed(f"texture/{n}/{variant}")), (n, n))
+    out = cv2.convertScaleAbs(tex, alpha=255.0)
+    out.setflags(write=False)
+    return out
 
 
 def _text_seed(text: str) -> int:
@@ -121,6 +152,14 @@ class ProceduralOutpaint:
 
     def __init__(self, cfg: Any) -> None:
         self.cfg = cfg
+        self.work_side = int(_cfg_get(cfg, "outpaint.work_side", 512))
+        self.texture_prob = float(_cfg_get(cfg, "outpaint.texture_prob", 0.6))
+        self.distractors = tuple(int(v) for v in _cfg_get(cfg, "outpaint.distractors", [1, 6]))
+        self.clutter_near = float(_cfg_get(cfg, "outpaint.clutter_near", 0.5))
+
+    def work_size(self, size: int) -> int:
+        """Side of the grid the background is drawn on (then upsampled to ``size``)."""
+        return int(min(size, max(64, self.work_side)))
 
     # ------------------------------------------------------------------------------------------
     def scene_params(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> dict[str, Any]:
@@ -139,9 +178,10 @@ class ProceduralOutpaint:
             tint = (0.93, 0.98, 1.06)
         brightness = 0.8 if "dim" in style else (1.08 if "bright" in style else 1.0)
         names = _find(background, _DISTRACTOR_WORDS)
-        extra = int(rng.integers(0, 3))
-        names += [str(n) for n in rng.choice(DISTRACTORS, size=extra)]
-        names = names[: int(rng.integers(1, 5))]
+        lo, hi = self.distractors
+        count = int(rng.integers(lo, hi + 1))
+        names += [str(n) for n in rng.choice(DISTRACTORS, size=max(0, count - len(names)))]
+        names = names[:count]
         wall = ("wall" in background or "window" in background or rng.random() < 0.3) and ("top-down" not in style)
         light_dir = float(rng.uniform(0, 2 * np.pi))
         params: dict[str, Any] = {
@@ -158,8 +198,18 @@ class ProceduralOutpaint:
             "wall": bool(wall),
             "wall_frac": round(float(rng.uniform(0.12, 0.3)), 4),
             "wall_color": [round(c, 4) for c in hsv(rng.uniform(0.05, 0.15), rng.uniform(0.0, 0.2), rng.uniform(0.75, 0.95))],
-            "distractors": self._place(names, size, canvas_alpha, rng),
+            "distractors": self._place(names, size, canvas_alpha, rng, self.clutter_near, self.texture_prob),
         }
+        # a photo-statistics texture instead of the named surface pattern (the name stays recorded)
+        textured = self.texture_prob > 0 and rng.random() < self.texture_prob
+        n = self.work_size(size)
+        params["texture"] = None if not textured else {
+            "variant": int(rng.integers(0, texture_pool_size(n))),
+            "transpose": bool(rng.random() < 0.5),
+            "gains": [round(float(g), 4) for g in rng.uniform(0.75, 1.2, 3)],
+            "channels": [int(c) for c in rng.permutation(3)],
+        }
+        params["wall_texture_seed"] = int(rng.integers(0, 2**31)) if params["wall"] and rng.random() < self.texture_prob else None
         return params
 
     @staticmethod
@@ -175,8 +225,11 @@ class ProceduralOutpaint:
         }[surface]
 
     @staticmethod
-    def _place(names: list[str], size: int, canvas_alpha: np.ndarray | None, rng: np.random.Generator) -> list[dict[str, Any]]:
-        """Distractor positions (fractions of the side) that keep clear of the placed object."""
+    def _place(names: list[str], size: int, canvas_alpha: np.ndarray | None, rng: np.random.Generator,
+               near: float = 0.0, texture_prob: float = 0.0) -> list[dict[str, Any]]:
+        """Distractor positions (fractions of the side). A distractor keeps clear of the placed object
+        unless drawn ``near`` (probability): then it may lie right beside it or partly under it
+        (the opaque foreground covers it, so it never changes what START or END show of the object)."""
         grid = 64
         if canvas_alpha is not None and canvas_alpha.size:
             occupied = cv2.resize(canvas_alpha.astype(np.float32), (grid, grid), interpolation=cv2.INTER_AREA) > 0.005
@@ -184,17 +237,20 @@ class ProceduralOutpaint:
             occupied = np.zeros((grid, grid), bool)
         placed: list[dict[str, Any]] = []
         for name in names:
-            radius = float(rng.uniform(0.06, 0.12))
+            radius = float(rng.uniform(0.04, 0.14))
+            close = bool(near > 0 and rng.random() < near)
             for _ in range(30):
                 x, y = float(rng.uniform(0.0, 1.0)), float(rng.uniform(0.05, 1.0))
                 r_cells = int(np.ceil((radius + 0.03) * grid))
                 cx, cy = int(x * grid), int(y * grid)
                 window = occupied[max(0, cy - r_cells):cy + r_cells + 1, max(0, cx - r_cells):cx + r_cells + 1]
                 clear_of_others = all(np.hypot(x - d["x"], y - d["y"]) > radius + d["r"] + 0.02 for d in placed)
-                if not window.any() and clear_of_others:
-                    color = hsv(rng.uniform(0, 1), rng.uniform(0.0, 0.75), rng.uniform(0.35, 0.95))
+                if (close or not window.any()) and clear_of_others:
+                    palette, _ = random_palette(rng, n=1)
+                    textured = name in TEXTURED and texture_prob > 0 and rng.random() < texture_prob
                     placed.append({"kind": name, "x": round(x, 4), "y": round(y, 4), "r": round(radius, 4),
-                                   "angle": round(float(rng.uniform(0, 180)), 2), "color": [round(c, 4) for c in color]})
+                                   "angle": round(float(rng.uniform(0, 180)), 2), "color": [round(c, 4) for c in palette[0]],
+                                   "near": close, "texture_seed": int(rng.integers(0, 2**31)) if textured else None})
                     break
         return placed
 
@@ -202,7 +258,7 @@ class ProceduralOutpaint:
     def background(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
         """The background alone, (size, size, 3) uint8, and its parameters."""
         params = self.scene_params(size, canvas_alpha, prompt, seed)
-        work = max(64, size // WORK_DIVISOR)
+        work = self.work_size(size)
         img = self._surface(params, work)
         self._lighting(img, params, work)
         for d in params["distractors"]:
@@ -225,30 +281,41 @@ class ProceduralOutpaint:
             # where the foreground is opaque, keep its pixels bit for bit
             cv2.copyTo(fg, cv2.compare(a, 1.0, cv2.CMP_GE), patch)
             out[y:y + h, x:x + w] = patch
-        info = {"backend": self.name, "model": None, "surface": params["surface"], "wall": params["wall"],
+        info = {"backend": self.name, "model": None, "surface": params["surface"], "textured": params["texture"] is not None, "wall": params["wall"],
                 "distractors": [d["kind"] for d in params["distractors"]], "params": params}
         return out, info
 
     # ------------------------------------------------------------------------------------------
     @staticmethod
     def _surface(p: dict[str, Any], n: int) -> np.ndarray:
-        """(n, n, 3) float32 surface: a cached grey pattern, flipped and coloured per call."""
-        pattern = _pattern(p["surface"], n, p["pattern_variant"])
+        """(n, n, 3) float32 surface: a cached grey pattern (or texture), flipped and coloured per call."""
         flip_y, flip_x = p["flip"]
-        pattern = pattern[::-1 if flip_y else 1, ::-1 if flip_x else 1]
         base = np.asarray(p["base_color"], np.float32)
-        if p["surface"] == "checkered":
-            # gingham: pattern channels = (band level 0 / 0.5 / 1, weave)
-            light = np.float32([0.96, 0.95, 0.92])
-            bands, weave = pattern[..., 0:1], pattern[..., 1:2]
-            img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
+        texture = p.get("texture")
+        if texture is not None:  # a cached photo-statistics texture, turned and recoloured per call
+            tile = _texture_tile(n, texture["variant"])
+            tile = tile.transpose(1, 0, 2) if texture["transpose"] else tile
+            tile = tile[::-1 if flip_y else 1, ::-1 if flip_x else 1][..., texture["channels"]]
+            img = tile.astype(np.float32) * (np.asarray(texture["gains"], np.float32) / 255.0)
         else:
-            img = base * pattern[..., None]
+            pattern = _pattern(p["surface"], n, p["pattern_variant"])
+            pattern = pattern[::-1 if flip_y else 1, ::-1 if flip_x else 1]
+            if p["surface"] == "checkered":
+                # gingham: pattern channels = (band level 0 / 0.5 / 1, weave)
+                light = np.float32([0.96, 0.95, 0.92])
+                bands, weave = pattern[..., 0:1], pattern[..., 1:2]
+                img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
+            else:
+                img = base * pattern[..., None]
         img = np.ascontiguousarray(img, dtype=np.float32)
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)
             ramp = (0.92 + 0.08 * np.arange(horizon, dtype=np.float32) / max(horizon, 1))[:, None, None]
-            img[:horizon] = np.asarray(p["wall_color"], np.float32) * ramp
+            if p.get("wall_texture_seed") is not None and horizon > 0:
+                wall, _ = random_texture(np.random.default_rng(p["wall_texture_seed"]), (horizon, n))
+                img[:horizon] = wall * ramp
+            else:
+                img[:horizon] = np.asarray(p["wall_color"], np.float32) * ramp
             img[horizon:horizon + max(1, n // 200)] *= 0.6  # the table's back edge
         return img
 
@@ -279,6 +346,10 @@ class ProceduralOutpaint:
         shape = region.shape[:2]
         cx, cy = cx_full - xa, cy_full - ya  # local coordinates
         color = np.asarray(d["color"], np.float32)
+        kind = d["kind"]
+        albedo: np.ndarray = color
+        if d.get("texture_seed") is not None:
+            albedo, _ = random_texture(np.random.default_rng(d["texture_seed"]), shape, kinds=TEXTURE_KINDS_OF.get(kind, TEXTURE_KINDS))
         a = p["light_dir_rad"]
         sdx, sdy = -np.cos(a) * r * 0.25, -np.sin(a) * r * 0.25
 
@@ -317,7 +388,6 @@ class ProceduralOutpaint:
             pts = cv2.boxPoints(((cx, cy), (w, h), ang))
             return lambda m: cv2.fillPoly(m, [np.round(pts * 16).astype(np.int32)], 255, cv2.LINE_AA, 4)
 
-        kind = d["kind"]
         if kind in ("cup", "jar", "plant"):
             shadow(circle(r * 0.75))
             fill(circle(r * 0.75), color, "bevel")
@@ -332,10 +402,27 @@ class ProceduralOutpaint:
             if kind == "bowl":
                 for k in range(3):
                     fill(circle(r * 0.25, cx + r * 0.3 * np.cos(k * 2.1), cy + r * 0.3 * np.sin(k * 2.1)), np.asarray(hsv(0.02 + 0.1 * k, 0.8, 0.8), np.float32))
-        else:  # book, towel, box: rectangles
-            w, h = {"book": (1.5 * r, 2.0 * r), "towel": (1.4 * r, 2.2 * r), "box": (1.6 * r, 1.1 * r)}[kind]
-            shadow(box(w, h, d["angle"]))
-            fill(box(w, h, d["angle"]), color, "bevel" if kind != "towel" else "flat")
+        elif kind == "tin":  # a printed can seen from above
+            shadow(circle(r * 0.7))
+            fill(circle(r * 0.7), albedo, "bevel")
+            fill(circle(r * 0.55), np.float32([0.75, 0.75, 0.78]), "dome")
+        elif kind == "pen":  # thin and long: sharp edges, strong colour
+            a_rad = np.deg2rad(d["angle"])
+            ex, ey = np.cos(a_rad) * r * 1.3, np.sin(a_rad) * r * 1.3
+            pts = np.float32([[cx - ex, cy - ey], [cx + ex, cy + ey]])
+
+            def pen(m: np.ndarray) -> None:
+                cv2.line(m, tuple(np.round(pts[0] * 16).astype(int)), tuple(np.round(pts[1] * 16).astype(int)), 255,
+                         max(1, int(round(r * 0.18))), cv2.LINE_AA, 4)
+            shadow(pen)
+            fill(pen, color, "bevel")
+        else:  # book, towel, box, sheet, mat, board: rectangles
+            w, h = {"book": (1.5 * r, 2.0 * r), "towel": (1.4 * r, 2.2 * r), "box": (1.6 * r, 1.1 * r), "sheet": (1.4 * r, 1.98 * r),
+                    "mat": (2.5 * r, 1.8 * r), "board": (2.2 * r, 1.4 * r)}[kind]
+            flat = kind in ("towel", "sheet", "mat")
+            if kind != "mat":
+                shadow(box(w, h, d["angle"]))
+            fill(box(w, h, d["angle"]), albedo, "flat" if flat else "bevel")
             if kind == "book":
                 fill(box(w * 0.9, h * 0.15, d["angle"]), np.float32([0.95, 0.92, 0.82]), "flat")
 

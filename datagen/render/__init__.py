@@ -6,16 +6,18 @@
 
 One module per family (``grid_tray``, ``compartment``, ``flat_seat``, ``narrow_slot``, ``holder``)
 builds a :class:`~datagen.render.scene.Scene` from the task's ``params``; this module adds the
-light, the mild perspective tilt, and records every sampled parameter.
+light, the camera perspective (datagen.render.randomize) and records every sampled parameter.
 """
 from __future__ import annotations
 
 import importlib
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from datagen.render.draw import Light
+from datagen.render.randomize import DR_STREAM, RenderRandomization, SceneRandomizer, camera_homography
 from datagen.render.scene import RenderResult, finalize, tilt_homography
 
 FAMILY_MODULES = {
@@ -28,12 +30,18 @@ FAMILY_MODULES = {
 FRONT_VIEW_FAMILIES = ("narrow_slot", "holder")  # drawn from the front and above, not from the top
 
 
-def render(family: str, params: dict[str, Any], size: int, seed: int, task: str = "") -> RenderResult:
-    """Render one object-centric image of ``family`` with ``params``; long side ``size`` px."""
+def render(family: str, params: dict[str, Any], size: int, seed: int, task: str = "",
+           randomize: RenderRandomization | None = None) -> RenderResult:
+    """Render one object-centric image of ``family`` with ``params``; long side ``size`` px.
+
+    ``randomize``: the domain-randomization settings (default: those of datagen/defaults.yaml)."""
     if family not in FAMILY_MODULES:
         raise ValueError(f"unknown renderer family {family!r} (known: {', '.join(FAMILY_MODULES)})")
+    settings = randomize if randomize is not None else RenderRandomization()
     rng = np.random.default_rng(seed)
-    if family in FRONT_VIEW_FAMILIES:
+    dr_rng = np.random.default_rng([int(seed), DR_STREAM])
+    front = family in FRONT_VIEW_FAMILIES
+    if front:
         # front views: the light comes from above (towards the top of the image), left or right
         azimuth = float(rng.uniform(-150, -30))
     else:
@@ -41,15 +49,26 @@ def render(family: str, params: dict[str, Any], size: int, seed: int, task: str 
         azimuth = float(rng.uniform(-170, -10))
     elevation = float(rng.uniform(35, 70))
     light = Light.from_angles(azimuth, elevation, ambient=float(rng.uniform(0.38, 0.55)))
+    lo, hi = settings.specular_gain
+    light = replace(light, specular_gain=float(dr_rng.uniform(lo, hi)) if hi > lo else lo)
     module = importlib.import_module(FAMILY_MODULES[family])
-    # top views: the camera looks down at view_deg from the vertical; the scene is drawn from straight
-    # above (standing objects already showing their sides) and squashed by cos(view_deg)
-    view_deg = 0.0 if family in FRONT_VIEW_FAMILIES else float(rng.uniform(8.0, 28.0))
-    scene = module.build(params, rng, light, int(size), view_deg=view_deg)
-    keystone = float(rng.uniform(0.0, 0.12))
-    squash = float(rng.uniform(0.0, 0.08)) if family in FRONT_VIEW_FAMILIES else float(1.0 - np.cos(np.deg2rad(view_deg)))
+    # the camera tilt off the drawn view. Top views: the camera looks down at tilt_deg from the
+    # vertical with the far side towards the top of the image (give or take 25 deg), and standing
+    # objects are drawn showing their sides (view_deg). Front views: tilted any way, by half as much.
+    max_tilt = settings.perspective_deg * (0.5 if front else 1.0)
+    tilt_deg = float(dr_rng.uniform(0.0, max_tilt)) if max_tilt > 0 else 0.0
+    tilt_azimuth = float(dr_rng.uniform(0.0, 360.0)) if front else float(dr_rng.uniform(-25.0, 25.0))
+    f_lo, f_hi = settings.focal
+    focal = float(dr_rng.uniform(f_lo, f_hi)) if f_hi > f_lo else f_lo
+    view_deg = 0.0 if front else tilt_deg
+    scene = module.build(params, rng, light, int(size), view_deg=view_deg, dr=SceneRandomizer(settings, dr_rng))
+    # front views keep a mild keystone (they are drawn from the front and a little above)
+    keystone = float(rng.uniform(0.0, 0.12)) if front else 0.0
+    squash = float(rng.uniform(0.0, 0.08)) if front else 0.0
     skew = float(rng.uniform(-0.03, 0.03))
-    homography = tilt_homography(scene.height, scene.width, keystone, squash, skew)
+    camera = camera_homography(scene.height, scene.width, tilt_deg, tilt_azimuth, focal)
+    homography = camera @ tilt_homography(scene.height, scene.width, keystone, squash, skew)
+    homography /= homography[2, 2]
     result = finalize(scene, homography)
     result.params.update({
         "renderer": "procedural",
@@ -59,11 +78,14 @@ def render(family: str, params: dict[str, Any], size: int, seed: int, task: str 
         "size": [scene.height, scene.width],
         "light": {"azimuth_deg": round(azimuth, 3), "elevation_deg": round(elevation, 3), "ambient": round(light.ambient, 4)},
         "tilt": {"keystone": round(keystone, 4), "squash": round(squash, 4), "skew": round(skew, 4), "view_deg": round(view_deg, 3)},
+        "camera": {"tilt_deg": round(tilt_deg, 4), "azimuth_deg": round(tilt_azimuth, 4), "focal": round(focal, 4),
+                   "specular_gain": round(light.specular_gain, 4), "homography": [[round(float(v), 10) for v in row] for row in homography]},
+        "randomization": scene.dr.record,
         "task_params": params,
     })
     return result
 
 
-def render_task(spec: Any, size: int, seed: int) -> RenderResult:
+def render_task(spec: Any, size: int, seed: int, randomize: RenderRandomization | None = None) -> RenderResult:
     """Render a :class:`datagen.tasks.TaskSpec` (``family`` + ``params``)."""
-    return render(spec.family, dict(spec.params), size, seed, task=spec.name)
+    return render(spec.family, dict(spec.params), size, seed, task=spec.name, randomize=randomize)

@@ -77,10 +77,12 @@ def paint_body(
     # shade only the body's bounding box (the canvas around it is transparent anyway)
     box = (slice(max(0, y - 2), min(scene.height, y + h + 2)), slice(max(0, x - 2), min(scene.width, x + w + 2)))
     cov = coverage[box]
-    if albedo is None:
-        albedo = material_albedo(rng, material, color, cov.shape, feature_px)
-    else:
+    if albedo is not None:
         albedo = albedo[box]
+    else:
+        albedo = scene.dr.body_albedo(material, color, cov.shape)
+        if albedo is None:
+            albedo = material_albedo(rng, material, color, cov.shape, feature_px)
     spec_amount, shininess = FINISH.get(material, (0.1, 20))
     factor, spec = shade(np.ascontiguousarray(height[box]), scene.light, spec_amount, shininess)
     if occlusion is not None:
@@ -97,6 +99,7 @@ def soft_allowed(region: np.ndarray, radius: int) -> np.ndarray:
 
 def add_pick(scene: Scene, slot: Slot, name: str, sprite: Sprite, height_px: float, params: dict[str, Any], cast_shadow: bool = True) -> None:
     """Add the pick object of ``slot`` with its own soft shadow, clipped near the object + slot."""
+    sprite = Sprite(sprite.y0, sprite.x0, scene.dr.pick_color(sprite.color), sprite.alpha)
     shadow = None
     if cast_shadow:
         radius = shadow_clip_radius(scene)

@@ -13,6 +13,7 @@ import numpy as np
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_float, rand_int
 from datagen.render.draw import Light, as_list, bevel_height, material_color, poly_coverage, rounded_rect_polygon
 from datagen.render.objects import LONG_KINDS, draw_top
+from datagen.render.randomize import SceneRandomizer
 from datagen.render.scene import Scene
 
 Rect = tuple[float, float, float, float]  # x, y, w, h in model units
@@ -58,7 +59,7 @@ def _grid_merge(rng: np.random.Generator, rows: int, cols: int, cw: float, ch: f
     return rects[:cells]
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
     layout = str(params.get("layout", "grid"))
     cells = rand_int(rng, params.get("cells"), (2, 4))
     material = str(params.get("material", "plastic"))
@@ -74,7 +75,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     wheel_out = 0.12 * tray_h if decor == "wheels" else 0.0
     height, width, scale, ox, oy = canvas_for(extent_w, extent_h + 2 * wheel_out, size)
     oy += wheel_out * scale
-    scene = Scene(height, width, light, rng)
+    scene = Scene(height, width, light, rng, dr)
     color = material_color(rng, material)
 
     def px(x: float, y: float) -> tuple[float, float]:

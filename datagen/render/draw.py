@@ -111,6 +111,7 @@ class Light:
     direction: tuple[float, float, float]
     ambient: float = 0.45
     diffuse: float = 0.65
+    specular_gain: float = 1.0  # multiplies every material's highlight (domain randomization)
 
     @staticmethod
     def from_angles(azimuth_deg: float, elevation_deg: float, ambient: float = 0.45) -> "Light":
@@ -135,7 +136,7 @@ def shade(height: np.ndarray, light: Light, specular: float = 0.0, shininess: fl
         return factor.astype(np.float32), np.zeros_like(factor, dtype=np.float32)
     half = l + np.array([0.0, 0.0, 1.0], np.float32)
     half /= np.linalg.norm(half)
-    spec = specular * np.clip(n @ half, 0.0, 1.0) ** shininess
+    spec = specular * light.specular_gain * np.clip(n @ half, 0.0, 1.0) ** shininess
     return factor.astype(np.float32), spec.astype(np.float32)
 
 

@@ -13,10 +13,11 @@ import numpy as np
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_int
 from datagen.render.draw import Light, as_list, bevel_height, dome_height, ellipse_polygon, hsv, material_color, poly_coverage, rounded_rect_polygon
 from datagen.render.objects import draw_top
+from datagen.render.randomize import SceneRandomizer
 from datagen.render.scene import Scene
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
     seat = str(params.get("seat", "coaster"))
     count = rand_int(rng, params.get("seats"), (2, 3))
     material = str(params.get("material", "cork"))
@@ -41,7 +42,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     over += {"can": 1.6, "glass": 1.2, "mug": 0.8, "cup": 0.6}.get(kind, 0.0) * 0.9 * float(np.tan(np.deg2rad(view_deg)))
     height, width, scale, ox, oy = canvas_for(extent_w + 2 * over, extent_h + 2 * over, size)
     ox, oy = ox + over * scale, oy + over * scale
-    scene = Scene(height, width, light, rng)
+    scene = Scene(height, width, light, rng, dr)
 
     centers = [(ox + (pad + c * (seat_w + gap) + seat_w / 2) * scale, oy + (pad + r * (seat_h + gap) + seat_h / 2) * scale)
                for r in range(rows) for c in range(cols)][:count]

@@ -13,6 +13,7 @@ import numpy as np
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_int
 from datagen.render.draw import Light, as_list, ellipse_polygon, material_color, poly_coverage
 from datagen.render.objects import draw_upright
+from datagen.render.randomize import SceneRandomizer
 from datagen.render.scene import Scene, Sprite
 
 
@@ -31,7 +32,7 @@ def _profile(kind: str, rng: np.random.Generator, n: int = 40) -> tuple[np.ndarr
     return t, r
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
     kind = str(params.get("kind", "pen_cup"))
     count = rand_int(rng, params.get("openings"), (1, 3))
     material = str(params.get("material", "ceramic"))
@@ -49,7 +50,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     extent_w = float(2 * radii.sum() + gap * (count - 1)) + 0.4
     extent_h = float(heights.max() + obj_rise + 2 * ellipse_k * radii.max())
     height, width, scale, ox, oy = canvas_for(extent_w, extent_h, size)
-    scene = Scene(height, width, light, rng)
+    scene = Scene(height, width, light, rng, dr)
     color = material_color(rng, material)
     floor_y = oy + extent_h * scale - ellipse_k * radii.max() * scale  # all containers stand on one line
 

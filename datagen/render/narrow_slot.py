@@ -13,6 +13,7 @@ import numpy as np
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_int
 from datagen.render.draw import Light, as_list, bevel_height, hsv, material_color, poly_coverage, rounded_rect_polygon
 from datagen.render.objects import draw_upright
+from datagen.render.randomize import SceneRandomizer
 from datagen.render.scene import Scene, Sprite
 
 
@@ -23,7 +24,7 @@ def _clip_below(sprite: Sprite, y_cut: float) -> Sprite:
     return Sprite(sprite.y0, sprite.x0, sprite.color, sprite.alpha * keep)
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
     kind = str(params.get("kind", "toaster"))
     count = rand_int(rng, params.get("slots"), (2, 4))
     material = str(params.get("material", "metal"))
@@ -35,7 +36,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         body_w, front_h, top_h, rise = 0.16 * count + 0.1, rng.uniform(0.12, 0.18), rng.uniform(0.12, 0.18), rng.uniform(0.55, 0.8)
     extent_w, extent_h = body_w, front_h + top_h + rise + 0.04
     height, width, scale, ox, oy = canvas_for(extent_w, extent_h, size)
-    scene = Scene(height, width, light, rng)
+    scene = Scene(height, width, light, rng, dr)
     painted = kind == "toaster" and rng.random() < 0.5
     color = hsv(rng.uniform(0, 1), rng.uniform(0.4, 0.8), rng.uniform(0.45, 0.85)) if painted else material_color(rng, material)
     if kind == "book_holder":

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from datagen.render.draw import Light
+from datagen.render.randomize import RenderRandomization, SceneRandomizer
 
 
 @dataclass
@@ -78,10 +79,12 @@ class RenderResult:
 class Scene:
     """Canvas of (height, width) px with the placement object, its slots and the pick objects."""
 
-    def __init__(self, height: int, width: int, light: Light, rng: np.random.Generator) -> None:
+    def __init__(self, height: int, width: int, light: Light, rng: np.random.Generator, dr: SceneRandomizer | None = None) -> None:
         self.height, self.width = int(height), int(width)
         self.light = light
         self.rng = rng
+        # randomization draws (textures) come from their own stream; off when not given
+        self.dr = dr if dr is not None else SceneRandomizer(RenderRandomization(texture_prob=0.0, pick_texture_prob=0.0), rng)
         self.base_color = np.zeros((self.height, self.width, 3), np.float32)  # premultiplied
         self.base_alpha = np.zeros((self.height, self.width), np.float32)
         self.slots: list[Slot] = []

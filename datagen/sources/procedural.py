@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from datagen.render import render_task
+from datagen.render.randomize import RenderRandomization
 from datagen.tasks import get_task
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.errors import SampleError
@@ -48,6 +49,7 @@ class ProceduralSource:
         self.cfg = cfg
         self.size = int(_cfg_get(cfg, "source.size", DEFAULT_SIZE))
         self.num_sources = int(_cfg_get(cfg, "num_sources", DEFAULT_NUM_SOURCES))
+        self.randomize = RenderRandomization.from_config(cfg)
 
     def source_ids(self, task: str) -> list[str]:
         """``{slug}_{i:04d}`` for i < num_sources (sorted, no dots)."""
@@ -66,7 +68,7 @@ class ProceduralSource:
         if not source_id.startswith(prefix) or not source_id[len(prefix):].isdigit():
             raise SampleError(f"source {source_id!r} is not a procedural source of task {spec.name!r} (expected {prefix}NNNN)")
         try:
-            result = render_task(spec, self.size, int(seed))
+            result = render_task(spec, self.size, int(seed), self.randomize)
         except Exception as err:  # a renderer bug on one draw must not stop a whole build
             raise SampleError(f"source {source_id}: procedural render failed ({type(err).__name__}: {err})") from err
         slots = []
