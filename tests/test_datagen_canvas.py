@@ -1,11 +1,13 @@
 """Canvas stage: exact mask transfer under hand-computable transforms, ROI warps, transform sampling."""
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
 from datagen import canvas as cv
 from datagen.seeding import unit_seed
+from datagen.types import ObjectCentricImage, SlotAnnotation
 
 
 def _pattern(h: int = 5, w: int = 7) -> np.ndarray:
@@ -115,3 +117,128 @@ def test_photometric_jitter_is_seeded(jitter: bool) -> None:
     b, info_b = cv.photometric_jitter(image, 5)
     np.testing.assert_array_equal(a, b)
     assert info_a == info_b and not np.array_equal(a, image)
+
+
+# ------------------------------------------------------------------------------------ apply_style
+def _source(seed: int = 0) -> tuple[ObjectCentricImage, SlotAnnotation]:
+    """A 40 x 60 crop: a grey tray (alpha 1 inside a margin) with one bright object in a dark slot."""
+    rng = np.random.default_rng(seed)
+    end = np.zeros((40, 60, 3), np.uint8)
+    end[:] = rng.integers(100, 160, 3)
+    alpha = np.zeros((40, 60), np.float32)
+    alpha[4:36, 4:56] = 1.0
+    yy, xx = np.mgrid[:40, :60]
+    slot_mask = (xx - 20) ** 2 + (yy - 20) ** 2 <= 64
+    object_mask = (xx - 20) ** 2 + (yy - 20) ** 2 <= 25
+    end[slot_mask] = (30, 30, 30)
+    end[object_mask] = (250, 230, 40)
+    start = end.copy()
+    start[object_mask] = (30, 30, 30)
+    slot = SlotAnnotation(0, slot_mask, object_mask, start, "egg")
+    return ObjectCentricImage("s_0000", "egg in egg carton", end, alpha, [slot]), slot
+
+
+def _composite(image: ObjectCentricImage, slot: SlotAnnotation, size: int, seed: int) -> tuple:
+    """Removal-style START / END on a flat background, as the pipeline composites them."""
+    canvas_cfg = {"size": size, "scale": [0.3, 0.35], "rotation_deg": 0.0, "margin": 0.02}
+    t = cv.sample_transform(image.size, canvas_cfg, np.random.default_rng(seed))
+    alpha_roi = cv.warp_alpha(image.foreground_alpha, t.matrix, t.roi)
+    background = np.full((size, size, 3), 90, np.uint8)
+    x0, y0, x1, y1 = t.roi
+    end = background.copy()
+    end[y0:y1, x0:x1] = cv.blend(cv.warp_image(image.end_image, t.matrix, t.roi), end[y0:y1, x0:x1], alpha_roi)
+    start = background.copy()
+    start[y0:y1, x0:x1] = cv.blend(cv.warp_image(slot.start_image, t.matrix, t.roi), start[y0:y1, x0:x1], alpha_roi)
+    return start, end, t, alpha_roi
+
+
+PLAIN_STYLE = {"video_fraction": 0.0, "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
+               "defocus_prob": 0.0, "motion_blur_prob": 0.0, "clutter_copies": [0, 0], "clutter_placements": [0, 0]}
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.5, 1.0])
+def test_style_fraction_is_honoured_and_decided_by_the_unit_seed(fraction: float) -> None:
+    image, slot = _source()
+    styles = []
+    for i in range(60):
+        seed = unit_seed(0, "aug", i)
+        start, end, t, alpha_roi = _composite(image, slot, 96, i)
+        clean_start = start.copy()
+        _, _, extras = cv.apply_style(start, end, image, slot, t, alpha_roi, seed, dict(PLAIN_STYLE, video_fraction=fraction))
+        styles.append(extras["style"])
+        assert extras["style"] == cv.sample_style(seed, fraction)  # a function of the seed alone
+        if extras["style"] == "video":
+            # the pick object (yellow) lies elsewhere in START, on the free table: START changed there only
+            info = extras["pick_object_in_start"]
+            x0, y0, x1, y1 = info["roi"]
+            yellow = (start[..., 0] > 200) & (start[..., 2] < 120)
+            assert yellow[y0:y1, x0:x1].sum() >= 10 and not (clean_start != start)[~_box(96, info["roi"])].any()
+        else:
+            assert "pick_object_in_start" not in extras and np.array_equal(start, clean_start)
+    video = styles.count("video")
+    if fraction == 0.0:
+        assert video == 0
+    elif fraction == 1.0:
+        assert video == 60  # a small placement leaves room on the table every time
+    else:
+        assert 18 <= video <= 42  # binomial(60, 0.5): 5 sigma either way
+
+
+def _box(size: int, roi: list[int]) -> np.ndarray:
+    out = np.zeros((size, size), bool)
+    out[roi[1]:roi[3], roi[0]:roi[2]] = True
+    return out
+
+
+def test_the_legacy_switch_means_every_triplet_video() -> None:
+    assert cv.StyleSettings.from_config({"pick_object_in_start": True, "video_fraction": 0.0}).video_fraction == 1.0
+    assert cv.StyleSettings.from_config({"pick_object_in_start": False, "video_fraction": 0.2}).video_fraction == 0.2
+
+
+def test_camera_effects_hit_both_frames_independently_and_are_seeded() -> None:
+    image, slot = _source()
+    start, end, t, alpha_roi = _composite(image, slot, 96, 3)
+    cfg = dict(PLAIN_STYLE, photometric_jitter=True, motion_blur_prob=1.0, motion_blur_max=0.2)
+    a_start, a_end, extras = cv.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
+    b_start, b_end, again = cv.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
+    assert np.array_equal(a_start, b_start) and np.array_equal(a_end, b_end) and extras == again
+    far = ~cv2.dilate(cv.full_mask(alpha_roi > 0, t.roi, 96).view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
+    # the flat table is identical in the clean pair; after the camera both frames differ from it and from each other
+    assert np.array_equal(start[far], end[far])
+    for styled, clean in ((a_start, start), (a_end, end)):
+        assert np.abs(styled[far].astype(int) - clean[far]).mean() > 0.5
+    assert np.abs(a_start[far].astype(int) - a_end[far]).mean() > 0.5
+    cam = extras["camera"]
+    assert cam["start"]["photometric_jitter"] != cam["end"]["photometric_jitter"]
+    assert cam["start"]["motion_blur"] is not None and cam["end"]["motion_blur"] is not None
+    for frame in ("start", "end"):
+        jit = cam[frame]["photometric_jitter"]
+        assert 0.88 <= jit["gain"] <= 1.12 and 60 <= jit["jpeg_quality"] <= 95 and len(jit["white_balance"]) == 3
+
+
+def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
+    image, slot = _source()
+    start, end, t, alpha_roi = _composite(image, slot, 128, 5)
+    cfg = dict(PLAIN_STYLE, light_gradient=0.5, shadow_prob=1.0, glare_prob=1.0, clutter_copies=[2, 2], clutter_placements=[1, 1])
+    s2, e2, extras = cv.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 21, cfg)
+    assert {"gradient", "cast_shadow", "glare"} <= set(extras["scene_light"])
+    assert any(c["placed"] for c in extras["clutter"])
+    # START and END were equal outside the slot's change before: with the same light and clutter on
+    # both (and no per-frame camera), they still are
+    same_before = np.all(start == end, axis=2)
+    np.testing.assert_array_equal(s2[same_before], e2[same_before])
+    assert not np.array_equal(s2, start)
+    # clutter never lands on the placed foreground
+    fg = cv.full_mask(alpha_roi > 0, t.roi, 128)
+    for c in extras["clutter"]:
+        if c["placed"]:
+            x0, y0, x1, y1 = c["roi"]
+            assert c["kind"] in ("pick_object", "placement_object") and not (fg[y0:y1, x0:x1] & (np.abs(s2[y0:y1, x0:x1].astype(int) - start[y0:y1, x0:x1]).max(2) > 200)).any()
+
+
+def test_photometric_jitter_ranges_follow_the_settings() -> None:
+    image = np.full((32, 32, 3), 128, np.uint8)
+    settings = cv.StyleSettings(jitter_exposure=0.0, jitter_white_balance=0.0, jitter_noise=0.0, jitter_jpeg=(100, 100))
+    out, info = cv.photometric_jitter(image, 3, settings)
+    assert info["gain"] == 1.0 and info["white_balance"] == [1.0, 1.0, 1.0] and info["jpeg_quality"] == 100
+    assert np.abs(out.astype(int) - (128 + info["offset"])).max() <= 1  # only the offset is left

@@ -74,11 +74,10 @@ def test_the_documented_command_end_to_end(tmp_path: Path) -> None:
         assert trip.start.shape == trip.end.shape == (128, 128, 3)
         mask = cv2.imdecode(np.frombuffer(raw["mask.png"], np.uint8), cv2.IMREAD_UNCHANGED)
         assert mask.ndim == 2 and set(np.unique(mask)) <= {0, 255} and mask.any()
-        # start == end (decoded, bit for bit) outside the JPEG blocks touched by the dilated union
-        union = cv2.dilate((trip.slot_mask | trip.object_mask).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-        blocks = union.reshape(8, 16, 8, 16).any(axis=(1, 3))
-        touched = cv2.dilate(np.kron(blocks, np.ones((16, 16))).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-        np.testing.assert_array_equal(trip.start[~touched], trip.end[~touched])
+        # the defaults: a style per sample and camera effects on both frames (exact start == end
+        # outside the change, in the plain style, is tests/test_datagen_pipeline.py's)
+        assert trip.meta["style"] in ("removal", "video")
+        assert all("photometric_jitter" in trip.meta["camera"][frame] for frame in ("start", "end"))
         assert trip.meta["task"] == TASK and "matrix" in trip.meta["transform"]
     proc = datagen("inspect", str(out), "--decode")
     assert proc.returncode == 0 and f"{manifest['triplets']} triplets" in proc.stdout, proc.stderr
