@@ -429,7 +429,8 @@ def paste_clutter(
     if placements:
         whole = _cutout(image.end_image, image.foreground_alpha > 0, image.foreground_alpha)
         for _ in range(placements if whole is not None else 0):
-            info = _paste_free(frames, whole[0], whole[1], transform.factor * float(rng.uniform(0.3, 0.7)), free, rng, attempts=12, shadow=False)
+            factor = transform.factor * float(rng.uniform(0.3, 0.7))
+            info = _paste_free(frames, whole[0], whole[1], factor, free, rng, attempts=12, shadow=False)
             out.append({"kind": "placement_object", **info})
     if copies:
         pick = _cutout(image.end_image, slot.object_mask)
@@ -536,7 +537,9 @@ def motion_blur(image: np.ndarray, seed: int, settings: StyleSettings) -> tuple[
     kernel = np.zeros((k, k), np.float32)
     c = (k - 1) / 2.0
     dx, dy = np.cos(np.deg2rad(angle)) * length / 2, np.sin(np.deg2rad(angle)) * length / 2
-    cv2.line(kernel, (int(round((c - dx) * 16)), int(round((c - dy) * 16))), (int(round((c + dx) * 16)), int(round((c + dy) * 16))), 1.0, 1, cv2.LINE_AA, 4)
+    p0 = (int(round((c - dx) * 16)), int(round((c - dy) * 16)))
+    p1 = (int(round((c + dx) * 16)), int(round((c + dy) * 16)))
+    cv2.line(kernel, p0, p1, 1.0, 1, cv2.LINE_AA, 4)
     kernel /= max(float(kernel.sum()), 1e-6)
     return cv2.filter2D(image, -1, kernel, borderType=cv2.BORDER_REFLECT), {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
 

@@ -233,7 +233,8 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
     for c in extras["clutter"]:
         if c["placed"]:
             x0, y0, x1, y1 = c["roi"]
-            assert c["kind"] in ("pick_object", "placement_object") and not (fg[y0:y1, x0:x1] & (np.abs(s2[y0:y1, x0:x1].astype(int) - start[y0:y1, x0:x1]).max(2) > 200)).any()
+            changed = np.abs(s2[y0:y1, x0:x1].astype(int) - start[y0:y1, x0:x1]).max(2) > 200
+            assert c["kind"] in ("pick_object", "placement_object") and not (fg[y0:y1, x0:x1] & changed).any()
 
 
 def test_photometric_jitter_ranges_follow_the_settings() -> None:

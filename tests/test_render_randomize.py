@@ -116,7 +116,8 @@ def test_every_sample_says_its_style_and_the_fraction_is_honoured(tmp_path: Path
 
 def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:
     def build(out: Path, *extra: str) -> int:
-        return datagen_main(["build", "--task", "mug on coaster", "--no-progress", "--out", str(out), *FAST, "num_sources=2", "per_slot=2", *extra])
+        return datagen_main(["build", "--task", "mug on coaster", "--no-progress", "--out", str(out), *FAST,
+                             "num_sources=2", "per_slot=2", *extra])
 
     assert build(tmp_path / "a") == 0 and build(tmp_path / "b", "workers=2") == 0
     a = {p.name: p.read_bytes() for p in sorted((tmp_path / "a").glob("*.tar"))}

@@ -281,7 +281,8 @@ class ProceduralOutpaint:
             # where the foreground is opaque, keep its pixels bit for bit
             cv2.copyTo(fg, cv2.compare(a, 1.0, cv2.CMP_GE), patch)
             out[y:y + h, x:x + w] = patch
-        info = {"backend": self.name, "model": None, "surface": params["surface"], "textured": params["texture"] is not None, "wall": params["wall"],
+        info = {"backend": self.name, "model": None, "surface": params["surface"], "textured": params["texture"] is not None,
+                "wall": params["wall"],
                 "distractors": [d["kind"] for d in params["distractors"]], "params": params}
         return out, info
 

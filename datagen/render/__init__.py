@@ -79,7 +79,8 @@ def render(family: str, params: dict[str, Any], size: int, seed: int, task: str 
         "light": {"azimuth_deg": round(azimuth, 3), "elevation_deg": round(elevation, 3), "ambient": round(light.ambient, 4)},
         "tilt": {"keystone": round(keystone, 4), "squash": round(squash, 4), "skew": round(skew, 4), "view_deg": round(view_deg, 3)},
         "camera": {"tilt_deg": round(tilt_deg, 4), "azimuth_deg": round(tilt_azimuth, 4), "focal": round(focal, 4),
-                   "specular_gain": round(light.specular_gain, 4), "homography": [[round(float(v), 10) for v in row] for row in homography]},
+                   "specular_gain": round(light.specular_gain, 4),
+                   "homography": [[round(float(v), 10) for v in row] for row in homography]},
         "randomization": scene.dr.record,
         "task_params": params,
     })

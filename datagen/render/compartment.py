@@ -59,7 +59,8 @@ def _grid_merge(rng: np.random.Generator, rows: int, cols: int, cw: float, ch: f
     return rects[:cells]
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
+          dr: SceneRandomizer | None = None) -> Scene:
     layout = str(params.get("layout", "grid"))
     cells = rand_int(rng, params.get("cells"), (2, 4))
     material = str(params.get("material", "plastic"))

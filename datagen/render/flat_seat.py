@@ -11,13 +11,24 @@ from typing import Any
 import numpy as np
 
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_int
-from datagen.render.draw import Light, as_list, bevel_height, dome_height, ellipse_polygon, hsv, material_color, poly_coverage, rounded_rect_polygon
+from datagen.render.draw import (
+    Light,
+    as_list,
+    bevel_height,
+    dome_height,
+    ellipse_polygon,
+    hsv,
+    material_color,
+    poly_coverage,
+    rounded_rect_polygon,
+)
 from datagen.render.objects import draw_top
 from datagen.render.randomize import SceneRandomizer
 from datagen.render.scene import Scene
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
+          dr: SceneRandomizer | None = None) -> Scene:
     seat = str(params.get("seat", "coaster"))
     count = rand_int(rng, params.get("seats"), (2, 3))
     material = str(params.get("material", "cork"))

@@ -13,13 +13,24 @@ import cv2
 import numpy as np
 
 from datagen.render.common import add_pick, body_contact_shadow, canvas_for, choose_filled, paint_body, rand_float, rand_int
-from datagen.render.draw import Light, as_list, bevel_height, dome_height, ellipse_polygon, hsv, material_color, poly_coverage, rounded_rect_polygon
+from datagen.render.draw import (
+    Light,
+    as_list,
+    bevel_height,
+    dome_height,
+    ellipse_polygon,
+    hsv,
+    material_color,
+    poly_coverage,
+    rounded_rect_polygon,
+)
 from datagen.render.objects import LONG_KINDS, draw_top
 from datagen.render.randomize import SceneRandomizer
 from datagen.render.scene import Scene
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
+          dr: SceneRandomizer | None = None) -> Scene:
     rows = rand_int(rng, params.get("rows"), (2, 3))
     cols = rand_int(rng, params.get("cols"), (3, 5))
     if rng.random() < 0.3 and rows != cols:  # sometimes the tray lies the other way round

@@ -32,7 +32,8 @@ def _profile(kind: str, rng: np.random.Generator, n: int = 40) -> tuple[np.ndarr
     return t, r
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
+          dr: SceneRandomizer | None = None) -> Scene:
     kind = str(params.get("kind", "pen_cup"))
     count = rand_int(rng, params.get("openings"), (1, 3))
     material = str(params.get("material", "ceramic"))

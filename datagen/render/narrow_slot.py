@@ -24,7 +24,8 @@ def _clip_below(sprite: Sprite, y_cut: float) -> Sprite:
     return Sprite(sprite.y0, sprite.x0, sprite.color, sprite.alpha * keep)
 
 
-def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0, dr: SceneRandomizer | None = None) -> Scene:
+def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
+          dr: SceneRandomizer | None = None) -> Scene:
     kind = str(params.get("kind", "toaster"))
     count = rand_int(rng, params.get("slots"), (2, 4))
     material = str(params.get("material", "metal"))

@@ -64,7 +64,8 @@ def noise_grid(rng: np.random.Generator, shape: tuple[int, int], cell_px: float)
     return big[oy:oy + h, ox:ox + w]
 
 
-def pink_noise(rng: np.random.Generator, shape: tuple[int, int], largest_px: float | None = None, beta: float = 1.0, finest_px: float = 2.0) -> np.ndarray:
+def pink_noise(rng: np.random.Generator, shape: tuple[int, int], largest_px: float | None = None, beta: float = 1.0,
+               finest_px: float = 2.0) -> np.ndarray:
     """1/f^beta noise (h, w) float32 with zero mean and unit std: octaves of value noise whose
     amplitude grows with their cell size (beta = 1: the amplitude spectrum of natural images)."""
     h, w = shape
@@ -264,7 +265,8 @@ def _pattern(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, inf
     return np.clip(img * (1 + 0.04 * pink_noise(rng, shape, beta=1.0, finest_px=2.0)[..., None]), 0, 1).astype(np.float32)
 
 
-_MAKERS = {"noise": _noise_texture, "wood": _wood, "stone": _stone, "fabric": _fabric, "paper": _paper, "print": _print, "pattern": _pattern}
+_MAKERS = {"noise": _noise_texture, "wood": _wood, "stone": _stone, "fabric": _fabric, "paper": _paper, "print": _print,
+           "pattern": _pattern}
 
 
 def random_texture(
