@@ -215,8 +215,8 @@ class StyleSettings:
 
     video_fraction: float = 0.5
     photometric_jitter: bool = True
-    jitter_exposure: float = 0.12
-    jitter_white_balance: float = 0.06
+    jitter_exposure: float = 0.1
+    jitter_white_balance: float = 0.04
     jitter_noise: float = 4.0
     jitter_jpeg: tuple[int, int] = (60, 95)
     motion_blur_prob: float = 0.2
@@ -452,8 +452,9 @@ def _smooth_field(rng: np.random.Generator, size: int, cells: int = 4) -> np.nda
 
 
 def scene_light(size: int, seed: int, settings: StyleSettings) -> tuple[np.ndarray | None, np.ndarray | None, float, dict[str, Any]]:
-    """The scene's light, the same on both frames: gain (S, S) (gradient x cast shadow), additive glare
-    (S, S) in grey levels, and a defocus sigma (px; 0: sharp). None where there is nothing."""
+    """The scene's light, the same on both frames: gain (S, S, 3) float32 (gradient x cast shadow),
+    additive glare (S, S, 3) float32 in grey levels, and a defocus sigma (px; 0: sharp). None where
+    there is nothing."""
     rng = np.random.default_rng(unit_seed(seed, "scene_light"))
     info: dict[str, Any] = {}
     gain: np.ndarray | None = None
@@ -506,19 +507,18 @@ def scene_light(size: int, seed: int, settings: StyleSettings) -> tuple[np.ndarr
     if settings.defocus_prob > 0 and settings.defocus_max > 0 and rng.random() < settings.defocus_prob:
         sigma = float(rng.uniform(0.25, 1.0)) * settings.defocus_max * size
         info["defocus_sigma_px"] = round(sigma, 4)
-    return gain, glare, sigma, info
+    gain3 = None if gain is None else cv2.merge([gain, gain, gain])
+    glare3 = None if glare is None else cv2.merge([glare, glare, glare])
+    return gain3, glare3, sigma, info
 
 
 def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None, sigma: float) -> np.ndarray:
-    """``image * gain + glare``, then the defocus blur (RGB uint8 (S, S, 3) -> new array)."""
+    """``image * gain + glare`` (rounded), then the defocus blur (RGB uint8 (S, S, 3) -> new array)."""
     out = image
-    if gain is not None or glare is not None:
-        f = image.astype(np.float32)
-        if gain is not None:
-            f *= gain[..., None]
-        if glare is not None:
-            f += glare[..., None]
-        out = cv2.convertScaleAbs(f)
+    if gain is not None:
+        out = cv2.multiply(out, gain, dtype=cv2.CV_8U)  # uint8 x float32 -> rounded, saturated uint8
+    if glare is not None:
+        out = cv2.add(out, glare, dtype=cv2.CV_8U)
     if sigma > 0.3:
         out = cv2.GaussianBlur(out, (0, 0), sigma)
     return out if out is not image else image.copy()
@@ -556,11 +556,15 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: StyleSettings | N
     noise_sigma = float(rng.uniform(0.0, settings.jitter_noise))
     q_lo, q_hi = settings.jitter_jpeg
     quality = int(rng.integers(q_lo, q_hi + 1))
-    scale = (gain * balance).astype(np.float32)
-    out = image.astype(np.float32) * scale + offset
-    if noise_sigma > 0:
-        out += rng.normal(0.0, noise_sigma, size=out.shape).astype(np.float32)
-    out = cv2.convertScaleAbs(out)
+    scale = tuple(float(v) for v in gain * balance) + (0.0,)
+    out = cv2.multiply(image, scale, dtype=cv2.CV_8U)  # per-channel gain, rounded and saturated
+    if noise_sigma > 0 or offset:
+        # integer sensor noise (+ the offset) from cv2's generator, seeded from this frame's stream:
+        # several times faster than numpy's normal at 1024² x 3
+        noise = np.empty(image.shape, np.int16)
+        cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))
+        cv2.randn(noise, (offset,) * 3, (noise_sigma,) * 3)
+        out = cv2.add(out, noise, dtype=cv2.CV_8U)
     if quality < 100:
         ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
         if ok:

@@ -69,8 +69,8 @@ canvas:
   motion_blur_prob: 0.2   # probability of motion blur, per frame
   motion_blur_max: 0.02   # its longest streak, as a fraction of the canvas side
   photometric_jitter: true     # exposure, white balance, sensor noise and JPEG differences, per frame:
-  jitter_exposure: 0.12        #   gain in [1 - e, 1 + e]
-  jitter_white_balance: 0.06   #   per-channel gain in [1 - w, 1 + w]
+  jitter_exposure: 0.1         #   gain in [1 - e, 1 + e]
+  jitter_white_balance: 0.04   #   per-channel gain in [1 - w, 1 + w]
   jitter_noise: 4.0            #   Gaussian noise sigma up to this, grey levels
   jitter_jpeg: [60, 95]        #   a JPEG round trip at a quality in this range
 outpaint:

@@ -213,7 +213,7 @@ def test_camera_effects_hit_both_frames_independently_and_are_seeded() -> None:
     assert cam["start"]["motion_blur"] is not None and cam["end"]["motion_blur"] is not None
     for frame in ("start", "end"):
         jit = cam[frame]["photometric_jitter"]
-        assert 0.88 <= jit["gain"] <= 1.12 and 60 <= jit["jpeg_quality"] <= 95 and len(jit["white_balance"]) == 3
+        assert 0.9 <= jit["gain"] <= 1.1 and 60 <= jit["jpeg_quality"] <= 95 and len(jit["white_balance"]) == 3
 
 
 def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
@@ -243,3 +243,16 @@ def test_photometric_jitter_ranges_follow_the_settings() -> None:
     out, info = cv.photometric_jitter(image, 3, settings)
     assert info["gain"] == 1.0 and info["white_balance"] == [1.0, 1.0, 1.0] and info["jpeg_quality"] == 100
     assert np.abs(out.astype(int) - (128 + info["offset"])).max() <= 1  # only the offset is left
+
+
+def test_style_defaults_match_defaults_yaml() -> None:
+    from pathlib import Path
+
+    from datagen.outpaint.procedural import ProceduralOutpaint
+    from slotnet.config import load_config
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml", None, [])
+    assert cv.StyleSettings.from_config(cfg.canvas) == cv.StyleSettings()
+    bare, configured = ProceduralOutpaint({}), ProceduralOutpaint(cfg)
+    assert (bare.work_side, bare.texture_prob, bare.distractors, bare.clutter_near) == (
+        configured.work_side, configured.texture_prob, configured.distractors, configured.clutter_near)

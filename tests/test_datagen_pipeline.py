@@ -367,7 +367,7 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_in_the_plain_config
         far = ~(cv2.dilate((trip.slot_mask | trip.object_mask).astype(np.uint8), np.ones((25, 25), np.uint8)) > 0)
         for frame in ("start", "end"):  # both frames differ a bit everywhere from the clean render
             jit = trip.meta["camera"][frame]["photometric_jitter"]
-            assert 0.88 <= jit["gain"] <= 1.12 and 60 <= jit["jpeg_quality"] <= 95
+            assert 0.9 <= jit["gain"] <= 1.1 and 60 <= jit["jpeg_quality"] <= 95
             assert np.abs(getattr(trip, frame)[far].astype(int) - getattr(ref, frame)[far]).mean() > 0.5
 
 

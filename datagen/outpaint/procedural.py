@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from datagen.render.draw import hsv, value_noise
-from datagen.render.textures import TEXTURE_KINDS, random_palette, random_texture
+from datagen.render.textures import random_palette, random_texture
 
 SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
 _SURFACE_WORDS = (
@@ -40,8 +40,6 @@ _DISTRACTOR_WORDS = (
 )
 DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box", "sheet", "mat", "pen", "board", "tin")
 TEXTURED = ("sheet", "mat", "board", "box", "book", "towel", "tin")  # kinds drawn with a texture when textured
-TEXTURE_KINDS_OF = {"sheet": ("paper", "print"), "mat": ("fabric", "pattern", "noise"), "board": ("wood", "stone"),
-                    "towel": ("fabric", "pattern"), "tin": ("print", "pattern")}
 TEXTURE_POOL_PIXELS = 1 << 24  # cached surface textures per work size: this many pixels (uint8 RGB: 48 MiB)
 
 
@@ -67,6 +65,20 @@ def _texture_tile(n: int, variant: int) -> np.ndarray:
     out = cv2.convertScaleAbs(tex, alpha=255.0)
     out.setflags(write=False)
     return out
+
+
+def _pool_pick(rng: np.random.Generator) -> dict[str, Any]:
+    """A window of a pooled texture (JSON-able): which texture and where (fractions of the free range)."""
+    return {"variant": int(rng.integers(0, 1 << 30)), "u": round(float(rng.random()), 6), "v": round(float(rng.random()), 6)}
+
+
+def _pool_window(pick: dict[str, Any], n: int, shape: tuple[int, int]) -> np.ndarray:
+    """(h, w, 3) float32 window of the pooled texture ``pick`` of side ``n`` (h, w <= n): a wall, a
+    printed sheet, a mat; cut from the cache so a textured distractor costs no texture synthesis."""
+    h, w = shape
+    tile = _texture_tile(n, pick["variant"] % texture_pool_size(n))
+    y0, x0 = int(pick["v"] * (n - h + 1)), int(pick["u"] * (n - w + 1))
+    return tile[y0:y0 + h, x0:x0 + w].astype(np.float32) * (1.0 / 255.0)
 
 
 def _text_seed(text: str) -> int:
@@ -209,7 +221,7 @@ class ProceduralOutpaint:
             "gains": [round(float(g), 4) for g in rng.uniform(0.75, 1.2, 3)],
             "channels": [int(c) for c in rng.permutation(3)],
         }
-        params["wall_texture_seed"] = int(rng.integers(0, 2**31)) if params["wall"] and rng.random() < self.texture_prob else None
+        params["wall_texture"] = _pool_pick(rng) if params["wall"] and rng.random() < self.texture_prob else None
         return params
 
     @staticmethod
@@ -250,7 +262,7 @@ class ProceduralOutpaint:
                     textured = name in TEXTURED and texture_prob > 0 and rng.random() < texture_prob
                     placed.append({"kind": name, "x": round(x, 4), "y": round(y, 4), "r": round(radius, 4),
                                    "angle": round(float(rng.uniform(0, 180)), 2), "color": [round(c, 4) for c in palette[0]],
-                                   "near": close, "texture_seed": int(rng.integers(0, 2**31)) if textured else None})
+                                   "near": close, "texture": _pool_pick(rng) if textured else None})
                     break
         return placed
 
@@ -312,9 +324,8 @@ class ProceduralOutpaint:
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)
             ramp = (0.92 + 0.08 * np.arange(horizon, dtype=np.float32) / max(horizon, 1))[:, None, None]
-            if p.get("wall_texture_seed") is not None and horizon > 0:
-                wall, _ = random_texture(np.random.default_rng(p["wall_texture_seed"]), (horizon, n))
-                img[:horizon] = wall * ramp
+            if p.get("wall_texture") is not None and horizon > 0:
+                img[:horizon] = _pool_window(p["wall_texture"], n, (horizon, n)) * ramp
             else:
                 img[:horizon] = np.asarray(p["wall_color"], np.float32) * ramp
             img[horizon:horizon + max(1, n // 200)] *= 0.6  # the table's back edge
@@ -349,8 +360,8 @@ class ProceduralOutpaint:
         color = np.asarray(d["color"], np.float32)
         kind = d["kind"]
         albedo: np.ndarray = color
-        if d.get("texture_seed") is not None:
-            albedo, _ = random_texture(np.random.default_rng(d["texture_seed"]), shape, kinds=TEXTURE_KINDS_OF.get(kind, TEXTURE_KINDS))
+        if d.get("texture") is not None:
+            albedo = _pool_window(d["texture"], n, shape)
         a = p["light_dir_rad"]
         sdx, sdy = -np.cos(a) * r * 0.25, -np.sin(a) * r * 0.25
 
