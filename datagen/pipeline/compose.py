@@ -235,11 +235,7 @@ def finish_triplet(image: ObjectCentricImage, work: SlotWork, p: Placement, back
         region = start[sy0:sy1, sx0:sx1]
         region[inside] = blended[inside]
 
-    extras: dict[str, Any] = {}
-    if canvas_cfg.pick_object_in_start:
-        extras["pick_object_in_start"] = cv.place_object_elsewhere(start, image.end_image, work.slot.object_mask, transform, p.seed)
-    if canvas_cfg.photometric_jitter:
-        start, extras["photometric_jitter"] = cv.photometric_jitter(start, p.seed)
+    start, end, extras = cv.apply_style(start, end, image, work.slot, transform, p.alpha_roi, p.seed, canvas_cfg)
 
     slot_mask = cv.full_mask(p.slot_roi, roi, size)
     object_mask = cv.full_mask(p.object_roi, roi, size)

@@ -7,6 +7,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+from datagen import canvas as cv
 from datagen.outpaint import OUTPAINT
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
@@ -49,6 +50,7 @@ def validate_config(cfg: Config) -> None:
     need(1 <= cfg.shards.jpeg_quality <= 100, "shards.jpeg_quality", "in [1, 100]")
     need(cfg.prompts.granularity in ("task", "source"), "prompts.granularity", "task or source")
     need(cfg.prompts.variants >= 1, "prompts.variants", ">= 1")
+    cv.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
 
 
 # ----------------------------------------------------------------------------------------- backends
