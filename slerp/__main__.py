@@ -1,0 +1,5 @@
+import sys
+
+from slerp.cli import main
+
+sys.exit(main())

@@ -1,0 +1,51 @@
+# Every key of `slerp place` / `slerp evaluate` (override with key=value on the command line).
+seed: 0                      # RANSAC sampling
+device: cpu                  # Slot-Net and learned backends: cpu | cuda | cuda:N
+
+demo:                        # the human demonstration (masks on human_start / human_end)
+  diff_threshold: 25         # |gray(start) - gray(end)| above this is "changed" (0-255)
+  slot_margin: 0.35          # "around the slot" for the end-object mask: slot size (sqrt of its area) x this
+  min_object_px: 30          # a difference blob smaller than this is not the object
+
+reid:                        # object + demonstrated slot in the robot view
+  backend: auto              # auto | classical | sam2
+  model: null                # sam2: a local transformers Sam2 folder (Sam2VideoModel)
+  slot_context: 2.5          # classical: keypoints within slot size x this of the slot locate it
+  ransac_px: 3.0             # classical: homography RANSAC reprojection threshold (px)
+  min_matches: 8             # classical: fewer homography inliers = not found
+  ratio: 0.8                 # classical: SIFT ratio test
+  sam2_size: 256             # sam2: input side the frames are resized to (the model's image_size)
+
+slots:                       # every similar empty slot in the robot view
+  backend: auto              # auto | ncc | dinov2
+  model: null                # dinov2: a local transformers Dinov2 folder
+  enabled: true              # false: only the demonstrated slot
+  max_slots: 16              # similar slots beyond the demonstrated one
+  threshold: 0.6             # ncc: normalised cross-correlation; dinov2: cosine similarity of slot features
+  nms: 0.6                   # peaks closer than template side x this are one slot
+  max_object_overlap: 0.1    # a candidate covering more of the robot object mask than this share is dropped
+
+matching:                    # 2-D keypoints on the three patch pairs
+  backend: auto              # auto | sift | lightglue | efficientloftr
+  superpoint_model: null     # lightglue: local SuperPoint folder
+  lightglue_model: null      # lightglue: local LightGlue folder
+  efficientloftr_model: null # efficientloftr: local EfficientLoFTR folder
+  box_pad: 0.2               # patch = mask box grown by this share of its longer side on each side
+  ratio: 0.8                 # sift: Lowe ratio test
+  mutual: true               # sift: keep only mutual nearest neighbours
+  max_features: 4000         # sift: per patch
+  patch_side: 480            # learned matchers: patches are resized to this longer side
+
+geometry:                    # 3-D lifting and transforms
+  inlier_threshold_m: 0.004  # RANSAC inlier distance (metres)
+  min_inliers: 6             # fewer: that transform (and every slot that needs it) is null
+  iterations: 500
+  mask_erode_px: 2           # object keypoints must lie this far inside the object mask (depth edges)
+
+depth:                       # depth for frames without a depth file
+  backend: auto              # auto | sensor | depth_anything
+  model: null                # depth_anything: a local transformers depth-estimation folder
+  scale_m: 1.0               # depth_anything: metres per unit of the (relative) prediction
+
+output:
+  overlay_alpha: 0.5

@@ -1,0 +1,251 @@
+"""``slerp evaluate``: the paper's five metrics (Table 1) over scene folders with ``gt.json``.
+
+Per scene, for the demonstrated slot (the first slot of the prediction and of the ground truth):
+
+1. **Obj**: IoU of the robot-view object mask (%);
+2. **Slot**: IoU of the demonstrated slot mask (%);
+3. **Prec.**: the object's point cloud (the ground-truth robot object mask lifted with the robot
+   depth) is moved by the predicted transform and projected onto the robot view (nearest pixel,
+   no hole filling); precision of that mask against ``placed_object_masks[0]`` (%);
+4. **CD**: Chamfer distance (metres) between the object cloud moved by the predicted and by the
+   ground-truth transform: ``(mean_p min_g |p-g| + mean_g min_p |g-p|) / 2`` on at most
+   ``CHAMFER_POINTS`` evenly strided points of each;
+5. **EMD**: Earth mover's distance (metres) between ``EMD_POINTS`` evenly strided points of each cloud:
+   the mean matched distance of the optimal one-to-one assignment. scipy is not in this project's
+   environment, so the assignment is solved exactly by :func:`linear_assignment` (Hungarian
+   algorithm with potentials, O(n^3), numpy).
+
+A missing output scores as the paper says: an empty mask, and the identity as the transform.
+Figures are means over scenes (CD/EMD medians are reported as well), per setting and overall.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slerp.geometry import apply_transform, lift_mask, projected_mask
+from slotnet.errors import SampleError
+from slotnet.metrics import mask_scores
+
+CHAMFER_POINTS = 3000
+EMD_POINTS = 256
+METRICS = ("obj_iou", "slot_iou", "precision", "chamfer_m", "emd_m")
+LABELS = {"obj_iou": "Obj", "slot_iou": "Slot", "precision": "Prec.", "chamfer_m": "CD", "emd_m": "EMD"}
+
+
+def strided(points: np.ndarray, count: int) -> np.ndarray:
+    """At most ``count`` points, evenly strided (deterministic)."""
+    if len(points) <= count:
+        return points
+    return points[np.linspace(0, len(points) - 1, count).round().astype(np.int64)]
+
+
+def nearest_distances(source: np.ndarray, target: np.ndarray, chunk: int = 1024) -> np.ndarray:
+    """For each source point (N, 3), the distance to its nearest target point (M, 3)."""
+    out = np.empty(len(source))
+    target_sq = (target ** 2).sum(1)
+    for start in range(0, len(source), chunk):
+        block = source[start:start + chunk]
+        sq = (block ** 2).sum(1)[:, None] + target_sq[None, :] - 2.0 * block @ target.T
+        out[start:start + chunk] = np.sqrt(np.maximum(sq.min(axis=1), 0.0))
+    return out
+
+
+def chamfer_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric Chamfer distance in the units of the points (see the module docstring)."""
+    if len(a) == 0 or len(b) == 0:
+        return math.inf
+    return float(0.5 * (nearest_distances(a, b).mean() + nearest_distances(b, a).mean()))
+
+
+def linear_assignment(cost: np.ndarray) -> np.ndarray:
+    """Exact min-cost perfect matching of a square cost matrix (n, n): ``col[i]`` for every row i.
+
+    Hungarian algorithm with row/column potentials (shortest augmenting paths), O(n^3); the inner
+    loop over columns is vectorised.
+    """
+    cost = np.asarray(cost, dtype=np.float64)
+    n = cost.shape[0]
+    if cost.shape != (n, n):
+        raise ValueError(f"cost must be square, got {cost.shape}")
+    u = np.zeros(n + 1)
+    v = np.zeros(n + 1)
+    p = np.zeros(n + 1, np.int64)  # p[j]: row matched to column j (1-based; 0 = none)
+    way = np.zeros(n + 1, np.int64)
+    for i in range(1, n + 1):
+        p[0] = i
+        j0 = 0
+        minv = np.full(n + 1, np.inf)
+        used = np.zeros(n + 1, bool)
+        while True:
+            used[j0] = True
+            i0 = p[j0]
+            reduced = cost[i0 - 1] - u[i0] - v[1:]
+            free = ~used[1:]
+            better = free & (reduced < minv[1:])
+            minv[1:][better] = reduced[better]
+            way[1:][better] = j0
+            masked = np.where(free, minv[1:], np.inf)
+            j1 = int(np.argmin(masked)) + 1
+            delta = masked[j1 - 1]
+            u[p[used]] += delta
+            v[used] -= delta
+            minv[1:][free] -= delta
+            j0 = j1
+            if p[j0] == 0:
+                break
+        while j0:
+            j1 = way[j0]
+            p[j0] = p[j1]
+            j0 = j1
+    col = np.empty(n, np.int64)
+    col[p[1:] - 1] = np.arange(n)
+    return col
+
+
+def earth_movers_distance(a: np.ndarray, b: np.ndarray, count: int = EMD_POINTS) -> float:
+    """Mean matched distance of the optimal assignment between ``count`` strided points of each cloud."""
+    if len(a) == 0 or len(b) == 0:
+        return math.inf
+    n = min(count, len(a), len(b))
+    pa, pb = strided(a, n), strided(b, n)
+    distances = np.sqrt(np.maximum(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(-1), 0.0))
+    col = linear_assignment(distances)
+    return float(distances[np.arange(n), col].mean())
+
+
+def scene_metrics(pred_object: np.ndarray | None, pred_slot: np.ndarray | None, pred_transform: np.ndarray | None,
+                  gt: dict[str, Any], robot_depth: np.ndarray, intrinsics: Any) -> dict[str, float]:
+    """The five metrics of one scene (IoU and precision in %, CD and EMD in metres).
+
+    ``None`` predictions are the paper's fallbacks: an empty mask, the identity transform.
+    """
+    shape = gt["robot_object_mask"].shape
+    pred_object = np.zeros(shape, bool) if pred_object is None else pred_object
+    pred_slot = np.zeros(shape, bool) if pred_slot is None else pred_slot
+    transform = np.eye(4) if pred_transform is None else np.asarray(pred_transform, dtype=np.float64)
+    cloud = lift_mask(gt["robot_object_mask"], robot_depth, intrinsics)
+    if len(cloud) == 0:
+        raise SampleError("gt robot_object_mask has no pixel with depth: the 3-D metrics are undefined")
+    gt_placed = apply_transform(gt["transforms"][0], cloud)
+    pred_placed = apply_transform(transform, cloud)
+    projected = projected_mask(pred_placed, intrinsics, shape)
+    placed_mask = gt["placed_object_masks"][0]
+    n_proj = int(projected.sum())
+    precision = float((projected & placed_mask).sum()) / n_proj if n_proj else 0.0
+    return {
+        "obj_iou": 100.0 * mask_scores(pred_object, gt["robot_object_mask"])["iou"],
+        "slot_iou": 100.0 * mask_scores(pred_slot, gt["robot_slot_masks"][0])["iou"],
+        "precision": 100.0 * precision,
+        "chamfer_m": chamfer_distance(strided(pred_placed, CHAMFER_POINTS), strided(gt_placed, CHAMFER_POINTS)),
+        "emd_m": earth_movers_distance(pred_placed, gt_placed),
+    }
+
+
+def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Means (and medians) over scenes of every metric."""
+    out: dict[str, Any] = {"n": len(records)}
+    for name in METRICS:
+        values = np.array([r["metrics"][name] for r in records], dtype=np.float64)
+        out[name] = float(values.mean()) if len(values) else None
+        out[name + "_median"] = float(np.median(values)) if len(values) else None
+    return out
+
+
+def find_scenes(root: str | Path) -> list[Path]:
+    """Every folder under ``root`` (or ``root`` itself) holding a ``gt.json``, sorted."""
+    root = Path(root)
+    if (root / "gt.json").is_file():
+        return [root]
+    return sorted(p.parent for p in root.rglob("gt.json"))
+
+
+def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, human_masks: str = "predicted",
+                    out: Path | None = None, log: Any = print) -> dict[str, Any]:
+    """Run placement on every scene; bad scenes (any :class:`UserError` while reading them) are skipped and counted."""
+    import json
+
+    from slerp.output import write_placement
+    from slerp.place import Placer
+    from slerp.scene import load_scene
+    from slotnet.errors import UserError
+    from slotnet.imageio import read_mask
+
+    placer = Placer(cfg, checkpoint)
+    records: list[dict[str, Any]] = []
+    skipped: list[dict[str, str]] = []
+    for folder in scene_dirs:
+        try:
+            scene = load_scene(folder, allow_missing_depth=cfg.depth.backend != "sensor", with_gt=True)
+            given: dict[str, Any] = {}
+            if human_masks == "given":
+                entry = json.loads((folder / "gt.json").read_text()).get("human_masks")
+                if not isinstance(entry, dict):
+                    raise UserError(f"{folder / 'gt.json'}: field human_masks is missing (needed by --human-masks given)")
+                shape = scene.shape("human_start")
+                for key, arg in (("slot_mask", "human_slot_mask"), ("object_mask", "human_object_mask"),
+                                 ("end_object_mask", "human_end_object_mask")):
+                    if not isinstance(entry.get(key), str):
+                        raise UserError(f"{folder / 'gt.json'}: field human_masks.{key} must be a PNG path")
+                    given[arg] = read_mask(folder / entry[key], shape)
+            started = time.perf_counter()
+            placement = placer.place(scene, **given)
+            seconds = time.perf_counter() - started
+            first = placement.slots[0] if placement.slots else None
+            robot_depth = scene.depths["robot"]
+            assert scene.gt is not None and robot_depth is not None
+            metrics = scene_metrics(placement.robot_object_mask if placement.robot_object_mask.any() else None,
+                                    first.mask if first is not None and first.mask.any() else None,
+                                    None if first is None else first.transform, scene.gt, robot_depth, scene.camera("robot"))
+            if out is not None:
+                write_placement(placement, scene, out / folder.name)
+        except UserError as err:
+            skipped.append({"scene": str(folder), "reason": str(err)})
+            log(f"skipped {folder}: {err}")
+            continue
+        records.append({"scene": str(folder), "setting": scene.gt.get("setting") or "all", "metrics": metrics,
+                        "seconds": round(seconds, 3), "reason": None if first is None else first.reason,
+                        "slots_predicted": len(placement.slots), "slots_gt": len(scene.gt["robot_slot_masks"])})
+        m = metrics
+        log(f"{folder.name}: obj {m['obj_iou']:.1f} slot {m['slot_iou']:.1f} prec {m['precision']:.1f} "
+            f"CD {m['chamfer_m'] * 1000:.2f} mm EMD {m['emd_m'] * 1000:.2f} mm ({seconds:.2f} s)")
+    settings = sorted({r["setting"] for r in records})
+    return {
+        "settings": {s: summarise([r for r in records if r["setting"] == s]) for s in settings},
+        "overall": summarise(records),
+        "skipped": {"count": len(skipped), "scenes": skipped},
+        "scenes": records,
+        "backends": placer.backends,
+        "checkpoint": checkpoint,
+        "human_masks": human_masks,
+        "definitions": {"obj_iou": "%", "slot_iou": "%", "precision": "%", "chamfer_m": "metres, mean of both directions",
+                        "emd_m": f"metres, exact assignment on {EMD_POINTS} points"},
+    }
+
+
+def format_table(result: dict[str, Any], method: str = "SLeRP") -> str:
+    """A text table like the paper's Table 1: one block of five columns per setting, then overall."""
+    blocks = list(result["settings"].items()) + [("overall", result["overall"])]
+    header1 = f"{'':14s}" + "".join(f"| {name + ' (n=' + str(s['n']) + ')':^44s}" for name, s in blocks)
+    header2 = f"{'Method':14s}" + "".join("| " + " ".join(f"{LABELS[m]:>8s}" for m in METRICS) + "  " for _ in blocks)
+    row = f"{method:14s}"
+    for _, s in blocks:
+        cells = []
+        for m in METRICS:
+            value = s[m]
+            cells.append(f"{'-':>8s}" if value is None else (f"{value:8.4f}" if m.endswith("_m") else f"{value:8.2f}"))
+        row += "| " + " ".join(cells) + "  "
+    lines = [header1, header2, "-" * len(header2), row]
+    median = f"{'median CD/EMD':14s}"
+    for _, s in blocks:
+        cd, emd = s["chamfer_m_median"], s["emd_m_median"]
+        text = "-" if cd is None else f"CD {cd:.4f}  EMD {emd:.4f}"
+        median += f"| {text:^44s}"
+    lines.append(median)
+    if result["skipped"]["count"]:
+        lines.append(f"skipped {result['skipped']['count']} bad scene(s)")
+    return "\n".join(lines)

@@ -1,0 +1,262 @@
+"""``slerp place``: one scene folder in, one 6-DoF placement per slot out.
+
+Pipeline (paper Sec. "Correlating to the Robot-view Image"):
+
+1. demonstration masks on the human frames (:mod:`slerp.demonstration`);
+2. re-identification of the object and the demonstrated slot in the robot view (``reid``), then the
+   similar empty slots (``slots``);
+3. 2-D keypoint matching (``matching``) on three patch pairs, each a box around its mask:
+   object R <-> H1, object H1 <-> Hn, slot H1 <-> R_i;
+4. lifting with depth and intrinsics, Umeyama (no scale) inside RANSAC, and the chain of
+   :func:`chain_placement`.
+
+Which transform is which (derivation of the chain). Write p^R for a point of the pick object in the
+robot camera frame while it rests where ``robot.jpg`` shows it, p^{H1} for the same material point
+in the human camera frame at ``human_start`` and p^{Hn} at ``human_end``; q are points of the slot's
+neighbourhood (the rigid placement object).
+
+* ``T^O_{R→H}`` (object, robot -> human): ``p^{H1} = T^O_{R→H} p^R``. Fitted on the object matches
+  R <-> H1 with the robot points as source. It contains both the change of camera and the object's
+  different resting pose in the two scenes.
+* ``T^O_H`` (the person's motion of the object, human camera frame): ``p^{Hn} = T^O_H p^{H1}``.
+  Fitted on the object matches H1 <-> Hn.
+* ``T^{S_i}_{H→R}`` (slot, human -> robot): ``q^{R} = T^{S_i}_{H→R} q^{H1}`` maps the demonstrated
+  slot (and its surroundings) in the human camera frame onto slot i in the robot camera frame.
+  Fitted on the slot matches H1 <-> R_i.
+
+At ``human_end`` the object rests in the demonstrated slot; it is rigidly attached to the slot, so the
+slot's transform carries it, placed, into slot i of the robot scene:
+``p^R_placed = T^{S_i}_{H→R} · p^{Hn} = T^{S_i}_{H→R} · T^O_H · T^O_{R→H} · p^R``, i.e. the paper's
+``T_i = T^{S_i}_{H→R} T^O_H T^O_{R→H}``, a transform in the robot camera frame that moves the
+object's points from where ``robot.jpg`` shows them to where they are once placed in slot i.
+A transform that cannot be fitted (too few RANSAC inliers) makes ``T_i`` null with the reason.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slerp.demonstration import Demonstration, build_demonstration
+from slerp.geometry import RigidFit, lift_pixels, ransac_rigid
+from slerp.scene import Scene
+from slerp.types import Matches, mask_box
+from slotnet.errors import UserError
+from slotnet.imageio import dilate_mask
+
+DEFAULTS = Path(__file__).with_name("defaults.yaml")
+
+
+@dataclass
+class SlotPlacement:
+    """One slot in the robot view and the object's placement transform into it (None: see ``reason``)."""
+
+    mask: np.ndarray
+    score: float
+    transform: np.ndarray | None
+    inliers: int
+    reason: str | None
+    fits: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+@dataclass
+class Placement:
+    robot_object_mask: np.ndarray
+    object_score: float
+    slots: list[SlotPlacement]
+    demonstration: Demonstration
+    backends: dict[str, str]
+    backend_reasons: list[str]
+    models: dict[str, str | None]
+    depth_estimated: list[str]
+    notes: list[str]
+    timings_s: dict[str, float]
+
+
+def chain_placement(slot_h_to_r: np.ndarray, object_h: np.ndarray, object_r_to_h: np.ndarray) -> np.ndarray:
+    """``T_i = T^{S_i}_{H→R} · T^O_H · T^O_{R→H}`` (see the module docstring for the derivation)."""
+    return slot_h_to_r @ object_h @ object_r_to_h
+
+
+def fit_summary(fit: RigidFit) -> dict[str, Any]:
+    return {"inliers": fit.inliers, "matches": fit.matches, "rmse_m": fit.rmse_m, "reason": fit.reason}
+
+
+class Placer:
+    """Backends resolved and models loaded once; :meth:`place` runs one scene."""
+
+    def __init__(self, cfg: Any, checkpoint: str | Path | None = None) -> None:
+        from slerp.matching import MATCHING
+        from slerp.reid import REID
+        from slerp.similar import SIMILAR
+
+        self.cfg = cfg
+        self.checkpoint = None if checkpoint is None else str(checkpoint)
+        self.backends: dict[str, str] = {}
+        self.reasons: list[str] = []
+        self.stages: dict[str, Any] = {}
+        for stage, registry, key in (("reid", REID, cfg.reid.backend), ("slots", SIMILAR, cfg.slots.backend),
+                                     ("matching", MATCHING, cfg.matching.backend)):
+            name, reason = registry.resolve(str(key), cfg)
+            self.backends[stage] = name
+            self.reasons.append(reason)
+            self.stages[stage] = registry.create(name, cfg)
+        self.slotnet = None
+        self.depth_estimator: Any = None
+        self.load_seconds = 0.0
+        if self.checkpoint is not None:
+            from slerp.slot_model import load_slotnet
+
+            started = time.perf_counter()
+            self.slotnet = load_slotnet(self.checkpoint, device=str(cfg.device))
+            self.load_seconds = time.perf_counter() - started
+
+    def models(self) -> dict[str, str | None]:
+        cfg = self.cfg
+        out: dict[str, str | None] = {"slotnet": self.checkpoint}
+        if self.backends.get("reid") == "sam2":
+            out["reid"] = cfg.reid.model
+        if self.backends.get("slots") == "dinov2":
+            out["slots"] = cfg.slots.model
+        if self.backends.get("matching") == "lightglue":
+            out["superpoint"] = cfg.matching.superpoint_model
+            out["lightglue"] = cfg.matching.lightglue_model
+        if self.backends.get("matching") == "efficientloftr":
+            out["efficientloftr"] = cfg.matching.efficientloftr_model
+        if self.backends.get("depth") == "depth_anything":
+            out["depth"] = cfg.depth.model
+        return out
+
+    # ---- depth ---------------------------------------------------------------------------------
+    def _fill_depth(self, scene: Scene) -> list[str]:
+        from slerp.depth import DEPTH
+
+        missing = [frame for frame, depth in scene.depths.items() if depth is None]
+        name, reason = DEPTH.resolve(str(self.cfg.depth.backend), self.cfg, {"missing_depth": missing})
+        self.backends["depth"] = name
+        self.reasons.append(reason)
+        if not missing:
+            return []
+        if self.depth_estimator is None:
+            self.depth_estimator = DEPTH.create(name, self.cfg)
+        for frame in missing:
+            scene.depths[frame] = self.depth_estimator.estimate(scene.images[frame])
+        return missing
+
+    # ---- one pair of patches -> one rigid transform ---------------------------------------------
+    def _fit(self, scene: Scene, frame_a: str, keep_a: np.ndarray, frame_b: str, keep_b: np.ndarray,
+             box_mask_a: np.ndarray, box_mask_b: np.ndarray, what: str, seed_offset: int) -> RigidFit:
+        """Match the boxes around ``box_mask_a`` / ``box_mask_b``, keep matches whose ends lie in
+        ``keep_a`` / ``keep_b``, lift both ends and fit ``p_b = T p_a`` with RANSAC."""
+        pad = float(self.cfg.matching.box_pad)
+        box_a = mask_box(box_mask_a, pad)
+        box_b = mask_box(box_mask_b, pad)
+        if box_a is None or box_b is None:
+            side = frame_a if box_a is None else frame_b
+            return RigidFit(None, 0, 0, None, f"{what}: the {side} mask is empty")
+        matches: Matches = self.stages["matching"].match(scene.images[frame_a], box_a, scene.images[frame_b], box_b)
+        if len(matches):
+            keep = _in_mask(matches.points_a, keep_a) & _in_mask(matches.points_b, keep_b)
+            matches = matches.subset(keep)
+        depth_a, depth_b = scene.depths[frame_a], scene.depths[frame_b]
+        assert depth_a is not None and depth_b is not None
+        points_a, valid_a = lift_pixels(matches.points_a, depth_a, scene.camera(frame_a))
+        points_b, valid_b = lift_pixels(matches.points_b, depth_b, scene.camera(frame_b))
+        valid = valid_a & valid_b
+        geo = self.cfg.geometry
+        fit = ransac_rigid(points_a[valid], points_b[valid], float(geo.inlier_threshold_m), int(geo.min_inliers),
+                           int(geo.iterations), int(self.cfg.seed) + seed_offset)
+        if fit.transform is None:
+            fit.reason = f"{what}: {fit.reason} ({len(matches)} 2-D matches)"
+        return fit
+
+    # ---- the scene -------------------------------------------------------------------------------
+    def place(self, scene: Scene, human_slot_mask: np.ndarray | None = None, human_object_mask: np.ndarray | None = None,
+              human_end_object_mask: np.ndarray | None = None, robot_object_mask: np.ndarray | None = None,
+              robot_slot_mask: np.ndarray | None = None) -> Placement:
+        cfg = self.cfg
+        timings: dict[str, float] = {}
+        notes: list[str] = []
+        clock = time.perf_counter()
+
+        def lap(name: str) -> None:
+            nonlocal clock
+            now = time.perf_counter()
+            timings[name] = round(now - clock, 4)
+            clock = now
+
+        estimated = self._fill_depth(scene)
+        lap("depth")
+        if human_slot_mask is None and self.slotnet is None:
+            raise UserError("no slot mask for human_start: give --checkpoint (Slot-Net) or --human-slot-mask")
+        start, end, robot = scene.images["human_start"], scene.images["human_end"], scene.images["robot"]
+        demo = build_demonstration(start, end, cfg, human_slot_mask, human_object_mask, human_end_object_mask, self.slotnet)
+        lap("demonstration")
+        reid = None
+        if robot_object_mask is None or robot_slot_mask is None:
+            reid = self.stages["reid"].reidentify(start, demo.object_mask, demo.slot_mask, robot)
+            notes.extend(f"reid {n}" for n in reid.notes)
+        object_mask = robot_object_mask if robot_object_mask is not None else reid.object_mask  # type: ignore[union-attr]
+        object_score = 1.0 if robot_object_mask is not None else reid.object_score  # type: ignore[union-attr]
+        slot0_mask = robot_slot_mask if robot_slot_mask is not None else reid.slot_mask  # type: ignore[union-attr]
+        slot0_score = 1.0 if robot_slot_mask is not None else reid.slot_score  # type: ignore[union-attr]
+        lap("reid")
+        slot_masks = [(slot0_mask, slot0_score)]
+        if cfg.slots.enabled and slot0_mask.any():
+            for candidate in self.stages["slots"].find(robot, slot0_mask, object_mask):
+                slot_masks.append((candidate.mask, candidate.score))
+        lap("similar_slots")
+
+        erode = int(cfg.geometry.mask_erode_px)
+        obj_r, obj_h1, obj_hn = (_erode(m, erode) for m in (object_mask, demo.object_mask, demo.end_object_mask))
+        fit_rh = self._fit(scene, "robot", obj_r, "human_start", obj_h1, object_mask, demo.object_mask, "object robot->human", 1)
+        fit_h = self._fit(scene, "human_start", obj_h1, "human_end", obj_hn, demo.object_mask, demo.end_object_mask,
+                          "object human_start->human_end", 2)
+        lap("object_transforms")
+        # slot patches: the tray around the slot is rigid with it; the objects are not
+        not_obj_h1 = ~dilate_mask(demo.object_mask, 3)
+        not_obj_r = ~dilate_mask(object_mask, 3)
+        slots: list[SlotPlacement] = []
+        for index, (mask, score) in enumerate(slot_masks):
+            fits = {"object_robot_to_human": fit_summary(fit_rh), "object_human": fit_summary(fit_h)}
+            if not mask.any():
+                slots.append(SlotPlacement(mask, float(score), None, 0, "the slot was not found in the robot view", fits))
+                continue
+            fit_s = self._fit(scene, "human_start", not_obj_h1, "robot", not_obj_r, demo.slot_mask, mask,
+                              f"slot {index} human->robot", 10 + index)
+            fits["slot_human_to_robot"] = fit_summary(fit_s)
+            failed = [f.reason for f in (fit_rh, fit_h, fit_s) if f.transform is None]
+            if failed:
+                slots.append(SlotPlacement(mask, float(score), None, fit_s.inliers, "; ".join(failed), fits))
+                continue
+            transform = chain_placement(fit_s.transform, fit_h.transform, fit_rh.transform)  # type: ignore[arg-type]
+            slots.append(SlotPlacement(mask, float(score), transform, fit_s.inliers, None, fits))
+        lap("slot_transforms")
+        if estimated:
+            notes.append(f"depth of {', '.join(estimated)} estimated by {self.backends['depth']}: its scale is estimated, not measured")
+        return Placement(object_mask, float(object_score), slots, demo, dict(self.backends), list(self.reasons), self.models(),
+                         estimated, notes, timings)
+
+
+def _in_mask(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    cols = np.clip(np.rint(points[:, 0]).astype(np.int64), 0, mask.shape[1] - 1)
+    rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, mask.shape[0] - 1)
+    return mask[rows, cols]
+
+
+def _erode(mask: np.ndarray, radius: int) -> np.ndarray:
+    if radius <= 0 or not mask.any():
+        return mask
+    return ~dilate_mask(~mask, radius)
+
+
+def robot_object_points(placement: Placement, scene: Scene) -> np.ndarray:
+    """The predicted robot object mask lifted with the robot depth: (N, 3) metres."""
+    from slerp.geometry import lift_mask
+
+    depth = scene.depths["robot"]
+    assert depth is not None
+    return lift_mask(placement.robot_object_mask, depth, scene.camera("robot"))

@@ -1,0 +1,10 @@
+"""Re-identification of the pick object and the demonstrated slot in the robot view."""
+from slotnet.registry import BackendRegistry
+
+REID = BackendRegistry(
+    "reid",
+    {
+        "classical": "slerp.reid.classical",  # SIFT + homography, masks warped from the human frame (no weights)
+        "sam2": "slerp.reid.sam2",  # transformers Sam2VideoModel on the two-frame video {human_start, robot}
+    },
+)

@@ -1,0 +1,171 @@
+"""Scene folders: reading and validating one demonstration + robot view.
+
+    SCENE/human_start.jpg  human_end.jpg  robot.jpg                    RGB (any size; the three may differ)
+    SCENE/human_start_depth.png  human_end_depth.png  robot_depth.png   uint16 millimetres, 0 = no depth
+    SCENE/intrinsics.json   {"human": {"fx":..,"fy":..,"cx":..,"cy":..}, "robot": {...}}   pixels
+    SCENE/gt.json           optional, for evaluation only
+
+Every problem is a :class:`UserError` whose one line names the file and the field. Depth files may
+be absent only when the caller can estimate depth (``allow_missing_depth``): the arrays are None then.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from slerp.geometry import Intrinsics
+from slotnet.errors import UserError
+from slotnet.imageio import read_image, read_mask
+
+FRAMES = ("human_start", "human_end", "robot")
+INTRINSIC_FIELDS = ("fx", "fy", "cx", "cy")
+
+
+@dataclass
+class Scene:
+    """One scene. Images RGB uint8 (H, W, 3); depths float32 (H, W) metres (0 = none) or None."""
+
+    folder: Path
+    images: dict[str, np.ndarray]
+    depths: dict[str, np.ndarray | None]
+    intrinsics: dict[str, Intrinsics]  # "human" (both human frames) and "robot"
+    gt: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def camera(self, frame: str) -> Intrinsics:
+        return self.intrinsics["robot" if frame == "robot" else "human"]
+
+    def shape(self, frame: str) -> tuple[int, int]:
+        return tuple(self.images[frame].shape[:2])  # type: ignore[return-value]
+
+
+def read_depth(path: Path, shape: tuple[int, int], image_name: str) -> np.ndarray:
+    """A uint16 millimetre PNG -> float32 (H, W) metres; checks the size against its image."""
+    if not path.is_file():
+        raise UserError(f"depth {path} does not exist")
+    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+    depth = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if depth is None:
+        raise UserError(f"{path}: not a decodable depth image")
+    if depth.ndim != 2 or depth.dtype != np.uint16:
+        channels = 1 if depth.ndim == 2 else depth.shape[2]
+        raise UserError(f"{path}: depth must be a single-channel uint16 PNG in millimetres, got {channels} channel(s) of {depth.dtype}")
+    if depth.shape != tuple(shape):
+        raise UserError(f"{path}: depth is {depth.shape[1]}x{depth.shape[0]} but {image_name} is {shape[1]}x{shape[0]}")
+    return depth.astype(np.float32) / 1000.0
+
+
+def parse_intrinsics(path: Path) -> dict[str, Intrinsics]:
+    """intrinsics.json -> {"human": Intrinsics, "robot": Intrinsics}; fields must be finite, fx/fy > 0."""
+    if not path.is_file():
+        raise UserError(f"intrinsics {path} does not exist")
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as err:
+        raise UserError(f"{path}: invalid JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: top level must be an object with keys human and robot")
+    out: dict[str, Intrinsics] = {}
+    for camera in ("human", "robot"):
+        entry = data.get(camera)
+        if not isinstance(entry, dict):
+            raise UserError(f"{path}: field {camera} is missing or not an object with fx, fy, cx, cy")
+        values = {}
+        for name in INTRINSIC_FIELDS:
+            value = entry.get(name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise UserError(f"{path}: field {camera}.{name} must be a finite number, got {value!r}")
+            if name in ("fx", "fy") and value <= 0:
+                raise UserError(f"{path}: field {camera}.{name} must be > 0, got {value!r}")
+            values[name] = float(value)
+        out[camera] = Intrinsics(**values)
+    return out
+
+
+def _check_principal_point(path: Path, camera: str, intrinsics: Intrinsics, shape: tuple[int, int]) -> None:
+    h, w = shape
+    # the principal point may lie off-centre, but a point far outside the image means wrong units or a swapped field
+    if not (-0.5 * w <= intrinsics.cx <= 1.5 * w):
+        raise UserError(f"{path}: field {camera}.cx = {intrinsics.cx} is far outside the {w} px wide image")
+    if not (-0.5 * h <= intrinsics.cy <= 1.5 * h):
+        raise UserError(f"{path}: field {camera}.cy = {intrinsics.cy} is far outside the {h} px high image")
+
+
+def find_image(folder: Path, stem: str) -> Path:
+    """``stem.jpg`` (or .jpeg / .png) in ``folder``; UserError naming the expected file when absent."""
+    for suffix in (".jpg", ".jpeg", ".png"):
+        candidate = folder / f"{stem}{suffix}"
+        if candidate.is_file():
+            return candidate
+    raise UserError(f"{folder / (stem + '.jpg')} does not exist (scene folder {folder})")
+
+
+def load_scene(folder: str | Path, allow_missing_depth: bool = False, with_gt: bool = False) -> Scene:
+    """Read and validate a scene folder (see the module docstring)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise UserError(f"scene folder {folder} does not exist")
+    images = {frame: read_image(find_image(folder, frame)) for frame in FRAMES}
+    if images["human_start"].shape != images["human_end"].shape:
+        s, e = images["human_start"].shape, images["human_end"].shape
+        raise UserError(f"{folder / 'human_end.jpg'}: human_end is {e[1]}x{e[0]} but human_start is {s[1]}x{s[0]} "
+                        "(the two human frames come from one camera)")
+    depths: dict[str, np.ndarray | None] = {}
+    for frame in FRAMES:
+        path = folder / f"{frame}_depth.png"
+        if not path.is_file() and allow_missing_depth:
+            depths[frame] = None
+            continue
+        depths[frame] = read_depth(path, images[frame].shape[:2], f"{frame} image")
+    intrinsics_path = folder / "intrinsics.json"
+    intrinsics = parse_intrinsics(intrinsics_path)
+    _check_principal_point(intrinsics_path, "human", intrinsics["human"], images["human_start"].shape[:2])
+    _check_principal_point(intrinsics_path, "robot", intrinsics["robot"], images["robot"].shape[:2])
+    gt = load_gt(folder, images["robot"].shape[:2]) if with_gt else None
+    return Scene(folder, images, depths, intrinsics, gt)
+
+
+def load_gt(folder: Path, robot_shape: tuple[int, int]) -> dict[str, Any]:
+    """gt.json -> {"robot_object_mask": bool (H,W), "robot_slot_masks": [bool (H,W)], "transforms": [(4,4)],
+    "placed_object_masks": [bool (H,W)], "setting": str | None}; paths are relative to the folder."""
+    path = folder / "gt.json"
+    if not path.is_file():
+        raise UserError(f"ground truth {path} does not exist")
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as err:
+        raise UserError(f"{path}: invalid JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: top level must be an object")
+
+    def mask_list(key: str) -> list[np.ndarray]:
+        value = data.get(key)
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+            raise UserError(f"{path}: field {key} must be a non-empty list of PNG paths")
+        return [read_mask(folder / v, robot_shape) for v in value]
+
+    if not isinstance(data.get("robot_object_mask"), str):
+        raise UserError(f"{path}: field robot_object_mask must be a PNG path")
+    object_mask = read_mask(folder / data["robot_object_mask"], robot_shape)
+    slots = mask_list("robot_slot_masks")
+    placed = mask_list("placed_object_masks")
+    transforms_raw = data.get("transforms")
+    if not isinstance(transforms_raw, list) or len(transforms_raw) != len(slots):
+        raise UserError(f"{path}: field transforms must be a list of {len(slots)} 4x4 matrices (one per slot)")
+    transforms = []
+    for index, matrix in enumerate(transforms_raw):
+        array = np.asarray(matrix, dtype=np.float64) if isinstance(matrix, list) else None
+        if array is None or array.shape != (4, 4) or not np.all(np.isfinite(array)):
+            raise UserError(f"{path}: field transforms[{index}] must be a finite 4x4 matrix")
+        transforms.append(array)
+    if len(placed) != len(slots):
+        raise UserError(f"{path}: field placed_object_masks has {len(placed)} entries, robot_slot_masks {len(slots)}")
+    setting = data.get("setting")
+    return {"robot_object_mask": object_mask, "robot_slot_masks": slots, "transforms": transforms,
+            "placed_object_masks": placed, "setting": setting if isinstance(setting, str) else None}

@@ -1,0 +1,19 @@
+"""The one place slerp touches Slot-Net: load a checkpoint folder and predict the human slot mask."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def load_slotnet(checkpoint: str | Path, device: str = "cpu"):  # -> slotnet.model.SlotNet
+    """``SlotNet.from_pretrained(checkpoint)`` (UserError when the folder is not a Slot-Net checkpoint)."""
+    from slotnet.model import SlotNet
+
+    return SlotNet.from_pretrained(checkpoint, device=device)
+
+
+def predict_slot(model, start_rgb: np.ndarray, end_rgb: np.ndarray) -> tuple[np.ndarray, float]:
+    """RGB uint8 (H, W, 3) start and end -> (slot mask bool (H, W), score)."""
+    prediction = model.predict(start_rgb, end_rgb)
+    return prediction.mask, float(prediction.score)

@@ -1,0 +1,99 @@
+"""Data passed between the SLeRP stages, and the protocols of their backends.
+
+Images are RGB uint8 (H, W, 3), masks bool (H, W), pixels float (N, 2) as (u, v), boxes
+(x0, y0, x1, y1) ints with x1/y1 exclusive.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+Box = tuple[int, int, int, int]
+
+
+@dataclass
+class Matches:
+    """2-D correspondences between image A and image B: ``points_a[k]`` <-> ``points_b[k]`` (N, 2), full-image px."""
+
+    points_a: np.ndarray
+    points_b: np.ndarray
+    scores: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.points_a)
+
+    @staticmethod
+    def empty() -> "Matches":
+        return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+    def subset(self, keep: np.ndarray) -> "Matches":
+        return Matches(self.points_a[keep], self.points_b[keep], self.scores[keep])
+
+
+@dataclass
+class Reidentification:
+    """The object and the demonstrated slot found in the robot view (empty masks when not found)."""
+
+    object_mask: np.ndarray
+    slot_mask: np.ndarray
+    object_score: float
+    slot_score: float
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class SlotCandidate:
+    """A similar empty slot in the robot view."""
+
+    mask: np.ndarray
+    score: float
+
+
+class Matcher(Protocol):
+    """``matching`` backends (sift, lightglue, efficientloftr)."""
+
+    name: str
+
+    def match(self, image_a: np.ndarray, box_a: Box, image_b: np.ndarray, box_b: Box) -> Matches:
+        """Keypoint matches between the patch ``box_a`` of A and ``box_b`` of B, in full-image pixels."""
+        ...
+
+
+class Reidentifier(Protocol):
+    """``reid`` backends (classical, sam2)."""
+
+    name: str
+
+    def reidentify(self, human_image: np.ndarray, human_object_mask: np.ndarray, human_slot_mask: np.ndarray,
+                   robot_image: np.ndarray) -> Reidentification: ...
+
+
+class SlotFinder(Protocol):
+    """``slots`` backends (ncc, dinov2): similar empty slots besides the demonstrated one."""
+
+    name: str
+
+    def find(self, robot_image: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray) -> list[SlotCandidate]: ...
+
+
+class DepthEstimator(Protocol):
+    """``depth`` backends (sensor, depth_anything): metres float32 (H, W) for a frame without depth."""
+
+    name: str
+    estimated: bool  # True: the scale is estimated, not measured
+
+    def estimate(self, image: np.ndarray) -> np.ndarray: ...
+
+
+def mask_box(mask: np.ndarray, pad: float, shape: tuple[int, int] | None = None, min_pad_px: int = 4) -> Box | None:
+    """Bounding box of ``mask`` grown by ``pad`` x its longer side (and ``min_pad_px``) on each side, clipped; None if empty."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return None
+    h, w = mask.shape if shape is None else shape
+    y0, y1, x0, x1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    grow = int(round(pad * max(y1 - y0, x1 - x0))) + min_pad_px
+    return max(0, x0 - grow), max(0, y0 - grow), min(w, x1 + grow), min(h, y1 + grow)
