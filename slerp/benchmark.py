@@ -126,13 +126,13 @@ def printed_pattern(rng: np.random.Generator, shape: tuple[int, int], strength: 
     noise = value_noise(rng, shape, cell_px, octaves=3)
     pattern = 1.0 + strength * np.clip(noise, -1.5, 1.5)
     ink = np.zeros(shape, np.uint8)
-    for _ in range(max(2, int(shape[0] * shape[1] / 4000))):
+    for _ in range(max(4, int(shape[0] * shape[1] / 3000))):
         p0 = (int(rng.integers(0, shape[1])), int(rng.integers(0, shape[0])))
         p1 = (int(np.clip(p0[0] + rng.integers(-25, 26), 0, shape[1] - 1)), int(np.clip(p0[1] + rng.integers(-25, 26), 0, shape[0] - 1)))
         if rng.random() < 0.5:
-            cv2.line(ink, p0, p1, 255, int(rng.integers(1, 3)), cv2.LINE_AA)
+            cv2.line(ink, p0, p1, 255, int(rng.integers(2, 4)), cv2.LINE_AA)
         else:
-            cv2.circle(ink, p0, int(rng.integers(2, 7)), 255, int(rng.integers(1, 3)), cv2.LINE_AA)
+            cv2.circle(ink, p0, int(rng.integers(3, 8)), 255, int(rng.integers(2, 4)), cv2.LINE_AA)
     pattern = pattern * (1.0 - 0.45 * ink.astype(np.float32) / 255.0)
     return pattern[..., None].astype(np.float32)
 
@@ -176,7 +176,8 @@ def tray_asset(task_name: str, seed: int) -> TrayAsset:
     picks = []
     for pick in scene.picks:
         s = pick.sprite
-        obj = np.clip(s.color * printed_pattern(rng, s.alpha.shape, 0.3, 4.0), 0.0, 1.0)
+        # a bold print (coarse noise + strokes): keypoints that survive the object's small size in the views
+        obj = np.clip(s.color * printed_pattern(rng, s.alpha.shape, 0.45, 9.0), 0.0, 1.0)
         picks.append((pick.slot_id, (obj * s.alpha[..., None]).astype(np.float32), s.alpha.astype(np.float32), s.y0, s.x0))
     centers = [tuple(slot.params["center"]) for slot in scene.slots]
     return TrayAsset((straight * alpha[..., None]).astype(np.float32), alpha, [s.region for s in scene.slots], centers, picks, task_name)

@@ -34,6 +34,7 @@ matching:                    # 2-D keypoints on the three patch pairs
   ratio: 0.8                 # sift: Lowe ratio test
   mutual: true               # sift: keep only mutual nearest neighbours
   max_features: 4000         # sift: per patch
+  min_patch_side: 240        # sift: a patch whose longer side is shorter is upsampled to it first
   patch_side: 480            # learned matchers: patches are resized to this longer side
 
 geometry:                    # 3-D lifting and transforms

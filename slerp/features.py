@@ -8,14 +8,28 @@ import numpy as np
 from slotnet.imageio import to_gray
 
 
-def sift_features(image: np.ndarray, mask: np.ndarray | None = None, max_features: int = 4000) -> tuple[np.ndarray, np.ndarray]:
-    """RGB uint8 (H, W, 3) (or gray) -> (keypoints float32 (N, 2) as (u, v), descriptors float32 (N, 128))."""
+CONTRAST_THRESHOLD = 0.02  # half OpenCV's default: more keypoints on the low-contrast prints of small objects
+
+
+def sift_features(image: np.ndarray, mask: np.ndarray | None = None, max_features: int = 4000,
+                  min_side: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """RGB uint8 (H, W, 3) (or gray) -> (keypoints float32 (N, 2) as (u, v) in ``image`` px, descriptors float32 (N, 128)).
+
+    An image whose longer side is under ``min_side`` is upsampled first (small patches give few keypoints).
+    """
     gray = to_gray(image) if image.ndim == 3 else image
-    sift = cv2.SIFT_create(nfeatures=int(max_features))
+    scale = 1.0
+    if min_side and max(gray.shape) < min_side:
+        scale = min_side / max(gray.shape)
+        gray = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
+        if mask is not None:
+            mask = cv2.resize(mask.astype(np.uint8), (gray.shape[1], gray.shape[0]), interpolation=cv2.INTER_NEAREST) > 0
+    sift = cv2.SIFT_create(nfeatures=int(max_features), contrastThreshold=CONTRAST_THRESHOLD)
     keypoints, descriptors = sift.detectAndCompute(gray, None if mask is None else mask.astype(np.uint8) * 255)
     if descriptors is None or not keypoints:
         return np.zeros((0, 2), np.float32), np.zeros((0, 128), np.float32)
-    points = np.array([k.pt for k in keypoints], np.float32)
+    # keypoint centres are pixel-centre based: map back with (p + 0.5) / scale - 0.5
+    points = (np.array([k.pt for k in keypoints], np.float32) + 0.5) / scale - 0.5
     return points, descriptors.astype(np.float32)
 
 

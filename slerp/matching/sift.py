@@ -22,12 +22,13 @@ class SiftMatcher:
         self.ratio = float(cfg.matching.ratio)
         self.mutual = bool(cfg.matching.mutual)
         self.max_features = int(cfg.matching.max_features)
+        self.min_side = int(cfg.matching.min_patch_side)
 
     def match(self, image_a: np.ndarray, box_a: Box, image_b: np.ndarray, box_b: Box) -> Matches:
         ax0, ay0, ax1, ay1 = box_a
         bx0, by0, bx1, by1 = box_b
-        points_a, desc_a = sift_features(image_a[ay0:ay1, ax0:ax1], max_features=self.max_features)
-        points_b, desc_b = sift_features(image_b[by0:by1, bx0:bx1], max_features=self.max_features)
+        points_a, desc_a = sift_features(image_a[ay0:ay1, ax0:ax1], max_features=self.max_features, min_side=self.min_side)
+        points_b, desc_b = sift_features(image_b[by0:by1, bx0:bx1], max_features=self.max_features, min_side=self.min_side)
         pairs, distances = match_descriptors(desc_a, desc_b, self.ratio, self.mutual)
         if len(pairs) == 0:
             return Matches.empty()
