@@ -15,7 +15,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slotnet.imageio import dilate_mask, gray_difference
+from slerp.types import within_distance
+from slotnet.imageio import gray_difference
 
 
 @dataclass
@@ -51,7 +52,7 @@ def largest_blob(mask: np.ndarray, min_px: int) -> np.ndarray:
 
 def around_slot(slot_mask: np.ndarray, margin: float) -> np.ndarray:
     size = float(np.sqrt(max(int(slot_mask.sum()), 1)))
-    return dilate_mask(slot_mask, int(round(margin * size)))
+    return within_distance(slot_mask, margin * size)
 
 
 def object_from_difference(changed: np.ndarray, slot_mask: np.ndarray, cfg: Any) -> np.ndarray:

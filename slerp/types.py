@@ -97,3 +97,20 @@ def mask_box(mask: np.ndarray, pad: float, shape: tuple[int, int] | None = None,
     y0, y1, x0, x1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
     grow = int(round(pad * max(y1 - y0, x1 - x0))) + min_pad_px
     return max(0, x0 - grow), max(0, y0 - grow), min(w, x1 + grow), min(h, y1 + grow)
+
+
+def within_distance(mask: np.ndarray, radius_px: float) -> np.ndarray:
+    """bool (H, W): pixels within ``radius_px`` (Euclidean) of ``mask``.
+
+    The same set as ``slotnet.imageio.dilate_mask`` with a disc, but through the distance transform,
+    whose cost does not grow with the radius: context discs here are hundreds of pixels wide, where
+    a kernel dilation takes seconds.
+    """
+    import cv2
+
+    if not mask.any():
+        return np.zeros_like(mask, dtype=bool)
+    if radius_px <= 0:
+        return mask.astype(bool).copy()
+    distance = cv2.distanceTransform((~mask.astype(bool)).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return distance <= radius_px

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from slerp.features import match_descriptors, sift_features
-from slerp.types import Reidentification
+from slerp.types import Reidentification, within_distance
 from slotnet.imageio import dilate_mask
 
 
@@ -79,7 +79,7 @@ class ClassicalReid:
         slot_mask = np.zeros(shape, bool)
         slot_score = 0.0
         if human_slot_mask.any():
-            context = dilate_mask(human_slot_mask, int(round(float(self.cfg.slot_context) * slot_size(human_slot_mask))))
+            context = within_distance(human_slot_mask, float(self.cfg.slot_context) * slot_size(human_slot_mask))
             context &= ~dilate_mask(human_object_mask, 4)
             sel = inside(context)
             rp = np.rint(robot_points).astype(np.int64)
