@@ -135,7 +135,8 @@ class Placer:
         from slerp.depth import DEPTH
 
         missing = [frame for frame, depth in scene.depths.items() if depth is None]
-        name, reason = DEPTH.resolve(str(self.cfg.depth.backend), self.cfg, {"missing_depth": missing})
+        files = [str(scene.folder / f"{frame}_depth.png") for frame in missing]
+        name, reason = DEPTH.resolve(str(self.cfg.depth.backend), self.cfg, {"missing_depth_files": files})
         self.backends["depth"] = name
         self.reasons.append(reason)
         if not missing:

@@ -16,9 +16,9 @@ class SensorDepth:
 
     @classmethod
     def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        missing = context.get("missing_depth") or []
+        missing = context.get("missing_depth_files") or []
         if missing:
-            return False, f"no depth file for {', '.join(missing)}"
+            return False, f"{', '.join(missing)} does not exist"
         return True, "the scene's depth files"
 
     def __init__(self, cfg: Any) -> None:

@@ -40,7 +40,7 @@ class ClassicalReid:
 
     def __init__(self, cfg: Any) -> None:
         self.cfg = cfg.reid
-        self.max_features = int(cfg.matching.max_features)
+        self.max_features = int(cfg.reid.max_features)
 
     def _locate(self, human_points: np.ndarray, human_desc: np.ndarray, robot_points: np.ndarray, robot_desc: np.ndarray,
                 what: str) -> tuple[np.ndarray | None, int, str]:
@@ -60,8 +60,8 @@ class ClassicalReid:
                    robot_image: np.ndarray) -> Reidentification:
         shape = robot_image.shape[:2]
         notes: list[str] = []
-        robot_points, robot_desc = sift_features(robot_image, max_features=4 * self.max_features)
-        human_points, human_desc = sift_features(human_image, max_features=4 * self.max_features)
+        robot_points, robot_desc = sift_features(robot_image, max_features=self.max_features)
+        human_points, human_desc = sift_features(human_image, max_features=self.max_features)
         hp = np.rint(human_points).astype(np.int64)
 
         def inside(mask: np.ndarray) -> np.ndarray:
