@@ -294,7 +294,8 @@ def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
 
     def table_layer(prompt: str, tseed: int) -> Layer:
         tex = table_texture(prompt, tseed)
-        return Layer("table", tex, np.ones(tex.shape[:2], np.float32), np.eye(4), texture_frame(tex.shape[1], tex.shape[0], table_side_m / tex.shape[1]))
+        frame = texture_frame(tex.shape[1], tex.shape[0], table_side_m / tex.shape[1])
+        return Layer("table", tex, np.ones(tex.shape[:2], np.float32), np.eye(4), frame)
 
     human_start_pose = start_pose()
     robot_start_pose = start_pose()
@@ -317,7 +318,8 @@ def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
                 el = float(np.clip(base[1] + rng.uniform(-12, 12), 45, 82))
                 dist = base[2] * float(rng.uniform(0.92, 1.12))
             else:
-                az, el, dist = base[0] + float(rng.uniform(-6, 6)), base[1] + float(rng.uniform(-4, 4)), base[2] * float(rng.uniform(0.96, 1.04))
+                az, el = base[0] + float(rng.uniform(-6, 6)), base[1] + float(rng.uniform(-4, 4))
+                dist = base[2] * float(rng.uniform(0.96, 1.04))
             dist *= 1.0 + 0.02 * attempt  # back off until everything is in view
             camera = _camera(rng, target, az, el, dist)
             if _in_view(camera, needed):
@@ -327,7 +329,8 @@ def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
     human_cam, human_pose_params = pick_camera(None, human_start_pose)
     robot_cam, _ = pick_camera(human_pose_params, robot_start_pose)
     human_table = table_layer(human_prompt, table_seed)
-    robot_table = human_table if robot_prompt == human_prompt and robot_table_seed == table_seed else table_layer(robot_prompt, robot_table_seed)
+    same_table = robot_prompt == human_prompt and robot_table_seed == table_seed
+    robot_table = human_table if same_table else table_layer(robot_prompt, robot_table_seed)
 
     def obj_layer(pose: np.ndarray) -> Layer:
         return Layer("object", obj_color, obj_alpha, pose, obj_frame)

@@ -7,7 +7,6 @@ import numpy as np
 
 from slotnet.imageio import to_gray
 
-
 CONTRAST_THRESHOLD = 0.02  # half OpenCV's default: more keypoints on the low-contrast prints of small objects
 
 

@@ -3,8 +3,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from slerp.geometry import (Intrinsics, apply_transform, invert_transform, lift_pixels, make_transform, project_points,
-                            ransac_rigid, umeyama_rigid)
+from slerp.geometry import (
+    Intrinsics,
+    apply_transform,
+    invert_transform,
+    lift_pixels,
+    make_transform,
+    project_points,
+    ransac_rigid,
+    umeyama_rigid,
+)
 from slerp.place import chain_placement
 
 
