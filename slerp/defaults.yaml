@@ -28,15 +28,15 @@ slots:                       # every similar empty slot in the robot view
 
 matching:                    # 2-D keypoints on the three patch pairs
   backend: auto              # auto | sift | lightglue | efficientloftr
-  superpoint_model: null     # lightglue: local SuperPoint folder
-  lightglue_model: null      # lightglue: local LightGlue folder
+  lightglue_model: null      # lightglue: local LightGlueForKeypointMatching folder (it holds its SuperPoint)
   efficientloftr_model: null # efficientloftr: local EfficientLoFTR folder
   box_pad: 0.2               # patch = mask box grown by this share of its longer side on each side
   ratio: 0.8                 # sift: Lowe ratio test
   mutual: true               # sift: keep only mutual nearest neighbours
   max_features: 4000         # sift: per patch
   min_patch_side: 240        # sift: a patch whose longer side is shorter is upsampled to it first
-  patch_side: 480            # learned matchers: patches are resized to this longer side
+  patch_side: 480            # learned matchers: each patch is letterboxed into a square of this side
+  learned_threshold: 0.0     # learned matchers: minimum matching score
 
 geometry:                    # 3-D lifting and transforms
   inlier_threshold_m: 0.004  # RANSAC inlier distance (metres)

@@ -122,7 +122,6 @@ class Placer:
         if self.backends.get("slots") == "dinov2":
             out["slots"] = cfg.slots.model
         if self.backends.get("matching") == "lightglue":
-            out["superpoint"] = cfg.matching.superpoint_model
             out["lightglue"] = cfg.matching.lightglue_model
         if self.backends.get("matching") == "efficientloftr":
             out["efficientloftr"] = cfg.matching.efficientloftr_model

@@ -1,0 +1,88 @@
+"""Learned slerp backends on tiny random-weight models built from configs, saved with save_pretrained
+and loaded through the real ``from_pretrained(local_dir)`` path; ``auto`` falls back when weights are absent."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slerp.place import DEFAULTS
+from slotnet.config import load_config
+from slotnet.errors import UserError
+
+
+def tiny_lightglue(folder: Path) -> Path:
+    import torch
+    from transformers import LightGlueConfig, LightGlueForKeypointMatching, SuperPointConfig
+    from transformers.models.lightglue.image_processing_pil_lightglue import LightGlueImageProcessorPil
+
+    superpoint = SuperPointConfig(encoder_hidden_sizes=[8, 8, 16, 16], decoder_hidden_size=32, descriptor_decoder_dim=32,
+                                  max_keypoints=128, keypoint_threshold=0.0)
+    # filter_threshold < 0: random weights give low match scores; keep every mutual match
+    config = LightGlueConfig(keypoint_detector_config=superpoint.to_dict(), descriptor_dim=32, num_hidden_layers=2,
+                             num_attention_heads=2, filter_threshold=-1.0)
+    torch.manual_seed(0)
+    LightGlueForKeypointMatching(config).save_pretrained(folder)
+    LightGlueImageProcessorPil(size={"height": 128, "width": 128}).save_pretrained(folder)
+    return folder
+
+
+def tiny_efficientloftr(folder: Path) -> Path:
+    import torch
+    from transformers import EfficientLoFTRConfig, EfficientLoFTRForKeypointMatching
+    from transformers.models.efficientloftr.image_processing_pil_efficientloftr import EfficientLoFTRImageProcessorPil
+
+    # head dim 8 is what the rotary embedding of this implementation expects (hidden 64 / 8 heads)
+    config = EfficientLoFTRConfig(stage_num_blocks=[1, 1, 1, 1], out_features=[16, 16, 32, 64], hidden_size=64,
+                                  num_attention_layers=1, num_attention_heads=8, coarse_matching_threshold=0.0)
+    torch.manual_seed(0)
+    EfficientLoFTRForKeypointMatching(config).save_pretrained(folder)
+    EfficientLoFTRImageProcessorPil(size={"height": 128, "width": 128}).save_pretrained(folder)
+    return folder
+
+
+def textured_pair() -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(0)
+    import cv2
+
+    base = cv2.resize((rng.random((30, 40, 3)) * 255).astype(np.uint8), (160, 120), interpolation=cv2.INTER_CUBIC)
+    shifted = np.roll(base, (5, 7), axis=(0, 1))
+    return base, shifted
+
+
+@pytest.mark.parametrize("backend, builder, key", [("lightglue", tiny_lightglue, "lightglue_model"),
+                                                   ("efficientloftr", tiny_efficientloftr, "efficientloftr_model")])
+def test_learned_matchers_run_from_a_local_folder(tmp_path: Path, backend: str, builder, key: str) -> None:
+    from slerp.matching import MATCHING
+
+    folder = builder(tmp_path / backend)
+    cfg = load_config(DEFAULTS, None, [f"matching.{key}={folder}", "matching.patch_side=128"])
+    name, reason = MATCHING.resolve("auto", cfg)
+    assert name == backend, reason
+    matcher = MATCHING.create(backend, cfg)
+    a, b = textured_pair()
+    box_a, box_b = (20, 10, 140, 100), (30, 15, 150, 110)
+    matches = matcher.match(a, box_a, b, box_b)
+    assert len(matches) > 0  # random weights still match some keypoints
+    # full-image coordinates inside each patch box
+    assert (matches.points_a[:, 0] >= box_a[0]).all() and (matches.points_a[:, 0] < box_a[2]).all()
+    assert (matches.points_a[:, 1] >= box_a[1]).all() and (matches.points_a[:, 1] < box_a[3]).all()
+    assert (matches.points_b[:, 0] >= box_b[0]).all() and (matches.points_b[:, 1] < box_b[3]).all()
+    assert matches.points_a.dtype == np.float64 and len(matches.scores) == len(matches)
+
+
+def test_auto_falls_back_to_classical_and_says_why() -> None:
+    from slerp.depth import DEPTH
+    from slerp.matching import MATCHING
+    from slerp.reid import REID
+    from slerp.similar import SIMILAR
+
+    cfg = load_config(DEFAULTS)
+    assert MATCHING.resolve("auto", cfg) == ("sift", MATCHING.resolve("auto", cfg)[1])
+    assert "lightglue unavailable: matching.lightglue_model is not set" in MATCHING.resolve("auto", cfg)[1]
+    assert REID.resolve("auto", cfg)[0] == "classical"
+    assert SIMILAR.resolve("auto", cfg)[0] == "ncc"
+    assert DEPTH.resolve("auto", cfg)[0] == "sensor"
+    with pytest.raises(UserError, match="matching.lightglue_model is not set"):
+        MATCHING.resolve("lightglue", cfg)
