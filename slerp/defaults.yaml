@@ -22,7 +22,9 @@ slots:                       # every similar empty slot in the robot view
   model: null                # dinov2: a local transformers Dinov2 folder
   enabled: true              # false: only the demonstrated slot
   max_slots: 16              # similar slots beyond the demonstrated one
-  threshold: 0.6             # ncc: normalised cross-correlation; dinov2: cosine similarity of slot features
+  threshold: 0.6             # ncc: normalised cross-correlation of the slot template
+  dinov2_threshold: 0.85     # dinov2: cosine similarity of window features to the slot's
+  dinov2_side: 448           # dinov2: long side of the image the features are computed on
   nms: 0.6                   # peaks closer than template side x this are one slot
   max_object_overlap: 0.1    # a candidate covering more of the robot object mask than this share is dropped
 

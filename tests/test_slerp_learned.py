@@ -86,3 +86,82 @@ def test_auto_falls_back_to_classical_and_says_why() -> None:
     assert DEPTH.resolve("auto", cfg)[0] == "sensor"
     with pytest.raises(UserError, match="matching.lightglue_model is not set"):
         MATCHING.resolve("lightglue", cfg)
+
+
+def tiny_depth_anything(folder: Path) -> Path:
+    import torch
+    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config
+    from transformers.models.dpt.image_processing_pil_dpt import DPTImageProcessorPil
+
+    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=4, num_attention_heads=2, intermediate_size=64, image_size=56,
+                            patch_size=14, out_features=["stage1", "stage2", "stage3", "stage4"], reshape_hidden_states=False)
+    config = DepthAnythingConfig(backbone_config=backbone.to_dict(), reassemble_hidden_size=32, neck_hidden_sizes=[8, 16, 32, 32],
+                                 fusion_hidden_size=16, head_hidden_size=8, depth_estimation_type="metric", max_depth=2)
+    torch.manual_seed(0)
+    DepthAnythingForDepthEstimation(config).save_pretrained(folder)
+    DPTImageProcessorPil(size={"height": 56, "width": 56}, keep_aspect_ratio=False, ensure_multiple_of=14).save_pretrained(folder)
+    return folder
+
+
+def tiny_dinov2(folder: Path) -> Path:
+    import torch
+    from transformers import Dinov2Config, Dinov2Model
+
+    torch.manual_seed(0)
+    Dinov2Model(Dinov2Config(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64, image_size=56,
+                             patch_size=14)).save_pretrained(folder)
+    return folder
+
+
+def test_depth_anything_fills_missing_depth_and_the_result_says_estimated(tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    from slerp.benchmark import build_scene
+    from slerp.cli import main
+
+    scene = tmp_path / "scene"
+    build_scene(scene, "background", seed=5)
+    (scene / "robot_depth.png").unlink()
+    model = tiny_depth_anything(tmp_path / "depth")
+    flags = ["--human-slot-mask", str(scene / "gt/human_slot.png"), "--human-object-mask", str(scene / "gt/human_object.png"),
+             "--human-end-object-mask", str(scene / "gt/human_end_object.png")]
+    out = tmp_path / "out"
+    assert main(["place", "--scene", str(scene), "--out", str(out), *flags, f"depth.model={model}"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["backends"]["depth"] == "depth_anything" and result["models"]["depth"] == str(model)
+    assert result["depth"] == {"estimated_frames": ["robot"], "scale": "estimated"}
+    assert any("scale is estimated" in note for note in result["notes"])
+    shutil.rmtree(out)
+    # the estimator itself: metres at the image's size, from the model's output (random weights: max_depth * sigmoid)
+    from slerp.depth import DEPTH
+
+    cfg = load_config(DEFAULTS, None, [f"depth.model={model}"])
+    depth = DEPTH.create("depth_anything", cfg).estimate(np.zeros((48, 64, 3), np.uint8))
+    assert depth.shape == (48, 64) and depth.dtype == np.float32 and (depth > 0).all() and (depth <= 2.0).all()
+
+
+def test_dinov2_finds_the_repeated_slots(tmp_path: Path) -> None:
+    from slerp.similar import SIMILAR
+
+    rng = np.random.default_rng(0)
+    image = np.full((224, 224, 3), 128, np.uint8)
+    tile = (rng.random((28, 28, 3)) * 255).astype(np.uint8)
+    corners = [(28, 28), (28, 140), (140, 28), (140, 140)]  # on the 14 px patch grid
+    for y, x in corners:
+        image[y:y + 28, x:x + 28] = tile
+    slot = np.zeros((224, 224), bool)
+    slot[28:56, 28:56] = True
+    cfg = load_config(DEFAULTS, None, [f"slots.model={tiny_dinov2(tmp_path / 'dinov2')}", "slots.dinov2_side=224",
+                                       "slots.dinov2_threshold=0.5"])
+    assert SIMILAR.resolve("auto", cfg)[0] == "dinov2"
+    found = SIMILAR.create("dinov2", cfg).find(image, slot, np.zeros_like(slot))
+    assert len(found) >= 3
+    truth = []
+    for y, x in corners[1:]:
+        m = np.zeros_like(slot)
+        m[y:y + 28, x:x + 28] = True
+        truth.append(m)
+    for m in truth:  # every other tile is found (the demonstrated slot's mask moved onto it)
+        assert max((c.mask & m).sum() / (c.mask | m).sum() for c in found) > 0.7
+    assert all(not (c.mask & slot).any() for c in found[:3])
