@@ -15,7 +15,6 @@ reid:                        # object + demonstrated slot in the robot view
   min_matches: 8             # classical: fewer homography inliers = not found
   ratio: 0.8                 # classical: SIFT ratio test
   max_features: 5000         # classical: strongest SIFT keypoints per full image
-  sam2_size: 256             # sam2: input side the frames are resized to (the model's image_size)
 
 slots:                       # every similar empty slot in the robot view
   backend: auto              # auto | ncc | dinov2

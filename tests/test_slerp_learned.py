@@ -165,3 +165,52 @@ def test_dinov2_finds_the_repeated_slots(tmp_path: Path) -> None:
     for m in truth:  # every other tile is found (the demonstrated slot's mask moved onto it)
         assert max((c.mask & m).sum() / (c.mask | m).sum() for c in found) > 0.7
     assert all(not (c.mask & slot).any() for c in found[:3])
+
+
+def tiny_sam2_video(folder: Path, size: int = 128) -> Path:
+    """A tiny Sam2VideoModel. Constraints of this implementation: the memory attention's image
+    cross-attention takes 64 channels (memory_encoder_output_channels=64), object pointers split into
+    more than one 64-channel token (hidden sizes 128), and no global-attention block may open a
+    query-pooling stage (window 0 // stride)."""
+    import torch
+    from transformers import Sam2VideoConfig, Sam2VideoModel
+    from transformers.models.sam2.configuration_sam2 import Sam2HieraDetConfig, Sam2VisionConfig
+
+    hiera = Sam2HieraDetConfig(hidden_size=16, image_size=[size, size], blocks_per_stage=[1, 1, 2, 1],
+                               embed_dim_per_stage=[16, 32, 64, 128], num_attention_heads_per_stage=[1, 1, 2, 2],
+                               window_size_per_stage=[4, 4, 4, 4], global_attention_blocks=[3],
+                               window_positional_embedding_background_size=[4, 4])
+    vision = Sam2VisionConfig(backbone_config=hiera.to_dict(), backbone_channel_list=[128, 64, 32, 16],
+                              backbone_feature_sizes=[[size // 4] * 2, [size // 8] * 2, [size // 16] * 2], fpn_hidden_size=128)
+    config = Sam2VideoConfig(
+        vision_config=vision.to_dict(), image_size=size,
+        prompt_encoder_config={"hidden_size": 128, "image_size": size, "patch_size": 16, "mask_input_channels": 4},
+        mask_decoder_config={"hidden_size": 128, "mlp_dim": 64, "num_attention_heads": 2, "iou_head_hidden_dim": 32},
+        memory_attention_hidden_size=128, memory_attention_num_layers=1, memory_attention_feed_forward_hidden_size=64,
+        memory_attention_rope_feat_sizes=[size // 16, size // 16], memory_encoder_hidden_size=128, memory_encoder_output_channels=64,
+        mask_downsampler_embed_dim=128, memory_fuser_embed_dim=128, memory_fuser_intermediate_dim=64, num_maskmem=2)
+    torch.manual_seed(0)
+    Sam2VideoModel(config).save_pretrained(folder)
+    return folder
+
+
+def test_sam2_two_frame_video_reidentifies_in_the_robot_view(tmp_path: Path) -> None:
+    from slerp.reid import REID
+
+    cfg = load_config(DEFAULTS, None, [f"reid.model={tiny_sam2_video(tmp_path / 'sam2')}"])
+    name, reason = REID.resolve("auto", cfg)
+    assert name == "sam2", reason
+    reid = REID.create("sam2", cfg)
+    rng = np.random.default_rng(0)
+    human = (rng.random((90, 120, 3)) * 255).astype(np.uint8)
+    robot = (rng.random((70, 100, 3)) * 255).astype(np.uint8)
+    obj = np.zeros((90, 120), bool)
+    obj[10:30, 10:30] = True
+    slot = np.zeros((90, 120), bool)
+    slot[50:80, 60:100] = True
+    result = reid.reidentify(human, obj, slot, robot)
+    assert result.object_mask.shape == (70, 100) and result.slot_mask.shape == (70, 100)
+    assert result.object_mask.dtype == bool and 0.0 <= result.object_score <= 1.0
+    assert any(note.startswith("object: SAM2") for note in result.notes) and any(note.startswith("slot: SAM2") for note in result.notes)
+    only_slot = reid.reidentify(human, np.zeros_like(obj), slot, robot)
+    assert not only_slot.object_mask.any() and "object: the human mask is empty" in only_slot.notes
