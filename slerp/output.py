@@ -99,6 +99,10 @@ def write_placement(placement: Placement, scene: Scene, out: str | Path, overlay
     write_image(out / "object.png", placement.robot_object_mask)
     for index, slot in enumerate(placement.slots):
         write_image(out / f"slot_{index}.png", slot.mask)
+    for stale in out.glob("slot_*.png"):  # from an earlier run that found more slots
+        suffix = stale.stem[len("slot_"):]
+        if suffix.isdigit() and int(suffix) >= len(placement.slots):
+            stale.unlink()
     demo = placement.demonstration
     write_image(out / "human_slot.png", demo.slot_mask)
     write_image(out / "human_object.png", demo.object_mask)

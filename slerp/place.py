@@ -106,6 +106,7 @@ class Placer:
             self.stages[stage] = registry.create(name, cfg)
         self.slotnet = None
         self.depth_estimator: Any = None
+        self.depth_reason = ""
         self.load_seconds = 0.0
         if self.checkpoint is not None:
             from slerp.slot_model import load_slotnet
@@ -137,7 +138,7 @@ class Placer:
         files = [str(scene.folder / f"{frame}_depth.png") for frame in missing]
         name, reason = DEPTH.resolve(str(self.cfg.depth.backend), self.cfg, {"missing_depth_files": files})
         self.backends["depth"] = name
-        self.reasons.append(reason)
+        self.depth_reason = reason  # per scene: only frames without a depth file need the estimator
         if not missing:
             return []
         if self.depth_estimator is None:
@@ -237,7 +238,8 @@ class Placer:
         lap("slot_transforms")
         if estimated:
             notes.append(f"depth of {', '.join(estimated)} estimated by {self.backends['depth']}: its scale is estimated, not measured")
-        return Placement(object_mask, float(object_score), slots, demo, dict(self.backends), list(self.reasons), self.models(),
+        reasons = [*self.reasons, self.depth_reason]
+        return Placement(object_mask, float(object_score), slots, demo, dict(self.backends), reasons, self.models(),
                          estimated, notes, timings)
 
 

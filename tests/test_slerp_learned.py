@@ -79,8 +79,8 @@ def test_auto_falls_back_to_classical_and_says_why() -> None:
     from slerp.similar import SIMILAR
 
     cfg = load_config(DEFAULTS)
-    assert MATCHING.resolve("auto", cfg) == ("sift", MATCHING.resolve("auto", cfg)[1])
-    assert "lightglue unavailable: matching.lightglue_model is not set" in MATCHING.resolve("auto", cfg)[1]
+    name, reason = MATCHING.resolve("auto", cfg)
+    assert name == "sift" and "lightglue unavailable: matching.lightglue_model is not set" in reason
     assert REID.resolve("auto", cfg)[0] == "classical"
     assert SIMILAR.resolve("auto", cfg)[0] == "ncc"
     assert DEPTH.resolve("auto", cfg)[0] == "sensor"
