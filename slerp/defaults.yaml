@@ -3,7 +3,8 @@ seed: 0                      # RANSAC sampling
 device: cpu                  # Slot-Net and learned backends: cpu | cuda | cuda:N
 
 demo:                        # the human demonstration (masks on human_start / human_end)
-  diff_threshold: 25         # |gray(start) - gray(end)| above this is "changed" (0-255)
+  diff_threshold: 15         # |gray(start) - gray(end)| above this is "changed" (0-255)
+  close_fraction: 0.01       # the changed pixels are closed with a disc of this share of the image's long side
   slot_margin: 0.35          # "around the slot" for the end-object mask: slot size (sqrt of its area) x this
   min_object_px: 30          # a difference blob smaller than this is not the object
 

@@ -28,10 +28,15 @@ class Demonstration:
     slot_score: float | None = None
 
 
-def changed_pixels(start: np.ndarray, end: np.ndarray, threshold: int) -> np.ndarray:
-    """bool (H, W): |gray(start) - gray(end)| > threshold, opened with a 3x3 kernel (noise, JPEG ringing)."""
+def changed_pixels(start: np.ndarray, end: np.ndarray, threshold: int, close_px: int = 0) -> np.ndarray:
+    """bool (H, W): |gray(start) - gray(end)| > threshold, opened with a 3x3 kernel (noise, JPEG ringing),
+    then closed with a disc of radius ``close_px`` (an object whose colour is close to what it covers
+    leaves a difference in pieces)."""
     changed = (gray_difference(start, end) > threshold).astype(np.uint8)
     changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    if close_px > 0:
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
+        changed = cv2.morphologyEx(changed, cv2.MORPH_CLOSE, disc)
     return changed > 0
 
 
@@ -79,7 +84,8 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
         sources["slot_mask"] = "given"
     changed = None
     if object_mask is None or end_object_mask is None:
-        changed = changed_pixels(start, end, int(cfg.demo.diff_threshold))
+        close_px = int(round(float(cfg.demo.close_fraction) * max(start.shape[:2])))
+        changed = changed_pixels(start, end, int(cfg.demo.diff_threshold), close_px)
     if object_mask is None:
         object_mask = object_from_difference(changed, slot_mask, cfg)
         sources["object_mask"] = "difference"
