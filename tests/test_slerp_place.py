@@ -168,3 +168,19 @@ def test_mask_of_the_wrong_size(scene_dir: Path, tmp_path: Path, capsys: pytest.
 def test_no_checkpoint_and_no_slot_mask(scene_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     code = main(["place", "--scene", str(scene_dir), "--out", str(tmp_path / "o")])
     assert code == 2 and "--checkpoint" in capsys.readouterr().err
+
+
+def test_difference_masks_recover_the_human_object_given_the_slot(scene_dir: Path) -> None:
+    from slerp.demonstration import build_demonstration
+    from slerp.place import DEFAULTS
+    from slotnet.config import load_config
+    from slotnet.imageio import read_mask
+
+    scene = load_scene(scene_dir)
+    shape = scene.shape("human_start")
+    demo = build_demonstration(scene.images["human_start"], scene.images["human_end"], load_config(DEFAULTS),
+                               read_mask(scene_dir / "gt/human_slot.png", shape), None, None)
+    assert demo.sources == {"slot_mask": "given", "object_mask": "difference", "end_object_mask": "difference"}
+    for predicted, truth in ((demo.object_mask, "gt/human_object.png"), (demo.end_object_mask, "gt/human_end_object.png")):
+        gt = read_mask(scene_dir / truth, shape)
+        assert (predicted & gt).sum() / (predicted | gt).sum() > 0.85
