@@ -182,13 +182,14 @@ def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, hu
         try:
             scene = load_scene(folder, allow_missing_depth=cfg.depth.backend != "sensor", with_gt=True)
             given: dict[str, Any] = {}
-            if human_masks == "given":
+            if human_masks in ("given", "slot"):
                 entry = json.loads((folder / "gt.json").read_text()).get("human_masks")
                 if not isinstance(entry, dict):
-                    raise UserError(f"{folder / 'gt.json'}: field human_masks is missing (needed by --human-masks given)")
+                    raise UserError(f"{folder / 'gt.json'}: field human_masks is missing (needed by --human-masks {human_masks})")
                 shape = scene.shape("human_start")
-                for key, arg in (("slot_mask", "human_slot_mask"), ("object_mask", "human_object_mask"),
-                                 ("end_object_mask", "human_end_object_mask")):
+                wanted = (("slot_mask", "human_slot_mask"), ("object_mask", "human_object_mask"),
+                          ("end_object_mask", "human_end_object_mask"))
+                for key, arg in wanted[:1] if human_masks == "slot" else wanted:
                     if not isinstance(entry.get(key), str):
                         raise UserError(f"{folder / 'gt.json'}: field human_masks.{key} must be a PNG path")
                     given[arg] = read_mask(folder / entry[key], shape)

@@ -10,8 +10,9 @@ from slerp.commands.common import add_config_arguments, resolve_config
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenes", required=True, metavar="DIR", help="a scene folder or a folder of scene folders (each with gt.json)")
     parser.add_argument("--json", required=True, metavar="J", help="write the metrics (per setting, overall, per scene) here")
-    parser.add_argument("--human-masks", choices=["predicted", "given"], default="predicted",
-                        help="human-frame masks from Slot-Net + image difference, or the scene's gt.json human_masks")
+    parser.add_argument("--human-masks", choices=["predicted", "given", "slot"], default="predicted",
+                        help="human-frame masks: predicted (Slot-Net + image difference), given (all three from gt.json "
+                             "human_masks), slot (only the slot mask from gt.json, the object masks from the difference)")
     parser.add_argument("--out", metavar="O", default=None, help="also write every scene's placement into O/<scene>")
     add_config_arguments(parser)
 
