@@ -16,6 +16,6 @@ def local_model_dir(value: Any, key: str) -> tuple[bool, str]:
 
 
 def torch_device(cfg: Any) -> Any:
-    from slotnet.inference import resolve_device
+    from slotnet.devices import resolve_device
 
-    return resolve_device(str(cfg.device))
+    return resolve_device(str(cfg.device), option="device")

@@ -214,3 +214,145 @@ def test_sam2_two_frame_video_reidentifies_in_the_robot_view(tmp_path: Path) -> 
     assert any(note.startswith("object: SAM2") for note in result.notes) and any(note.startswith("slot: SAM2") for note in result.notes)
     only_slot = reid.reidentify(human, np.zeros_like(obj), slot, robot)
     assert not only_slot.object_mask.any() and "object: the human mask is empty" in only_slot.notes
+
+
+# --- exact geometry of the learned matchers (what random weights cannot hide) ---------------------
+SHIFT = (9, 13)  # image_b = image_a moved by this (x, y)
+
+
+def contrasted_texture(height: int, width: int, seed: int, sigma: float = 1.0) -> np.ndarray:
+    """Grey noise blurred by ``sigma`` and stretched to 0..255, as RGB uint8 (H, W, 3)."""
+    import cv2
+
+    grey = cv2.GaussianBlur(np.random.default_rng(seed).random((height, width)).astype(np.float32), (0, 0), sigma)
+    grey = (grey - grey.min()) / (grey.max() - grey.min()) * 255
+    return np.repeat(grey.astype(np.uint8)[..., None], 3, axis=2)
+
+
+def shifted_pair(patch_w: int, patch_h: int) -> tuple[np.ndarray, tuple, np.ndarray, tuple]:
+    """image_b = image_a pasted at SHIFT in a larger frame; box_b = box_a + SHIFT (identical patches)."""
+    image_a = contrasted_texture(180, 200, seed=0)
+    image_b = np.zeros((200, 220, 3), np.uint8)
+    image_b[SHIFT[1]:SHIFT[1] + 180, SHIFT[0]:SHIFT[0] + 200] = image_a
+    box_a = (20, 30, 20 + patch_w, 30 + patch_h)
+    return image_a, box_a, image_b, (box_a[0] + SHIFT[0], box_a[1] + SHIFT[1], box_a[2] + SHIFT[0], box_a[3] + SHIFT[1])
+
+
+def assert_in_box(points: np.ndarray, box: tuple) -> None:
+    x0, y0, x1, y1 = box
+    assert np.all(points[:, 0] >= x0 - 0.5) and np.all(points[:, 0] <= x1 - 0.5), (points, box)
+    assert np.all(points[:, 1] >= y0 - 0.5) and np.all(points[:, 1] <= y1 - 0.5), (points, box)
+
+
+def test_lightglue_matches_a_translated_copy_at_that_translation_in_sub_pixel_full_image_pixels(tmp_path: Path) -> None:
+    from slerp.matching import MATCHING
+
+    cfg = load_config(DEFAULTS, None, [f"matching.lightglue_model={tiny_lightglue(tmp_path / 'lg')}", "matching.patch_side=96"])
+    image_a, box_a, image_b, box_b = shifted_pair(64, 48)  # upsampled by 1.5 onto the canvas
+    matches = MATCHING.create("lightglue", cfg).match(image_a, box_a, image_b, box_b)
+    assert len(matches) > 0
+    assert_in_box(matches.points_a, box_a)
+    assert_in_box(matches.points_b, box_b)
+    # identical patches -> identical keypoints on both canvases; the same keypoint maps back exactly SHIFT apart
+    same_keypoint = np.all(np.abs(matches.points_b - matches.points_a - SHIFT) < 1e-6, axis=1)
+    assert same_keypoint.mean() >= 0.5
+    # SuperPoint keypoints sit on canvas pixels; a full-image point is (canvas + 0.5) / 1.5 - 0.5 + box corner,
+    # not rounded or truncated (the post-processor's int32 would put it off a canvas pixel)
+    canvas = (matches.points_a - box_a[:2] + 0.5) * 1.5 - 0.5
+    assert np.allclose(canvas, np.round(canvas), atol=1e-6)
+    assert not np.allclose(matches.points_a, np.round(matches.points_a))  # sub-pixel full-image positions survive
+
+
+def tiny_efficientloftr_wide(folder: Path) -> Path:
+    """An EfficientLoFTR whose random coarse features are distinct enough for mutual matches: a wide init
+    (else they are near-constant and the dual softmax is flat), no border removal."""
+    import torch
+    from transformers import EfficientLoFTRConfig, EfficientLoFTRForKeypointMatching
+    from transformers.models.efficientloftr.image_processing_pil_efficientloftr import EfficientLoFTRImageProcessorPil
+
+    config = EfficientLoFTRConfig(stage_num_blocks=[1, 1, 1, 1], out_features=[16, 16, 32, 32], hidden_size=32,
+                                  num_attention_layers=1, num_attention_heads=8, coarse_matching_threshold=1e-5,
+                                  coarse_matching_border_removal=0, initializer_range=0.5)
+    torch.manual_seed(0)
+    EfficientLoFTRForKeypointMatching(config).save_pretrained(folder)
+    EfficientLoFTRImageProcessorPil(size={"height": 128, "width": 128}).save_pretrained(folder)
+    return folder
+
+
+def test_efficientloftr_pairs_each_coarse_match_with_its_own_partner(tmp_path: Path) -> None:
+    """Image b is image a with its top and bottom halves swapped (on the 8 px coarse grid), so every match
+    moves by 64 px vertically and changes the cells' row-major order. transformers 5.27's forward and
+    post-processor join two different matches in that case (measured: 0 of 18 matches right); here the
+    pairs come from the coarse output's own rows."""
+    from slerp.matching import MATCHING
+
+    cfg = load_config(DEFAULTS, None, [f"matching.efficientloftr_model={tiny_efficientloftr_wide(tmp_path / 'el')}",
+                                       "matching.patch_side=128"])
+    image_a = contrasted_texture(128, 128, seed=0)
+    image_b = np.concatenate([image_a[64:], image_a[:64]], axis=0)
+    box = (0, 0, 128, 128)
+    matches = MATCHING.create("efficientloftr", cfg).match(image_a, box, image_b, box)
+    assert len(matches) >= 8  # measured: 16
+    assert_in_box(matches.points_a, box)
+    assert_in_box(matches.points_b, box)
+    expected = matches.points_a.copy()
+    expected[:, 1] = np.where(expected[:, 1] >= 64, expected[:, 1] - 64, expected[:, 1] + 64)
+    right = np.all(np.abs(matches.points_b - expected) <= 1.0 + 1e-6, axis=1)
+    assert right.mean() >= 0.9  # measured: all within 1 px
+
+
+def test_efficientloftr_matches_lie_in_the_boxes_near_the_translation(tmp_path: Path) -> None:
+    from slerp.matching import MATCHING
+
+    cfg = load_config(DEFAULTS, None, [f"matching.efficientloftr_model={tiny_efficientloftr_wide(tmp_path / 'el')}",
+                                       "matching.patch_side=128"])
+    image_a, box_a, image_b, box_b = shifted_pair(64, 48)  # upsampled by 2 onto the canvas
+    matches = MATCHING.create("efficientloftr", cfg).match(image_a, box_a, image_b, box_b)
+    assert len(matches) >= 4  # measured: 8
+    assert_in_box(matches.points_a, box_a)
+    assert_in_box(matches.points_b, box_b)
+    # identical canvases: each cell pairs with itself and the fine stages land within 1 full px of SHIFT
+    # (measured: 0.5 px); a wrong box offset or scale in the mapping back misses by >= 9 px
+    assert np.all(np.abs(matches.points_b - matches.points_a - SHIFT) <= 1.0 + 1e-6)
+
+
+def test_efficientloftr_fine_stage_one_picks_the_best_window_pixel_pair() -> None:
+    """Hand-built windows: the features of image-0 pixel 5 and image-1 pixel 10 are the only alike pair
+    (transformers 5.27 gives every point window pixel 0's offset and softmaxes over the matches)."""
+    from types import SimpleNamespace
+
+    import torch
+
+    from slerp.matching.efficientloftr import coarse_pairs, refine_pairs
+
+    kernel, channels, slice_dim = 4, 12, 4
+    area = kernel * kernel
+    window_0 = torch.zeros(1, area, channels)
+    window_1 = torch.zeros(1, (kernel + 2) ** 2, channels)
+    window_0[0, 5, 0] = 10.0  # image-0 window pixel 5 = (x 1, y 1)
+    ringed = (10 // kernel + 1) * (kernel + 2) + (10 % kernel + 1)  # image-1 pixel 10 = (x 2, y 2) in the ringed window
+    window_1[0, ringed, 0] = 10.0
+    corners = torch.tensor([[[16.0, 8.0]], [[40.0, 24.0]]])  # (2, M=1, 2)
+    cfg = SimpleNamespace(fine_matching_slice_dim=slice_dim, fine_matching_regress_temperature=10.0)
+    points = refine_pairs(cfg, window_0, window_1, corners)
+    # offsets are (index - kernel // 2 + 0.5); stage 2 sees zero features -> a flat 3 x 3 -> no shift
+    assert torch.allclose(points[0, 0], torch.tensor([16.0 + 1 - 1.5, 8.0 + 1 - 1.5]))
+    assert torch.allclose(points[1, 0], torch.tensor([40.0 + 2 - 1.5, 24.0 + 2 - 1.5]))
+    # row 0 of the model's coarse output holds, at image-1 cell j, its image-0 cell: pairs are (row0[j], j)
+    cells_0, cells_1, scores = coarse_pairs(torch.tensor([[-1, 3, -1, 0], [3, -1, -1, 1]]),
+                                            torch.tensor([[0.0, 0.7, 0.0, 0.9], [0.9, 0.0, 0.0, 0.7]]))
+    assert cells_0.tolist() == [3, 0] and cells_1.tolist() == [1, 3] and np.allclose(scores, [0.7, 0.9])
+
+
+def test_relative_depth_models_give_scale_over_inverse_depth_and_metric_ones_metres() -> None:
+    from transformers import DepthAnythingConfig, DPTConfig, ZoeDepthConfig
+
+    from slerp.depth.depth_anything import is_relative, prediction_to_metres
+
+    assert is_relative(DepthAnythingConfig()) and is_relative(DPTConfig())  # DPT has no depth_estimation_type
+    assert not is_relative(DepthAnythingConfig(depth_estimation_type="metric")) and not is_relative(ZoeDepthConfig())
+    prediction = np.array([[2.0, 4.0], [0.0, 1e-6]], np.float32)
+    metres = prediction_to_metres(prediction, relative=True, scale_m=3.0)
+    assert metres.dtype == np.float32
+    assert np.allclose(metres, [[1.5, 0.75], [0.0, 0.0]])  # 0 and < 1e-3 x max have no depth
+    assert np.allclose(prediction_to_metres(prediction, relative=False, scale_m=3.0), [[6.0, 12.0], [0.0, 3e-6]])
