@@ -32,7 +32,7 @@ from torch import nn
 from slotnet import preprocessing as prep
 from slotnet.errors import UserError
 
-PROMPT_MODES = ("diff", "end")
+PROMPT_MODES = prep.PROMPT_MODES  # built by slotnet.preprocessing.prompt_uint8 (one builder for all paths)
 PROMPT_PROJECTIONS = ("linear", "none")
 TRAINABLE_PARTS = ("vision_encoder", "mask_decoder", "prompt_projection")
 INIT_SEED = 0  # fixed seed of the random init of a fresh (non-SAM) model: two inits are identical
@@ -138,7 +138,7 @@ class SlotNetConfig:
 
     def __post_init__(self) -> None:
         if self.prompt not in PROMPT_MODES:
-            raise UserError(f"model.prompt {self.prompt!r} is unknown (use 'diff' or 'end')")
+            raise UserError(f"model.prompt {self.prompt!r} is unknown (use one of {', '.join(PROMPT_MODES)})")
         if self.prompt_projection not in PROMPT_PROJECTIONS:
             raise UserError(f"model.prompt_projection {self.prompt_projection!r} is unknown (use 'linear' or 'none')")
         if not self.sam:

@@ -2,8 +2,13 @@
 
 The forward direction (what ``segment-anything``'s ``ResizeLongestSide`` + ``preprocess`` do):
 
-1. resize so the longest side is ``image_size`` (bilinear, antialiased, uint8 -> uint8),
-2. for the prompt: grayscale ``|start - end|`` with cv2's fixed-point weights, copied to 3 channels,
+1. resize so the longest side is ``image_size`` (bilinear, antialiased, uint8 -> uint8):
+   :func:`letterbox_uint8`, the ONE resize of the project - the training loader, validation,
+   ``slotnet evaluate`` and ``SlotNet.predict`` all call it, so training and inference see the same
+   pixels (ground-truth masks: :func:`letterbox_masks`, the same geometry);
+2. the prompt image (:func:`prompt_uint8`, the one prompt builder): ``diff`` = grayscale
+   ``|start - end|`` with cv2's fixed-point weights copied to 3 channels (the paper), or one of the
+   other :data:`PROMPT_MODES`,
 3. normalise with SAM's pixel mean/std on the 0-255 scale (the ImageNet statistics),
 4. pad bottom/right with zeros *after* normalisation (so padding is "mean colour").
 
@@ -89,6 +94,33 @@ def gray_difference_uint8(start: torch.Tensor, end: torch.Tensor) -> torch.Tenso
     return diff.to(torch.uint8).expand(-1, 3, -1, -1)
 
 
+def signed_difference_uint8(start: torch.Tensor, end: torch.Tensor) -> torch.Tensor:
+    """Signed colour difference ``d = end - start`` per channel as uint8 ``128 + floor(d / 2)``: (B, 3, H, W).
+
+    d in [-255, 255] maps onto [0, 255] exactly (``(d + 256) // 2``); unchanged pixels are 128. Unlike
+    the grey ``|start - end|`` it tells "the object arrived here" from "the object left here".
+    """
+    diff = end.to(torch.int16) - start.to(torch.int16)
+    return ((diff + 256) // 2).to(torch.uint8)  # // not >>: ONNX has no signed BitShift
+
+
+def diff_end_start_uint8(start: torch.Tensor, end: torch.Tensor) -> torch.Tensor:
+    """Channels [gray |start - end|, gray end, gray start]: uint8 (B, 3, H, W).
+
+    The prompt branch then sees both frames beside the change, so it can tell the empty slot
+    (changed, and plain in the start frame) from the place the pick object left.
+    """
+    gray_start, gray_end = gray_uint8(start), gray_uint8(end)
+    diff = (gray_start.to(torch.int16) - gray_end.to(torch.int16)).abs().to(torch.uint8)
+    return torch.cat([diff, gray_end, gray_start], dim=1)
+
+
+# The prompt images (model.prompt / SlotNetConfig.prompt / config.json "prompt"); one builder each.
+PROMPT_MODES: tuple[str, ...] = ("diff", "end", "signed", "diff_end")
+PROMPT_HELP = ("diff: gray |start - end| x3 (the paper); end: the end image; signed: colour end - start as 128 + d/2; "
+               "diff_end: [gray |start - end|, gray end, gray start]")
+
+
 def valid_region_mask(valid_hw: torch.Tensor, image_size: int) -> torch.Tensor:
     """float (B, 1, S, S): 1 inside each sample's (h, w) valid region, 0 in the padding.
 
@@ -114,12 +146,20 @@ def normalize_uint8(images: torch.Tensor, valid_hw: torch.Tensor | None = None) 
 
 
 def prompt_uint8(start: torch.Tensor, end: torch.Tensor, prompt: str) -> torch.Tensor:
-    """The prompt image, uint8 (B, 3, H, W): ``diff`` = gray |start - end| x3, ``end`` = the end image."""
+    """The prompt image uint8 (B, 3, H, W) of letterboxed uint8 start/end (B, 3, H, W); see :data:`PROMPT_MODES`.
+
+    The one prompt builder: the training loop, validation, ``slotnet evaluate``, ``SlotNet.predict``
+    and the ONNX graph all get their prompt from here.
+    """
     if prompt == "diff":
         return gray_difference_uint8(start, end)
     if prompt == "end":
         return end
-    raise ValueError(f"unknown prompt mode {prompt!r} (use 'diff' or 'end')")
+    if prompt == "signed":
+        return signed_difference_uint8(start, end)
+    if prompt == "diff_end":
+        return diff_end_start_uint8(start, end)
+    raise ValueError(f"unknown prompt mode {prompt!r} (use one of {', '.join(PROMPT_MODES)})")
 
 
 def upscale_logits(low_res_logits: torch.Tensor, image_size: int) -> torch.Tensor:

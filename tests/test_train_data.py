@@ -11,18 +11,20 @@ import torch
 
 from slotnet.errors import SampleError
 from slotnet.triplets import resolve_shards
+from train.cli import load_train_config
 from train.data import (
     Augmentation,
     DataState,
     TripletStream,
+    ValidationSet,
     decode_for_training,
-    letterbox,
+    letterbox_mask,
+    letterbox_pair,
     make_train_loader,
 )
-from train.losses import bce_loss, dice_loss, mask_loss, target_at
 from train.loop import lr_lambda
+from train.losses import bce_loss, dice_loss, mask_loss, target_at
 from train.testing import write_toy_dataset
-from train.cli import load_train_config
 
 
 @pytest.fixture(scope="module")
@@ -39,15 +41,25 @@ def _stream(shards: list[str], **kw) -> TripletStream:
 
 def test_letterbox_pads_bottom_right_and_keeps_mask_binary() -> None:
     image = np.full((50, 100, 3), 200, np.uint8)
-    boxed, valid = letterbox(image, 64, cv2.INTER_AREA)
-    assert valid == (32, 64) and boxed.shape == (64, 64, 3)
-    assert (boxed[:32] == 200).all() and (boxed[32:] == 0).all()
-    mask = np.zeros((50, 100), np.uint8)
-    mask[10:20, 30:40] = 1
-    boxed_mask, _ = letterbox(mask, 64, cv2.INTER_NEAREST)
-    assert set(np.unique(boxed_mask)) == {0, 1}
-    # nearest: dest px i samples src floor(i * 100 / 64); rows 7..12 and cols 20..25 land in the square
-    assert boxed_mask.sum() == 36 and boxed_mask[7:13, 20:26].all()
+    boxed, other, valid = letterbox_pair(image, image.copy(), 64)
+    assert valid == (32, 64) and boxed.shape == (64, 64, 3) and boxed.dtype == np.uint8
+    assert (boxed[:32] == 200).all() and (boxed[32:] == 0).all() and (other == boxed).all()
+    # Masks: 128 x 64 -> 64 x 32 (2x), antialiased bilinear = a triangle filter over 4 source pixels
+    # with weights 1/8, 3/8, 3/8, 1/8; a pixel is in the mask when that coverage is >= 0.5.
+    mask = np.zeros((64, 128), bool)
+    mask[11:20, 30:41] = True
+    boxed_mask = letterbox_mask(mask, 64)
+    assert boxed_mask.dtype == bool and boxed_mask.shape == (64, 64)
+    # Separable: coverage = row factor x column factor. Rows: row 5 sees source rows 9..12 (11, 12 in:
+    # 3/8 + 1/8 = 0.5), rows 6..8 are 1, row 9 sees 17..20 (7/8), rows 4 and 10 at most 1/8.
+    # Columns: col 15 sees 29..32 (7/8), 16..19 are 1, col 20 sees 39..42 (39, 40 in: 0.5), col 14 and 21 <= 1/8.
+    row_cover = {5: 0.5, 6: 1.0, 7: 1.0, 8: 1.0, 9: 0.875}
+    col_cover = {15: 0.875, 16: 1.0, 17: 1.0, 18: 1.0, 19: 1.0, 20: 0.5}
+    expected = np.zeros((64, 64), bool)
+    for r, rc in row_cover.items():
+        for c, cc in col_cover.items():
+            expected[r, c] = rc * cc >= 0.5  # e.g. (5, 15): 0.4375 out, (5, 16): 0.5 in, (9, 20): 0.4375 out
+    assert (boxed_mask == expected).all() and boxed_mask.sum() == 27
 
 
 def test_augmentation_is_identical_for_start_and_end() -> None:
@@ -108,7 +120,7 @@ def test_resumed_loader_with_workers_gives_the_same_batches(toy: Path, resume_at
     restored.load_state_dict(state.state_dict())
     resumed = list(make_train_loader(shards, cfg, start_batch=restored.batches, positions=restored.positions, **common))
     assert [b["index"] for b in resumed] == list(range(resume_at, 9))
-    for a, b in zip(full[resume_at:], resumed):
+    for a, b in zip(full[resume_at:], resumed, strict=True):
         assert a["keys"] == b["keys"]
         assert torch.equal(a["start"], b["start"]) and torch.equal(a["end"], b["end"]) and torch.equal(a["mask"], b["mask"])
     # Different segments are reseeded: the stream is not one period repeated.
@@ -148,22 +160,67 @@ def test_lr_schedule() -> None:
     assert lr_lambda(9, 4, 10, "constant", 0.0) == 1.0
 
 
-def test_reduced_jpeg_decode_matches_the_full_decode_and_still_catches_bad_jpegs(tmp_path: Path) -> None:
+def _write_shard(folder: Path, triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> list[str]:
+    """One val shard of the given (start, end, mask) triplets, keys t000..; returns its path as a shard list."""
+    import webdataset as wds
+
+    from slotnet.triplets import encode_triplet
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "val-0000.tar"
+    with wds.TarWriter(str(path)) as writer:
+        for i, (start, end, mask) in enumerate(triplets):
+            writer.write(encode_triplet(f"t{i:03d}", start, end, mask, mask, {"task": "parity"}))
+    return [str(path)]
+
+
+@pytest.mark.parametrize("prompt", ["diff", "signed"])
+def test_loader_feeds_the_model_exactly_what_predict_builds(tmp_path: Path, prompt: str) -> None:
+    """Train and infer on the same pixels: a validation batch (augmentation off) through
+    ``prepare_letterboxed`` equals ``prepare_inputs`` on the images ``slotnet evaluate`` decodes, bit for bit."""
+    from slotnet.datasets import iter_samples
+    from slotnet.model import SlotNet, SlotNetConfig
+    from slotnet.preprocessing import images_to_tensor, letterbox_masks
+
+    rng = np.random.default_rng(7)
+    triplets = []
+    for hw in [(150, 230), (150, 230), (96, 64)]:  # landscape (letterboxed), portrait, downscale 2.3x and 1.5x
+        start = cv2.GaussianBlur(rng.integers(0, 256, (*hw, 3), dtype=np.uint8), (5, 5), 0)
+        end = start.copy()
+        mask = np.zeros(hw, bool)
+        mask[hw[0] // 4: hw[0] // 2 + 3, hw[1] // 3: hw[1] // 2 + 5] = True
+        end[mask] = rng.integers(0, 256, 3, dtype=np.uint8)
+        triplets.append((start, end, mask))
+    shards = _write_shard(tmp_path / "parity", triplets)
+    model = SlotNet(SlotNetConfig.from_preset("tiny", prompt=prompt, image_size=64, patch_size=8))
+    batches = list(ValidationSet(shards, batch_size=2, image_size=64, rank=0, world_size=1))
+    loaded = [(b, i) for b in batches for i in range(len(b["keys"]))]
+    evaluated = list(iter_samples(shards[0], "val", workers=0))
+    assert [b["keys"][i] for b, i in loaded] == [s.key for s in evaluated] == ["t000", "t001", "t002"]
+    for (batch, i), sample in zip(loaded, evaluated, strict=True):
+        train_start, train_prompt = model.prepare_letterboxed(batch["start"][i:i + 1], batch["end"][i:i + 1],
+                                                              batch["valid_hw"][i:i + 1])
+        pred_start, pred_prompt = model.prepare_inputs(images_to_tensor([sample.start]), images_to_tensor([sample.end]))
+        assert torch.equal(train_start, pred_start) and torch.equal(train_prompt, pred_prompt)
+        target, _ = letterbox_masks(torch.from_numpy(sample.slot_mask)[None], 64)
+        assert torch.equal(batch["mask"][i], target[0, 0] > 0.5)
+        # validation carries the mask at its own size, to score where `slotnet evaluate` scores
+        assert torch.equal(batch["full_masks"][i], torch.from_numpy(sample.slot_mask))
+        assert tuple(batch["original_hw"][i].tolist()) == sample.slot_mask.shape
+    assert [tuple(v) for v in batches[0]["valid_hw"].tolist()] == [(42, 64), (42, 64)]
+
+
+def test_jpegs_are_decoded_in_full_and_bad_ones_still_caught(tmp_path: Path) -> None:
     import webdataset as wds
 
     from slotnet.triplets import decode_triplet
-    from train.data import jpeg_reduction, png_size
 
-    assert [jpeg_reduction(s, 128) for s in (128, 255, 256, 1024, 4096)] == [1, 1, 2, 8, 8]
     folder = write_toy_dataset(tmp_path / "big", splits=("train",), per_shard=2, size=256)
     raws = list(wds.WebDataset(resolve_shards(folder, "train"), shardshuffle=False))
-    assert png_size(raws[0]["mask.png"]) == (256, 256)
-    fast = decode_for_training(raws[0], 64, None, None)  # 256 px JPEGs decoded at 1/4 scale = 64 px
+    sample = decode_for_training(raws[0], 64, None, None)
     reference = decode_triplet(raws[0])
-    full_start = cv2.resize(reference.start, (64, 64), interpolation=cv2.INTER_AREA)
-    full_mask = cv2.resize(reference.slot_mask.astype(np.uint8), (64, 64), interpolation=cv2.INTER_NEAREST)
-    assert np.abs(fast["start"].astype(int) - full_start.astype(int)).mean() < 3.0
-    assert (fast["mask"] == full_mask.astype(bool)).all()
+    expected_start, _, _ = letterbox_pair(reference.start, reference.end, 64)
+    assert (sample["start"] == expected_start).all()  # the full decode: no reduced-scale DCT shortcut
     broken = dict(raws[1])
     broken["end.jpg"] = broken["end.jpg"][:10]
     with pytest.raises(SampleError, match="s0_001 field end.jpg"):

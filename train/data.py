@@ -23,13 +23,17 @@ Layout of the training stream (per process = per rank):
   they are skipped, counted in the batch (``bad``) and never fatal.
 
 Shapes: ``start``/``end`` uint8 (B, 3, S, S), ``mask`` bool (B, S, S), S = the model's image size.
-Images are letterboxed like SAM (longest side to S with ``cv2.INTER_AREA``, zero padding bottom/right;
-masks with nearest neighbour), so square datagen canvases are a plain resize.
+Train and infer on the same pixels: JPEGs are decoded in full (``slotnet.imageio.decode_image``, as
+``slotnet evaluate`` does) and letterboxed with :func:`slotnet.preprocessing.letterbox_uint8`, the
+resize of ``SlotNet.predict`` (longest side to S, antialiased bilinear, zero padding bottom/right), so
+with augmentation off a batch equals what ``SlotNet.prepare_inputs`` builds from the same images.
+Masks follow the same geometry (:func:`slotnet.preprocessing.letterbox_masks`: a pixel is in the mask
+when at least half of it is covered), the target whose bilinear upsampling ``slotnet evaluate``
+compares at the original resolution.
 """
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import random
 import signal
@@ -43,8 +47,7 @@ import torch
 import webdataset as wds
 
 from slotnet.errors import SampleError, UserError
-from slotnet.imageio import decode_mask
-from slotnet.preprocessing import resized_shape
+from slotnet.preprocessing import letterbox_masks, letterbox_uint8
 from slotnet.triplets import decode_triplet
 
 log = logging.getLogger("train")
@@ -64,20 +67,22 @@ def derive_seed(*parts: Any) -> int:
 # --------------------------------------------------------------------------------------------------
 
 
-def letterbox(image: np.ndarray, size: int, interpolation: int) -> tuple[np.ndarray, tuple[int, int]]:
-    """Resize (H, W[, C]) so the longest side is ``size``, zero-pad bottom/right to (size, size[, C]).
+def letterbox_pair(start: np.ndarray, end: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """RGB uint8 (H, W, 3) start and end -> letterboxed uint8 (S, S, 3) x2 and the valid (h, w).
 
-    Returns the padded image and the (h, w) of its valid region (SAM's letterbox).
+    Calls :func:`slotnet.preprocessing.letterbox_uint8` (the resize of ``SlotNet.predict``) once on
+    the pair; the HWC arrays are viewed as channels-last tensors, so no NCHW copy is made on the way in.
     """
-    height, width = image.shape[:2]
-    new_h, new_w = resized_shape(height, width, size)  # the same geometry as SlotNet.predict
-    if (new_h, new_w) != (height, width):
-        image = cv2.resize(np.ascontiguousarray(image), (new_w, new_h), interpolation=interpolation)
-    if (new_h, new_w) == (size, size):
-        return image, (new_h, new_w)
-    padded = np.zeros((size, size) + image.shape[2:], dtype=image.dtype)
-    padded[:new_h, :new_w] = image
-    return padded, (new_h, new_w)
+    pair = torch.from_numpy(np.stack([start, end])).permute(0, 3, 1, 2)  # (2, 3, H, W), channels-last strides
+    boxed, valid_hw = letterbox_uint8(pair, size)
+    out = boxed.permute(0, 2, 3, 1).numpy()
+    return np.ascontiguousarray(out[0]), np.ascontiguousarray(out[1]), valid_hw
+
+
+def letterbox_mask(mask: np.ndarray, size: int) -> np.ndarray:
+    """bool (H, W) -> bool (S, S) by :func:`slotnet.preprocessing.letterbox_masks` (coverage >= 0.5)."""
+    target, _ = letterbox_masks(torch.from_numpy(np.ascontiguousarray(mask))[None], size)
+    return target[0, 0].numpy() > 0.5
 
 
 @dataclass(frozen=True)
@@ -187,101 +192,42 @@ def _camera_jitter(image: np.ndarray, gain: float, offset: float, noise: float, 
     return np.clip(pixels + 0.5, 0, 255).astype(np.uint8)
 
 
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-_REDUCED_COLOR = {1: cv2.IMREAD_COLOR, 2: cv2.IMREAD_REDUCED_COLOR_2, 4: cv2.IMREAD_REDUCED_COLOR_4,
-                  8: cv2.IMREAD_REDUCED_COLOR_8}
-
-
-def png_size(data: bytes) -> tuple[int, int] | None:
-    """(h, w) from a PNG's IHDR chunk without decoding (None if ``data`` is not a PNG)."""
-    if len(data) < 24 or data[:8] != _PNG_SIGNATURE or data[12:16] != b"IHDR":
-        return None
-    return int.from_bytes(data[20:24], "big"), int.from_bytes(data[16:20], "big")
-
-
-def jpeg_reduction(side: int, image_size: int) -> int:
-    """Largest factor in {1, 2, 4, 8} with ``side / factor >= image_size``: libjpeg decodes directly
-    at 1/factor scale (DCT-domain downscaling), several times faster than a full decode + resize."""
-    factor = 1
-    while factor < 8 and side // (factor * 2) >= image_size:
-        factor *= 2
-    return factor
-
-
-def _decode_reduced(sample: dict[str, Any], image_size: int) -> tuple[str, np.ndarray, np.ndarray, np.ndarray, str | None] | None:
-    """Fast path: start/end JPEGs decoded at a reduced scale, mask decoded in full then checked.
-
-    Returns (key, start, end, slot_mask, task) or None when the fast path does not apply (not JPEG,
-    no PNG mask, image not at least twice ``image_size``). Raises :class:`SampleError` like
-    :func:`decode_triplet`.
-    """
-    start_bytes, end_bytes, mask_bytes = sample.get("start.jpg"), sample.get("end.jpg"), sample.get("mask.png")
-    if start_bytes is None or end_bytes is None or mask_bytes is None:
-        return None
-    full = png_size(mask_bytes)
-    if full is None:
-        return None
-    factor = jpeg_reduction(max(full), image_size)
-    if factor == 1:
-        return None
-    key = str(sample.get("__key__", "?"))
-    label = f"{sample.get('__url__', '')}:{key}"
-    images = []
-    for name, data in (("start.jpg", start_bytes), ("end.jpg", end_bytes)):
-        buf = np.frombuffer(data, dtype=np.uint8)
-        image = cv2.imdecode(buf, _REDUCED_COLOR[factor]) if buf.size else None
-        if image is None:
-            raise SampleError(f"sample {label} field {name}: not a decodable image ({len(data)} bytes)")
-        images.append(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
-    expected = (-(-full[0] // factor), -(-full[1] // factor))
-    for name, image in zip(("start.jpg", "end.jpg"), images):
-        if image.shape[:2] != expected:
-            raise SampleError(f"sample {label} field {name}: image does not match the {full[1]}x{full[0]} mask")
-    mask = decode_mask(mask_bytes, f"sample {label} field mask.png")
-    task = None
-    if sample.get("json") is not None:
-        try:
-            task = json.loads(sample["json"]).get("task")
-        except (ValueError, UnicodeDecodeError, AttributeError):
-            raise SampleError(f"sample {label} field json: not valid JSON") from None
-    return key, images[0], images[1], mask, task
-
-
 def decode_for_training(
     raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None
 ) -> dict[str, Any]:
-    """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
+    """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw", "full_mask"}`` at ``image_size``.
 
-    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w).
+    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w),
+    ``full_mask`` the decoded slot mask bool (H, W) at its own size (None after a zoom crop).
     Raises :class:`SampleError` on a bad sample. The mask is decoded with cv2 ourselves (webdataset's
     ``rgb8`` would make it 3-channel); the object mask is not needed for training and not decoded.
-    Images much larger than ``image_size`` are JPEG-decoded at 1/2, 1/4 or 1/8 scale first.
+    JPEGs are decoded in full, never at a reduced DCT scale: a reduced decode gives other pixels
+    than the decoder of ``slotnet evaluate`` / ``predict`` (see the module doc).
     """
-    zooming = augmentation is not None and rng is not None and augmentation.zooms
-    fast = None if zooming else _decode_reduced(raw, image_size)
-    if fast is not None:
-        key, start, end, mask, task = fast
-    else:
-        slim = {k: v for k, v in raw.items() if k != "objmask.png"}
-        triplet = decode_triplet(slim)
-        key, start, end, mask, task = triplet.key, triplet.start, triplet.end, triplet.slot_mask, triplet.task
-    if augmentation is not None and rng is not None:
+    slim = {k: v for k, v in raw.items() if k != "objmask.png"}
+    triplet = decode_triplet(slim)
+    key, start, end, mask, task = triplet.key, triplet.start, triplet.end, triplet.slot_mask, triplet.task
+    full_mask: np.ndarray | None = mask
+    if augmentation is not None and rng is not None and augmentation.zooms:
         start, end, mask = augmentation.crop(start, end, mask, rng)
-    start, valid_hw = letterbox(start, image_size, cv2.INTER_AREA)
-    end, _ = letterbox(end, image_size, cv2.INTER_AREA)
-    # (After a reduced decode the mask is still full size: nearest-resized straight to S.)
-    mask_u8, _ = letterbox(mask.astype(np.uint8), image_size, cv2.INTER_NEAREST)
-    mask = mask_u8.astype(bool)
+        full_mask = None
+    start, end, valid_hw = letterbox_pair(start, end, image_size)
+    mask = letterbox_mask(mask, image_size)
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.photometric(start, end, mask, rng)
         if valid_hw != (image_size, image_size):
             valid_hw = (image_size, image_size)  # a flipped letterbox has its padding elsewhere: treat all as valid
-    return {"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw}
+    return {"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw,
+            "full_mask": full_mask}
 
 
-def collate(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Stack decoded samples: ``start``/``end`` uint8 (B, 3, S, S), ``mask`` bool (B, S, S), ``valid_hw`` int64 (B, 2)."""
-    return {
+def collate(samples: Sequence[dict[str, Any]], full_masks: bool = False) -> dict[str, Any]:
+    """Stack decoded samples: ``start``/``end`` uint8 (B, 3, S, S), ``mask`` bool (B, S, S), ``valid_hw`` int64 (B, 2).
+
+    ``full_masks=True`` (validation) adds ``full_masks``: the slot masks bool (H_i, W_i) at their own
+    size, and ``original_hw`` int64 (B, 2), to score at the original resolution as ``slotnet evaluate`` does.
+    """
+    batch = {
         "start": torch.from_numpy(np.stack([s["start"] for s in samples])).permute(0, 3, 1, 2).contiguous(),
         "end": torch.from_numpy(np.stack([s["end"] for s in samples])).permute(0, 3, 1, 2).contiguous(),
         "mask": torch.from_numpy(np.stack([s["mask"] for s in samples])),
@@ -289,6 +235,10 @@ def collate(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "keys": [s["key"] for s in samples],
         "tasks": [s["task"] for s in samples],
     }
+    if full_masks:
+        batch["full_masks"] = [torch.from_numpy(s["full_mask"]) for s in samples]
+        batch["original_hw"] = torch.tensor([s["full_mask"].shape for s in samples], dtype=torch.int64)
+    return batch
 
 
 # --------------------------------------------------------------------------------------------------
@@ -546,7 +496,8 @@ def make_train_loader(
 class ValidationSet(torch.utils.data.IterableDataset):
     """One pass over this rank's validation shards, no shuffling, no augmentation, in batches.
 
-    Batches as :func:`collate` plus ``bad``. ``max_samples`` caps the samples of this rank.
+    Batches as :func:`collate` with ``full_masks`` (the slot masks at their own size) plus ``bad``.
+    ``max_samples`` caps the samples of this rank.
     """
 
     def __init__(
@@ -574,12 +525,12 @@ class ValidationSet(torch.utils.data.IterableDataset):
                 bad += 1
                 continue
             if len(samples) == self.batch_size:
-                batch = collate(samples)
+                batch = collate(samples, full_masks=True)
                 batch["bad"] = bad
                 yield batch
                 samples, bad = [], 0
         if samples:
-            batch = collate(samples)
+            batch = collate(samples, full_masks=True)
             batch["bad"] = bad
             yield batch
 
