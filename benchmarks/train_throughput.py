@@ -2,17 +2,27 @@
 shared machine):
 
 (a) train steps on synthetic in-memory batches (model + loss + backward + AdamW only),
-(b) the same steps fed by the real loader (train.data.make_train_loader) over 1024² shards,
+(b) the same steps fed by the real loader (train.data.make_train_loader) over datagen shards,
     target (b) >= 0.9 x (a);
 (c) the loader alone, samples/s with 0, 1 and 2 workers;
 (d) achieved FLOP/s of a train step (torch.utils.flop_counter.FlopCounterMode) against a 2048²
-    fp32 matmul measured in the same run.
+    fp32 matmul measured in the same run, on the same thread count.
 
-    .venv/bin/python benchmarks/train_throughput.py [--steps 30] [--workers 1] [--json out.json]
+Two settings, measured one after the other in the same run (``--setting both``, the default):
+``old`` = fp32 autocast-free steps with the default AdamW (the loop before train/perf.py);
+``new`` = what ``train.perf.configure_training`` chooses for the config (bf16 autocast only where
+the CPU has native bf16, fused AdamW). The step is the loop's: ``prepare_letterboxed`` + forward +
+``mask_loss`` with the config's loss settings + backward + clipping + AdamW.
+
+    .venv/bin/python benchmarks/train_throughput.py [--steps 30] [--workers 1] [--canvas 256] [--json out.json]
+
+``--canvas`` is the datagen canvas side of the loader's shards: 256 is what the CPU recipe trains
+on; 1024 is the paper-size worst case for JPEG decoding.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
@@ -32,12 +42,18 @@ def _config(overrides: list[str]):  # -> Config
     return load_train_config(REPO / "configs" / "slotnet_cpu_tiny.yaml", overrides)
 
 
-def _train_step(model: Any, optimizer: torch.optim.Optimizer, batch: dict[str, Any], image_size: int) -> float:
+def _train_step(model: Any, optimizer: torch.optim.Optimizer, batch: dict[str, Any], image_size: int,
+                loss_cfg: Any, bf16: bool) -> float:
+    """One step as train/loop.py does it (autocast = what accelerate's mixed precision does on CPU)."""
     from train.losses import mask_loss
 
     pixel_start, pixel_prompt = model.prepare_letterboxed(batch["start"], batch["end"], batch["valid_hw"])
-    low_res = model(pixel_start, pixel_prompt)
-    loss = mask_loss(low_res, batch["mask"], image_size=image_size)["loss"]
+    # accelerate autocasts the model's forward only (and returns fp32 outputs); the loss runs in fp32
+    with torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext():
+        low_res = model(pixel_start, pixel_prompt).float()
+    loss = mask_loss(low_res, batch["mask"], image_size=image_size, resolution=loss_cfg.resolution,
+                     dice_weight=float(loss_cfg.dice_weight), bce_weight=float(loss_cfg.bce_weight),
+                     dice_eps=float(loss_cfg.dice_eps))["loss"]
     loss.backward()
     torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
     optimizer.step()
@@ -79,94 +95,126 @@ while True:
 """
 
 
+def _timed_steps(model: Any, optimizer: Any, batches: Any, steps: int, image_size: int, loss_cfg: Any, bf16: bool) -> float:
+    """Seconds for ``steps`` train steps; ``batches`` is one batch (reused) or an iterator of batches."""
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        batch = batches if isinstance(batches, dict) else next(batches)
+        _train_step(model, optimizer, batch, image_size, loss_cfg, bf16)
+    return time.perf_counter() - t0
+
+
+def _build_shards(tmp: Path, kind: str, canvas: int, samples: int) -> list[str]:
+    from slotnet.triplets import resolve_shards
+    from train.testing import write_toy_dataset
+
+    if kind == "noise":
+        data = write_toy_dataset(Path(tmp) / "big", splits=("train", "train"), per_shard=samples // 2, size=canvas)
+    else:
+        from datagen.pipeline import build
+        from slotnet.config import load_config
+
+        data = Path(tmp) / "big"
+        per_source = 12  # about: 3 filled slots x 4 augmentations
+        datagen_cfg = load_config(REPO / "datagen" / "defaults.yaml", None, [
+            f"canvas.size={canvas}", f"num_sources={max(2, samples // per_source)}", "per_slot=4",
+            "splits.val=0.0", "splits.test=0.0", "shards.max_samples=48"])
+        build(datagen_cfg, ["egg in egg carton", "mug on coaster"], data, log=lambda m: None, progress=False,
+              rank_world=(0, 1))
+    return resolve_shards(data, "train")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=30, help="timed train steps for (a) and (b)")
     parser.add_argument("--workers", type=int, default=None, help="loader workers for (b) (default: the config's)")
-    parser.add_argument("--samples", type=int, default=96, help="1024² triplets written for the loader")
+    parser.add_argument("--samples", type=int, default=96, help="triplets written for the loader")
+    parser.add_argument("--canvas", type=int, default=256, help="side of the loader's triplets (256: the CPU recipe's data)")
+    parser.add_argument("--setting", choices=("both", "new", "old"), default="both",
+                        help="new: train.perf.configure_training's choices; old: fp32 + default AdamW; both: old then new")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
     parser.add_argument("--shards", choices=("datagen", "noise"), default="datagen",
-                        help="datagen: real 1024² triplets from `datagen build` (embedded default); "
+                        help="datagen: real triplets from `datagen build` (embedded default); "
                              "noise: random-noise images, the worst case for JPEG decoding")
+    parser.add_argument("overrides", nargs="*", help="training config overrides (train.batch_size=16 ...)")
     args = parser.parse_args()
 
-    from slotnet.model import SlotNet, SlotNetConfig
-    from slotnet.triplets import resolve_shards
-    from train.data import make_train_loader
-    from train.testing import write_toy_dataset
+    from torch.utils.flop_counter import FlopCounterMode
 
-    cfg = _config([])
-    if cfg.train.threads:
-        torch.set_num_threads(int(cfg.train.threads))  # as the training run does
+    from slotnet.model import SlotNet, SlotNetConfig
+    from train.data import make_train_loader
+    from train.perf import configure_training, cpu_has_native_bf16
+
+    cfg = _config(args.overrides)
+    perf = configure_training(cfg, use_cpu=True)  # threads as the training run sets them
     workers = int(cfg.data.num_workers if args.workers is None else args.workers)
     batch_size = int(cfg.train.batch_size)
-    model = SlotNet(SlotNetConfig.from_preset(cfg.model.preset, image_size=cfg.model.image_size))
-    model.set_trainable(list(cfg.model.train_parts))
-    image_size = model.image_size
-    optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4)
-    results: dict[str, Any] = {"threads": torch.get_num_threads(), "batch_size": batch_size,
-                               "image_size": image_size, "loader_workers": workers}
+    image_size = int(SlotNetConfig.from_preset(cfg.model.preset, image_size=cfg.model.image_size).image_size)
+    settings = {"old": {"bf16": False, "optimizer": {}},
+                "new": {"bf16": perf.mixed_precision == "bf16", "optimizer": dict(perf.optimizer_kwargs)}}
+    names = ["old", "new"] if args.setting == "both" else [args.setting]
+    results: dict[str, Any] = {"threads": torch.get_num_threads(), "batch_size": batch_size, "image_size": image_size,
+                               "loader_workers": workers, "canvas": args.canvas, "shards": args.shards,
+                               "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+                               "cpu_native_bf16": cpu_has_native_bf16(), "new_setting": perf.describe()}
+    synthetic = _synthetic_batch(batch_size, image_size)
+    models: dict[str, tuple[Any, Any]] = {}
+    for name in names:
+        setting = settings[name]
+        model = SlotNet(SlotNetConfig.from_preset(cfg.model.preset, prompt=cfg.model.prompt, image_size=cfg.model.image_size))
+        model.set_trainable(list(cfg.model.train_parts))
+        optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4, **setting["optimizer"])
+        models[name] = (model, optimizer)
+        # (a) synthetic in-memory batches
+        _timed_steps(model, optimizer, synthetic, 3, image_size, cfg.loss, setting["bf16"])
+        seconds = _timed_steps(model, optimizer, synthetic, args.steps, image_size, cfg.loss, setting["bf16"])
+        results[f"{name}_a_synthetic_samples_per_s"] = args.steps * batch_size / seconds
+        # (d) FLOP/s of the step against a 2048² fp32 matmul measured right after it
+        counter = FlopCounterMode(display=False)
+        with counter:
+            _train_step(model, optimizer, synthetic, image_size, cfg.loss, setting["bf16"])
+        step_flops = counter.get_total_flops()
+        matmul = measure_matmul()
+        achieved = step_flops * args.steps / seconds
+        results.update({f"{name}_train_step_gflop": step_flops / 1e9, f"{name}_achieved_gflop_per_s": achieved / 1e9,
+                        f"{name}_matmul_2048_fp32_gflop_per_s": matmul / 1e9,
+                        f"{name}_achieved_over_matmul": achieved / matmul})
+    if len(names) == 2:
+        results["new_over_old_samples_per_s"] = results["new_a_synthetic_samples_per_s"] / results["old_a_synthetic_samples_per_s"]
 
-    # (a) synthetic in-memory batches
-    batch = _synthetic_batch(batch_size, image_size)
-    for _ in range(3):
-        _train_step(model, optimizer, batch, image_size)
-    t0 = time.perf_counter()
-    for _ in range(args.steps):
-        _train_step(model, optimizer, batch, image_size)
-    synthetic_s = time.perf_counter() - t0
-    results["a_synthetic_samples_per_s"] = args.steps * batch_size / synthetic_s
-
+    # From here on: the last setting (new in `both`).
+    name = names[-1]
+    model, optimizer = models[name]
+    bf16 = settings[name]["bf16"]
     # (a') the same synthetic steps while another process decodes JPEGs on the other core: the
     # co-run ceiling. On a VM whose cores share cache and memory bandwidth, compute slows down when
     # the loader works beside it, however well the loader hides its own latency.
     neighbour = subprocess.Popen([sys.executable, "-c", NEIGHBOUR])
     try:
         time.sleep(1.0)
-        t0 = time.perf_counter()
-        for _ in range(args.steps):
-            _train_step(model, optimizer, batch, image_size)
-        corun_s = time.perf_counter() - t0
+        corun_s = _timed_steps(model, optimizer, synthetic, args.steps, image_size, cfg.loss, bf16)
     finally:
         neighbour.kill()
         neighbour.wait()
-    results["a_with_decoding_neighbour_samples_per_s"] = args.steps * batch_size / corun_s
-    results["corun_ceiling"] = results["a_with_decoding_neighbour_samples_per_s"] / results["a_synthetic_samples_per_s"]
+    results[f"{name}_a_with_decoding_neighbour_samples_per_s"] = args.steps * batch_size / corun_s
+    results["corun_ceiling"] = results[f"{name}_a_with_decoding_neighbour_samples_per_s"] / results[f"{name}_a_synthetic_samples_per_s"]
 
     with tempfile.TemporaryDirectory() as tmp:
-        if args.shards == "noise":
-            data = write_toy_dataset(Path(tmp) / "big", splits=("train", "train"), per_shard=args.samples // 2, size=1024)
-        else:
-            from datagen.pipeline import build
-            from slotnet.config import load_config
-
-            data = Path(tmp) / "big"
-            per_source = 12  # about: 3 filled slots x 4 augmentations
-            datagen_cfg = load_config(Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml", None, [
-                "canvas.size=1024", f"num_sources={max(2, args.samples // per_source)}", "per_slot=4",
-                "splits.val=0.0", "splits.test=0.0", "shards.max_samples=48"])
-            build(datagen_cfg, ["egg in egg carton", "mug on coaster"], data, log=lambda m: None, progress=False,
-                  rank_world=(0, 1))
-        shards = resolve_shards(data, "train")
-        results["shards"] = args.shards
+        shards = _build_shards(Path(tmp), args.shards, args.canvas, args.samples)
 
         def loader(num_workers: int, batches: int):
-            loader_cfg = _config([f"data.num_workers={num_workers}"])
+            loader_cfg = _config([*args.overrides, f"data.num_workers={num_workers}"])
             return make_train_loader(shards, loader_cfg, image_size=image_size, rank=0, world_size=1,
                                      start_batch=0, end_batch=batches, segment_batches=10**9)
 
         # (b) the real loader feeding the same steps (first batches warm the workers up)
         warmup = 3
         iterator = iter(loader(workers, args.steps + warmup))
-        for _ in range(warmup):
-            _train_step(model, optimizer, next(iterator), image_size)
-        t0 = time.perf_counter()
-        for _ in range(args.steps):
-            _train_step(model, optimizer, next(iterator), image_size)
-        loader_s = time.perf_counter() - t0
+        _timed_steps(model, optimizer, iterator, warmup, image_size, cfg.loss, bf16)
+        loader_s = _timed_steps(model, optimizer, iterator, args.steps, image_size, cfg.loss, bf16)
         del iterator
-        results["b_loader_samples_per_s"] = args.steps * batch_size / loader_s
-        results["b_over_a"] = results["b_loader_samples_per_s"] / results["a_synthetic_samples_per_s"]
+        results[f"{name}_b_loader_samples_per_s"] = args.steps * batch_size / loader_s
+        results[f"{name}_b_over_a"] = results[f"{name}_b_loader_samples_per_s"] / results[f"{name}_a_synthetic_samples_per_s"]
 
         # (c) the loader alone
         for num_workers in (0, 1, 2):
@@ -179,22 +227,11 @@ def main() -> int:
             results[f"c_loader_only_{num_workers}_workers_samples_per_s"] = batches * batch_size / (time.perf_counter() - t0)
             del iterator
 
-    # (d) FLOP/s of a train step vs a matmul
-    from torch.utils.flop_counter import FlopCounterMode
-
-    counter = FlopCounterMode(display=False)
-    with counter:
-        _train_step(model, optimizer, batch, image_size)
-    step_flops = counter.get_total_flops()
-    achieved = step_flops * args.steps / synthetic_s
-    matmul = measure_matmul()
-    results.update(train_step_gflop=step_flops / 1e9, achieved_gflop_per_s=achieved / 1e9,
-                   matmul_2048_fp32_gflop_per_s=matmul / 1e9, achieved_over_matmul=achieved / matmul)
-
     for key, value in results.items():
         print(f"{key:45s} {value:.3f}" if isinstance(value, float) else f"{key:45s} {value}")
-    target = "met" if results["b_over_a"] >= 0.9 else "NOT met"
-    print(f"target (b) >= 0.9 x (a): {target}")
+    met = results[f"{name}_b_over_a"] >= 0.9
+    print(f"target (b) >= 0.9 x (a) [{name}]: {'met' if met else 'NOT met'}")
+    print(f"target achieved/matmul >= 0.6 [{name}]: {'met' if results[f'{name}_achieved_over_matmul'] >= 0.6 else 'NOT met'}")
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

@@ -241,3 +241,39 @@ def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
     off = Augmentation(pair_prob=0.0, pair_gain=0.1, pair_offset=10.0)
     same_start, same_end, _ = off.photometric(image, image.copy(), np.zeros((8, 8), bool), np.random.default_rng(1))
     assert (same_start == image).all() and (same_end == image).all()
+
+
+def test_bf16_on_cpu_only_with_native_bf16(monkeypatch: pytest.MonkeyPatch) -> None:
+    from slotnet.errors import UserError
+    from train import perf
+
+    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda: False)
+    assert perf.resolve_mixed_precision("auto", use_cpu=True) == ("no", None)
+    chosen, warning = perf.resolve_mixed_precision("bf16", use_cpu=True)
+    assert chosen == "no" and "no native bf16" in str(warning)
+    assert perf.resolve_mixed_precision("fp16", use_cpu=True)[0] == "no"
+    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda: True)
+    assert perf.resolve_mixed_precision("auto", use_cpu=True) == ("bf16", None)
+    assert perf.resolve_mixed_precision("no", use_cpu=True) == ("no", None)
+    assert perf.resolve_mixed_precision("auto", use_cpu=False) == ("bf16", None)
+    with pytest.raises(UserError, match="train.mixed_precision must be auto, no, bf16 or fp16, got 'bf8'"):
+        perf.resolve_mixed_precision("bf8", use_cpu=True)
+
+
+def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: pytest.MonkeyPatch) -> None:
+    from train import perf
+
+    before = torch.get_num_threads()
+    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda: False)
+    try:
+        chosen = perf.configure_training(load_train_config(None, ["train.threads=1", "train.mixed_precision=auto"]), use_cpu=True)
+        assert torch.get_num_threads() == 1 and chosen.threads == 1
+        assert chosen.mixed_precision == "no" and chosen.optimizer_kwargs == {"fused": True}
+        # the fused CPU AdamW accepts the loop's arguments and steps
+        param = torch.nn.Parameter(torch.ones(3))
+        optimizer = torch.optim.AdamW([param], lr=0.1, weight_decay=0.01, **chosen.optimizer_kwargs)
+        param.grad = torch.ones(3)
+        optimizer.step()
+        assert (param < 1).all()
+    finally:
+        torch.set_num_threads(before)
