@@ -16,7 +16,6 @@ from train.data import (
     Augmentation,
     DataState,
     TripletStream,
-    ValidationSet,
     decode_for_training,
     letterbox_mask,
     letterbox_pair,
@@ -161,13 +160,13 @@ def test_lr_schedule() -> None:
 
 
 def _write_shard(folder: Path, triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> list[str]:
-    """One val shard of the given (start, end, mask) triplets, keys t000..; returns its path as a shard list."""
+    """One shard of the given (start, end, mask) triplets, keys t000..; returns it as a shard list."""
     import webdataset as wds
 
     from slotnet.triplets import encode_triplet
 
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "val-0000.tar"
+    path = folder / "train-0000.tar"
     with wds.TarWriter(str(path)) as writer:
         for i, (start, end, mask) in enumerate(triplets):
             writer.write(encode_triplet(f"t{i:03d}", start, end, mask, mask, {"task": "parity"}))
@@ -176,7 +175,7 @@ def _write_shard(folder: Path, triplets: list[tuple[np.ndarray, np.ndarray, np.n
 
 @pytest.mark.parametrize("prompt", ["diff", "signed"])
 def test_loader_feeds_the_model_exactly_what_predict_builds(tmp_path: Path, prompt: str) -> None:
-    """Train and infer on the same pixels: a validation batch (augmentation off) through
+    """Train and infer on the same pixels: a training batch (augmentation off) through
     ``prepare_letterboxed`` equals ``prepare_inputs`` on the images ``slotnet evaluate`` decodes, bit for bit."""
     from slotnet.datasets import iter_samples
     from slotnet.model import SlotNet, SlotNetConfig
@@ -184,7 +183,7 @@ def test_loader_feeds_the_model_exactly_what_predict_builds(tmp_path: Path, prom
 
     rng = np.random.default_rng(7)
     triplets = []
-    for hw in [(150, 230), (150, 230), (96, 64)]:  # landscape (letterboxed), portrait, downscale 2.3x and 1.5x
+    for hw in [(150, 230), (230, 150), (96, 64)]:  # landscape, portrait (both letterboxed, 3.6x), 1.5x
         start = cv2.GaussianBlur(rng.integers(0, 256, (*hw, 3), dtype=np.uint8), (5, 5), 0)
         end = start.copy()
         mask = np.zeros(hw, bool)
@@ -193,21 +192,18 @@ def test_loader_feeds_the_model_exactly_what_predict_builds(tmp_path: Path, prom
         triplets.append((start, end, mask))
     shards = _write_shard(tmp_path / "parity", triplets)
     model = SlotNet(SlotNetConfig.from_preset("tiny", prompt=prompt, image_size=64, patch_size=8))
-    batches = list(ValidationSet(shards, batch_size=2, image_size=64, rank=0, world_size=1))
-    loaded = [(b, i) for b in batches for i in range(len(b["keys"]))]
-    evaluated = list(iter_samples(shards[0], "val", workers=0))
-    assert [b["keys"][i] for b, i in loaded] == [s.key for s in evaluated] == ["t000", "t001", "t002"]
-    for (batch, i), sample in zip(loaded, evaluated, strict=True):
-        train_start, train_prompt = model.prepare_letterboxed(batch["start"][i:i + 1], batch["end"][i:i + 1],
-                                                              batch["valid_hw"][i:i + 1])
+    stream = _stream(shards, batch_size=1, image_size=64, end_batch=3, shuffle_buffer=0)
+    batches = {b["keys"][0]: b for b in stream}
+    evaluated = list(iter_samples(shards[0], "train", workers=0))
+    assert sorted(batches) == [s.key for s in evaluated] == ["t000", "t001", "t002"]
+    for sample in evaluated:
+        batch = batches[sample.key]
+        train_start, train_prompt = model.prepare_letterboxed(batch["start"], batch["end"], batch["valid_hw"])
         pred_start, pred_prompt = model.prepare_inputs(images_to_tensor([sample.start]), images_to_tensor([sample.end]))
         assert torch.equal(train_start, pred_start) and torch.equal(train_prompt, pred_prompt)
-        target, _ = letterbox_masks(torch.from_numpy(sample.slot_mask)[None], 64)
-        assert torch.equal(batch["mask"][i], target[0, 0] > 0.5)
-        # validation carries the mask at its own size, to score where `slotnet evaluate` scores
-        assert torch.equal(batch["full_masks"][i], torch.from_numpy(sample.slot_mask))
-        assert tuple(batch["original_hw"][i].tolist()) == sample.slot_mask.shape
-    assert [tuple(v) for v in batches[0]["valid_hw"].tolist()] == [(42, 64), (42, 64)]
+        target, valid_hw = letterbox_masks(torch.from_numpy(sample.slot_mask)[None], 64)
+        assert torch.equal(batch["mask"][0], target[0, 0] > 0.5) and tuple(batch["valid_hw"][0].tolist()) == valid_hw
+    assert tuple(batches["t000"]["valid_hw"][0].tolist()) == (42, 64) and tuple(batches["t001"]["valid_hw"][0].tolist()) == (64, 42)
 
 
 def test_jpegs_are_decoded_in_full_and_bad_ones_still_caught(tmp_path: Path) -> None:
@@ -244,27 +240,30 @@ def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
 
 
 def test_bf16_on_cpu_only_with_native_bf16(monkeypatch: pytest.MonkeyPatch) -> None:
+    from slotnet import devices
     from slotnet.errors import UserError
     from train import perf
 
-    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda: False)
-    assert perf.resolve_mixed_precision("auto", use_cpu=True) == ("no", None)
-    chosen, warning = perf.resolve_mixed_precision("bf16", use_cpu=True)
-    assert chosen == "no" and "no native bf16" in str(warning)
-    assert perf.resolve_mixed_precision("fp16", use_cpu=True)[0] == "no"
-    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda: True)
-    assert perf.resolve_mixed_precision("auto", use_cpu=True) == ("bf16", None)
-    assert perf.resolve_mixed_precision("no", use_cpu=True) == ("no", None)
-    assert perf.resolve_mixed_precision("auto", use_cpu=False) == ("bf16", None)
+    monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: False)
+    assert perf.resolve_mixed_precision("auto", use_cpu=True) == "no"
+    assert perf.resolve_mixed_precision("no", use_cpu=True) == "no"
+    with pytest.raises(UserError, match="train.mixed_precision bf16: this CPU has no native bf16"):
+        perf.resolve_mixed_precision("bf16", use_cpu=True)
+    with pytest.raises(UserError, match="train.mixed_precision fp16: fp16 on CPU"):
+        perf.resolve_mixed_precision("fp16", use_cpu=True)
+    monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: True)
+    assert perf.resolve_mixed_precision("auto", use_cpu=True) == "bf16"
+    assert perf.resolve_mixed_precision("bf16", use_cpu=True) == "bf16"
     with pytest.raises(UserError, match="train.mixed_precision must be auto, no, bf16 or fp16, got 'bf8'"):
         perf.resolve_mixed_precision("bf8", use_cpu=True)
 
 
 def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: pytest.MonkeyPatch) -> None:
+    from slotnet import devices
     from train import perf
 
     before = torch.get_num_threads()
-    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda: False)
+    monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: False)
     try:
         chosen = perf.configure_training(load_train_config(None, ["train.threads=1", "train.mixed_precision=auto"]), use_cpu=True)
         assert torch.get_num_threads() == 1 and chosen.threads == 1

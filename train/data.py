@@ -195,10 +195,9 @@ def _camera_jitter(image: np.ndarray, gain: float, offset: float, noise: float, 
 def decode_for_training(
     raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None
 ) -> dict[str, Any]:
-    """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw", "full_mask"}`` at ``image_size``.
+    """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
 
-    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w),
-    ``full_mask`` the decoded slot mask bool (H, W) at its own size (None after a zoom crop).
+    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w).
     Raises :class:`SampleError` on a bad sample. The mask is decoded with cv2 ourselves (webdataset's
     ``rgb8`` would make it 3-channel); the object mask is not needed for training and not decoded.
     JPEGs are decoded in full, never at a reduced DCT scale: a reduced decode gives other pixels
@@ -207,27 +206,20 @@ def decode_for_training(
     slim = {k: v for k, v in raw.items() if k != "objmask.png"}
     triplet = decode_triplet(slim)
     key, start, end, mask, task = triplet.key, triplet.start, triplet.end, triplet.slot_mask, triplet.task
-    full_mask: np.ndarray | None = mask
-    if augmentation is not None and rng is not None and augmentation.zooms:
+    if augmentation is not None and rng is not None:
         start, end, mask = augmentation.crop(start, end, mask, rng)
-        full_mask = None
     start, end, valid_hw = letterbox_pair(start, end, image_size)
     mask = letterbox_mask(mask, image_size)
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.photometric(start, end, mask, rng)
         if valid_hw != (image_size, image_size):
             valid_hw = (image_size, image_size)  # a flipped letterbox has its padding elsewhere: treat all as valid
-    return {"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw,
-            "full_mask": full_mask}
+    return {"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw}
 
 
-def collate(samples: Sequence[dict[str, Any]], full_masks: bool = False) -> dict[str, Any]:
-    """Stack decoded samples: ``start``/``end`` uint8 (B, 3, S, S), ``mask`` bool (B, S, S), ``valid_hw`` int64 (B, 2).
-
-    ``full_masks=True`` (validation) adds ``full_masks``: the slot masks bool (H_i, W_i) at their own
-    size, and ``original_hw`` int64 (B, 2), to score at the original resolution as ``slotnet evaluate`` does.
-    """
-    batch = {
+def collate(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Stack decoded samples: ``start``/``end`` uint8 (B, 3, S, S), ``mask`` bool (B, S, S), ``valid_hw`` int64 (B, 2)."""
+    return {
         "start": torch.from_numpy(np.stack([s["start"] for s in samples])).permute(0, 3, 1, 2).contiguous(),
         "end": torch.from_numpy(np.stack([s["end"] for s in samples])).permute(0, 3, 1, 2).contiguous(),
         "mask": torch.from_numpy(np.stack([s["mask"] for s in samples])),
@@ -235,10 +227,6 @@ def collate(samples: Sequence[dict[str, Any]], full_masks: bool = False) -> dict
         "keys": [s["key"] for s in samples],
         "tasks": [s["task"] for s in samples],
     }
-    if full_masks:
-        batch["full_masks"] = [torch.from_numpy(s["full_mask"]) for s in samples]
-        batch["original_hw"] = torch.tensor([s["full_mask"].shape for s in samples], dtype=torch.int64)
-    return batch
 
 
 # --------------------------------------------------------------------------------------------------
@@ -496,8 +484,7 @@ def make_train_loader(
 class ValidationSet(torch.utils.data.IterableDataset):
     """One pass over this rank's validation shards, no shuffling, no augmentation, in batches.
 
-    Batches as :func:`collate` with ``full_masks`` (the slot masks at their own size) plus ``bad``.
-    ``max_samples`` caps the samples of this rank.
+    Batches as :func:`collate` plus ``bad``. ``max_samples`` caps the samples of this rank.
     """
 
     def __init__(
@@ -525,12 +512,12 @@ class ValidationSet(torch.utils.data.IterableDataset):
                 bad += 1
                 continue
             if len(samples) == self.batch_size:
-                batch = collate(samples, full_masks=True)
+                batch = collate(samples)
                 batch["bad"] = bad
                 yield batch
                 samples, bad = [], 0
         if samples:
-            batch = collate(samples, full_masks=True)
+            batch = collate(samples)
             batch["bad"] = bad
             yield batch
 
