@@ -159,6 +159,10 @@ def main() -> int:
                                "cpu_native_bf16": cpu_has_native_bf16(), "new_setting": perf.describe()}
     synthetic = _synthetic_batch(batch_size, image_size)
     models: dict[str, tuple[Any, Any]] = {}
+    # The reference: a 2048² fp32 matmul on the same thread count, measured before and after the
+    # settings' steps; their mean is the denominator of every achieved/matmul ratio of this run.
+    matmuls = [measure_matmul()]
+    flops: dict[str, tuple[float, float]] = {}
     for name in names:
         setting = settings[name]
         model = SlotNet(SlotNetConfig.from_preset(cfg.model.preset, prompt=cfg.model.prompt, image_size=cfg.model.image_size))
@@ -174,10 +178,12 @@ def main() -> int:
         with counter:
             _train_step(model, optimizer, synthetic, image_size, cfg.loss, setting["bf16"])
         step_flops = counter.get_total_flops()
-        matmul = measure_matmul()
-        achieved = step_flops * args.steps / seconds
+        flops[name] = (step_flops, step_flops * args.steps / seconds)
+    matmuls.append(measure_matmul())
+    matmul = sum(matmuls) / len(matmuls)
+    results.update(matmul_2048_fp32_gflop_per_s_before=matmuls[0] / 1e9, matmul_2048_fp32_gflop_per_s_after=matmuls[1] / 1e9)
+    for name, (step_flops, achieved) in flops.items():
         results.update({f"{name}_train_step_gflop": step_flops / 1e9, f"{name}_achieved_gflop_per_s": achieved / 1e9,
-                        f"{name}_matmul_2048_fp32_gflop_per_s": matmul / 1e9,
                         f"{name}_achieved_over_matmul": achieved / matmul})
     if len(names) == 2:
         results["new_over_old_samples_per_s"] = results["new_a_synthetic_samples_per_s"] / results["old_a_synthetic_samples_per_s"]

@@ -36,7 +36,7 @@ model:
   image_size: null                # square input side; null = the preset's (random init only)
   patch_size: null                # ViT patch side; null = the preset's (random init only)
   init_from: null                 # null (random init) | SAM source (HF folder or segment-anything .pth) | Slot-Net folder
-  prompt: diff                    # diff (gray |start - end|) | end (the end image)
+  prompt: diff                    # diff (gray |start - end|) | end | signed (colour end - start) | diff_end ([diff, gray end, gray start])
   train_parts: [vision_encoder, mask_decoder]   # everything else (prompt encoder, IoU head, unused tokens) frozen
   gradient_checkpointing: false
 loss:
