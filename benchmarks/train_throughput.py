@@ -10,8 +10,9 @@ shared machine):
 
 Two settings, measured one after the other in the same run (``--setting both``, the default):
 ``old`` = fp32 autocast-free steps with the default AdamW (the loop before train/perf.py);
-``new`` = what ``train.perf.configure_training`` chooses for the config (bf16 autocast only where
-the CPU has native bf16, fused AdamW). The step is the loop's: ``prepare_letterboxed`` + forward +
+``new`` = what ``train.perf.configure_training`` chooses for the config (fused AdamW, threads) with
+the config's ``train.mixed_precision`` (bf16 autocast only when asked for and native on this CPU;
+``train.mixed_precision=bf16`` on the command line measures it). The step is the loop's: ``prepare_letterboxed`` + forward +
 ``mask_loss`` with the config's loss settings + backward + clipping + AdamW.
 
     .venv/bin/python benchmarks/train_throughput.py [--steps 30] [--workers 1] [--canvas 256] [--json out.json]
@@ -141,22 +142,28 @@ def main() -> int:
 
     from torch.utils.flop_counter import FlopCounterMode
 
+    from slotnet.devices import cpu_has_native_bf16, mixed_precision_name, resolve_dtype
     from slotnet.model import SlotNet, SlotNetConfig
     from train.data import make_train_loader
-    from train.perf import configure_training, cpu_has_native_bf16
+    from train.perf import configure_training
 
     cfg = _config(args.overrides)
     perf = configure_training(cfg, use_cpu=True)  # threads as the training run sets them
     workers = int(cfg.data.num_workers if args.workers is None else args.workers)
     batch_size = int(cfg.train.batch_size)
     image_size = int(SlotNetConfig.from_preset(cfg.model.preset, image_size=cfg.model.image_size).image_size)
+    # The loop's rule (train/setup.py on main): auto is fp32 on CPU, bf16 is opt-in and refused where not native.
+    requested = str(cfg.train.mixed_precision)
+    bf16 = mixed_precision_name(resolve_dtype("no" if requested == "auto" else requested, "cpu",
+                                              option="train.mixed_precision")) == "bf16"
     settings = {"old": {"bf16": False, "optimizer": {}},
-                "new": {"bf16": perf.mixed_precision == "bf16", "optimizer": dict(perf.optimizer_kwargs)}}
+                "new": {"bf16": bf16, "optimizer": dict(perf.optimizer_kwargs)}}
     names = ["old", "new"] if args.setting == "both" else [args.setting]
     results: dict[str, Any] = {"threads": torch.get_num_threads(), "batch_size": batch_size, "image_size": image_size,
                                "loader_workers": workers, "canvas": args.canvas, "shards": args.shards,
                                "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-                               "cpu_native_bf16": cpu_has_native_bf16(), "new_setting": perf.describe()}
+                               "cpu_native_bf16": cpu_has_native_bf16(),
+                               "new_setting": f"{perf.describe()}, mixed precision {'bf16' if bf16 else 'fp32'}"}
     synthetic = _synthetic_batch(batch_size, image_size)
     models: dict[str, tuple[Any, Any]] = {}
     # The reference: a 2048² fp32 matmul on the same thread count, measured before and after the

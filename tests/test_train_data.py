@@ -239,25 +239,6 @@ def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
     assert (same_start == image).all() and (same_end == image).all()
 
 
-def test_bf16_on_cpu_only_with_native_bf16(monkeypatch: pytest.MonkeyPatch) -> None:
-    from slotnet import devices
-    from slotnet.errors import UserError
-    from train import perf
-
-    monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: False)
-    assert perf.resolve_mixed_precision("auto", use_cpu=True) == "no"
-    assert perf.resolve_mixed_precision("no", use_cpu=True) == "no"
-    with pytest.raises(UserError, match="train.mixed_precision bf16: this CPU has no native bf16"):
-        perf.resolve_mixed_precision("bf16", use_cpu=True)
-    with pytest.raises(UserError, match="train.mixed_precision fp16: fp16 on CPU"):
-        perf.resolve_mixed_precision("fp16", use_cpu=True)
-    monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: True)
-    assert perf.resolve_mixed_precision("auto", use_cpu=True) == "bf16"
-    assert perf.resolve_mixed_precision("bf16", use_cpu=True) == "bf16"
-    with pytest.raises(UserError, match="train.mixed_precision must be auto, no, bf16 or fp16, got 'bf8'"):
-        perf.resolve_mixed_precision("bf8", use_cpu=True)
-
-
 def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: pytest.MonkeyPatch) -> None:
     from slotnet import devices
     from train import perf
@@ -265,9 +246,9 @@ def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: py
     before = torch.get_num_threads()
     monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: False)
     try:
-        chosen = perf.configure_training(load_train_config(None, ["train.threads=1", "train.mixed_precision=auto"]), use_cpu=True)
-        assert torch.get_num_threads() == 1 and chosen.threads == 1
-        assert chosen.mixed_precision == "no" and chosen.optimizer_kwargs == {"fused": True}
+        chosen = perf.configure_training(load_train_config(None, ["train.threads=1"]), use_cpu=True)
+        assert torch.get_num_threads() == 1 and chosen.threads == 1 and not chosen.native_bf16
+        assert chosen.optimizer_kwargs == {"fused": True} and "CPU native bf16 no" in chosen.describe()
         # the fused CPU AdamW accepts the loop's arguments and steps
         param = torch.nn.Parameter(torch.ones(3))
         optimizer = torch.optim.AdamW([param], lr=0.1, weight_decay=0.01, **chosen.optimizer_kwargs)
