@@ -165,7 +165,9 @@ def stack_masks(masks: Sequence[np.ndarray]) -> np.ndarray:
 
 def warp_mask_stack(stack: np.ndarray, count: int, matrix: np.ndarray, roi: Roi) -> list[np.ndarray]:
     """Warp a :func:`stack_masks` array (nearest, zero border) -> ``count`` bool (roi_h, roi_w) masks."""
-    out = cv2.warpAffine(stack, roi_matrix(matrix, roi), _dsize(roi), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    out = cv2.warpAffine(
+        stack, roi_matrix(matrix, roi), _dsize(roi), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+    )
     if out.ndim == 2:
         out = out[..., None]
     return [out[..., i].view(bool) for i in range(count)]

@@ -29,14 +29,16 @@ def _arrays(image: ObjectCentricImage) -> list[np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("task", ["muffin in muffin tray", "mug on coaster", "pen in pen holder", "fruit in organizer", "book in book holder"])
+@pytest.mark.parametrize(
+    "task", ["muffin in muffin tray", "mug on coaster", "pen in pen holder", "fruit in organizer", "book in book holder"]
+)
 def test_same_seed_same_arrays_other_seed_differs(task: str) -> None:
     source = ProceduralSource(CFG)
     sid = source.source_ids(task)[0]
     first, again = source.load(task, sid, seed=42), source.load(task, sid, seed=42)
     assert first.params == again.params
     a, b = _arrays(first), _arrays(again)
-    assert len(a) == len(b) and all(x.dtype == y.dtype and np.array_equal(x, y) for x, y in zip(a, b))
+    assert len(a) == len(b) and all(x.dtype == y.dtype and np.array_equal(x, y) for x, y in zip(a, b, strict=True))
     other = source.load(task, sid, seed=43)
     assert other.end_image.shape != first.end_image.shape or not np.array_equal(other.end_image, first.end_image)
 

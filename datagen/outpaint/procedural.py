@@ -267,7 +267,9 @@ class ProceduralOutpaint:
         return placed
 
     # ------------------------------------------------------------------------------------------
-    def background(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+    def background(
+        self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """The background alone, (size, size, 3) uint8, and its parameters."""
         params = self.scene_params(size, canvas_alpha, prompt, seed)
         work = self.work_size(size)
@@ -278,7 +280,9 @@ class ProceduralOutpaint:
         small = cv2.convertScaleAbs(img, alpha=255.0)
         return cv2.resize(small, (size, size), interpolation=cv2.INTER_LINEAR), params
 
-    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+    def outpaint(
+        self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Full END image (S, S, 3) uint8: the background under ``canvas_end`` by ``canvas_alpha``."""
         size = canvas_end.shape[0]
         out_bg, params = self.background(size, canvas_alpha, prompt, seed)
@@ -413,7 +417,10 @@ class ProceduralOutpaint:
             fill(circle(r * 0.65), np.float32([0.9, 0.9, 0.88]) if kind == "plate" else color * 0.8, "flat")
             if kind == "bowl":
                 for k in range(3):
-                    fill(circle(r * 0.25, cx + r * 0.3 * np.cos(k * 2.1), cy + r * 0.3 * np.sin(k * 2.1)), np.asarray(hsv(0.02 + 0.1 * k, 0.8, 0.8), np.float32))
+                    fill(
+                        circle(r * 0.25, cx + r * 0.3 * np.cos(k * 2.1), cy + r * 0.3 * np.sin(k * 2.1)),
+                        np.asarray(hsv(0.02 + 0.1 * k, 0.8, 0.8), np.float32),
+                    )
         elif kind == "tin":  # a printed can seen from above
             shadow(circle(r * 0.7))
             fill(circle(r * 0.7), albedo, "bevel")

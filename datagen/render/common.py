@@ -97,7 +97,9 @@ def soft_allowed(region: np.ndarray, radius: int) -> np.ndarray:
     return cv2.GaussianBlur(grown, (0, 0), max(0.5, radius / 2.0)) * grown
 
 
-def add_pick(scene: Scene, slot: Slot, name: str, sprite: Sprite, height_px: float, params: dict[str, Any], cast_shadow: bool = True) -> None:
+def add_pick(
+    scene: Scene, slot: Slot, name: str, sprite: Sprite, height_px: float, params: dict[str, Any], cast_shadow: bool = True
+) -> None:
     """Add the pick object of ``slot`` with its own soft shadow, clipped near the object + slot."""
     sprite = Sprite(sprite.y0, sprite.x0, scene.dr.pick_color(sprite.color), sprite.alpha)
     shadow = None

@@ -31,7 +31,13 @@ def _layout(rng: np.random.Generator, layout: str, cells: int) -> tuple[float, f
         rows = 1 if cells <= 3 else 2
         cols = int(np.ceil(cells / rows))
         cw, ch = rng.uniform(0.9, 1.3), rng.uniform(0.9, 1.3)
-        return cols * cw, rows * ch, [(c * cw, r * ch, cw, ch) for r in range(rows) for c in range(cols)][:cells] if cells == rows * cols else _grid_merge(rng, rows, cols, cw, ch, cells)
+        return (
+            cols * cw,
+            rows * ch,
+            [(c * cw, r * ch, cw, ch) for r in range(rows) for c in range(cols)][:cells]
+            if cells == rows * cols
+            else _grid_merge(rng, rows, cols, cw, ch, cells),
+        )
     # bento: guillotine splits of the largest cell
     w, h = rng.uniform(1.6, 2.2), rng.uniform(1.1, 1.5)
     rects: list[Rect] = [(0.0, 0.0, w, h)]
@@ -89,7 +95,9 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             for wy in (0.0, extent_h):
                 wheels.append(rounded_rect_polygon(*px(wx, wy), 0.3 * tray_h * scale, 0.22 * tray_h * scale, 0.05 * scale))
         decor_cov = poly_coverage(scene.shape, wheels)
-    body_poly = rounded_rect_polygon(*px(extent_w / 2, extent_h / 2), extent_w * scale, extent_h * scale, border * scale * rng.uniform(1.0, 2.5))
+    body_poly = rounded_rect_polygon(
+        *px(extent_w / 2, extent_h / 2), extent_w * scale, extent_h * scale, border * scale * rng.uniform(1.0, 2.5)
+    )
     body = poly_coverage(scene.shape, [body_poly])
     silhouette = body if decor_cov is None else np.maximum(body, decor_cov)
     body_contact_shadow(scene, silhouette, 0.06 * scale)
@@ -107,13 +115,20 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     comp_depth = bevel_height(compartments, wall_px, depth)
     height_map = bevel_height(body, 0.05 * scale, body_h) - comp_depth * compartments
     if decor == "wheels":
-        cab_cov = poly_coverage(scene.shape, [rounded_rect_polygon(*px(extent_w - border - cab / 2, extent_h / 2), cab * scale * 0.9, (extent_h - 2 * border) * scale, 0.1 * scale)])
+        cab_cov = poly_coverage(
+            scene.shape,
+            [
+                rounded_rect_polygon(
+                    *px(extent_w - border - cab / 2, extent_h / 2), cab * scale * 0.9, (extent_h - 2 * border) * scale, 0.1 * scale
+                )
+            ],
+        )
         height_map = height_map + bevel_height(cab_cov, 0.12 * scale, 0.2 * scale)
     occlusion = 0.3 * (comp_depth / depth) * compartments
     paint_body(scene, body, material, color, height_map, scale * 0.4, occlusion)
 
     filled = choose_filled(rng, len(rects))
-    for index, ((x, y, w, h), poly) in enumerate(zip(rects, comp_polys)):
+    for index, ((x, y, w, h), poly) in enumerate(zip(rects, comp_polys, strict=True)):
         region = poly_coverage(scene.shape, [poly]) >= 0.5
         cx, cy = px(border + x + w / 2, border + y + h / 2)
         inner_w, inner_h = (w - wall) * scale, (h - wall) * scale

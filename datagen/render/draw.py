@@ -129,12 +129,12 @@ class Light:
 def shade(height: np.ndarray, light: Light, specular: float = 0.0, shininess: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
     """Lambert factor (h, w) and Blinn-Phong highlight (h, w) of a height field (viewer along +z)."""
     n = normals(height)
-    l = np.asarray(light.direction, np.float32)
-    lambert = np.clip(n @ l, 0.0, 1.0)
+    to_light = np.asarray(light.direction, np.float32)
+    lambert = np.clip(n @ to_light, 0.0, 1.0)
     factor = light.ambient + light.diffuse * lambert
     if specular <= 0:
         return factor.astype(np.float32), np.zeros_like(factor, dtype=np.float32)
-    half = l + np.array([0.0, 0.0, 1.0], np.float32)
+    half = to_light + np.array([0.0, 0.0, 1.0], np.float32)
     half /= np.linalg.norm(half)
     spec = specular * light.specular_gain * np.clip(n @ half, 0.0, 1.0) ** shininess
     return factor.astype(np.float32), spec.astype(np.float32)
@@ -164,7 +164,9 @@ def value_noise(rng: np.random.Generator, shape: tuple[int, int], cell_px: float
     return out / total
 
 
-def wood_texture(rng: np.random.Generator, shape: tuple[int, int], dark: Color, light: Color, angle_deg: float, ring_px: float) -> np.ndarray:
+def wood_texture(
+    rng: np.random.Generator, shape: tuple[int, int], dark: Color, light: Color, angle_deg: float, ring_px: float
+) -> np.ndarray:
     """Wood grain (h, w, 3): long, gently wavering stripes along ``angle_deg`` with fibre streaks."""
     h, w = shape
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)

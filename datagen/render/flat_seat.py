@@ -60,10 +60,23 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     sw, sh = seat_w * scale, seat_h * scale
     seat_regions: list[np.ndarray] = []
     if seat == "board":
-        board = poly_coverage(scene.shape, [rounded_rect_polygon(ox + (extent_w - handle) * scale / 2, oy + extent_h * scale / 2, (extent_w - handle) * scale, extent_h * scale, 0.12 * scale)])
+        board = poly_coverage(
+            scene.shape,
+            [
+                rounded_rect_polygon(
+                    ox + (extent_w - handle) * scale / 2,
+                    oy + extent_h * scale / 2,
+                    (extent_w - handle) * scale,
+                    extent_h * scale,
+                    0.12 * scale,
+                )
+            ],
+        )
         if handle:
             hx = ox + (extent_w - handle / 2 - 0.02) * scale
-            grip = poly_coverage(scene.shape, [rounded_rect_polygon(hx, oy + extent_h * scale / 2, handle * scale * 1.1, 0.35 * scale, 0.15 * scale)])
+            grip = poly_coverage(
+                scene.shape, [rounded_rect_polygon(hx, oy + extent_h * scale / 2, handle * scale * 1.1, 0.35 * scale, 0.15 * scale)]
+            )
             hole = poly_coverage(scene.shape, [ellipse_polygon(hx + 0.05 * scale, oy + extent_h * scale / 2, 0.07 * scale, 0.07 * scale)])
             board = np.clip(np.maximum(board, grip) - hole, 0, 1)
         recesses = poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.46, sw * 0.46) for cx, cy in centers])
@@ -77,8 +90,12 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             if seat == "book":
                 book_color = hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.8), rng.uniform(0.3, 0.85))
                 angle = rng.uniform(-5, 5)
-                pages = poly_coverage(scene.shape, [rounded_rect_polygon(cx + 0.01 * scale, cy + 0.01 * scale, sw, sh, 0.01 * scale, angle)])
-                cover = poly_coverage(scene.shape, [rounded_rect_polygon(cx - 0.015 * scale, cy - 0.01 * scale, sw * 0.98, sh * 0.985, 0.02 * scale, angle)])
+                pages = poly_coverage(
+                    scene.shape, [rounded_rect_polygon(cx + 0.01 * scale, cy + 0.01 * scale, sw, sh, 0.01 * scale, angle)]
+                )
+                cover = poly_coverage(
+                    scene.shape, [rounded_rect_polygon(cx - 0.015 * scale, cy - 0.01 * scale, sw * 0.98, sh * 0.985, 0.02 * scale, angle)]
+                )
                 body_contact_shadow(scene, pages, 0.08 * scale)
                 paint_body(scene, pages, "paper", (0.93, 0.9, 0.82), bevel_height(pages, 0.02 * scale, 0.04 * scale), scale * 0.1)
                 paint_body(scene, cover, "paper", book_color, bevel_height(cover, 0.02 * scale, 0.05 * scale), scale * 0.3)
@@ -92,22 +109,29 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             if seat == "saucer":
                 well = poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.26, sw * 0.26)])
                 ring = poly_coverage(scene.shape, [ellipse_polygon(cx, cy, sw * 0.3, sw * 0.3)])
-                hmap = dome_height(cov, sw * 0.12, sw * 0.04) + 0.6 * bevel_height(ring, sw * 0.02, sw * 0.02) - bevel_height(well, sw * 0.03, sw * 0.03)
+                hmap = (
+                    dome_height(cov, sw * 0.12, sw * 0.04)
+                    + 0.6 * bevel_height(ring, sw * 0.02, sw * 0.02)
+                    - bevel_height(well, sw * 0.03, sw * 0.03)
+                )
                 paint_body(scene, cov, "ceramic", color, hmap, scale * 0.3)
                 seat_regions.append(ring >= 0.5)
             else:
                 hmap = bevel_height(cov, 0.025 * scale, 0.04 * scale)
-                paint_body(scene, cov, material, material_color(rng, material) if index and rng.random() < 0.3 else color, hmap, scale * 0.3)
+                paint_body(
+                    scene, cov, material, material_color(rng, material) if index and rng.random() < 0.3 else color, hmap, scale * 0.3
+                )
                 seat_regions.append(cov >= 0.5)
 
     filled = choose_filled(rng, count)
-    for index, ((cx, cy), region) in enumerate(zip(centers, seat_regions)):
+    for index, ((cx, cy), region) in enumerate(zip(centers, seat_regions, strict=True)):
         slot = scene.add_slot(region, center=[round(cx, 2), round(cy, 2)], seat=seat)
         if not filled[index]:
             continue
         if kind == "pen":
             length = sh * rng.uniform(0.6, 0.85)
-            sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + rng.uniform(-0.05, 0.05) * sw, cy + rng.uniform(-0.05, 0.05) * sh, length, length * 0.09, float(rng.uniform(30, 150)))
+            pen_x, pen_y = cx + rng.uniform(-0.05, 0.05) * sw, cy + rng.uniform(-0.05, 0.05) * sh
+            sprite, obj_h, obj_params = draw_top(kind, rng, light, pen_x, pen_y, length, length * 0.09, float(rng.uniform(30, 150)))
         else:
             diameter = {"saucer": 0.62, "board": 0.88}.get(seat, rng.uniform(0.62, 0.82)) * sw
             if kind == "mug":
@@ -123,6 +147,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             sprite, obj_h, obj_params = draw_top(kind, rng, light, bx, by - rise, diameter, diameter, float(rng.uniform(0, 360)), **style)
         add_pick(scene, slot, kind, sprite, obj_h, obj_params)
 
-    scene.params.update({"placement": {"seat": seat, "view_deg": round(float(view_deg), 3), "seats": count, "rows": rows, "material": material, "color": as_list(color),
-                                       "square": bool(square), "handle": round(handle, 3), "scale_px": round(scale, 3)}})
+    placement = {"seat": seat, "view_deg": round(float(view_deg), 3), "seats": count, "rows": rows, "material": material,
+                 "color": as_list(color), "square": bool(square), "handle": round(handle, 3), "scale_px": round(scale, 3)}
+    scene.params.update({"placement": placement})
     return scene

@@ -57,18 +57,36 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     flap_params: dict[str, Any] = {}
     if flaps:
         flap_color = hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.7), rng.uniform(0.75, 0.95))
-        flap_polys = [rounded_rect_polygon(ox + (border + c + 0.5) * scale, oy + lid_h * scale / 2 + 0.02 * scale, opening * scale, lid_h * scale, 0.08 * scale) for c in range(cols)]
+        flap_polys = [
+            rounded_rect_polygon(
+                ox + (border + c + 0.5) * scale, oy + lid_h * scale / 2 + 0.02 * scale, opening * scale, lid_h * scale, 0.08 * scale
+            )
+            for c in range(cols)
+        ]
         lid_cov = poly_coverage(scene.shape, flap_polys)
         letters = "SMTWTFS" if cols == 7 else "".join(str(i + 1) for i in range(cols))
         flap_params = {"color": as_list(flap_color), "letters": letters}
         oy += (lid_h + hinge) * scale
     elif lid:
-        lid_cov = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy + lid_h * scale / 2, extent_w * scale * 0.98, lid_h * scale, corner)])
-        strap = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy + (lid_h + hinge / 2) * scale, extent_w * scale * 0.9, hinge * scale * 1.6, 0.5)])
+        lid_cov = poly_coverage(
+            scene.shape,
+            [rounded_rect_polygon(ox + extent_w * scale / 2, oy + lid_h * scale / 2, extent_w * scale * 0.98, lid_h * scale, corner)],
+        )
+        strap = poly_coverage(
+            scene.shape,
+            [
+                rounded_rect_polygon(
+                    ox + extent_w * scale / 2, oy + (lid_h + hinge / 2) * scale, extent_w * scale * 0.9, hinge * scale * 1.6, 0.5
+                )
+            ],
+        )
         lid_cov = np.maximum(lid_cov, strap)
         oy += (lid_h + hinge) * scale
 
-    body = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy + extent_h * scale / 2, extent_w * scale, extent_h * scale, corner)])
+    body = poly_coverage(
+        scene.shape,
+        [rounded_rect_polygon(ox + extent_w * scale / 2, oy + extent_h * scale / 2, extent_w * scale, extent_h * scale, corner)],
+    )
     body_h = 0.08 * scale
     body_contact_shadow(scene, body if lid_cov is None else np.maximum(body, lid_cov), body_h * 0.5)
     if flaps and lid_cov is not None:
@@ -83,11 +101,29 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         scene.paint(np.broadcast_to(ink, scene.shape + (3,)), text.astype(np.float32) / 255.0 * 0.9)
     elif lid_cov is not None:
         # the inside of the lid: a shallow moulded tray with a printed label
-        inner = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2, oy - (hinge + lid_h / 2) * scale, extent_w * scale * 0.86, lid_h * scale * 0.82, corner * 0.8)])
+        inner = poly_coverage(
+            scene.shape,
+            [
+                rounded_rect_polygon(
+                    ox + extent_w * scale / 2, oy - (hinge + lid_h / 2) * scale, extent_w * scale * 0.86, lid_h * scale * 0.82, corner * 0.8
+                )
+            ],
+        )
         lid_height = bevel_height(lid_cov, 0.1 * scale, 0.1 * scale) - bevel_height(inner, 0.12 * scale, 0.06 * scale) * inner
         paint_body(scene, lid_cov, material, tuple(np.minimum(np.asarray(color) * 1.04, 1.0)), lid_height, scale * 0.5, 0.15 * inner)
         label_color = hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.8), rng.uniform(0.4, 0.9))
-        label = poly_coverage(scene.shape, [rounded_rect_polygon(ox + extent_w * scale / 2 + rng.uniform(-0.2, 0.2) * scale, oy - (hinge + lid_h / 2) * scale, extent_w * scale * rng.uniform(0.3, 0.5), lid_h * scale * rng.uniform(0.2, 0.35), 0.05 * scale)])
+        label = poly_coverage(
+            scene.shape,
+            [
+                rounded_rect_polygon(
+                    ox + extent_w * scale / 2 + rng.uniform(-0.2, 0.2) * scale,
+                    oy - (hinge + lid_h / 2) * scale,
+                    extent_w * scale * rng.uniform(0.3, 0.5),
+                    lid_h * scale * rng.uniform(0.2, 0.35),
+                    0.05 * scale,
+                )
+            ],
+        )
         scene.paint(np.broadcast_to(np.asarray(label_color, np.float32), scene.shape + (3,)), label * 0.85)
 
     pitch = scale
@@ -116,7 +152,11 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     height_map = bevel_height(body, 0.12 * scale, body_h) - cavity_depth * cavities
     if cavity == "round" and material == "cardboard":
         # the raised cones between the cups of a moulded egg carton
-        posts = [ellipse_polygon(ox + (border + c) * pitch, oy + (border + r) * pitch, pitch * 0.16, pitch * 0.16) for r in range(1, rows) for c in range(1, cols)]
+        posts = [
+            ellipse_polygon(ox + (border + c) * pitch, oy + (border + r) * pitch, pitch * 0.16, pitch * 0.16)
+            for r in range(1, rows)
+            for c in range(1, cols)
+        ]
         if posts:
             post_cov = poly_coverage(scene.shape, posts)
             height_map = height_map + dome_height(post_cov, pitch * 0.16, pitch * 0.12)
@@ -125,9 +165,11 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
 
     filled = choose_filled(rng, len(centers))
     fill_lo_hi = params.get("object_fill", [0.7, 0.85])
-    for index, ((cx, cy), poly) in enumerate(zip(centers, cavity_polys)):
+    for index, ((cx, cy), poly) in enumerate(zip(centers, cavity_polys, strict=True)):
         region = poly_coverage(scene.shape, [poly]) >= 0.5
-        slot = scene.add_slot(region, center=[round(cx, 2), round(cy, 2)], size=round(cell_px, 2), shape=cavity, row=index // cols, col=index % cols)
+        slot = scene.add_slot(
+            region, center=[round(cx, 2), round(cy, 2)], size=round(cell_px, 2), shape=cavity, row=index // cols, col=index % cols
+        )
         if not filled[index]:
             continue
         fill = rand_float(rng, fill_lo_hi, (0.7, 0.85))
@@ -146,8 +188,8 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         # an object sitting in a cavity sticks out less: the cavity hides part of its height
         add_pick(scene, slot, kind, sprite, obj_h * 0.4, obj_params)
 
-    scene.params.update({
-        "placement": {"rows": rows, "cols": cols, "cavity": cavity, "material": material, "color": as_list(color), "lid": lid, "flaps": flap_params or None, "view_deg": round(float(view_deg), 3),
-                      "border": round(border, 4), "opening": round(opening, 4), "pitch_px": round(pitch, 3)},
-    })
+    placement = {"rows": rows, "cols": cols, "cavity": cavity, "material": material, "color": as_list(color), "lid": lid,
+                 "flaps": flap_params or None, "view_deg": round(float(view_deg), 3), "border": round(border, 4),
+                 "opening": round(opening, 4), "pitch_px": round(pitch, 3)}
+    scene.params.update({"placement": placement})
     return scene

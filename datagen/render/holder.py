@@ -76,20 +76,22 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     # cylinder-like shading: the height across each container's local radius
     hmap = np.zeros(scene.shape, np.float32)
     yy = np.arange(scene.height, dtype=np.float32)
-    for (cx, rim_y, neck, side, bottom, rim, ys, rads) in containers:
+    for (cx, _rim_y, _neck, _side, _bottom, _rim, ys, rads) in containers:
         local_r = np.interp(yy, ys, rads, left=rads[0], right=rads[-1])[:, None]
         across = (xx[None, :] - cx) / np.maximum(local_r, 1.0)
         hmap = np.maximum(hmap, np.sqrt(np.clip(1 - across ** 2, 0, 1)) * local_r * 0.8)
     paint_body(scene, outline, material, color, hmap, scale * 0.3)
 
     openings, fronts = [], []
-    for (cx, rim_y, neck, side, bottom, rim, ys, rads) in containers:
+    for (cx, rim_y, neck, _side, _bottom, rim, _ys, _rads) in containers:
         wall = max(1.5, neck * 0.09)
         lip = poly_coverage(scene.shape, [rim])
         inner_poly = ellipse_polygon(cx, rim_y, neck - wall, (neck - wall) * ellipse_k)
         inner = poly_coverage(scene.shape, [inner_poly])
         # rim: a bright lip ring; inside: dark, lit a little on the far (upper) wall
-        scene.paint(np.broadcast_to(np.clip(np.asarray(color, np.float32) * 1.15 + 0.05, 0, 1), scene.shape + (3,)), np.clip(lip - inner, 0, 1))
+        scene.paint(
+            np.broadcast_to(np.clip(np.asarray(color, np.float32) * 1.15 + 0.05, 0, 1), scene.shape + (3,)), np.clip(lip - inner, 0, 1)
+        )
         rows = ((yy - (rim_y - (neck - wall) * ellipse_k)) / max(1.0, 2 * (neck - wall) * ellipse_k)).clip(0, 1)[:, None]
         inside = np.asarray(color, np.float32) * (0.45 - 0.3 * rows[..., None]) * np.ones((1, scene.width, 1), np.float32)
         scene.paint(inside, inner)

@@ -54,7 +54,9 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     body_contact_shadow(scene, silhouette, 0.03 * scale, strength=0.35)
     if kind == "toaster":
         # feet and the contact shadow right under the body
-        feet = poly_coverage(scene.shape, [rounded_rect_polygon(cx + s * W * 0.38, front_y1, W * 0.1, 0.05 * scale, 0.01 * scale) for s in (-1, 1)])
+        feet = poly_coverage(
+            scene.shape, [rounded_rect_polygon(cx + s * W * 0.38, front_y1, W * 0.1, 0.05 * scale, 0.01 * scale) for s in (-1, 1)]
+        )
         paint_body(scene, feet, "plastic", (0.08, 0.08, 0.08), bevel_height(feet, 2, 2), scale * 0.1)
     xx = np.arange(scene.width, dtype=np.float32)
     across = np.clip((xx - cx) / (W / 2), -1, 1)
@@ -74,8 +76,12 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
                 sx = cx if cols == 1 else cx + (c - 0.5) * W * 0.45
                 sy = top_y0 + (top_y1 - top_y0) * (0.32 + 0.38 * r)
                 slots_geo.append((sx, sy, slot_len, slot_th))
-        lever = poly_coverage(scene.shape, [rounded_rect_polygon(cx + W * 0.42, top_y1 + front_h * scale * 0.3, W * 0.08, 0.04 * scale, 0.01 * scale)])
-        knob = poly_coverage(scene.shape, [rounded_rect_polygon(cx + W * 0.42, top_y1 + front_h * scale * 0.7, W * 0.06, W * 0.06, W * 0.03)])
+        lever = poly_coverage(
+            scene.shape, [rounded_rect_polygon(cx + W * 0.42, top_y1 + front_h * scale * 0.3, W * 0.08, 0.04 * scale, 0.01 * scale)]
+        )
+        knob = poly_coverage(
+            scene.shape, [rounded_rect_polygon(cx + W * 0.42, top_y1 + front_h * scale * 0.7, W * 0.06, W * 0.06, W * 0.03)]
+        )
         trim = np.maximum(lever, knob)
         paint_body(scene, trim, "plastic", (0.1, 0.1, 0.1), bevel_height(trim, 2.0, 3.0), scale * 0.1)
         brand = poly_coverage(scene.shape, [rounded_rect_polygon(cx, top_y1 + front_h * scale * 0.5, W * 0.16, 0.03 * scale, 0.01 * scale)])
@@ -86,13 +92,26 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
             sx = ox + (0.3 + k + 0.5) * pitch
             slots_geo.append((sx, (top_y0 + top_y1) / 2, pitch * 0.55, (top_y1 - top_y0) * 0.7))
         # dividers between the slots, rising above the base
-        dividers = [rounded_rect_polygon(ox + (0.3 + k) * pitch, top_y0 - rise * scale * 0.2 + (top_y1 - top_y0) * 0.5, pitch * 0.2, rise * scale * 0.4 + (top_y1 - top_y0), pitch * 0.05) for k in range(count + 1)]
+        dividers = [
+            rounded_rect_polygon(
+                ox + (0.3 + k) * pitch,
+                top_y0 - rise * scale * 0.2 + (top_y1 - top_y0) * 0.5,
+                pitch * 0.2,
+                rise * scale * 0.4 + (top_y1 - top_y0),
+                pitch * 0.05,
+            )
+            for k in range(count + 1)
+        ]
         div = poly_coverage(scene.shape, dividers)
         paint_body(scene, div, material, tuple(np.asarray(color) * 0.95), bevel_height(div, pitch * 0.05, pitch * 0.05), scale * 0.3)
 
     openings = []
     for (sx, sy, length, thick) in slots_geo:
-        poly = rounded_rect_polygon(sx, sy, length, thick, thick * 0.45) if kind == "toaster" else rounded_rect_polygon(sx, sy, length, thick, thick * 0.15)
+        poly = (
+            rounded_rect_polygon(sx, sy, length, thick, thick * 0.45)
+            if kind == "toaster"
+            else rounded_rect_polygon(sx, sy, length, thick, thick * 0.15)
+        )
         openings.append(poly)
     opening_cov = poly_coverage(scene.shape, openings)
     inside = np.broadcast_to(np.float32((0.05, 0.045, 0.04)), scene.shape + (3,))
@@ -120,7 +139,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         sprite = _clip_below(sprite, sy + thick * 0.1)
         add_pick(scene, slot, obj, sprite, 0.0, obj_params, cast_shadow=False)
 
-    scene.params.update({"placement": {"kind": kind, "slots": len(slots_geo), "material": material, "color": as_list(color),
-                                       "painted": bool(painted), "front_h": round(front_h, 4), "top_h": round(top_h, 4), "rise": round(rise, 4),
-                                       "scale_px": round(scale, 3)}})
+    placement = {"kind": kind, "slots": len(slots_geo), "material": material, "color": as_list(color), "painted": bool(painted),
+                 "front_h": round(front_h, 4), "top_h": round(top_h, 4), "rise": round(rise, 4), "scale_px": round(scale, 3)}
+    scene.params.update({"placement": placement})
     return scene

@@ -154,7 +154,11 @@ def _pick_color(rng: np.random.Generator, spec: tuple[tuple[float, float], tuple
 # ----------------------------------------------------------------------------------------------
 def _egg(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     brown = bool(rng.random() < 0.5)
-    color = hsv(rng.uniform(0.06, 0.09), rng.uniform(0.35, 0.55), rng.uniform(0.7, 0.88)) if brown else hsv(0.1, rng.uniform(0.03, 0.1), rng.uniform(0.9, 0.98))
+    color = (
+        hsv(rng.uniform(0.06, 0.09), rng.uniform(0.35, 0.55), rng.uniform(0.7, 0.88))
+        if brown
+        else hsv(0.1, rng.uniform(0.03, 0.1), rng.uniform(0.9, 0.98))
+    )
     r = min(L, W) / 2
     rx, ry = r * rng.uniform(1.0, 1.12), r * rng.uniform(0.88, 1.0)
     cov = p.cover(ellipse_polygon(cx, cy, rx, ry, ang))
@@ -162,7 +166,9 @@ def _egg(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np
     return {"color": as_list(color), "brown": brown}
 
 
-def _fruit(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, variety: str | None = None) -> dict[str, Any]:
+def _fruit(
+    p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, variety: str | None = None
+) -> dict[str, Any]:
     variety = variety or str(rng.choice(["red apple", "green apple", "orange", "lemon", "plum", "peach"]))
     color = _pick_color(rng, FRUITS[variety])
     r = min(L, W) / 2
@@ -191,8 +197,11 @@ def _fruit(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: 
 def _pepper(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator) -> dict[str, Any]:
     color = hsv(float(rng.choice([0.0, 0.11, 0.28])) + rng.uniform(-0.01, 0.01), rng.uniform(0.8, 0.95), rng.uniform(0.6, 0.9))
     r = min(L, W) / 2
-    lobes = [ellipse_polygon(cx + 0.38 * r * np.cos(a), cy + 0.38 * r * np.sin(a), 0.6 * r, 0.6 * r) for a in np.deg2rad(ang + np.arange(4) * 90 + 45)]
-    cov = np.clip(sum(p.cover(l) for l in lobes), 0, 1)
+    lobes = [
+        ellipse_polygon(cx + 0.38 * r * np.cos(a), cy + 0.38 * r * np.sin(a), 0.6 * r, 0.6 * r)
+        for a in np.deg2rad(ang + np.arange(4) * 90 + 45)
+    ]
+    cov = np.clip(sum(p.cover(lobe) for lobe in lobes), 0, 1)
     p.part(cov, color, dome=r * 0.6, specular=0.5, shininess=40)
     p.part(p.cover(ellipse_polygon(cx, cy, r * 0.18, r * 0.18)), (0.25, 0.45, 0.15), dome=r * 0.15, specular=0.1)
     return {"color": as_list(color)}
@@ -212,7 +221,9 @@ def _muffin(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng:
     chips = (value_noise(p.rng, p.shape, max(1.5, r * 0.1), 1) > 1.0).astype(np.float32)
     chip_color = np.asarray((0.25, 0.13, 0.07) if rng.random() < 0.6 else (0.2, 0.2, 0.45), np.float32)
     albedo = albedo * (1 - chips[..., None]) + chip_color * chips[..., None]
-    height = p.ellipse_height(tx, ty, r * 0.86, r * 0.84, ang, r * 0.6) + 0.8 * r * 0.08 * value_noise(p.rng, p.shape, max(1.5, r * 0.15), 2)
+    height = p.ellipse_height(tx, ty, r * 0.86, r * 0.84, ang, r * 0.6) + 0.8 * r * 0.08 * value_noise(
+        p.rng, p.shape, max(1.5, r * 0.15), 2
+    )
     p.part(top, albedo, height=height, specular=0.04, shininess=8)
     return {"paper": as_list(paper), "crumb": as_list(crumb)}
 
@@ -275,7 +286,13 @@ def _ice_cube(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rn
     s = min(L, W)
     cov = p.cover(rounded_rect_polygon(cx, cy, s, s * rng.uniform(0.9, 1.0), s * 0.18, ang))
     cloud = value_noise(p.rng, p.shape, max(2.0, s * 0.2), 2)
-    p.part(cov, np.clip(np.asarray(color, np.float32) * (0.93 + 0.06 * cloud[..., None]), 0, 1), height=bevel_height(cov, s * 0.3, s * 0.3), specular=0.7, shininess=50)
+    p.part(
+        cov,
+        np.clip(np.asarray(color, np.float32) * (0.93 + 0.06 * cloud[..., None]), 0, 1),
+        height=bevel_height(cov, s * 0.3, s * 0.3),
+        specular=0.7,
+        shininess=50,
+    )
     return {"color": as_list(color)}
 
 
@@ -308,7 +325,12 @@ def _can(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np
     p.part(p.cover(ellipse_polygon(cx, cy, r, r)), band, dome=r * 0.25, specular=0.4)
     metal = (0.78, 0.79, 0.8)
     _disc(p, cx, cy, r * 0.9, metal, r * 0.1, 0.5)
-    p.part(p.cover(ellipse_polygon(cx, cy, r * 0.78, r * 0.78)), tuple(np.asarray(metal) * 0.9), height=-bevel_height(p.cover(ellipse_polygon(cx, cy, r * 0.78, r * 0.78)), 2, 2), specular=0.4)
+    p.part(
+        p.cover(ellipse_polygon(cx, cy, r * 0.78, r * 0.78)),
+        tuple(np.asarray(metal) * 0.9),
+        height=-bevel_height(p.cover(ellipse_polygon(cx, cy, r * 0.78, r * 0.78)), 2, 2),
+        specular=0.4,
+    )
     a = np.deg2rad(ang)
     tx, ty = cx + np.cos(a) * r * 0.35, cy + np.sin(a) * r * 0.35
     p.part(p.cover(rounded_rect_polygon(tx, ty, r * 0.5, r * 0.28, r * 0.1, ang)), (0.7, 0.71, 0.72), dome=1.5, specular=0.5)
@@ -330,7 +352,9 @@ def _side(p: Patch, cx: float, cy: float, r_top: float, r_bottom: float, color: 
     p.part(cov, color, height=height, specular=specular, shininess=30)
 
 
-def _cup_like(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, kind: str, style: str | None = None) -> dict[str, Any]:
+def _cup_like(
+    p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, kind: str, style: str | None = None
+) -> dict[str, Any]:
     r = min(L, W) / 2
     if kind == "mug" or (kind == "cup" and style != "takeaway"):
         has_handle = True
@@ -341,20 +365,29 @@ def _cup_like(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rn
         # the handle sits on the side, half-way down
         hx, hy = cx + np.cos(a) * r_body * 1.02, cy + np.sin(a) * r_body * 1.02 + p.rise * 0.45
         h_out = r_body * (0.42 if kind == "mug" else 0.3)
-        handle = np.clip(p.cover(ellipse_polygon(hx, hy, h_out, h_out * 0.8, ang)) - p.cover(ellipse_polygon(hx, hy, h_out * 0.55, h_out * 0.4, ang)), 0, 1)
+        handle = np.clip(
+            p.cover(ellipse_polygon(hx, hy, h_out, h_out * 0.8, ang)) - p.cover(ellipse_polygon(hx, hy, h_out * 0.55, h_out * 0.4, ang)),
+            0,
+            1,
+        )
         p.part(handle, body, dome=h_out * 0.25, specular=0.35, shininess=40)
         rim = p.cover(ellipse_polygon(cx, cy, r_body, r_body))
         p.part(rim, body, dome=r_body * 0.12, specular=0.35, shininess=40)
         liquid = str(rng.choice(["coffee", "tea", "milk", "empty"]))
         inner_r = r_body * (0.86 if kind == "mug" else 0.88)
         inner = p.cover(ellipse_polygon(cx, cy, inner_r, inner_r))
-        lc = {"coffee": (0.3, 0.18, 0.1), "tea": (0.55, 0.3, 0.1), "milk": (0.95, 0.93, 0.88), "empty": tuple(np.asarray(body) * 0.85)}[liquid]
+        lc = {"coffee": (0.3, 0.18, 0.1), "tea": (0.55, 0.3, 0.1), "milk": (0.95, 0.93, 0.88), "empty": tuple(np.asarray(body) * 0.85)}[
+            liquid
+        ]
         if liquid == "empty":
             p.part(inner, lc, height=-dome_height(inner, inner_r, inner_r * 0.8), specular=0.2)
         else:
             p.part(inner, lc, height=np.zeros(p.shape, np.float32), specular=0.0)
             # a soft rim shadow on the liquid surface
-            p.flat(np.clip(inner - p.cover(ellipse_polygon(cx + r * 0.05, cy + r * 0.05, inner_r * 0.9, inner_r * 0.9)), 0, 1) * 0.35, (0, 0, 0))
+            p.flat(
+                np.clip(inner - p.cover(ellipse_polygon(cx + r * 0.05, cy + r * 0.05, inner_r * 0.9, inner_r * 0.9)), 0, 1) * 0.35,
+                (0, 0, 0),
+            )
         return {"style": "ceramic", "body": as_list(body), "liquid": liquid, "handle_deg": round(float(ang), 2), "handle": has_handle}
     if kind == "cup":  # takeaway cup with a lid
         lid = hsv(0.0, 0.0, float(rng.choice([0.95, 0.15])) + rng.uniform(-0.03, 0.03))
@@ -365,7 +398,10 @@ def _cup_like(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rn
         p.part(lid_cov, lid, height=bevel_height(lid_cov, r * 0.2, r * 0.1), specular=0.35)
         p.part(_ring(p, cx, cy, r * 0.62, r * 0.52), tuple(np.asarray(lid) * 0.9), dome=r * 0.05, specular=0.3)
         a = np.deg2rad(ang)
-        p.flat(p.cover(rounded_rect_polygon(cx + np.cos(a) * r * 0.72, cy + np.sin(a) * r * 0.72, r * 0.3, r * 0.09, r * 0.04, ang + 90)), (0.1, 0.08, 0.07))
+        p.flat(
+            p.cover(rounded_rect_polygon(cx + np.cos(a) * r * 0.72, cy + np.sin(a) * r * 0.72, r * 0.3, r * 0.09, r * 0.04, ang + 90)),
+            (0.1, 0.08, 0.07),
+        )
         return {"style": "takeaway", "lid": as_list(lid), "sleeve": as_list(sleeve)}
     # glass: thin rim, pale interior with a bright highlight arc
     tint = hsv(rng.uniform(0.45, 0.6), rng.uniform(0.03, 0.15), rng.uniform(0.8, 0.95))
@@ -388,9 +424,15 @@ def _candle(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng:
     return {"wax": as_list(wax)}
 
 
-def _cylinder(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, wood: bool = False) -> dict[str, Any]:
+def _cylinder(
+    p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, wood: bool = False
+) -> dict[str, Any]:
     r = min(L, W) / 2
-    color = hsv(rng.uniform(0.07, 0.1), rng.uniform(0.35, 0.55), rng.uniform(0.6, 0.85)) if wood or rng.random() < 0.4 else hsv(rng.uniform(0, 1), rng.uniform(0.5, 0.9), rng.uniform(0.55, 0.9))
+    color = (
+        hsv(rng.uniform(0.07, 0.1), rng.uniform(0.35, 0.55), rng.uniform(0.6, 0.85))
+        if wood or rng.random() < 0.4
+        else hsv(rng.uniform(0, 1), rng.uniform(0.5, 0.9), rng.uniform(0.55, 0.9))
+    )
     cov = p.cover(ellipse_polygon(cx, cy, r, r))
     albedo = _noise_tint(p, color, 0.06, 2.0)
     # concentric growth rings on the end grain of wooden pegs
@@ -453,7 +495,12 @@ def _pen(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np
     p.part(p.cover(capsule_polygon(*at(half * 0.72, 0), *at(half, 0), r * 0.7, r * 0.12)), (0.75, 0.75, 0.78), dome=r * 0.5, specular=0.5)
     p.part(p.cover(capsule_polygon(*at(-half * 0.95, 0), *at(half * 0.75, 0), r)), body, dome=r, specular=0.35)
     p.part(p.cover(capsule_polygon(*at(-half * 0.95, 0), *at(-half * 0.4, 0), r * 1.1)), cap, dome=r, specular=0.4)
-    p.part(p.cover(capsule_polygon(*at(-half * 0.85, -r * 0.9), *at(-half * 0.45, -r * 0.9), r * 0.28)), (0.8, 0.8, 0.82), dome=r * 0.25, specular=0.6)
+    p.part(
+        p.cover(capsule_polygon(*at(-half * 0.85, -r * 0.9), *at(-half * 0.45, -r * 0.9), r * 0.28)),
+        (0.8, 0.8, 0.82),
+        dome=r * 0.25,
+        specular=0.6,
+    )
     return {"body": as_list(body), "cap": as_list(cap)}
 
 
@@ -473,17 +520,23 @@ def _tube(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: n
     return {"color": as_list(color), "cap": as_list(capc)}
 
 
-def _utensil(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, which: str | None = None) -> dict[str, Any]:
+def _utensil(
+    p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np.random.Generator, which: str | None = None
+) -> dict[str, Any]:
     which = which or str(rng.choice(["spoon", "fork", "knife"]))
     at = _axis(cx, cy, ang)
     half = L / 2
     steel = (0.78, 0.79, 0.82)
     handle_color = steel if rng.random() < 0.6 else hsv(rng.uniform(0, 1), rng.uniform(0.3, 0.8), rng.uniform(0.2, 0.7))
     hw = max(1.1, min(W * 0.22, L * 0.045))
-    p.part(p.cover(capsule_polygon(*at(-half, 0), *at(half * 0.15, 0), hw * 1.3, hw * 0.7)), handle_color, dome=hw, specular=0.6, shininess=40)
+    p.part(
+        p.cover(capsule_polygon(*at(-half, 0), *at(half * 0.15, 0), hw * 1.3, hw * 0.7)), handle_color, dome=hw, specular=0.6, shininess=40
+    )
     if which == "spoon":
         bowl = p.cover(ellipse_polygon(*at(half * 0.55, 0), half * 0.45, min(W * 0.48, half * 0.3), ang))
-        p.part(bowl, steel, height=-dome_height(bowl, half * 0.3, half * 0.15) + 2.0 * bevel_height(bowl, 1.5, 1.0), specular=0.7, shininess=40)
+        p.part(
+            bowl, steel, height=-dome_height(bowl, half * 0.3, half * 0.15) + 2.0 * bevel_height(bowl, 1.5, 1.0), specular=0.7, shininess=40
+        )
     elif which == "fork":
         head_w = min(W * 0.48, half * 0.22)
         p.part(p.cover(capsule_polygon(*at(half * 0.1, 0), *at(half * 0.45, 0), hw * 0.8, head_w)), steel, dome=2.0, specular=0.7)
@@ -491,7 +544,9 @@ def _utensil(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng
             v = (k - 1.5) / 1.5 * head_w * 0.78
             p.part(p.cover(capsule_polygon(*at(half * 0.42, v), *at(half, v), head_w * 0.13)), steel, dome=1.0, specular=0.7)
     else:
-        blade = np.array([at(half * 0.12, -hw * 1.1), at(half * 0.95, -hw * 1.4), at(half, 0), at(half * 0.9, hw * 1.6), at(half * 0.12, hw * 1.1)])
+        blade = np.array(
+            [at(half * 0.12, -hw * 1.1), at(half * 0.95, -hw * 1.4), at(half, 0), at(half * 0.9, hw * 1.6), at(half * 0.12, hw * 1.1)]
+        )
         p.part(p.cover(blade), steel, height=bevel_height(p.cover(blade), 2.0, 1.0), specular=0.8, shininess=50)
     return {"utensil": which, "handle": as_list(handle_color)}
 
@@ -510,7 +565,12 @@ def _tool(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: n
     r = min(W * 0.45, L * 0.12)
     p.part(p.cover(capsule_polygon(*at(-half * 0.8, 0), *at(half * 0.8, 0), r * 0.35)), steel, dome=r * 0.3, specular=0.7)
     for end in (-1, 1):
-        head = np.clip(p.cover(ellipse_polygon(*at(end * half * 0.8, 0), r, r)) - p.cover(rounded_rect_polygon(*at(end * half, 0), r * 1.4, r * 0.8, r * 0.1, ang)), 0, 1)
+        head = np.clip(
+            p.cover(ellipse_polygon(*at(end * half * 0.8, 0), r, r))
+            - p.cover(rounded_rect_polygon(*at(end * half, 0), r * 1.4, r * 0.8, r * 0.1, ang)),
+            0,
+            1,
+        )
         p.part(head, steel, height=bevel_height(head, 2.0, 1.5), specular=0.7)
     return {"tool": which}
 
@@ -535,7 +595,9 @@ def _key(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rng: np
     half = L / 2
     metal = (0.85, 0.7, 0.35) if rng.random() < 0.5 else (0.78, 0.79, 0.82)
     r = min(W / 2, half * 0.35)
-    bow = np.clip(p.cover(ellipse_polygon(*at(-half + r, 0), r, r)) - p.cover(ellipse_polygon(*at(-half + r * 0.9, 0), r * 0.35, r * 0.35)), 0, 1)
+    bow = np.clip(
+        p.cover(ellipse_polygon(*at(-half + r, 0), r, r)) - p.cover(ellipse_polygon(*at(-half + r * 0.9, 0), r * 0.35, r * 0.35)), 0, 1
+    )
     teeth = [at(-half + 2 * r, -r * 0.25), at(half, -r * 0.25), at(half, r * 0.2)]
     for k in range(4):
         u = half - (k + 0.5) * (half - r) * 0.3
@@ -590,10 +652,20 @@ def _flat_box(p: Patch, cx: float, cy: float, L: float, W: float, ang: float, rn
         color = hsv(rng.uniform(0, 1), rng.uniform(0.6, 0.95), rng.uniform(0.55, 0.95))
         for su in (-0.3, 0.3):
             for sv in (-1, 1):
-                p.part(p.cover(rounded_rect_polygon(*at(su * L, sv * W * 0.42), L * 0.22, W * 0.22, W * 0.06, ang)), (0.1, 0.1, 0.1), dome=W * 0.08, specular=0.2)
+                p.part(
+                    p.cover(rounded_rect_polygon(*at(su * L, sv * W * 0.42), L * 0.22, W * 0.22, W * 0.06, ang)),
+                    (0.1, 0.1, 0.1),
+                    dome=W * 0.08,
+                    specular=0.2,
+                )
         c = p.cover(rounded_rect_polygon(cx, cy, L * 0.98, W * 0.75, W * 0.25, ang))
         p.part(c, color, height=bevel_height(c, W * 0.2, W * 0.2), specular=0.6, shininess=40)
-        p.part(p.cover(rounded_rect_polygon(*at(-L * 0.05, 0), L * 0.42, W * 0.55, W * 0.15, ang)), (0.2, 0.28, 0.35), dome=W * 0.15, specular=0.7)
+        p.part(
+            p.cover(rounded_rect_polygon(*at(-L * 0.05, 0), L * 0.42, W * 0.55, W * 0.15, ang)),
+            (0.2, 0.28, 0.35),
+            dome=W * 0.15,
+            specular=0.7,
+        )
         p.part(p.cover(rounded_rect_polygon(*at(-L * 0.05, 0), L * 0.25, W * 0.5, W * 0.1, ang)), color, dome=W * 0.1, specular=0.5)
         return {"color": as_list(color)}
     if kind == "wood":
@@ -667,7 +739,9 @@ _TOP: dict[str, Callable[..., dict[str, Any]]] = {
 _HEIGHT = {"egg": 0.6, "fruit": 0.5, "muffin": 0.5, "bottle": 1.0, "cup": 0.8, "mug": 0.8, "glass": 0.9, "can": 0.8, "candle": 0.3}
 
 
-def draw_top(kind: str, rng: np.random.Generator, light: Light, cx: float, cy: float, length: float, width: float, angle: float, **style: Any) -> tuple[Sprite, float, dict[str, Any]]:
+def draw_top(
+    kind: str, rng: np.random.Generator, light: Light, cx: float, cy: float, length: float, width: float, angle: float, **style: Any
+) -> tuple[Sprite, float, dict[str, Any]]:
     """Draw ``kind`` seen from above in a (length x width) footprint centred at (cx, cy), rotated by
     ``angle`` degrees (length along the angle). Returns (sprite, height px, params).
 
@@ -684,7 +758,17 @@ def draw_top(kind: str, rng: np.random.Generator, light: Light, cx: float, cy: f
     if patch.rise:
         params["rise"] = round(rise, 2)
     height = _HEIGHT.get(kind, 0.25) * min(length, width)
-    return patch.sprite(), height, {"kind": kind, "center": [round(cx, 2), round(cy, 2)], "footprint": [round(length, 2), round(width, 2)], "angle": round(angle, 2), **params}
+    return (
+        patch.sprite(),
+        height,
+        {
+            "kind": kind,
+            "center": [round(cx, 2), round(cy, 2)],
+            "footprint": [round(length, 2), round(width, 2)],
+            "angle": round(angle, 2),
+            **params,
+        },
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -698,14 +782,30 @@ def draw_upright(
     extent = max(height, width) + 4
     patch = Patch(base_x, base_y, extent, extent, light, rng)
     up = _axis(base_x, base_y, -90.0 + lean_deg)  # u goes up along the object, v across
-    params: dict[str, Any] = {"kind": kind, "base": [round(base_x, 2), round(base_y, 2)], "height": round(height, 2), "width": round(width, 2), "lean": round(lean_deg, 2)}
+    params: dict[str, Any] = {
+        "kind": kind,
+        "base": [round(base_x, 2), round(base_y, 2)],
+        "height": round(height, 2),
+        "width": round(width, 2),
+        "lean": round(lean_deg, 2),
+    }
     if kind == "bread":
         toast = rng.uniform(0.0, 1.0)
         crumb = np.asarray(hsv(0.11, 0.25 + 0.35 * toast, 0.93 - 0.3 * toast))
         crust = np.asarray(hsv(0.07, 0.7, 0.55 - 0.2 * toast))
         hw, hh = width / 2, height
-        body = rotate_points(np.array([[base_x - hw, base_y + 2], [base_x + hw, base_y + 2], [base_x + hw, base_y - hh * 0.72], [base_x - hw, base_y - hh * 0.72]]), base_x, base_y, lean_deg)
-        lobes = [rotate_points(ellipse_polygon(base_x + s * hw * 0.45, base_y - hh * 0.75, hw * 0.62, hh * 0.27), base_x, base_y, lean_deg) for s in (-1, 1)]
+        body = rotate_points(
+            np.array(
+                [[base_x - hw, base_y + 2], [base_x + hw, base_y + 2], [base_x + hw, base_y - hh * 0.72], [base_x - hw, base_y - hh * 0.72]]
+            ),
+            base_x,
+            base_y,
+            lean_deg,
+        )
+        lobes = [
+            rotate_points(ellipse_polygon(base_x + s * hw * 0.45, base_y - hh * 0.75, hw * 0.62, hh * 0.27), base_x, base_y, lean_deg)
+            for s in (-1, 1)
+        ]
         cov = np.clip(patch.cover(body) + patch.cover(lobes[0]) + patch.cover(lobes[1]), 0, 1)
         from datagen.render.draw import inner_distance
 
@@ -728,7 +828,9 @@ def draw_upright(
         for u in rng.uniform(0.15, 0.85, size=int(rng.integers(1, 4))):
             band = patch.cover(rounded_rect_polygon(*up(height * u, 0), max(1.5, height * 0.03), width * 0.8, 0.5, -90.0 + lean_deg))
             patch.flat(band * spine, accent)
-        pages = patch.cover(rounded_rect_polygon(*up(height - max(1.0, width * 0.06), 0), max(2.0, width * 0.12), width * 0.86, 0.5, -90.0 + lean_deg))
+        pages = patch.cover(
+            rounded_rect_polygon(*up(height - max(1.0, width * 0.06), 0), max(2.0, width * 0.12), width * 0.86, 0.5, -90.0 + lean_deg)
+        )
         patch.flat(pages * spine, (0.95, 0.92, 0.84))
         params.update({"color": as_list(color)})
     elif kind == "pen":
@@ -743,12 +845,22 @@ def draw_upright(
             spread = (k - (stems - 1) / 2) * (18.0 if kind == "plant" else 12.0) + rng.uniform(-6, 6)
             top = _axis(base_x, base_y, -90.0 + lean_deg + spread)
             length = height * rng.uniform(0.75, 1.0)
-            patch.part(patch.cover(capsule_polygon(base_x, base_y, *top(length, 0), max(1.1, width * 0.05))), tuple(stem_color), dome=1.0, specular=0.05)
+            patch.part(
+                patch.cover(capsule_polygon(base_x, base_y, *top(length, 0), max(1.1, width * 0.05))),
+                tuple(stem_color),
+                dome=1.0,
+                specular=0.05,
+            )
             if kind == "plant":
                 for u in np.linspace(0.6, 1.0, 3):
                     side = 1 if rng.random() < 0.5 else -1
                     lx, ly = top(length * u, 0)
-                    leaf = rotate_points(ellipse_polygon(lx, ly, max(2.0, width * 0.45), max(1.2, width * 0.16)), lx, ly, -90.0 + lean_deg + spread + side * 50)
+                    leaf = rotate_points(
+                        ellipse_polygon(lx, ly, max(2.0, width * 0.45), max(1.2, width * 0.16)),
+                        lx,
+                        ly,
+                        -90.0 + lean_deg + spread + side * 50,
+                    )
                     leaf = leaf + np.array(top(0, side * width * 0.35)) - (base_x, base_y)
                     patch.part(patch.cover(leaf), tuple(np.clip(stem_color * rng.uniform(0.9, 1.4), 0, 1)), dome=width * 0.08, specular=0.1)
             else:
@@ -758,8 +870,18 @@ def draw_upright(
                 for j in range(n_petals):
                     a = j * 360.0 / n_petals
                     q = _axis(fx, fy, a)
-                    patch.part(patch.cover(ellipse_polygon(*q(max(1.5, width * 0.38), 0), max(1.5, width * 0.38), max(1.2, width * 0.17), a)), petal, dome=width * 0.1, specular=0.1)
-                patch.part(patch.cover(ellipse_polygon(fx, fy, max(1.2, width * 0.18), max(1.2, width * 0.18))), hsv(0.12, 0.8, 0.8), dome=width * 0.1, specular=0.1)
+                    patch.part(
+                        patch.cover(ellipse_polygon(*q(max(1.5, width * 0.38), 0), max(1.5, width * 0.38), max(1.2, width * 0.17), a)),
+                        petal,
+                        dome=width * 0.1,
+                        specular=0.1,
+                    )
+                patch.part(
+                    patch.cover(ellipse_polygon(fx, fy, max(1.2, width * 0.18), max(1.2, width * 0.18))),
+                    hsv(0.12, 0.8, 0.8),
+                    dome=width * 0.1,
+                    specular=0.1,
+                )
                 params.setdefault("petals", []).append(as_list(petal))
         params.update({"stems": stems})
     else:

@@ -179,7 +179,9 @@ def make_shadow(sprite: Sprite, light: Light, height_px: float, blur_px: float, 
     ya, xa = max(out.y0, allowed.y0), max(out.x0, allowed.x0)
     yb, xb = min(out.y0 + canvas.shape[0], allowed.y0 + ah), min(out.x0 + canvas.shape[1], allowed.x0 + aw)
     if ya < yb and xa < xb:
-        clip[ya - out.y0:yb - out.y0, xa - out.x0:xb - out.x0] = allowed.alpha[ya - allowed.y0:yb - allowed.y0, xa - allowed.x0:xb - allowed.x0]
+        clip[ya - out.y0 : yb - out.y0, xa - out.x0 : xb - out.x0] = allowed.alpha[
+            ya - allowed.y0 : yb - allowed.y0, xa - allowed.x0 : xb - allowed.x0
+        ]
     out.alpha = out.alpha * clip
     return out
 
@@ -256,7 +258,7 @@ def finalize(scene: Scene, homography: np.ndarray | None) -> RenderResult:
     # how many picks cover each pixel: the slots' "seen when empty" regions exclude the others
     cover_count = np.zeros((H, W), np.uint8)
     own: dict[int, np.ndarray] = {}
-    for pick, mask in zip(scene.picks, solid):
+    for pick, mask in zip(scene.picks, solid, strict=True):
         cover_count += mask
         own[pick.slot_id] = own[pick.slot_id] | mask if pick.slot_id in own else mask
     start_images: dict[int, np.ndarray] = {}
@@ -293,4 +295,6 @@ def finalize(scene: Scene, homography: np.ndarray | None) -> RenderResult:
         {"slot_id": s.slot_id, "filled": s.slot_id in filled, **s.params} for s in scene.slots
     ]
     params["picks"] = [{"slot_id": p.slot_id, "object": p.name, **p.params} for p in scene.picks]
-    return RenderResult(_to_uint8(end_c, end_a), end_a, start_images, start_alphas, slot_masks, object_masks, object_names, params, visible_fraction)
+    return RenderResult(
+        _to_uint8(end_c, end_a), end_a, start_images, start_alphas, slot_masks, object_masks, object_names, params, visible_fraction
+    )
