@@ -78,7 +78,7 @@ def dispatch(prog: str, description: str, commands: Mapping[str, Command], argv:
             print(f"error: {prog} {name} is not available: {err}", file=sys.stderr)
             return EXIT_USER_ERROR
         try:
-            args = parser.parse_args(args_list[1:])
+            args = parser.parse_intermixed_args(args_list[1:])  # key=value overrides may follow flags
         except SystemExit as exit_:
             return _exit_code(exit_)
         return int(module.run(args) or 0)

@@ -308,3 +308,14 @@ def test_a_rank_killed_with_sigkill_makes_rank_0_fail_in_one_line_and_a_rerun_re
     assert shard_bytes(out) == shard_bytes(reference)
     assert (out / "manifest.json").read_bytes() == (reference / "manifest.json").read_bytes()
     assert not list(out.glob("*.tmp"))
+
+
+def test_overrides_may_come_before_and_after_flags(tmp_path: Path) -> None:
+    # argparse alone rejects a second run of key=value after a flag ("unrecognized arguments")
+    out = tmp_path / "mixed"
+    code = datagen_main(["build", "--task", TASK, "--out", str(out), "num_sources=1", "--no-progress", "per_slot=1",
+                         "canvas.size=64"])
+    assert code == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["num_sources"] == 1 and manifest["config"]["per_slot"] == 1
+    assert manifest["config"]["canvas"]["size"] == 64
