@@ -240,11 +240,10 @@ def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
 
 
 def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: pytest.MonkeyPatch) -> None:
-    from slotnet import devices
     from train import perf
 
     before = torch.get_num_threads()
-    monkeypatch.setattr(devices, "cpu_has_native_bf16", lambda *args: False)
+    monkeypatch.setattr(perf, "cpu_has_native_bf16", lambda *args: False)  # the name perf looks up
     try:
         chosen = perf.configure_training(load_train_config(None, ["train.threads=1"]), use_cpu=True)
         assert torch.get_num_threads() == 1 and chosen.threads == 1 and not chosen.native_bf16

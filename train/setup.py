@@ -21,6 +21,7 @@ from slotnet.errors import UserError
 from slotnet.triplets import resolve_shards
 from train.checkpointing import TrainState, list_checkpoints, register_model_hooks, resolve_resume
 from train.data import DataState, make_train_loader
+from train.perf import configure_training
 from train.validation import ValidationData, describe, resolve_validation_data
 
 log = logging.getLogger("train")
@@ -195,14 +196,18 @@ def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | Non
     return accelerator, mixed_precision, log_with
 
 
-def make_optimizer(cfg: Config, model: torch.nn.Module) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR,
-                                                                  list[torch.nn.Parameter]]:
-    """AdamW over the trainable parameters and its warmup + cosine/constant schedule."""
+def make_optimizer(cfg: Config, model: torch.nn.Module, optimizer_kwargs: Mapping[str, Any] | None = None,
+                   ) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR, list[torch.nn.Parameter]]:
+    """AdamW over the trainable parameters and its warmup + cosine/constant schedule.
+
+    ``optimizer_kwargs`` come from :func:`train.perf.configure_training` (the fused CPU kernel).
+    """
     tcfg = cfg.train
     trainable = [p for p in model.parameters() if p.requires_grad]
     if not trainable:
         raise UserError(f"model.train_parts {list(cfg.model.train_parts)} leaves nothing to train")
-    optimizer = torch.optim.AdamW(trainable, lr=float(tcfg.lr), betas=tuple(tcfg.betas), weight_decay=float(tcfg.weight_decay))
+    optimizer = torch.optim.AdamW(trainable, lr=float(tcfg.lr), betas=tuple(tcfg.betas), weight_decay=float(tcfg.weight_decay),
+                                  **dict(optimizer_kwargs or {}))
     warmup, max_steps, schedule, floor = int(tcfg.lr_warmup_steps), int(tcfg.max_steps), str(tcfg.lr_scheduler), float(tcfg.min_lr_ratio)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_lambda(s, warmup, max_steps, schedule, floor))
     return optimizer, scheduler, trainable
@@ -233,11 +238,10 @@ def setup_run(cfg: Config) -> TrainingRun:
     tcfg = cfg.train
     output_dir = Path(str(cfg.output_dir))
     output_dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: missing parents too
-    if tcfg.threads:
-        torch.set_num_threads(int(tcfg.threads))
     accelerator, mixed_precision, log_with = make_accelerator(cfg, output_dir)
     rank, world = accelerator.process_index, accelerator.num_processes
     setup_logging(output_dir, accelerator.is_main_process)
+    perf = configure_training(cfg, use_cpu=accelerator.device.type == "cpu")  # threads, fused AdamW
     set_seed(int(cfg.seed) + rank)  # per-rank torch/numpy/random seeds; the data streams have their own
 
     train_shards = resolve_data(cfg.data.train, cfg.data.train_split, "data.train")
@@ -246,7 +250,7 @@ def setup_run(cfg: Config) -> TrainingRun:
         log.warning("%s: validation is skipped and best/ = final/", no_val_reason)
 
     model = build_model(cfg)
-    optimizer, scheduler, trainable = make_optimizer(cfg, model)
+    optimizer, scheduler, trainable = make_optimizer(cfg, model, perf.optimizer_kwargs)
     prepared, optimizer = accelerator.prepare(model, optimizer)
     state = TrainState(world_size=world)
     accelerator.register_for_checkpointing(scheduler)

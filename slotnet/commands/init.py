@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slotnet.preprocessing import PROMPT_MODES
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
@@ -12,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--preset", choices=["tiny", "vit_b", "vit_l", "vit_h"],
                         help="random weights of a preset (seed-fixed, for tests and CPU training)")
     parser.add_argument("--out", required=True, metavar="CKPT", help="checkpoint folder to write")
-    parser.add_argument("--prompt", choices=["diff", "end"], default="diff",
+    parser.add_argument("--prompt", choices=list(PROMPT_MODES), default="diff",
                         help="prompt image: gray |start-end| (paper) or the end image (ablation)")
     parser.add_argument("--prompt-projection", choices=["linear", "none"], default="linear",
                         help="identity-initialised 1x1 conv on the prompt embedding, or none")
