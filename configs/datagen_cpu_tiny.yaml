@@ -13,9 +13,14 @@
 num_sources: 20
 per_slot: 1
 source:
-  size: 256               # the crop is placed at most 0.8 x 256 px wide: more resolution would be thrown away
+  size: 256               # the crop is placed at most 0.95 x 256 px wide: more resolution would be thrown away
 splits:
   val: 0.05
   test: 0.05
 canvas:
-  size: 256               # the model input side (slotnet_cpu_tiny: 128 today, 256 being tried); the loader resizes
+  size: 256               # the loader letterboxes to the model's input side
+  # Placement objects fill 16-90 % of the frame's area (long side 0.4-0.95 of it). The default
+  # [0.15, 0.8] (long side) makes the median slot 0.5 % of the frame: at the tiny model's input
+  # (32 x 32 or 64 x 64 logits) such slots are 1-2 cells, and training sat at "predict nothing" for
+  # 1000+ steps (measured). Here the median slot is 1.0 % of the frame (the dev set's is 4.5 %).
+  scale: [0.4, 0.95]
