@@ -1,9 +1,10 @@
-# A tiny Slot-Net trained from scratch on 2 CPU cores in about 13 minutes (README "train slotnet").
-#   datagen build --task all --out data/slots canvas.size=256 "canvas.scale=[0.5,0.8]" num_sources=6 per_slot=2
-#   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=data/slots data.val=data/slots output_dir=runs/cpu_tiny
+# The CPU recipe: a tiny Slot-Net trained from scratch on 2 CPU cores (README "The whole workflow"):
+#   datagen build --task all --config configs/datagen_cpu_tiny.yaml --out D workers=2
+#   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=D data.val=D output_dir=R
 # 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
-# Measured (unloaded 2-core machine): 3600 steps in 13m18s; held-out test split IoU 53.7 vs image-diff 31.1.
-# Unseen tasks (benchmarks/heldout_unseen_tasks.sh): IoU 51.1 / 58.6 vs image-diff 23.3 / 27.8 (same / plain style).
+# Chosen by ablation on the photographic dev set (benchmarks/devset/, issue 9 note): 128 px for 3600
+# steps beat 256 px for 1200 steps (equal wall time) on video-style pairs (40.3 vs 34.0 IoU), lost on
+# removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps.
 # Only what differs from train/defaults.yaml is listed (preset tiny, batch 8, Dice + CE are the defaults).
 output_dir: runs/slotnet_cpu_tiny
 data:
