@@ -10,7 +10,6 @@ be absent only when the caller can estimate depth (``allow_missing_depth``): the
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 from slerp.geometry import Intrinsics
 from slotnet.errors import UserError
+from slotnet.fsutil import read_json_object
 from slotnet.imageio import read_image, read_mask
 
 FRAMES = ("human_start", "human_end", "robot")
@@ -65,12 +65,7 @@ def parse_intrinsics(path: Path) -> dict[str, Intrinsics]:
     """intrinsics.json -> {"human": Intrinsics, "robot": Intrinsics}; fields must be finite, fx/fy > 0."""
     if not path.is_file():
         raise UserError(f"intrinsics {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except ValueError as err:
-        raise UserError(f"{path}: invalid JSON ({err})") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{path}: top level must be an object with keys human and robot")
+    data = read_json_object(path)
     out: dict[str, Intrinsics] = {}
     for camera in ("human", "robot"):
         entry = data.get(camera)
@@ -137,12 +132,7 @@ def load_gt(folder: Path, robot_shape: tuple[int, int]) -> dict[str, Any]:
     path = folder / "gt.json"
     if not path.is_file():
         raise UserError(f"ground truth {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except ValueError as err:
-        raise UserError(f"{path}: invalid JSON ({err})") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{path}: top level must be an object")
+    data = read_json_object(path)
 
     def mask_list(key: str) -> list[np.ndarray]:
         value = data.get(key)

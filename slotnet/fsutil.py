@@ -191,3 +191,18 @@ def publish_directory(complete: str | Path, path: str | Path) -> Path:
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
     return path
+
+
+def read_json_object(path: str | Path) -> dict[str, Any]:
+    """The JSON object in ``path``; :class:`UserError` naming the file when it is unreadable, not
+    JSON, or not an object (the one reader of project JSON files that a user may hand in)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as err:  # JSONDecodeError is a ValueError
+        raise UserError(f"{path}: not valid JSON ({err})") from None
+    except OSError as err:
+        raise UserError(f"{path}: cannot read ({err.strerror or err})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: the top level must be a JSON object")
+    return data

@@ -16,7 +16,6 @@ lower case, and ``.jpeg`` is ``.jpg`` (``start.JPEG`` -> ``start.jpg``).
 from __future__ import annotations
 
 import glob
-import json
 import os
 import tarfile
 import zlib
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
 from slotnet.errors import SampleError, UserError
+from slotnet.fsutil import read_json_object
 
 MANIFEST_NAME = "manifest.json"
 SHARD_LIST_SUFFIXES = (".txt", ".lst")
@@ -74,11 +74,8 @@ def read_manifest(folder: str | Path) -> dict[str, Any]:
     path = Path(folder) / MANIFEST_NAME
     if not path.is_file():
         raise UserError(f"{folder} is not a datagen output folder (no {MANIFEST_NAME})")
-    try:
-        manifest = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as err:
-        raise UserError(f"{path}: not valid JSON ({err})") from None
-    if not isinstance(manifest, dict) or not isinstance(manifest.get("shards"), list):
+    manifest = read_json_object(path)
+    if not isinstance(manifest.get("shards"), list):
         raise UserError(f"{path}: field 'shards' is missing or not a list")
     if not all(isinstance(s, dict) and isinstance(s.get("name"), str) for s in manifest["shards"]):
         raise UserError(f"{path}: every entry of 'shards' needs a 'name'")

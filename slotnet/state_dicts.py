@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import torch
 
 from slotnet.errors import UserError
-from slotnet.fsutil import atomic_path, atomic_write_text
+from slotnet.fsutil import atomic_path, atomic_write_text, read_json_object
 
 CONFIG_NAME = "config.json"
 WEIGHTS_NAME = "model.safetensors"
@@ -141,13 +141,7 @@ def read_folder_config(directory: str | Path, kind: str) -> dict[str, Any]:
     config_path = directory / CONFIG_NAME
     if not config_path.is_file():
         raise UserError(f"checkpoint {directory}: no {CONFIG_NAME} (not a {kind} checkpoint)")
-    try:
-        config = json.loads(config_path.read_text())
-    except ValueError as err:
-        raise UserError(f"{config_path}: not valid JSON ({err})") from None
-    if not isinstance(config, dict):
-        raise UserError(f"{config_path}: not a JSON object")
-    return config
+    return read_json_object(config_path)
 
 
 def read_folder_weights(directory: str | Path) -> tuple[dict[str, torch.Tensor], str]:

@@ -373,3 +373,17 @@ def test_shipped_configs_list_only_what_differs_from_the_defaults(name: str) -> 
 
     assert walk(yaml.safe_load(path.read_text()), defaults, ()) == []
     load_config(repo / "train" / "defaults.yaml", path)  # and it resolves
+
+
+def test_read_json_object_names_the_file_for_each_bad_case(tmp_path: Path) -> None:
+    from slotnet.fsutil import read_json_object
+
+    good = tmp_path / "good.json"
+    good.write_text('{"a": 1}')
+    assert read_json_object(good) == {"a": 1}
+    for name, text, needle in (("bad.json", "{nope", "not valid JSON"), ("list.json", "[1, 2]", "must be a JSON object")):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(UserError, match=rf"{name}: {needle}"):
+            read_json_object(tmp_path / name)
+    with pytest.raises(UserError, match="missing.json: cannot read"):
+        read_json_object(tmp_path / "missing.json")

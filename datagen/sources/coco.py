@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -38,6 +37,7 @@ import numpy as np
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import Config
 from slotnet.errors import SampleError, UserError
+from slotnet.fsutil import read_json_object
 from slotnet.imageio import decode_image
 from slotnet.triplets import slugify
 
@@ -150,10 +150,7 @@ class CocoSource:
 
         self.path = Path(cfg.source.coco)
         self.images_dir = Path(cfg.source.images)
-        try:
-            raw = json.loads(self.path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
-            raise UserError(f"{self.path}: not valid JSON ({err})") from None
+        raw = read_json_object(self.path)
         for key in ("images", "annotations", "categories"):
             if not isinstance(raw.get(key) if isinstance(raw, dict) else None, list):
                 raise UserError(f"{self.path}: field {key!r} must be a list")
