@@ -381,7 +381,7 @@ def test_read_json_object_names_the_file_for_each_bad_case(tmp_path: Path) -> No
     good = tmp_path / "good.json"
     good.write_text('{"a": 1}')
     assert read_json_object(good) == {"a": 1}
-    for name, text, needle in (("bad.json", "{nope", "not valid JSON"), ("list.json", "[1, 2]", "must be a JSON object")):
+    for name, text, needle in (("bad.json", "{nope", "not valid JSON"), ("list.json", "[1, 2]", "the top level must be a JSON object")):
         (tmp_path / name).write_text(text)
         with pytest.raises(UserError, match=rf"{name}: {needle}"):
             read_json_object(tmp_path / name)
