@@ -231,6 +231,12 @@ def get_dotted(cfg: Mapping, key: str, default: Any = None) -> Any:
     return node
 
 
+def get_setting(cfg: Any, key: str, default: Any) -> Any:
+    """``get_dotted``, but a missing or null value gives ``default`` (backends built from a partial config)."""
+    value = get_dotted(cfg, key) if isinstance(cfg, Mapping) else None
+    return default if value is None else value
+
+
 def canonical_json(cfg: Any) -> str:
     return json.dumps(cfg, sort_keys=True, separators=(",", ":"), default=str)
 

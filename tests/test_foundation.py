@@ -387,3 +387,12 @@ def test_read_json_object_names_the_file_for_each_bad_case(tmp_path: Path) -> No
             read_json_object(tmp_path / name)
     with pytest.raises(UserError, match="missing.json: cannot read"):
         read_json_object(tmp_path / "missing.json")
+
+
+def test_get_setting_treats_missing_and_null_as_the_default() -> None:
+    from slotnet.config import get_setting
+
+    cfg = {"a": {"b": 3, "n": None}, "s": 1}
+    assert get_setting(cfg, "a.b", 9) == 3 and get_setting(cfg, "s", 9) == 1
+    assert get_setting(cfg, "a.n", 9) == 9 and get_setting(cfg, "a.zz", 9) == 9 and get_setting(cfg, "s.x", 9) == 9
+    assert get_setting(None, "a.b", 9) == 9  # backends built without a config

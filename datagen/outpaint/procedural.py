@@ -24,6 +24,7 @@ import numpy as np
 
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
+from slotnet.config import get_setting
 
 SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
 _SURFACE_WORDS = (
@@ -41,15 +42,6 @@ _DISTRACTOR_WORDS = (
 DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box", "sheet", "mat", "pen", "board", "tin")
 TEXTURED = ("sheet", "mat", "board", "box", "book", "towel", "tin")  # kinds drawn with a texture when textured
 TEXTURE_POOL_PIXELS = 1 << 24  # cached surface textures per work size: this many pixels (uint8 RGB: 48 MiB)
-
-
-def _cfg_get(cfg: Any, dotted: str, default: Any) -> Any:
-    node = cfg
-    for part in dotted.split("."):
-        if not isinstance(node, dict) or part not in node or node[part] is None:
-            return default
-        node = node[part]
-    return node
 
 
 def texture_pool_size(n: int) -> int:
@@ -164,10 +156,10 @@ class ProceduralOutpaint:
 
     def __init__(self, cfg: Any) -> None:
         self.cfg = cfg
-        self.work_side = int(_cfg_get(cfg, "outpaint.work_side", 512))
-        self.texture_prob = float(_cfg_get(cfg, "outpaint.texture_prob", 0.6))
-        self.distractors = tuple(int(v) for v in _cfg_get(cfg, "outpaint.distractors", [1, 6]))
-        self.clutter_near = float(_cfg_get(cfg, "outpaint.clutter_near", 0.5))
+        self.work_side = int(get_setting(cfg, "outpaint.work_side", 512))
+        self.texture_prob = float(get_setting(cfg, "outpaint.texture_prob", 0.6))
+        self.distractors = tuple(int(v) for v in get_setting(cfg, "outpaint.distractors", [1, 6]))
+        self.clutter_near = float(get_setting(cfg, "outpaint.clutter_near", 0.5))
 
     def work_size(self, size: int) -> int:
         """Side of the grid the background is drawn on (then upsampled to ``size``)."""

@@ -16,23 +16,15 @@ nearest, so the masks stay exact.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
 
 from datagen.render.textures import random_texture
+from slotnet.config import get_setting
 
 DR_STREAM = 0xD2  # second entropy word of the randomization stream (the layout stream is the bare seed)
-
-
-def _get(cfg: Any, dotted: str, default: Any) -> Any:
-    node = cfg
-    for part in dotted.split("."):
-        if not isinstance(node, Mapping) or part not in node or node[part] is None:
-            return default
-        node = node[part]
-    return node
 
 
 @dataclass(frozen=True)
@@ -49,11 +41,11 @@ class RenderRandomization:
     def from_config(cls, cfg: Any) -> "RenderRandomization":
         d = cls()
         return cls(
-            perspective_deg=float(_get(cfg, "source.perspective_deg", d.perspective_deg)),
-            focal=tuple(float(v) for v in _get(cfg, "source.focal", d.focal)),  # type: ignore[arg-type]
-            texture_prob=float(_get(cfg, "source.texture_prob", d.texture_prob)),
-            pick_texture_prob=float(_get(cfg, "source.pick_texture_prob", d.pick_texture_prob)),
-            specular_gain=tuple(float(v) for v in _get(cfg, "source.specular_gain", d.specular_gain)),  # type: ignore[arg-type]
+            perspective_deg=float(get_setting(cfg, "source.perspective_deg", d.perspective_deg)),
+            focal=tuple(float(v) for v in get_setting(cfg, "source.focal", d.focal)),  # type: ignore[arg-type]
+            texture_prob=float(get_setting(cfg, "source.texture_prob", d.texture_prob)),
+            pick_texture_prob=float(get_setting(cfg, "source.pick_texture_prob", d.pick_texture_prob)),
+            specular_gain=tuple(float(v) for v in get_setting(cfg, "source.specular_gain", d.specular_gain)),  # type: ignore[arg-type]
         )
 
 

@@ -17,20 +17,12 @@ from datagen.render import render_task
 from datagen.render.randomize import RenderRandomization
 from datagen.tasks import get_task
 from datagen.types import ObjectCentricImage, SlotAnnotation
+from slotnet.config import get_setting
 from slotnet.errors import SampleError
 
 DEFAULT_SIZE = 384
 DEFAULT_NUM_SOURCES = 8
 MIN_VISIBLE = 0.25  # a filled slot whose slot or object is less visible than this is not offered
-
-
-def _cfg_get(cfg: Any, dotted: str, default: Any) -> Any:
-    node = cfg
-    for part in dotted.split("."):
-        if not isinstance(node, dict) or part not in node or node[part] is None:
-            return default
-        node = node[part]
-    return node
 
 
 class ProceduralSource:
@@ -47,8 +39,8 @@ class ProceduralSource:
 
     def __init__(self, cfg: Any) -> None:
         self.cfg = cfg
-        self.size = int(_cfg_get(cfg, "source.size", DEFAULT_SIZE))
-        self.num_sources = int(_cfg_get(cfg, "num_sources", DEFAULT_NUM_SOURCES))
+        self.size = int(get_setting(cfg, "source.size", DEFAULT_SIZE))
+        self.num_sources = int(get_setting(cfg, "num_sources", DEFAULT_NUM_SOURCES))
         self.randomize = RenderRandomization.from_config(cfg)
 
     def source_ids(self, task: str) -> list[str]:
