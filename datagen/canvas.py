@@ -13,7 +13,9 @@ and written to the sample json.
 what a camera adds (domain randomization; every draw from the unit seed, every choice recorded):
 
 * ``"removal"`` (the paper's synthetic data): START is END with the pick object gone;
-* ``"video"`` (a human demonstration): the pick object also lies elsewhere on the table in START.
+* ``"video"`` (a human demonstration): the pick object also lies elsewhere in START: on the free
+  table, on the placement object away from the slot, in another slot (END then shows that slot
+  empty: the object moved from there) or half out of view at the frame edge (``canvas.video_where``).
   The share is ``canvas.video_fraction``; the per-sample choice is ``unit_fraction(seed, "style")``;
 * clutter in BOTH frames: copies of the pick object and smaller copies of the placement object on
   the free table (never over the placed object, so no mask changes);
@@ -27,7 +29,7 @@ The slot and object masks are never touched here: they stay the exact warps of t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import cv2
@@ -209,6 +211,7 @@ def sub_roi(roi: Roi, mask_patch: np.ndarray, pad: int = 1) -> Roi | None:
 
 
 STYLES = ("removal", "video")
+VIDEO_WHERE = ("table", "placement", "other_slot", "frame_edge")  # canvas.video_where keys
 
 
 @dataclass(frozen=True)
@@ -216,6 +219,9 @@ class StyleSettings:
     """The ``canvas.*`` keys of :func:`apply_style` (defaults = datagen/defaults.yaml)."""
 
     video_fraction: float = 0.5
+    # where the pick object lies in a video-style START (relative weights; see place_pick_object_in_start)
+    video_where: Mapping[str, float] = field(default_factory=lambda: {
+        "table": 0.35, "placement": 0.2, "other_slot": 0.15, "frame_edge": 0.3})
     photometric_jitter: bool = True
     jitter_exposure: float = 0.1
     jitter_white_balance: float = 0.04
@@ -238,6 +244,7 @@ class StyleSettings:
         fraction = 1.0 if canvas_cfg.get("pick_object_in_start", False) else float(get("video_fraction"))
         return cls(
             video_fraction=fraction,
+            video_where={name: float(weight) for name, weight in dict(get("video_where")).items()},
             photometric_jitter=bool(get("photometric_jitter")),
             jitter_exposure=float(get("jitter_exposure")),
             jitter_white_balance=float(get("jitter_white_balance")),
@@ -290,6 +297,15 @@ def validate_config(cfg: Mapping[str, Any]) -> None:
     need(cfg, _is_range(out.distractors, 0, 32, integer=True), "outpaint.distractors", "[lo, hi] integers with 0 <= lo <= hi <= 32")
     need(cfg, 0.0 <= out.clutter_near <= 1.0, "outpaint.clutter_near", "in [0, 1]")
     c = cfg["canvas"]
+    where = c.video_where
+    need(cfg, isinstance(where, Mapping) and set(where) <= set(VIDEO_WHERE), "canvas.video_where",
+         f"a mapping with keys among {', '.join(VIDEO_WHERE)}")
+    for name in where:
+        weight = where[name]
+        need(cfg, isinstance(weight, (int, float)) and not isinstance(weight, bool) and 0.0 <= weight <= 1.0,
+             f"canvas.video_where.{name}", "a weight in [0, 1]")
+    need(cfg, sum(float(w) for w in where.values()) > 0 or c.video_fraction == 0, "canvas.video_where",
+         "a mapping with at least one weight > 0 (or canvas.video_fraction 0)")
     for key in ("video_fraction", "motion_blur_prob", "defocus_prob", "shadow_prob", "glare_prob"):
         need(cfg, 0.0 <= c[key] <= 1.0, f"canvas.{key}", "in [0, 1]")
     need(cfg, 0.0 <= c.jitter_exposure < 1.0, "canvas.jitter_exposure", "in [0, 1)")
@@ -340,19 +356,31 @@ def _paste_free(
     rng: np.random.Generator,
     attempts: int = 24,
     shadow: bool = True,
+    centers: np.ndarray | None = None,
+    visible: tuple[float, float] | None = None,
+    update_free: bool = True,
 ) -> dict[str, Any]:
     """Paste ``patch`` (rotated at random, scaled by ``factor``) on every frame of ``frames`` (in
-    place, identically) where its alpha lies wholly on ``free`` table; a soft contact shadow goes
-    under it. ``free`` is updated (the pasted object is occupied now). Returns what was done."""
+    place, identically) where its alpha lies wholly on ``free`` (S, S) bool; a soft contact shadow
+    goes under it. ``centers`` (N, 2) float (x, y): candidate centres (default: anywhere on the
+    canvas). ``visible`` (lo, hi): the patch may stick out of the frame, keeping this share of its
+    alpha in view (default: wholly inside). With ``update_free`` the pasted object is marked occupied
+    in ``free``. Returns what was done."""
     size = free.shape[0]
     rotation = float(rng.uniform(-180.0, 180.0))
     ph, pw = patch.shape[:2]
+    full_area = float(patch_alpha.sum()) * factor * factor
     for attempt in range(attempts):
-        center = (float(rng.uniform(0, size - 1)), float(rng.uniform(0, size - 1)))
+        if centers is None:
+            center = (float(rng.uniform(0, size - 1)), float(rng.uniform(0, size - 1)))
+        else:
+            pick = centers[int(rng.integers(0, len(centers)))]
+            center = (float(pick[0]), float(pick[1]))
         matrix = affine_matrix((ph, pw), factor, rotation, center)
         corners = np.array([[-0.5, -0.5], [pw - 0.5, -0.5], [-0.5, ph - 0.5], [pw - 0.5, ph - 0.5]])
         pts = transform_points(matrix, corners)
-        if pts[:, 0].min() < 0 or pts[:, 1].min() < 0 or pts[:, 0].max() >= size or pts[:, 1].max() >= size:
+        inside = not (pts[:, 0].min() < 0 or pts[:, 1].min() < 0 or pts[:, 0].max() >= size or pts[:, 1].max() >= size)
+        if visible is None and not inside:
             continue
         roi = bbox_roi(pts, size, pad=1)
         if roi[2] <= roi[0] or roi[3] <= roi[1]:
@@ -360,6 +388,8 @@ def _paste_free(
         warped_alpha = warp_alpha(patch_alpha, matrix, roi)
         body = warped_alpha > 0
         if not body.any() or not free[roi[1]:roi[3], roi[0]:roi[2]][body].all():
+            continue
+        if visible is not None and not visible[0] <= float(warped_alpha.sum()) / max(full_area, 1e-6) <= visible[1]:
             continue
         warped = warp_image(patch, matrix, roi)
         shadow_info: dict[str, Any] | None = None
@@ -376,10 +406,86 @@ def _paste_free(
             if shadow:
                 region[...] = cv2.convertScaleAbs(region.astype(np.float32) * shade[..., None])
             region[...] = blend(warped, region, warped_alpha)
-        free[roi[1]:roi[3], roi[0]:roi[2]] &= ~body
-        return {"placed": True, "center_x": round(center[0], 4), "center_y": round(center[1], 4), "factor": round(factor, 6),
+        if update_free:
+            free[roi[1]:roi[3], roi[0]:roi[2]] &= ~body
+        info = {"placed": True, "center_x": round(center[0], 4), "center_y": round(center[1], 4), "factor": round(factor, 6),
                 "rotation_deg": round(rotation, 6), "roi": list(roi), "attempts": attempt + 1, "shadow": shadow_info}
+        if visible is not None:
+            info["visible"] = round(float(warped_alpha.sum()) / max(full_area, 1e-6), 4)
+        return info
     return {"placed": False, "why": "no free table area outside the placed crop"}
+
+
+
+def video_where_order(seed: int, weights: Mapping[str, float]) -> list[str]:
+    """Where the pick object lies in a video-style START: the location drawn by ``weights`` from the
+    unit seed first, then the other locations of non-zero weight (heaviest first) as fallbacks."""
+    names = [name for name in VIDEO_WHERE if float(weights.get(name, 0.0)) > 0]
+    if not names:
+        return []
+    total = sum(float(weights[name]) for name in names)
+    u, acc, first = unit_fraction(seed, "video_where") * total, 0.0, names[-1]
+    for name in names:
+        acc += float(weights[name])
+        if u < acc:
+            first = name
+            break
+    rest = sorted((n for n in names if n != first), key=lambda n: (-float(weights[n]), VIDEO_WHERE.index(n)))
+    return [first, *rest]
+
+
+def _keepout(slot: SlotAnnotation, transform: CanvasTransform) -> np.ndarray:
+    """bool (S, S): the target slot and the pick object in it, grown by a quarter of the object's
+    size: what a START object must not cover (the slot has to stay visible and empty)."""
+    size = transform.canvas_size
+    slot_patch, object_patch = warp_masks([slot.slot_mask, slot.object_mask], transform.matrix, transform.roi)
+    both = full_mask(slot_patch | object_patch, transform.roi, size)
+    grow = max(2, int(round(0.25 * math.sqrt(max(1, int(object_patch.sum()))))))
+    return cv2.dilate(both.view(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).view(bool)
+
+
+def _edge_centres(size: int, reach: float, rng: np.random.Generator, count: int = 64) -> np.ndarray:
+    """(count, 2) candidate centres within ``reach`` px of a frame edge (either side of it)."""
+    side = rng.integers(0, 4, count)
+    along = rng.uniform(0, size - 1, count)
+    across = rng.uniform(-0.5 * reach, reach, count)
+    x = np.where(side == 0, across, np.where(side == 1, size - 1 - across, along))
+    y = np.where(side == 2, across, np.where(side == 3, size - 1 - across, along))
+    return np.stack([x, y], axis=1)
+
+
+def move_from_other_slot(
+    end: np.ndarray, image: ObjectCentricImage, slot: SlotAnnotation, transform: CanvasTransform, keepout: np.ndarray,
+    rng: np.random.Generator,
+) -> dict[str, Any]:
+    """The video style's "other slot": the pick object came from another filled slot of the same
+    placement object. START already shows that slot filled; END gets it empty, from the source's
+    true start image of that slot (oracle sources only), in place on ``end`` (S, S, 3)."""
+    size = transform.canvas_size
+    # an object that stuck out past the placement object would need the background under it: skipped
+    partners = [other for other in image.slots
+                if other.slot_id != slot.slot_id and other.start_image is not None
+                and (other.start_alpha is None or np.array_equal(other.start_alpha, image.foreground_alpha))]
+    for index in rng.permutation(len(partners)):
+        other = partners[int(index)]
+        changed = np.any(other.start_image != image.end_image, axis=2)
+        if not changed.any():
+            continue
+        soft = cv2.GaussianBlur(cv2.dilate(changed.view(np.uint8), np.ones((5, 5), np.uint8)).astype(np.float32), (3, 3), 0)
+        soft *= image.foreground_alpha.astype(np.float32, copy=False)
+        alpha_patch = warp_alpha(soft, transform.matrix, transform.roi)
+        area = full_mask(alpha_patch > 0, transform.roi, size)
+        if not area.any() or (area & keepout).any():
+            continue
+        roi = sub_roi(transform.roi, alpha_patch > 0)
+        if roi is None:
+            continue
+        pixels = warp_image(other.start_image, transform.matrix, roi)
+        alpha = warp_alpha(soft, transform.matrix, roi)
+        region = end[roi[1]:roi[3], roi[0]:roi[2]]
+        region[...] = blend(pixels, region, alpha)
+        return {"placed": True, "where": "other_slot", "from_slot_id": int(other.slot_id), "roi": list(roi)}
+    return {"placed": False, "why": "no other filled slot with a true start image away from the target slot"}
 
 
 def place_object_elsewhere(
@@ -390,7 +496,7 @@ def place_object_elsewhere(
     seed: int,
     free: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """The video style: paste the pick object (cut from the END crop with its mask) on the free table
+    """The video style on the free table: paste the pick object (cut from the END crop with its mask)
     away from the placed object, in place on ``start`` (S, S, 3) only. ``free`` (S, S) bool: where it
     may go (default: outside the placed crop's bounding box). Tries the placed scale (x 0.85-1.15),
     then smaller (a farther object). Returns what was done."""
@@ -407,8 +513,66 @@ def place_object_elsewhere(
     for shrink in (1.0, 0.75, 0.5):
         info = _paste_free([start], cut[0], cut[1], transform.factor * jitter * shrink, free, rng, attempts=24)
         if info["placed"]:
-            return info
+            return dict(info, where="table")
     return info
+
+
+def place_pick_object_in_start(
+    start: np.ndarray,
+    end: np.ndarray,
+    image: ObjectCentricImage,
+    slot: SlotAnnotation,
+    transform: CanvasTransform,
+    alpha_roi: np.ndarray,
+    seed: int,
+    free: np.ndarray,
+    settings: "StyleSettings",
+) -> dict[str, Any]:
+    """The video style: the pick object is somewhere else in START (``canvas.video_where``): on the
+    free table, lying on the placement object away from the target slot, in another slot of it
+    (END shows that slot emptied), or half out of view at the frame edge. The first location that
+    fits wins (the drawn one, then the fallbacks); ``start`` / ``end`` change in place."""
+    tried: list[dict[str, Any]] = []
+    order = video_where_order(seed, settings.video_where)
+    if not order:
+        return {"placed": False, "why": "canvas.video_where gives no location a weight"}
+    keepout = _keepout(slot, transform)
+    cut = _cutout(image.end_image, slot.object_mask)
+    for where in order:
+        rng = np.random.default_rng(unit_seed(seed, "pick_object_in_start", where))
+        if where == "table":
+            info = place_object_elsewhere(start, image.end_image, slot.object_mask, transform, seed, free)
+        elif where == "other_slot":
+            info = move_from_other_slot(end, image, slot, transform, keepout, rng)
+        elif cut is None:
+            info = {"placed": False, "why": "empty object mask"}
+        else:
+            factor = transform.factor * float(rng.uniform(0.85, 1.15))
+            allowed = ~keepout
+            if where == "placement":
+                # centres on the placed object (its alpha), away from the target slot
+                on_object = full_mask(alpha_roi > 0.5, transform.roi, transform.canvas_size) & allowed
+                ys, xs = np.nonzero(on_object)
+                if len(xs) == 0:
+                    info = {"placed": False, "why": "the placed object is all target slot"}
+                else:
+                    pick = rng.integers(0, len(xs), 64)
+                    centres = np.stack([xs[pick], ys[pick]], axis=1).astype(np.float64)
+                    info = _paste_free([start], cut[0], cut[1], factor, allowed, rng, attempts=24, centers=centres,
+                                       update_free=False)
+            else:  # frame_edge: a hand bringing it in, or the object at the border of the view
+                reach = 0.5 * factor * max(cut[0].shape[:2])
+                info = _paste_free([start], cut[0], cut[1], factor, allowed, rng, attempts=24,
+                                   centers=_edge_centres(transform.canvas_size, reach, rng), visible=(0.25, 0.85),
+                                   update_free=False)
+            if info["placed"]:
+                info["where"] = where
+        if info["placed"]:
+            if tried:
+                info["fallback_from"] = [t["where"] for t in tried]
+            return info
+        tried.append({"where": where, "why": info.get("why", "")})
+    return {"placed": False, "why": "; ".join(f"{t['where']}: {t['why']}" for t in tried)}
 
 
 def paste_clutter(
@@ -600,7 +764,8 @@ def apply_style(
         extras["clutter"] = paste_clutter([start, end], image, slot, transform, free, seed, settings)
     style = sample_style(seed, settings.video_fraction)
     if style == "video":
-        info = place_object_elsewhere(start, image.end_image, slot.object_mask, transform, seed, free)
+        assert free is not None
+        info = place_pick_object_in_start(start, end, image, slot, transform, alpha_roi, seed, free, settings)
         extras["pick_object_in_start"] = info
         if not info["placed"]:
             style = "removal"  # nowhere to put it: honestly a removal-style triplet

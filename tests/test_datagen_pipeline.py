@@ -346,7 +346,8 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_in_the_plain_config
     plain = [decode_triplet(s) for s in samples(tmp_path / "plain")]
     assert all(t.meta["style"] == "removal" and "pick_object_in_start" not in t.meta for t in plain)
     assert all("photometric_jitter" not in t.meta["camera"]["start"] for t in plain)
-    run_build(tmp_path / "pick", "num_sources=2", "canvas.pick_object_in_start=true", small)
+    table_only = ("canvas.video_where.placement=0", "canvas.video_where.other_slot=0", "canvas.video_where.frame_edge=0")
+    run_build(tmp_path / "pick", "num_sources=2", "canvas.pick_object_in_start=true", small, *table_only)
     placed = 0
     for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "pick")), plain, strict=True):
         info = trip.meta["pick_object_in_start"]

@@ -129,6 +129,8 @@ def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("override, needle", [
     ("canvas.video_fraction=1.5", "canvas.video_fraction must be in [0, 1]"),
+    ("canvas.video_where.table=1.5", "canvas.video_where.table must be a weight in [0, 1]"),
+    ("canvas.video_where.hand=1", "unknown config key 'canvas.video_where.hand'"),
     ("canvas.jitter_jpeg=[90,50]", "canvas.jitter_jpeg must be [lo, hi]"),
     ("canvas.jitter_exposure=-0.1", "canvas.jitter_exposure must be in [0, 1)"),
     ("canvas.clutter_copies=[0,99]", "canvas.clutter_copies must be [lo, hi]"),
