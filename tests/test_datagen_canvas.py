@@ -152,7 +152,8 @@ def _composite(image: ObjectCentricImage, slot: SlotAnnotation, size: int, seed:
     return start, end, t, alpha_roi
 
 
-PLAIN_STYLE = {"video_fraction": 0.0, "video_where": {"table": 1.0}, "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
+PLAIN_STYLE = {"video_fraction": 0.0, "video_where": {"table": 1.0},
+               "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
                "defocus_prob": 0.0, "motion_blur_prob": 0.0, "clutter_copies": [0, 0], "clutter_placements": [0, 0]}
 
 

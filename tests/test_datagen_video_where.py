@@ -31,7 +31,7 @@ def _two_slot_source() -> tuple[ObjectCentricImage, SlotAnnotation, SlotAnnotati
         end[slot_mask] = HOLE
         end[object_mask] = colour
         slots.append((slot_mask, object_mask))
-    for slot_mask, object_mask in slots:
+    for _, object_mask in slots:
         start = end.copy()
         start[object_mask] = HOLE
         starts.append(start)
