@@ -57,6 +57,7 @@ class CanvasTransform:
     rotation_deg: float
     center: tuple[float, float]  # canvas (x, y) of the crop centre
     matrix: np.ndarray  # (2, 3) float64
+    fill: float | None = None  # canvas.fill mode: the placement object's bounding-box share of the canvas area
 
     @property
     def roi(self) -> Roi:
@@ -77,6 +78,7 @@ class CanvasTransform:
             "center_y": round(self.center[1], 6),
             "matrix": [[round(float(v), 10) for v in row] for row in self.matrix],
             "roi": list(self.roi),
+            **({} if self.fill is None else {"fill": round(self.fill, 6)}),
         }
 
 
@@ -108,10 +110,20 @@ def bbox_roi(points: np.ndarray, canvas_size: int, pad: int = 1) -> Roi:
     return clip(x0), clip(y0), clip(x1), clip(y1)
 
 
-def sample_transform(crop_size: tuple[int, int], canvas_cfg: Mapping[str, Any], rng: np.random.Generator) -> CanvasTransform:
-    """Random scale (``canvas.scale`` range), rotation (+-``canvas.rotation_deg``) and centre such that
-    the rotated crop stays ``canvas.margin`` inside the canvas (centred when it cannot)."""
+def sample_transform(crop_size: tuple[int, int], canvas_cfg: Mapping[str, Any], rng: np.random.Generator,
+                     object_box: Roi | None = None) -> CanvasTransform:
+    """Random size, rotation (+-``canvas.rotation_deg``) and centre of the crop on the canvas.
+
+    Size: with ``canvas.fill`` [lo, hi] and ``object_box`` (the placement object's crop bbox x0, y0,
+    x1, y1: where the foreground alpha is), the object's bounding box covers a share of the canvas
+    area drawn from [lo, hi] (capped so the turned box fits inside the margins), and the OBJECT stays
+    ``canvas.margin`` inside the canvas; the crop around it may leave the frame. Otherwise the
+    crop's long side is a ``canvas.scale`` share of the canvas side and the whole rotated crop stays
+    inside the margins (centred when it cannot)."""
     size = int(canvas_cfg["size"])
+    fill_range = canvas_cfg.get("fill")
+    if fill_range is not None and object_box is not None:
+        return _sample_fill_transform(crop_size, canvas_cfg, rng, object_box, (float(fill_range[0]), float(fill_range[1])))
     lo, hi = (float(v) for v in canvas_cfg["scale"])
     scale = float(rng.uniform(lo, hi)) if hi > lo else lo
     h, w = crop_size
@@ -128,6 +140,47 @@ def sample_transform(crop_size: tuple[int, int], canvas_cfg: Mapping[str, Any], 
         centre.append(float(rng.uniform(low, high)) if high > low else (size - 1) / 2.0)
     center = (centre[0], centre[1])
     return CanvasTransform(size, (h, w), scale, factor, rotation, center, affine_matrix((h, w), factor, rotation, center))
+
+
+def _sample_fill_transform(crop_size: tuple[int, int], canvas_cfg: Mapping[str, Any], rng: np.random.Generator,
+                           object_box: Roi, fill_range: tuple[float, float]) -> CanvasTransform:
+    """``canvas.fill`` mode of :func:`sample_transform`."""
+    size = int(canvas_cfg["size"])
+    h, w = crop_size
+    ox0, oy0, ox1, oy1 = object_box
+    ow, oh = max(1, ox1 - ox0), max(1, oy1 - oy0)
+    lo, hi = fill_range
+    fill = float(rng.uniform(lo, hi)) if hi > lo else lo
+    max_rot = float(canvas_cfg["rotation_deg"])
+    rotation = float(rng.uniform(-max_rot, max_rot)) if max_rot > 0 else 0.0
+    theta = math.radians(rotation)
+    c, s = abs(math.cos(theta)), abs(math.sin(theta))
+    factor = math.sqrt(fill * size * size / (ow * oh))
+    margin = float(canvas_cfg["margin"]) * size
+    room = size - 2.0 * margin
+    # the turned object box must fit inside the margins: shrink (a large fill of a long object)
+    widest = max(c * ow + s * oh, s * ow + c * oh)
+    factor = min(factor, room / widest)
+    half_x, half_y = factor * (c * ow + s * oh) / 2.0, factor * (s * ow + c * oh) / 2.0
+    object_centre = []
+    for half in (half_x, half_y):
+        low, high = margin + half - 0.5, size - 0.5 - margin - half
+        object_centre.append(float(rng.uniform(low, high)) if high > low else (size - 1) / 2.0)
+    # the affine moves the CROP centre: place it so that the object centre lands where drawn
+    linear = affine_matrix((h, w), factor, rotation, (0.0, 0.0))[:, :2]
+    offset = np.array([(ox0 + ox1 - 1) / 2.0 - (w - 1) / 2.0, (oy0 + oy1 - 1) / 2.0 - (h - 1) / 2.0])
+    crop_centre = np.asarray(object_centre) - linear @ offset
+    center = (float(crop_centre[0]), float(crop_centre[1]))
+    return CanvasTransform(size, (h, w), factor * max(h, w) / size, factor, rotation, center,
+                           affine_matrix((h, w), factor, rotation, center), fill=factor * factor * ow * oh / (size * size))
+
+
+def object_box(alpha: np.ndarray) -> Roi:
+    """(x0, y0, x1, y1) exclusive bbox of ``alpha`` > 0 in crop pixels (the whole crop when empty)."""
+    bx, by, bw, bh = cv2.boundingRect((alpha > 0).view(np.uint8) if alpha.dtype == bool else (alpha > 0).astype(np.uint8))
+    if bw == 0 or bh == 0:
+        return 0, 0, alpha.shape[1], alpha.shape[0]
+    return bx, by, bx + bw, by + bh
 
 
 def roi_matrix(matrix: np.ndarray, roi: Roi) -> np.ndarray:

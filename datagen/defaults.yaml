@@ -54,6 +54,8 @@ prompts:
 canvas:
   size: 1024
   scale: [0.15, 0.8]      # placed crop long side as a fraction of the canvas side (small to frame-filling placement objects)
+  fill: null              # [lo, hi]: instead of scale, the placement object's bounding box covers this share of the
+                          # canvas AREA (the crop around it may leave the frame; the object stays inside the margin)
   rotation_deg: 30.0      # rotation uniformly in [-r, r]
   margin: 0.02            # keep the placed crop this fraction of the side inside the canvas
   # style (datagen/canvas.py apply_style); each sample's json says "style": "removal" | "video"

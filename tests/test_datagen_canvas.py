@@ -257,3 +257,31 @@ def test_style_defaults_match_defaults_yaml() -> None:
     bare, configured = ProceduralOutpaint({}), ProceduralOutpaint(cfg)
     assert (bare.work_side, bare.texture_prob, bare.distractors, bare.clutter_near) == (
         configured.work_side, configured.texture_prob, configured.distractors, configured.clutter_near)
+
+
+@pytest.mark.parametrize("rotation", [0.0, 30.0])
+def test_fill_mode_gives_the_object_box_the_drawn_share_of_the_canvas_and_keeps_it_inside(rotation: float) -> None:
+    alpha = np.zeros((120, 200), np.float32)
+    alpha[30:90, 40:180] = 1.0  # the object: a 140 x 60 box off the crop centre
+    box = cv.object_box(alpha)
+    assert box == (40, 30, 180, 90)
+    size, margin = 128, 0.03
+    cfg = {"size": size, "scale": [0.1, 0.2], "fill": [0.15, 0.6], "rotation_deg": rotation, "margin": margin}
+    fills = []
+    for seed in range(40):
+        t = cv.sample_transform(alpha.shape, cfg, np.random.default_rng(seed), object_box=box)
+        (patch,) = cv.warp_masks([alpha > 0], t.matrix, t.roi)
+        placed = cv.full_mask(patch, t.roi, size)
+        ys, xs = np.nonzero(placed)
+        inside = margin * size - 1
+        assert xs.min() >= inside and ys.min() >= inside and xs.max() <= size - 1 - inside and ys.max() <= size - 1 - inside
+        if rotation == 0.0:  # an unturned box covers exactly its drawn share (to the pixel grid)
+            assert abs(placed.mean() - t.fill) < 0.02 and 0.15 - 1e-9 <= t.fill <= 0.6 + 1e-9
+        fills.append(t.fill)
+        assert t.to_dict()["fill"] == round(t.fill, 6)
+    assert max(fills) - min(fills) > 0.2  # the share is drawn, not fixed
+    # without canvas.fill (or without a box) the legacy crop-scale mode is used, byte for byte
+    legacy = {k: v for k, v in cfg.items() if k != "fill"}
+    a = cv.sample_transform(alpha.shape, legacy, np.random.default_rng(3))
+    b = cv.sample_transform(alpha.shape, dict(cfg, fill=None), np.random.default_rng(3), object_box=box)
+    assert np.array_equal(a.matrix, b.matrix) and a.fill is None and "fill" not in a.to_dict()

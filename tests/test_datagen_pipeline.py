@@ -163,8 +163,9 @@ def samples(out: Path) -> list[dict[str, Any]]:
             for shard in manifest["shards"] for s in iter_tar_samples(out / shard["name"])]
 
 
-def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path: Path) -> None:
-    result = run_build(tmp_path / "out")
+@pytest.mark.parametrize("placement", [(), ("canvas.fill=[0.4,0.7]",)], ids=["scale", "fill"])
+def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path: Path, placement: tuple[str, ...]) -> None:
+    result = run_build(tmp_path / "out", *placement)
     manifest = result.manifest
     assert manifest is not None
     # 5 sources x 2 filled slots x 2 augmentations
@@ -182,6 +183,7 @@ def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path
         assert trip.start.shape == (96, 96, 3) and trip.slot_mask.shape == (96, 96)
         meta = trip.meta
         t = meta["transform"]
+        assert ("fill" in t) == bool(placement) and (not placement or 0.4 <= t["fill"] <= 0.7)
         # the slot mask is EXACTLY the source slot mask warped (nearest) by the recorded transform
         image = source.load(meta["task"], meta["source_id"], 0)
         slot = next(s for s in image.slots if s.slot_id == meta["slot_id"])

@@ -140,7 +140,8 @@ def place(image: ObjectCentricImage, work: SlotWork, aug: int, prompts: PromptBo
     rng = np.random.default_rng(seed)
     variant = prompts.variant_of(aug)
     prompt_result = prompts.get(image.task, image.source_id, variant)
-    transform = cv.sample_transform(image.size, canvas_cfg, rng)
+    box = cv.object_box(image.foreground_alpha) if canvas_cfg.get("fill") is not None else None
+    transform = cv.sample_transform(image.size, canvas_cfg, rng, object_box=box)
     matrix, roi = transform.matrix, transform.roi
     end_roi = cv.warp_image(image.end_image, matrix, roi)
     alpha_roi = cv.warp_alpha(image.foreground_alpha, matrix, roi)

@@ -41,6 +41,10 @@ def validate_config(cfg: Config) -> None:
     need(cfg.canvas.size >= 16, "canvas.size", ">= 16")
     need(isinstance(cfg.canvas.scale, list) and len(cfg.canvas.scale) == 2 and 0 < cfg.canvas.scale[0] <= cfg.canvas.scale[1] <= 1,
          "canvas.scale", "[lo, hi] with 0 < lo <= hi <= 1")
+    fill = cfg.canvas.fill
+    need(fill is None or (isinstance(fill, list) and len(fill) == 2
+                          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in fill)
+                          and 0 < fill[0] <= fill[1] <= 1), "canvas.fill", "null or [lo, hi] with 0 < lo <= hi <= 1")
     need(cfg.canvas.rotation_deg >= 0, "canvas.rotation_deg", ">= 0")
     need(0 <= cfg.canvas.margin < 0.5, "canvas.margin", "in [0, 0.5)")
     need(0 <= cfg.splits.val < 1, "splits.val", "in [0, 1)")
