@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from slotnet.errors import SampleError
+from slotnet.errors import SampleError, UserError
 from slotnet.triplets import resolve_shards
 from train.cli import load_train_config
 from train.data import (
@@ -256,3 +256,35 @@ def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: py
         assert (param < 1).all()
     finally:
         torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("augmented", [False, True])
+def test_the_decoded_sample_cache_changes_no_batch_and_skips_decoding_later_epochs(toy: Path, augmented: bool,
+                                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    from train import data as train_data
+
+    shards = resolve_shards(toy, "train")[:2]  # 12 samples: 30 batches of 2 are 5 epochs
+    aug = Augmentation(hflip=0.5, vflip=0.5, brightness=0.3, hue_deg=10.0, pair_prob=0.5, pair_gain=0.1, pair_noise=2.0)
+    kw = dict(end_batch=30, segment_batches=40, augmentation=aug if augmented else None)
+    plain = list(_stream(shards, **kw))
+    decodes = []
+    real_decode = train_data.decode_for_training
+    monkeypatch.setattr(train_data, "decode_for_training", lambda *a, **k: decodes.append(1) or real_decode(*a, **k))
+    stream = _stream(shards, cache_mb=64, **kw)
+    cached = list(stream)
+    for a, b in zip(plain, cached, strict=True):
+        assert a["keys"] == b["keys"] and a["valid_hw"].tolist() == b["valid_hw"].tolist()
+        assert torch.equal(a["start"], b["start"]) and torch.equal(a["end"], b["end"]) and torch.equal(a["mask"], b["mask"])
+    # 60 samples drawn, each of the 12 decoded once (the stream in this process owns the cache)
+    assert stream.cache is not None and len(stream.cache) == 12 and len(decodes) == 12 and stream.cache.hits == 48
+    # a full cache stops growing but still serves; with a zoom nothing is cached
+    small = _stream(shards, cache_mb=3 * 32 * 32 * 7 / 2**20, **kw)
+    assert [b["keys"] for b in small] == [b["keys"] for b in plain] and small.cache is not None and len(small.cache) == 3
+    assert _stream(shards, cache_mb=64, augmentation=Augmentation(scale=(0.8, 1.0))).cache is None
+
+
+def test_cache_mb_is_range_checked() -> None:
+    from train.setup import check_config
+
+    with pytest.raises(UserError, match=r"data.cache_mb must be in \[0, 1048576\] \(MB\), got -1"):
+        check_config(load_train_config(None, ["data.cache_mb=-1", "data.train=x"]))

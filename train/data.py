@@ -212,11 +212,54 @@ def decode_for_training(
         start, end, mask = augmentation.crop(start, end, mask, rng)
     start, end, valid_hw = letterbox_pair(start, end, image_size)
     mask = letterbox_mask(mask, image_size)
-    if augmentation is not None and rng is not None:
-        start, end, mask = augmentation.photometric(start, end, mask, rng)
-        if valid_hw != (image_size, image_size):
-            valid_hw = (image_size, image_size)  # a flipped letterbox has its padding elsewhere: treat all as valid
-    return {"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw}
+    return augment_letterboxed({"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw},
+                               image_size, augmentation, rng)
+
+
+def augment_letterboxed(sample: dict[str, Any], image_size: int, augmentation: Augmentation | None,
+                        rng: np.random.Generator | None) -> dict[str, Any]:
+    """The photometric part of the augmentation (flips, colour, camera) on a letterboxed sample; new
+    arrays where anything changes (the input sample is never written)."""
+    if augmentation is None or rng is None:
+        return sample
+    start, end, mask = augmentation.photometric(sample["start"], sample["end"], sample["mask"], rng)
+    # a flipped letterbox has its padding elsewhere: treat all as valid
+    return dict(sample, start=start, end=end, mask=mask, valid_hw=(image_size, image_size))
+
+
+class DecodedCache:
+    """Decoded, letterboxed samples kept in memory (``data.cache_mb``), so that later epochs skip the
+    JPEG and PNG decoding and the resize: the loader's main cost, and on a 2-core machine a cost
+    the training thread pays too. Filled until ``limit_bytes``, then only read; the augmentation
+    still runs on every use, so batches are exactly those of an uncached stream. Samples are kept
+    read-only. Keyed by (shard url, sample key): two datasets may hold equal keys."""
+
+    def __init__(self, limit_bytes: int) -> None:
+        self.limit_bytes = int(limit_bytes)
+        self.used_bytes = 0
+        self.hits = 0
+        self.misses = 0
+        self._entries: dict[tuple[str, str], dict[str, Any]] = {}
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def decode(self, raw: dict[str, Any], image_size: int) -> dict[str, Any]:
+        """The letterboxed, un-augmented sample of ``raw`` (from memory when seen before)."""
+        key = (str(raw.get("__url__", "")), str(raw.get("__key__", "")))
+        cached = self._entries.get(key)
+        if cached is not None:
+            self.hits += 1
+            return cached
+        self.misses += 1
+        sample = decode_for_training(raw, image_size, None, None)
+        size = sum(sample[name].nbytes for name in ("start", "end", "mask"))
+        if self.used_bytes + size <= self.limit_bytes:
+            for name in ("start", "end", "mask"):
+                sample[name].setflags(write=False)
+            self._entries[key] = sample
+            self.used_bytes += size
+        return sample
 
 
 def collate(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -329,6 +372,7 @@ class TripletStream(torch.utils.data.IterableDataset):
         augmentation: Augmentation | None = None,
         shuffle_buffer: int = 256,
         shuffle_initial: int = 64,
+        cache_mb: float = 0.0,
     ) -> None:
         super().__init__()
         if not shards:
@@ -346,6 +390,14 @@ class TripletStream(torch.utils.data.IterableDataset):
         self.augmentation = augmentation
         self.shuffle_buffer = int(shuffle_buffer)
         self.shuffle_initial = int(shuffle_initial)
+        # a zooming crop happens before the letterbox: nothing decoded is reusable then
+        zooms = augmentation is not None and augmentation.zooms
+        self.cache = DecodedCache(int(cache_mb * 2**20)) if cache_mb > 0 and not zooms else None
+
+    def _decode(self, raw: dict[str, Any], rng: np.random.Generator | None) -> dict[str, Any]:
+        if self.cache is None:
+            return decode_for_training(raw, self.image_size, self.augmentation, rng)
+        return augment_letterboxed(self.cache.decode(raw, self.image_size), self.image_size, self.augmentation, rng)
 
     def __len__(self) -> int:
         return max(0, self.end_batch - self.start_batch)
@@ -392,7 +444,7 @@ class TripletStream(torch.utils.data.IterableDataset):
                 if self.augmentation is not None:
                     rng = np.random.default_rng(derive_seed(self.seed, self.rank, stream, segment, raw_pos, "aug"))
                 try:
-                    samples.append(decode_for_training(raw, self.image_size, self.augmentation, rng))
+                    samples.append(self._decode(raw, rng))
                 except SampleError as err:
                     bad += 1
                     if len(errors) < 5:
@@ -464,6 +516,7 @@ def make_train_loader(
         augmentation=Augmentation.from_config(data.get("augment")),
         shuffle_buffer=int(data["shuffle_buffer"]),
         shuffle_initial=int(data["shuffle_initial"]),
+        cache_mb=float(data.get("cache_mb") or 0),
     )
     if dataset.shared:
         log.warning("only %d train shards for %d processes: every rank streams all of them", len(shards), world_size)

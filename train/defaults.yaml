@@ -12,6 +12,8 @@ data:
   prefetch_factor: 2              # batches prefetched per worker
   shuffle_buffer: 256             # samples in each stream's shuffle buffer
   shuffle_initial: 64             # samples buffered before the first one is yielded
+  cache_mb: 0                     # keep decoded, letterboxed samples in memory, up to this many MB per
+                                  # stream (each worker); later epochs skip decoding. 0 = off; unused with augment.scale zoom
   reseed_steps: null              # restart every data stream from a seed derived from (seed, rank, stream, segment)
                                   # every this many steps; null = checkpointing_steps (so resuming from a
                                   # checkpoint needs no replay)

@@ -82,6 +82,8 @@ def check_config(cfg: Config) -> None:
         raise UserError(f"train.lr_scheduler must be cosine or constant, got {tcfg.lr_scheduler!r}")
     if tcfg.mixed_precision not in ("auto", "no", "bf16", "fp16"):
         raise UserError(f"train.mixed_precision must be auto, no, bf16 or fp16, got {tcfg.mixed_precision!r}")
+    if not 0 <= cfg.data.cache_mb <= 2**20:
+        raise UserError(f"data.cache_mb must be in [0, 1048576] (MB), got {cfg.data.cache_mb}")
     if cfg.loss.resolution not in ("low", "input"):
         raise UserError(f"loss.resolution must be low or input, got {cfg.loss.resolution!r}")
     if cfg.data.train in (None, "", []):
