@@ -172,7 +172,8 @@ def main() -> int:
     flops: dict[str, tuple[float, float]] = {}
     for name in names:
         setting = settings[name]
-        model = SlotNet(SlotNetConfig.from_preset(cfg.model.preset, prompt=cfg.model.prompt, image_size=cfg.model.image_size))
+        model = SlotNet(SlotNetConfig.from_preset(cfg.model.preset, prompt=cfg.model.prompt, image_size=cfg.model.image_size,
+                                                  global_attention=cfg.model.global_attention, rel_pos=cfg.model.rel_pos))
         model.set_trainable(list(cfg.model.train_parts))
         optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4, **setting["optimizer"])
         models[name] = (model, optimizer)

@@ -62,8 +62,11 @@ _TIED_SOURCE = "sam." + SAM_TIED_SOURCE
 SINGLE_FILE_METADATA_KEY = "slotnet_config"  # the config JSON inside a single-file .safetensors export
 
 
-def _sam_dicts(preset: str, image_size: int | None, patch_size: int | None) -> dict[str, dict[str, Any]]:
-    """Sub-config dicts (vision, prompt_encoder, mask_decoder) of a preset."""
+def _sam_dicts(preset: str, image_size: int | None, patch_size: int | None, global_attention: bool | None = None,
+               rel_pos: bool | None = None) -> dict[str, dict[str, Any]]:
+    """Sub-config dicts (vision, prompt_encoder, mask_decoder) of a preset. ``global_attention`` True:
+    every ViT layer attends globally (no windows); ``rel_pos`` False: no decomposed relative position
+    bias (attention without a mask: the fast SDPA kernel). None keeps the preset's choice."""
     if preset == "tiny":
         vision: dict[str, Any] = dict(
             hidden_size=128, num_hidden_layers=4, num_attention_heads=4, mlp_dim=512, output_channels=64,
@@ -93,6 +96,10 @@ def _sam_dicts(preset: str, image_size: int | None, patch_size: int | None) -> d
     grid = vision["image_size"] // vision["patch_size"]
     if grid * vision["patch_size"] != vision["image_size"] or grid < 1:
         raise UserError(f"model.image_size {vision['image_size']} is not a multiple of patch_size {vision['patch_size']}")
+    if global_attention:
+        vision["global_attn_indexes"] = list(range(int(vision.get("num_hidden_layers", 12))))
+    if rel_pos is not None:
+        vision["use_rel_pos"] = bool(rel_pos)
     if "window_size" in vision:
         # Windowed layers must be distinguishable from global ones (shape inference in sam_convert).
         vision["window_size"] = max(1, min(vision["window_size"], grid // 2))
@@ -151,10 +158,12 @@ class SlotNetConfig:
 
     @classmethod
     def from_preset(cls, preset: str, prompt: str = "diff", prompt_projection: str = "linear",
-                    image_size: int | None = None, patch_size: int | None = None) -> "SlotNetConfig":
-        """A preset (tiny 256 px, vit_b / vit_l / vit_h 1024 px); ``image_size``/``patch_size`` override it."""
+                    image_size: int | None = None, patch_size: int | None = None, global_attention: bool | None = None,
+                    rel_pos: bool | None = None) -> "SlotNetConfig":
+        """A preset (tiny 256 px, vit_b / vit_l / vit_h 1024 px); ``image_size``/``patch_size`` override
+        it, ``global_attention`` / ``rel_pos`` its attention (see :func:`_sam_dicts`)."""
         return cls(preset=preset, prompt=prompt, prompt_projection=prompt_projection,
-                   sam=_sam_dicts(preset, image_size, patch_size))
+                   sam=_sam_dicts(preset, image_size, patch_size, global_attention, rel_pos))
 
     @classmethod
     def from_sam_config(cls, sam_config: Any, prompt: str = "diff", prompt_projection: str = "linear",

@@ -70,3 +70,19 @@ def test_new_prompt_modes_save_load_identical_logits(prompt: str, tmp_path: Path
     paper = SlotNet(SlotNetConfig.from_preset("tiny", prompt="diff", image_size=64, patch_size=8))
     paper.load_state_dict(model.state_dict())
     assert float(np.abs(paper.predict(start, end).logits - first.logits).max()) > 1e-3
+
+
+def test_global_attention_and_no_rel_pos_change_the_vision_config_and_train_configs_pass_them() -> None:
+    from train.cli import load_train_config
+    from train.setup import build_model
+
+    plain = SlotNetConfig.from_preset("tiny", image_size=128).sam["vision_config"]
+    fast = SlotNetConfig.from_preset("tiny", image_size=128, global_attention=True, rel_pos=False).sam["vision_config"]
+    assert plain["global_attn_indexes"] == [1, 3] and plain.get("use_rel_pos", True) is True
+    assert fast["global_attn_indexes"] == [0, 1, 2, 3] and fast["use_rel_pos"] is False
+    model = build_model(load_train_config(None, ["model.image_size=64", "model.global_attention=true", "model.rel_pos=false"]))
+    layers = model.sam.vision_encoder.layers
+    assert all(layer.window_size == 0 for layer in layers) and not any(layer.attn.use_rel_pos for layer in layers)
+    assert not any("rel_pos" in name for name, _ in model.named_parameters())
+    with pytest.raises(UserError, match="model.rel_pos applies to a random init only"):
+        build_model(load_train_config(None, ["model.init_from=/nonexistent", "model.rel_pos=false"]))

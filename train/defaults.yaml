@@ -37,6 +37,8 @@ model:
   preset: tiny                    # tiny | vit_b | vit_l | vit_h
   image_size: null                # square input side; null = the preset's (random init only)
   patch_size: null                # ViT patch side; null = the preset's (random init only)
+  global_attention: null          # true: every ViT layer attends globally (no windows); null = the preset's (random init only)
+  rel_pos: null                   # false: no relative position bias in ViT attention (the fast SDPA kernel); null = the preset's
   init_from: null                 # null (random init) | SAM source (HF folder or segment-anything .pth) | Slot-Net folder
   prompt: diff                    # diff (gray |start - end|) | end | signed (colour end - start) | diff_end ([diff, gray end, gray start])
   train_parts: [vision_encoder, mask_decoder]   # everything else (prompt encoder, IoU head, unused tokens) frozen

@@ -121,9 +121,13 @@ def build_model(cfg: Config) -> Any:  # SlotNet
     init_from = model_cfg.init_from
     if init_from in (None, ""):
         model = SlotNet(SlotNetConfig.from_preset(
-            model_cfg.preset, prompt=model_cfg.prompt, image_size=model_cfg.image_size, patch_size=model_cfg.patch_size
+            model_cfg.preset, prompt=model_cfg.prompt, image_size=model_cfg.image_size, patch_size=model_cfg.patch_size,
+            global_attention=model_cfg.global_attention, rel_pos=model_cfg.rel_pos,
         ))
     else:
+        for key in ("global_attention", "rel_pos"):
+            if model_cfg[key] is not None:
+                raise UserError(f"model.{key} applies to a random init only; model.init_from {init_from} has its own attention")
         source = Path(str(init_from))
         if not source.exists():
             raise UserError(f"model.init_from: {source} does not exist")
