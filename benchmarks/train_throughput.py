@@ -221,8 +221,11 @@ def main() -> int:
             return make_train_loader(shards, loader_cfg, image_size=image_size, rank=0, world_size=1,
                                      start_batch=0, end_batch=batches, segment_batches=10**9)
 
-        # (b) the real loader feeding the same steps (first batches warm the workers up)
-        warmup = 3
+        # (b) the real loader feeding the same steps (first batches warm the workers up). With
+        # data.cache_mb the warm-up is one epoch of the shards, so that (b) is the steady state of
+        # every later epoch (the CPU recipe trains ~9 epochs); the first epoch is as without it.
+        warmup = 3 + (-(-args.samples // batch_size) if float(cfg.data.cache_mb) > 0 else 0)
+        results["b_warmup_batches"] = warmup
         iterator = iter(loader(workers, args.steps + warmup))
         _timed_steps(model, optimizer, iterator, warmup, image_size, cfg.loss, bf16)
         loader_s = _timed_steps(model, optimizer, iterator, args.steps, image_size, cfg.loss, bf16)
@@ -233,8 +236,9 @@ def main() -> int:
         # (c) the loader alone
         for num_workers in (0, 1, 2):
             batches = max(8, args.steps)
-            iterator = iter(loader(num_workers, batches + 2))
-            next(iterator), next(iterator)
+            iterator = iter(loader(num_workers, batches + warmup))
+            for _ in range(warmup):
+                next(iterator)
             t0 = time.perf_counter()
             for _ in range(batches):
                 next(iterator)

@@ -3,6 +3,8 @@
 seed: 0
 num_sources: 8            # object-centric images per task
 per_slot: 4               # augmentations per filled slot (the paper uses 100)
+slots_per_source: null    # at most this many filled slots of each source make triplets (a seeded choice); null = all.
+                          # Balances tasks (an egg carton has 12 slots, a coaster 1) and trades repeats for variety
 workers: 1                # processes on this machine (ranks across machines come from accelerate/RANK)
 ranks:
   timeout_s: 600          # rank 0 gives up on a rank whose heartbeat has not changed for this long (a rerun resumes)

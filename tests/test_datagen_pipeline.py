@@ -14,6 +14,7 @@ import pytest
 from datagen import canvas as cv
 from datagen.outpaint import OUTPAINT
 from datagen.pipeline import assign_splits, build
+from datagen.pipeline.workers import choose_slots
 from datagen.sources import SOURCES
 from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
@@ -539,3 +540,22 @@ def test_optional_backend_methods_are_found_by_their_protocols() -> None:
     painter = ProceduralOutpaint(make_cfg())
     assert isinstance(painter, BackgroundPainter)
     assert not isinstance(OpenCVRemoval(make_cfg()), BatchRemoval)
+
+
+def test_slots_per_source_keeps_a_seeded_subset_of_each_sources_slots(tmp_path: Path) -> None:
+    run_build(tmp_path / "all")
+    full = [decode_triplet(s).meta for s in samples(tmp_path / "all")]
+    run_build(tmp_path / "one", "slots_per_source=1")
+    one = [decode_triplet(s).meta for s in samples(tmp_path / "one")]
+    per_source: dict[str, set[int]] = {}
+    for meta in one:
+        per_source.setdefault(meta["source_id"], set()).add(meta["slot_id"])
+    assert len(one) == len(full) // 2 and all(len(ids) == 1 for ids in per_source.values())
+    chosen = {sid: next(iter(ids)) for sid, ids in per_source.items()}
+    assert len(set(chosen.values())) > 1  # a choice per source, not always the first slot
+    # the kept triplets are byte for byte those of the full build (the choice changes nothing else)
+    by_key = {s["__key__"]: s for s in samples(tmp_path / "all")}
+    assert all(by_key[s["__key__"]] == s for s in samples(tmp_path / "one"))
+    run_build(tmp_path / "again", "slots_per_source=1")
+    assert folder_bytes(tmp_path / "one") == folder_bytes(tmp_path / "again")
+    assert choose_slots([1, 2, 3], None, 0) == [1, 2, 3] and choose_slots([1, 2, 3], 5, 0) == [1, 2, 3]

@@ -100,7 +100,8 @@ def make_plan(cfg: Config, sources: SourceLoader, source_name: str, tasks: Seque
         estimates[task] = probe_slots(sources, cfg, task, ids) if ids else 0
         splits = assign_splits(task, ids, cfg.splits.val, cfg.splits.test)
         for sid in ids:
-            by_split[splits[sid]].append((SourceRef(task, sid, splits[sid]), estimates[task] * cfg.per_slot))
+            slots = estimates[task] if cfg.slots_per_source is None else min(estimates[task], int(cfg.slots_per_source))
+            by_split[splits[sid]].append((SourceRef(task, sid, splits[sid]), slots * cfg.per_slot))
     shards: list[ShardPlan] = []
     for split in SPLITS:
         groups: list[list[SourceRef]] = []

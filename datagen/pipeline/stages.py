@@ -36,6 +36,8 @@ def validate_config(cfg: Config) -> None:
 
     need(cfg.num_sources >= 1, "num_sources", ">= 1")
     need(cfg.per_slot >= 1, "per_slot", ">= 1")
+    need(cfg.slots_per_source is None or (isinstance(cfg.slots_per_source, int) and not isinstance(cfg.slots_per_source, bool)
+                                          and cfg.slots_per_source >= 1), "slots_per_source", "null or an integer >= 1")
     need(cfg.workers >= 1, "workers", ">= 1")
     need(cfg.ranks.timeout_s > 0, "ranks.timeout_s", "> 0 (seconds)")
     need(cfg.canvas.size >= 16, "canvas.size", ">= 16")

@@ -13,10 +13,12 @@ from dataclasses import dataclass, field
 from typing import Any, Generator, Mapping, Sequence
 
 import cv2
+import numpy as np
 
 from datagen.pipeline.compose import AlphaCanvas, check_source, finish_triplet, outpaint_backgrounds, place, prepare_slot, remove_slots
 from datagen.pipeline.planning import SourceRef, source_seed
 from datagen.pipeline.stages import StageBackends
+from datagen.seeding import unit_seed
 from slotnet.config import Config, to_config
 from slotnet.errors import SampleError, UserError
 
@@ -33,6 +35,14 @@ def skip_record(ref: SourceRef, stage: str, reason: str | Exception, slot_id: in
     """One skipped item for the manifest: where, which stage, why, and how many triplets it cost."""
     return {"task": ref.task, "source_id": ref.source_id, "split": ref.split, "slot_id": slot_id,
             "aug_index": aug, "stage": stage, "reason": str(reason), "triplets": triplets}
+
+
+def choose_slots(slots: Sequence[Any], limit: int | None, seed: int) -> list[Any]:
+    """At most ``limit`` of ``slots`` (``slots_per_source``), a seeded choice kept in slot order; all when None."""
+    if limit is None or len(slots) <= limit:
+        return list(slots)
+    keep = sorted(np.random.default_rng(seed).choice(len(slots), size=int(limit), replace=False).tolist())
+    return [slots[i] for i in keep]
 
 
 class SourceWorker:
@@ -56,7 +66,8 @@ class SourceWorker:
         if not image.slots:
             out.skipped.append(skip_record(ref, "source", "no filled slots", triplets=0))
             return out
-        slots = sorted(image.slots, key=lambda s: s.slot_id)
+        slots = choose_slots(sorted(image.slots, key=lambda s: s.slot_id), cfg.slots_per_source,
+                             unit_seed(cfg.seed, "slots", ref.task, ref.source_id))
         prompt = backends.prompts.get(image.task, image.source_id, 0).prompt
         removed_slots = remove_slots(backends.removal, image, slots, prompt, cfg.seed, cfg.removal.batch_size)
         for slot, removed in zip(slots, removed_slots, strict=True):
