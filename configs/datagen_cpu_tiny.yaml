@@ -2,25 +2,30 @@
 #   datagen build --task all --config configs/datagen_cpu_tiny.yaml --out D workers=2
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=D data.val=D output_dir=R
 # Every other key keeps its datagen/defaults.yaml value: the domain randomization (textures,
-# perspective up to 35 deg, clutter, cast shadows, glare, blur, per-frame camera effects),
-# half video-style / half removal-style pairs, placement objects filling 15-80 % of the frame.
+# perspective up to 35 deg, clutter, cast shadows, glare, blur, per-frame camera effects), half
+# video-style pairs (the pick object on the table, on the placement object, in another slot or at
+# the frame edge in START) and half removal-style ones.
 #
-# Sizes: 59 tasks x 20 renders x ~3 filled slots x 1 augmentation: about 3,500 triplets, every one
-# from its own render (variety beats repeats). Per task 1 render goes to val and 1 to test, so
-# val and test hold ~180 triplets each (< 256: the training loop validates on all of val, so its
-# IoU is the one `slotnet evaluate --split val` gives) and train ~3,200 (about 8 epochs of the
-# 3,600 x 8 samples of slotnet_cpu_tiny).
-num_sources: 20
+# Sizes: 59 tasks x 40 renders x 2 filled slots x 1 augmentation: about 3,900 triplets, every one
+# from its own render and placement (variety beats repeats). Per task 2 renders go to val and 2 to
+# test: ~200 triplets each (< 256: the training loop validates on all of val, so its IoU is the one
+# `slotnet evaluate --split val` gives) and ~3,500 to train (about 8 epochs of 3,600 x 8 samples).
+# Chosen on the photographic dev set (benchmarks/devset/, issue 9 note): slots_per_source 2 +
+# canvas.fill beat every slot of 20 renders with the crop scale [0.4, 0.95] by 10 / 5 IoU points
+# (removal / video).
+num_sources: 40
 per_slot: 1
+# At most 2 filled slots per render: a 12-slot egg carton no longer makes 12 near-identical
+# triplets of small slots for every one of a coaster (median slot 0.75 -> 1.7 % of the frame).
+slots_per_source: 2
 source:
-  size: 256               # the crop is placed at most 0.95 x 256 px wide: more resolution would be thrown away
+  size: 256               # the placed object is at most ~0.9 x 256 px wide: more resolution would be thrown away
 splits:
   val: 0.05
   test: 0.05
 canvas:
   size: 256               # the loader letterboxes to the model's input side
-  # Placement objects fill 16-90 % of the frame's area (long side 0.4-0.95 of it). The default
-  # [0.15, 0.8] (long side) makes the median slot 0.5 % of the frame: at the tiny model's input
-  # (32 x 32 or 64 x 64 logits) such slots are 1-2 cells, and training sat at "predict nothing" for
-  # 1000+ steps (measured). Here the median slot is 1.0 % of the frame (the dev set's is 4.5 %).
-  scale: [0.4, 0.95]
+  # The placement object's bounding box covers 15-80 % of the frame's area (the crop around it
+  # may leave the frame). The crop-scale default ([0.15, 0.8] of the side) makes the median slot
+  # 0.5 % of the frame, and the tiny model sat at "predict nothing" for 1000+ steps (measured).
+  fill: [0.15, 0.8]

@@ -9,6 +9,7 @@
 output_dir: runs/slotnet_cpu_tiny
 data:
   num_workers: 1
+  cache_mb: 1024                  # ~3,500 decoded 128 px samples are ~0.4 GB: epochs 2-8 skip JPEG decoding
   val_max_samples: 256
   augment:
     vflip: 0.5

@@ -396,3 +396,27 @@ def test_get_setting_treats_missing_and_null_as_the_default() -> None:
     assert get_setting(cfg, "a.b", 9) == 3 and get_setting(cfg, "s", 9) == 1
     assert get_setting(cfg, "a.n", 9) == 9 and get_setting(cfg, "a.zz", 9) == 9 and get_setting(cfg, "s.x", 9) == 9
     assert get_setting(None, "a.b", 9) == 9  # backends built without a config
+
+
+def test_the_shipped_datagen_cpu_config_loads_validates_and_differs_from_the_defaults() -> None:
+    import yaml
+
+    from datagen.pipeline import validate_config
+
+    repo = Path(__file__).resolve().parents[1]
+    cfg = load_config(repo / "datagen" / "defaults.yaml", repo / "configs" / "datagen_cpu_tiny.yaml")
+    validate_config(cfg)  # typed by load_config, range-checked here
+    defaults = yaml.safe_load((repo / "datagen" / "defaults.yaml").read_text())
+    shipped = yaml.safe_load((repo / "configs" / "datagen_cpu_tiny.yaml").read_text())
+
+    def same(config: Mapping[str, Any], default: Mapping[str, Any], prefix: str = "") -> list[str]:
+        out = []
+        for key, value in config.items():
+            if isinstance(value, dict):
+                out += same(value, default[key], f"{prefix}{key}.")
+            elif value == default[key]:
+                out.append(prefix + key)
+        return out
+
+    assert same(shipped, defaults) == []
+    assert cfg.canvas.fill == [0.15, 0.8] and cfg.slots_per_source == 2 and cfg.canvas.size == 256
