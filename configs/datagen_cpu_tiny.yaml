@@ -9,7 +9,7 @@
 # Sizes: 59 tasks x 40 renders x 2 filled slots x 1 augmentation: about 3,900 triplets, every one
 # from its own render and placement (variety beats repeats). Per task 2 renders go to val and 2 to
 # test: ~200 triplets each (< 256: the training loop validates on all of val, so its IoU is the one
-# `slotnet evaluate --split val` gives) and ~3,500 to train (about 8 epochs of 3,600 x 8 samples).
+# `slotnet evaluate --split val` gives) and ~3,500 to train (about 11 epochs of 4,800 x 8 samples).
 # Chosen on the photographic dev set (benchmarks/devset/, issue 9 note): slots_per_source 2 +
 # canvas.fill beat every slot of 20 renders with the crop scale [0.4, 0.95] by 10 / 5 IoU points
 # (removal / video).

@@ -4,7 +4,8 @@
 # 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
 # Chosen by ablation on the photographic dev set (benchmarks/devset/, issue 9 note): 128 px for 3600
 # steps beat 256 px for 1200 steps (equal wall time) on video-style pairs (40.3 vs 34.0 IoU), lost on
-# removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps.
+# removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps,
+# lr 2e-3 ended 3.7 points lower on its own val split; 4800 steps beat 3600 by 3.1 on video pairs.
 # Only what differs from train/defaults.yaml is listed (preset tiny, batch 8, Dice + CE are the defaults).
 output_dir: runs/slotnet_cpu_tiny
 data:
@@ -26,7 +27,7 @@ model:
 loss:
   resolution: input               # 128 x 128: small slots cover too few cells of the 32 x 32 grid
 train:
-  max_steps: 3600
+  max_steps: 4800                # 3600 steps: 45.3 video IoU on the dev set, 4800: 48.4 (seed 0); ~13 min here
   lr: 1.0e-3
   lr_warmup_steps: 100
   mixed_precision: "no"
