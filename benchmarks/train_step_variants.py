@@ -1,0 +1,99 @@
+"""Training-step speed of tiny Slot-Net variants, all measured in ONE process (ratios are what matter
+on a shared machine): samples/s of the loop's step on synthetic batches, and its FLOP rate against a
+2048² fp32 matmul measured right after it. Each variant and batch size is measured ``--repeats``
+times, interleaved, and the best is kept.
+
+    .venv/bin/python benchmarks/train_step_variants.py [--variants base,global,global_norel,base_bf16]
+                                                       [--batch-sizes 8,16] [--steps 12] [--repeats 2]
+
+Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``norel``
+(model.rel_pos=false), ``bf16`` (autocast, only on a CPU with native bf16); join them with ``_``.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import torch
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.train_throughput import measure_matmul  # noqa: E402
+
+
+def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[[], None], float]:
+    """A closure running one train step of ``variant``, and that step's FLOPs."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from slotnet.devices import cpu_has_native_bf16
+    from slotnet.model import SlotNet, SlotNetConfig
+    from train.losses import mask_loss
+
+    parts = set(variant.split("_"))
+    if "bf16" in parts and not cpu_has_native_bf16():
+        raise SystemExit(f"variant {variant}: this CPU has no native bf16")
+    config = SlotNetConfig.from_preset("tiny", image_size=image_size, global_attention=True if "global" in parts else None,
+                                       rel_pos=False if "norel" in parts else None)
+    model = SlotNet(config)
+    model.set_trainable(["vision_encoder", "mask_decoder"])
+    model.train()
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.AdamW(trainable, lr=1e-4, fused=True)
+    generator = torch.Generator().manual_seed(0)
+    start = torch.rand(batch_size, 3, image_size, image_size, generator=generator)
+    prompt = torch.rand(batch_size, 3, image_size, image_size, generator=generator)
+    target = (torch.rand(batch_size, image_size, image_size, generator=generator) > 0.9).float()
+
+    def step() -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16) if "bf16" in parts else contextlib.nullcontext():
+            low_res = model(start, prompt).float()
+        loss = mask_loss(low_res, target, image_size=image_size, resolution="input", dice_weight=1.0, bce_weight=1.0,
+                         dice_eps=1.0)["loss"]
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(trainable, 1.0)
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+
+    for _ in range(3):
+        step()
+    counter = FlopCounterMode(display=False)
+    with counter:
+        step()
+    return step, float(counter.get_total_flops())
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", default="base,global,global_norel,base_bf16")
+    parser.add_argument("--batch-sizes", default="8,16")
+    parser.add_argument("--image-size", type=int, default=128)
+    parser.add_argument("--steps", type=int, default=12)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    best: dict[tuple[str, int], tuple[float, float]] = {}
+    for _ in range(args.repeats):
+        for variant in args.variants.split(","):
+            for batch_size in (int(b) for b in args.batch_sizes.split(",")):
+                step, flops = make_step(variant, batch_size, args.image_size)
+                t0 = time.perf_counter()
+                for _ in range(args.steps):
+                    step()
+                seconds = (time.perf_counter() - t0) / args.steps
+                ratio = flops / seconds / measure_matmul()
+                old = best.get((variant, batch_size), (0.0, 0.0))
+                best[(variant, batch_size)] = (max(old[0], batch_size / seconds), max(old[1], ratio))
+    print(f"{'variant':20s} {'batch':>5s} {'samples/s':>10s} {'FLOP/matmul':>12s}   ({args.threads} thread(s), {args.image_size} px)")
+    for (variant, batch_size), (samples, ratio) in best.items():
+        print(f"{variant:20s} {batch_size:5d} {samples:10.1f} {ratio:12.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
