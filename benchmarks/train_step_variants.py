@@ -12,7 +12,6 @@ Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``nor
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import time
 from pathlib import Path
@@ -23,41 +22,32 @@ import torch
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.train_throughput import measure_matmul  # noqa: E402
+from benchmarks.train_throughput import _config, _synthetic_batch, _train_step, measure_matmul  # noqa: E402
 
 
-def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[[], None], float]:
-    """A closure running one train step of ``variant``, and that step's FLOPs."""
+def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[[], float], float]:
+    """A closure running one train step of ``variant`` (the step of train_throughput.py, i.e. the
+    loop's, on its synthetic batch with the CPU recipe's loss settings), and that step's FLOPs."""
     from torch.utils.flop_counter import FlopCounterMode
 
     from slotnet.devices import cpu_has_native_bf16
     from slotnet.model import SlotNet, SlotNetConfig
-    from train.losses import mask_loss
 
     parts = set(variant.split("_"))
-    if "bf16" in parts and not cpu_has_native_bf16():
+    bf16 = "bf16" in parts
+    if bf16 and not cpu_has_native_bf16():
         raise SystemExit(f"variant {variant}: this CPU has no native bf16")
     config = SlotNetConfig.from_preset("tiny", image_size=image_size, global_attention=True if "global" in parts else None,
                                        rel_pos=False if "norel" in parts else None)
     model = SlotNet(config)
     model.set_trainable(["vision_encoder", "mask_decoder"])
     model.train()
-    trainable = [p for p in model.parameters() if p.requires_grad]
-    optimizer = torch.optim.AdamW(trainable, lr=1e-4, fused=True)
-    generator = torch.Generator().manual_seed(0)
-    start = torch.rand(batch_size, 3, image_size, image_size, generator=generator)
-    prompt = torch.rand(batch_size, 3, image_size, image_size, generator=generator)
-    target = (torch.rand(batch_size, image_size, image_size, generator=generator) > 0.9).float()
+    optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4, fused=True)
+    batch = _synthetic_batch(batch_size, image_size)
+    loss_cfg = _config([]).loss
 
-    def step() -> None:
-        with torch.autocast("cpu", dtype=torch.bfloat16) if "bf16" in parts else contextlib.nullcontext():
-            low_res = model(start, prompt).float()
-        loss = mask_loss(low_res, target, image_size=image_size, resolution="input", dice_weight=1.0, bce_weight=1.0,
-                         dice_eps=1.0)["loss"]
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(trainable, 1.0)
-        optimizer.step()
-        optimizer.zero_grad(set_to_none=True)
+    def step() -> float:
+        return _train_step(model, optimizer, batch, image_size, loss_cfg, bf16)
 
     for _ in range(3):
         step()

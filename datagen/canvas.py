@@ -177,7 +177,7 @@ def _sample_fill_transform(crop_size: tuple[int, int], canvas_cfg: Mapping[str, 
 
 def object_box(alpha: np.ndarray) -> Roi:
     """(x0, y0, x1, y1) exclusive bbox of ``alpha`` > 0 in crop pixels (the whole crop when empty)."""
-    bx, by, bw, bh = cv2.boundingRect((alpha > 0).view(np.uint8) if alpha.dtype == bool else (alpha > 0).astype(np.uint8))
+    bx, by, bw, bh = cv2.boundingRect((alpha > 0).view(np.uint8))
     if bw == 0 or bh == 0:
         return 0, 0, alpha.shape[1], alpha.shape[0]
     return bx, by, bx + bw, by + bh

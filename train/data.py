@@ -238,7 +238,6 @@ class DecodedCache:
         self.limit_bytes = int(limit_bytes)
         self.used_bytes = 0
         self.hits = 0
-        self.misses = 0
         self._entries: dict[tuple[str, str], dict[str, Any]] = {}
 
     def __len__(self) -> int:
@@ -251,7 +250,6 @@ class DecodedCache:
         if cached is not None:
             self.hits += 1
             return cached
-        self.misses += 1
         sample = decode_for_training(raw, image_size, None, None)
         size = sum(sample[name].nbytes for name in ("start", "end", "mask"))
         if self.used_bytes + size <= self.limit_bytes:
