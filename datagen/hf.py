@@ -90,8 +90,8 @@ def select_device(requested: str = "auto") -> str:
 
 
 def select_dtype(requested: str, device: str) -> "torch.dtype":
-    """``dtype=`` of a datagen stage for ``device``: :func:`slotnet.devices.resolve_dtype` (no fp16, and bf16
-    only with native bf16, on CPU)."""
+    """``dtype=`` of a datagen stage for ``device``: :func:`slotnet.devices.resolve_dtype` (no fp16 on CPU;
+    bf16 there is emulated, with a warning, unless the CPU has it natively)."""
     return resolve_dtype(requested, device, option="dtype")
 
 

@@ -9,9 +9,10 @@ Names (case-insensitive):
   ``accelerate launch`` / ``torchrun``), ``cuda:N``, ``mps``;
 * dtypes: ``auto``, ``fp32``/``float32``, ``bf16``/``bfloat16``, ``fp16``/``float16``/``half``.
 
-On CPU, bf16 is allowed only when the CPU computes it natively (AVX512-BF16 or AMX): elsewhere
-it is emulated and 10-500x slower than fp32 (see /work/shared/STACK_FACTS.md), so asking for it is a
-:class:`~slotnet.errors.UserError`, and ``auto`` picks fp32. fp16 on CPU is always refused.
+On CPU, ``auto`` picks bf16 only when the CPU computes it natively (AVX512-BF16 or AMX). Elsewhere
+bf16 is emulated and 10-500x slower than fp32, so ``auto`` picks fp32 there; an explicit bf16 still
+runs (results agree with native bf16, only slower), with one warning line per process on stderr.
+fp16 on CPU is always refused.
 
 torch is imported inside the functions, so importing this module stays cheap for CLIs.
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import os
+import sys
 from typing import TYPE_CHECKING
 
 from slotnet.errors import UserError
@@ -35,6 +37,8 @@ _DTYPE_ALIASES = {
 }
 # /proc/cpuinfo flags of CPUs with bf16 arithmetic in hardware.
 NATIVE_BF16_FLAGS = frozenset({"avx512_bf16", "amx_bf16"})
+# What asked for emulated bf16 first in this process (the warning is printed once).
+_emulated_bf16_warned: list[str] = []
 
 
 def local_rank() -> int:
@@ -121,8 +125,8 @@ def resolve_dtype(name: str | None, device: "torch.device | str", *, option: str
     """A dtype name for ``device`` -> ``torch.dtype`` (always a dtype: ``torch.float32`` means full precision).
 
     ``auto``: bf16 on a CUDA GPU with bf16, fp16 on an older GPU, bf16 on a CPU with native bf16,
-    fp32 on any other CPU. An explicit bf16 on a CPU without native bf16, or fp16 on CPU, is a
-    :class:`UserError` naming ``option``.
+    fp32 on any other CPU. An explicit bf16 on a CPU without native bf16 runs emulated, with one
+    warning line (:func:`warn_emulated_bf16`); fp16 on CPU is a :class:`UserError` naming ``option``.
     """
     import torch
 
@@ -143,8 +147,17 @@ def resolve_dtype(name: str | None, device: "torch.device | str", *, option: str
         if kind == "fp16":
             raise UserError(f"{option} {name}: fp16 on CPU is emulated and hundreds of times slower; use fp32 or auto")
         if not cpu_has_native_bf16():
-            raise UserError(f"{option} {name}: this CPU has no native bf16 (AVX512-BF16 or AMX) and runs it slower than fp32; use fp32")
+            warn_emulated_bf16(f"{option} {name}")
     return torch.bfloat16 if kind == "bf16" else torch.float16
+
+
+def warn_emulated_bf16(what: str) -> None:
+    """Say once per process that bf16 on this CPU is emulated (no AVX512-BF16/AMX) and slower than fp32."""
+    if _emulated_bf16_warned:
+        return
+    _emulated_bf16_warned.append(what)
+    print(f"warning: {what}: this CPU has no native bf16 (AVX512-BF16 or AMX); bf16 is emulated and "
+          "slower than fp32 here (auto picks fp32)", file=sys.stderr, flush=True)
 
 
 def autocast_dtype(dtype: "torch.dtype") -> "torch.dtype | None":

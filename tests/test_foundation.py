@@ -229,7 +229,7 @@ def test_one_seed_derivation_and_datagen_unit_seed_is_byte_compatible() -> None:
 # -------------------------------------------------------------------------------------- devices/dtypes
 
 
-def test_devices_and_dtypes_are_parsed_in_one_place(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_devices_and_dtypes_are_parsed_in_one_place(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     import torch
 
     from datagen import hf
@@ -248,15 +248,21 @@ def test_devices_and_dtypes_are_parsed_in_one_place(monkeypatch: pytest.MonkeyPa
         devices.resolve_dtype("fp16", "cpu")
     with pytest.raises(UserError, match="dtype='int3' is unknown|dtype 'int3' is unknown"):
         hf.select_dtype("int3", "cpu")
-    # bf16 on CPU follows the CPU: native (AVX512-BF16/AMX) -> allowed and auto; otherwise refused / fp32.
+    # bf16 on CPU: auto picks it only where native (AVX512-BF16/AMX); an explicit bf16 always runs,
+    # with one warning line per process where it is emulated.
     for native in (True, False):
         monkeypatch.setattr(devices, "_this_cpu_has_native_bf16", lambda native=native: native)
+        monkeypatch.setattr(devices, "_emulated_bf16_warned", [])
+        capsys.readouterr()
         assert devices.resolve_dtype("auto", "cpu") == (torch.bfloat16 if native else torch.float32)
+        assert devices.resolve_dtype("bf16", torch.device("cpu")) == torch.bfloat16
+        assert devices.resolve_dtype("bfloat16", "cpu", option="dtype") == torch.bfloat16
+        err = capsys.readouterr().err
         if native:
-            assert devices.resolve_dtype("bf16", torch.device("cpu")) == torch.bfloat16
+            assert err == ""
         else:
-            with pytest.raises(UserError, match="no native bf16"):
-                devices.resolve_dtype("bfloat16", "cpu")
+            assert err.count("\n") == 1 and err.startswith("warning: --dtype bf16: this CPU has no native bf16")
+            assert "emulated and slower than fp32" in err
     assert devices.autocast_dtype(torch.float32) is None and devices.autocast_dtype(torch.bfloat16) == torch.bfloat16
     assert devices.mixed_precision_name(torch.float32) == "no" and devices.dtype_name(None) == "fp32"
 

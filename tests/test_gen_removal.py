@@ -143,16 +143,13 @@ def test_mask_helpers_hand_cases() -> None:
 
 def test_hf_device_dtype_and_generator(monkeypatch: pytest.MonkeyPatch) -> None:
     assert hf.select_device("auto") == ("cuda:0" if torch.cuda.is_available() else "cpu")
-    from slotnet.devices import cpu_has_native_bf16
+    from slotnet import devices
 
-    native = cpu_has_native_bf16()  # bf16 on CPU only where the CPU has it in hardware (slotnet.devices)
-    assert hf.select_dtype("auto", "cpu") == (torch.bfloat16 if native else torch.float32)
+    for native in (True, False):  # auto picks bf16 on CPU only where the CPU has it in hardware
+        monkeypatch.setattr(devices, "_this_cpu_has_native_bf16", lambda native=native: native)
+        assert hf.select_dtype("auto", "cpu") == (torch.bfloat16 if native else torch.float32)
+        assert hf.select_dtype("bf16", "cpu") == torch.bfloat16  # emulated (one warning) where not native
     assert hf.select_dtype("fp32", "cpu") == torch.float32
-    if native:
-        assert hf.select_dtype("bf16", "cpu") == torch.bfloat16
-    else:
-        with pytest.raises(UserError, match="no native bf16"):
-            hf.select_dtype("bf16", "cpu")
     with pytest.raises(UserError, match="fp16 on CPU"):
         hf.select_dtype("fp16", "cpu")
     with pytest.raises(UserError):

@@ -343,19 +343,17 @@ def test_checkpoints_are_pruned_only_after_a_new_one_is_complete(tmp_path: Path,
     run.accelerator.end_training()
 
 
-def test_mixed_precision_auto_is_fp32_on_cpu_and_follows_the_device_rules() -> None:
-    from slotnet.devices import cpu_has_native_bf16
+def test_mixed_precision_auto_is_fp32_on_cpu_and_follows_the_device_rules(monkeypatch: pytest.MonkeyPatch) -> None:
+    from slotnet import devices
     from train.setup import resolve_mixed_precision
 
-    assert resolve_mixed_precision("auto", use_cpu=True) == "no"  # even on a CPU with native bf16: the CPU recipe
-    assert resolve_mixed_precision("no", use_cpu=True) == "no"
-    with pytest.raises(UserError, match="train.mixed_precision fp16"):
-        resolve_mixed_precision("fp16", use_cpu=True)
-    if cpu_has_native_bf16():
-        assert resolve_mixed_precision("bf16", use_cpu=True) == "bf16"
-    else:
-        with pytest.raises(UserError, match="no native bf16"):
-            resolve_mixed_precision("bf16", use_cpu=True)
+    for native in (True, False):
+        monkeypatch.setattr(devices, "_this_cpu_has_native_bf16", lambda native=native: native)
+        assert resolve_mixed_precision("auto", use_cpu=True) == "no"  # even on a CPU with native bf16: the CPU recipe
+        assert resolve_mixed_precision("no", use_cpu=True) == "no"
+        with pytest.raises(UserError, match="train.mixed_precision fp16"):
+            resolve_mixed_precision("fp16", use_cpu=True)
+        assert resolve_mixed_precision("bf16", use_cpu=True) == "bf16"  # emulated (one warning) where not native
 
 
 def test_resume_refuses_a_checkpoint_of_another_model(tmp_path: Path) -> None:

@@ -10,8 +10,9 @@ and ``benchmarks/train_throughput.py`` uses the same function, so the benchmark 
   independent ops to overlap; an idle inter-op pool only competes with the loader workers).
 * AdamW with the fused kernel (``fused=True``) on CPU: one kernel for all parameters instead of about
   ten small ops per parameter tensor (the tiny model has 163 of them).
-* Mixed precision is not chosen here: ``slotnet.devices.resolve_dtype`` is the one rule (bf16 on a
-  CPU only where it is native, AVX512-BF16 or AMX, detected at start-up; never fp16 on CPU). This
+* Mixed precision is not chosen here: ``slotnet.devices.resolve_dtype`` is the one rule (``auto``
+  picks bf16 on a CPU only where it is native, AVX512-BF16 or AMX, detected at start-up; an explicit
+  bf16 elsewhere is emulated, with a warning; never fp16 on CPU). This
   module only reports whether the CPU has native bf16, so the log says when ``train.mixed_precision=bf16``
   is available (1.1-1.25x the fp32 samples/s of the tiny step on such a CPU, measured).
 """

@@ -174,7 +174,7 @@ def resolve_mixed_precision(name: str, use_cpu: bool) -> str:
 
     ``auto`` is bf16 on a GPU with bf16 (fp16 on an older one) and fp32 (``no``) on CPU, even on a
     CPU with native bf16: the CPU recipe is fp32, bf16 there is opt-in (``train.mixed_precision=bf16``,
-    refused where the CPU would emulate it). fp16 on CPU is refused.
+    emulated, with a warning, where the CPU has no native bf16). fp16 on CPU is refused.
     """
     from slotnet.devices import mixed_precision_name, resolve_dtype
 

@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pairs per Slot-Net/SAM encoder call (default: 8 up to 512 px inputs, 1 above)")
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (Slot-Net and SAM)")
     parser.add_argument("--dtype", default="fp32",
-                        help="Slot-Net inference precision: fp32, bf16 (on CPU only with native bf16) or auto")
+                        help="Slot-Net inference precision: fp32, bf16 (emulated and slow on a CPU without native bf16) or auto")
     parser.add_argument("--sam", default=None, metavar="DIR", help="transformers SAM folder for the object-box baseline")
     parser.add_argument("--diff-threshold", type=int, default=DEFAULT_DIFF_THRESHOLD, metavar="T",
                         help=f"image-diff: gray |start - end| > T (default {DEFAULT_DIFF_THRESHOLD})")

@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overlay", metavar="PICTURE", help="also write the start image with the mask tinted")
     parser.add_argument("--device", default="cpu", help="auto, cpu, cuda or cuda:N (default cpu)")
     parser.add_argument("--dtype", default="fp32",
-                        help="fp32, bf16 (autocast; on CPU only with native bf16) or auto (default fp32)")
+                        help="fp32, bf16 (autocast; emulated and slow on a CPU without native bf16) or auto (default fp32)")
 
 
 def run(args: argparse.Namespace) -> int:
