@@ -1,9 +1,9 @@
-"""Shared helpers of the generative backends: local model resolution, dtype/device, generators.
+"""Shared helpers of the generative backends: dtype/device, loading, generators.
 
-Nothing here downloads. A model reference is a local folder/file, or a Hugging Face hub id that
-is already in the local cache (``huggingface-cli download ID`` beforehand). Backends call
-:func:`resolve_local` in ``available()`` (cheap: a stat or a cache lookup) and load with the
-returned path, so ``from_pretrained`` never touches the network.
+Model references (a local path or a hub id ``org/name[@revision]``) are resolved by
+:mod:`slotnet.hub`: ``available()`` calls ``hub.check_refs(keys, context)`` (under ``auto`` the
+weights must be local; a named backend may download), ``__init__`` calls ``hub.resolve`` and loads
+the returned local folder, so ``from_pretrained`` here never touches the network.
 
 Under ``accelerate launch`` / ``torchrun`` each process uses its own GPU, ``cuda:$LOCAL_RANK``.
 Pipelines are loaded once per process (:func:`cached_load`) and shared between stages that use
@@ -12,9 +12,7 @@ the same weights (removal.model and outpaint.refine_model are often the same fol
 from __future__ import annotations
 
 import importlib
-import re
 import threading
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
@@ -22,58 +20,14 @@ import numpy as np
 # local_rank and derive_seed are re-exported for the stages (one rank and one seed helper in the project).
 from slotnet.devices import local_rank as local_rank
 from slotnet.devices import resolve_device, resolve_dtype
-from slotnet.errors import UserError
 from slotnet.seeding import derive_seed as derive_seed
 
 if TYPE_CHECKING:
     import PIL.Image
     import torch
 
-_HUB_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*/[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _CACHE: dict[tuple, Any] = {}
 _CACHE_LOCK = threading.Lock()
-
-
-def resolve_local(ref: str | None) -> tuple[str | None, str]:
-    """Resolve a model reference WITHOUT network access.
-
-    Returns ``(local_path, how)``: ``local_path`` is a folder or file, or ``None`` with ``how``
-    saying why (``"is not set"``, ``"... is not in the local Hugging Face cache"``).
-    """
-    if ref is None or str(ref).strip() == "":
-        return None, "is not set"
-    ref = str(ref)
-    path = Path(ref).expanduser()
-    if path.exists():
-        return str(path.resolve()), f"local path {path}"
-    if not _HUB_ID.match(ref):
-        return None, f"{ref!r} does not exist and is not a hub id"
-    try:
-        from huggingface_hub import snapshot_download
-
-        snapshot = snapshot_download(ref, local_files_only=True)
-    except Exception:  # any miss (not cached, an offline error of any type) means "not local"
-        return None, f"hub id {ref!r} is not in the local Hugging Face cache"
-    return snapshot, f"hub id {ref} (local cache)"
-
-
-def require_local(cfg_key: str, ref: str | None) -> str:
-    """Like :func:`resolve_local` but a :class:`UserError` naming the config key when missing."""
-    path, how = resolve_local(ref)
-    if path is None:
-        raise UserError(f"{cfg_key}={ref!r}: {how}")
-    return path
-
-
-def check_paths(cfg_keys: dict[str, str | None]) -> tuple[bool, str]:
-    """``available()`` helper: ``({"removal.model": ref, ...})`` -> (ok, one-line reason)."""
-    found = []
-    for key, ref in cfg_keys.items():
-        path, how = resolve_local(ref)
-        if path is None:
-            return False, f"{key} {how}" if how == "is not set" else f"{key}: {how}"
-        found.append(f"{key}={ref}")
-    return True, "models resolve locally (" + ", ".join(found) + ")"
 
 
 def missing_packages(*names: str) -> str | None:

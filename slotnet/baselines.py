@@ -107,7 +107,9 @@ class ObjectBoxBaseline:
     needs_objmask = True
 
     def __init__(self, sam_dir: str | Path, device: str = "cpu") -> None:
-        path = Path(sam_dir)
+        from slotnet.hub import resolve
+
+        path = Path(resolve(sam_dir, "--sam"))
         if not (path / "config.json").is_file():
             raise UserError(f"--sam {sam_dir}: not a transformers SAM folder (no config.json)")
         import torch

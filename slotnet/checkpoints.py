@@ -25,6 +25,7 @@ from typing import Any, Mapping
 import torch
 
 from slotnet.errors import UserError
+from slotnet.hub import resolve
 from slotnet.model import SlotNet, SlotNetConfig
 from slotnet.sam_convert import infer_sam_config, original_to_hf, preset_name
 from slotnet.state_dicts import (
@@ -40,7 +41,8 @@ from slotnet.state_dicts import (
 
 
 def slotnet_from_sam(src: str | Path, prompt: str = "diff", prompt_projection: str = "linear") -> SlotNet:
-    """A :class:`SlotNet` (eval mode) whose SAM part is the weights at ``src``: a transformers folder or a ``.pth``.
+    """A :class:`SlotNet` (eval mode) whose SAM part is the weights at ``src``: a transformers folder, a ``.pth``,
+    or a hub id of a transformers SAM repository (``facebook/sam-vit-base[@revision]``, :mod:`slotnet.hub`).
 
     The prompt projection keeps its deterministic identity init. :class:`UserError` naming the
     file and key when ``src`` is not SAM weights or they do not fit the inferred architecture.
@@ -58,7 +60,7 @@ def load_sam(src: str | Path) -> tuple[Any, dict[str, torch.Tensor], str]:
     The state dict has ``SamModel`` keys with both tied positional keys filled (so a
     ``SamModel`` loads it strictly); the preset is 'vit_b' / 'vit_l' / 'vit_h' or 'custom'.
     """
-    path = Path(src)
+    path = Path(resolve(src, "SAM weights"))
     if path.is_dir():
         config, state = _read_hf_folder(path)
         preset = preset_name(config)

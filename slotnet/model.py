@@ -433,8 +433,13 @@ class SlotNet(nn.Module):
     def from_pretrained(cls, path: str | Path, device: str | torch.device | None = None) -> "SlotNet":
         """A folder written by :meth:`save_pretrained` (or a file of :meth:`save_single_file`), loaded strictly, in eval mode.
 
-        :class:`UserError` naming the file and field when it is not a Slot-Net checkpoint.
+        ``path`` may be a hub id ``org/name[@revision]`` (:func:`slotnet.hub.resolve`: downloaded
+        when online, read from the cache with ``HF_HUB_OFFLINE=1``). :class:`UserError` naming the
+        file and field when it is not a Slot-Net checkpoint.
         """
+        from slotnet.hub import resolve
+
+        path = resolve(path, "checkpoint")
         if Path(path).is_file() and Path(path).suffix == ".safetensors":
             config_dict, state = state_dicts.read_single_file(path, SINGLE_FILE_METADATA_KEY, kind="Slot-Net")
             config, source = SlotNetConfig.from_dict(config_dict, source=str(path)), str(path)

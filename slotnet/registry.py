@@ -10,6 +10,7 @@ Each backend lives in its own module, which defines ``BACKEND`` (a class) with::
     def available(cls, cfg, context) -> tuple[bool, str]:
         # Cheap: look at config paths and importable packages, never load a model.
         # The reason says why (it is logged, and shown by ``datagen backends``).
+        # context["requested"] is True when the backend was named (not chosen by ``auto``).
 
     def __init__(self, cfg): ...        # loads models once per process
 
@@ -74,8 +75,8 @@ class BackendRegistry:
 
         A named backend that cannot run here is a :class:`UserError` carrying its reason.
         """
-        if requested != "auto":
-            st = self.status(requested, cfg, context)
+        if requested != "auto":  # a named backend may download its models (slotnet.hub.check_refs)
+            st = self.status(requested, cfg, {**(context or {}), "requested": True})
             if not st.available:
                 raise UserError(f"{self.stage}.backend={requested} cannot run here: {st.reason}")
             return requested, f"{self.stage}: {requested} (requested)"

@@ -128,9 +128,9 @@ def build_model(cfg: Config) -> Any:  # SlotNet
         for key in ("global_attention", "rel_pos"):
             if model_cfg[key] is not None:
                 raise UserError(f"model.{key} applies to a random init only; model.init_from {init_from} has its own attention")
-        source = Path(str(init_from))
-        if not source.exists():
-            raise UserError(f"model.init_from: {source} does not exist")
+        from slotnet.hub import resolve
+
+        source = Path(resolve(init_from, "model.init_from"))  # a local path or a hub id org/name[@revision]
         config_json = source / "config.json"
         is_slotnet = source.is_dir() and config_json.is_file() and '"slotnet"' in config_json.read_text()
         if is_slotnet:

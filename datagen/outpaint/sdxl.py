@@ -28,6 +28,7 @@ import numpy as np
 
 from datagen import hf
 from datagen.removal.sdxl import load_inpaint_pipeline
+from slotnet import hub
 from slotnet.config import Config
 from slotnet.errors import UserError
 
@@ -89,7 +90,7 @@ class SDXLOutpaint:
         keys = {f"outpaint.{k}": cfg.outpaint[k] for k in MODEL_KEYS}
         if cfg.outpaint.get("vae"):
             keys["outpaint.vae"] = cfg.outpaint.vae
-        return hf.check_paths(keys)
+        return hub.check_refs(keys, context)
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
@@ -98,8 +99,8 @@ class SDXLOutpaint:
             raise UserError(f"outpaint.steps must be >= 1 and outpaint.refine_strength in (0, 1] (got {oc.steps}, {oc.refine_strength})")
         self.device = hf.select_device(oc.device)
         self.dtype = hf.select_dtype(oc.dtype, self.device)
-        self.paths = {k: hf.require_local(f"outpaint.{k}", oc[k]) for k in MODEL_KEYS}
-        self.vae_path = hf.require_local("outpaint.vae", oc.vae) if oc.get("vae") else None
+        self.paths = {k: hub.resolve(oc[k], f"outpaint.{k}") for k in MODEL_KEYS}
+        self.vae_path = hub.resolve(oc.vae, "outpaint.vae") if oc.get("vae") else None
         self.pipe = hf.cached_load(("sdxl_controlnet", self.paths["model"], self.paths["controlnet_inpaint"],
                                     self.paths["controlnet_depth"], self.vae_path, str(self.dtype), self.device),
                                    self._load_controlnet_pipe)

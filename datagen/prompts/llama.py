@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 from datagen import hf
 from datagen.seeding import unit_seed
 from datagen.types import PROMPT_KEYS, PromptResult
+from slotnet import hub
 from slotnet.config import Config
 from slotnet.errors import UserError
 
@@ -131,7 +132,7 @@ class LlamaPrompts:
     @classmethod
     def available(cls, cfg: Config, context: dict) -> tuple[bool, str]:
         missing = hf.missing_packages("transformers")
-        return (False, missing) if missing else hf.check_paths({"prompts.model": cfg.prompts.model})
+        return (False, missing) if missing else hub.check_refs({"prompts.model": cfg.prompts.model}, context)
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
@@ -140,7 +141,7 @@ class LlamaPrompts:
             raise UserError(f"prompts.max_attempts must be >= 1, got {pc.max_attempts}")
         self.device = hf.select_device(pc.device)
         self.dtype = hf.select_dtype(pc.dtype, self.device)
-        self.model_path = hf.require_local("prompts.model", pc.model)
+        self.model_path = hub.resolve(pc.model, "prompts.model")
         self.tokenizer, self.model = load_causal_lm(self.model_path, self.dtype, self.device)
         self._template: Any = None
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from datagen import hf
 from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from slotnet import hub
 from slotnet.config import Config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask
@@ -53,7 +54,7 @@ class LamaInpainter:
 
 
 def load_lama(cfg: Config, device: str = "cpu") -> LamaInpainter:
-    path = hf.require_local("removal.lama_model", cfg.removal.lama_model)
+    path = hub.resolve(cfg.removal.lama_model, "removal.lama_model")
     return hf.cached_load(("lama", path, device), lambda: LamaInpainter(path, device))
 
 
@@ -66,7 +67,7 @@ class LamaRemoval:
 
     @classmethod
     def available(cls, cfg: Config, context: dict) -> tuple[bool, str]:
-        return hf.check_paths({"removal.lama_model": cfg.removal.lama_model})
+        return hub.check_refs({"removal.lama_model": cfg.removal.lama_model}, context)
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg

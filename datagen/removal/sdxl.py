@@ -25,6 +25,7 @@ from datagen import hf
 from datagen.removal.lama import load_lama
 from datagen.removal.opencv import opencv_fill
 from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from slotnet import hub
 from slotnet.config import Config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask
@@ -104,7 +105,7 @@ class SDXLRemoval:
         if "lama" in (cfg.removal.prefill, cfg.removal.fallback):
             keys["removal.lama_model"] = cfg.removal.lama_model
         missing = hf.missing_packages("diffusers", "transformers")
-        return (False, missing) if missing else hf.check_paths(keys)
+        return (False, missing) if missing else hub.check_refs(keys, context)
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
@@ -116,8 +117,8 @@ class SDXLRemoval:
             raise UserError(f"removal.steps must be >= 1 and removal.strength in (0, 1] (got {rc.steps}, {rc.strength})")
         self.device = hf.select_device(rc.device)
         self.dtype = hf.select_dtype(rc.dtype, self.device)
-        self.model_path = hf.require_local("removal.model", rc.model)
-        self.vae_path = hf.require_local("removal.vae", rc.vae) if rc.vae else None
+        self.model_path = hub.resolve(rc.model, "removal.model")
+        self.vae_path = hub.resolve(rc.vae, "removal.vae") if rc.vae else None
         self.pipe = load_inpaint_pipeline(self.model_path, self.vae_path, self.dtype, self.device)
         self.lama = load_lama(cfg, self.device) if "lama" in (rc.prefill, rc.fallback) else None
 

@@ -53,16 +53,17 @@ class DepthAnythingDepth:
 
     @classmethod
     def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return local_model_dir(cfg.depth.model, "depth.model")
+        return local_model_dir(cfg.depth.model, "depth.model", context)
 
     def __init__(self, cfg: Any) -> None:
         from transformers import AutoImageProcessor, AutoModelForDepthEstimation
 
-        from slerp.hf import torch_device
+        from slerp.hf import model_path, torch_device
 
         self.device = torch_device(cfg)
-        self.processor = AutoImageProcessor.from_pretrained(str(cfg.depth.model))
-        self.model = AutoModelForDepthEstimation.from_pretrained(str(cfg.depth.model)).to(self.device).eval()
+        path = model_path(cfg.depth.model, "depth.model")
+        self.processor = AutoImageProcessor.from_pretrained(path)
+        self.model = AutoModelForDepthEstimation.from_pretrained(path).to(self.device).eval()
         self.relative = is_relative(self.model.config)
         self.scale = float(cfg.depth.scale_m)
         if not self.scale > 0:

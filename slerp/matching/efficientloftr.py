@@ -120,7 +120,7 @@ class EfficientLoftrMatcher(LearnedMatcher):
 
     @classmethod
     def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return local_model_dir(cfg.matching.efficientloftr_model, "matching.efficientloftr_model")
+        return local_model_dir(cfg.matching.efficientloftr_model, "matching.efficientloftr_model", context)
 
     def __init__(self, cfg: Any) -> None:
         side = int(cfg.matching.patch_side)

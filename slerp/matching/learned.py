@@ -53,9 +53,9 @@ class LearnedMatcher:
     def __init__(self, cfg: Any) -> None:
         import transformers
 
-        from slerp.hf import torch_device
+        from slerp.hf import model_path, torch_device
 
-        path = str(cfg.matching[self.model_key])
+        path = model_path(cfg.matching[self.model_key], f"matching.{self.model_key}")
         self.device = torch_device(cfg)
         self.processor = transformers.AutoImageProcessor.from_pretrained(path)
         self.model = getattr(transformers, self.model_class).from_pretrained(path).to(self.device).eval()

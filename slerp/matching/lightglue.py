@@ -24,7 +24,7 @@ class LightGlueMatcher(LearnedMatcher):
 
     @classmethod
     def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return local_model_dir(cfg.matching.lightglue_model, "matching.lightglue_model")
+        return local_model_dir(cfg.matching.lightglue_model, "matching.lightglue_model", context)
 
     def canvas_matches(self, pixel_values: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         import torch

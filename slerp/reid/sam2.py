@@ -29,15 +29,15 @@ class Sam2Reid:
 
     @classmethod
     def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return local_model_dir(cfg.reid.model, "reid.model")
+        return local_model_dir(cfg.reid.model, "reid.model", context)
 
     def __init__(self, cfg: Any) -> None:
         from transformers import Sam2VideoModel
 
-        from slerp.hf import torch_device
+        from slerp.hf import model_path, torch_device
 
         self.device = torch_device(cfg)
-        self.model = Sam2VideoModel.from_pretrained(str(cfg.reid.model)).to(self.device).eval()
+        self.model = Sam2VideoModel.from_pretrained(model_path(cfg.reid.model, "reid.model")).to(self.device).eval()
         size = self.model.config.image_size
         self.size = int(size[0] if isinstance(size, (list, tuple)) else size)
 

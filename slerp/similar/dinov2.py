@@ -53,16 +53,16 @@ class Dinov2Slots:
 
     @classmethod
     def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return local_model_dir(cfg.slots.model, "slots.model")
+        return local_model_dir(cfg.slots.model, "slots.model", context)
 
     def __init__(self, cfg: Any) -> None:
         from transformers import Dinov2Model
 
-        from slerp.hf import torch_device
+        from slerp.hf import model_path, torch_device
 
         self.cfg = cfg.slots
         self.device = torch_device(cfg)
-        self.model = Dinov2Model.from_pretrained(str(cfg.slots.model)).to(self.device).eval()
+        self.model = Dinov2Model.from_pretrained(model_path(cfg.slots.model, "slots.model")).to(self.device).eval()
         self.patch = int(self.model.config.patch_size)
 
     def features(self, image: np.ndarray) -> np.ndarray:
