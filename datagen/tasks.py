@@ -1,4 +1,4 @@
-"""The task registry: ``data_manifests/tasks.yaml`` (or the file named by ``$SLOTNET_TASKS``).
+"""The task registry: ``datagen/tasks.yaml``, shipped in the package (or the file named by ``$SLOTNET_TASKS``).
 
 A task is a (pick object, placement object) pair such as "egg in egg carton". Each task carries
 the paper's counts as metadata (``paper_images`` object-centric photos, ``paper_synthetic``
@@ -17,13 +17,17 @@ import difflib
 import functools
 import os
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from slotnet.errors import UserError
 from slotnet.triplets import slugify
+
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
 
 FAMILIES = ("grid_tray", "compartment", "flat_seat", "narrow_slot", "holder")
 TASKS_ENV = "SLOTNET_TASKS"
@@ -46,12 +50,12 @@ class TaskSpec:
     aliases: tuple[str, ...] = field(default=())  # other spellings accepted by get_task
 
 
-def tasks_path() -> Path:
-    """The registry file: ``$SLOTNET_TASKS`` if set, else ``data_manifests/tasks.yaml`` of the repo."""
+def tasks_path() -> Path | Traversable:
+    """The registry file: ``$SLOTNET_TASKS`` if set, else the package's own ``tasks.yaml`` (importlib.resources)."""
     override = os.environ.get(TASKS_ENV)
     if override:
         return Path(override)
-    return Path(__file__).resolve().parents[1] / "data_manifests" / "tasks.yaml"
+    return resources.files("datagen").joinpath("tasks.yaml")
 
 
 def _normalise(name: str) -> str:
@@ -59,7 +63,7 @@ def _normalise(name: str) -> str:
     return " ".join(slugify(name).split("_"))
 
 
-def _opt_count(path: Path, where: str, entry: dict, key: str) -> int | None:
+def _opt_count(path: Path | Traversable, where: str, entry: dict, key: str) -> int | None:
     value = entry.get(key)
     if value is None:
         return None
@@ -68,7 +72,7 @@ def _opt_count(path: Path, where: str, entry: dict, key: str) -> int | None:
     return value
 
 
-def _parse(path: Path, data: Any) -> tuple[TaskSpec, ...]:
+def _parse(path: Path | Traversable, data: Any) -> tuple[TaskSpec, ...]:
     if not isinstance(data, dict) or not isinstance(data.get("tasks"), list):
         raise UserError(f"{path}: field 'tasks' must be a list of task mappings")
     specs: list[TaskSpec] = []
@@ -118,10 +122,9 @@ def _parse(path: Path, data: Any) -> tuple[TaskSpec, ...]:
 
 
 @functools.lru_cache(maxsize=8)
-def _load(path_str: str) -> tuple[TaskSpec, ...]:
-    path = Path(path_str)
+def _load(path: Path | Traversable) -> tuple[TaskSpec, ...]:
     if not path.is_file():
-        raise UserError(f"{path}: task registry not found (set ${TASKS_ENV} or restore data_manifests/tasks.yaml)")
+        raise UserError(f"{path}: task registry not found (set ${TASKS_ENV}, or reinstall the package: it ships datagen/tasks.yaml)")
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as err:
@@ -131,7 +134,7 @@ def _load(path_str: str) -> tuple[TaskSpec, ...]:
 
 def all_tasks() -> list[TaskSpec]:
     """Every task of the registry, in file order."""
-    return list(_load(str(tasks_path())))
+    return list(_load(tasks_path()))
 
 
 def eval_tasks() -> list[TaskSpec]:

@@ -10,8 +10,8 @@
 #   paper_synthetic  "#synthetic" column (null: not in the table)
 #   eval_task        one of the paper's 9 evaluation tasks
 #   family           renderer family: grid_tray | compartment | flat_seat | narrow_slot | holder
-#   params           renderer parameters of the family (see datagen/render/README in the project
-#                    README); [lo, hi] pairs are sampled uniformly per source
+#   params           renderer parameters of the family (see "Task registry" in docs/datagen.md);
+#                    [lo, hi] pairs are sampled uniformly per source
 #
 # Override this file with the environment variable SLOTNET_TASKS=/path/to/tasks.yaml.
 version: 1
