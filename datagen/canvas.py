@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 
 from datagen.seeding import unit_fraction, unit_seed
-from datagen.types import ObjectCentricImage, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.errors import UserError
 
 Roi = tuple[int, int, int, int]  # x0, y0, x1, y1 (x1, y1 exclusive)

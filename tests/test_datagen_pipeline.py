@@ -11,12 +11,12 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen import canvas as cv
+from datagen import canvas
 from datagen.outpaint import OUTPAINT
 from datagen.pipeline import assign_splits, build
 from datagen.pipeline.workers import choose_slots
 from datagen.sources import SOURCES
-from datagen.types import ObjectCentricImage, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.shardio import iter_tar_samples
@@ -190,9 +190,9 @@ def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path
         slot = next(s for s in image.slots if s.slot_id == meta["slot_id"])
         matrix = np.array(t["matrix"])
         roi = tuple(t["roi"])
-        warped_slot, warped_obj = cv.warp_masks([slot.slot_mask, slot.object_mask], matrix, roi)
-        np.testing.assert_array_equal(trip.slot_mask, cv.full_mask(warped_slot, roi, 96))
-        np.testing.assert_array_equal(trip.object_mask, cv.full_mask(warped_obj, roi, 96))
+        warped_slot, warped_obj = canvas.warp_masks([slot.slot_mask, slot.object_mask], matrix, roi)
+        np.testing.assert_array_equal(trip.slot_mask, canvas.full_mask(warped_slot, roi, 96))
+        np.testing.assert_array_equal(trip.object_mask, canvas.full_mask(warped_obj, roi, 96))
         assert trip.slot_mask.any() and trip.object_mask.any()
         assert (trip.object_mask <= trip.slot_mask).all()  # the object sits inside its slot
         # start and end agree outside the dilated union of slot and object masks: EXACTLY, even
@@ -366,7 +366,7 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_in_the_plain_config
             t = trip.meta["transform"]
             tray = np.zeros((CROP_H, CROP_W), np.float32)
             tray[8:52, 6:78] = 1.0
-            over_tray = cv.warp_alpha(tray, np.array(t["matrix"]), (0, 0, 96, 96))[y0:y1, x0:x1] > 0
+            over_tray = canvas.warp_alpha(tray, np.array(t["matrix"]), (0, 0, 96, 96))[y0:y1, x0:x1] > 0
             assert not (over_tray & (patch_diff > 40)).any()
     assert placed >= len(plain) // 2
     run_build(tmp_path / "jitter", "num_sources=2", "canvas.photometric_jitter=true", small)
@@ -533,7 +533,7 @@ def test_a_rank_other_than_0_waits_for_the_claim_of_rank_0_at_most_ranks_timeout
 def test_optional_backend_methods_are_found_by_their_protocols() -> None:
     from datagen.outpaint.procedural import ProceduralOutpaint
     from datagen.removal.opencv import OpenCVRemoval
-    from datagen.types import BackgroundPainter, BatchOutpainter, BatchRemoval
+    from datagen.stage_types import BackgroundPainter, BatchOutpainter, BatchRemoval
 
     flat = FlatOutpaint(None)
     assert isinstance(flat, BatchOutpainter) and not isinstance(flat, BackgroundPainter)

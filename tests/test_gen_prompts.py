@@ -8,7 +8,7 @@ import pytest
 from tiny_models import BAD_SCENE, GOOD_SCENE
 
 from datagen.prompts.llama import LlamaPrompts, PromptParseError, chat_messages, parse_scene
-from datagen.types import PROMPT_KEYS
+from datagen.stage_types import PROMPT_KEYS
 from slotnet.config import load_config
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")

@@ -10,7 +10,7 @@ import torch
 from datagen import hf
 from datagen.removal.lama import LamaRemoval
 from datagen.removal.sdxl import SDXLRemoval, feather_alpha, patch_similarity, removal_prompts
-from datagen.types import ObjectCentricImage, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask as dilate

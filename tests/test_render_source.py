@@ -6,7 +6,7 @@ import pytest
 
 from datagen.sources import SOURCES
 from datagen.sources.procedural import ProceduralSource
-from datagen.types import ObjectCentricImage
+from datagen.stage_types import ObjectCentricImage
 from slotnet.errors import SampleError, UserError
 
 CFG = {"num_sources": 3, "source": {"size": 80}}

@@ -11,7 +11,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from datagen.inspect import inspect_build
+    from datagen.inspection import inspect_build
 
     report = inspect_build(args.folder, decode=args.decode)
     splits = ", ".join(f"{k} {v}" for k, v in report.per_split.items())

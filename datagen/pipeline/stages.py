@@ -7,13 +7,13 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from datagen import canvas as cv
+from datagen import canvas
 from datagen.outpaint import OUTPAINT
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
 from datagen.seeding import unit_seed
 from datagen.sources import SOURCES
-from datagen.types import PROMPT_KEYS, ObjectCentricImage, Outpainter, PromptGenerator, PromptResult, Removal, Source
+from datagen.stage_types import PROMPT_KEYS, ObjectCentricImage, Outpainter, PromptGenerator, PromptResult, Removal, Source
 from slotnet.config import Config, get_dotted
 from slotnet.errors import SampleError, UserError
 from slotnet.registry import BackendRegistry
@@ -56,7 +56,7 @@ def validate_config(cfg: Config) -> None:
     need(1 <= cfg.shards.jpeg_quality <= 100, "shards.jpeg_quality", "in [1, 100]")
     need(cfg.prompts.granularity in ("task", "source"), "prompts.granularity", "task or source")
     need(cfg.prompts.variants >= 1, "prompts.variants", ">= 1")
-    cv.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
+    canvas.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
 
 
 # ----------------------------------------------------------------------------------------- backends

@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 
 from datagen import hf
 from datagen.seeding import unit_seed
-from datagen.types import PROMPT_KEYS, PromptResult
+from datagen.stage_types import PROMPT_KEYS, PromptResult
 from slotnet.config import Config
 from slotnet.errors import UserError
 

@@ -6,7 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from datagen.types import PROMPT_KEYS, PromptResult
+from datagen.stage_types import PROMPT_KEYS, PromptResult
 
 STYLES = ("high-quality and photorealistic", "photorealistic", "natural, candid photo", "clean product-photo look")
 ERAS = ("2020s", "modern", "contemporary", "mid-century modern", "Scandinavian", "rustic")

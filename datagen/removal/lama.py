@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from datagen import hf
-from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.config import Config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask

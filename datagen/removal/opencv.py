@@ -6,7 +6,7 @@ from typing import Any, ClassVar
 import cv2
 import numpy as np
 
-from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.errors import SampleError
 from slotnet.imageio import dilate_mask
 

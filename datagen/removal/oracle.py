@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.errors import SampleError
 
 

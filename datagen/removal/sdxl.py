@@ -24,7 +24,7 @@ import numpy as np
 from datagen import hf
 from datagen.removal.lama import load_lama
 from datagen.removal.opencv import opencv_fill
-from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet.config import Config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask

@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from datagen.types import ObjectCentricImage, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import Config
 from slotnet.errors import SampleError, UserError
 from slotnet.fsutil import read_json_object

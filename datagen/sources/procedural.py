@@ -15,8 +15,8 @@ import numpy as np
 
 from datagen.render import render_task
 from datagen.render.randomize import RenderRandomization
+from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from datagen.tasks import get_task
-from datagen.types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import get_setting
 from slotnet.errors import SampleError
 
