@@ -16,7 +16,7 @@ what a camera adds (domain randomization; every draw from the unit seed, every c
 * ``"video"`` (a human demonstration): the pick object also lies elsewhere in START: on the free
   table, on the placement object away from the slot, in another slot (END then shows that slot
   empty: the object moved from there) or half out of view at the frame edge (``canvas.video_where``).
-  The share is ``canvas.video_fraction``; the per-sample choice is ``unit_fraction(seed, "style")``;
+  The share is ``canvas.video_fraction``; the per-sample choice is ``derive_fraction(seed, "style")``;
 * clutter in BOTH frames: copies of the pick object and smaller copies of the placement object on
   the free table (never over the placed object, so no mask changes);
 * the scene's light in BOTH frames alike: a smooth lighting gradient, a soft cast shadow across the
@@ -35,9 +35,9 @@ from typing import Any, Mapping, Sequence
 import cv2
 import numpy as np
 
-from datagen.seeding import unit_fraction, unit_seed
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.errors import UserError
+from slotnet.seeding import derive_fraction, derive_seed
 
 Roi = tuple[int, int, int, int]  # x0, y0, x1, y1 (x1, y1 exclusive)
 
@@ -374,7 +374,7 @@ def validate_config(cfg: Mapping[str, Any]) -> None:
 
 def sample_style(seed: int, video_fraction: float) -> str:
     """``"video"`` for a ``video_fraction`` share of unit seeds, else ``"removal"`` (deterministic)."""
-    return "video" if video_fraction > 0 and unit_fraction(seed, "style") < video_fraction else "removal"
+    return "video" if video_fraction > 0 and derive_fraction(seed, "style") < video_fraction else "removal"
 
 
 def free_table(transform: CanvasTransform, alpha_roi: np.ndarray, pad: int = 2) -> np.ndarray:
@@ -477,7 +477,7 @@ def video_where_order(seed: int, weights: Mapping[str, float]) -> list[str]:
     if not names:
         return []
     total = sum(float(weights[name]) for name in names)
-    u, acc, first = unit_fraction(seed, "video_where") * total, 0.0, names[-1]
+    u, acc, first = derive_fraction(seed, "video_where") * total, 0.0, names[-1]
     for name in names:
         acc += float(weights[name])
         if u < acc:
@@ -553,7 +553,7 @@ def place_object_elsewhere(
     away from the placed object, in place on ``start`` (S, S, 3) only. ``free`` (S, S) bool: where it
     may go (default: outside the placed crop's bounding box). Tries the placed scale (x 0.85-1.15),
     then smaller (a farther object). Returns what was done."""
-    rng = np.random.default_rng(unit_seed(seed, "pick_object_in_start"))
+    rng = np.random.default_rng(derive_seed(seed, "pick_object_in_start"))
     cut = _cutout(end_crop, object_mask)
     if cut is None:
         return {"placed": False, "why": "empty object mask"}
@@ -592,7 +592,7 @@ def place_pick_object_in_start(
     keepout = _keepout(slot, transform)
     cut = _cutout(image.end_image, slot.object_mask)
     for where in order:
-        rng = np.random.default_rng(unit_seed(seed, "pick_object_in_start", where))
+        rng = np.random.default_rng(derive_seed(seed, "pick_object_in_start", where))
         if where == "table":
             info = place_object_elsewhere(start, image.end_image, slot.object_mask, transform, seed, free)
         elif where == "other_slot":
@@ -639,7 +639,7 @@ def paste_clutter(
 ) -> list[dict[str, Any]]:
     """Copies of the pick object and smaller copies of the placement object on the free table of
     every frame alike (in place). Returns one record per attempted copy."""
-    rng = np.random.default_rng(unit_seed(seed, "clutter"))
+    rng = np.random.default_rng(derive_seed(seed, "clutter"))
     lo, hi = settings.clutter_copies
     copies = int(rng.integers(lo, hi + 1)) if hi > lo else lo
     lo, hi = settings.clutter_placements
@@ -674,7 +674,7 @@ def scene_light(size: int, seed: int, settings: StyleSettings) -> tuple[np.ndarr
     """The scene's light, the same on both frames: gain (S, S, 3) float32 (gradient x cast shadow),
     additive glare (S, S, 3) float32 in grey levels, and a defocus sigma (px; 0: sharp). None where
     there is nothing."""
-    rng = np.random.default_rng(unit_seed(seed, "scene_light"))
+    rng = np.random.default_rng(derive_seed(seed, "scene_light"))
     info: dict[str, Any] = {}
     gain: np.ndarray | None = None
     if settings.light_gradient > 0:
@@ -745,7 +745,7 @@ def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | 
 
 def motion_blur(image: np.ndarray, seed: int, settings: StyleSettings) -> tuple[np.ndarray, dict[str, Any] | None]:
     """Camera motion blur of one frame (a line kernel) with probability ``motion_blur_prob``."""
-    rng = np.random.default_rng(unit_seed(seed, "motion_blur"))
+    rng = np.random.default_rng(derive_seed(seed, "motion_blur"))
     if settings.motion_blur_prob <= 0 or settings.motion_blur_max <= 0 or rng.random() >= settings.motion_blur_prob:
         return image, None
     length = float(rng.uniform(0.2, 1.0)) * settings.motion_blur_max * image.shape[0]
@@ -767,7 +767,7 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: StyleSettings | N
     """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains), an
     offset, Gaussian sensor noise and a JPEG round trip (RGB uint8 (S, S, 3) -> same)."""
     settings = settings or StyleSettings()
-    rng = np.random.default_rng(unit_seed(seed, "photometric_jitter"))
+    rng = np.random.default_rng(derive_seed(seed, "photometric_jitter"))
     e, w = settings.jitter_exposure, settings.jitter_white_balance
     gain = float(rng.uniform(1.0 - e, 1.0 + e))
     balance = rng.uniform(1.0 - w, 1.0 + w, 3)
@@ -830,7 +830,7 @@ def apply_style(
     camera: dict[str, Any] = {}
     for name in ("start", "end"):
         frame = start if name == "start" else end
-        frame_seed = unit_seed(seed, "camera", name)
+        frame_seed = derive_seed(seed, "camera", name)
         frame, blur = motion_blur(frame, frame_seed, settings)
         record: dict[str, Any] = {"motion_blur": blur}
         if settings.photometric_jitter:

@@ -1,8 +1,6 @@
-"""Per-unit seeds of datagen: :func:`slotnet.seeding.derive_seed` under its datagen names.
+"""``slotnet.seeding`` under the names ``slerp/benchmark.py`` imports (``unit_seed``, ``unit_fraction``).
 
-    unit_seed(cfg.seed, "aug", task, source_id, slot_id, aug_index)  # -> int in [0, 2**63)
-
-``unit_seed`` IS ``derive_seed`` (same bytes), so shards built before the move reproduce exactly.
+Everything else imports :mod:`slotnet.seeding` directly.
 """
 from __future__ import annotations
 

@@ -43,7 +43,7 @@ from slotnet.shardio import (
     split_member_name,
 )
 from slotnet.shardio import manifest_count as manifest_count
-from slotnet.triplets import Triplet, decode_triplet, is_plain_folder
+from slotnet.triplets import decode_triplet, is_plain_folder
 
 # Field names a sample may carry (after slotnet.shardio.normalise_field: lower case, .jpeg -> .jpg).
 START_FIELDS = ("start.jpg", "start.png")
@@ -335,10 +335,3 @@ def _collect(future: Future[EvalSample], report: SkipReport) -> EvalSample | Non
     except SampleError as err:
         report.add(str(err))
         return None
-
-
-def iter_triplets(spec: str, split: str = "test", report: SkipReport | None = None) -> Iterator[Triplet]:
-    """Decoded :class:`~slotnet.triplets.Triplet` s of ``spec`` (RGB start/end), skipping bad samples."""
-    for sample in iter_samples(spec, split, color=True, gray=False, workers=0, report=report):
-        assert sample.start is not None and sample.end is not None
-        yield Triplet(sample.key, sample.start, sample.end, sample.slot_mask, sample.object_mask, sample.meta)

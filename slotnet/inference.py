@@ -1,7 +1,6 @@
 """Inference inputs for robot code and the ``slotnet predict`` CLI: a start/end pair from files or a video.
 
-Devices and dtypes are parsed by :mod:`slotnet.devices`, overlays drawn by :mod:`slotnet.sheet`
-(``overlay_mask`` is re-exported here for robot code that imported it from this module).
+Devices and dtypes are parsed by :mod:`slotnet.devices`, overlays drawn by :mod:`slotnet.sheet`.
 """
 from __future__ import annotations
 
@@ -12,7 +11,6 @@ import numpy as np
 
 from slotnet.errors import UserError
 from slotnet.imageio import read_image
-from slotnet.sheet import overlay_mask as overlay_mask
 
 
 def read_pair(start_path: str | Path, end_path: str | Path) -> tuple[np.ndarray, np.ndarray]:

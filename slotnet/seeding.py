@@ -4,8 +4,8 @@
 
 A derived seed therefore does not depend on how many units ran before it, on which rank, worker
 or thread runs it, or on whether the run was resumed: that is what makes builds and training
-streams reproducible. This is the project's only seed derivation (datagen's ``unit_seed`` is this
-function, byte for byte, so existing shards reproduce exactly).
+streams reproducible. This is the project's only seed derivation; its values are pinned by a
+golden test, because every shard and training stream depends on them.
 """
 from __future__ import annotations
 

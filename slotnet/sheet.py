@@ -116,13 +116,6 @@ class SheetRow:
     ground_truth: np.ndarray
 
 
-def make_row(title: str, start: np.ndarray, diff: np.ndarray, prediction: np.ndarray,
-             ground_truth: np.ndarray, cell: int = DEFAULT_CELL) -> SheetRow:
-    """Full-size start RGB (H, W, 3), diff gray (H, W), bool masks (H, W) -> a :class:`SheetRow` of thumbnails."""
-    return SheetRow(title, thumbnail(start, cell), thumbnail(diff, cell),
-                    mask_thumbnail(prediction, cell), mask_thumbnail(ground_truth, cell))
-
-
 def _place(canvas: np.ndarray, image: np.ndarray, top: int, left: int, cell: int) -> None:
     if image.dtype == bool:
         image = np.where(image, 255, 0).astype(np.uint8)

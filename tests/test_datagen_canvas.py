@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from datagen import canvas
-from datagen.seeding import unit_seed
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
+from slotnet.seeding import derive_seed
 
 
 def _pattern(h: int = 5, w: int = 7) -> np.ndarray:
@@ -81,7 +81,7 @@ def test_image_warp_with_integer_shift_copies_pixels_exactly() -> None:
 def test_sampled_transform_keeps_the_crop_inside_the_margin() -> None:
     cfg = {"size": 256, "scale": [0.3, 0.6], "rotation_deg": 30.0, "margin": 0.02}
     for i in range(50):
-        rng = np.random.default_rng(unit_seed(0, "t", i))
+        rng = np.random.default_rng(derive_seed(0, "t", i))
         t = canvas.sample_transform((90, 120), cfg, rng)
         assert 0.3 <= t.scale <= 0.6 and -30 <= t.rotation_deg <= 30
         h, w = t.crop_size
@@ -102,12 +102,12 @@ def test_same_rng_seed_gives_the_same_transform() -> None:
 
 
 def test_unit_seed_is_stable_and_distinguishes_parts() -> None:
-    assert unit_seed(0, "a", 1) == unit_seed(0, "a", 1)
-    assert unit_seed(0, "a", 1) != unit_seed(0, "a1")
-    assert unit_seed(0, "a", 1) != unit_seed(1, "a", 1)
-    assert 0 <= unit_seed(123, "x") < 2**63
+    assert derive_seed(0, "a", 1) == derive_seed(0, "a", 1)
+    assert derive_seed(0, "a", 1) != derive_seed(0, "a1")
+    assert derive_seed(0, "a", 1) != derive_seed(1, "a", 1)
+    assert 0 <= derive_seed(123, "x") < 2**63
     # pinned value: a change to the seed derivation changes every dataset, so it must be deliberate
-    assert unit_seed(0, "egg in egg carton", "0000", 0, 0) == 3913101175061391603
+    assert derive_seed(0, "egg in egg carton", "0000", 0, 0) == 3913101175061391603
 
 
 @pytest.mark.parametrize("jitter", [False, True])
@@ -162,7 +162,7 @@ def test_style_fraction_is_honoured_and_decided_by_the_unit_seed(fraction: float
     image, slot = _source()
     styles = []
     for i in range(60):
-        seed = unit_seed(0, "aug", i)
+        seed = derive_seed(0, "aug", i)
         start, end, t, alpha_roi = _composite(image, slot, 96, i)
         clean_start = start.copy()
         _, _, extras = canvas.apply_style(start, end, image, slot, t, alpha_roi, seed, dict(PLAIN_STYLE, video_fraction=fraction))

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from datagen import canvas
-from datagen.seeding import unit_seed
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
+from slotnet.seeding import derive_seed
 
 SIZE = 160
 PLAIN = {"video_fraction": 1.0, "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
@@ -130,8 +130,8 @@ def test_where_order_follows_the_weights_and_lists_every_fallback() -> None:
     weights = {"table": 0.5, "placement": 0.0, "other_slot": 0.2, "frame_edge": 0.3}
     firsts = collections.Counter()
     for i in range(2000):
-        order = canvas.video_where_order(unit_seed(7, i), weights)
-        assert sorted(order) == ["frame_edge", "other_slot", "table"] and order == canvas.video_where_order(unit_seed(7, i), weights)
+        order = canvas.video_where_order(derive_seed(7, i), weights)
+        assert sorted(order) == ["frame_edge", "other_slot", "table"] and order == canvas.video_where_order(derive_seed(7, i), weights)
         firsts[order[0]] += 1
     assert abs(firsts["table"] / 2000 - 0.5) < 0.05 and abs(firsts["frame_edge"] / 2000 - 0.3) < 0.05
     assert canvas.video_where_order(1, {"table": 0.0}) == []

@@ -362,16 +362,16 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path, monkeypatch: pytest.Mo
     assert err.startswith("error: ") and message in err and "\n" not in err
 
 
-def test_iter_triplets_gives_rgb_triplets_of_plain_png_files(tmp_path: Path) -> None:
-    from slotnet.datasets import iter_triplets
+def test_iter_samples_gives_rgb_samples_of_plain_png_files(tmp_path: Path) -> None:
+    from slotnet.datasets import iter_samples
 
     triplets = make_triplets(3, seed=15)
     folder = write_plain(tmp_path / "frames", triplets, "png")
-    decoded = list(iter_triplets(str(folder)))
+    decoded = list(iter_samples(str(folder), workers=0))
     assert [t.key for t in decoded] == [t["key"] for t in triplets]
     for got, want in zip(decoded, triplets, strict=True):
         assert np.array_equal(got.start, want["start"]) and np.array_equal(got.end, want["end"])  # PNG: lossless RGB
-        assert np.array_equal(got.slot_mask, want["slot"]) and got.task == want["meta"]["task"]
+        assert np.array_equal(got.slot_mask, want["slot"]) and got.meta["task"] == want["meta"]["task"]
 
 
 def test_evaluate_api_rejects_a_dataset_given_twice(tmp_path: Path) -> None:

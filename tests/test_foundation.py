@@ -211,17 +211,14 @@ def test_base_errors_name_the_file(tmp_path: Path, files: dict[str, str], messag
 # ---------------------------------------------------------------------------------------------- seeds
 
 
-def test_one_seed_derivation_and_datagen_unit_seed_is_byte_compatible() -> None:
-    from datagen.seeding import unit_fraction, unit_seed
+def test_one_seed_derivation_keeps_its_golden_values() -> None:
     from slotnet.seeding import derive_fraction, derive_seed
 
-    # Golden values of datagen's unit_seed before it moved (json [seed, *parts] -> sha256 -> 63 bits):
-    # existing shards reproduce only if these never change.
-    assert unit_seed(0) == 7520536977032167579
-    assert unit_seed(0, "a", 1) == 7376671040889259502
-    assert unit_seed(7, "aug", "egg in egg carton", "src_01", 3, 2) == 3212237308296096185
-    assert unit_seed(123, "prompt", "t", None, True, 1.5) == 7099095022668856603
-    assert unit_seed is derive_seed and unit_fraction is derive_fraction
+    # json [seed, *parts] -> sha256 -> 63 bits: existing shards reproduce only if these never change.
+    assert derive_seed(0) == 7520536977032167579
+    assert derive_seed(0, "a", 1) == 7376671040889259502
+    assert derive_seed(7, "aug", "egg in egg carton", "src_01", 3, 2) == 3212237308296096185
+    assert derive_seed(123, "prompt", "t", None, True, 1.5) == 7099095022668856603
     assert derive_seed(0, "a", 1) != derive_seed(0, "a1") != derive_seed(0, "a", "1")
     assert 0 <= derive_fraction(3, "x") < 1 and all(0 <= derive_seed(s, "k") < 2**63 for s in range(50))
 

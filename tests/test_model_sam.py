@@ -242,7 +242,7 @@ def test_predict_bad_inputs_exit_2_with_one_line(sam_sources, tmp_path, capsys) 
 
 
 def test_overlay_tints_only_the_mask() -> None:
-    from slotnet.inference import overlay_mask
+    from slotnet.sheet import overlay_mask
 
     image = np.full((40, 40, 3), 100, np.uint8)
     mask = np.zeros((40, 40), bool)

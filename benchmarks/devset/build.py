@@ -30,10 +30,10 @@ import cv2  # noqa: E402
 
 from benchmarks.devset.assets import PhotoLibrary  # noqa: E402
 from benchmarks.devset.compose import STYLES, DevsetConfig, Sample, generate_sample  # noqa: E402
-from datagen.seeding import unit_seed  # noqa: E402
 from slotnet.errors import UserError, cli_entry  # noqa: E402
 from slotnet.fsutil import atomic_write_bytes, atomic_write_json  # noqa: E402
 from slotnet.imageio import encode_mask_png  # noqa: E402
+from slotnet.seeding import derive_seed  # noqa: E402
 from slotnet.triplets import check_key, slugify  # noqa: E402
 
 INFO_NAME = "devset.json"
@@ -92,7 +92,7 @@ def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLib
         if (out / f"{key}.json").is_file():
             kept += 1
             continue
-        sample_seed = unit_seed(seed, "devset", index)
+        sample_seed = derive_seed(seed, "devset", index)
         sample = generate_sample(library, style, sample_seed, cfg)
         meta = dict(sample.meta)
         meta.update({"task": f"devset_{style}", "key": key, "index": index,

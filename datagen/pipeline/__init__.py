@@ -3,7 +3,7 @@
 Work is planned before anything runs, from the config alone (:mod:`datagen.pipeline.planning`):
 
 * **units**: (task, source_id, slot_id, aug_index); each derives its seed with
-  :func:`datagen.seeding.unit_seed`, so the output never depends on execution order;
+  :func:`slotnet.seeding.derive_seed`, so the output never depends on execution order;
 * **splits**: by source id, per task (``splits.val`` / ``splits.test`` fractions of the sources,
   rounded), from a hash of (task, source_id) only, so a source is never in two splits;
 * **shards**: each shard owns a fixed list of sources (greedy packing to about

@@ -2,7 +2,7 @@
 augmentation, the placement on the canvas, the background, and the composited, encoded sample.
 
 Every function takes what it uses: the backend object, its name (for messages), the config section,
-the base seed. Seeds come from :func:`datagen.seeding.unit_seed` of what the unit is.
+the base seed. Seeds come from :func:`slotnet.seeding.derive_seed` of what the unit is.
 """
 from __future__ import annotations
 
@@ -14,7 +14,6 @@ import numpy as np
 
 from datagen import canvas
 from datagen.pipeline.stages import PromptBook
-from datagen.seeding import unit_seed
 from datagen.stage_types import (
     BackgroundPainter,
     BatchOutpainter,
@@ -29,6 +28,7 @@ from datagen.stage_types import (
 from slotnet.config import Config
 from slotnet.errors import SampleError
 from slotnet.imageio import dilate_mask
+from slotnet.seeding import derive_seed
 from slotnet.triplets import encode_triplet, slugify
 
 CHANGE_DILATE_PX = 2  # start/end crop differences are grown by this before warping (bilinear support)
@@ -81,7 +81,7 @@ def remove_slots(removal: Removal, image: ObjectCentricImage, slots: Sequence[Sl
     A :class:`BatchRemoval` backend gets the slots in groups of ``batch_size`` (one pipeline call
     each); a failing group is retried slot by slot so one bad slot does not cost the others.
     """
-    units = [(image, slot, prompt, unit_seed(base_seed, "removal", image.task, image.source_id, slot.slot_id)) for slot in slots]
+    units = [(image, slot, prompt, derive_seed(base_seed, "removal", image.task, image.source_id, slot.slot_id)) for slot in slots]
     group = max(1, int(batch_size))
     results: list[RemovalResult | SampleError] = []
     for first in range(0, len(units), group):
@@ -136,7 +136,7 @@ class Placement:
 
 def place(image: ObjectCentricImage, work: SlotWork, aug: int, prompts: PromptBook, canvas_cfg: Config, base_seed: int) -> Placement:
     """Sample the unit's transform and warp the end crop, alpha and masks into its ROI."""
-    seed = unit_seed(base_seed, image.task, image.source_id, work.slot.slot_id, aug)
+    seed = derive_seed(base_seed, image.task, image.source_id, work.slot.slot_id, aug)
     rng = np.random.default_rng(seed)
     variant = prompts.variant_of(aug)
     prompt_result = prompts.get(image.task, image.source_id, variant)
@@ -186,7 +186,7 @@ def outpaint_backgrounds(outpainter: Outpainter, outpaint_name: str, placements:
     if isinstance(outpainter, BackgroundPainter):
         for p in placements:
             canvas_alpha = alpha_canvas.draw(size, p.alpha_roi, p.transform.roi)
-            background, params = outpainter.background(size, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint"))
+            background, params = outpainter.background(size, canvas_alpha, p.prompt_result.prompt, derive_seed(p.seed, "outpaint"))
             results.append((background, {"backend": outpaint_name, "model": None, "params": params}))
     else:
         units = []
@@ -195,7 +195,7 @@ def outpaint_backgrounds(outpainter: Outpainter, outpaint_name: str, placements:
             canvas_end = canvas.paste_roi(np.zeros((size, size, 3), dtype=np.uint8), p.end_roi, roi)
             keep_alpha = p.alpha_roi if p.keep_alpha_roi is None else p.keep_alpha_roi
             canvas_alpha = canvas.paste_roi(np.zeros((size, size), dtype=np.float32), keep_alpha, roi)
-            units.append((canvas_end, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint")))
+            units.append((canvas_end, canvas_alpha, p.prompt_result.prompt, derive_seed(p.seed, "outpaint")))
         if isinstance(outpainter, BatchOutpainter) and len(units) > 1:
             results = list(outpainter.outpaint_batch(units))
         else:

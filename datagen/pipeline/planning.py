@@ -8,10 +8,10 @@ from typing import Any, Sequence
 
 from datagen.pipeline.compose import sample_key
 from datagen.pipeline.stages import SourceLoader
-from datagen.seeding import unit_fraction, unit_seed
 from datagen.shards import shard_name
 from slotnet.config import Config
 from slotnet.errors import SampleError, UserError
+from slotnet.seeding import derive_fraction, derive_seed
 from slotnet.triplets import SPLITS
 
 
@@ -50,7 +50,7 @@ class BuildPlan:
 def assign_splits(task: str, source_ids: Sequence[str], val: float, test: float) -> dict[str, str]:
     """source_id -> split. Sources ordered by a hash of (task, source_id) (seed-independent, so a
     photo keeps its split across seeds); the first round(n*test) go to test, the next round(n*val) to val."""
-    ordered = sorted(source_ids, key=lambda sid: (unit_fraction(0, "split", task, sid), sid))
+    ordered = sorted(source_ids, key=lambda sid: (derive_fraction(0, "split", task, sid), sid))
     n = len(ordered)
     n_test = int(math.floor(n * test + 0.5))
     n_val = int(math.floor(n * val + 0.5))
@@ -63,7 +63,7 @@ def assign_splits(task: str, source_ids: Sequence[str], val: float, test: float)
 
 
 def source_seed(cfg: Config, task: str, source_id: str) -> int:
-    return unit_seed(cfg.seed, "source", task, source_id)
+    return derive_seed(cfg.seed, "source", task, source_id)
 
 
 def probe_slots(sources: SourceLoader, cfg: Config, task: str, source_ids: Sequence[str]) -> int:

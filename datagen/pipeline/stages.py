@@ -11,12 +11,12 @@ from datagen import canvas
 from datagen.outpaint import OUTPAINT
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
-from datagen.seeding import unit_seed
 from datagen.sources import SOURCES
 from datagen.stage_types import PROMPT_KEYS, ObjectCentricImage, Outpainter, PromptGenerator, PromptResult, Removal, Source
 from slotnet.config import Config, get_dotted
 from slotnet.errors import SampleError, UserError
 from slotnet.registry import BackendRegistry
+from slotnet.seeding import derive_seed
 
 STAGES = ("source", "removal", "prompts", "outpaint")
 REGISTRIES: dict[str, BackendRegistry] = {"source": SOURCES, "removal": REMOVAL, "prompts": PROMPTS, "outpaint": OUTPAINT}
@@ -124,7 +124,7 @@ class PromptBook:
         unit = task if self.granularity == "task" else source_id
         key = (task, self.backend_name, self.model, self.granularity, unit, variant)
         if key not in self._cache:
-            seed = unit_seed(self.base_seed, "prompt", task, self.granularity, unit, variant)
+            seed = derive_seed(self.base_seed, "prompt", task, self.granularity, unit, variant)
             result = self.generator.generate(task, seed)
             if tuple(sorted(result.prompt)) != tuple(sorted(PROMPT_KEYS)):
                 raise SampleError(f"prompts backend {self.backend_name}: prompt keys {sorted(result.prompt)} != {list(PROMPT_KEYS)}")

@@ -18,9 +18,9 @@ import numpy as np
 from datagen.pipeline.compose import AlphaCanvas, check_source, finish_triplet, outpaint_backgrounds, place, prepare_slot, remove_slots
 from datagen.pipeline.planning import SourceRef, source_seed
 from datagen.pipeline.stages import StageBackends
-from datagen.seeding import unit_seed
 from slotnet.config import Config, to_config
 from slotnet.errors import SampleError, UserError
+from slotnet.seeding import derive_seed
 
 
 @dataclass
@@ -67,7 +67,7 @@ class SourceWorker:
             out.skipped.append(skip_record(ref, "source", "no filled slots", triplets=0))
             return out
         slots = choose_slots(sorted(image.slots, key=lambda s: s.slot_id), cfg.slots_per_source,
-                             unit_seed(cfg.seed, "slots", ref.task, ref.source_id))
+                             derive_seed(cfg.seed, "slots", ref.task, ref.source_id))
         prompt = backends.prompts.get(image.task, image.source_id, 0).prompt
         removed_slots = remove_slots(backends.removal, image, slots, prompt, cfg.seed, cfg.removal.batch_size)
         for slot, removed in zip(slots, removed_slots, strict=True):

@@ -18,10 +18,10 @@ import json
 from typing import Any, ClassVar
 
 from datagen import hf
-from datagen.seeding import unit_seed
 from datagen.stage_types import PROMPT_KEYS, PromptResult
 from slotnet.config import Config
 from slotnet.errors import UserError
+from slotnet.seeding import derive_seed
 
 MAX_FIELD_CHARS = 600
 
@@ -173,7 +173,7 @@ class LlamaPrompts:
         attempts = int(self.cfg.prompts.max_attempts)
         base = {"backend": self.name, "model": self.cfg.prompts.model, "model_path": self.model_path}
         for attempt in range(attempts):
-            attempt_seed = seed if attempt == 0 else unit_seed(seed, "prompt_retry", attempt)
+            attempt_seed = seed if attempt == 0 else derive_seed(seed, "prompt_retry", attempt)
             reply = self.reply(task, attempt_seed)
             try:
                 scene = parse_scene(reply)
