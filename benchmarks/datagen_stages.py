@@ -1,7 +1,7 @@
 """Seconds per call and per triplet of each datagen stage, generative (tiny models) vs classical, on CPU.
 
-    .venv/bin/python benchmarks/datagen_stages.py --canvas 128 --reps 3 --threads 1
-    .venv/bin/python benchmarks/datagen_stages.py --gpu-unet      # real-size SDXL UNet it/s at 1024^2, bf16 (CUDA only)
+    .venv/bin/python -m benchmarks.datagen_stages --canvas 128 --reps 3 --threads 1
+    .venv/bin/python -m benchmarks.datagen_stages --gpu-unet      # real-size SDXL UNet it/s at 1024^2, bf16 (CUDA only)
 
 Builds the tiny random-weight models of tests/tiny_models.py into a temporary folder, renders one
 procedural source (source.size px), then times, interleaved ``--reps`` times (best of each is
@@ -29,7 +29,6 @@ from typing import Any, Callable
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
 DEFAULTS = ROOT / "datagen" / "defaults.yaml"
 TASK = "mug on coaster"
 
@@ -44,7 +43,6 @@ def best_of(fn: Callable[[int], Any], reps: int) -> float:
 
 
 def stage_benchmark(args: argparse.Namespace) -> dict[str, Any]:
-    import tiny_models
     import torch
 
     from datagen.outpaint import OUTPAINT
@@ -53,6 +51,7 @@ def stage_benchmark(args: argparse.Namespace) -> dict[str, Any]:
     from datagen.removal import REMOVAL
     from datagen.sources import SOURCES
     from slotnet.config import load_config
+    from tests import tiny_models
 
     torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:

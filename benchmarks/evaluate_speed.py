@@ -1,6 +1,6 @@
 """Speed of `slotnet evaluate`'s image-diff baseline vs pure decoding of the same shards, in one run.
 
-    .venv/bin/python benchmarks/evaluate_speed.py --n 1000 --size 1024
+    .venv/bin/python -m benchmarks.evaluate_speed --n 1000 --size 1024
 
 Generates N triplets of size² once into a temporary datagen-like folder (shards + manifest, split
 test), then measures, interleaved ``--repeat`` times (best of each is reported):

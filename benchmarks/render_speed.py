@@ -1,6 +1,6 @@
 """Speed of the procedural renderer and the procedural outpainter, as ratios to a fixed floor.
 
-    .venv/bin/python benchmarks/render_speed.py [--size 384] [--canvas 1024] [--seeds 2]
+    .venv/bin/python -m benchmarks.render_speed [--size 384] [--canvas 1024] [--seeds 2]
 
 The machine this project runs on is shared and noisy, so each figure is also given as a multiple of
 the cv2 JPEG (q95) encode of one natural-looking canvas-sized image measured in the same run (about

@@ -1,6 +1,6 @@
 """Time per stage of `slerp place` (classical backends, tiny Slot-Net) on synthetic 640x480 scenes.
 
-    python benchmarks/slerp_place_speed.py [--n 6] [--checkpoint C] [--given-masks]
+    python -m benchmarks.slerp_place_speed [--n 6] [--checkpoint C] [--given-masks]
 
 Builds ``--n`` scenes per setting with ``slerp benchmark`` into a temporary folder (or uses
 ``--scenes``), loads the Placer once (a tiny random-weight Slot-Net is written when no checkpoint is
@@ -16,8 +16,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main() -> int:

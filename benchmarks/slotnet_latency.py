@@ -9,7 +9,7 @@ For each config (tiny, vit_b) and dtype (fp32, bf16 autocast) it times, interlea
 Target: predict <= 1.10 x encoder (decoder + pre/post-processing add at most 10 %), and a vit_b fp32
 prediction peaks at <= 5 GB resident memory (VmHWM, reset before the measured call).
 
-    .venv/bin/python benchmarks/slotnet_latency.py --configs tiny,vit_b --reps 2 --json out.json
+    .venv/bin/python -m benchmarks.slotnet_latency --configs tiny,vit_b --reps 2 --json out.json
 """
 from __future__ import annotations
 

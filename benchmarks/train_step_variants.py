@@ -3,7 +3,7 @@ on a shared machine): samples/s of the loop's step on synthetic batches, and its
 2048² fp32 matmul measured right after it. Each variant and batch size is measured ``--repeats``
 times, interleaved, and the best is kept.
 
-    .venv/bin/python benchmarks/train_step_variants.py [--variants base,global,global_norel,base_bf16]
+    .venv/bin/python -m benchmarks.train_step_variants [--variants base,global,global_norel,base_bf16]
                                                        [--batch-sizes 8,16] [--steps 12] [--repeats 2]
 
 Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``norel``
@@ -12,17 +12,12 @@ Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``nor
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 from typing import Callable
 
 import torch
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.train_throughput import _config, _synthetic_batch, _train_step, measure_matmul  # noqa: E402
+from benchmarks.train_throughput import _config, _synthetic_batch, _train_step, measure_matmul
 
 
 def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[[], float], float]:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 import zipfile
 from pathlib import Path
 
@@ -15,14 +14,12 @@ import cv2
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.devset import build as devset_build  # noqa: E402
-from benchmarks.devset.assets import PhotoLibrary, WheelSource, extract_members  # noqa: E402
-from benchmarks.devset.compose import DevsetConfig, generate_sample  # noqa: E402
-from benchmarks.devset.report import report  # noqa: E402
-from slotnet.errors import UserError  # noqa: E402
-from slotnet.evaluate import evaluate  # noqa: E402
+from benchmarks.devset import build as devset_build
+from benchmarks.devset.assets import PhotoLibrary, WheelSource, extract_members
+from benchmarks.devset.compose import DevsetConfig, generate_sample
+from benchmarks.devset.report import report
+from slotnet.errors import UserError
+from slotnet.evaluate import evaluate
 
 SIZE = 96
 

@@ -31,7 +31,7 @@ def read_samples(out: Path) -> dict[str, dict[str, bytes]]:
     return samples
 
 
-def test_done_when_command(tmp_path: Path, tiny_models: dict[str, Path]) -> None:  # noqa: F811
+def test_done_when_command(tmp_path: Path, tiny_models: dict[str, Path]) -> None:
     m = tiny_models
     out = tmp_path / "D"
     argv = ["build", "--task", TASK, "--out", str(out), "canvas.size=128", "num_sources=2", "per_slot=2",
@@ -62,7 +62,7 @@ def backends_report(capsys: pytest.CaptureFixture, *overrides: str) -> dict[str,
     return {line.split(":")[0]: line for line in lines if not line.startswith(" ")}
 
 
-def test_backends_tells_the_truth(capsys: pytest.CaptureFixture, tiny_models: dict[str, Path], tmp_path: Path) -> None:  # noqa: F811
+def test_backends_tells_the_truth(capsys: pytest.CaptureFixture, tiny_models: dict[str, Path], tmp_path: Path) -> None:
     procedural = backends_report(capsys, *model_overrides(tiny_models))
     assert procedural["removal"].startswith("removal: auto -> oracle")  # rendered sources know the true start image
     examples = Path(__file__).resolve().parents[1] / "data_manifests" / "examples"

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 
 
-def make_cfg(*overrides: str):  # noqa: ANN201 - Config
+def make_cfg(*overrides: str):  # Config
     return load_config(DEFAULTS, None, list(overrides))
 
 

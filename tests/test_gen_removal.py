@@ -20,7 +20,7 @@ DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 SCENE = {"top": "mug", "bottom": "coaster", "style": "photo", "objects": "a mug", "background": "a kitchen"}
 
 
-def make_cfg(*overrides: str):  # noqa: ANN201 - Config
+def make_cfg(*overrides: str):  # Config
     return load_config(DEFAULTS, None, list(overrides))
 
 

@@ -100,7 +100,7 @@ def _vae() -> torch.nn.Module:
     )
 
 
-def _scheduler():  # noqa: ANN202 - a diffusers scheduler
+def _scheduler():  # a diffusers scheduler
     from diffusers import EulerDiscreteScheduler
 
     return EulerDiscreteScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
@@ -183,7 +183,7 @@ LLAMA_CHAT_TEMPLATE = (
 LLAMA_SPECIALS = ["<s>", "</s>", "<pad>", "<|system|>", "<|user|>", "<|assistant|>", "<|end|>"]
 
 
-def build_llama_tokenizer(folder: str | Path, extra_tokens: list[str] | None = None):  # noqa: ANN201
+def build_llama_tokenizer(folder: str | Path, extra_tokens: list[str] | None = None):
     """Train a byte-level BPE offline and wrap it in a PreTrainedTokenizerFast with a chat template."""
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
@@ -265,7 +265,7 @@ GOOD_SCENE = {"top": "mug", "bottom": "coaster", "style": "photo, morning light"
 BAD_SCENE = {"top": "mug"}  # valid JSON, wrong keys: parse_scene rejects it
 
 
-def _cached_build(root: Path, name: str, builder) -> Path:  # noqa: ANN001 - a builder callable
+def _cached_build(root: Path, name: str, builder) -> Path:  # a builder callable
     """Build once per session: several test modules import the same fixtures (each gets its own
     fixture instance), so the folder on disk, with a done-marker, is the cache."""
     import fcntl
@@ -305,7 +305,7 @@ if pytest is not None:
         return _cached_build(root, "llama_forced", lambda f: build_llama(f, forced_replies=replies))
 
     @pytest.fixture(scope="module", autouse=False)
-    def torch_one_thread():  # noqa: ANN201 - a generator fixture
+    def torch_one_thread():  # a generator fixture
         """Tiny models are overhead-bound: one intra-op thread is 5-30x faster than two fighting
         other processes for 2 shared cores (measured: 0.3 s vs 2-12 s per 128 px outpaint)."""
         import torch

@@ -1,6 +1,6 @@
 """Build the cross-domain dev set: photographic triplets, half removal style, half video style.
 
-    python benchmarks/devset/build.py --out DIR --n 120 --seed 1234 [--size 256] [--photos FOLDER]
+    python -m benchmarks.devset.build --out DIR --n 120 --seed 1234 [--size 256] [--photos FOLDER]
 
 Writes a plain folder that ``slotnet evaluate --data DIR`` reads::
 
@@ -23,18 +23,15 @@ import sys
 import time
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+import cv2
 
-import cv2  # noqa: E402
-
-from benchmarks.devset.assets import PhotoLibrary  # noqa: E402
-from benchmarks.devset.compose import STYLES, DevsetConfig, Sample, generate_sample  # noqa: E402
-from slotnet.errors import UserError, cli_entry  # noqa: E402
-from slotnet.fsutil import atomic_write_bytes, atomic_write_json  # noqa: E402
-from slotnet.imageio import encode_mask_png  # noqa: E402
-from slotnet.seeding import derive_seed  # noqa: E402
-from slotnet.triplets import check_key, slugify  # noqa: E402
+from benchmarks.devset.assets import PhotoLibrary
+from benchmarks.devset.compose import STYLES, DevsetConfig, Sample, generate_sample
+from slotnet.errors import UserError, cli_entry
+from slotnet.fsutil import atomic_write_bytes, atomic_write_json
+from slotnet.imageio import encode_mask_png
+from slotnet.seeding import derive_seed
+from slotnet.triplets import check_key, slugify
 
 INFO_NAME = "devset.json"
 GENERATOR_VERSION = 1

@@ -1,6 +1,6 @@
 """The dev-set table: Slot-Net, image-diff and object-mask IoU per style (removal, video, all).
 
-    python benchmarks/devset/report.py --data DIR [--checkpoint RUN/final ...] [--json FILE]
+    python -m benchmarks.devset.report --data DIR [--checkpoint RUN/final ...] [--json FILE]
 
 Runs :func:`slotnet.evaluate.evaluate` (the code behind ``slotnet evaluate``) on the dev set. Each
 sample's task is ``devset_<style>``, so evaluate's per-task breakdown is the per-style breakdown;
@@ -14,11 +14,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
-from benchmarks.devset.compose import STYLES  # noqa: E402
-from slotnet.errors import UserError, cli_entry  # noqa: E402
+from benchmarks.devset.compose import STYLES
+from slotnet.errors import UserError, cli_entry
 
 
 def style_table(result: dict[str, Any], spec: str) -> dict[str, dict[str, float | None]]:

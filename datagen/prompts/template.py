@@ -2,6 +2,7 @@
 choices of word lists and the task's pick / placement names. No weights, runs anywhere."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -35,7 +36,7 @@ def _task_names(task: str) -> tuple[str, str]:
 
         spec = get_task(task)
         return spec.pick, spec.placement
-    except Exception:  # noqa: BLE001 - unknown tasks still get a sensible prompt
+    except Exception:  # unknown tasks still get a sensible prompt
         for sep in (" in ", " on ", " into "):
             if sep in task:
                 pick, placement = task.split(sep, 1)
@@ -59,7 +60,10 @@ class TemplatePrompts:
 
     def generate(self, task: str, seed: int) -> PromptResult:
         rng = np.random.default_rng(seed)
-        pick_one = lambda options: str(options[int(rng.integers(len(options)))])  # noqa: E731
+
+        def pick_one(options: Sequence[str]) -> str:
+            return str(options[int(rng.integers(len(options)))])
+
         pick, placement = _task_names(task)
         style = ", ".join([pick_one(STYLES), pick_one(ERAS), pick_one(LIGHTS), pick_one(TIMES), pick_one(VIEWS)])
         objects = (

@@ -32,7 +32,7 @@ class LamaInpainter:
         self.device = device
         try:
             self.module = torch.jit.load(path, map_location=device).eval()
-        except Exception as err:  # noqa: BLE001 - a bad user file
+        except Exception as err:  # a bad user file
             raise UserError(f"removal.lama_model={path}: not a loadable TorchScript file ({type(err).__name__})") from None
 
     def fill(self, image: np.ndarray, hole: np.ndarray) -> np.ndarray:

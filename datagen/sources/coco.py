@@ -28,6 +28,7 @@ annotation id: the pipeline skips the image, counts it in the manifest and goes 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 from pathlib import Path
 from typing import Any, ClassVar
@@ -56,7 +57,7 @@ def task_pick_name(task: str) -> str:
         from datagen.tasks import get_task
 
         return get_task(task).pick
-    except Exception:  # noqa: BLE001 - a photo task need not be in the registry
+    except Exception:  # a photo task need not be in the registry
         for sep in (" in ", " on ", " into "):
             if sep in task:
                 return task.split(sep, 1)[0].strip()
@@ -99,7 +100,7 @@ def decode_segmentation(ann: dict[str, Any], height: int, width: int, where: str
         mask = mask_utils.decode(rle).astype(bool)
     except SampleError:
         raise
-    except Exception as err:  # noqa: BLE001 - pycocotools raises bare exceptions on garbage
+    except Exception as err:  # pycocotools raises bare exceptions on garbage
         raise SampleError(f"{where}: undecodable segmentation ({type(err).__name__}: {err})") from None
     if mask.ndim == 3:
         mask = mask.any(axis=2)
@@ -137,7 +138,7 @@ class CocoSource:
         if not Path(cfg.source.images).is_dir():
             return False, f"source.images {cfg.source.images} is not a folder"
         try:
-            import pycocotools  # noqa: F401
+            importlib.import_module("pycocotools")
         except ImportError as err:
             return False, f"pycocotools is not importable: {err}"
         return True, f"COCO annotations {cfg.source.coco}"
@@ -180,7 +181,7 @@ class CocoSource:
             from datagen.tasks import get_task
 
             wanted.add(_norm(get_task(task).name))
-        except Exception:  # noqa: BLE001 - tasks outside the registry match by name
+        except Exception:  # tasks outside the registry match by name
             pass
         return {c["id"] for c in self.coco.dataset["categories"] if _norm(c["name"]) in wanted}
 

@@ -1,0 +1,1 @@
+"""Benchmarks and the cross-domain dev set, run from the repository root as ``python -m benchmarks.<name>``."""
