@@ -2,7 +2,7 @@
 shared machine):
 
 (a) train steps on synthetic in-memory batches (model + loss + backward + AdamW only),
-(b) the same steps fed by the real loader (train.data.make_train_loader) over datagen shards,
+(b) the same steps fed by the real loader (train.stream.make_train_loader) over datagen shards,
     target (b) >= 0.9 x (a);
 (c) the loader alone, samples/s with 0, 1 and 2 workers;
 (d) achieved FLOP/s of a train step (torch.utils.flop_counter.FlopCounterMode) against a 2048²
@@ -144,8 +144,8 @@ def main() -> int:
 
     from slotnet.devices import cpu_has_native_bf16, mixed_precision_name, resolve_dtype
     from slotnet.model import SlotNet, SlotNetConfig
-    from train.data import make_train_loader
     from train.perf import configure_training
+    from train.stream import make_train_loader
 
     cfg = _config(args.overrides)
     perf = configure_training(cfg, use_cpu=True)  # threads as the training run sets them

@@ -59,7 +59,9 @@ class Rule:
 
 
 def _fmt(value: float | None, none: str) -> str:
-    return none if value is None else f"{value:g}"
+    if value is None:
+        return none
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
 
 
 def _bound_text(rule: Rule, side: str) -> str:
@@ -180,7 +182,8 @@ def build_section(cls: type[T], section: Mapping[str, Any], where: str, **fixed:
     """``cls`` built from the YAML mapping ``section`` (named ``where`` in errors).
 
     Every field's key must be present (defaults come from the YAML defaults file); types and rules
-    are checked here. ``fixed`` sets fields that are not read from YAML (derived values)."""
+    are checked here. ``fixed`` sets fields that are not read from YAML (derived values). An empty
+    ``where`` is the top level of the config: errors then name the bare key."""
     if not isinstance(section, Mapping):
         raise UserError(f"config: {where} must be a mapping, got {section!r}")
     hints = typing.get_type_hints(cls)
@@ -191,11 +194,12 @@ def build_section(cls: type[T], section: Mapping[str, Any], where: str, **fixed:
             continue
         rule = _rule(f)
         key = rule.key or f.name
+        name = f"{where}.{key}" if where else key
         found, value = _lookup(section, key)
         if not found:
-            raise UserError(f"config: {where}.{key} is missing (every key has a default in the package's defaults YAML)")
+            raise UserError(f"config: {name} is missing (every key has a default in the package's defaults YAML)")
         try:
             values[f.name] = _convert(f.name, hints[f.name], value, rule)
         except ValueError as err:
-            raise UserError(f"config: {where}.{key} must be {err}, got {value!r}") from None
+            raise UserError(f"config: {name} must be {err}, got {value!r}") from None
     return cls(**values)

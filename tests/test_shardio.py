@@ -23,7 +23,8 @@ from slotnet.shardio import (
     split_member_name,
 )
 from slotnet.triplets import decode_triplet
-from train.data import TripletStream, decode_for_training
+from train.decoding import decode_for_training
+from train.stream import TripletStream
 from train.testing import write_toy_dataset
 
 REPO = Path(__file__).resolve().parents[1]
@@ -75,7 +76,8 @@ def test_a_brace_list_of_jpeg_shards_streams_without_bad_samples(jpeg_data: Path
     shards = resolve_shards(str(jpeg_data / "train-{0000..0001}.tar"))
     assert shards == [str(jpeg_data / "train-0000.tar"), str(jpeg_data / "train-0001.tar")]
     stream = TripletStream(shards, batch_size=2, image_size=32, seed=1, rank=0, world_size=1, num_streams=1,
-                           segment_batches=4, start_batch=0, end_batch=4, shuffle_buffer=4, shuffle_initial=2)
+                           segment_batches=4, start_batch=0, end_batch=4, augmentation=None, shuffle_buffer=4,
+                           shuffle_initial=2, cache_mb=0)
     batches = list(stream)
     assert len(batches) == 4 and sum(b["bad"] for b in batches) == 0, [b["errors"] for b in batches]
     assert tuple(batches[0]["start"].shape) == (2, 3, 32, 32) and tuple(batches[0]["mask"].shape) == (2, 32, 32)

@@ -11,18 +11,12 @@ import torch
 
 from slotnet.errors import SampleError, UserError
 from slotnet.triplets import resolve_shards
+from train.augmentation import Augmentation
 from train.cli import load_train_config
-from train.data import (
-    Augmentation,
-    DataState,
-    TripletStream,
-    decode_for_training,
-    letterbox_mask,
-    letterbox_pair,
-    make_train_loader,
-)
+from train.decoding import decode_for_training, letterbox_mask, letterbox_pair
 from train.loop import lr_lambda
 from train.losses import bce_loss, dice_loss, mask_loss, target_at
+from train.stream import DataState, TripletStream, make_train_loader
 from train.testing import write_toy_dataset
 
 
@@ -31,9 +25,18 @@ def toy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_toy_dataset(tmp_path_factory.mktemp("toy"), splits=("train",) * 4 + ("val",), per_shard=6, size=48)
 
 
+# every augmentation off; a test turns on what it checks
+NO_AUGMENTATION = dict(hflip=0.0, vflip=0.0, brightness=0.0, contrast=0.0, saturation=0.0, hue_deg=0.0, scale=(1.0, 1.0),
+                       pair_prob=0.0, pair_gain=0.0, pair_offset=0.0, pair_noise=0.0)
+
+
+def _augmentation(**fields: float | tuple[float, float]) -> Augmentation:
+    return Augmentation(**{**NO_AUGMENTATION, **fields})
+
+
 def _stream(shards: list[str], **kw) -> TripletStream:
     args = dict(batch_size=2, image_size=32, seed=3, rank=0, world_size=1, num_streams=1, segment_batches=4,
-                start_batch=0, end_batch=6, augmentation=None, shuffle_buffer=8, shuffle_initial=4)
+                start_batch=0, end_batch=6, augmentation=None, shuffle_buffer=8, shuffle_initial=4, cache_mb=0)
     args.update(kw)
     return TripletStream(shards, **args)
 
@@ -68,7 +71,7 @@ def test_augmentation_is_identical_for_start_and_end() -> None:
     end[4:8, 4:8] = 255
     mask = np.zeros((16, 16), bool)
     mask[4:8, 4:12] = True
-    aug = Augmentation(hflip=1.0, brightness=0.3, contrast=0.3, saturation=0.3, hue_deg=20.0)
+    aug = _augmentation(hflip=1.0, brightness=0.3, contrast=0.3, saturation=0.3, hue_deg=20.0)
     out_start, out_end, out_mask = aug.photometric(start, end, mask, np.random.default_rng(5))
     assert (out_mask == mask[:, ::-1]).all()
     unchanged = np.ones((16, 16), bool)
@@ -225,7 +228,7 @@ def test_jpegs_are_decoded_in_full_and_bad_ones_still_caught(tmp_path: Path) -> 
 
 def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
     image = np.full((8, 8, 3), 100, np.uint8)
-    aug = Augmentation(pair_prob=1.0, pair_gain=0.1, pair_offset=10.0)
+    aug = _augmentation(pair_prob=1.0, pair_gain=0.1, pair_offset=10.0)
     differing = 0
     for seed in range(10):
         out_start, out_end, _ = aug.photometric(image, image.copy(), np.zeros((8, 8), bool), np.random.default_rng(seed))
@@ -234,7 +237,7 @@ def test_pair_jitter_is_the_one_augmentation_drawn_per_frame() -> None:
         assert 80 <= int(out_start[0, 0, 0]) <= 120 and 80 <= int(out_end[0, 0, 0]) <= 120
         differing += int(out_start[0, 0, 0] != out_end[0, 0, 0])
     assert differing >= 8  # ... and drawn separately for the two frames
-    off = Augmentation(pair_prob=0.0, pair_gain=0.1, pair_offset=10.0)
+    off = _augmentation(pair_prob=0.0, pair_gain=0.1, pair_offset=10.0)
     same_start, same_end, _ = off.photometric(image, image.copy(), np.zeros((8, 8), bool), np.random.default_rng(1))
     assert (same_start == image).all() and (same_end == image).all()
 
@@ -261,15 +264,15 @@ def test_configure_training_sets_threads_and_the_fused_optimizer(monkeypatch: py
 @pytest.mark.parametrize("augmented", [False, True])
 def test_the_decoded_sample_cache_changes_no_batch_and_skips_decoding_later_epochs(toy: Path, augmented: bool,
                                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    from train import data as train_data
+    from train import decoding
 
     shards = resolve_shards(toy, "train")[:2]  # 12 samples: 30 batches of 2 are 5 epochs
-    aug = Augmentation(hflip=0.5, vflip=0.5, brightness=0.3, hue_deg=10.0, pair_prob=0.5, pair_gain=0.1, pair_noise=2.0)
+    aug = _augmentation(hflip=0.5, vflip=0.5, brightness=0.3, hue_deg=10.0, pair_prob=0.5, pair_gain=0.1, pair_noise=2.0)
     kw = dict(end_batch=30, segment_batches=40, augmentation=aug if augmented else None)
     plain = list(_stream(shards, **kw))
     decodes = []
-    real_decode = train_data.decode_for_training
-    monkeypatch.setattr(train_data, "decode_for_training", lambda *a, **k: decodes.append(1) or real_decode(*a, **k))
+    real_decode = decoding.decode_for_training
+    monkeypatch.setattr(decoding, "decode_for_training", lambda *a, **k: decodes.append(1) or real_decode(*a, **k))
     stream = _stream(shards, cache_mb=64, **kw)
     cached = list(stream)
     for a, b in zip(plain, cached, strict=True):
@@ -280,11 +283,23 @@ def test_the_decoded_sample_cache_changes_no_batch_and_skips_decoding_later_epoc
     # a full cache stops growing but still serves; with a zoom nothing is cached
     small = _stream(shards, cache_mb=3 * 32 * 32 * 7 / 2**20, **kw)
     assert [b["keys"] for b in small] == [b["keys"] for b in plain] and small.cache is not None and len(small.cache) == 3
-    assert _stream(shards, cache_mb=64, augmentation=Augmentation(scale=(0.8, 1.0))).cache is None
+    assert _stream(shards, cache_mb=64, augmentation=_augmentation(scale=(0.8, 1.0))).cache is None
 
 
 def test_cache_mb_is_range_checked() -> None:
     from train.setup import check_config
 
-    with pytest.raises(UserError, match=r"data.cache_mb must be in \[0, 1048576\] \(MB\), got -1"):
+    with pytest.raises(UserError, match=r"data.cache_mb must be in \[0, 1048576\], got -1"):
         check_config(load_train_config(None, ["data.cache_mb=-1", "data.train=x"]))
+
+
+def test_the_stream_order_for_one_seed_is_pinned(toy: Path) -> None:
+    """Golden values: the stream's seeds are slotnet.seeding.derive_seed of (seed, rank, stream, segment, ...);
+    a change here changes every training run's batches."""
+    from slotnet.seeding import derive_seed
+
+    assert derive_seed(3, 0, 0, 0, "shards") == 7181268964127593232
+    assert derive_seed(3, 0, 0, 0, "shuffle") == 1925633664705423452
+    assert derive_seed(3, 0, 0, 0, 1, "aug") == 2967340682676113904
+    batches = list(_stream(resolve_shards(toy, "train"), end_batch=3, augmentation=_augmentation(hflip=0.5, brightness=0.3)))
+    assert [b["keys"] for b in batches] == [["s2_001", "s2_005"], ["s2_000", "s2_003"], ["s2_004", "s0_000"]]

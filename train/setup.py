@@ -20,8 +20,9 @@ from slotnet.config import Config, save_config
 from slotnet.errors import UserError
 from slotnet.triplets import resolve_shards
 from train.checkpointing import TrainState, list_checkpoints, register_model_hooks, resolve_resume
-from train.data import DataState, make_train_loader
 from train.perf import configure_training
+from train.settings import check_config
+from train.stream import DataState, make_train_loader
 from train.validation import ValidationData, describe, resolve_validation_data
 
 log = logging.getLogger("train")
@@ -67,27 +68,6 @@ def lr_lambda(step: int, warmup_steps: int, max_steps: int, schedule: str, min_r
     span = max(1, max_steps - warmup_steps)
     progress = min(1.0, (step - warmup_steps) / span)
     return min_ratio + (1.0 - min_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
-
-
-def check_config(cfg: Config) -> None:
-    """The loop's own range checks; :class:`UserError` naming the key."""
-    tcfg = cfg.train
-    if tcfg.max_steps < 1:
-        raise UserError(f"train.max_steps must be >= 1, got {tcfg.max_steps}")
-    if tcfg.batch_size < 1 or tcfg.gradient_accumulation_steps < 1:
-        raise UserError("train.batch_size and train.gradient_accumulation_steps must be >= 1")
-    if tcfg.checkpointing_steps < 1 or tcfg.validation_steps < 1:
-        raise UserError("train.checkpointing_steps and train.validation_steps must be >= 1")
-    if tcfg.lr_scheduler not in ("cosine", "constant"):
-        raise UserError(f"train.lr_scheduler must be cosine or constant, got {tcfg.lr_scheduler!r}")
-    if tcfg.mixed_precision not in ("auto", "no", "bf16", "fp16"):
-        raise UserError(f"train.mixed_precision must be auto, no, bf16 or fp16, got {tcfg.mixed_precision!r}")
-    if not 0 <= cfg.data.cache_mb <= 2**20:
-        raise UserError(f"data.cache_mb must be in [0, 1048576] (MB), got {cfg.data.cache_mb}")
-    if cfg.loss.resolution not in ("low", "input"):
-        raise UserError(f"loss.resolution must be low or input, got {cfg.loss.resolution!r}")
-    if cfg.data.train in (None, "", []):
-        raise UserError("data.train is not set (a datagen output folder, a glob or a list of shards)")
 
 
 def resolve_data(spec: Any, split: str, key: str) -> list[str]:

@@ -13,9 +13,10 @@ from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
 from datagen.sources import SOURCES
 from datagen.stage_types import PROMPT_KEYS, ObjectCentricImage, Outpainter, PromptGenerator, PromptResult, Removal, Source
-from slotnet.config import Config, get_dotted
+from slotnet.config import Config
 from slotnet.errors import SampleError, UserError
 from slotnet.registry import BackendRegistry
+from slotnet.sections import build_section, setting
 from slotnet.seeding import derive_seed
 
 STAGES = ("source", "removal", "prompts", "outpaint")
@@ -28,35 +29,37 @@ def stderr_log(message: str) -> None:
     print(f"datagen: {message}", file=sys.stderr, flush=True)
 
 
-def validate_config(cfg: Config) -> None:
-    """Range checks the type checks of load_config cannot do (one-line UserErrors naming the key)."""
-    def need(ok: bool, key: str, what: str) -> None:
-        if not ok:
-            raise UserError(f"config: {key} must be {what}, got {get_dotted(cfg, key)!r}")
+@dataclass(frozen=True)
+class BuildSettings:
+    """The build-wide keys of a datagen config (the top level and its small sections), range-checked;
+    the domain-randomization sections are checked by :func:`datagen.canvas.validate_config`."""
 
-    need(cfg.num_sources >= 1, "num_sources", ">= 1")
-    need(cfg.per_slot >= 1, "per_slot", ">= 1")
-    need(cfg.slots_per_source is None or (isinstance(cfg.slots_per_source, int) and not isinstance(cfg.slots_per_source, bool)
-                                          and cfg.slots_per_source >= 1), "slots_per_source", "null or an integer >= 1")
-    need(cfg.workers >= 1, "workers", ">= 1")
-    need(cfg.ranks.timeout_s > 0, "ranks.timeout_s", "> 0 (seconds)")
-    need(cfg.canvas.size >= 16, "canvas.size", ">= 16")
-    need(isinstance(cfg.canvas.scale, list) and len(cfg.canvas.scale) == 2 and 0 < cfg.canvas.scale[0] <= cfg.canvas.scale[1] <= 1,
-         "canvas.scale", "[lo, hi] with 0 < lo <= hi <= 1")
-    fill = cfg.canvas.fill
-    need(fill is None or (isinstance(fill, list) and len(fill) == 2
-                          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in fill)
-                          and 0 < fill[0] <= fill[1] <= 1), "canvas.fill", "null or [lo, hi] with 0 < lo <= hi <= 1")
-    need(cfg.canvas.rotation_deg >= 0, "canvas.rotation_deg", ">= 0")
-    need(0 <= cfg.canvas.margin < 0.5, "canvas.margin", "in [0, 0.5)")
-    need(0 <= cfg.splits.val < 1, "splits.val", "in [0, 1)")
-    need(0 <= cfg.splits.test < 1, "splits.test", "in [0, 1)")
-    need(cfg.splits.val + cfg.splits.test < 1, "splits.test", "such that splits.val + splits.test < 1")
-    need(cfg.shards.max_samples >= 1, "shards.max_samples", ">= 1")
-    need(1 <= cfg.shards.jpeg_quality <= 100, "shards.jpeg_quality", "in [1, 100]")
-    need(cfg.prompts.granularity in ("task", "source"), "prompts.granularity", "task or source")
-    need(cfg.prompts.variants >= 1, "prompts.variants", ">= 1")
+    num_sources: int = setting(lo=1)
+    per_slot: int = setting(lo=1)
+    slots_per_source: int | None = setting(lo=1, nullable=True)
+    workers: int = setting(lo=1)
+    rank_timeout_s: float = setting(lo=0.0, lo_open=True, key="ranks.timeout_s")
+    canvas_size: int = setting(lo=16, key="canvas.size")
+    canvas_scale: tuple[float, float] = setting(lo=0.0, hi=1.0, lo_open=True, pair=True, key="canvas.scale")
+    canvas_fill: tuple[float, float] | None = setting(lo=0.0, hi=1.0, lo_open=True, pair=True, nullable=True,
+                                                      key="canvas.fill")
+    rotation_deg: float = setting(lo=0.0, key="canvas.rotation_deg")
+    margin: float = setting(lo=0.0, hi=0.5, hi_open=True, key="canvas.margin")
+    val_fraction: float = setting(lo=0.0, hi=1.0, hi_open=True, key="splits.val")
+    test_fraction: float = setting(lo=0.0, hi=1.0, hi_open=True, key="splits.test")
+    shard_max_samples: int = setting(lo=1, key="shards.max_samples")
+    jpeg_quality: int = setting(lo=1, hi=100, key="shards.jpeg_quality")
+    prompt_granularity: str = setting(choices=("task", "source"), key="prompts.granularity")
+    prompt_variants: int = setting(lo=1, key="prompts.variants")
+
+
+def validate_config(cfg: Config) -> BuildSettings:
+    """Range checks the type checks of load_config cannot do (one-line UserErrors naming the key)."""
+    settings = build_section(BuildSettings, cfg, "")
+    if settings.val_fraction + settings.test_fraction >= 1:
+        raise UserError(f"config: splits.test must be such that splits.val + splits.test < 1, got {cfg.splits.test!r}")
     canvas.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
+    return settings
 
 
 # ----------------------------------------------------------------------------------------- backends

@@ -1,0 +1,70 @@
+"""Code and YAML agree: every dataclass built by ``build_section`` reads only keys that its package's
+defaults YAML has, and the defaults YAML builds it (so the YAML is the only home of the defaults)."""
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+import yaml
+
+from slotnet.sections import build_section, section_keys
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ("slotnet", "datagen", "train", "slerp")
+
+
+def _where(node: ast.expr) -> str | None:
+    return node.value if isinstance(node, ast.Constant) and isinstance(node.value, str) else None
+
+
+def built_sections() -> list[tuple[str, str, str]]:
+    """(module, class name, where) of every ``build_section(Class, ..., "where")`` call in the packages."""
+    found = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            tree = ast.parse(path.read_text(), str(path))
+            for cls_node in [None, *(n for n in ast.walk(tree) if isinstance(n, ast.ClassDef))]:
+                body = tree if cls_node is None else cls_node
+                for call in ast.walk(body):
+                    if not (isinstance(call, ast.Call) and getattr(call.func, "id", None) == "build_section"):
+                        continue
+                    if module == "slotnet.sections":
+                        continue  # the definition's docstring example
+                    first = call.args[0]
+                    name = first.id if isinstance(first, ast.Name) else None
+                    if name == "cls":
+                        if cls_node is None:
+                            continue  # found again with its enclosing class
+                        name = cls_node.name
+                    elif cls_node is not None:
+                        continue  # counted at module level
+                    where = _where(call.args[2]) if len(call.args) > 2 else None
+                    assert name and where is not None, f"{path}:{call.lineno}: build_section needs a class name and a literal where"
+                    found.append((module, name, where))
+    return sorted(set(found))
+
+
+SECTIONS = built_sections()
+
+
+def test_the_scan_finds_the_known_sections() -> None:
+    names = {name for _, name, _ in SECTIONS}
+    assert {"Augmentation", "TrainSettings", "DataSettings", "LossSettings", "BuildSettings"} <= names
+
+
+@pytest.mark.parametrize(("module", "name", "where"), SECTIONS, ids=[f"{m}.{n}" for m, n, _ in SECTIONS])
+def test_every_key_has_a_yaml_default_and_the_defaults_build(module: str, name: str, where: str) -> None:
+    cls = getattr(importlib.import_module(module), name)
+    defaults = yaml.safe_load((ROOT / module.split(".")[0] / "defaults.yaml").read_text())
+    section = defaults
+    for part in where.split(".") if where else []:
+        section = section[part]
+    for key in section_keys(cls):
+        node = section
+        for part in key.split("."):
+            assert isinstance(node, dict) and part in node, f"{name}: {where}.{key} is not in the defaults YAML"
+            node = node[part]
+    build_section(cls, section, where)

@@ -1,0 +1,121 @@
+"""Decoding one training sample: full JPEG/PNG decode, the letterbox of ``SlotNet.predict``, the
+photometric augmentation after it, the in-memory cache of decoded samples, and batching.
+
+Train and infer on the same pixels: JPEGs are decoded in full (``slotnet.imageio.decode_image``, as
+``slotnet evaluate`` does) and letterboxed with :func:`slotnet.preprocessing.letterbox_uint8`, the
+resize of ``SlotNet.predict`` (longest side to S, antialiased bilinear, zero padding bottom/right), so
+with augmentation off a batch equals what ``SlotNet.prepare_inputs`` builds from the same images.
+Masks follow the same geometry (:func:`slotnet.preprocessing.letterbox_masks`: a pixel is in the mask
+when at least half of it is covered), the target whose bilinear upsampling ``slotnet evaluate``
+compares at the original resolution.
+
+Shapes: ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S); batched (B, 3, S, S) and (B, S, S).
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from slotnet.preprocessing import letterbox_masks, letterbox_uint8
+from slotnet.shardio import normalise_fields
+from slotnet.triplets import decode_triplet
+from train.augmentation import Augmentation
+
+
+def letterbox_pair(start: np.ndarray, end: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """RGB uint8 (H, W, 3) start and end -> letterboxed uint8 (S, S, 3) x2 and the valid (h, w).
+
+    Calls :func:`slotnet.preprocessing.letterbox_uint8` (the resize of ``SlotNet.predict``) once on
+    the pair; the HWC arrays are viewed as channels-last tensors, so no NCHW copy is made on the way in.
+    """
+    pair = torch.from_numpy(np.stack([start, end])).permute(0, 3, 1, 2)  # (2, 3, H, W), channels-last strides
+    boxed, valid_hw = letterbox_uint8(pair, size)
+    out = boxed.permute(0, 2, 3, 1).numpy()
+    return np.ascontiguousarray(out[0]), np.ascontiguousarray(out[1]), valid_hw
+
+
+def letterbox_mask(mask: np.ndarray, size: int) -> np.ndarray:
+    """bool (H, W) -> bool (S, S) by :func:`slotnet.preprocessing.letterbox_masks` (coverage >= 0.5)."""
+    target, _ = letterbox_masks(torch.from_numpy(np.ascontiguousarray(mask))[None], size)
+    return target[0, 0].numpy() > 0.5
+
+
+def decode_for_training(
+    raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None
+) -> dict[str, Any]:
+    """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
+
+    ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w).
+    Raises :class:`SampleError` on a bad sample. The mask is decoded with cv2 ourselves (webdataset's
+    ``rgb8`` would make it 3-channel); the object mask is not needed for training and not decoded.
+    JPEGs are decoded in full, never at a reduced DCT scale: a reduced decode gives other pixels
+    than the decoder of ``slotnet evaluate`` / ``predict`` (see the module doc).
+    """
+    raw = normalise_fields(raw)  # start.jpeg / START.JPG members decode like start.jpg (as in evaluation)
+    slim = {k: v for k, v in raw.items() if k != "objmask.png"}
+    triplet = decode_triplet(slim)
+    key, start, end, mask, task = triplet.key, triplet.start, triplet.end, triplet.slot_mask, triplet.task
+    if augmentation is not None and rng is not None:
+        start, end, mask = augmentation.crop(start, end, mask, rng)
+    start, end, valid_hw = letterbox_pair(start, end, image_size)
+    mask = letterbox_mask(mask, image_size)
+    return augment_letterboxed({"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw},
+                               image_size, augmentation, rng)
+
+
+def augment_letterboxed(sample: dict[str, Any], image_size: int, augmentation: Augmentation | None,
+                        rng: np.random.Generator | None) -> dict[str, Any]:
+    """The photometric part of the augmentation (flips, colour, camera) on a letterboxed sample; new
+    arrays where anything changes (the input sample is never written)."""
+    if augmentation is None or rng is None:
+        return sample
+    start, end, mask = augmentation.photometric(sample["start"], sample["end"], sample["mask"], rng)
+    # a flipped letterbox has its padding elsewhere: treat all as valid
+    return dict(sample, start=start, end=end, mask=mask, valid_hw=(image_size, image_size))
+
+
+class DecodedCache:
+    """Decoded, letterboxed samples kept in memory (``data.cache_mb``), so that later epochs skip the
+    JPEG and PNG decoding and the resize: the loader's main cost, and on a 2-core machine a cost
+    the training thread pays too. Filled until ``limit_bytes``, then only read; the augmentation
+    still runs on every use, so batches are exactly those of an uncached stream. Samples are kept
+    read-only. Keyed by (shard url, sample key): two datasets may hold equal keys."""
+
+    def __init__(self, limit_bytes: int) -> None:
+        self.limit_bytes = int(limit_bytes)
+        self.used_bytes = 0
+        self.hits = 0
+        self._entries: dict[tuple[str, str], dict[str, Any]] = {}
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def decode(self, raw: dict[str, Any], image_size: int) -> dict[str, Any]:
+        """The letterboxed, un-augmented sample of ``raw`` (from memory when seen before)."""
+        key = (str(raw.get("__url__", "")), str(raw.get("__key__", "")))
+        cached = self._entries.get(key)
+        if cached is not None:
+            self.hits += 1
+            return cached
+        sample = decode_for_training(raw, image_size, None, None)
+        size = sum(sample[name].nbytes for name in ("start", "end", "mask"))
+        if self.used_bytes + size <= self.limit_bytes:
+            for name in ("start", "end", "mask"):
+                sample[name].setflags(write=False)
+            self._entries[key] = sample
+            self.used_bytes += size
+        return sample
+
+
+def collate(samples: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Stack decoded samples: ``start``/``end`` uint8 (B, 3, S, S), ``mask`` bool (B, S, S), ``valid_hw`` int64 (B, 2)."""
+    return {
+        "start": torch.from_numpy(np.stack([s["start"] for s in samples])).permute(0, 3, 1, 2).contiguous(),
+        "end": torch.from_numpy(np.stack([s["end"] for s in samples])).permute(0, 3, 1, 2).contiguous(),
+        "mask": torch.from_numpy(np.stack([s["mask"] for s in samples])),
+        "valid_hw": torch.tensor([s["valid_hw"] for s in samples], dtype=torch.int64),
+        "keys": [s["key"] for s in samples],
+        "tasks": [s["task"] for s in samples],
+    }

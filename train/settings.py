@@ -1,0 +1,89 @@
+"""The typed ``train``, ``data`` and ``loss`` sections of a training config (``data.augment`` is
+:class:`train.augmentation.Augmentation`). Built by :func:`slotnet.sections.build_section`: the
+range checks are the field rules, the values come from ``train/defaults.yaml`` and the user's YAML."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from slotnet.errors import UserError
+from slotnet.sections import build_section, setting
+from train.augmentation import Augmentation
+
+MAX_CACHE_MB = 2**20
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """``train.*``: the optimisation, checkpointing and logging schedule."""
+
+    max_steps: int = setting(lo=1)
+    batch_size: int = setting(lo=1)
+    gradient_accumulation_steps: int = setting(lo=1)
+    lr: float = setting(lo=0.0, lo_open=True)
+    weight_decay: float = setting(lo=0.0)
+    betas: tuple[float, float] = setting(lo=0.0, hi=1.0, hi_open=True)
+    max_grad_norm: float | None = setting(lo=0.0, nullable=True)
+    lr_scheduler: str = setting(choices=("cosine", "constant"))
+    lr_warmup_steps: int = setting(lo=0)
+    min_lr_ratio: float = setting(lo=0.0, hi=1.0)
+    mixed_precision: str = setting(choices=("auto", "no", "bf16", "fp16"))
+    cpu: bool = setting()
+    threads: int | None = setting(lo=1, nullable=True)
+    checkpointing_steps: int = setting(lo=1)
+    checkpoints_total_limit: int | None = setting(lo=1, nullable=True)
+    resume: str | None = setting(nullable=True)
+    validation_steps: int = setting(lo=1)
+    log_steps: int = setting(lo=1)
+    image_steps: int = setting(lo=0)
+    log_with: str | None = setting(choices=("tensorboard", "none"), nullable=True)
+    record_keys: bool = setting()
+
+
+@dataclass(frozen=True)
+class DataSettings:
+    """``data.*`` without ``augment``: where the shards are and how the loader streams them."""
+
+    train: Any = setting(nullable=True)  # a datagen folder, a glob or a list of shards
+    val: Any = setting(nullable=True)
+    train_split: str = setting()
+    val_split: str = setting()
+    num_workers: int = setting(lo=0)
+    prefetch_factor: int = setting(lo=1)
+    shuffle_buffer: int = setting(lo=0)
+    shuffle_initial: int = setting(lo=0)
+    cache_mb: float = setting(lo=0.0, hi=MAX_CACHE_MB)
+    reseed_steps: int | None = setting(lo=1, nullable=True)
+    val_max_samples: int | None = setting(lo=1, nullable=True)
+
+
+@dataclass(frozen=True)
+class LossSettings:
+    """``loss.*``: the Dice + BCE mix and the grid it is computed on."""
+
+    dice_weight: float = setting(lo=0.0)
+    bce_weight: float = setting(lo=0.0)
+    dice_eps: float = setting(lo=0.0)
+    resolution: str = setting(choices=("low", "input"))
+
+
+def train_settings(cfg: Mapping[str, Any]) -> TrainSettings:
+    return build_section(TrainSettings, cfg["train"], "train")
+
+
+def data_settings(cfg: Mapping[str, Any]) -> DataSettings:
+    return build_section(DataSettings, cfg["data"], "data")
+
+
+def loss_settings(cfg: Mapping[str, Any]) -> LossSettings:
+    return build_section(LossSettings, cfg["loss"], "loss")
+
+
+def check_config(cfg: Mapping[str, Any]) -> None:
+    """Every section's rules (one-line :class:`UserError` naming the key), and data.train set."""
+    train_settings(cfg)
+    loss_settings(cfg)
+    data = data_settings(cfg)
+    Augmentation.from_config(cfg["data"]["augment"])
+    if data.train in (None, "", []):
+        raise UserError("data.train is not set (a datagen output folder, a glob or a list of shards)")
