@@ -8,14 +8,14 @@ import pytest
 from tiny_models import BAD_SCENE, GOOD_SCENE
 
 from datagen.prompts.llama import LlamaPrompts, PromptParseError, chat_messages, parse_scene
-from datagen.types import PROMPT_KEYS
+from datagen.stage_types import PROMPT_KEYS
 from slotnet.config import load_config
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 
 
-def make_cfg(*overrides: str):  # noqa: ANN201 - Config
+def make_cfg(*overrides: str):  # Config
     return load_config(DEFAULTS, None, list(overrides))
 
 

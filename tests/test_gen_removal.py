@@ -10,7 +10,7 @@ import torch
 from datagen import hf
 from datagen.removal.lama import LamaRemoval
 from datagen.removal.sdxl import SDXLRemoval, feather_alpha, patch_similarity, removal_prompts
-from datagen.types import ObjectCentricImage, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.config import load_config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask as dilate
@@ -20,7 +20,7 @@ DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 SCENE = {"top": "mug", "bottom": "coaster", "style": "photo", "objects": "a mug", "background": "a kitchen"}
 
 
-def make_cfg(*overrides: str):  # noqa: ANN201 - Config
+def make_cfg(*overrides: str):  # Config
     return load_config(DEFAULTS, None, list(overrides))
 
 

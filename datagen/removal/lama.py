@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from datagen import hf
-from datagen.types import ObjectCentricImage, RemovalResult, SlotAnnotation
+from datagen.stage_types import ObjectCentricImage, RemovalResult, SlotAnnotation
 from slotnet import hub
 from slotnet.config import Config
 from slotnet.errors import UserError
@@ -33,7 +33,7 @@ class LamaInpainter:
         self.device = device
         try:
             self.module = torch.jit.load(path, map_location=device).eval()
-        except Exception as err:  # noqa: BLE001 - a bad user file
+        except Exception as err:  # a bad user file
             raise UserError(f"removal.lama_model={path}: not a loadable TorchScript file ({type(err).__name__})") from None
 
     def fill(self, image: np.ndarray, hole: np.ndarray) -> np.ndarray:
