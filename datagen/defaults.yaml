@@ -60,14 +60,13 @@ canvas:
                           # canvas AREA (the crop around it may leave the frame; the object stays inside the margin)
   rotation_deg: 30.0      # rotation uniformly in [-r, r]
   margin: 0.02            # keep the placed crop this fraction of the side inside the canvas
-  # style (datagen/canvas.py apply_style); each sample's json says "style": "removal" | "video"
+  # style (datagen/canvas/style.py apply_style); each sample's json says "style": "removal" | "video"
   video_fraction: 0.5     # share of video-style triplets: the pick object also lies elsewhere in START
   video_where:            # where it lies then (relative weights; the drawn place first, the others as fallbacks)
     table: 0.35           #   on the free table
     placement: 0.2        #   lying on the placement object, away from the target slot
     other_slot: 0.15      #   in another slot (END shows that slot emptied: the object came from there; true-start sources)
     frame_edge: 0.3       #   half out of view at the frame edge (as held by a hand coming in)
-  pick_object_in_start: false  # legacy switch: true = every triplet video style (same as video_fraction: 1.0)
   clutter_copies: [0, 2]  # copies of the pick object on the free table, in START and END alike
   clutter_placements: [0, 1]  # smaller copies of the placement object on the free table, in START and END alike
   # the scene's light, the same on START and END

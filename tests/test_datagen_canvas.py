@@ -5,9 +5,30 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen import canvas as cv
+from datagen import canvas
 from datagen.seeding import unit_seed
 from datagen.types import ObjectCentricImage, SlotAnnotation
+
+
+def _settings(canvas_keys: dict) -> canvas.CanvasSettings:
+    """The canvas settings of datagen/defaults.yaml with ``canvas_keys`` over them."""
+    return canvas.CanvasSettings.from_config({"canvas": canvas_keys})
+
+
+def _sample_transform(crop_size: tuple[int, int], canvas_keys: dict, rng: np.random.Generator,
+                      object_box: canvas.Roi | None = None) -> canvas.CanvasTransform:
+    return canvas.sample_transform(crop_size, _settings(canvas_keys).placement, rng, object_box=object_box)
+
+
+def _apply_style(start: np.ndarray, end: np.ndarray, image: ObjectCentricImage, slot: SlotAnnotation,
+                 t: canvas.CanvasTransform, alpha_roi: np.ndarray, seed: int, canvas_keys: dict) -> tuple:
+    """``canvas.apply_style`` of the pair as the pipeline builds it: (start, end, extras)."""
+    stack = canvas.stack_masks([slot.slot_mask, slot.object_mask, np.zeros_like(slot.slot_mask)])
+    crop = canvas.warp_crop(image, stack, None, t, "test")
+    np.testing.assert_array_equal(crop.alpha_roi, alpha_roi)
+    pair = canvas.PlacedPair(start, end, image, slot, crop, seed)
+    extras = canvas.apply_style(pair, _settings(canvas_keys))
+    return pair.start, pair.end, extras
 
 
 def _pattern(h: int = 5, w: int = 7) -> np.ndarray:
@@ -23,8 +44,8 @@ def _pattern(h: int = 5, w: int = 7) -> np.ndarray:
 def test_integer_translation_is_exact() -> None:
     mask = _pattern()
     # crop centre (3, 2) -> canvas (10.0, 7.0): a pure shift by (+7, +5)
-    matrix = cv.affine_matrix(mask.shape, 1.0, 0.0, (10.0, 7.0))
-    (warped,) = cv.warp_masks([mask], matrix, (0, 0, 20, 16))
+    matrix = canvas.affine_matrix(mask.shape, 1.0, 0.0, (10.0, 7.0))
+    (warped,) = canvas.warp_masks([mask], matrix, (0, 0, 20, 16))
     expected = np.zeros((16, 20), dtype=bool)
     expected[5:10, 7:14] = mask
     np.testing.assert_array_equal(warped, expected)
@@ -34,8 +55,8 @@ def test_rotation_by_90_degrees_is_rot90_pixel_by_pixel() -> None:
     mask = _pattern()
     size = 24
     # +90 deg turns counter-clockwise on screen: crop (x, y) -> canvas (y - 2 + 12, -(x - 3) + 11)
-    matrix = cv.affine_matrix(mask.shape, 1.0, 90.0, (12.0, 11.0))
-    slot, obj = cv.warp_masks([mask, ~mask], matrix, (0, 0, size, size))
+    matrix = canvas.affine_matrix(mask.shape, 1.0, 90.0, (12.0, 11.0))
+    slot, obj = canvas.warp_masks([mask, ~mask], matrix, (0, 0, size, size))
     expected = np.zeros((size, size), dtype=bool)
     expected[11 - 3:11 + 4, 12 - 2:12 + 3] = np.rot90(mask)  # rot90: counter-clockwise
     np.testing.assert_array_equal(slot, expected)
@@ -53,8 +74,8 @@ def test_scale_3_matches_the_hand_computed_inverse_map_and_roi_equals_full() -> 
     mask = _pattern()
     # scale 3 about the crop centre (3, 2) -> canvas (20, 15): canvas (X, Y) samples crop
     # ((X - 20) / 3 + 3, (Y - 15) / 3 + 2); the fractions are thirds, so nearest is never a tie
-    matrix = cv.affine_matrix(mask.shape, 3.0, 0.0, (20.0, 15.0))
-    (full,) = cv.warp_masks([mask], matrix, (0, 0, 40, 30))
+    matrix = canvas.affine_matrix(mask.shape, 3.0, 0.0, (20.0, 15.0))
+    (full,) = canvas.warp_masks([mask], matrix, (0, 0, 40, 30))
     expected = np.zeros((30, 40), dtype=bool)
     for y in range(30):
         for x in range(40):
@@ -64,17 +85,17 @@ def test_scale_3_matches_the_hand_computed_inverse_map_and_roi_equals_full() -> 
     np.testing.assert_array_equal(full, expected)
     assert full.sum() == 9 * mask.sum()  # each crop pixel became a 3x3 block
     roi = (10, 8, 33, 24)
-    (part,) = cv.warp_masks([mask], matrix, roi)
+    (part,) = canvas.warp_masks([mask], matrix, roi)
     np.testing.assert_array_equal(part, full[8:24, 10:33])
 
 
 def test_image_warp_with_integer_shift_copies_pixels_exactly() -> None:
     rng = np.random.default_rng(0)
     image = rng.integers(0, 256, size=(6, 9, 3), dtype=np.uint8)
-    matrix = cv.affine_matrix(image.shape[:2], 1.0, 0.0, (4.0 + 5, 2.5 + 3))  # centre (4, 2.5) -> shift (5, 3)
-    out = cv.warp_image(image, matrix, (5, 3, 14, 9))
+    matrix = canvas.affine_matrix(image.shape[:2], 1.0, 0.0, (4.0 + 5, 2.5 + 3))  # centre (4, 2.5) -> shift (5, 3)
+    out = canvas.warp_image(image, matrix, (5, 3, 14, 9))
     np.testing.assert_array_equal(out, image)
-    alpha = cv.warp_alpha(np.ones(image.shape[:2], np.float32), matrix, (0, 0, 20, 12))
+    alpha = canvas.warp_alpha(np.ones(image.shape[:2], np.float32), matrix, (0, 0, 20, 12))
     assert alpha[3:9, 5:14].min() == 1.0 and alpha.sum() == 6 * 9
 
 
@@ -82,11 +103,11 @@ def test_sampled_transform_keeps_the_crop_inside_the_margin() -> None:
     cfg = {"size": 256, "scale": [0.3, 0.6], "rotation_deg": 30.0, "margin": 0.02}
     for i in range(50):
         rng = np.random.default_rng(unit_seed(0, "t", i))
-        t = cv.sample_transform((90, 120), cfg, rng)
+        t = _sample_transform((90, 120), cfg, rng)
         assert 0.3 <= t.scale <= 0.6 and -30 <= t.rotation_deg <= 30
         h, w = t.crop_size
         corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
-        pts = cv.transform_points(t.matrix, corners)
+        pts = canvas.transform_points(t.matrix, corners)
         assert pts.min() >= 0.02 * 256 - 1e-6 - 0.5 and pts.max() <= 256 - 0.02 * 256 + 1e-6 - 0.5
         d = t.to_dict()
         assert d["matrix"] == [[round(float(v), 10) for v in row] for row in t.matrix]
@@ -95,9 +116,9 @@ def test_sampled_transform_keeps_the_crop_inside_the_margin() -> None:
 
 def test_same_rng_seed_gives_the_same_transform() -> None:
     cfg = {"size": 128, "scale": [0.3, 0.6], "rotation_deg": 30.0, "margin": 0.02}
-    a = cv.sample_transform((50, 60), cfg, np.random.default_rng(7))
-    b = cv.sample_transform((50, 60), cfg, np.random.default_rng(7))
-    c = cv.sample_transform((50, 60), cfg, np.random.default_rng(8))
+    a = _sample_transform((50, 60), cfg, np.random.default_rng(7))
+    b = _sample_transform((50, 60), cfg, np.random.default_rng(7))
+    c = _sample_transform((50, 60), cfg, np.random.default_rng(8))
     assert a.to_dict() == b.to_dict() and a.to_dict() != c.to_dict()
 
 
@@ -111,12 +132,18 @@ def test_unit_seed_is_stable_and_distinguishes_parts() -> None:
 
 
 @pytest.mark.parametrize("jitter", [False, True])
-def test_photometric_jitter_is_seeded(jitter: bool) -> None:
-    image = np.full((32, 32, 3), 128, np.uint8)
-    a, info_a = cv.photometric_jitter(image, 5)
-    b, info_b = cv.photometric_jitter(image, 5)
-    np.testing.assert_array_equal(a, b)
-    assert info_a == info_b and not np.array_equal(a, image)
+def test_photometric_jitter_is_seeded_and_follows_its_switch(jitter: bool) -> None:
+    image, slot = _source()
+    start, end, t, alpha_roi = _composite(image, slot, 64, 2)
+    keys = dict(PLAIN_STYLE, photometric_jitter=jitter)
+    a_start, a_end, info_a = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 5, keys)
+    b_start, b_end, info_b = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 5, keys)
+    np.testing.assert_array_equal(a_start, b_start)
+    np.testing.assert_array_equal(a_end, b_end)
+    assert info_a == info_b
+    assert ("photometric_jitter" in info_a["camera"]["start"]) == jitter
+    # off: the camera leaves the frames as composited; on: both frames change
+    assert np.array_equal(a_start, start) != jitter and np.array_equal(a_end, end) != jitter
 
 
 # ------------------------------------------------------------------------------------ apply_style
@@ -141,18 +168,18 @@ def _source(seed: int = 0) -> tuple[ObjectCentricImage, SlotAnnotation]:
 def _composite(image: ObjectCentricImage, slot: SlotAnnotation, size: int, seed: int) -> tuple:
     """Removal-style START / END on a flat background, as the pipeline composites them."""
     canvas_cfg = {"size": size, "scale": [0.3, 0.35], "rotation_deg": 0.0, "margin": 0.02}
-    t = cv.sample_transform(image.size, canvas_cfg, np.random.default_rng(seed))
-    alpha_roi = cv.warp_alpha(image.foreground_alpha, t.matrix, t.roi)
+    t = _sample_transform(image.size, canvas_cfg, np.random.default_rng(seed))
+    alpha_roi = canvas.warp_alpha(image.foreground_alpha, t.matrix, t.roi)
     background = np.full((size, size, 3), 90, np.uint8)
     x0, y0, x1, y1 = t.roi
     end = background.copy()
-    end[y0:y1, x0:x1] = cv.blend(cv.warp_image(image.end_image, t.matrix, t.roi), end[y0:y1, x0:x1], alpha_roi)
+    end[y0:y1, x0:x1] = canvas.blend(canvas.warp_image(image.end_image, t.matrix, t.roi), end[y0:y1, x0:x1], alpha_roi)
     start = background.copy()
-    start[y0:y1, x0:x1] = cv.blend(cv.warp_image(slot.start_image, t.matrix, t.roi), start[y0:y1, x0:x1], alpha_roi)
+    start[y0:y1, x0:x1] = canvas.blend(canvas.warp_image(slot.start_image, t.matrix, t.roi), start[y0:y1, x0:x1], alpha_roi)
     return start, end, t, alpha_roi
 
 
-PLAIN_STYLE = {"video_fraction": 0.0, "video_where": {"table": 1.0},
+PLAIN_STYLE = {"video_fraction": 0.0, "video_where": {"table": 1.0, "placement": 0.0, "other_slot": 0.0, "frame_edge": 0.0},
                "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
                "defocus_prob": 0.0, "motion_blur_prob": 0.0, "clutter_copies": [0, 0], "clutter_placements": [0, 0]}
 
@@ -165,9 +192,9 @@ def test_style_fraction_is_honoured_and_decided_by_the_unit_seed(fraction: float
         seed = unit_seed(0, "aug", i)
         start, end, t, alpha_roi = _composite(image, slot, 96, i)
         clean_start = start.copy()
-        _, _, extras = cv.apply_style(start, end, image, slot, t, alpha_roi, seed, dict(PLAIN_STYLE, video_fraction=fraction))
+        _, _, extras = _apply_style(start, end, image, slot, t, alpha_roi, seed, dict(PLAIN_STYLE, video_fraction=fraction))
         styles.append(extras["style"])
-        assert extras["style"] == cv.sample_style(seed, fraction)  # a function of the seed alone
+        assert extras["style"] == canvas.sample_style(seed, fraction)  # a function of the seed alone
         if extras["style"] == "video":
             # the pick object (yellow) lies elsewhere in START, on the free table: START changed there only
             info = extras["pick_object_in_start"]
@@ -191,19 +218,24 @@ def _box(size: int, roi: list[int]) -> np.ndarray:
     return out
 
 
-def test_the_legacy_switch_means_every_triplet_video() -> None:
-    assert cv.StyleSettings.from_config({"pick_object_in_start": True, "video_fraction": 0.0}).video_fraction == 1.0
-    assert cv.StyleSettings.from_config({"pick_object_in_start": False, "video_fraction": 0.2}).video_fraction == 0.2
+def test_canvas_keys_are_checked_by_their_settings_class() -> None:
+    from slotnet.errors import UserError
+
+    with pytest.raises(UserError, match=r"canvas\.jitter_noise must be in \[0, 64\]"):
+        _settings({"jitter_noise": 100.0})
+    with pytest.raises(UserError, match="canvas.video_where must be a mapping with at least one weight > 0"):
+        _settings({"video_fraction": 0.5, "video_where": dict.fromkeys(canvas.VIDEO_WHERE, 0.0)})
+    assert _settings({"video_fraction": 0.0, "video_where": dict.fromkeys(canvas.VIDEO_WHERE, 0.0)}).style.video_fraction == 0.0
 
 
 def test_camera_effects_hit_both_frames_independently_and_are_seeded() -> None:
     image, slot = _source()
     start, end, t, alpha_roi = _composite(image, slot, 96, 3)
     cfg = dict(PLAIN_STYLE, photometric_jitter=True, motion_blur_prob=1.0, motion_blur_max=0.2)
-    a_start, a_end, extras = cv.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
-    b_start, b_end, again = cv.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
+    a_start, a_end, extras = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
+    b_start, b_end, again = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
     assert np.array_equal(a_start, b_start) and np.array_equal(a_end, b_end) and extras == again
-    far = ~cv2.dilate(cv.full_mask(alpha_roi > 0, t.roi, 96).view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
+    far = ~cv2.dilate(canvas.full_mask(alpha_roi > 0, t.roi, 96).view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
     # the flat table is identical in the clean pair; after the camera both frames differ from it and from each other
     assert np.array_equal(start[far], end[far])
     for styled, clean in ((a_start, start), (a_end, end)):
@@ -221,7 +253,7 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
     image, slot = _source()
     start, end, t, alpha_roi = _composite(image, slot, 128, 5)
     cfg = dict(PLAIN_STYLE, light_gradient=0.5, shadow_prob=1.0, glare_prob=1.0, clutter_copies=[2, 2], clutter_placements=[1, 1])
-    s2, e2, extras = cv.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 21, cfg)
+    s2, e2, extras = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 21, cfg)
     assert {"gradient", "cast_shadow", "glare"} <= set(extras["scene_light"])
     assert any(c["placed"] for c in extras["clutter"])
     # START and END were equal outside the slot's change before: with the same light and clutter on
@@ -230,7 +262,7 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
     np.testing.assert_array_equal(s2[same_before], e2[same_before])
     assert not np.array_equal(s2, start)
     # clutter never lands on the placed foreground
-    fg = cv.full_mask(alpha_roi > 0, t.roi, 128)
+    fg = canvas.full_mask(alpha_roi > 0, t.roi, 128)
     for c in extras["clutter"]:
         if c["placed"]:
             x0, y0, x1, y1 = c["roi"]
@@ -240,38 +272,44 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
 
 def test_photometric_jitter_ranges_follow_the_settings() -> None:
     image = np.full((32, 32, 3), 128, np.uint8)
-    settings = cv.StyleSettings(jitter_exposure=0.0, jitter_white_balance=0.0, jitter_noise=0.0, jitter_jpeg=(100, 100))
-    out, info = cv.photometric_jitter(image, 3, settings)
+    settings = _settings({"jitter_exposure": 0.0, "jitter_white_balance": 0.0, "jitter_noise": 0.0, "jitter_jpeg": [100, 100]}).camera
+    out, info = canvas.photometric_jitter(image, 3, settings)
     assert info["gain"] == 1.0 and info["white_balance"] == [1.0, 1.0, 1.0] and info["jpeg_quality"] == 100
     assert np.abs(out.astype(int) - (128 + info["offset"])).max() <= 1  # only the offset is left
 
 
-def test_style_defaults_match_defaults_yaml() -> None:
-    from pathlib import Path
+def test_settings_classes_read_exactly_the_keys_of_defaults_yaml() -> None:
+    from datagen.defaults import DEFAULTS_YAML
+    from datagen.outpaint.procedural import OutpaintRandomization
+    from datagen.render.randomize import RenderRandomization
+    from slotnet.config import load_config, read_yaml
+    from slotnet.sections import section_keys
 
-    from datagen.outpaint.procedural import ProceduralOutpaint
-    from slotnet.config import load_config
-
-    cfg = load_config(Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml", None, [])
-    assert cv.StyleSettings.from_config(cfg.canvas) == cv.StyleSettings()
-    bare, configured = ProceduralOutpaint({}), ProceduralOutpaint(cfg)
-    assert (bare.work_side, bare.texture_prob, bare.distractors, bare.clutter_near) == (
-        configured.work_side, configured.texture_prob, configured.distractors, configured.clutter_near)
+    defaults = read_yaml(DEFAULTS_YAML)
+    groups = (canvas.PlacementSettings, canvas.StyleSettings, canvas.LightSettings, canvas.CameraSettings)
+    read = [key for group in groups for key in section_keys(group)]
+    assert sorted(read) == sorted(defaults["canvas"])  # every canvas key has one reader, and no reader a missing key
+    assert set(section_keys(RenderRandomization)) <= set(defaults["source"])
+    assert set(section_keys(OutpaintRandomization)) <= set(defaults["outpaint"])
+    cfg = load_config(DEFAULTS_YAML, None, [])
+    for cls in (canvas.CanvasSettings, RenderRandomization, OutpaintRandomization):
+        assert cls.from_config(None) == cls.from_config(cfg)  # a partial config gets the YAML's defaults
+    assert canvas.CanvasSettings.from_config({"canvas": {"size": 64}}).placement.size == 64
 
 
 @pytest.mark.parametrize("rotation", [0.0, 30.0])
 def test_fill_mode_gives_the_object_box_the_drawn_share_of_the_canvas_and_keeps_it_inside(rotation: float) -> None:
     alpha = np.zeros((120, 200), np.float32)
     alpha[30:90, 40:180] = 1.0  # the object: a 140 x 60 box off the crop centre
-    box = cv.object_box(alpha)
+    box = canvas.object_box(alpha)
     assert box == (40, 30, 180, 90)
     size, margin = 128, 0.03
     cfg = {"size": size, "scale": [0.1, 0.2], "fill": [0.15, 0.6], "rotation_deg": rotation, "margin": margin}
     fills = []
     for seed in range(40):
-        t = cv.sample_transform(alpha.shape, cfg, np.random.default_rng(seed), object_box=box)
-        (patch,) = cv.warp_masks([alpha > 0], t.matrix, t.roi)
-        placed = cv.full_mask(patch, t.roi, size)
+        t = _sample_transform(alpha.shape, cfg, np.random.default_rng(seed), object_box=box)
+        (patch,) = canvas.warp_masks([alpha > 0], t.matrix, t.roi)
+        placed = canvas.full_mask(patch, t.roi, size)
         ys, xs = np.nonzero(placed)
         inside = margin * size - 1
         assert xs.min() >= inside and ys.min() >= inside and xs.max() <= size - 1 - inside and ys.max() <= size - 1 - inside
@@ -282,6 +320,6 @@ def test_fill_mode_gives_the_object_box_the_drawn_share_of_the_canvas_and_keeps_
     assert max(fills) - min(fills) > 0.2  # the share is drawn, not fixed
     # without canvas.fill (or without a box) the legacy crop-scale mode is used, byte for byte
     legacy = {k: v for k, v in cfg.items() if k != "fill"}
-    a = cv.sample_transform(alpha.shape, legacy, np.random.default_rng(3))
-    b = cv.sample_transform(alpha.shape, dict(cfg, fill=None), np.random.default_rng(3), object_box=box)
+    a = _sample_transform(alpha.shape, legacy, np.random.default_rng(3))
+    b = _sample_transform(alpha.shape, dict(cfg, fill=None), np.random.default_rng(3), object_box=box)
     assert np.array_equal(a.matrix, b.matrix) and a.fill is None and "fill" not in a.to_dict()

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from datagen import canvas as cv
+from datagen import canvas
 from datagen.outpaint import OUTPAINT
 from datagen.pipeline import assign_splits, build
 from datagen.pipeline.workers import choose_slots
@@ -190,9 +190,9 @@ def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path
         slot = next(s for s in image.slots if s.slot_id == meta["slot_id"])
         matrix = np.array(t["matrix"])
         roi = tuple(t["roi"])
-        warped_slot, warped_obj = cv.warp_masks([slot.slot_mask, slot.object_mask], matrix, roi)
-        np.testing.assert_array_equal(trip.slot_mask, cv.full_mask(warped_slot, roi, 96))
-        np.testing.assert_array_equal(trip.object_mask, cv.full_mask(warped_obj, roi, 96))
+        warped_slot, warped_obj = canvas.warp_masks([slot.slot_mask, slot.object_mask], matrix, roi)
+        np.testing.assert_array_equal(trip.slot_mask, canvas.full_mask(warped_slot, roi, 96))
+        np.testing.assert_array_equal(trip.object_mask, canvas.full_mask(warped_obj, roi, 96))
         assert trip.slot_mask.any() and trip.object_mask.any()
         assert (trip.object_mask <= trip.slot_mask).all()  # the object sits inside its slot
         # start and end agree outside the dilated union of slot and object masks: EXACTLY, even
@@ -350,7 +350,7 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_in_the_plain_config
     assert all(t.meta["style"] == "removal" and "pick_object_in_start" not in t.meta for t in plain)
     assert all("photometric_jitter" not in t.meta["camera"]["start"] for t in plain)
     table_only = ("canvas.video_where.placement=0", "canvas.video_where.other_slot=0", "canvas.video_where.frame_edge=0")
-    run_build(tmp_path / "pick", "num_sources=2", "canvas.pick_object_in_start=true", small, *table_only)
+    run_build(tmp_path / "pick", "num_sources=2", "canvas.video_fraction=1.0", small, *table_only)
     placed = 0
     for trip, ref in zip((decode_triplet(s) for s in samples(tmp_path / "pick")), plain, strict=True):
         info = trip.meta["pick_object_in_start"]
@@ -366,7 +366,7 @@ def test_pick_object_in_start_and_photometric_jitter_are_off_in_the_plain_config
             t = trip.meta["transform"]
             tray = np.zeros((CROP_H, CROP_W), np.float32)
             tray[8:52, 6:78] = 1.0
-            over_tray = cv.warp_alpha(tray, np.array(t["matrix"]), (0, 0, 96, 96))[y0:y1, x0:x1] > 0
+            over_tray = canvas.warp_alpha(tray, np.array(t["matrix"]), (0, 0, 96, 96))[y0:y1, x0:x1] > 0
             assert not (over_tray & (patch_diff > 40)).any()
     assert placed >= len(plain) // 2
     run_build(tmp_path / "jitter", "num_sources=2", "canvas.photometric_jitter=true", small)

@@ -7,7 +7,7 @@ import collections
 import numpy as np
 import pytest
 
-from datagen import canvas as cv
+from datagen import canvas
 from datagen.seeding import unit_seed
 from datagen.types import ObjectCentricImage, SlotAnnotation
 
@@ -15,6 +15,27 @@ SIZE = 160
 PLAIN = {"video_fraction": 1.0, "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
          "defocus_prob": 0.0, "motion_blur_prob": 0.0, "clutter_copies": [0, 0], "clutter_placements": [0, 0]}
 YELLOW, BLUE, HOLE = (250, 230, 40), (40, 60, 250), (30, 30, 30)
+
+
+def _settings(canvas_keys: dict) -> canvas.CanvasSettings:
+    """The canvas settings of datagen/defaults.yaml with ``canvas_keys`` over them."""
+    return canvas.CanvasSettings.from_config({"canvas": canvas_keys})
+
+
+def _sample_transform(crop_size: tuple[int, int], canvas_keys: dict, rng: np.random.Generator,
+                      object_box: canvas.Roi | None = None) -> canvas.CanvasTransform:
+    return canvas.sample_transform(crop_size, _settings(canvas_keys).placement, rng, object_box=object_box)
+
+
+def _apply_style(start: np.ndarray, end: np.ndarray, image: ObjectCentricImage, slot: SlotAnnotation,
+                 t: canvas.CanvasTransform, alpha_roi: np.ndarray, seed: int, canvas_keys: dict) -> tuple:
+    """``canvas.apply_style`` of the pair as the pipeline builds it: (start, end, extras)."""
+    stack = canvas.stack_masks([slot.slot_mask, slot.object_mask, np.zeros_like(slot.slot_mask)])
+    crop = canvas.warp_crop(image, stack, None, t, "test")
+    np.testing.assert_array_equal(crop.alpha_roi, alpha_roi)
+    pair = canvas.PlacedPair(start, end, image, slot, crop, seed)
+    extras = canvas.apply_style(pair, _settings(canvas_keys))
+    return pair.start, pair.end, extras
 
 
 def _two_slot_source() -> tuple[ObjectCentricImage, SlotAnnotation, SlotAnnotation]:
@@ -41,25 +62,25 @@ def _two_slot_source() -> tuple[ObjectCentricImage, SlotAnnotation, SlotAnnotati
 
 
 def _composite(image: ObjectCentricImage, slot: SlotAnnotation, seed: int) -> tuple:
-    t = cv.sample_transform(image.size, {"size": SIZE, "scale": [0.45, 0.5], "rotation_deg": 0.0, "margin": 0.02},
+    t = _sample_transform(image.size, {"size": SIZE, "scale": [0.45, 0.5], "rotation_deg": 0.0, "margin": 0.02},
                             np.random.default_rng(seed))
-    alpha_roi = cv.warp_alpha(image.foreground_alpha, t.matrix, t.roi)
+    alpha_roi = canvas.warp_alpha(image.foreground_alpha, t.matrix, t.roi)
     x0, y0, x1, y1 = t.roi
     frames = []
     for crop in (slot.start_image, image.end_image):
         frame = np.full((SIZE, SIZE, 3), 90, np.uint8)
-        frame[y0:y1, x0:x1] = cv.blend(cv.warp_image(crop, t.matrix, t.roi), frame[y0:y1, x0:x1], alpha_roi)
+        frame[y0:y1, x0:x1] = canvas.blend(canvas.warp_image(crop, t.matrix, t.roi), frame[y0:y1, x0:x1], alpha_roi)
         frames.append(frame)
     return frames[0], frames[1], t, alpha_roi
 
 
 def _only(where: str) -> dict:
-    return dict(PLAIN, video_where={name: float(name == where) for name in cv.VIDEO_WHERE})
+    return dict(PLAIN, video_where={name: float(name == where) for name in canvas.VIDEO_WHERE})
 
 
-def _canvas(mask: np.ndarray, t: cv.CanvasTransform) -> np.ndarray:
-    (patch,) = cv.warp_masks([mask], t.matrix, t.roi)
-    return cv.full_mask(patch, t.roi, SIZE)
+def _canvas(mask: np.ndarray, t: canvas.CanvasTransform) -> np.ndarray:
+    (patch,) = canvas.warp_masks([mask], t.matrix, t.roi)
+    return canvas.full_mask(patch, t.roi, SIZE)
 
 
 def _box(roi: list[int]) -> np.ndarray:
@@ -73,7 +94,7 @@ def test_other_slot_empties_the_partner_slot_in_end_only() -> None:
     for seed in range(5):
         start, end, t, alpha_roi = _composite(image, target, seed)
         clean_start, clean_end = start.copy(), end.copy()
-        start, end, extras = cv.apply_style(start, end, image, target, t, alpha_roi, seed, _only("other_slot"))
+        start, end, extras = _apply_style(start, end, image, target, t, alpha_roi, seed, _only("other_slot"))
         info = extras["pick_object_in_start"]
         assert extras["style"] == "video" and info["where"] == "other_slot" and info["from_slot_id"] == 1
         assert np.array_equal(start, clean_start)  # START already shows the partner slot filled
@@ -93,8 +114,8 @@ def test_other_slot_falls_back_when_there_is_no_partner() -> None:
     single = ObjectCentricImage(image.source_id, image.task, image.end_image, image.foreground_alpha, [target])
     start, end, t, alpha_roi = _composite(single, target, 0)
     clean_end = end.copy()
-    weights = dict(PLAIN, video_where={"other_slot": 1.0, "table": 0.5})
-    _, end, extras = cv.apply_style(start, end, single, target, t, alpha_roi, 0, weights)
+    weights = dict(PLAIN, video_where={"other_slot": 1.0, "table": 0.5, "placement": 0.0, "frame_edge": 0.0})
+    _, end, extras = _apply_style(start, end, single, target, t, alpha_roi, 0, weights)
     info = extras["pick_object_in_start"]
     assert info["where"] == "table" and info["fallback_from"] == ["other_slot"] and np.array_equal(end, clean_end)
 
@@ -106,7 +127,7 @@ def test_the_object_lies_away_from_the_target_slot_and_end_is_untouched(where: s
     for seed in range(8):
         start, end, t, alpha_roi = _composite(image, target, seed)
         clean_start, clean_end = start.copy(), end.copy()
-        start, end, extras = cv.apply_style(start, end, image, target, t, alpha_roi, seed, _only(where))
+        start, end, extras = _apply_style(start, end, image, target, t, alpha_roi, seed, _only(where))
         info = extras["pick_object_in_start"]
         if not info["placed"]:
             continue
@@ -130,8 +151,8 @@ def test_where_order_follows_the_weights_and_lists_every_fallback() -> None:
     weights = {"table": 0.5, "placement": 0.0, "other_slot": 0.2, "frame_edge": 0.3}
     firsts = collections.Counter()
     for i in range(2000):
-        order = cv.video_where_order(unit_seed(7, i), weights)
-        assert sorted(order) == ["frame_edge", "other_slot", "table"] and order == cv.video_where_order(unit_seed(7, i), weights)
+        order = canvas.video_where_order(unit_seed(7, i), weights)
+        assert sorted(order) == ["frame_edge", "other_slot", "table"] and order == canvas.video_where_order(unit_seed(7, i), weights)
         firsts[order[0]] += 1
     assert abs(firsts["table"] / 2000 - 0.5) < 0.05 and abs(firsts["frame_edge"] / 2000 - 0.3) < 0.05
-    assert cv.video_where_order(1, {"table": 0.0}) == []
+    assert canvas.video_where_order(1, {"table": 0.0}) == []

@@ -33,7 +33,7 @@ def _scene(task: str, size: int, seed: int):  # type: ignore[no-untyped-def]
     spec = get_task(task)
     rng = np.random.default_rng(seed)
     light = Light.from_angles(-60.0, 50.0)
-    dr = SceneRandomizer(RenderRandomization(), np.random.default_rng([seed, DR_STREAM]))
+    dr = SceneRandomizer(RenderRandomization.from_config(None), np.random.default_rng([seed, DR_STREAM]))
     return importlib.import_module(FAMILY_MODULES[spec.family]).build(dict(spec.params), rng, light, size, view_deg=20.0, dr=dr)
 
 
@@ -85,7 +85,7 @@ def test_source_records_the_camera_within_the_configured_tilt() -> None:
 
 
 def test_randomization_defaults_match_defaults_yaml() -> None:
-    assert RenderRandomization.from_config(load_config(DEFAULTS, None, [])) == RenderRandomization()
+    assert RenderRandomization.from_config(load_config(DEFAULTS, None, [])) == RenderRandomization.from_config(None)
 
 
 @pytest.mark.parametrize("kind", TEXTURE_KINDS)
@@ -129,9 +129,9 @@ def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("override, needle", [
     ("canvas.video_fraction=1.5", "canvas.video_fraction must be in [0, 1]"),
-    ("canvas.video_where.table=1.5", "canvas.video_where.table must be a weight in [0, 1]"),
+    ("canvas.video_where.table=1.5", "canvas.video_where must be a mapping whose values are in [0, 1] (table: 1.5)"),
     ("slots_per_source=0", "slots_per_source must be null or an integer >= 1"),
-    ("canvas.fill=[0.9,0.2]", "canvas.fill must be null or [lo, hi] with 0 < lo <= hi <= 1"),
+    ("canvas.fill=[0.9,0.2]", "canvas.fill must be [lo, hi] numbers with 0 <= lo <= hi <= 1"),
     ("canvas.video_where.hand=1", "unknown config key 'canvas.video_where.hand'"),
     ("canvas.jitter_jpeg=[90,50]", "canvas.jitter_jpeg must be [lo, hi]"),
     ("canvas.jitter_exposure=-0.1", "canvas.jitter_exposure must be in [0, 1)"),
@@ -142,7 +142,7 @@ def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:
     ("source.focal=[0,1]", "source.focal must be [lo, hi]"),
     ("source.texture_prob=1.2", "source.texture_prob must be in [0, 1]"),
     ("outpaint.distractors=[3,1]", "outpaint.distractors must be [lo, hi]"),
-    ("outpaint.work_side=8", "outpaint.work_side must be >= 64"),
+    ("outpaint.work_side=8", "outpaint.work_side must be in [64, inf]"),
     ("canvas.video_fraction=lots", "canvas.video_fraction must be float"),
     ("canvas.photometric_jitter=maybe", "canvas.photometric_jitter must be bool"),
 ])

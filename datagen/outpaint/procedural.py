@@ -17,14 +17,16 @@ from __future__ import annotations
 
 import functools
 import hashlib
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar, Mapping
 
 import cv2
 import numpy as np
 
+from datagen.defaults import config_section
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
-from slotnet.config import get_setting
+from slotnet.sections import build_section, setting
 
 SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
 _SURFACE_WORDS = (
@@ -143,6 +145,22 @@ def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class OutpaintRandomization:
+    """The ``outpaint.*`` keys of the procedural backgrounds (defaults: datagen/defaults.yaml only)."""
+
+    work_side: int = setting(lo=64)  # drawn at min(canvas.size, this) px, then upsampled
+    texture_prob: float = setting(lo=0.0, hi=1.0)  # tables (walls, distractors) with a photo-statistics texture
+    distractors: tuple[int, int] = setting(lo=0, hi=32, pair=True)  # distractor objects on the table
+    clutter_near: float = setting(lo=0.0, hi=1.0)  # share of distractors allowed right beside the placed object
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any] | None) -> "OutpaintRandomization":
+        """From a datagen config (its ``outpaint`` section over the defaults' one; ``None``: the
+        defaults); one-line :class:`UserError` naming the key on a bad value."""
+        return build_section(cls, config_section(cfg, "outpaint"), "outpaint")
+
+
 class ProceduralOutpaint:
     """Table textures, gradients, light and distractor objects from the prompt dict; no weights."""
 
@@ -156,10 +174,12 @@ class ProceduralOutpaint:
 
     def __init__(self, cfg: Any) -> None:
         self.cfg = cfg
-        self.work_side = int(get_setting(cfg, "outpaint.work_side", 512))
-        self.texture_prob = float(get_setting(cfg, "outpaint.texture_prob", 0.6))
-        self.distractors = tuple(int(v) for v in get_setting(cfg, "outpaint.distractors", [1, 6]))
-        self.clutter_near = float(get_setting(cfg, "outpaint.clutter_near", 0.5))
+        settings = OutpaintRandomization.from_config(cfg)
+        self.settings = settings
+        self.work_side = settings.work_side
+        self.texture_prob = settings.texture_prob
+        self.distractors = settings.distractors
+        self.clutter_near = settings.clutter_near
 
     def work_size(self, size: int) -> int:
         """Side of the grid the background is drawn on (then upsampled to ``size``)."""

@@ -12,7 +12,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from datagen import canvas as cv
+from datagen import canvas
 from datagen.pipeline.stages import PromptBook
 from datagen.seeding import unit_seed
 from datagen.types import (
@@ -26,7 +26,6 @@ from datagen.types import (
     RemovalResult,
     SlotAnnotation,
 )
-from slotnet.config import Config
 from slotnet.errors import SampleError
 from slotnet.imageio import dilate_mask
 from slotnet.triplets import encode_triplet, slugify
@@ -110,7 +109,7 @@ def prepare_slot(image: ObjectCentricImage, slot: SlotAnnotation, result: Remova
     start_alpha = alpha if slot.start_alpha is None else np.asarray(slot.start_alpha, dtype=np.float32)
     differs = np.any(start != image.end_image, axis=2) | (start_alpha != alpha)
     change = dilate_mask(differs, CHANGE_DILATE_PX)
-    mask_stack = cv.stack_masks([slot.slot_mask, slot.object_mask, change])
+    mask_stack = canvas.stack_masks([slot.slot_mask, slot.object_mask, change])
     keep_alpha = None if start_alpha is alpha else np.minimum(alpha, start_alpha)
     return SlotWork(slot, start, start_alpha, change, dict(result.info), mask_stack, keep_alpha)
 
@@ -119,38 +118,27 @@ def prepare_slot(image: ObjectCentricImage, slot: SlotAnnotation, result: Remova
 
 @dataclass
 class Placement:
-    """One augmentation of one slot placed on the canvas (ROI arrays; the canvas is ``roi`` of S x S)."""
+    """One augmentation of one slot placed on the canvas."""
 
     aug: int
     seed: int
     variant: int
     prompt_result: PromptResult
-    transform: cv.CanvasTransform
-    end_roi: np.ndarray  # (rh, rw, 3) uint8
-    alpha_roi: np.ndarray  # (rh, rw) float32
-    slot_roi: np.ndarray  # (rh, rw) bool
-    object_roi: np.ndarray  # (rh, rw) bool
-    change_roi: np.ndarray  # (rh, rw) bool
-    keep_alpha_roi: np.ndarray | None = None  # (rh, rw) float32, see SlotWork.keep_alpha
+    crop: canvas.PlacedCrop  # the transform and the ROI warps of the END crop and the masks
 
 
-def place(image: ObjectCentricImage, work: SlotWork, aug: int, prompts: PromptBook, canvas_cfg: Config, base_seed: int) -> Placement:
+def place(image: ObjectCentricImage, work: SlotWork, aug: int, prompts: PromptBook, placement: canvas.PlacementSettings,
+          base_seed: int) -> Placement:
     """Sample the unit's transform and warp the end crop, alpha and masks into its ROI."""
     seed = unit_seed(base_seed, image.task, image.source_id, work.slot.slot_id, aug)
     rng = np.random.default_rng(seed)
     variant = prompts.variant_of(aug)
     prompt_result = prompts.get(image.task, image.source_id, variant)
-    box = cv.object_box(image.foreground_alpha) if canvas_cfg.get("fill") is not None else None
-    transform = cv.sample_transform(image.size, canvas_cfg, rng, object_box=box)
-    matrix, roi = transform.matrix, transform.roi
-    end_roi = cv.warp_image(image.end_image, matrix, roi)
-    alpha_roi = cv.warp_alpha(image.foreground_alpha, matrix, roi)
-    slot_roi, object_roi, change_roi = cv.warp_mask_stack(work.mask_stack, 3, matrix, roi)
-    if not slot_roi.any():
-        raise SampleError(f"source {image.source_id} slot {work.slot.slot_id} aug {aug}: slot mask is empty after the canvas transform")
-    keep_alpha_roi = None if work.keep_alpha is None else cv.warp_alpha(work.keep_alpha, matrix, roi)
-    return Placement(aug, seed, variant, prompt_result, transform, end_roi, alpha_roi, slot_roi, object_roi,
-                     change_roi, keep_alpha_roi)
+    box = canvas.object_box(image.foreground_alpha) if placement.fill is not None else None
+    transform = canvas.sample_transform(image.size, placement, rng, object_box=box)
+    crop = canvas.warp_crop(image, work.mask_stack, work.keep_alpha, transform,
+                            f"source {image.source_id} slot {work.slot.slot_id} aug {aug}")
+    return Placement(aug, seed, variant, prompt_result, crop)
 
 
 class AlphaCanvas:
@@ -158,9 +146,9 @@ class AlphaCanvas:
 
     def __init__(self) -> None:
         self._buffer: np.ndarray | None = None
-        self._dirty: cv.Roi | None = None
+        self._dirty: canvas.Roi | None = None
 
-    def draw(self, size: int, alpha_roi: np.ndarray, roi: cv.Roi) -> np.ndarray:
+    def draw(self, size: int, alpha_roi: np.ndarray, roi: canvas.Roi) -> np.ndarray:
         """(S, S) float32 canvas alpha with ``alpha_roi`` at ``roi`` and zeros elsewhere. The buffer is
         reused by the next call: backends must not keep it past their call."""
         if self._buffer is None or self._buffer.shape != (size, size):
@@ -168,7 +156,7 @@ class AlphaCanvas:
         elif self._dirty is not None:
             x0, y0, x1, y1 = self._dirty
             self._buffer[y0:y1, x0:x1] = 0.0
-        cv.paste_roi(self._buffer, alpha_roi, roi)
+        canvas.paste_roi(self._buffer, alpha_roi, roi)
         self._dirty = roi
         return self._buffer
 
@@ -185,16 +173,16 @@ def outpaint_backgrounds(outpainter: Outpainter, outpaint_name: str, placements:
     results: list[tuple[np.ndarray, dict[str, Any]]] = []
     if isinstance(outpainter, BackgroundPainter):
         for p in placements:
-            canvas_alpha = alpha_canvas.draw(size, p.alpha_roi, p.transform.roi)
+            canvas_alpha = alpha_canvas.draw(size, p.crop.alpha_roi, p.crop.transform.roi)
             background, params = outpainter.background(size, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint"))
             results.append((background, {"backend": outpaint_name, "model": None, "params": params}))
     else:
         units = []
         for p in placements:
-            roi = p.transform.roi
-            canvas_end = cv.paste_roi(np.zeros((size, size, 3), dtype=np.uint8), p.end_roi, roi)
-            keep_alpha = p.alpha_roi if p.keep_alpha_roi is None else p.keep_alpha_roi
-            canvas_alpha = cv.paste_roi(np.zeros((size, size), dtype=np.float32), keep_alpha, roi)
+            roi = p.crop.transform.roi
+            canvas_end = canvas.paste_roi(np.zeros((size, size, 3), dtype=np.uint8), p.crop.end_roi, roi)
+            keep_alpha = p.crop.alpha_roi if p.crop.keep_alpha_roi is None else p.crop.keep_alpha_roi
+            canvas_alpha = canvas.paste_roi(np.zeros((size, size), dtype=np.float32), keep_alpha, roi)
             units.append((canvas_end, canvas_alpha, p.prompt_result.prompt, unit_seed(p.seed, "outpaint")))
         if isinstance(outpainter, BatchOutpainter) and len(units) > 1:
             results = list(outpainter.outpaint_batch(units))
@@ -208,38 +196,16 @@ def outpaint_backgrounds(outpainter: Outpainter, outpaint_name: str, placements:
 
 
 def finish_triplet(image: ObjectCentricImage, work: SlotWork, p: Placement, background: np.ndarray, outpaint_info: dict[str, Any],
-                   *, canvas_cfg: Config, base_seed: int, granularity: str, jpeg_quality: int,
+                   *, settings: canvas.CanvasSettings, base_seed: int, granularity: str, jpeg_quality: int,
                    backend_names: Mapping[str, str]) -> dict[str, Any]:
-    """Composite start and end on the same background and encode the webdataset sample.
+    """Composite start and end on the same background, style the pair and encode the webdataset sample.
 
-    ``canvas_cfg`` is the ``canvas`` config section; ``granularity`` is ``prompts.granularity``;
-    ``backend_names`` maps each stage to its backend (recorded in the sample json).
+    ``granularity`` is ``prompts.granularity``; ``backend_names`` maps each stage to its backend
+    (recorded in the sample json).
     """
-    size = canvas_cfg.size
-    transform = p.transform
-    matrix, roi = transform.matrix, transform.roi
-    x0, y0, x1, y1 = roi
-    # The pipeline composites BOTH crops on the same background: start == end wherever the crops agree.
-    changed = cv.sub_roi(roi, p.change_roi)
-    if changed is not None:
-        sx0, sy0, sx1, sy1 = changed
-        start_background = background[sy0:sy1, sx0:sx1].copy()  # before `end` is drawn into the buffer
-    # the background array is ours (a fresh array per call): draw END into it instead of copying 3 MB
-    end = background if background.flags.writeable and background.flags.c_contiguous else background.copy()
-    end[y0:y1, x0:x1] = cv.blend(p.end_roi, end[y0:y1, x0:x1], p.alpha_roi)
-    start = end.copy()
-    if changed is not None:
-        start_patch = cv.warp_image(work.start_crop, matrix, changed)
-        start_alpha_patch = cv.warp_alpha(work.start_alpha, matrix, changed)
-        blended = cv.blend(start_patch, start_background, start_alpha_patch)
-        inside = p.change_roi[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
-        region = start[sy0:sy1, sx0:sx1]
-        region[inside] = blended[inside]
-
-    start, end, extras = cv.apply_style(start, end, image, work.slot, transform, p.alpha_roi, p.seed, canvas_cfg)
-
-    slot_mask = cv.full_mask(p.slot_roi, roi, size)
-    object_mask = cv.full_mask(p.object_roi, roi, size)
+    start, end = canvas.composite_pair(background, p.crop, work.start_crop, work.start_alpha)
+    pair = canvas.PlacedPair(start, end, image, work.slot, p.crop, p.seed)
+    extras = canvas.apply_style(pair, settings)
     meta = {
         "task": image.task,
         "source_id": image.source_id,
@@ -248,7 +214,7 @@ def finish_triplet(image: ObjectCentricImage, work: SlotWork, p: Placement, back
         "seed": p.seed,
         "base_seed": base_seed,
         "object_name": work.slot.object_name,
-        "transform": transform.to_dict(),
+        "transform": pair.transform.to_dict(),
         "backends": dict(backend_names),
         "models": {"removal": work.removal_info.get("model"), "prompts": p.prompt_result.info.get("model"),
                    "outpaint": outpaint_info.get("model")},
@@ -260,4 +226,4 @@ def finish_triplet(image: ObjectCentricImage, work: SlotWork, p: Placement, back
         **extras,
     }
     key = sample_key(image.task, image.source_id, work.slot.slot_id, p.aug)
-    return encode_triplet(key, start, end, slot_mask, object_mask, meta, jpeg_quality)
+    return encode_triplet(key, pair.start, pair.end, pair.slot_mask(), pair.object_mask(), meta, jpeg_quality)

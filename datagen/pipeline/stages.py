@@ -7,10 +7,12 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from datagen import canvas as cv
+from datagen.canvas import CanvasSettings
 from datagen.outpaint import OUTPAINT
+from datagen.outpaint.procedural import OutpaintRandomization
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
+from datagen.render.randomize import RenderRandomization
 from datagen.seeding import unit_seed
 from datagen.sources import SOURCES
 from datagen.types import PROMPT_KEYS, ObjectCentricImage, Outpainter, PromptGenerator, PromptResult, Removal, Source
@@ -40,15 +42,6 @@ def validate_config(cfg: Config) -> None:
                                           and cfg.slots_per_source >= 1), "slots_per_source", "null or an integer >= 1")
     need(cfg.workers >= 1, "workers", ">= 1")
     need(cfg.ranks.timeout_s > 0, "ranks.timeout_s", "> 0 (seconds)")
-    need(cfg.canvas.size >= 16, "canvas.size", ">= 16")
-    need(isinstance(cfg.canvas.scale, list) and len(cfg.canvas.scale) == 2 and 0 < cfg.canvas.scale[0] <= cfg.canvas.scale[1] <= 1,
-         "canvas.scale", "[lo, hi] with 0 < lo <= hi <= 1")
-    fill = cfg.canvas.fill
-    need(fill is None or (isinstance(fill, list) and len(fill) == 2
-                          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in fill)
-                          and 0 < fill[0] <= fill[1] <= 1), "canvas.fill", "null or [lo, hi] with 0 < lo <= hi <= 1")
-    need(cfg.canvas.rotation_deg >= 0, "canvas.rotation_deg", ">= 0")
-    need(0 <= cfg.canvas.margin < 0.5, "canvas.margin", "in [0, 0.5)")
     need(0 <= cfg.splits.val < 1, "splits.val", "in [0, 1)")
     need(0 <= cfg.splits.test < 1, "splits.test", "in [0, 1)")
     need(cfg.splits.val + cfg.splits.test < 1, "splits.test", "such that splits.val + splits.test < 1")
@@ -56,7 +49,11 @@ def validate_config(cfg: Config) -> None:
     need(1 <= cfg.shards.jpeg_quality <= 100, "shards.jpeg_quality", "in [1, 100]")
     need(cfg.prompts.granularity in ("task", "source"), "prompts.granularity", "task or source")
     need(cfg.prompts.variants >= 1, "prompts.variants", ">= 1")
-    cv.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
+    # each stage checks its own keys, here before anything runs: canvas.*, the renderer's source.*,
+    # the procedural backgrounds' outpaint.*
+    CanvasSettings.from_config(cfg)
+    RenderRandomization.from_config(cfg)
+    OutpaintRandomization.from_config(cfg)
 
 
 # ----------------------------------------------------------------------------------------- backends

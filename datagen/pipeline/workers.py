@@ -15,6 +15,7 @@ from typing import Any, Generator, Mapping, Sequence
 import cv2
 import numpy as np
 
+from datagen.canvas import CanvasSettings
 from datagen.pipeline.compose import AlphaCanvas, check_source, finish_triplet, outpaint_backgrounds, place, prepare_slot, remove_slots
 from datagen.pipeline.planning import SourceRef, source_seed
 from datagen.pipeline.stages import StageBackends
@@ -53,6 +54,7 @@ class SourceWorker:
         self.cfg = cfg
         self.backends = backends
         self.alpha_canvas = AlphaCanvas()
+        self.canvas = CanvasSettings.from_config(cfg)  # once per process, not per triplet
 
     def process(self, ref: SourceRef) -> SourceResult:
         cfg, backends, names = self.cfg, self.backends, self.backends.names
@@ -84,7 +86,7 @@ class SourceWorker:
                 placements = []
                 for aug in range(first, min(first + group, cfg.per_slot)):
                     try:
-                        placements.append(place(image, work, aug, backends.prompts, cfg.canvas, cfg.seed))
+                        placements.append(place(image, work, aug, backends.prompts, self.canvas.placement, cfg.seed))
                     except SampleError as err:
                         out.skipped.append(skip_record(ref, "canvas", err, slot.slot_id, aug))
                 if not placements:
@@ -98,7 +100,7 @@ class SourceWorker:
                 for p, (background, info) in zip(placements, backgrounds, strict=True):
                     try:
                         out.samples.append(finish_triplet(
-                            image, work, p, background, info, canvas_cfg=cfg.canvas, base_seed=cfg.seed,
+                            image, work, p, background, info, settings=self.canvas, base_seed=cfg.seed,
                             granularity=cfg.prompts.granularity, jpeg_quality=cfg.shards.jpeg_quality, backend_names=names))
                     except SampleError as err:
                         out.skipped.append(skip_record(ref, "triplet", err, slot.slot_id, p.aug))

@@ -37,7 +37,7 @@ def render(family: str, params: dict[str, Any], size: int, seed: int, task: str 
     ``randomize``: the domain-randomization settings (default: those of datagen/defaults.yaml)."""
     if family not in FAMILY_MODULES:
         raise ValueError(f"unknown renderer family {family!r} (known: {', '.join(FAMILY_MODULES)})")
-    settings = randomize if randomize is not None else RenderRandomization()
+    settings = randomize if randomize is not None else RenderRandomization.from_config(None)
     rng = np.random.default_rng(seed)
     dr_rng = np.random.default_rng([int(seed), DR_STREAM])
     front = family in FRONT_VIEW_FAMILIES

@@ -16,37 +16,33 @@ nearest, so the masks stay exact.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import cv2
 import numpy as np
 
+from datagen.defaults import config_section
 from datagen.render.textures import random_texture
-from slotnet.config import get_setting
+from slotnet.sections import build_section, setting
 
 DR_STREAM = 0xD2  # second entropy word of the randomization stream (the layout stream is the bare seed)
 
 
 @dataclass(frozen=True)
 class RenderRandomization:
-    """Settings of the renderer's randomization (defaults = datagen/defaults.yaml ``source.*``)."""
+    """The ``source.*`` keys of the renderer's randomization (defaults: datagen/defaults.yaml only)."""
 
-    perspective_deg: float = 35.0  # camera tilt off the drawn view, uniform in [0, r]
-    focal: tuple[float, float] = (0.9, 2.5)  # focal length range, in units of the render's long side
-    texture_prob: float = 0.5  # placement-object surfaces with a photo-statistics texture
-    pick_texture_prob: float = 0.3  # pick objects with a texture / print overlay
-    specular_gain: tuple[float, float] = (0.5, 2.0)  # multiplier of every material's highlight
+    perspective_deg: float = setting(lo=0.0, hi=60.0)  # camera tilt off the drawn view, uniform in [0, r]
+    focal: tuple[float, float] = setting(lo=0.2, hi=20.0, pair=True)  # focal length range, x the render's long side
+    texture_prob: float = setting(lo=0.0, hi=1.0)  # placement-object surfaces with a photo-statistics texture
+    pick_texture_prob: float = setting(lo=0.0, hi=1.0)  # pick objects with a texture / print overlay
+    specular_gain: tuple[float, float] = setting(lo=0.0, hi=10.0, pair=True)  # multiplier of every material's highlight
 
     @classmethod
-    def from_config(cls, cfg: Any) -> "RenderRandomization":
-        d = cls()
-        return cls(
-            perspective_deg=float(get_setting(cfg, "source.perspective_deg", d.perspective_deg)),
-            focal=tuple(float(v) for v in get_setting(cfg, "source.focal", d.focal)),  # type: ignore[arg-type]
-            texture_prob=float(get_setting(cfg, "source.texture_prob", d.texture_prob)),
-            pick_texture_prob=float(get_setting(cfg, "source.pick_texture_prob", d.pick_texture_prob)),
-            specular_gain=tuple(float(v) for v in get_setting(cfg, "source.specular_gain", d.specular_gain)),  # type: ignore[arg-type]
-        )
+    def from_config(cls, cfg: Mapping[str, Any] | None) -> "RenderRandomization":
+        """From a datagen config (its ``source`` section over the defaults' one; ``None``: the defaults);
+        one-line :class:`UserError` naming the key on a bad value."""
+        return build_section(cls, config_section(cfg, "source"), "source")
 
 
 def camera_homography(height: int, width: int, tilt_deg: float, azimuth_deg: float, focal: float) -> np.ndarray:

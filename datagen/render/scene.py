@@ -10,6 +10,8 @@ object and its slot so the difference stays inside the dilated union of the two 
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,6 +20,12 @@ import numpy as np
 
 from datagen.render.draw import Light
 from datagen.render.randomize import RenderRandomization, SceneRandomizer
+
+
+@functools.lru_cache(maxsize=1)
+def _untextured() -> RenderRandomization:
+    """The default randomization with surface textures off (a scene built without a randomizer)."""
+    return dataclasses.replace(RenderRandomization.from_config(None), texture_prob=0.0, pick_texture_prob=0.0)
 
 
 @dataclass
@@ -84,7 +92,7 @@ class Scene:
         self.light = light
         self.rng = rng
         # randomization draws (textures) come from their own stream; off when not given
-        self.dr = dr if dr is not None else SceneRandomizer(RenderRandomization(texture_prob=0.0, pick_texture_prob=0.0), rng)
+        self.dr = dr if dr is not None else SceneRandomizer(_untextured(), rng)
         self.base_color = np.zeros((self.height, self.width, 3), np.float32)  # premultiplied
         self.base_alpha = np.zeros((self.height, self.width), np.float32)
         self.slots: list[Slot] = []

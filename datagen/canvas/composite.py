@@ -1,0 +1,98 @@
+"""Compositing: the placed crop's ROI warps, START and END on one background, and the pair that
+the style steps then work on (:class:`PlacedPair`)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from datagen.canvas.geometry import CanvasTransform, blend, full_mask, sub_roi, warp_alpha, warp_image, warp_mask_stack
+from datagen.types import ObjectCentricImage, SlotAnnotation
+from slotnet.errors import SampleError
+
+
+@dataclass
+class PlacedCrop:
+    """The END crop, its alpha and its masks warped into the ROI of ``transform`` (the canvas is S x S)."""
+
+    transform: CanvasTransform
+    end_roi: np.ndarray  # (rh, rw, 3) uint8
+    alpha_roi: np.ndarray  # (rh, rw) float32
+    slot_roi: np.ndarray  # (rh, rw) bool
+    object_roi: np.ndarray  # (rh, rw) bool
+    change_roi: np.ndarray  # (rh, rw) bool: where the START crop differs
+    # (rh, rw) float32: what an outpainter must keep, when START's alpha differs from END's
+    keep_alpha_roi: np.ndarray | None = None
+
+
+def warp_crop(image: ObjectCentricImage, mask_stack: np.ndarray, keep_alpha: np.ndarray | None,
+              transform: CanvasTransform, where: str) -> PlacedCrop:
+    """Warp the end crop, its alpha and the (slot, object, change) ``mask_stack`` into the ROI.
+    ``SampleError`` (naming ``where``) when the slot leaves the canvas."""
+    matrix, roi = transform.matrix, transform.roi
+    end_roi = warp_image(image.end_image, matrix, roi)
+    alpha_roi = warp_alpha(image.foreground_alpha, matrix, roi)
+    slot_roi, object_roi, change_roi = warp_mask_stack(mask_stack, 3, matrix, roi)
+    if not slot_roi.any():
+        raise SampleError(f"{where}: slot mask is empty after the canvas transform")
+    keep_alpha_roi = None if keep_alpha is None else warp_alpha(keep_alpha, matrix, roi)
+    return PlacedCrop(transform, end_roi, alpha_roi, slot_roi, object_roi, change_roi, keep_alpha_roi)
+
+
+@dataclass
+class PlacedPair:
+    """START and END (S, S, 3) uint8 with the placement they came from: what every style step
+    (clutter, the video-style START, light, camera) reads and changes in place."""
+
+    start: np.ndarray
+    end: np.ndarray
+    image: ObjectCentricImage  # the object-centric source (the pick object is cut from its END crop)
+    slot: SlotAnnotation  # the slot of this triplet
+    crop: PlacedCrop
+    seed: int  # the unit seed
+
+    @property
+    def transform(self) -> CanvasTransform:
+        return self.crop.transform
+
+    @property
+    def alpha_roi(self) -> np.ndarray:
+        return self.crop.alpha_roi
+
+    @property
+    def size(self) -> int:
+        return self.crop.transform.canvas_size
+
+    def slot_mask(self) -> np.ndarray:
+        """bool (S, S): the target slot on the canvas."""
+        return full_mask(self.crop.slot_roi, self.transform.roi, self.size)
+
+    def object_mask(self) -> np.ndarray:
+        """bool (S, S): the pick object in the target slot on the canvas."""
+        return full_mask(self.crop.object_roi, self.transform.roi, self.size)
+
+
+def composite_pair(background: np.ndarray, crop: PlacedCrop, start_crop: np.ndarray,
+                   start_alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """END and START composited on the SAME ``background`` (S, S, 3) uint8: START == END wherever
+    the crops agree; START gets its own crop (``start_crop``, ``start_alpha``) where they differ.
+    ``background`` may be drawn into (a fresh array of the caller's)."""
+    transform = crop.transform
+    matrix, roi = transform.matrix, transform.roi
+    x0, y0, x1, y1 = roi
+    changed = sub_roi(roi, crop.change_roi)
+    if changed is not None:
+        sx0, sy0, sx1, sy1 = changed
+        start_background = background[sy0:sy1, sx0:sx1].copy()  # before `end` is drawn into the buffer
+    # the background array is ours: draw END into it instead of copying 3 MB
+    end = background if background.flags.writeable and background.flags.c_contiguous else background.copy()
+    end[y0:y1, x0:x1] = blend(crop.end_roi, end[y0:y1, x0:x1], crop.alpha_roi)
+    start = end.copy()
+    if changed is not None:
+        start_patch = warp_image(start_crop, matrix, changed)
+        start_alpha_patch = warp_alpha(start_alpha, matrix, changed)
+        blended = blend(start_patch, start_background, start_alpha_patch)
+        inside = crop.change_roi[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
+        region = start[sy0:sy1, sx0:sx1]
+        region[inside] = blended[inside]
+    return start, end
