@@ -405,7 +405,7 @@ def _write_png16(path: Path, depth_mm: np.ndarray) -> None:
 
 def build_benchmark(out: str | Path, setting: str, n: int, seed: int = 0) -> list[dict[str, Any]]:
     """``n`` scene folders OUT/<setting>_<k>; a folder whose gt.json exists is kept (resume)."""
-    from datagen.seeding import unit_seed
+    from slotnet.seeding import derive_seed
 
     out = Path(out)
     summaries = []
@@ -414,5 +414,5 @@ def build_benchmark(out: str | Path, setting: str, n: int, seed: int = 0) -> lis
         if (folder / "gt.json").is_file():
             summaries.append({"folder": str(folder), "setting": setting, "resumed": True})
             continue
-        summaries.append(build_scene(folder, setting, unit_seed(seed, "slerp-benchmark", setting, k)))
+        summaries.append(build_scene(folder, setting, derive_seed(seed, "slerp-benchmark", setting, k)))
     return summaries

@@ -10,6 +10,27 @@ from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.seeding import derive_seed
 
 
+def _settings(canvas_keys: dict) -> canvas.CanvasSettings:
+    """The canvas settings of datagen/defaults.yaml with ``canvas_keys`` over them."""
+    return canvas.CanvasSettings.from_config({"canvas": canvas_keys})
+
+
+def _sample_transform(crop_size: tuple[int, int], canvas_keys: dict, rng: np.random.Generator,
+                      object_box: canvas.Roi | None = None) -> canvas.CanvasTransform:
+    return canvas.sample_transform(crop_size, _settings(canvas_keys).placement, rng, object_box=object_box)
+
+
+def _apply_style(start: np.ndarray, end: np.ndarray, image: ObjectCentricImage, slot: SlotAnnotation,
+                 t: canvas.CanvasTransform, alpha_roi: np.ndarray, seed: int, canvas_keys: dict) -> tuple:
+    """``canvas.apply_style`` of the pair as the pipeline builds it: (start, end, extras)."""
+    stack = canvas.stack_masks([slot.slot_mask, slot.object_mask, np.zeros_like(slot.slot_mask)])
+    crop = canvas.warp_crop(image, stack, None, t, "test")
+    np.testing.assert_array_equal(crop.alpha_roi, alpha_roi)
+    pair = canvas.PlacedPair(start, end, image, slot, crop, seed)
+    extras = canvas.apply_style(pair, _settings(canvas_keys))
+    return pair.start, pair.end, extras
+
+
 def _pattern(h: int = 5, w: int = 7) -> np.ndarray:
     """An asymmetric bool mask (no rotation or flip of it equals another)."""
     mask = np.zeros((h, w), dtype=bool)
@@ -82,7 +103,7 @@ def test_sampled_transform_keeps_the_crop_inside_the_margin() -> None:
     cfg = {"size": 256, "scale": [0.3, 0.6], "rotation_deg": 30.0, "margin": 0.02}
     for i in range(50):
         rng = np.random.default_rng(derive_seed(0, "t", i))
-        t = canvas.sample_transform((90, 120), cfg, rng)
+        t = _sample_transform((90, 120), cfg, rng)
         assert 0.3 <= t.scale <= 0.6 and -30 <= t.rotation_deg <= 30
         h, w = t.crop_size
         corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
@@ -95,9 +116,9 @@ def test_sampled_transform_keeps_the_crop_inside_the_margin() -> None:
 
 def test_same_rng_seed_gives_the_same_transform() -> None:
     cfg = {"size": 128, "scale": [0.3, 0.6], "rotation_deg": 30.0, "margin": 0.02}
-    a = canvas.sample_transform((50, 60), cfg, np.random.default_rng(7))
-    b = canvas.sample_transform((50, 60), cfg, np.random.default_rng(7))
-    c = canvas.sample_transform((50, 60), cfg, np.random.default_rng(8))
+    a = _sample_transform((50, 60), cfg, np.random.default_rng(7))
+    b = _sample_transform((50, 60), cfg, np.random.default_rng(7))
+    c = _sample_transform((50, 60), cfg, np.random.default_rng(8))
     assert a.to_dict() == b.to_dict() and a.to_dict() != c.to_dict()
 
 
@@ -111,12 +132,18 @@ def test_unit_seed_is_stable_and_distinguishes_parts() -> None:
 
 
 @pytest.mark.parametrize("jitter", [False, True])
-def test_photometric_jitter_is_seeded(jitter: bool) -> None:
-    image = np.full((32, 32, 3), 128, np.uint8)
-    a, info_a = canvas.photometric_jitter(image, 5)
-    b, info_b = canvas.photometric_jitter(image, 5)
-    np.testing.assert_array_equal(a, b)
-    assert info_a == info_b and not np.array_equal(a, image)
+def test_photometric_jitter_is_seeded_and_follows_its_switch(jitter: bool) -> None:
+    image, slot = _source()
+    start, end, t, alpha_roi = _composite(image, slot, 64, 2)
+    keys = dict(PLAIN_STYLE, photometric_jitter=jitter)
+    a_start, a_end, info_a = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 5, keys)
+    b_start, b_end, info_b = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 5, keys)
+    np.testing.assert_array_equal(a_start, b_start)
+    np.testing.assert_array_equal(a_end, b_end)
+    assert info_a == info_b
+    assert ("photometric_jitter" in info_a["camera"]["start"]) == jitter
+    # off: the camera leaves the frames as composited; on: both frames change
+    assert np.array_equal(a_start, start) != jitter and np.array_equal(a_end, end) != jitter
 
 
 # ------------------------------------------------------------------------------------ apply_style
@@ -141,7 +168,7 @@ def _source(seed: int = 0) -> tuple[ObjectCentricImage, SlotAnnotation]:
 def _composite(image: ObjectCentricImage, slot: SlotAnnotation, size: int, seed: int) -> tuple:
     """Removal-style START / END on a flat background, as the pipeline composites them."""
     canvas_cfg = {"size": size, "scale": [0.3, 0.35], "rotation_deg": 0.0, "margin": 0.02}
-    t = canvas.sample_transform(image.size, canvas_cfg, np.random.default_rng(seed))
+    t = _sample_transform(image.size, canvas_cfg, np.random.default_rng(seed))
     alpha_roi = canvas.warp_alpha(image.foreground_alpha, t.matrix, t.roi)
     background = np.full((size, size, 3), 90, np.uint8)
     x0, y0, x1, y1 = t.roi
@@ -152,7 +179,7 @@ def _composite(image: ObjectCentricImage, slot: SlotAnnotation, size: int, seed:
     return start, end, t, alpha_roi
 
 
-PLAIN_STYLE = {"video_fraction": 0.0, "video_where": {"table": 1.0},
+PLAIN_STYLE = {"video_fraction": 0.0, "video_where": {"table": 1.0, "placement": 0.0, "other_slot": 0.0, "frame_edge": 0.0},
                "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
                "defocus_prob": 0.0, "motion_blur_prob": 0.0, "clutter_copies": [0, 0], "clutter_placements": [0, 0]}
 
@@ -165,7 +192,7 @@ def test_style_fraction_is_honoured_and_decided_by_the_unit_seed(fraction: float
         seed = derive_seed(0, "aug", i)
         start, end, t, alpha_roi = _composite(image, slot, 96, i)
         clean_start = start.copy()
-        _, _, extras = canvas.apply_style(start, end, image, slot, t, alpha_roi, seed, dict(PLAIN_STYLE, video_fraction=fraction))
+        _, _, extras = _apply_style(start, end, image, slot, t, alpha_roi, seed, dict(PLAIN_STYLE, video_fraction=fraction))
         styles.append(extras["style"])
         assert extras["style"] == canvas.sample_style(seed, fraction)  # a function of the seed alone
         if extras["style"] == "video":
@@ -191,17 +218,22 @@ def _box(size: int, roi: list[int]) -> np.ndarray:
     return out
 
 
-def test_the_legacy_switch_means_every_triplet_video() -> None:
-    assert canvas.StyleSettings.from_config({"pick_object_in_start": True, "video_fraction": 0.0}).video_fraction == 1.0
-    assert canvas.StyleSettings.from_config({"pick_object_in_start": False, "video_fraction": 0.2}).video_fraction == 0.2
+def test_canvas_keys_are_checked_by_their_settings_class() -> None:
+    from slotnet.errors import UserError
+
+    with pytest.raises(UserError, match=r"canvas\.jitter_noise must be in \[0, 64\]"):
+        _settings({"jitter_noise": 100.0})
+    with pytest.raises(UserError, match="canvas.video_where must be a mapping with at least one weight > 0"):
+        _settings({"video_fraction": 0.5, "video_where": dict.fromkeys(canvas.VIDEO_WHERE, 0.0)})
+    assert _settings({"video_fraction": 0.0, "video_where": dict.fromkeys(canvas.VIDEO_WHERE, 0.0)}).style.video_fraction == 0.0
 
 
 def test_camera_effects_hit_both_frames_independently_and_are_seeded() -> None:
     image, slot = _source()
     start, end, t, alpha_roi = _composite(image, slot, 96, 3)
     cfg = dict(PLAIN_STYLE, photometric_jitter=True, motion_blur_prob=1.0, motion_blur_max=0.2)
-    a_start, a_end, extras = canvas.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
-    b_start, b_end, again = canvas.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
+    a_start, a_end, extras = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
+    b_start, b_end, again = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 11, cfg)
     assert np.array_equal(a_start, b_start) and np.array_equal(a_end, b_end) and extras == again
     far = ~cv2.dilate(canvas.full_mask(alpha_roi > 0, t.roi, 96).view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
     # the flat table is identical in the clean pair; after the camera both frames differ from it and from each other
@@ -221,7 +253,7 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
     image, slot = _source()
     start, end, t, alpha_roi = _composite(image, slot, 128, 5)
     cfg = dict(PLAIN_STYLE, light_gradient=0.5, shadow_prob=1.0, glare_prob=1.0, clutter_copies=[2, 2], clutter_placements=[1, 1])
-    s2, e2, extras = canvas.apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 21, cfg)
+    s2, e2, extras = _apply_style(start.copy(), end.copy(), image, slot, t, alpha_roi, 21, cfg)
     assert {"gradient", "cast_shadow", "glare"} <= set(extras["scene_light"])
     assert any(c["placed"] for c in extras["clutter"])
     # START and END were equal outside the slot's change before: with the same light and clutter on
@@ -240,23 +272,29 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
 
 def test_photometric_jitter_ranges_follow_the_settings() -> None:
     image = np.full((32, 32, 3), 128, np.uint8)
-    settings = canvas.StyleSettings(jitter_exposure=0.0, jitter_white_balance=0.0, jitter_noise=0.0, jitter_jpeg=(100, 100))
+    settings = _settings({"jitter_exposure": 0.0, "jitter_white_balance": 0.0, "jitter_noise": 0.0, "jitter_jpeg": [100, 100]}).camera
     out, info = canvas.photometric_jitter(image, 3, settings)
     assert info["gain"] == 1.0 and info["white_balance"] == [1.0, 1.0, 1.0] and info["jpeg_quality"] == 100
     assert np.abs(out.astype(int) - (128 + info["offset"])).max() <= 1  # only the offset is left
 
 
-def test_style_defaults_match_defaults_yaml() -> None:
-    from pathlib import Path
+def test_settings_classes_read_exactly_the_keys_of_defaults_yaml() -> None:
+    from datagen.defaults import DEFAULTS_YAML
+    from datagen.outpaint.procedural import OutpaintRandomization
+    from datagen.render.randomize import RenderRandomization
+    from slotnet.config import load_config, read_yaml
+    from slotnet.sections import section_keys
 
-    from datagen.outpaint.procedural import ProceduralOutpaint
-    from slotnet.config import load_config
-
-    cfg = load_config(Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml", None, [])
-    assert canvas.StyleSettings.from_config(cfg.canvas) == canvas.StyleSettings()
-    bare, configured = ProceduralOutpaint({}), ProceduralOutpaint(cfg)
-    assert (bare.work_side, bare.texture_prob, bare.distractors, bare.clutter_near) == (
-        configured.work_side, configured.texture_prob, configured.distractors, configured.clutter_near)
+    defaults = read_yaml(DEFAULTS_YAML)
+    groups = (canvas.PlacementSettings, canvas.StyleSettings, canvas.LightSettings, canvas.CameraSettings)
+    read = [key for group in groups for key in section_keys(group)]
+    assert sorted(read) == sorted(defaults["canvas"])  # every canvas key has one reader, and no reader a missing key
+    assert set(section_keys(RenderRandomization)) <= set(defaults["source"])
+    assert set(section_keys(OutpaintRandomization)) <= set(defaults["outpaint"])
+    cfg = load_config(DEFAULTS_YAML, None, [])
+    for cls in (canvas.CanvasSettings, RenderRandomization, OutpaintRandomization):
+        assert cls.from_config(None) == cls.from_config(cfg)  # a partial config gets the YAML's defaults
+    assert canvas.CanvasSettings.from_config({"canvas": {"size": 64}}).placement.size == 64
 
 
 @pytest.mark.parametrize("rotation", [0.0, 30.0])
@@ -269,7 +307,7 @@ def test_fill_mode_gives_the_object_box_the_drawn_share_of_the_canvas_and_keeps_
     cfg = {"size": size, "scale": [0.1, 0.2], "fill": [0.15, 0.6], "rotation_deg": rotation, "margin": margin}
     fills = []
     for seed in range(40):
-        t = canvas.sample_transform(alpha.shape, cfg, np.random.default_rng(seed), object_box=box)
+        t = _sample_transform(alpha.shape, cfg, np.random.default_rng(seed), object_box=box)
         (patch,) = canvas.warp_masks([alpha > 0], t.matrix, t.roi)
         placed = canvas.full_mask(patch, t.roi, size)
         ys, xs = np.nonzero(placed)
@@ -282,6 +320,6 @@ def test_fill_mode_gives_the_object_box_the_drawn_share_of_the_canvas_and_keeps_
     assert max(fills) - min(fills) > 0.2  # the share is drawn, not fixed
     # without canvas.fill (or without a box) the legacy crop-scale mode is used, byte for byte
     legacy = {k: v for k, v in cfg.items() if k != "fill"}
-    a = canvas.sample_transform(alpha.shape, legacy, np.random.default_rng(3))
-    b = canvas.sample_transform(alpha.shape, dict(cfg, fill=None), np.random.default_rng(3), object_box=box)
+    a = _sample_transform(alpha.shape, legacy, np.random.default_rng(3))
+    b = _sample_transform(alpha.shape, dict(cfg, fill=None), np.random.default_rng(3), object_box=box)
     assert np.array_equal(a.matrix, b.matrix) and a.fill is None and "fill" not in a.to_dict()

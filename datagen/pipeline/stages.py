@@ -7,10 +7,12 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from datagen import canvas
+from datagen.canvas import CanvasSettings
 from datagen.outpaint import OUTPAINT
+from datagen.outpaint.procedural import OutpaintRandomization
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
+from datagen.render.randomize import RenderRandomization
 from datagen.sources import SOURCES
 from datagen.stage_types import PROMPT_KEYS, ObjectCentricImage, Outpainter, PromptGenerator, PromptResult, Removal, Source
 from slotnet.config import Config
@@ -32,19 +34,13 @@ def stderr_log(message: str) -> None:
 @dataclass(frozen=True)
 class BuildSettings:
     """The build-wide keys of a datagen config (the top level and its small sections), range-checked;
-    the domain-randomization sections are checked by :func:`datagen.canvas.validate_config`."""
+    each stage's own section (canvas.*, source.*, outpaint.*) is checked by that stage's settings class."""
 
     num_sources: int = setting(lo=1)
     per_slot: int = setting(lo=1)
     slots_per_source: int | None = setting(lo=1, nullable=True)
     workers: int = setting(lo=1)
     rank_timeout_s: float = setting(lo=0.0, lo_open=True, key="ranks.timeout_s")
-    canvas_size: int = setting(lo=16, key="canvas.size")
-    canvas_scale: tuple[float, float] = setting(lo=0.0, hi=1.0, lo_open=True, pair=True, key="canvas.scale")
-    canvas_fill: tuple[float, float] | None = setting(lo=0.0, hi=1.0, lo_open=True, pair=True, nullable=True,
-                                                      key="canvas.fill")
-    rotation_deg: float = setting(lo=0.0, key="canvas.rotation_deg")
-    margin: float = setting(lo=0.0, hi=0.5, hi_open=True, key="canvas.margin")
     val_fraction: float = setting(lo=0.0, hi=1.0, hi_open=True, key="splits.val")
     test_fraction: float = setting(lo=0.0, hi=1.0, hi_open=True, key="splits.test")
     shard_max_samples: int = setting(lo=1, key="shards.max_samples")
@@ -58,7 +54,11 @@ def validate_config(cfg: Config) -> BuildSettings:
     settings = build_section(BuildSettings, cfg, "")
     if settings.val_fraction + settings.test_fraction >= 1:
         raise UserError(f"config: splits.test must be such that splits.val + splits.test < 1, got {cfg.splits.test!r}")
-    canvas.validate_config(cfg)  # the domain-randomization keys (canvas.*, source.*, outpaint.*)
+    # each stage checks its own keys, here before anything runs: canvas.*, the renderer's source.*,
+    # the procedural backgrounds' outpaint.*
+    CanvasSettings.from_config(cfg)
+    RenderRandomization.from_config(cfg)
+    OutpaintRandomization.from_config(cfg)
     return settings
 
 
