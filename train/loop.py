@@ -329,5 +329,6 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
     if total_bad:
         log.warning("%d bad samples were skipped", total_bad)
     accelerator.end_training()
+    run.release()
     return TrainResult(step=state.step, output_dir=run.output_dir, interrupted=interrupted, resumed_from=run.resumed_from,
                        val=last_val, bad_samples=total_bad)

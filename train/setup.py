@@ -18,6 +18,7 @@ import torch
 
 from slotnet.config import Config, save_config
 from slotnet.errors import UserError
+from slotnet.folder_lock import FolderLock
 from slotnet.triplets import resolve_shards
 from train.checkpointing import TrainState, list_checkpoints, register_model_hooks, resolve_resume
 from train.data import DataState, make_train_loader
@@ -48,6 +49,12 @@ class TrainingRun:
     mixed_precision: str
     log_with: str | None
     resumed_from: str | None = None
+    lock: Any = None  # the FolderLock on output_dir, released by run_training at the end
+
+    def release(self) -> None:
+        """Give back the lock on ``output_dir`` (a second run may write there from now on)."""
+        if self.lock is not None:
+            self.lock.release()
 
     @property
     def max_steps(self) -> int:
@@ -246,6 +253,8 @@ def setup_run(cfg: Config) -> TrainingRun:
     output_dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: missing parents too
     accelerator, mixed_precision, log_with = make_accelerator(cfg, output_dir)
     rank, world = accelerator.process_index, accelerator.num_processes
+    # one run per output_dir: each process of a second run stops here with one line naming the first
+    lock = FolderLock(output_dir / f".train-rank{rank}.lock", f"output_dir {output_dir}", "training run").acquire()
     setup_logging(output_dir, accelerator.is_main_process)
     perf = configure_training(cfg, use_cpu=accelerator.device.type == "cpu")  # threads, fused AdamW
     set_seed(int(cfg.seed) + rank)  # per-rank torch/numpy/random seeds; the data streams have their own
@@ -294,5 +303,5 @@ def setup_run(cfg: Config) -> TrainingRun:
         cfg=cfg, output_dir=output_dir, accelerator=accelerator, model=prepared, unwrapped=unwrapped,
         optimizer=optimizer, scheduler=scheduler, trainable=trainable, state=state, data_state=data_state,
         batches=iter(loader), val_data=val_data, no_val_reason=no_val_reason, mixed_precision=mixed_precision,
-        log_with=log_with, resumed_from=str(resume_path) if resume_path is not None else None,
+        log_with=log_with, resumed_from=str(resume_path) if resume_path is not None else None, lock=lock,
     )

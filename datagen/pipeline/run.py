@@ -20,7 +20,10 @@ from datagen.pipeline.workers import SourceWorker, source_results
 from datagen.shards import ShardWriter
 from slotnet.config import Config
 from slotnet.errors import UserError
+from slotnet.folder_lock import FolderLock
 from slotnet.fsutil import leftover_temporaries
+
+LOCK_PREFIX = ".datagen-rank"  # --out/.datagen-rank<R>.lock, held by the build process of rank R
 
 
 @dataclass
@@ -68,21 +71,23 @@ def build(
     rank, world = rank_world if rank_world is not None else dist_env()
     choices = resolve_backends(cfg)
     make_out_dir(out)
-    if rank == 0:
-        for stage in STAGES:
-            log(choices[stage].reason)
-    identity = mf.build_identity(cfg, list(tasks), world)
-    timeout_s = float(cfg.ranks.timeout_s)
-    mf.prepare_output(out, identity, {"tasks": list(tasks), "world_size": world}, overwrite, rank, log, timeout_s)
-    failed_path(out, rank).unlink(missing_ok=True)
-    try:
-        # only rank 0 of a multi-rank build reads heartbeats
-        with Heartbeat(out, rank, beat_interval(timeout_s)) if world > 1 else contextlib.nullcontext():
-            return _build_rank(cfg, tasks, out, choices, identity, rank, world, log, progress, t0)
-    except BaseException as err:
-        if world > 1:  # tell rank 0, which is waiting for this rank's shards
-            mark_failed(out, rank, err)
-        raise
+    # one process per rank and folder: a second build on the same --out stops here with one line
+    with FolderLock(out / f"{LOCK_PREFIX}{rank}.lock", f"--out {out}", "datagen build"):
+        if rank == 0:
+            for stage in STAGES:
+                log(choices[stage].reason)
+        identity = mf.build_identity(cfg, list(tasks), world)
+        timeout_s = float(cfg.ranks.timeout_s)
+        mf.prepare_output(out, identity, {"tasks": list(tasks), "world_size": world}, overwrite, rank, log, timeout_s)
+        failed_path(out, rank).unlink(missing_ok=True)
+        try:
+            # only rank 0 of a multi-rank build reads heartbeats
+            with Heartbeat(out, rank, beat_interval(timeout_s)) if world > 1 else contextlib.nullcontext():
+                return _build_rank(cfg, tasks, out, choices, identity, rank, world, log, progress, t0)
+        except BaseException as err:
+            if world > 1:  # tell rank 0, which is waiting for this rank's shards
+                mark_failed(out, rank, err)
+            raise
 
 
 def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: dict[str, BackendChoice], identity: str,
