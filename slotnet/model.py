@@ -32,6 +32,8 @@ from torch import nn
 from slotnet import preprocessing as prep
 from slotnet import state_dicts
 from slotnet.errors import UserError
+from slotnet.hub import resolve
+from slotnet.model_card import CardFacts, CardSource, write_model_card
 from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE
 
 PROMPT_MODES = prep.PROMPT_MODES  # built by slotnet.preprocessing.prompt_uint8 (one builder for all paths)
@@ -231,6 +233,7 @@ class SlotNet(nn.Module):
 
     def __init__(self, config: SlotNetConfig) -> None:
         super().__init__()
+        self.card: CardSource = CardFacts()  # what save_pretrained writes into README.md (slotnet.model_card)
         from transformers import SamModel
 
         self.config = config
@@ -418,12 +421,15 @@ class SlotNet(nn.Module):
 
     # ---- checkpoints -------------------------------------------------------------------------
     def save_pretrained(self, directory: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` to ``directory`` (created); return it.
+        """Write ``config.json`` + ``model.safetensors`` + the model card ``README.md`` to ``directory`` (created).
 
         The weights are ``state_dict()``: ``sam.*`` and ``prompt_projection.*`` keys, no ``module.``
-        prefix, the tied duplicate left out. Identical weights give identical bytes.
+        prefix, the tied duplicate left out. Identical weights give identical bytes. The card says
+        what ``self.card`` knows (base model, data, validation IoU; :mod:`slotnet.model_card`).
         """
-        return state_dicts.write_model_folder(directory, self.config.to_dict(), self.state_dict())
+        folder = state_dicts.write_model_folder(directory, self.config.to_dict(), self.state_dict())
+        write_model_card(folder, self.config.to_dict(), self.card.facts())
+        return folder
 
     def save_single_file(self, path: str | Path) -> Path:
         """Write one ``.safetensors`` file with the config JSON in its metadata (``from_pretrained`` reads it)."""
@@ -433,12 +439,9 @@ class SlotNet(nn.Module):
     def from_pretrained(cls, path: str | Path, device: str | torch.device | None = None) -> "SlotNet":
         """A folder written by :meth:`save_pretrained` (or a file of :meth:`save_single_file`), loaded strictly, in eval mode.
 
-        ``path`` may be a hub id ``org/name[@revision]`` (:func:`slotnet.hub.resolve`: downloaded
-        when online, read from the cache with ``HF_HUB_OFFLINE=1``). :class:`UserError` naming the
-        file and field when it is not a Slot-Net checkpoint.
+        ``path`` may be a hub id ``org/name[@revision]`` (:func:`slotnet.hub.resolve`). :class:`UserError`
+        naming the file and field when it is not a Slot-Net checkpoint.
         """
-        from slotnet.hub import resolve
-
         path = resolve(path, "checkpoint")
         if Path(path).is_file() and Path(path).suffix == ".safetensors":
             config_dict, state = state_dicts.read_single_file(path, SINGLE_FILE_METADATA_KEY, kind="Slot-Net")

@@ -225,9 +225,9 @@ def test_save_load_gives_identical_logits(model: SlotNet, tmp_path) -> None:
 def test_identical_weights_give_identical_bytes(model: SlotNet, tmp_path) -> None:
     model.save_pretrained(tmp_path / "a")
     SlotNet.from_pretrained(tmp_path / "a").save_pretrained(tmp_path / "b")
-    for name in ("config.json", "model.safetensors"):
+    for name in ("config.json", "model.safetensors", "README.md"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
-    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["config.json", "model.safetensors"]  # no .tmp left
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["README.md", "config.json", "model.safetensors"]  # no .tmp
     metadata = read_safetensors_metadata(tmp_path / "a" / "model.safetensors")
     assert metadata == {"format": "pt"}  # ONE key: two would be written in hash order (bytes differ run to run)
 

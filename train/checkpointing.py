@@ -32,6 +32,7 @@ import torch
 
 from slotnet.errors import UserError
 from slotnet.fsutil import atomic_directory, atomic_write_json, leftover_temporaries, publish_directory
+from slotnet.model_card import CardFacts, with_validation
 
 log = logging.getLogger("train")
 
@@ -93,6 +94,19 @@ def resolve_resume(resume: str | None, output_dir: Path) -> Path | None:
 
 def _canonical(config: Any) -> str:
     return json.dumps(config.to_dict(), sort_keys=True, default=list)
+
+
+@dataclass
+class TrainingCard:
+    """The model card of a training run's saves: its fixed facts, with the step and best validation read live."""
+
+    base: CardFacts
+    state: TrainState
+
+    def facts(self) -> CardFacts:
+        best = self.state.best_step >= 0
+        return with_validation(self.base, self.state.step, self.state.best_iou if best else None,
+                               self.state.best_step if best else None)
 
 
 def register_model_hooks(accelerator: Any) -> None:

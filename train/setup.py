@@ -19,8 +19,9 @@ import torch
 from slotnet.config import Config, save_config
 from slotnet.errors import UserError
 from slotnet.folder_lock import FolderLock
+from slotnet.model_card import CardFacts, datagen_datasets
 from slotnet.triplets import resolve_shards
-from train.checkpointing import TrainState, list_checkpoints, register_model_hooks, resolve_resume
+from train.checkpointing import TrainingCard, TrainState, list_checkpoints, register_model_hooks, resolve_resume
 from train.data import DataState, make_train_loader
 from train.perf import configure_training
 from train.validation import ValidationData, describe, resolve_validation_data
@@ -268,6 +269,8 @@ def setup_run(cfg: Config) -> TrainingRun:
     optimizer, scheduler, trainable = make_optimizer(cfg, model, perf.optimizer_kwargs)
     prepared, optimizer = accelerator.prepare(model, optimizer)
     state = TrainState(world_size=world)
+    model.card = TrainingCard(CardFacts(base_model=None if cfg.model.init_from in (None, "") else str(cfg.model.init_from),
+                                        data_config=cfg.data.to_dict(), datasets=datagen_datasets(cfg.data.train)), state)
     accelerator.register_for_checkpointing(scheduler)
     accelerator.register_for_checkpointing(state)
     register_model_hooks(accelerator)

@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from slotnet.checkpoints import slotnet_from_sam
     from slotnet.errors import UserError
     from slotnet.model import SlotNet, SlotNetConfig, count_parameters
+    from slotnet.model_card import CardFacts
 
     out = Path(args.out)
     if out.exists() and any(out.iterdir()):
@@ -33,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         if args.image_size is not None:
             raise UserError("--image-size only goes with --preset (SAM weights fix the size)")
         model = slotnet_from_sam(args.from_sam, prompt=args.prompt, prompt_projection=args.prompt_projection)
+        model.card = CardFacts(base_model=str(args.from_sam))
     else:
         model = SlotNet(SlotNetConfig.from_preset(args.preset, prompt=args.prompt,
                                                   prompt_projection=args.prompt_projection, image_size=args.image_size))

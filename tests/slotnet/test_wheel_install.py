@@ -72,3 +72,4 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path: Path) -> N
     run([str(bin_dir / "slotnet"), "init", "--preset", "tiny", "--out", "C"], outside, env)
     run([str(python), "-m", "slotnet", "init", "--preset", "tiny", "--out", "C2"], outside, env)
     assert (outside / "C" / "model.safetensors").read_bytes() == (outside / "C2" / "model.safetensors").read_bytes()
+    assert "license: apache-2.0" in (outside / "C2" / "README.md").read_text()  # the model card
