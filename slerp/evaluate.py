@@ -165,7 +165,7 @@ def find_scenes(root: str | Path) -> list[Path]:
 
 
 def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, human_masks: str = "predicted",
-                    out: Path | None = None, log: Any = print) -> dict[str, Any]:
+                    out: Path | None = None, log: Any = print, progress: bool = True) -> dict[str, Any]:
     """Run placement on every scene; bad scenes (any :class:`UserError` while reading them) are skipped and counted."""
     import json
 
@@ -174,11 +174,12 @@ def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, hu
     from slerp.scene import load_scene
     from slotnet.errors import UserError
     from slotnet.imageio import read_mask
+    from slotnet.progress import progress_bar
 
     placer = Placer(cfg, checkpoint)
     records: list[dict[str, Any]] = []
     skipped: list[dict[str, str]] = []
-    for folder in scene_dirs:
+    for folder in progress_bar(len(scene_dirs), "slerp evaluate", "scene", enabled=progress, iterable=scene_dirs):
         try:
             scene = load_scene(folder, allow_missing_depth=cfg.depth.backend != "sensor", with_gt=True)
             given: dict[str, Any] = {}

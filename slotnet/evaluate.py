@@ -37,8 +37,10 @@ from slotnet.datasets import EvalSample, SkipReport, describe_data, iter_samples
 from slotnet.devices import resolve_device
 from slotnet.errors import UserError
 from slotnet.fsutil import atomic_write_json
+from slotnet.hub import parse_hub_id, resolve
 from slotnet.imageio import decode_image, to_gray
 from slotnet.metrics import METRIC_NAMES, MeanScores, mask_scores
+from slotnet.progress import progress_bar
 from slotnet.sheet import DEFAULT_CELL, SheetRow, mask_thumbnail, thumbnail, write_sheet
 
 SLOTNET_PREFIX = "slotnet:"
@@ -81,13 +83,14 @@ def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype:
     entries: list[tuple[str, Any, str | None]] = []
     for item in checkpoints:
         if isinstance(item, (str, Path)):
-            path = Path(item)
+            path = Path(resolve(item, "--checkpoint"))  # a folder, or a hub id (its snapshot folder)
             if not path.is_dir():
                 raise UserError(f"--checkpoint {item}: not a folder (a Slot-Net checkpoint is a folder with config.json)")
             from slotnet.model import SlotNet
 
             model = SlotNet.from_pretrained(path, device=device)
-            entries.append((path.resolve().name or str(path), model, str(item)))
+            hub_id = parse_hub_id(str(item)) if not Path(item).exists() else None
+            entries.append((hub_id.repo_id if hub_id else path.resolve().name or str(path), model, str(item)))
         elif isinstance(item, tuple) and len(item) == 2:
             entries.append((str(item[0]), item[1], None))
         else:
@@ -215,10 +218,12 @@ def evaluate_dataset(
     unscored = {m.name: 0 for m in methods}
     total = 0
     started = time.perf_counter()
+    bar = progress_bar(manifest_count(spec, split), f"evaluate {Path(spec).name or spec}", "pair", enabled=echo)
     # None: stream 8 samples at a time and let SlotNet.predict_batch size its encoder calls
     # (8 pairs up to 512 px, 1 above: a 1024 px ViT-B batch of 8 would need ~36 GB).
     for batch in _batches(iter_samples(spec, split, color=color, gray=gray, workers=workers, report=report), batch_size or 8):
         total += len(batch)
+        bar.update(len(batch))
         for method in methods:
             predictions = method.predict(batch)
             for sample, prediction in zip(batch, predictions, strict=True):
@@ -229,6 +234,7 @@ def evaluate_dataset(
                 means[method.name].add(scores, sample.task)
                 if worst is not None and method.name == worst_method:
                     worst.offer(spec, sample, prediction, scores["iou"])
+    bar.close()
     seconds = time.perf_counter() - started
     entry: dict[str, Any] = {"n": total, "methods": {}, "notes": [], "skipped": report.to_dict(),
                              "seconds": round(seconds, 3)}

@@ -33,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments of ``train slotnet``."""
     parser.add_argument("--config", type=Path, default=None, help="YAML config (e.g. configs/slotnet_cpu_tiny.yaml)")
     parser.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (train.progress=false)")
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="dotted overrides, e.g. train.max_steps=20")
 
 
@@ -44,7 +45,7 @@ def load_train_config(config: Path | str | None, overrides: list[str]) -> "Confi
 
 def run(args: argparse.Namespace) -> int:
     """``train slotnet``: resolve the config, then train (or print the config)."""
-    cfg = load_train_config(args.config, list(args.overrides))
+    cfg = load_train_config(args.config, list(args.overrides) + (["train.progress=false"] if args.quiet else []))
     if args.print_config:
         import yaml
 

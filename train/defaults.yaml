@@ -69,5 +69,6 @@ train:
   validation_steps: 500           # validate on data.val every K steps (and at the end)
   log_steps: 10                   # scalars to tensorboard every this many steps
   image_steps: 200                # a start | prompt | prediction | ground truth image every M steps (0 = never)
-  log_with: tensorboard           # tensorboard | none
+  log_with: tensorboard           # any accelerate tracker (tensorboard, wandb, mlflow, ...), a comma list, all | none
+  progress: true                  # a step bar with ETA on stderr, main process only (`train slotnet --quiet`: false)
   record_keys: false              # append every consumed sample key to <output_dir>/keys/rank-{r}.txt (data audit)

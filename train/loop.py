@@ -203,7 +203,7 @@ def log_prediction_image(run: TrainingRun, out: StepOutput) -> Path:
     images_dir.mkdir(parents=True, exist_ok=True)
     path = images_dir / f"step-{out.step:07d}.png"
     write_image(path, panel)
-    if run.log_with == "tensorboard":
+    if "tensorboard" in (run.log_with or "").split(","):
         tracker = run.accelerator.get_tracker("tensorboard", unwrap=True)
         tracker.add_image("predictions/start|prompt|prediction|truth", panel, out.step, dataformats="HWC")
     return path
@@ -305,6 +305,7 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
         while state.step < run.max_steps:
             before = state.samples_seen
             out = train_step(run, keys_file)
+            run.advance(out.losses)
             step = out.step
             window_samples += state.samples_seen - before
             if _due(step, int(tcfg.log_steps), run.max_steps):

@@ -20,6 +20,7 @@ from slotnet.config import Config, save_config
 from slotnet.errors import UserError
 from slotnet.folder_lock import FolderLock
 from slotnet.model_card import CardFacts, datagen_datasets
+from slotnet.progress import progress_bar
 from slotnet.triplets import resolve_shards
 from train.checkpointing import TrainingCard, TrainState, list_checkpoints, register_model_hooks, resolve_resume
 from train.data import DataState, make_train_loader
@@ -51,9 +52,18 @@ class TrainingRun:
     log_with: str | None
     resumed_from: str | None = None
     lock: Any = None  # the FolderLock on output_dir, released by run_training at the end
+    progress: Any = None  # the step bar (slotnet.progress; silent off the main process or with train.progress=false)
+
+    def advance(self, losses: Mapping[str, float]) -> None:
+        """One optimizer step done: move the progress bar (rate, ETA) and show the loss."""
+        if self.progress is not None:
+            self.progress.set_postfix(loss=f"{losses.get('loss', float('nan')):.4f}", refresh=False)
+            self.progress.update(1)
 
     def release(self) -> None:
-        """Give back the lock on ``output_dir`` (a second run may write there from now on)."""
+        """Close the progress bar and give back the lock on ``output_dir`` (a second run may write there from now on)."""
+        if self.progress is not None:
+            self.progress.close()
         if self.lock is not None:
             self.lock.release()
 
@@ -191,6 +201,30 @@ def resolve_mixed_precision(name: str, use_cpu: bool) -> str:
     return mixed_precision_name(resolve_dtype(name, "cpu" if use_cpu else "cuda", option="train.mixed_precision"))
 
 
+def resolve_trackers(value: Any) -> str | None:
+    """``train.log_with`` -> accelerate tracker names joined by commas (None for none).
+
+    Any accelerate tracker (``tensorboard``, ``wandb``, ``mlflow``, ...), a comma list or a YAML list
+    of them, or ``all`` (every installed one). A name accelerate does not know, or one whose
+    package is not installed, is a :class:`UserError` naming the key.
+    """
+    from accelerate.tracking import get_available_trackers
+    from accelerate.utils import LoggerType
+
+    if value in (None, "", "none", []):
+        return None
+    names = [str(n).strip() for n in (value if isinstance(value, (list, tuple)) else str(value).split(",")) if str(n).strip()]
+    known = sorted(t.value for t in LoggerType)
+    installed = {str(getattr(t, "value", t)) for t in get_available_trackers()}
+    for name in names:
+        if name not in known:
+            raise UserError(f"train.log_with: unknown tracker {name!r} (accelerate trackers: {', '.join(known)}, or none)")
+        if name != "all" and name not in installed:
+            raise UserError(f"train.log_with: the {name} tracker is not installed here (pip install {name}; installed: "
+                            f"{', '.join(sorted(installed)) or 'none'})")
+    return ",".join(names)
+
+
 def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | None]:
     """(Accelerator, resolved mixed precision, tracker name or None)."""
     from accelerate import Accelerator
@@ -199,11 +233,11 @@ def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | Non
     tcfg = cfg.train
     use_cpu = bool(tcfg.cpu) or not torch.cuda.is_available()
     mixed_precision = resolve_mixed_precision(tcfg.mixed_precision, use_cpu)
-    log_with = None if tcfg.log_with in (None, "none") else str(tcfg.log_with)
+    log_with = resolve_trackers(tcfg.log_with)
     accelerator = Accelerator(
         mixed_precision=mixed_precision,
         gradient_accumulation_steps=int(tcfg.gradient_accumulation_steps),
-        log_with=log_with,
+        log_with=None if log_with is None else log_with.split(","),
         project_config=ProjectConfiguration(project_dir=str(output_dir), logging_dir=str(output_dir / "logs")),
         cpu=use_cpu,
     )
@@ -307,4 +341,6 @@ def setup_run(cfg: Config) -> TrainingRun:
         optimizer=optimizer, scheduler=scheduler, trainable=trainable, state=state, data_state=data_state,
         batches=iter(loader), val_data=val_data, no_val_reason=no_val_reason, mixed_precision=mixed_precision,
         log_with=log_with, resumed_from=str(resume_path) if resume_path is not None else None, lock=lock,
+        progress=progress_bar(max_steps, "train", "step", enabled=accelerator.is_main_process and bool(tcfg.progress),
+                              initial=min(state.step, max_steps)),
     )

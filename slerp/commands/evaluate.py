@@ -14,6 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="human-frame masks: predicted (Slot-Net + image difference), given (all three from gt.json "
                              "human_masks), slot (only the slot mask from gt.json, the object masks from the difference)")
     parser.add_argument("--out", metavar="O", default=None, help="also write every scene's placement into O/<scene>")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_config_arguments(parser)
 
 
@@ -28,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
     scenes = find_scenes(args.scenes)
     if not scenes:
         raise UserError(f"--scenes {args.scenes}: no scene folder with a gt.json found")
-    result = evaluate_scenes(scenes, cfg, args.checkpoint, args.human_masks, Path(args.out) if args.out else None)
+    result = evaluate_scenes(scenes, cfg, args.checkpoint, args.human_masks, Path(args.out) if args.out else None,
+                             progress=not args.quiet)
     if not result["scenes"]:
         raise UserError(f"--scenes {args.scenes}: every scene was skipped ({result['skipped']['scenes'][0]['reason']})")
     json_path = Path(args.json)
