@@ -1,4 +1,4 @@
-# The CPU recipe: a tiny Slot-Net trained from scratch on 2 CPU cores (README "The whole workflow"):
+# The CPU recipe: a tiny Slot-Net trained from scratch on 2 CPU cores (README "The CPU workflow"):
 #   datagen build --task all --config configs/datagen_cpu_tiny.yaml --out D workers=2
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=D data.val=D output_dir=R
 # 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
