@@ -172,3 +172,45 @@ def test_a_missing_id_offline_exits_2_with_one_line(argv: list[str], offline_cac
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1, err
     assert "org/missing" in err and "HF_HUB_OFFLINE=1" in err
+
+
+def test_online_an_explicit_id_asks_the_hub_for_that_revision(tmp_path: Path) -> None:
+    """Online (HF_HUB_OFFLINE=0) a hub id that is not cached is asked for at HF_ENDPOINT; a 404 is one line, exit 2."""
+    import http.server
+    import os
+    import subprocess
+    import sys
+    import threading
+
+    from slotnet.imageio import write_image
+
+    asked: list[str] = []
+
+    class NotFound(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 - the http.server hook name
+            asked.append(self.path)
+            self.send_response(404)
+            self.send_header("X-Error-Code", "RepoNotFound")
+            self.send_header("Content-Length", "0")
+            self.end_headers()
+
+        do_HEAD = do_GET
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), NotFound)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        write_image(tmp_path / "a.png", np.zeros((8, 8, 3), np.uint8))
+        env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), "HF_HUB_OFFLINE": "0",
+               "HF_ENDPOINT": f"http://127.0.0.1:{server.server_port}", "HF_HOME": str(tmp_path / "hf")}
+        env.pop("HF_HUB_CACHE", None)
+        done = subprocess.run([sys.executable, "-m", "slotnet", "predict", "--checkpoint", "org/not-here@v2", "--start",
+                               str(tmp_path / "a.png"), "--end", str(tmp_path / "a.png"), "--out", str(tmp_path / "m.png")],
+                              env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        server.shutdown()
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert done.stderr.startswith("error: checkpoint org/not-here@v2: cannot be downloaded from the Hugging Face hub")
+    assert any(p.startswith("/api/models/org/not-here/revision/v2") for p in asked), asked
