@@ -9,7 +9,7 @@ from slotnet.config import load_config
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", metavar="C", default=None, help="Slot-Net checkpoint folder (slot mask on human_start)")
+    parser.add_argument("--checkpoint", metavar="C", default=None, help="Slot-Net checkpoint folder or hub id (slot mask on human_start)")
     parser.add_argument("--config", metavar="YAML", default=None, help="a YAML file over slerp/defaults.yaml")
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="dotted overrides of slerp/defaults.yaml")
 

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", action="append", required=True, metavar="D",
                         help="dataset to evaluate on (repeat for more columns)")
     parser.add_argument("--checkpoint", action="append", default=[], metavar="C",
-                        help="Slot-Net checkpoint folder; one row slotnet:<folder name> each (repeatable)")
+                        help="Slot-Net checkpoint folder or hub id; one row slotnet:<folder name> each (repeatable)")
     parser.add_argument("--baselines", default=None, metavar="LIST",
                         help=f"comma list of {', '.join(BASELINE_NAMES)}, or none "
                              "(default: image-diff,object-mask, plus object-box when --sam is given)")
@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (Slot-Net and SAM)")
     parser.add_argument("--dtype", default="fp32",
                         help="Slot-Net inference precision: fp32, bf16 (emulated and slow on a CPU without native bf16) or auto")
-    parser.add_argument("--sam", default=None, metavar="DIR", help="transformers SAM folder for the object-box baseline")
+    parser.add_argument("--sam", default=None, metavar="DIR", help="transformers SAM folder or hub id for the object-box baseline")
     parser.add_argument("--diff-threshold", type=int, default=DEFAULT_DIFF_THRESHOLD, metavar="T",
                         help=f"image-diff: gray |start - end| > T (default {DEFAULT_DIFF_THRESHOLD})")
     parser.add_argument("--workers", type=int, default=2, metavar="N", help="decode threads (0: decode inline)")

@@ -8,7 +8,7 @@ SINGLE_FILE_NAME = "slotnet.safetensors"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="Slot-Net checkpoint folder")
+    parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="Slot-Net checkpoint folder or hub id (org/name[@revision])")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     parser.add_argument("--format", choices=["onnx", "safetensors"], default="onnx",
                         help=f"onnx: slotnet.onnx; safetensors: {SINGLE_FILE_NAME} with the config in its metadata")

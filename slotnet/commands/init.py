@@ -10,7 +10,7 @@ from slotnet.preprocessing import PROMPT_MODES
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--from-sam", metavar="SRC",
-                        help="SAM weights: a transformers SAM folder or an original segment-anything .pth")
+                        help="SAM weights: a transformers SAM folder, its hub id (facebook/sam-vit-base[@rev]) or an original .pth")
     source.add_argument("--preset", choices=["tiny", "vit_b", "vit_l", "vit_h"],
                         help="random weights of a preset (seed-fixed, for tests and CPU training)")
     parser.add_argument("--out", required=True, metavar="CKPT", help="checkpoint folder to write")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="Slot-Net checkpoint folder")
+    parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="Slot-Net checkpoint folder or hub id (org/name[@revision])")
     parser.add_argument("--start", metavar="IMAGE", help="start frame: the slot still empty")
     parser.add_argument("--end", metavar="IMAGE", help="end frame: the object placed in the slot")
     parser.add_argument("--video", metavar="CLIP", help="a pick-place video instead of --start/--end")

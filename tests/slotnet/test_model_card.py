@@ -1,6 +1,7 @@
 """Every Slot-Net folder gets a model card that huggingface_hub.ModelCard reads."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +17,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_python_m_slotnet_init_writes_a_card(tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, "-m", "slotnet", "init", "--preset", "tiny", "--out", str(tmp_path / "C")],
-                          cwd=tmp_path, env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1"},
+                          cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"},
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     card = ModelCard.load(tmp_path / "C" / "README.md")
