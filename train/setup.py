@@ -279,17 +279,31 @@ def restore(accelerator: Any, state: TrainState, resume_path: Path, accumulation
 
 
 def setup_run(cfg: Config) -> TrainingRun:
-    """Everything before the first step (see module doc). Collective with several processes."""
-    from accelerate.utils import set_seed
+    """Everything before the first step (see module doc). Collective with several processes.
 
+    The run holds the lock on ``output_dir`` from here on (:meth:`TrainingRun.release` gives it back;
+    a setup that fails gives it back at once).
+    """
     check_config(cfg)
-    tcfg = cfg.train
     output_dir = Path(str(cfg.output_dir))
     output_dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: missing parents too
     accelerator, mixed_precision, log_with = make_accelerator(cfg, output_dir)
-    rank, world = accelerator.process_index, accelerator.num_processes
     # one run per output_dir: each process of a second run stops here with one line naming the first
-    lock = FolderLock(output_dir / f".train-rank{rank}.lock", f"output_dir {output_dir}", "training run").acquire()
+    lock = FolderLock(output_dir / f".train-rank{accelerator.process_index}.lock", f"output_dir {output_dir}",
+                      "training run").acquire()
+    try:
+        return _setup_locked(cfg, output_dir, accelerator, mixed_precision, log_with, lock)
+    except BaseException:
+        lock.release()
+        raise
+
+
+def _setup_locked(cfg: Config, output_dir: Path, accelerator: Any, mixed_precision: str, log_with: str | None,
+                  lock: FolderLock) -> TrainingRun:
+    from accelerate.utils import set_seed
+
+    tcfg = cfg.train
+    rank, world = accelerator.process_index, accelerator.num_processes
     setup_logging(output_dir, accelerator.is_main_process)
     perf = configure_training(cfg, use_cpu=accelerator.device.type == "cpu")  # threads, fused AdamW
     set_seed(int(cfg.seed) + rank)  # per-rank torch/numpy/random seeds; the data streams have their own
