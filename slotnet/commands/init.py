@@ -10,7 +10,7 @@ from slotnet.preprocessing import PROMPT_MODES
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--from-sam", metavar="SRC",
-                        help="SAM weights: a transformers SAM folder or an original segment-anything .pth")
+                        help="SAM weights: a transformers SAM folder, its hub id (facebook/sam-vit-base[@rev]) or an original .pth")
     source.add_argument("--preset", choices=["tiny", "vit_b", "vit_l", "vit_h"],
                         help="random weights of a preset (seed-fixed, for tests and CPU training)")
     parser.add_argument("--out", required=True, metavar="CKPT", help="checkpoint folder to write")
@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from slotnet.checkpoints import slotnet_from_sam
     from slotnet.errors import UserError
     from slotnet.model import SlotNet, SlotNetConfig, count_parameters
+    from slotnet.model_card import CardFacts
 
     out = Path(args.out)
     if out.exists() and any(out.iterdir()):
@@ -33,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         if args.image_size is not None:
             raise UserError("--image-size only goes with --preset (SAM weights fix the size)")
         model = slotnet_from_sam(args.from_sam, prompt=args.prompt, prompt_projection=args.prompt_projection)
+        model.card = CardFacts(base_model=str(args.from_sam))
     else:
         model = SlotNet(SlotNetConfig.from_preset(args.preset, prompt=args.prompt,
                                                   prompt_projection=args.prompt_projection, image_size=args.image_size))
