@@ -24,7 +24,7 @@ splits:
   test: 0.1
 shards:
   max_samples: 200        # triplets per shard
-  jpeg_quality: 95
+  jpeg_quality: 95        # START / END JPEGs when canvas.photometric_jitter is off (on: the camera's JPEG is stored)
 removal:
   backend: auto           # auto | oracle | opencv | sdxl | lama
   model: null             # SDXL inpainting: local folder or hub id (diffusers/stable-diffusion-xl-1.0-inpainting-0.1)
@@ -82,7 +82,7 @@ canvas:
   jitter_exposure: 0.1         #   gain in [1 - e, 1 + e]
   jitter_white_balance: 0.04   #   per-channel gain in [1 - w, 1 + w]
   jitter_noise: 4.0            #   Gaussian noise sigma up to this, grey levels
-  jitter_jpeg: [60, 95]        #   a JPEG round trip at a quality in this range
+  jitter_jpeg: [60, 95]        #   the camera's JPEG, at a quality in this range: the stored bytes
 outpaint:
   backend: auto           # auto | procedural | sdxl
   model: null             # SDXL base for pass 1 (SG161222/RealVisXL_V4.0)

@@ -76,15 +76,22 @@ def encode_triplet(
     object_mask: np.ndarray | None,
     meta: dict[str, Any],
     jpeg_quality: int = 95,
+    *,
+    start_jpeg: bytes | None = None,
+    end_jpeg: bytes | None = None,
 ) -> dict[str, Any]:
-    """Build the webdataset sample dict for one triplet (bytes for every field)."""
+    """Build the webdataset sample dict for one triplet (bytes for every field).
+
+    ``start_jpeg`` / ``end_jpeg``: that frame's JPEG, already encoded (a camera's, at its own
+    quality), stored as it is; ``start`` / ``end`` are then the frames it was encoded from (their
+    shapes are checked). Otherwise the frame is encoded at ``jpeg_quality``."""
     check_key(key)
     if start.shape != end.shape or start.shape[:2] != slot_mask.shape:
         raise ValueError(f"{key}: start {start.shape}, end {end.shape} and mask {slot_mask.shape} disagree")
     sample: dict[str, Any] = {
         "__key__": key,
-        "start.jpg": encode_jpeg(start, jpeg_quality),
-        "end.jpg": encode_jpeg(end, jpeg_quality),
+        "start.jpg": start_jpeg if start_jpeg is not None else encode_jpeg(start, jpeg_quality),
+        "end.jpg": end_jpeg if end_jpeg is not None else encode_jpeg(end, jpeg_quality),
         "mask.png": encode_mask_png(slot_mask),
         "json": json.dumps(meta, sort_keys=True).encode(),
     }

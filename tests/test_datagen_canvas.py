@@ -270,12 +270,124 @@ def test_scene_light_and_clutter_are_the_same_on_both_frames() -> None:
             assert c["kind"] in ("pick_object", "placement_object") and not (fg[y0:y1, x0:x1] & changed).any()
 
 
-def test_photometric_jitter_ranges_follow_the_settings() -> None:
-    image = np.full((32, 32, 3), 128, np.uint8)
-    settings = _settings({"jitter_exposure": 0.0, "jitter_white_balance": 0.0, "jitter_noise": 0.0, "jitter_jpeg": [100, 100]}).camera
-    out, info = canvas.photometric_jitter(image, 3, settings)
-    assert info["gain"] == 1.0 and info["white_balance"] == [1.0, 1.0, 1.0] and info["jpeg_quality"] == 100
-    assert np.abs(out.astype(int) - (128 + info["offset"])).max() <= 1  # only the offset is left
+def test_photometric_jitter_without_noise_is_exactly_the_per_channel_gain_and_offset() -> None:
+    image = np.broadcast_to(np.arange(256, dtype=np.uint8)[None, :, None], (8, 256, 3)).copy()
+    settings = _settings({"jitter_noise": 0.0, "jitter_jpeg": [100, 100]}).camera
+    for seed in range(20):
+        out, info, _ = canvas.photometric_jitter(image, seed, settings)
+        gains = info["gain"] * np.asarray(info["white_balance"])
+        expected = np.clip(np.rint(image * gains + info["offset"]), 0, 255)
+        assert np.abs(out.astype(int) - expected).max() <= 1  # the record is rounded to 6 digits
+        assert info["noise_sigma"] == 0.0 and info["jpeg_quality"] == 100
+
+
+def test_photometric_jitter_draws_stay_in_the_configured_ranges() -> None:
+    image = np.full((16, 16, 3), 128, np.uint8)
+    settings = _settings({}).camera  # datagen/defaults.yaml
+    infos = [canvas.photometric_jitter(image, seed, settings)[1] for seed in range(300)]
+    e, w, noise = settings.jitter_exposure, settings.jitter_white_balance, settings.jitter_noise
+    gains = [i["gain"] for i in infos]
+    balance = [b for i in infos for b in i["white_balance"]]
+    sigmas = [i["noise_sigma"] for i in infos]
+    qualities = [i["jpeg_quality"] for i in infos]
+    assert 1 - e <= min(gains) < 1 - 0.8 * e and 1 + 0.8 * e < max(gains) <= 1 + e
+    assert 1 - w <= min(balance) < 1 - 0.8 * w and 1 + 0.8 * w < max(balance) <= 1 + w
+    assert 0 <= min(sigmas) < 0.1 * noise and 0.9 * noise < max(sigmas) <= noise
+    lo, hi = settings.jitter_jpeg
+    assert min(qualities) == lo and max(qualities) == hi and len(set(qualities)) > 0.8 * (hi - lo + 1)
+
+
+def test_sensor_noise_has_the_recorded_std_and_no_bias() -> None:
+    image = np.full((256, 256, 3), 128, np.uint8)
+    settings = _settings({"jitter_exposure": 0.0, "jitter_white_balance": 0.0, "jitter_noise": 16.0}).camera
+    checked = 0
+    for seed in range(12):
+        out, info, _ = canvas.photometric_jitter(image, seed, settings)
+        residual = out.astype(np.float64) - np.rint(128 + info["offset"])
+        sigma = info["noise_sigma"]
+        expected = np.sqrt(sigma ** 2 + 1 / 12)  # the noise, and its rounding to grey levels (sigma >= 1)
+        if sigma < 1:
+            assert residual.std() < 1 and abs(residual.mean()) < 0.1
+            continue
+        checked += 1
+        assert abs(residual.std() - expected) < 0.02 * expected + 0.02, (seed, residual.std(), sigma)
+        assert abs(residual.mean()) < 0.02 * expected + 0.02
+        for c in range(3):  # every channel noisy, the channels independent
+            assert abs(residual[..., c].std() - expected) < 0.03 * expected + 0.03
+        if sigma > 2:
+            assert abs(np.corrcoef(residual[..., 0].ravel(), residual[..., 1].ravel())[0, 1]) < 0.02
+    assert checked >= 8
+    # two frames of one pair get different noise
+    a = canvas.photometric_jitter(image, 1, settings)[0].astype(int) - 128
+    b = canvas.photometric_jitter(image, 2, settings)[0].astype(int) - 128
+    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.05
+
+
+def test_the_camera_jpeg_is_encoded_once_at_the_drawn_quality() -> None:
+    from slotnet.imageio import decode_image, encode_jpeg, jpeg_quant_tables
+
+    rng = np.random.default_rng(0)
+    image = cv2.GaussianBlur(rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), (0, 0), 2.0)
+    settings = _settings({}).camera
+    tables = {q: jpeg_quant_tables(encode_jpeg(image, q)) for q in range(1, 101)}
+    assert len({b"".join(t) for t in tables.values()}) == 100  # the tables tell the quality
+    for seed in range(10):
+        out, info, jpeg = canvas.photometric_jitter(image, seed, settings)
+        assert jpeg_quant_tables(jpeg) == tables[info["jpeg_quality"]]
+        assert jpeg == encode_jpeg(out, info["jpeg_quality"])  # one encode of the jittered frame
+        assert np.abs(decode_image(jpeg, "start.jpg").astype(int) - out).mean() < 6
+
+
+def test_a_long_motion_streak_at_half_resolution_is_close_to_the_full_one() -> None:
+    rng = np.random.default_rng(3)
+    image = cv2.resize(rng.integers(0, 256, (24, 24, 3), dtype=np.uint8), (192, 192), interpolation=cv2.INTER_CUBIC)
+    settings = _settings({"motion_blur_prob": 1.0, "motion_blur_max": 0.2}).camera
+    halves = 0
+    for seed in range(6):
+        out, info = canvas.motion_blur(image, seed, settings)
+        assert info is not None
+        full = cv2.filter2D(image, -1, canvas.line_kernel(info["length_px"], info["angle_deg"]), borderType=cv2.BORDER_REFLECT)
+        if info["length_px"] > canvas.camera.MOTION_BLUR_FULL_MAX_PX:
+            halves += 1
+            assert info["resolution"] == 0.5
+            inner = (slice(24, -24), slice(24, -24))
+            # the streak is there: far closer to the full-resolution blur than the sharp frame is
+            assert np.abs(out.astype(int) - full)[inner].mean() < 0.2 * np.abs(image.astype(int) - full)[inner].mean()
+        else:
+            assert "resolution" not in info and np.abs(out.astype(int) - full).max() <= 1
+    assert halves >= 2
+
+
+@pytest.mark.parametrize("sigma", [3.0, 6.0, 12.0])
+def test_a_large_defocus_on_a_smaller_grid_is_close_to_the_full_resolution_blur(sigma: float) -> None:
+    rng = np.random.default_rng(7)
+    image = cv2.resize(rng.integers(0, 256, (32, 32, 3), dtype=np.uint8), (256, 256), interpolation=cv2.INTER_CUBIC)
+    image[100:160, 60:200] = (250, 20, 30)  # hard edges too
+    full = cv2.GaussianBlur(image, (0, 0), sigma).astype(int)
+    factor = canvas.defocus_factor(sigma, image.shape)
+    assert factor > 1
+    reduced = canvas.defocus(image, sigma, factor).astype(int)
+    inner = (slice(16, -16), slice(16, -16))  # away from the border rules
+    assert np.abs(reduced - full)[inner].mean() < 1.0 and np.abs(reduced - full)[inner].max() <= 12
+
+
+@pytest.mark.parametrize("sigma", [0.0, 2.5, 3.5, 7.0])
+def test_lighting_start_only_where_it_differs_equals_lighting_it_whole(sigma: float) -> None:
+    rng = np.random.default_rng(4)
+    end = rng.integers(0, 256, (96, 96, 3), dtype=np.uint8)
+    gain, glare, _, _ = canvas.scene_light(96, 3, _settings({"light_gradient": 0.5, "shadow_prob": 1.0, "glare_prob": 1.0}).light)
+    assert gain is not None and glare is not None
+    factor = canvas.defocus_factor(sigma, end.shape)
+    assert factor == {0.0: 1, 2.5: 1, 3.5: 2, 7.0: 4}[sigma]  # the large blurs run on a smaller grid
+    for box in ((40, 30, 52, 41), (0, 0, 5, 90), (90, 80, 96, 96), (13, 57, 14, 58)):
+        start = end.copy()
+        start[box[1]:box[3], box[0]:box[2]] = rng.integers(0, 256, (box[3] - box[1], box[2] - box[0], 3))
+        assert canvas.differing_box(start, end) is not None
+        lit_start, lit_end = canvas.light_pair(start, end, gain, glare, sigma)
+        np.testing.assert_array_equal(lit_end, canvas.light_frame(end, gain, glare, sigma, factor))
+        np.testing.assert_array_equal(lit_start, canvas.light_frame(start, gain, glare, sigma, factor))
+    same_start, _ = canvas.light_pair(end.copy(), end, gain, glare, sigma)
+    np.testing.assert_array_equal(same_start, canvas.light_frame(end, gain, glare, sigma, factor))
 
 
 def test_settings_classes_read_exactly_the_keys_of_defaults_yaml() -> None:

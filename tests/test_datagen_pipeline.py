@@ -215,7 +215,7 @@ def test_uncompressed_start_equals_end_exactly_outside_the_change(tmp_path: Path
     captured = []
 
     def capture(key: str, start: np.ndarray, end: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray, meta: dict,
-                jpeg_quality: int = 95) -> dict[str, Any]:
+                jpeg_quality: int = 95, **encoded: bytes | None) -> dict[str, Any]:
         captured.append((start, end, slot_mask, object_mask))
         return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
 
@@ -473,7 +473,7 @@ def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpain
     captured = []
 
     def capture(key: str, start: np.ndarray, end: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray, meta: dict,
-                jpeg_quality: int = 95) -> dict[str, Any]:
+                jpeg_quality: int = 95, **encoded: bytes | None) -> dict[str, Any]:
         captured.append((meta["slot_id"], start, end))
         return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
 

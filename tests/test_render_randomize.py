@@ -19,6 +19,7 @@ from datagen.render.textures import TEXTURE_KINDS, random_texture
 from datagen.sources.procedural import ProceduralSource
 from datagen.tasks import get_task
 from slotnet.config import load_config
+from slotnet.imageio import encode_jpeg, jpeg_quant_tables
 from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
 
@@ -112,6 +113,17 @@ def test_every_sample_says_its_style_and_the_fraction_is_honoured(tmp_path: Path
         assert all(("pick_object_in_start" in m) == (fraction == "1") for m in metas)
         # photometric jitter is on by default, on both frames
         assert all("photometric_jitter" in m["camera"]["start"] and "photometric_jitter" in m["camera"]["end"] for m in metas)
+    # the stored JPEGs are the camera's: their quantisation tables are those of the recorded quality
+    tables = {q: jpeg_quant_tables(encode_jpeg(np.full((8, 8, 3), 128, np.uint8), q)) for q in range(60, 96)}
+    manifest = json.loads((out / "manifest.json").read_text())
+    qualities = set()
+    for sample in (s for sh in manifest["shards"] for s in iter_tar_samples(out / sh["name"])):
+        camera = json.loads(sample["json"])["camera"]
+        for frame in ("start", "end"):
+            quality = camera[frame]["photometric_jitter"]["jpeg_quality"]
+            assert jpeg_quant_tables(sample[f"{frame}.jpg"]) == tables[quality]
+            qualities.add(quality)
+    assert len(qualities) > 3
 
 
 def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:

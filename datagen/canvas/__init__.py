@@ -26,7 +26,19 @@ The slot and object masks are never touched by the style: they stay the exact wa
 """
 from __future__ import annotations
 
-from datagen.canvas.camera import light_frame, motion_blur, photometric_jitter, scene_light
+from datagen.canvas.camera import (
+    channel_gains,
+    defocus,
+    defocus_factor,
+    differing_box,
+    light_frame,
+    light_pair,
+    line_kernel,
+    motion_blur,
+    noise_bank,
+    photometric_jitter,
+    scene_light,
+)
 from datagen.canvas.composite import PlacedCrop, PlacedPair, composite_pair, warp_crop
 from datagen.canvas.geometry import (
     CanvasTransform,
@@ -71,9 +83,10 @@ from datagen.canvas.video import (
 __all__ = [
     "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightSettings", "PlacedCrop",
     "PlacedPair", "PlacementSettings", "Roi", "StyleSettings", "affine_matrix", "apply_style", "bbox_roi", "blend",
-    "composite_pair", "cutout", "edge_centres", "free_table", "full_mask", "keepout_mask", "light_frame",
-    "motion_blur", "move_from_other_slot", "object_box", "paste_clutter", "paste_free", "paste_roi",
-    "photometric_jitter", "place_object_elsewhere", "place_pick_object_in_start", "roi_matrix", "sample_style",
-    "sample_transform", "scene_light", "stack_masks", "sub_roi", "transform_points", "video_where_order", "warp_alpha", "warp_crop",
-    "warp_image", "warp_mask_stack", "warp_masks",
+    "channel_gains", "defocus", "defocus_factor", "composite_pair", "cutout", "differing_box", "edge_centres", "free_table", "full_mask",
+    "keepout_mask", "light_frame", "light_pair", "line_kernel", "motion_blur", "move_from_other_slot", "noise_bank", "object_box",
+    "paste_clutter", "paste_free", "paste_roi", "photometric_jitter", "place_object_elsewhere",
+    "place_pick_object_in_start", "roi_matrix", "sample_style", "sample_transform", "scene_light", "stack_masks",
+    "sub_roi", "transform_points", "video_where_order", "warp_alpha", "warp_crop", "warp_image", "warp_mask_stack",
+    "warp_masks",
 ]

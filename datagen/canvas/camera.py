@@ -1,6 +1,8 @@
 """The scene's light (the same on START and END) and the camera (drawn per frame)."""
 from __future__ import annotations
 
+import functools
+import math
 from typing import Any
 
 import cv2
@@ -8,6 +10,7 @@ import numpy as np
 
 from datagen.canvas.settings import CameraSettings, LightSettings
 from datagen.seeding import unit_seed
+from slotnet.imageio import encode_jpeg
 
 
 def _smooth_field(rng: np.random.Generator, size: int, cells: int = 4) -> np.ndarray:
@@ -23,8 +26,8 @@ def _smooth_field(rng: np.random.Generator, size: int, cells: int = 4) -> np.nda
 
 def _cast_shadow(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, Any]]:
     """A shadow from something out of view: a big blurred polygon (or bars, as of a window frame);
-    the gain (S, S) float32 and its record."""
-    work = min(size, 256)
+    the gain (W, W) float32 at the light's work side W = min(S, 256), and its record."""
+    work = light_work_side(size)
     mask = np.zeros((work, work), np.uint8)
     bars = bool(rng.random() < 0.3)
     if bars:
@@ -47,12 +50,11 @@ def _cast_shadow(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[
     blur = float(rng.uniform(0.003, 0.05)) * work
     soft = cv2.GaussianBlur(mask.astype(np.float32) / 255.0, (0, 0), max(0.5, blur))
     strength = float(rng.uniform(0.2, 0.55))
-    shade = 1.0 - strength * cv2.resize(soft, (size, size), interpolation=cv2.INTER_LINEAR)
-    return shade, {"bars": bars, "blur_px": round(blur * size / work, 3), "strength": round(strength, 4)}
+    return 1.0 - strength * soft, {"bars": bars, "blur_px": round(blur * size / work, 3), "strength": round(strength, 4)}
 
 
 def _glare(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, Any]]:
-    """Specular glare spots: additive (S, S) float32 in grey levels, and their record."""
+    """Specular glare spots: additive (S, S, 3) float32 in grey levels, and their record."""
     work = 64
     spots = np.zeros((work, work), np.float32)
     count = int(rng.integers(1, 4))
@@ -62,20 +64,26 @@ def _glare(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, A
         yy, xx = np.mgrid[0:work, 0:work].astype(np.float32)
         spots += np.exp(-(((xx - cx) / rx) ** 2 + ((yy - cy) / ry) ** 2)).astype(np.float32) * float(rng.uniform(0.3, 1.0))
     amplitude = float(rng.uniform(40.0, 140.0))
-    glare = cv2.resize(np.clip(spots, 0, 1.5), (size, size), interpolation=cv2.INTER_CUBIC) * amplitude
-    return glare, {"spots": count, "amplitude": round(amplitude, 3)}
+    glare = cv2.merge([np.clip(spots, 0, 1.5) * amplitude] * 3)  # (64, 64, 3): upsampled once, by scene_light
+    return cv2.resize(glare, (size, size), interpolation=cv2.INTER_CUBIC), {"spots": count, "amplitude": round(amplitude, 3)}
+
+
+def light_work_side(size: int) -> int:
+    """The side the smooth light fields (gradient, cast shadow) are drawn at before one upsampling."""
+    return min(size, 256)
 
 
 def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[np.ndarray | None, np.ndarray | None, float, dict[str, Any]]:
     """The scene's light, the same on both frames: gain (S, S, 3) float32 (gradient x cast shadow),
     additive glare (S, S, 3) float32 in grey levels, and a defocus sigma (px; 0: sharp). None where
-    there is nothing."""
+    there is nothing. The fields are smooth: drawn small, upsampled once."""
     rng = np.random.default_rng(unit_seed(seed, "scene_light"))
     info: dict[str, Any] = {}
+    work = light_work_side(size)
     gain: np.ndarray | None = None
     if settings.light_gradient > 0:
         amount = float(rng.uniform(0.0, settings.light_gradient))
-        gain = 1.0 + amount * _smooth_field(rng, size)
+        gain = 1.0 + amount * _smooth_field(rng, work)
         info["gradient"] = round(amount, 4)
     if settings.shadow_prob > 0 and rng.random() < settings.shadow_prob:
         shade, info["cast_shadow"] = _cast_shadow(rng, size)
@@ -87,25 +95,101 @@ def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[np.ndarr
     if settings.defocus_prob > 0 and settings.defocus_max > 0 and rng.random() < settings.defocus_prob:
         sigma = float(rng.uniform(0.25, 1.0)) * settings.defocus_max * size
         info["defocus_sigma_px"] = round(sigma, 4)
-    gain3 = None if gain is None else cv2.merge([gain, gain, gain])
-    glare3 = None if glare is None else cv2.merge([glare, glare, glare])
-    return gain3, glare3, sigma, info
+    gain3 = None if gain is None else cv2.resize(cv2.merge([gain, gain, gain]), (size, size), interpolation=cv2.INTER_LINEAR)
+    return gain3, glare, sigma, info
 
 
-def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None, sigma: float) -> np.ndarray:
-    """``image * gain + glare`` (rounded), then the defocus blur (RGB uint8 (S, S, 3) -> new array)."""
+def defocus_factor(sigma: float, shape: tuple[int, ...]) -> int:
+    """The resolution divisor of a defocus blur of ``sigma`` px on a frame of ``shape``: a large blur
+    runs on a 2x or 4x smaller frame (when both sides allow), a small one at full resolution."""
+    for factor in (4, 2):
+        if sigma >= 1.5 * factor and shape[0] % factor == 0 and shape[1] % factor == 0:
+            return factor
+    return 1
+
+
+def defocus(image: np.ndarray, sigma: float, factor: int) -> np.ndarray:
+    """Gaussian blur of ``sigma`` px, at 1 / ``factor`` of the resolution (the image's sides are
+    multiples of ``factor``): area-downsampled, blurred, bilinear-upsampled, with the blur of the two
+    resamplings (about factor² / 4 px²) taken off the small blur's variance."""
+    if factor == 1:
+        return cv2.GaussianBlur(image, (0, 0), sigma)
+    h, w = image.shape[:2]
+    small = cv2.resize(image, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+    low = math.sqrt(max(sigma * sigma - factor * factor / 4.0, 0.25 * factor * factor)) / factor
+    return cv2.resize(cv2.GaussianBlur(small, (0, 0), low), (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None, sigma: float,
+                factor: int = 1) -> np.ndarray:
+    """``image * gain + glare`` (rounded), then the defocus blur at 1 / ``factor`` resolution (RGB uint8
+    (h, w, 3) -> new array). ``gain`` / ``glare``: (h, w, 3) float32 or None."""
     out = image
     if gain is not None:
         out = cv2.multiply(out, gain, dtype=cv2.CV_8U)  # uint8 x float32 -> rounded, saturated uint8
     if glare is not None:
         out = cv2.add(out, glare, dtype=cv2.CV_8U)
     if sigma > 0.3:
-        out = cv2.GaussianBlur(out, (0, 0), sigma)
+        out = defocus(out, sigma, factor)
     return out if out is not image else image.copy()
 
 
+def differing_box(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(x0, y0, x1, y1) exclusive bbox of the pixels where two (h, w, 3) uint8 frames differ, or None."""
+    diff = cv2.absdiff(a, b).reshape(a.shape[0], -1)  # (h, w * 3): a channel's column is x * 3 + c
+    bx, by, bw, bh = cv2.boundingRect(diff)
+    if bw == 0 or bh == 0:
+        return None
+    return bx // 3, by, (bx + bw + 2) // 3, by + bh
+
+
+def _grow(box: tuple[int, int, int, int], pad: int, h: int, w: int, align: int) -> tuple[int, int, int, int]:
+    """``box`` grown by ``pad``, its corners moved out to multiples of ``align``, clipped to the frame."""
+    x0, y0 = (max(0, v - pad) // align * align for v in box[:2])
+    x1, y1 = (-(-(v + pad) // align) * align for v in box[2:])
+    return x0, y0, min(w, x1), min(h, y1)
+
+
+def light_pair(start: np.ndarray, end: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None,
+               sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`light_frame` of both frames, lighting END whole and START only where it differs from
+    END (the frames are equal elsewhere): pixel for pixel the same as lighting both whole."""
+    h, w = end.shape[:2]
+    factor = defocus_factor(sigma, end.shape)
+    lit_end = light_frame(end, gain, glare, sigma, factor)
+    box = differing_box(start, end)
+    lit_start = lit_end.copy()
+    if box is None:
+        return lit_start, lit_end
+    # the blur kernel's radius (3 sigma), the resamplings' support and a margin; regions on the small grid
+    reach = int(np.ceil(4.0 * sigma)) + 2 * factor + 2 if sigma > 0.3 else 0
+    x0, y0, x1, y1 = _grow(box, reach, h, w, factor)  # what the difference reaches after the blur
+    sx0, sy0, sx1, sy1 = _grow(box, 2 * reach, h, w, factor)  # what those pixels are computed from
+    region = light_frame(start[sy0:sy1, sx0:sx1], None if gain is None else gain[sy0:sy1, sx0:sx1],
+                         None if glare is None else glare[sy0:sy1, sx0:sx1], sigma, factor)
+    lit_start[y0:y1, x0:x1] = region[y0 - sy0:y1 - sy0, x0 - sx0:x1 - sx0]
+    return lit_start, lit_end
+
+
+def line_kernel(length: float, angle_deg: float) -> np.ndarray:
+    """A normalised anti-aliased line kernel (k, k) float32 of ``length`` px at ``angle_deg``."""
+    k = int(np.ceil(length)) | 1
+    kernel = np.zeros((k, k), np.float32)
+    c = (k - 1) / 2.0
+    dx, dy = np.cos(np.deg2rad(angle_deg)) * length / 2, np.sin(np.deg2rad(angle_deg)) * length / 2
+    p0 = (int(round((c - dx) * 16)), int(round((c - dy) * 16)))
+    p1 = (int(round((c + dx) * 16)), int(round((c + dy) * 16)))
+    cv2.line(kernel, p0, p1, 1.0, 1, cv2.LINE_AA, 4)
+    kernel /= max(float(kernel.sum()), 1e-6)
+    return kernel
+
+
+MOTION_BLUR_FULL_MAX_PX = 12.0  # longer streaks are drawn at half resolution (a kernel of 13+ px makes filter2D use the DFT)
+
+
 def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any] | None]:
-    """Camera motion blur of one frame (a line kernel) with probability ``motion_blur_prob``."""
+    """Camera motion blur of one frame (a line kernel) with probability ``motion_blur_prob``; a long
+    streak is drawn at half resolution."""
     rng = np.random.default_rng(unit_seed(seed, "motion_blur"))
     if settings.motion_blur_prob <= 0 or settings.motion_blur_max <= 0 or rng.random() >= settings.motion_blur_prob:
         return image, None
@@ -113,20 +197,42 @@ def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple
     if length < 1.5:
         return image, None
     angle = float(rng.uniform(0, 180))
-    k = int(np.ceil(length)) | 1
-    kernel = np.zeros((k, k), np.float32)
-    c = (k - 1) / 2.0
-    dx, dy = np.cos(np.deg2rad(angle)) * length / 2, np.sin(np.deg2rad(angle)) * length / 2
-    p0 = (int(round((c - dx) * 16)), int(round((c - dy) * 16)))
-    p1 = (int(round((c + dx) * 16)), int(round((c + dy) * 16)))
-    cv2.line(kernel, p0, p1, 1.0, 1, cv2.LINE_AA, 4)
-    kernel /= max(float(kernel.sum()), 1e-6)
-    return cv2.filter2D(image, -1, kernel, borderType=cv2.BORDER_REFLECT), {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
+    record = {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
+    h, w = image.shape[:2]
+    if length <= MOTION_BLUR_FULL_MAX_PX or h % 2 or w % 2:
+        return cv2.filter2D(image, -1, line_kernel(length, angle), borderType=cv2.BORDER_REFLECT), record
+    small = cv2.resize(image, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+    small = cv2.filter2D(small, -1, line_kernel(length / 2, angle), borderType=cv2.BORDER_REFLECT)
+    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), dict(record, resolution=0.5)
 
 
-def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any]]:
-    """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains), an
-    offset, Gaussian sensor noise and a JPEG round trip (RGB uint8 (S, S, 3) -> same)."""
+NOISE_BANK_SEED = 0x5E25  # the sensor-noise bank is the same in every process and run
+NOISE_BANK_MARGIN = 256  # a frame's noise is a window at a random offset in [0, margin]² of the bank
+
+
+@functools.lru_cache(maxsize=2)
+def noise_bank(side: int) -> np.ndarray:
+    """(side + margin)² x 3 float32 standard normals, drawn once per process and frame side."""
+    rng = np.random.default_rng([NOISE_BANK_SEED, side])
+    bank = rng.standard_normal((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), dtype=np.float32)
+    bank.setflags(write=False)
+    return bank
+
+
+def channel_gains(gains: np.ndarray, offset: float) -> np.ndarray:
+    """(3, 4) float32 matrix for ``cv2.transform``: channel c -> ``v * gains[c] + offset`` (one pass
+    over a uint8 frame, rounded and saturated)."""
+    matrix = np.zeros((3, 4), np.float32)
+    matrix[np.arange(3), np.arange(3)] = gains
+    matrix[:, 3] = offset
+    return matrix
+
+
+def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any], bytes]:
+    """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains) and an
+    offset (one per-channel affine pass), Gaussian sensor noise, and the camera's JPEG at a drawn quality.
+
+    RGB uint8 (h, w, 3) -> the frame before its JPEG, the record, and the JPEG bytes (what is stored)."""
     rng = np.random.default_rng(unit_seed(seed, "photometric_jitter"))
     e, w = settings.jitter_exposure, settings.jitter_white_balance
     gain = float(rng.uniform(1.0 - e, 1.0 + e))
@@ -135,18 +241,14 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings) -
     noise_sigma = float(rng.uniform(0.0, settings.jitter_noise))
     q_lo, q_hi = settings.jitter_jpeg
     quality = int(rng.integers(q_lo, q_hi + 1))
-    scale = tuple(float(v) for v in gain * balance) + (0.0,)
-    out = cv2.multiply(image, scale, dtype=cv2.CV_8U)  # per-channel gain, rounded and saturated
-    if noise_sigma > 0 or offset:
-        # integer sensor noise (+ the offset) from cv2's generator, seeded from this frame's stream:
-        # several times faster than numpy's normal at 1024² x 3
-        noise = np.empty(image.shape, np.int16)
-        cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))
-        cv2.randn(noise, (offset,) * 3, (noise_sigma,) * 3)
-        out = cv2.add(out, noise, dtype=cv2.CV_8U)
-    if quality < 100:
-        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
-        if ok:
-            out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    out = cv2.transform(image, channel_gains(gain * balance, offset))
+    if noise_sigma > 0:
+        h, wd = image.shape[:2]
+        bank = noise_bank(max(h, wd))
+        oy, ox = (int(v) for v in rng.integers(0, NOISE_BANK_MARGIN + 1, 2))
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        # uint8 + sigma x float32 normals -> rounded, saturated uint8, in one pass
+        out = cv2.addWeighted(out, 1.0, bank[oy:oy + h, ox:ox + wd], sign * noise_sigma, 0.0, dtype=cv2.CV_8U)
+    jpeg = encode_jpeg(out, quality)
     return out, {"gain": round(gain, 6), "white_balance": [round(float(b), 6) for b in balance], "offset": round(offset, 6),
-                 "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}
+                 "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}, jpeg

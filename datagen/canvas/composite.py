@@ -50,6 +50,10 @@ class PlacedPair:
     slot: SlotAnnotation  # the slot of this triplet
     crop: PlacedCrop
     seed: int  # the unit seed
+    # the camera's JPEG of each frame, when the camera encodes (canvas.photometric_jitter): what is
+    # stored, with start / end the frames before it
+    start_jpeg: bytes | None = None
+    end_jpeg: bytes | None = None
 
     @property
     def transform(self) -> CanvasTransform:

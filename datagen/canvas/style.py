@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from datagen.canvas.camera import light_frame, motion_blur, photometric_jitter, scene_light
+from datagen.canvas.camera import light_pair, motion_blur, photometric_jitter, scene_light
 from datagen.canvas.composite import PlacedPair
 from datagen.canvas.paste import free_table, paste_clutter
 from datagen.canvas.settings import CameraSettings, CanvasSettings
@@ -12,20 +12,22 @@ from datagen.seeding import unit_seed
 
 
 def _camera(pair: PlacedPair, settings: CameraSettings) -> dict[str, Any]:
-    """Motion blur and the photometric jitter, drawn independently for START and END (in ``pair``)."""
+    """Motion blur and the photometric jitter, drawn independently for START and END (in ``pair``;
+    with the jitter on, the camera's JPEG of each frame goes to ``pair.start_jpeg`` / ``end_jpeg``)."""
     camera: dict[str, Any] = {}
     for name in ("start", "end"):
         frame = pair.start if name == "start" else pair.end
         frame_seed = unit_seed(pair.seed, "camera", name)
         frame, blur = motion_blur(frame, frame_seed, settings)
         record: dict[str, Any] = {"motion_blur": blur}
+        jpeg = None
         if settings.photometric_jitter:
-            frame, record["photometric_jitter"] = photometric_jitter(frame, frame_seed, settings)
+            frame, record["photometric_jitter"], jpeg = photometric_jitter(frame, frame_seed, settings)
         camera[name] = record
         if name == "start":
-            pair.start = frame
+            pair.start, pair.start_jpeg = frame, jpeg
         else:
-            pair.end = frame
+            pair.end, pair.end_jpeg = frame, jpeg
     return camera
 
 
@@ -49,7 +51,7 @@ def apply_style(pair: PlacedPair, settings: CanvasSettings) -> dict[str, Any]:
     extras["style"] = style
     gain, glare, sigma, light_info = scene_light(pair.size, pair.seed, settings.light)
     if light_info:
-        pair.start, pair.end = light_frame(pair.start, gain, glare, sigma), light_frame(pair.end, gain, glare, sigma)
+        pair.start, pair.end = light_pair(pair.start, pair.end, gain, glare, sigma)
         extras["scene_light"] = light_info
     extras["camera"] = _camera(pair, settings.camera)
     return extras

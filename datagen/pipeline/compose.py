@@ -226,4 +226,5 @@ def finish_triplet(image: ObjectCentricImage, work: SlotWork, p: Placement, back
         **extras,
     }
     key = sample_key(image.task, image.source_id, work.slot.slot_id, p.aug)
-    return encode_triplet(key, pair.start, pair.end, pair.slot_mask(), pair.object_mask(), meta, jpeg_quality)
+    return encode_triplet(key, pair.start, pair.end, pair.slot_mask(), pair.object_mask(), meta, jpeg_quality,
+                          start_jpeg=pair.start_jpeg, end_jpeg=pair.end_jpeg)
