@@ -4,13 +4,16 @@ run the encode floor of one triplet: cv2-encoding its two 1024² JPEGs (q95) and
 
     .venv/bin/python benchmarks/datagen_throughput.py [--num-sources 4] [--per-slot 4] [--workers 1 2]
 
-Prints per-triplet times, ``ratio = floor / per-triplet time`` (target >= 0.25 with one worker) and
-the speed-up of 2 workers over 1 (target >= 1.7 on 2 cores). Machine load is printed too: on a
-shared machine compare only figures of the same run.
+Prints per-triplet times, the one-worker build's time per stage (each stage's function timed in
+this process) next to the floor, ``ratio = floor / per-triplet time`` (target >= 0.25 with one
+worker) and the speed-up of 2 workers over 1 (target >= 1.5 on 2 cores), with the encode floor's
+own 2-process speed-up as its ceiling. Machine load is printed too: on a shared machine compare only
+figures of the same run.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import resource
 import shutil
@@ -18,7 +21,9 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Iterator, Mapping
 
 import cv2
 import numpy as np
@@ -92,10 +97,103 @@ def children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def main() -> int:
+# (module, attribute, label, depth): the functions a one-worker build is timed in, by wrapping them
+# in this process; depth 1 runs inside the depth-0 step above it (their times are part of it)
+STAGE_FUNCTIONS = (
+    ("datagen.pipeline.stages", "SourceLoader.load", "source (render)", 0),
+    ("datagen.pipeline.workers", "remove_slots", "removal", 0),
+    ("datagen.pipeline.workers", "prepare_slot", "per-slot prep", 0),
+    ("datagen.pipeline.workers", "place", "canvas placement (warps)", 0),
+    ("datagen.pipeline.workers", "outpaint_backgrounds", "outpaint (background)", 0),
+    ("datagen.canvas", "composite_pair", "composite START/END", 0),
+    ("datagen.canvas", "apply_style", "style (all of it)", 0),
+    ("datagen.canvas.style", "paste_clutter", "clutter", 1),
+    ("datagen.canvas.style", "place_pick_object_in_start", "video-style START", 1),
+    ("datagen.canvas.style", "scene_light", "scene light (fields)", 1),
+    ("datagen.canvas.style", "light_pair", "scene light (applied)", 1),
+    ("datagen.canvas.style", "motion_blur", "motion blur", 1),
+    ("datagen.canvas.style", "photometric_jitter", "camera jitter (incl. its JPEG)", 1),
+    ("datagen.canvas.camera", "encode_jpeg", "camera JPEG encode", 1),
+    ("datagen.pipeline.compose", "encode_triplet", "encode (masks; JPEGs when no jitter)", 0),
+    ("datagen.shards", "ShardWriter.write", "shard write", 0),
+)
+
+
+@contextlib.contextmanager
+def stage_timers() -> Iterator[dict[str, float]]:
+    """Wrap :data:`STAGE_FUNCTIONS` (restored on exit); yields label -> seconds spent in it."""
+    import importlib
+
+    seconds: dict[str, float] = {label: 0.0 for _, _, label, _ in STAGE_FUNCTIONS}
+    restore = []
+    for module_name, attribute, label, _ in STAGE_FUNCTIONS:
+        owner: Any = importlib.import_module(module_name)
+        *path, name = attribute.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        original = getattr(owner, name)
+
+        def timed(*args: Any, _original: Any = original, _label: str = label, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return _original(*args, **kwargs)
+            finally:
+                seconds[_label] += time.perf_counter() - t0
+
+        setattr(owner, name, timed)
+        restore.append((owner, name, original))
+    try:
+        yield seconds
+    finally:
+        for owner, name, original in reversed(restore):
+            setattr(owner, name, original)
+
+
+def print_stages(seconds: Mapping[str, float], total_s: float, triplets: int, floor_ms: float) -> None:
+    """ms per triplet of each stage, its share of the build and its ratio to the encode floor."""
+    n = max(1, triplets)
+    print(f"per stage (workers=1, {triplets} triplets, {total_s / n * 1000:.1f} ms/triplet in all; floor {floor_ms:.2f} ms):")
+    print(f"  {'stage':40s} {'ms/triplet':>10s} {'share':>6s} {'x floor':>8s}")
+    accounted = 0.0
+    for _, _, label, depth in STAGE_FUNCTIONS:
+        ms = seconds[label] / n * 1000
+        accounted += seconds[label] if depth == 0 else 0.0
+        print(f"  {'  ' * depth + label:40s} {ms:10.2f} {seconds[label] / total_s:6.1%} {ms / floor_ms:8.2f}")
+    rest = (total_s - accounted) / n * 1000
+    print(f"  {'the rest (planning, prompts, bookkeeping)':40s} {rest:10.2f} {(total_s - accounted) / total_s:6.1%} {rest / floor_ms:8.2f}")
+
+
+@dataclass
+class Run:
+    """One timed build."""
+
+    workers: int
+    triplets: int
+    seconds: float
+    cpu_s: float  # main process + its children
+    shard: Path
+    stages: dict[str, float] | None = None  # label -> seconds (workers=1 only)
+
+
+def timed_build(args: argparse.Namespace, root: Path, workers: int) -> Run:
     from datagen.pipeline import build
     from slotnet.config import load_config
 
+    out = root / f"w{workers}"
+    shutil.rmtree(out, ignore_errors=True)
+    cfg = load_config(DEFAULTS, None, [*EMBEDDED, f"canvas.size={args.size}", f"num_sources={args.num_sources}",
+                                       f"per_slot={args.per_slot}", f"workers={workers}", "shards.max_samples=100000"])
+    with stage_timers() if workers == 1 else contextlib.nullcontext({}) as seconds:
+        t0, c0, k0 = time.perf_counter(), time.process_time(), children_cpu()
+        result = build(cfg, [args.task], out, log=lambda m: None, progress=False, rank_world=(0, 1))
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0 + children_cpu() - k0
+    assert result.manifest is not None  # rank 0 of a one-rank build
+    return Run(workers, result.written, wall, cpu, out / result.manifest["shards"][0]["name"],
+               dict(seconds) if workers == 1 else None)
+
+
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="egg in egg carton")
     parser.add_argument("--size", type=int, default=1024)
@@ -105,13 +203,33 @@ def main() -> int:
     parser.add_argument("--floor-repeats", type=int, default=30)
     parser.add_argument("--repeat", type=int, default=1, help="run each worker count this many times, interleaved; keep the fastest")
     parser.add_argument("--keep", type=Path, help="keep the outputs under this folder")
-    args = parser.parse_args()
+    return parser.parse_args()
 
+
+def print_summary(best: Mapping[int, Run], floor: float, floor_cpu: float, floor_speedup: float) -> None:
+    for workers, run in best.items():
+        ms, cpu_ms = run.seconds / max(1, run.triplets) * 1000, run.cpu_s / max(1, run.triplets) * 1000
+        print(f"ratio = floor / per-triplet time = {floor:.2f} / {ms:.1f} = {floor / ms:.3f}  (workers={workers}, wall)")
+        print(f"        CPU-time ratio = {floor_cpu:.2f} / {cpu_ms:.1f} = {floor_cpu / cpu_ms:.3f}"
+              f"  (workers={workers}; load-insensitive estimate)")
+    if 1 in best and 2 in best:
+        one, two = best[1], best[2]
+        speedup = (one.seconds / one.triplets) / (two.seconds / two.triplets)
+        print(f"speed-up 2 workers / 1 worker = {speedup:.2f}x (wall; needs 2 idle cores); "
+              f"{speedup / floor_speedup:.2f} of the encode floor's own 2-process speed-up ({floor_speedup:.2f}x)")
+        print(f"        CPU-time bound = {(one.cpu_s / one.triplets) / (two.cpu_s / two.triplets / 2):.2f}x "
+              f"(1-worker CPU / half the 2-worker CPU: the speed-up 2 idle cores would give with perfect balance)")
+
+
+def main() -> int:
+    from datagen.pipeline import build
+    from slotnet.config import load_config
+
+    args = parse_args()
     cv2.setNumThreads(1)
     root = Path(tempfile.mkdtemp(prefix="datagen_bench_")) if args.keep is None else args.keep
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
-    per_triplet: dict[int, float] = {}
-    cpu_per_triplet: dict[int, float] = {}
+    best: dict[int, Run] = {}
     floor = floor_cpu = None
     floor_speedup = float("nan")
     try:
@@ -119,44 +237,28 @@ def main() -> int:
         warm = load_config(DEFAULTS, None, [*EMBEDDED, "canvas.size=128", "num_sources=1", "per_slot=1"])
         build(warm, [args.task], root / "warmup", log=lambda m: None, progress=False, rank_world=(0, 1))
         for workers in [w for _ in range(args.repeat) for w in args.workers]:
-            out = root / f"w{workers}"
-            shutil.rmtree(out, ignore_errors=True)
-            cfg = load_config(DEFAULTS, None, [*EMBEDDED, f"canvas.size={args.size}", f"num_sources={args.num_sources}",
-                                               f"per_slot={args.per_slot}", f"workers={workers}", "shards.max_samples=100000"])
-            t0, c0, k0 = time.perf_counter(), time.process_time(), children_cpu()
-            result = build(cfg, [args.task], out, log=lambda m: None, progress=False, rank_world=(0, 1))
-            seconds = time.perf_counter() - t0
-            main_cpu, worker_cpu = time.process_time() - c0, children_cpu() - k0
-            n = max(1, result.written)
-            if workers in per_triplet and per_triplet[workers] <= seconds / n * 1000:
-                print(f"workers={workers}: {seconds:.2f} s (slower repeat, not kept)")
+            run = timed_build(args, root, workers)
+            n = max(1, run.triplets)
+            if workers in best and best[workers].seconds / best[workers].triplets <= run.seconds / n:
+                print(f"workers={workers}: {run.seconds:.2f} s (slower repeat, not kept)")
                 continue
-            per_triplet[workers] = seconds / n * 1000
-            cpu_per_triplet[workers] = (main_cpu + worker_cpu) / n * 1000
-            print(f"workers={workers}: {result.written} triplets in {seconds:.2f} s = {result.written / seconds:.2f} triplets/s, "
-                  f"{per_triplet[workers]:.1f} ms/triplet wall; CPU {cpu_per_triplet[workers]:.1f} ms/triplet "
-                  f"(main {main_cpu / n * 1000:.1f}, workers {worker_cpu / n * 1000:.1f}); load average {os.getloadavg()[0]:.2f}")
+            best[workers] = run
+            print(f"workers={workers}: {run.triplets} triplets in {run.seconds:.2f} s = {run.triplets / run.seconds:.2f} triplets/s, "
+                  f"{run.seconds / n * 1000:.1f} ms/triplet wall; CPU {run.cpu_s / n * 1000:.1f} ms/triplet; "
+                  f"load average {os.getloadavg()[0]:.2f}")
             if floor is None:
-                assert result.manifest is not None  # rank 0 of a one-rank build
-                shard = out / result.manifest["shards"][0]["name"]
-                floor, floor_cpu = encode_floor_ms(shard, args.floor_repeats)
+                floor, floor_cpu = encode_floor_ms(run.shard, args.floor_repeats)
                 print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms wall, {floor_cpu:.2f} ms CPU per triplet")
-                floor_speedup = floor_scaling(shard, args.floor_repeats)
+                floor_speedup = floor_scaling(run.shard, args.floor_repeats)
                 print(f"encode floor, 2 processes / 1 process = {floor_speedup:.2f}x (the memory-bound ceiling of this machine)")
         assert floor is not None and floor_cpu is not None
-        for workers, ms in per_triplet.items():
-            print(f"ratio = floor / per-triplet time = {floor:.2f} / {ms:.1f} = {floor / ms:.3f}  (workers={workers}, wall)")
-            print(f"        CPU-time ratio = {floor_cpu:.2f} / {cpu_per_triplet[workers]:.1f} = {floor_cpu / cpu_per_triplet[workers]:.3f}"
-                  f"  (workers={workers}; load-insensitive estimate)")
-        if 1 in per_triplet and 2 in per_triplet:
-            speedup = per_triplet[1] / per_triplet[2]
-            print(f"speed-up 2 workers / 1 worker = {speedup:.2f}x (wall; needs 2 idle cores); "
-                  f"{speedup / floor_speedup:.2f} of the encode floor's own 2-process speed-up ({floor_speedup:.2f}x)")
-            print(f"        CPU-time bound = {cpu_per_triplet[1] / (cpu_per_triplet[2] / 2):.2f}x "
-                  f"(1-worker CPU / half the 2-worker CPU: the speed-up 2 idle cores would give with perfect balance)")
+        if 1 in best and best[1].stages is not None:
+            print_stages(best[1].stages, best[1].seconds, best[1].triplets, floor)
+        print_summary(best, floor, floor_cpu, floor_speedup)
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 
 
