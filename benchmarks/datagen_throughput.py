@@ -120,11 +120,11 @@ STAGE_FUNCTIONS = (
 
 
 @contextlib.contextmanager
-def stage_timers() -> Iterator[dict[str, float]]:
-    """Wrap :data:`STAGE_FUNCTIONS` (restored on exit); yields label -> seconds spent in it."""
+def stage_timers() -> Iterator[dict[str, list[float]]]:
+    """Wrap :data:`STAGE_FUNCTIONS` (restored on exit); yields label -> [wall s, CPU s] spent in it."""
     import importlib
 
-    seconds: dict[str, float] = {label: 0.0 for _, _, label, _ in STAGE_FUNCTIONS}
+    seconds: dict[str, list[float]] = {label: [0.0, 0.0] for _, _, label, _ in STAGE_FUNCTIONS}
     restore = []
     for module_name, attribute, label, _ in STAGE_FUNCTIONS:
         owner: Any = importlib.import_module(module_name)
@@ -134,11 +134,12 @@ def stage_timers() -> Iterator[dict[str, float]]:
         original = getattr(owner, name)
 
         def timed(*args: Any, _original: Any = original, _label: str = label, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 return _original(*args, **kwargs)
             finally:
-                seconds[_label] += time.perf_counter() - t0
+                seconds[_label][0] += time.perf_counter() - t0
+                seconds[_label][1] += time.process_time() - c0
 
         setattr(owner, name, timed)
         restore.append((owner, name, original))
@@ -149,18 +150,23 @@ def stage_timers() -> Iterator[dict[str, float]]:
             setattr(owner, name, original)
 
 
-def print_stages(seconds: Mapping[str, float], total_s: float, triplets: int, floor_ms: float) -> None:
-    """ms per triplet of each stage, its share of the build and its ratio to the encode floor."""
-    n = max(1, triplets)
-    print(f"per stage (workers=1, {triplets} triplets, {total_s / n * 1000:.1f} ms/triplet in all; floor {floor_ms:.2f} ms):")
-    print(f"  {'stage':40s} {'ms/triplet':>10s} {'share':>6s} {'x floor':>8s}")
-    accounted = 0.0
+def print_stages(seconds: Mapping[str, list[float]], run: "Run", floor_ms: float, floor_cpu_ms: float) -> None:
+    """ms per triplet of each stage (wall and CPU), its share of the build and its ratio to the
+    encode floor (CPU over the floor's CPU: the load-insensitive figure)."""
+    n = max(1, run.triplets)
+    print(f"per stage (workers=1, {run.triplets} triplets, {run.seconds / n * 1000:.1f} ms/triplet wall, "
+          f"{run.cpu_s / n * 1000:.1f} CPU; floor {floor_ms:.2f} ms wall, {floor_cpu_ms:.2f} CPU):")
+    print(f"  {'stage':40s} {'wall ms':>8s} {'CPU ms':>8s} {'share':>6s} {'CPU/floor':>9s}")
+    accounted = [0.0, 0.0]
     for _, _, label, depth in STAGE_FUNCTIONS:
-        ms = seconds[label] / n * 1000
-        accounted += seconds[label] if depth == 0 else 0.0
-        print(f"  {'  ' * depth + label:40s} {ms:10.2f} {seconds[label] / total_s:6.1%} {ms / floor_ms:8.2f}")
-    rest = (total_s - accounted) / n * 1000
-    print(f"  {'the rest (planning, prompts, bookkeeping)':40s} {rest:10.2f} {(total_s - accounted) / total_s:6.1%} {rest / floor_ms:8.2f}")
+        wall, cpu = seconds[label]
+        if depth == 0:
+            accounted = [accounted[0] + wall, accounted[1] + cpu]
+        print(f"  {'  ' * depth + label:40s} {wall / n * 1000:8.2f} {cpu / n * 1000:8.2f} {wall / run.seconds:6.1%} "
+              f"{cpu / n * 1000 / floor_cpu_ms:9.2f}")
+    wall, cpu = run.seconds - accounted[0], run.cpu_s - accounted[1]
+    print(f"  {'the rest (planning, prompts, bookkeeping)':40s} {wall / n * 1000:8.2f} {cpu / n * 1000:8.2f} "
+          f"{wall / run.seconds:6.1%} {cpu / n * 1000 / floor_cpu_ms:9.2f}")
 
 
 @dataclass
@@ -172,7 +178,7 @@ class Run:
     seconds: float
     cpu_s: float  # main process + its children
     shard: Path
-    stages: dict[str, float] | None = None  # label -> seconds (workers=1 only)
+    stages: dict[str, list[float]] | None = None  # label -> [wall s, CPU s] (workers=1 only)
 
 
 def timed_build(args: argparse.Namespace, root: Path, workers: int) -> Run:
@@ -253,7 +259,7 @@ def main() -> int:
                 print(f"encode floor, 2 processes / 1 process = {floor_speedup:.2f}x (the memory-bound ceiling of this machine)")
         assert floor is not None and floor_cpu is not None
         if 1 in best and best[1].stages is not None:
-            print_stages(best[1].stages, best[1].seconds, best[1].triplets, floor)
+            print_stages(best[1].stages, best[1], floor, floor_cpu)
         print_summary(best, floor, floor_cpu, floor_speedup)
     finally:
         if args.keep is None:

@@ -213,8 +213,9 @@ NOISE_BANK_MARGIN = 256  # a frame's noise is a window at a random offset in [0,
 @functools.lru_cache(maxsize=2)
 def noise_bank(side: int) -> np.ndarray:
     """(side + margin)² x 3 float32 standard normals, drawn once per process and frame side."""
-    rng = np.random.default_rng([NOISE_BANK_SEED, side])
-    bank = rng.standard_normal((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), dtype=np.float32)
+    bank = np.empty((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), np.float32)
+    cv2.setRNGSeed(NOISE_BANK_SEED + side)  # cv2's generator: several times faster than numpy's normals
+    cv2.randn(bank, (0.0,) * 3, (1.0,) * 3)
     bank.setflags(write=False)
     return bank
 
