@@ -16,6 +16,7 @@ from safetensors.torch import load_file
 from slotnet import sam_convert
 from slotnet.checkpoints import slotnet_from_sam
 from slotnet.cli import main
+from slotnet.devices import cpu_has_native_bf16
 from slotnet.errors import UserError
 from slotnet.imageio import read_image, write_image
 from slotnet.model import SlotNet, SlotNetConfig
@@ -209,7 +210,7 @@ def test_predict_from_video_frames(sam_sources, tmp_path, capsys) -> None:
     start, end = read_image(sam_sources["start"]), read_image(sam_sources["end"])
     _write_clip(tmp_path / "clip.mp4", [start, start, end, end])
     code, out, _ = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4", "--start-frame", "0",
-                         "--end-frame", "-1", "--dtype", "bf16", "--out", tmp_path / "m.png"], capsys)
+                         "--end-frame", "-1", "--dtype", "bf16" if cpu_has_native_bf16() else "fp32", "--out", tmp_path / "m.png"], capsys)
     assert code == 0, out
     assert cv2.imread(str(tmp_path / "m.png"), cv2.IMREAD_UNCHANGED).shape == (48, 80)
     code, _, err = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4",
