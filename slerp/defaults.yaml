@@ -3,18 +3,32 @@ seed: 0                      # RANSAC sampling
 device: cpu                  # Slot-Net and learned backends: cpu | cuda | cuda:N
 
 demo:                        # the human demonstration (masks on human_start / human_end)
-  diff_threshold: 15         # |gray(start) - gray(end)| above this is "changed" (0-255)
-  close_fraction: 0.01       # the changed pixels are closed with a disc of this share of the image's long side
-  slot_margin: 0.35          # "around the slot" for the end-object mask: slot size (sqrt of its area) x this
-  min_object_px: 30          # a difference blob smaller than this is not the object
+  depth_change_m: 0.015      # end - start depth beyond this: the end object (nearer) / the start object (farther)
+  colour_threshold: 30       # colour change (0-255, after a global per-channel gain) that grows an object mask
+  stand_m: 0.003             # grown pixels must stand this far above the table
+  min_object_px: 30          # a depth-change blob smaller than this is not the object
+  slot_from_depth: true      # the slot from the tray cavity (or seat) under the end object; false: Slot-Net only
+  cavity_gap_m: 0.003        # a cavity lies this far below the tray top
+  max_slot_ratio: 4.0        # a cavity larger than the end object x this is not its slot
+
+video:                       # the human RGB-D video (human.mp4 + human_depth/)
+  depth_change_m: 0.015      # a pixel moved between frames: its depth changed by more than this
+  gray_change: 40            # ... or its grey value by more than this (0-255)
+  moving_share: 0.002        # a transition moves when more than this share of the pixels moved
+  still_frames: 5            # the start / end depths are medians over up to this many still frames
 
 reid:                        # object + demonstrated slot in the robot view
-  backend: auto              # auto | classical | sam2
+  backend: auto              # auto | geometric | classical | sam2
   model: null                # sam2: a local transformers Sam2 folder (Sam2VideoModel)
+  object_height_m: 0.01      # geometric: regions standing this far above the table are objects (and the tray)
+  min_region_px: 40          # geometric: smaller regions are ignored
+  grow_height_m: 0.003       # geometric: the object mask grows into nearby pixels this far above the table
+  cavity_gap_m: 0.003        # geometric: a cavity lies this far below the tray top
+  min_slot_px: 40            # geometric: smaller cavities are ignored
   slot_context: 2.5          # classical: keypoints within slot size x this of the slot locate it
   ransac_px: 3.0             # classical: homography RANSAC reprojection threshold (px)
   min_matches: 8             # classical: fewer homography inliers = not found
-  ratio: 0.8                 # classical: SIFT ratio test
+  ratio: 0.8                 # classical / geometric: SIFT ratio test
   max_features: 5000         # classical: strongest SIFT keypoints per full image
 
 slots:                       # every similar empty slot in the robot view

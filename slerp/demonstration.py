@@ -1,22 +1,29 @@
 """The human demonstration: slot, object and end-object masks on human_start / human_end.
 
-* slot mask on human_start: Slot-Net (``--checkpoint``) or given;
-* object mask on human_start (video-style demos, the object is visible at the start): the largest
-  blob of the image difference OUTSIDE the (dilated) predicted slot;
-* end-object mask on human_end: the largest blob of the difference ON AND AROUND the slot
-  (the slot dilated by ``demo.slot_margin`` x slot size).
-Each of the three can be given instead.
+From depth (both human frames have it, measured or estimated):
+
+* the depth of both frames has its holes filled from the nearest valid pixel and a 5x5 median;
+* the end object is what came more than ``demo.depth_change_m`` nearer, the start object what went
+  as much farther; each grows into the pixels next to it whose colour changed (after a global
+  per-channel gain is removed) and that stand more than ``demo.stand_m`` above the table;
+* the slot: the start frame's tray cavity (a region inside the tray's outline lower than its top)
+  that the end object lies in, as its convex hull; with no such cavity, a flat seat: the end
+  object's footprint dropped onto the tray top. With a Slot-Net checkpoint, Slot-Net's slot on
+  human_start is checked against this: one that lands on the object's start place is rejected, one
+  that overlaps the end object is kept when depth found no slot.
+Each of the three masks can be given instead.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 
+from slerp.geometry import project_points
+from slerp.tabletop import Tabletop, cavities, convex_hull_mask, fill_holes, smooth_depth, tray_top_height
 from slerp.types import within_distance
-from slotnet.imageio import gray_difference
 
 
 @dataclass
@@ -24,20 +31,9 @@ class Demonstration:
     slot_mask: np.ndarray
     object_mask: np.ndarray
     end_object_mask: np.ndarray
-    sources: dict[str, str]  # "slot_mask" -> "given" | "slotnet" ; object masks -> "given" | "difference"
+    sources: dict[str, str]  # "slot_mask" -> "given" | "cavity" | "seat" | "slotnet"; object masks -> "given" | "depth"
     slot_score: float | None = None
-
-
-def changed_pixels(start: np.ndarray, end: np.ndarray, threshold: int, close_px: int = 0) -> np.ndarray:
-    """bool (H, W): |gray(start) - gray(end)| > threshold, opened with a 3x3 kernel (noise, JPEG ringing),
-    then closed with a disc of radius ``close_px`` (an object whose colour is close to what it covers
-    leaves a difference in pieces)."""
-    changed = (gray_difference(start, end) > threshold).astype(np.uint8)
-    changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    if close_px > 0:
-        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
-        changed = cv2.morphologyEx(changed, cv2.MORPH_CLOSE, disc)
-    return changed > 0
+    notes: list[str] = field(default_factory=list)
 
 
 def largest_blob(mask: np.ndarray, min_px: int) -> np.ndarray:
@@ -48,52 +44,127 @@ def largest_blob(mask: np.ndarray, min_px: int) -> np.ndarray:
     best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     if stats[best, cv2.CC_STAT_AREA] < min_px:
         return np.zeros_like(mask, dtype=bool)
-    blob = (labels == best).astype(np.uint8)
-    contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    filled = np.zeros_like(blob)
-    cv2.drawContours(filled, contours, -1, 1, thickness=-1)
-    return filled > 0
+    return fill_holes(labels == best)
 
 
-def around_slot(slot_mask: np.ndarray, margin: float) -> np.ndarray:
-    size = float(np.sqrt(max(int(slot_mask.sum()), 1)))
-    return within_distance(slot_mask, margin * size)
+def colour_changed(start: np.ndarray, end: np.ndarray, unchanged: np.ndarray, threshold: float) -> np.ndarray:
+    """bool (H, W): pixels whose colour changed once a global per-channel gain (lighting) is removed."""
+    s = start.astype(np.float32)
+    e = end.astype(np.float32)
+    keep = unchanged if unchanged.sum() > 100 else np.ones(unchanged.shape, bool)
+    gain = (np.median(e[keep], axis=0) + 1.0) / (np.median(s[keep], axis=0) + 1.0)
+    return np.abs(e - s * gain).max(axis=2) > threshold
 
 
-def object_from_difference(changed: np.ndarray, slot_mask: np.ndarray, cfg: Any) -> np.ndarray:
-    """The object on human_start: the largest changed blob outside the slot and its surroundings."""
-    return largest_blob(changed & ~around_slot(slot_mask, float(cfg.demo.slot_margin)), int(cfg.demo.min_object_px))
+def object_masks(start: np.ndarray, end: np.ndarray, start_depth: np.ndarray, end_depth: np.ndarray,
+                 start_table: Tabletop, end_table: Tabletop, cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(start object, end object) from the depth difference and the colour change next to it."""
+    demo = cfg.demo
+    change = smooth_depth(end_depth) - smooth_depth(start_depth)
+    threshold = float(demo.depth_change_m)
+    nearer, farther = change < -threshold, change > threshold
+    colour = colour_changed(start, end, np.abs(change) < 0.5 * threshold, float(demo.colour_threshold))
+    colour = cv2.morphologyEx(colour.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    min_px = int(demo.min_object_px)
+    stand = float(demo.stand_m)
+    out = []
+    for core, other, table in ((farther, nearer, start_table), (nearer, farther, end_table)):
+        blob = largest_blob(core & ~other, min_px)
+        if not blob.any():
+            out.append(blob)
+            continue
+        size = float(np.sqrt(blob.sum()))
+        extra = colour & within_distance(blob, 0.25 * size + 2) & (table.height > stand) & ~within_distance(other & ~blob, 2)
+        grown = cv2.morphologyEx((blob | extra).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
+        count, labels = cv2.connectedComponents(grown.astype(np.uint8), connectivity=8)
+        touching = np.unique(labels[blob & grown])
+        out.append(fill_holes(np.isin(labels, touching[touching > 0])))
+    return out[0], out[1]
 
 
-def end_object_from_difference(changed: np.ndarray, slot_mask: np.ndarray, cfg: Any) -> np.ndarray:
-    """The object on human_end: the largest changed blob on and around the slot."""
-    return largest_blob(changed & around_slot(slot_mask, float(cfg.demo.slot_margin)), int(cfg.demo.min_object_px))
+def seat_footprint(table: Tabletop, end_object: np.ndarray) -> np.ndarray:
+    """The end object's points dropped onto the tray top, projected back into the image (convex hull)."""
+    points = table.points[end_object & table.valid].astype(np.float64)
+    if len(points) < 3:
+        return end_object.copy()
+    heights = table.plane.height(points)
+    dropped = points - (heights - tray_top_height(table))[:, None] * table.plane.normal[None, :]
+    pixels, in_front = project_points(dropped, table.intrinsics)
+    h, w = end_object.shape
+    mask = np.zeros((h, w), bool)
+    cols = np.clip(np.rint(pixels[in_front, 0]).astype(np.int64), 0, w - 1)
+    rows = np.clip(np.rint(pixels[in_front, 1]).astype(np.int64), 0, h - 1)
+    mask[rows, cols] = True
+    return convex_hull_mask(mask)
+
+
+def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any) -> tuple[np.ndarray, str]:
+    """(slot mask, "cavity" | "seat" | "none") on the start frame: the cavity the end object lies in, or its seat."""
+    if not end_object.any():
+        return np.zeros_like(end_object), "none"
+    demo = cfg.demo
+    arrival = within_distance(end_object, 3)
+    area = float(end_object.sum())
+    best, best_overlap = None, 0.0
+    for cavity in cavities(table, float(demo.cavity_gap_m), int(demo.min_object_px)):
+        overlap = float((cavity & arrival).sum())
+        if overlap > best_overlap and cavity.sum() < float(demo.max_slot_ratio) * area:
+            best, best_overlap = cavity, overlap
+    if best is not None and best_overlap > 0.3 * area:
+        return best, "cavity"
+    if table.tray is None or not (end_object & table.tray.mask).any():
+        return np.zeros_like(end_object), "none"
+    return seat_footprint(table, end_object), "seat"
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = float((a | b).sum())
+    return float((a & b).sum()) / union if union else 0.0
+
+
+def check_slotnet(slotnet_mask: np.ndarray, depth_slot: np.ndarray, start_object: np.ndarray, end_object: np.ndarray,
+                  notes: list[str]) -> bool:
+    """True when Slot-Net's slot may be used: not on the object's start place, and on the end object."""
+    if not slotnet_mask.any():
+        notes.append("slotnet: empty slot")
+        return False
+    on_start = float((slotnet_mask & start_object).sum()) / float(slotnet_mask.sum())
+    on_end = float((slotnet_mask & end_object).sum()) / float(slotnet_mask.sum())
+    notes.append(f"slotnet: IoU {iou(slotnet_mask, depth_slot):.2f} with the depth slot, {on_start:.2f} of it on the "
+                 f"start place, {on_end:.2f} on the end object")
+    return on_start < 0.3 and on_end > 0.2
 
 
 def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask: np.ndarray | None,
-                        object_mask: np.ndarray | None, end_object_mask: np.ndarray | None, slotnet_model: Any = None) -> Demonstration:
+                        object_mask: np.ndarray | None, end_object_mask: np.ndarray | None, slotnet_model: Any = None,
+                        depths: tuple[np.ndarray, np.ndarray] | None = None,
+                        tables: tuple[Tabletop, Tabletop] | None = None) -> Demonstration:
     """Fill in the masks that were not given (see the module docstring)."""
     sources: dict[str, str] = {}
-    slot_score = None
-    if slot_mask is None:
-        from slerp.slot_model import predict_slot
-
-        slot_mask, slot_score = predict_slot(slotnet_model, start, end)
-        sources["slot_mask"] = "slotnet"
-    else:
-        sources["slot_mask"] = "given"
-    changed = None
+    notes: list[str] = []
+    if (object_mask is None or end_object_mask is None) and (depths is None or tables is None):
+        raise ValueError("the object masks need both human depths and tabletops")
     if object_mask is None or end_object_mask is None:
-        close_px = int(round(float(cfg.demo.close_fraction) * max(start.shape[:2])))
-        changed = changed_pixels(start, end, int(cfg.demo.diff_threshold), close_px)
+        start_object, end_object = object_masks(start, end, depths[0], depths[1], tables[0], tables[1], cfg)  # type: ignore[index]
     if object_mask is None:
-        object_mask = object_from_difference(changed, slot_mask, cfg)
-        sources["object_mask"] = "difference"
+        object_mask, sources["object_mask"] = start_object, "depth"
     else:
         sources["object_mask"] = "given"
     if end_object_mask is None:
-        end_object_mask = end_object_from_difference(changed, slot_mask, cfg)
-        sources["end_object_mask"] = "difference"
+        end_object_mask, sources["end_object_mask"] = end_object, "depth"
     else:
         sources["end_object_mask"] = "given"
-    return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score)
+    slot_score = None
+    if slot_mask is not None:
+        sources["slot_mask"] = "given"
+        return Demonstration(slot_mask, object_mask, end_object_mask, sources, None, notes)
+    depth_slot, kind = (slot_from_depth(tables[0], end_object_mask, cfg) if tables is not None and cfg.demo.slot_from_depth
+                        else (np.zeros_like(end_object_mask), "none"))
+    slot_mask, sources["slot_mask"] = depth_slot, kind
+    if slotnet_model is not None:
+        from slerp.slot_model import predict_slot
+
+        predicted, slot_score = predict_slot(slotnet_model, start, end)
+        if check_slotnet(predicted, depth_slot, object_mask, end_object_mask, notes) and kind != "cavity":
+            slot_mask, sources["slot_mask"] = predicted, "slotnet"
+    return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score, notes)

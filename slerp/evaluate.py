@@ -34,7 +34,12 @@ from slotnet.metrics import mask_scores
 CHAMFER_POINTS = 3000
 EMD_POINTS = 256
 METRICS = ("obj_iou", "slot_iou", "precision", "chamfer_m", "emd_m")
-LABELS = {"obj_iou": "Obj", "slot_iou": "Slot", "precision": "Prec.", "chamfer_m": "CD", "emd_m": "EMD"}
+EXTRA_METRICS = ("slot_recall", "all_slots_chamfer_m", "human_slot_iou", "human_object_iou", "human_end_object_iou")
+SLOT_METRICS = ("slot_recall", "all_slots_chamfer_m")
+DEMO_METRICS = ("human_slot_iou", "human_object_iou", "human_end_object_iou")
+LABELS = {"obj_iou": "Obj", "slot_iou": "Slot", "precision": "Prec.", "chamfer_m": "CD", "emd_m": "EMD",
+          "slot_recall": "Recall", "all_slots_chamfer_m": "CD all", "human_slot_iou": "H slot", "human_object_iou": "H obj",
+          "human_end_object_iou": "H end"}
 
 
 def strided(points: np.ndarray, count: int) -> np.ndarray:
@@ -118,6 +123,15 @@ def earth_movers_distance(a: np.ndarray, b: np.ndarray, count: int = EMD_POINTS)
     return float(distances[np.arange(n), col].mean())
 
 
+def placed_truth(gt: dict[str, Any], cloud: np.ndarray, index: int) -> np.ndarray | None:
+    """The ground-truth placed cloud of slot ``index``: the gt transform applied to ``cloud`` or, for ground
+    truth annotated the paper's way (no 4x4), the placed object lifted from the robot-side end frame."""
+    if gt.get("transforms") is not None:
+        return apply_transform(gt["transforms"][index], cloud) if index < len(gt["transforms"]) else None
+    clouds = gt.get("placed_clouds") or []
+    return clouds[index] if index < len(clouds) else None
+
+
 def scene_metrics(pred_object: np.ndarray | None, pred_slot: np.ndarray | None, pred_transform: np.ndarray | None,
                   gt: dict[str, Any], robot_depth: np.ndarray, intrinsics: Any) -> dict[str, float]:
     """The five metrics of one scene (IoU and precision in %, CD and EMD in metres).
@@ -131,7 +145,9 @@ def scene_metrics(pred_object: np.ndarray | None, pred_slot: np.ndarray | None, 
     cloud = lift_mask(gt["robot_object_mask"], robot_depth, intrinsics)
     if len(cloud) == 0:
         raise SampleError("gt robot_object_mask has no pixel with depth: the 3-D metrics are undefined")
-    gt_placed = apply_transform(gt["transforms"][0], cloud)
+    gt_placed = placed_truth(gt, cloud, 0)
+    if gt_placed is None or len(gt_placed) == 0:
+        raise SampleError("gt: no placed object for the demonstrated slot (transforms or robot_end placed mask)")
     pred_placed = apply_transform(transform, cloud)
     projected = projected_mask(pred_placed, intrinsics, shape)
     placed_mask = gt["placed_object_masks"][0]
@@ -146,13 +162,48 @@ def scene_metrics(pred_object: np.ndarray | None, pred_slot: np.ndarray | None, 
     }
 
 
+def every_slot_metrics(pred_slots: list[tuple[np.ndarray, np.ndarray | None]], gt: dict[str, Any], robot_depth: np.ndarray,
+                       intrinsics: Any, found_iou: float = 0.5) -> dict[str, float]:
+    """Every ground-truth empty slot: the share found (a predicted slot with IoU >= ``found_iou``, each
+    prediction used once, best IoU first) in %, and the mean Chamfer distance (m) over all of them, with the
+    matched prediction's transform (the identity when unmatched or null)."""
+    truths = gt["robot_slot_masks"]
+    ious = np.array([[mask_scores(p, t)["iou"] if p.any() else 0.0 for p, _ in pred_slots] for t in truths]).reshape(len(truths), -1)
+    match: dict[int, int] = {}
+    for flat in np.argsort(-ious, axis=None):
+        g, p = np.unravel_index(flat, ious.shape)
+        if ious[g, p] < found_iou:
+            break
+        if g not in match and p not in match.values():
+            match[int(g)] = int(p)
+    cloud = strided(lift_mask(gt["robot_object_mask"], robot_depth, intrinsics), CHAMFER_POINTS)
+    distances = []
+    for g in range(len(truths)):
+        truth = placed_truth(gt, cloud, g)
+        if truth is None:
+            continue
+        transform = pred_slots[match[g]][1] if g in match else None
+        moved = apply_transform(np.eye(4) if transform is None else transform, cloud)
+        distances.append(chamfer_distance(moved, strided(truth, CHAMFER_POINTS)))
+    return {"slot_recall": 100.0 * len(match) / len(truths),
+            "all_slots_chamfer_m": float(np.mean(distances)) if distances else math.nan}
+
+
+def demonstration_metrics(demo: Any, human_masks: dict[str, np.ndarray]) -> dict[str, float]:
+    """Human-frame IoUs (%) of the demonstration stage: slot and object on human_start, object on human_end."""
+    return {"human_slot_iou": 100.0 * mask_scores(demo.slot_mask, human_masks["slot_mask"])["iou"],
+            "human_object_iou": 100.0 * mask_scores(demo.object_mask, human_masks["object_mask"])["iou"],
+            "human_end_object_iou": 100.0 * mask_scores(demo.end_object_mask, human_masks["end_object_mask"])["iou"]}
+
+
 def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means (and medians) over scenes of every metric."""
+    """Means (and medians) over scenes of every metric the records carry."""
     out: dict[str, Any] = {"n": len(records)}
-    for name in METRICS:
+    names = [m for m in (*METRICS, *EXTRA_METRICS) if records and all(m in r["metrics"] for r in records)]
+    for name in names:
         values = np.array([r["metrics"][name] for r in records], dtype=np.float64)
-        out[name] = float(values.mean()) if len(values) else None
-        out[name + "_median"] = float(np.median(values)) if len(values) else None
+        out[name] = float(np.nanmean(values)) if np.isfinite(values).any() else None
+        out[name + "_median"] = float(np.nanmedian(values)) if np.isfinite(values).any() else None
     return out
 
 
@@ -164,56 +215,89 @@ def find_scenes(root: str | Path) -> list[Path]:
     return sorted(p.parent for p in root.rglob("gt.json"))
 
 
-def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, human_masks: str = "predicted",
-                    out: Path | None = None, log: Any = print) -> dict[str, Any]:
-    """Run placement on every scene; bad scenes (any :class:`UserError` while reading them) are skipped and counted."""
+def read_human_masks(folder: Path, shape: tuple[int, int], keys: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """gt.json's ``human_masks`` entries named by ``keys`` as bool masks of ``shape``."""
     import json
 
-    from slerp.output import write_placement
-    from slerp.place import Placer
-    from slerp.scene import load_scene
     from slotnet.errors import UserError
     from slotnet.imageio import read_mask
+
+    entry = json.loads((folder / "gt.json").read_text()).get("human_masks")
+    if not isinstance(entry, dict):
+        raise UserError(f"{folder / 'gt.json'}: field human_masks is missing")
+    out = {}
+    for key in keys:
+        if not isinstance(entry.get(key), str):
+            raise UserError(f"{folder / 'gt.json'}: field human_masks.{key} must be a PNG path")
+        out[key] = read_mask(folder / entry[key], shape)
+    return out
+
+
+HUMAN_KEYS = ("slot_mask", "object_mask", "end_object_mask")
+GIVEN_ARGS = {"slot_mask": "human_slot_mask", "object_mask": "human_object_mask", "end_object_mask": "human_end_object_mask"}
+
+
+def evaluate_one(folder: Path, placer: Any, cfg: Any, human_masks: str, human_source: str, out: Path | None,
+                 stage: str = "all") -> dict[str, Any]:
+    """One scene's record (metrics, timings, the chosen video frames)."""
+    from slerp.output import write_placement
+    from slerp.scene import load_scene
+
+    scene = load_scene(folder, allow_missing_depth=cfg.depth.backend != "sensor", with_gt=True, human_source=human_source,
+                       video_cfg=cfg)
+    shape = scene.shape("human_start")
+    given = {}
+    if human_masks in ("given", "slot"):
+        keys = HUMAN_KEYS if human_masks == "given" else HUMAN_KEYS[:1]
+        given = {GIVEN_ARGS[k]: v for k, v in read_human_masks(folder, shape, keys).items()}
+    started = time.perf_counter()
+    if stage == "demonstration":
+        demo, _, _, video = placer.demonstrate(scene, **given)
+        metrics = demonstration_metrics(demo, read_human_masks(folder, shape, HUMAN_KEYS))
+        return {"scene": str(folder), "setting": scene.gt.get("setting") or "all", "metrics": metrics,  # type: ignore[union-attr]
+                "seconds": round(time.perf_counter() - started, 3), "video": video, "sources": demo.sources}
+    placement = placer.place(scene, **given)
+    seconds = time.perf_counter() - started
+    first = placement.slots[0] if placement.slots else None
+    robot_depth = scene.depths["robot"]
+    assert scene.gt is not None and robot_depth is not None
+    metrics = scene_metrics(placement.robot_object_mask if placement.robot_object_mask.any() else None,
+                            first.mask if first is not None and first.mask.any() else None,
+                            None if first is None else first.transform, scene.gt, robot_depth, scene.camera("robot"))
+    metrics.update(every_slot_metrics([(s.mask, s.transform) for s in placement.slots], scene.gt, robot_depth, scene.camera("robot")))
+    if scene.gt.get("has_human_masks"):
+        metrics.update(demonstration_metrics(placement.demonstration, read_human_masks(folder, shape, HUMAN_KEYS)))
+    if out is not None:
+        write_placement(placement, scene, out / folder.name)
+    return {"scene": str(folder), "setting": scene.gt.get("setting") or "all", "metrics": metrics,
+            "seconds": round(seconds, 3), "reason": None if first is None else first.reason, "video": placement.video,
+            "slots_predicted": len(placement.slots), "slots_gt": len(scene.gt["robot_slot_masks"])}
+
+
+def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, human_masks: str = "predicted",
+                    out: Path | None = None, log: Any = print, human_source: str = "auto", stage: str = "all") -> dict[str, Any]:
+    """Run placement on every scene; bad scenes (any :class:`UserError` while reading them) are skipped and counted."""
+    from slerp.place import Placer
+    from slotnet.errors import UserError
 
     placer = Placer(cfg, checkpoint)
     records: list[dict[str, Any]] = []
     skipped: list[dict[str, str]] = []
     for folder in scene_dirs:
         try:
-            scene = load_scene(folder, allow_missing_depth=cfg.depth.backend != "sensor", with_gt=True)
-            given: dict[str, Any] = {}
-            if human_masks in ("given", "slot"):
-                entry = json.loads((folder / "gt.json").read_text()).get("human_masks")
-                if not isinstance(entry, dict):
-                    raise UserError(f"{folder / 'gt.json'}: field human_masks is missing (needed by --human-masks {human_masks})")
-                shape = scene.shape("human_start")
-                wanted = (("slot_mask", "human_slot_mask"), ("object_mask", "human_object_mask"),
-                          ("end_object_mask", "human_end_object_mask"))
-                for key, arg in wanted[:1] if human_masks == "slot" else wanted:
-                    if not isinstance(entry.get(key), str):
-                        raise UserError(f"{folder / 'gt.json'}: field human_masks.{key} must be a PNG path")
-                    given[arg] = read_mask(folder / entry[key], shape)
-            started = time.perf_counter()
-            placement = placer.place(scene, **given)
-            seconds = time.perf_counter() - started
-            first = placement.slots[0] if placement.slots else None
-            robot_depth = scene.depths["robot"]
-            assert scene.gt is not None and robot_depth is not None
-            metrics = scene_metrics(placement.robot_object_mask if placement.robot_object_mask.any() else None,
-                                    first.mask if first is not None and first.mask.any() else None,
-                                    None if first is None else first.transform, scene.gt, robot_depth, scene.camera("robot"))
-            if out is not None:
-                write_placement(placement, scene, out / folder.name)
+            record = evaluate_one(folder, placer, cfg, human_masks, human_source, out, stage)
         except UserError as err:
             skipped.append({"scene": str(folder), "reason": str(err)})
             log(f"skipped {folder}: {err}")
             continue
-        records.append({"scene": str(folder), "setting": scene.gt.get("setting") or "all", "metrics": metrics,
-                        "seconds": round(seconds, 3), "reason": None if first is None else first.reason,
-                        "slots_predicted": len(placement.slots), "slots_gt": len(scene.gt["robot_slot_masks"])})
-        m = metrics
+        records.append(record)
+        m = record["metrics"]
+        if stage == "demonstration":
+            log(f"{folder.name}: " + ", ".join(f"{LABELS[k]} {m[k]:.1f}" for k in DEMO_METRICS) + f" ({record['seconds']:.2f} s)")
+            continue
         log(f"{folder.name}: obj {m['obj_iou']:.1f} slot {m['slot_iou']:.1f} prec {m['precision']:.1f} "
-            f"CD {m['chamfer_m'] * 1000:.2f} mm EMD {m['emd_m'] * 1000:.2f} mm ({seconds:.2f} s)")
+            f"CD {m['chamfer_m'] * 1000:.2f} mm EMD {m['emd_m'] * 1000:.2f} mm, recall {m['slot_recall']:.0f} "
+            f"({record['seconds']:.2f} s)")
     settings = sorted({r["setting"] for r in records})
     return {
         "settings": {s: summarise([r for r in records if r["setting"] == s]) for s in settings},
@@ -223,30 +307,33 @@ def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, hu
         "backends": placer.backends,
         "checkpoint": checkpoint,
         "human_masks": human_masks,
+        "human_source": human_source,
+        "stage": stage,
         "definitions": {"obj_iou": "%", "slot_iou": "%", "precision": "%", "chamfer_m": "metres, mean of both directions",
-                        "emd_m": f"metres, exact assignment on {EMD_POINTS} points"},
+                        "emd_m": f"metres, exact assignment on {EMD_POINTS} points",
+                        "slot_recall": "% of the gt empty slots found with IoU >= 50",
+                        "all_slots_chamfer_m": "metres, mean CD over every gt slot (identity when not found)",
+                        "human_*_iou": "% on the human frames (the demonstration stage)"},
     }
 
 
-def format_table(result: dict[str, Any], method: str = "SLeRP") -> str:
-    """A text table like the paper's Table 1: one block of five columns per setting, then overall."""
+def format_table(result: dict[str, Any], method: str = "SLeRP", metrics: tuple[str, ...] = METRICS) -> str:
+    """A text table like the paper's Table 1: one block of columns per setting, then overall."""
     blocks = list(result["settings"].items()) + [("overall", result["overall"])]
-    header1 = f"{'':14s}" + "".join(f"| {name + ' (n=' + str(s['n']) + ')':^44s}" for name, s in blocks)
-    header2 = f"{'Method':14s}" + "".join("| " + " ".join(f"{LABELS[m]:>8s}" for m in METRICS) + "  " for _ in blocks)
-    row = f"{method:14s}"
-    for _, s in blocks:
-        cells = []
-        for m in METRICS:
-            value = s[m]
-            cells.append(f"{'-':>8s}" if value is None else (f"{value:8.4f}" if m.endswith("_m") else f"{value:8.2f}"))
-        row += "| " + " ".join(cells) + "  "
-    lines = [header1, header2, "-" * len(header2), row]
-    median = f"{'median CD/EMD':14s}"
-    for _, s in blocks:
-        cd, emd = s["chamfer_m_median"], s["emd_m_median"]
-        text = "-" if cd is None else f"CD {cd:.4f}  EMD {emd:.4f}"
-        median += f"| {text:^44s}"
-    lines.append(median)
+    width = 9 * len(metrics) + 1
+    header1 = f"{'':14s}" + "".join(f"| {name + ' (n=' + str(s['n']) + ')':^{width}s}" for name, s in blocks)
+    header2 = f"{'Method':14s}" + "".join("| " + " ".join(f"{LABELS[m]:>8s}" for m in metrics) + "  " for _ in blocks)
+    lines = [header1, header2, "-" * len(header2)]
+    for label, suffix in ((method, ""), ("median", "_median")):
+        row = f"{label:14s}"
+        for _, s in blocks:
+            cells = []
+            for m in metrics:
+                value = s.get(m + suffix)
+                cells.append(f"{'-':>8s}" if value is None else (f"{value * 1000:8.2f}" if m.endswith("_m") else f"{value:8.2f}"))
+            row += "| " + " ".join(cells) + "  "
+        lines.append(row)
+    lines.append("CD / EMD in mm")
     if result["skipped"]["count"]:
         lines.append(f"skipped {result['skipped']['count']} bad scene(s)")
     return "\n".join(lines)

@@ -1,7 +1,9 @@
 """Writing a placement: masks as PNGs, ``result.json`` (paths relative to OUT) and ``overlay.jpg``.
 
     {"robot_object_mask": "object.png",
-     "slots": [{"mask": "slot_0.png", "transform": [[4x4]] or null, "inliers": N, "score": S, "reason": ..}, ...],
+     "slots": [{"mask": "slot_0.png", "transform": [[4x4]] or null, "position": [x, y, z] (metres),
+                "quaternion_xyzw": [x, y, z, w], "placed_centroid": [x, y, z], "base": {...} with extrinsics.json,
+                "inliers": N, "score": S, "reason": ..}, ...],
      "human": {"slot_mask": "human_slot.png", "object_mask": "human_object.png", "end_object_mask": "human_end_object.png"},
      "backends": {...}, "models": {...}, ...}
 The demonstrated slot comes first in ``slots``.
@@ -14,7 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slerp.geometry import apply_transform, project_points
+from slerp.geometry import apply_transform, project_points, rotation_to_quaternion, to_base_frame
 from slerp.place import Placement, robot_object_points
 from slerp.scene import Scene
 from slotnet.errors import UserError
@@ -58,12 +60,29 @@ def render_overlay(placement: Placement, scene: Scene, alpha: float) -> np.ndarr
     return out
 
 
+def pose_fields(transform: np.ndarray | None, centroid: np.ndarray | None) -> dict[str, Any]:
+    """The 4x4 with its translation (``position``) and rotation as a quaternion, and where the object's centroid goes."""
+    if transform is None:
+        return {"transform": None, "position": None, "quaternion_xyzw": None, "placed_centroid": None}
+    placed = None if centroid is None else [round(float(v), 6) for v in apply_transform(transform, centroid[None])[0]]
+    return {"transform": [[float(v) for v in row] for row in transform],
+            "position": [round(float(v), 6) for v in transform[:3, 3]],
+            "quaternion_xyzw": [round(float(v), 6) for v in rotation_to_quaternion(transform[:3, :3])],
+            "placed_centroid": placed}
+
+
 def placement_json(placement: Placement, scene: Scene) -> dict[str, Any]:
     slots = []
+    points = robot_object_points(placement, scene)
+    centroid = points.mean(axis=0) if len(points) else None
+    extrinsics = scene.extra.get("extrinsics")
     for index, slot in enumerate(placement.slots):
+        entry = {"mask": f"slot_{index}.png", **pose_fields(slot.transform, centroid)}
+        if extrinsics is not None:
+            base = None if slot.transform is None else to_base_frame(slot.transform, extrinsics)
+            entry["base"] = pose_fields(base, None if centroid is None else apply_transform(extrinsics, centroid[None])[0])
         slots.append({
-            "mask": f"slot_{index}.png",
-            "transform": None if slot.transform is None else [[float(v) for v in row] for row in slot.transform],
+            **entry,
             "inliers": int(slot.inliers),
             "score": round(float(slot.score), 6),
             "reason": slot.reason,
@@ -82,6 +101,8 @@ def placement_json(placement: Placement, scene: Scene) -> dict[str, Any]:
         "depth": {"estimated_frames": placement.depth_estimated,
                   "scale": "estimated" if placement.depth_estimated else "measured"},
         "frame": "robot camera (x right, y down, z forward), metres",
+        "base_frame": "extrinsics.json camera_to_base" if extrinsics is not None else None,
+        "video": placement.video,
         "notes": placement.notes,
         "timings_s": placement.timings_s,
     }

@@ -74,6 +74,7 @@ class Placement:
     depth_estimated: list[str]
     notes: list[str]
     timings_s: dict[str, float]
+    video: dict[str, Any] | None = None
 
 
 def chain_placement(slot_h_to_r: np.ndarray, object_h: np.ndarray, object_r_to_h: np.ndarray) -> np.ndarray:
@@ -175,10 +176,110 @@ class Placer:
         return fit
 
     # ---- the scene -------------------------------------------------------------------------------
+    def _tabletops(self, scene: Scene) -> dict[str, Any]:
+        from slerp.registration import make_view
+        from slerp.tabletop import build_tabletop
+
+        views: dict[str, Any] = {}
+        for offset, frame in enumerate(("human_start", "human_end", "robot")):
+            depth = scene.depths[frame]
+            assert depth is not None
+            table = build_tabletop(depth, scene.camera(frame), int(self.cfg.seed) + offset,
+                                   float(self.cfg.reid.object_height_m), int(self.cfg.reid.min_region_px))
+            if table is None:
+                raise UserError(f"{scene.folder}: no table plane found in the depth of {frame}")
+            views[frame] = make_view(scene.images[frame], table)
+        return views
+
+    def _reidentify(self, scene: Scene, demo: Demonstration, views: dict[str, Any], robot_object_mask: np.ndarray | None,
+                    robot_slot_mask: np.ndarray | None, notes: list[str]) -> tuple[np.ndarray, float, list[tuple[np.ndarray, float]], Any]:
+        """(object mask, its score, [(slot mask, score)] demonstrated first, the reid result or None)."""
+        reid = None
+        if robot_object_mask is None or robot_slot_mask is None:
+            stage = self.stages["reid"]
+            if getattr(stage, "uses_depth", False):
+                reid = stage.reidentify_rgbd(views["human_start"], demo.object_mask, demo.slot_mask, views["robot"])
+            else:
+                reid = stage.reidentify(scene.images["human_start"], demo.object_mask, demo.slot_mask, scene.images["robot"])
+            notes.extend(f"reid {n}" for n in reid.notes)
+        object_mask = robot_object_mask if robot_object_mask is not None else reid.object_mask  # type: ignore[union-attr]
+        object_score = 1.0 if robot_object_mask is not None else reid.object_score  # type: ignore[union-attr]
+        slot0 = robot_slot_mask if robot_slot_mask is not None else reid.slot_mask  # type: ignore[union-attr]
+        slot_masks = [(slot0, 1.0 if robot_slot_mask is not None else reid.slot_score)]  # type: ignore[union-attr]
+        if self.cfg.slots.enabled and slot0.any():
+            similar = reid.similar if reid is not None and reid.similar is not None else None
+            if similar is None:
+                similar = self.stages["slots"].find(scene.images["robot"], slot0, object_mask)
+            slot_masks.extend((candidate.mask, candidate.score) for candidate in similar)
+        return object_mask, float(object_score), slot_masks, reid
+
+    def _object_transform(self, scene: Scene, views: dict[str, Any], frame_a: str, mask_a: np.ndarray, frame_b: str,
+                          mask_b: np.ndarray, what: str, seed_offset: int) -> tuple[np.ndarray | None, dict[str, Any]]:
+        """The rigid transform of the object from ``frame_a`` to ``frame_b``: the best of the keypoint fit and
+        the top-face frame hypotheses (:func:`slerp.registration.register_thing`)."""
+        from slerp.registration import register_thing
+
+        erode = int(self.cfg.geometry.mask_erode_px)
+        fit = self._fit(scene, frame_a, _erode(mask_a, erode), frame_b, _erode(mask_b, erode), mask_a, mask_b, what, seed_offset)
+        summary = fit_summary(fit)
+        if frame_a not in views or not mask_a.any() or not mask_b.any():
+            return fit.transform, summary
+        extra = [fit.transform] if fit.transform is not None else []
+        transform, score, which = register_thing(views[frame_a], mask_a, views[frame_b], mask_b, extra)
+        summary.update(chosen=which, score=round(float(score), 4) if np.isfinite(score) else None)
+        if transform is None:
+            summary["reason"] = f"{what}: {fit.reason}; no top-face frame either"
+        return transform, summary
+
+    def _slot_transforms(self, scene: Scene, demo: Demonstration, object_mask: np.ndarray, slot_masks: list, reid: Any,
+                         views: dict[str, Any]) -> list[tuple[np.ndarray | None, dict[str, Any]]]:
+        """``T^{S_i}_{H→R}`` per slot: the registered tray moved from the demonstrated slot onto slot i, or
+        (without a tray registration) a keypoint fit on the slot's surroundings."""
+        from slerp.tabletop import tray_top_height
+
+        out: list[tuple[np.ndarray | None, dict[str, Any]]] = []
+        tray = None if reid is None else reid.tray_transform
+        if tray is not None:
+            robot = views["robot"].tabletop
+            centres = [_slot_centre(robot, mask, tray_top_height(robot)) for mask, _ in slot_masks]
+            for index, centre in enumerate(centres):
+                if centre is None or centres[0] is None:
+                    out.append((None, {"reason": f"slot {index}: no depth under the slot"}))
+                    continue
+                moved = tray.copy()
+                moved[:3, 3] += centre - centres[0]
+                out.append((moved, {"chosen": "tray registration", "offset_m": [round(float(v), 5) for v in centre - centres[0]]}))
+            return out
+        not_obj_h1 = ~dilate_mask(demo.object_mask, 3)
+        not_obj_r = ~dilate_mask(object_mask, 3)
+        for index, (mask, _) in enumerate(slot_masks):
+            fit = self._fit(scene, "human_start", not_obj_h1, "robot", not_obj_r, demo.slot_mask, mask,
+                            f"slot {index} human->robot", 10 + index)
+            out.append((fit.transform, fit_summary(fit)))
+        return out
+
+    def demonstrate(self, scene: Scene, human_slot_mask: np.ndarray | None = None, human_object_mask: np.ndarray | None = None,
+                    human_end_object_mask: np.ndarray | None = None,
+                    lap: Any = None) -> tuple[Demonstration, dict[str, Any], list[str], Any]:
+        """The demonstration stage alone: (demonstration, the analysed views, frames whose depth was estimated, video summary)."""
+        lap = lap or (lambda name: None)
+        estimated = self._fill_depth(scene)
+        lap("depth")
+        views = self._tabletops(scene)
+        lap("tabletop")
+        if human_slot_mask is None and self.slotnet is None and not self.cfg.demo.slot_from_depth:
+            raise UserError("no slot mask for human_start: give --checkpoint (Slot-Net) or --human-slot-mask")
+        demo = build_demonstration(scene.images["human_start"], scene.images["human_end"], self.cfg, human_slot_mask,
+                                   human_object_mask, human_end_object_mask, self.slotnet,
+                                   (scene.depths["human_start"], scene.depths["human_end"]),  # type: ignore[arg-type]
+                                   (views["human_start"].tabletop, views["human_end"].tabletop))
+        video = video_summary(scene, demo, self.cfg)
+        lap("demonstration")
+        return demo, views, estimated, video
+
     def place(self, scene: Scene, human_slot_mask: np.ndarray | None = None, human_object_mask: np.ndarray | None = None,
               human_end_object_mask: np.ndarray | None = None, robot_object_mask: np.ndarray | None = None,
               robot_slot_mask: np.ndarray | None = None) -> Placement:
-        cfg = self.cfg
         timings: dict[str, float] = {}
         notes: list[str] = []
         clock = time.perf_counter()
@@ -189,58 +290,54 @@ class Placer:
             timings[name] = round(now - clock, 4)
             clock = now
 
-        estimated = self._fill_depth(scene)
-        lap("depth")
-        if human_slot_mask is None and self.slotnet is None:
-            raise UserError("no slot mask for human_start: give --checkpoint (Slot-Net) or --human-slot-mask")
-        start, end, robot = scene.images["human_start"], scene.images["human_end"], scene.images["robot"]
-        demo = build_demonstration(start, end, cfg, human_slot_mask, human_object_mask, human_end_object_mask, self.slotnet)
-        lap("demonstration")
-        reid = None
-        if robot_object_mask is None or robot_slot_mask is None:
-            reid = self.stages["reid"].reidentify(start, demo.object_mask, demo.slot_mask, robot)
-            notes.extend(f"reid {n}" for n in reid.notes)
-        object_mask = robot_object_mask if robot_object_mask is not None else reid.object_mask  # type: ignore[union-attr]
-        object_score = 1.0 if robot_object_mask is not None else reid.object_score  # type: ignore[union-attr]
-        slot0_mask = robot_slot_mask if robot_slot_mask is not None else reid.slot_mask  # type: ignore[union-attr]
-        slot0_score = 1.0 if robot_slot_mask is not None else reid.slot_score  # type: ignore[union-attr]
+        demo, views, estimated, video = self.demonstrate(scene, human_slot_mask, human_object_mask, human_end_object_mask, lap)
+        object_mask, object_score, slot_masks, reid = self._reidentify(scene, demo, views, robot_object_mask, robot_slot_mask, notes)
         lap("reid")
-        slot_masks = [(slot0_mask, slot0_score)]
-        if cfg.slots.enabled and slot0_mask.any():
-            for candidate in self.stages["slots"].find(robot, slot0_mask, object_mask):
-                slot_masks.append((candidate.mask, candidate.score))
-        lap("similar_slots")
-
-        erode = int(cfg.geometry.mask_erode_px)
-        obj_r, obj_h1, obj_hn = (_erode(m, erode) for m in (object_mask, demo.object_mask, demo.end_object_mask))
-        fit_rh = self._fit(scene, "robot", obj_r, "human_start", obj_h1, object_mask, demo.object_mask, "object robot->human", 1)
-        fit_h = self._fit(scene, "human_start", obj_h1, "human_end", obj_hn, demo.object_mask, demo.end_object_mask,
-                          "object human_start->human_end", 2)
+        fit_rh, summary_rh = self._object_transform(scene, views, "robot", object_mask, "human_start", demo.object_mask,
+                                                    "object robot->human", 1)
+        fit_h, summary_h = self._object_transform(scene, views, "human_start", demo.object_mask, "human_end",
+                                                  demo.end_object_mask, "object human_start->human_end", 2)
         lap("object_transforms")
-        # slot patches: the tray around the slot is rigid with it; the objects are not
-        not_obj_h1 = ~dilate_mask(demo.object_mask, 3)
-        not_obj_r = ~dilate_mask(object_mask, 3)
         slots: list[SlotPlacement] = []
-        for index, (mask, score) in enumerate(slot_masks):
-            fits = {"object_robot_to_human": fit_summary(fit_rh), "object_human": fit_summary(fit_h)}
+        slot_fits = self._slot_transforms(scene, demo, object_mask, slot_masks, reid, views)
+        for (mask, score), (fit_s, summary_s) in zip(slot_masks, slot_fits, strict=True):
+            fits = {"object_robot_to_human": summary_rh, "object_human": summary_h, "slot_human_to_robot": summary_s}
             if not mask.any():
                 slots.append(SlotPlacement(mask, float(score), None, 0, "the slot was not found in the robot view", fits))
                 continue
-            fit_s = self._fit(scene, "human_start", not_obj_h1, "robot", not_obj_r, demo.slot_mask, mask,
-                              f"slot {index} human->robot", 10 + index)
-            fits["slot_human_to_robot"] = fit_summary(fit_s)
-            failed = [f.reason for f in (fit_rh, fit_h, fit_s) if f.transform is None]
-            if failed:
-                slots.append(SlotPlacement(mask, float(score), None, fit_s.inliers, "; ".join(failed), fits))
-                continue
-            transform = chain_placement(fit_s.transform, fit_h.transform, fit_rh.transform)  # type: ignore[arg-type]
-            slots.append(SlotPlacement(mask, float(score), transform, fit_s.inliers, None, fits))
+            failed = [str(f.get("reason")) for t, f in ((fit_rh, summary_rh), (fit_h, summary_h), (fit_s, summary_s)) if t is None]
+            transform = None if failed else chain_placement(fit_s, fit_h, fit_rh)  # type: ignore[arg-type]
+            slots.append(SlotPlacement(mask, float(score), transform, int(summary_s.get("inliers", 0) or 0),
+                                       "; ".join(failed) or None, fits))
         lap("slot_transforms")
         if estimated:
             notes.append(f"depth of {', '.join(estimated)} estimated by {self.backends['depth']}: its scale is estimated, not measured")
+        notes.extend(f"demo {n}" for n in demo.notes)
         reasons = [*self.reasons, self.depth_reason]
-        return Placement(object_mask, float(object_score), slots, demo, dict(self.backends), reasons, self.models(),
-                         estimated, notes, timings)
+        return Placement(object_mask, object_score, slots, demo, dict(self.backends), reasons, self.models(),
+                         estimated, notes, timings, video)
+
+
+def video_summary(scene: Scene, demo: Demonstration, cfg: Any) -> dict[str, Any] | None:
+    """The chosen frames of the human video and when the object left and arrived (None without a video)."""
+    from slerp.video_demo import follow_object
+
+    choice = scene.extra.get("video_choice")
+    if choice is None:
+        return None
+    followed = follow_object(scene.extra["video_frames"], scene.extra["video_depths"], choice, demo.object_mask,
+                             demo.end_object_mask, cfg)
+    return {"path": scene.extra.get("video_path"), "frames": choice.frames, "start_frame": choice.start_frame,
+            "end_frame": choice.end_frame, **followed}
+
+
+def _slot_centre(table: Any, mask: np.ndarray, top_m: float) -> np.ndarray | None:
+    """The mean of the slot's points dropped onto the tray top (metres, camera frame)."""
+    points = table.points[mask & table.valid].astype(np.float64)
+    if len(points) == 0:
+        return None
+    heights = table.plane.height(points)
+    return (points - (heights - top_m)[:, None] * table.plane.normal[None, :]).mean(axis=0)
 
 
 def _in_mask(points: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -3,7 +3,13 @@
     SCENE/human_start.jpg  human_end.jpg  robot.jpg                    RGB (any size; the three may differ)
     SCENE/human_start_depth.png  human_end_depth.png  robot_depth.png   uint16 millimetres, 0 = no depth
     SCENE/intrinsics.json   {"human": {"fx":..,"fy":..,"cx":..,"cy":..}, "robot": {...}}   pixels
+    SCENE/human.mp4  SCENE/human_depth/NNNNNN.png   the human RGB-D video instead of the two human stills
+    SCENE/extrinsics.json   optional: the robot camera's camera-to-base 4x4
     SCENE/gt.json           optional, for evaluation only
+
+``human_source``: ``stills`` reads human_start/human_end, ``video`` the video (its start and end
+frames chosen by :func:`slerp.video_demo.choose_frames`), ``auto`` the stills when both exist, else
+the video.
 
 Every problem is a :class:`UserError` whose one line names the file and the field. Depth files may
 be absent only when the caller can estimate depth (``allow_missing_depth``): the arrays are None then.
@@ -15,13 +21,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from slerp.geometry import Intrinsics
 from slotnet.errors import UserError
 from slotnet.fsutil import read_json_object
 from slotnet.imageio import read_image, read_mask
+from slotnet.video import read_depth_folder, read_depth_png, read_video_frames
 
 FRAMES = ("human_start", "human_end", "robot")
 INTRINSIC_FIELDS = ("fx", "fy", "cx", "cy")
@@ -49,16 +55,10 @@ def read_depth(path: Path, shape: tuple[int, int], image_name: str) -> np.ndarra
     """A uint16 millimetre PNG -> float32 (H, W) metres; checks the size against its image."""
     if not path.is_file():
         raise UserError(f"depth {path} does not exist")
-    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
-    depth = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if depth is None:
-        raise UserError(f"{path}: not a decodable depth image")
-    if depth.ndim != 2 or depth.dtype != np.uint16:
-        channels = 1 if depth.ndim == 2 else depth.shape[2]
-        raise UserError(f"{path}: depth must be a single-channel uint16 PNG in millimetres, got {channels} channel(s) of {depth.dtype}")
+    depth = read_depth_png(path)
     if depth.shape != tuple(shape):
         raise UserError(f"{path}: depth is {depth.shape[1]}x{depth.shape[0]} but {image_name} is {shape[1]}x{shape[0]}")
-    return depth.astype(np.float32) / 1000.0
+    return depth
 
 
 def parse_intrinsics(path: Path) -> dict[str, Intrinsics]:
@@ -101,18 +101,65 @@ def find_image(folder: Path, stem: str) -> Path:
     raise UserError(f"{folder / (stem + '.jpg')} does not exist (scene folder {folder})")
 
 
-def load_scene(folder: str | Path, allow_missing_depth: bool = False, with_gt: bool = False) -> Scene:
-    """Read and validate a scene folder (see the module docstring)."""
+def read_extrinsics(path: Path) -> np.ndarray | None:
+    """extrinsics.json -> the robot camera's camera-to-base (4, 4), or None when the file is absent."""
+    if not path.is_file():
+        return None
+    data = read_json_object(path)
+    matrix = data.get("camera_to_base")
+    array = np.asarray(matrix, dtype=np.float64) if isinstance(matrix, list) else None
+    if array is None or array.shape != (4, 4) or not np.all(np.isfinite(array)):
+        raise UserError(f"{path}: field camera_to_base must be a finite 4x4 matrix (the robot camera's pose in the base frame)")
+    rotation = array[:3, :3]
+    rigid = np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-3) and np.linalg.det(rotation) > 0
+    if not rigid or not np.allclose(array[3], [0, 0, 0, 1]):
+        raise UserError(f"{path}: field camera_to_base must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+    return array
+
+
+def human_video_paths(folder: Path, human_source: str, video: str | None, depth_dir: str | None) -> tuple[Path, Path] | None:
+    """(video, depth folder) when the human frames come from the video, None for the stills."""
+    if video is not None or depth_dir is not None:
+        if video is None or depth_dir is None:
+            raise UserError("give both --human-video and --human-depth")
+        return Path(video), Path(depth_dir)
+    stills = all(any((folder / f"{frame}{suffix}").is_file() for suffix in (".jpg", ".jpeg", ".png"))
+                 for frame in ("human_start", "human_end"))
+    has_video = (folder / "human.mp4").is_file()
+    if human_source == "stills" or (human_source == "auto" and (stills or not has_video)):
+        return None
+    if not has_video:
+        raise UserError(f"{folder / 'human.mp4'} does not exist (human_source={human_source})")
+    return folder / "human.mp4", folder / "human_depth"
+
+
+def load_scene(folder: str | Path, allow_missing_depth: bool = False, with_gt: bool = False, human_source: str = "auto",
+               video_cfg: Any = None, human_video: str | None = None, human_depth: str | None = None) -> Scene:
+    """Read and validate a scene folder (see the module docstring); ``video_cfg`` holds the ``video`` keys."""
     folder = Path(folder)
     if not folder.is_dir():
         raise UserError(f"scene folder {folder} does not exist")
-    images = {frame: read_image(find_image(folder, frame)) for frame in FRAMES}
+    paths = human_video_paths(folder, human_source, human_video, human_depth)
+    images: dict[str, np.ndarray] = {}
+    depths: dict[str, np.ndarray | None] = {}
+    extra: dict[str, Any] = {}
+    frames = FRAMES if paths is None else ("robot",)
+    if paths is not None:
+        from slerp.video_demo import choose_frames
+
+        video_frames = read_video_frames(paths[0])
+        video_depths = read_depth_folder(paths[1], len(video_frames), video_frames[0].shape[:2], paths[0])
+        choice = choose_frames(video_frames, video_depths, video_cfg, str(paths[0]))
+        images["human_start"], images["human_end"] = video_frames[choice.start_frame], video_frames[choice.end_frame]
+        depths["human_start"], depths["human_end"] = choice.start_depth, choice.end_depth
+        extra.update(video_frames=video_frames, video_depths=video_depths, video_choice=choice, video_path=str(paths[0]))
+    for frame in frames:
+        images[frame] = read_image(find_image(folder, frame))
     if images["human_start"].shape != images["human_end"].shape:
         s, e = images["human_start"].shape, images["human_end"].shape
         raise UserError(f"{folder / 'human_end.jpg'}: human_end is {e[1]}x{e[0]} but human_start is {s[1]}x{s[0]} "
                         "(the two human frames come from one camera)")
-    depths: dict[str, np.ndarray | None] = {}
-    for frame in FRAMES:
+    for frame in frames:
         path = folder / f"{frame}_depth.png"
         if not path.is_file() and allow_missing_depth:
             depths[frame] = None
@@ -122,8 +169,9 @@ def load_scene(folder: str | Path, allow_missing_depth: bool = False, with_gt: b
     intrinsics = parse_intrinsics(intrinsics_path)
     _check_principal_point(intrinsics_path, "human", intrinsics["human"], images["human_start"].shape[:2])
     _check_principal_point(intrinsics_path, "robot", intrinsics["robot"], images["robot"].shape[:2])
+    extra["extrinsics"] = read_extrinsics(folder / "extrinsics.json")
     gt = load_gt(folder, images["robot"].shape[:2]) if with_gt else None
-    return Scene(folder, images, depths, intrinsics, gt)
+    return Scene(folder, images, depths, intrinsics, gt, extra)
 
 
 def load_gt(folder: Path, robot_shape: tuple[int, int]) -> dict[str, Any]:
@@ -145,17 +193,38 @@ def load_gt(folder: Path, robot_shape: tuple[int, int]) -> dict[str, Any]:
     object_mask = read_mask(folder / data["robot_object_mask"], robot_shape)
     slots = mask_list("robot_slot_masks")
     placed = mask_list("placed_object_masks")
-    transforms_raw = data.get("transforms")
-    if not isinstance(transforms_raw, list) or len(transforms_raw) != len(slots):
-        raise UserError(f"{path}: field transforms must be a list of {len(slots)} 4x4 matrices (one per slot)")
+    transforms = parse_transforms(path, data.get("transforms"), len(slots)) if "transforms" in data else None
+    placed_clouds = None
+    if transforms is None:
+        placed_clouds = paper_placed_clouds(folder, placed, path)
+    elif len(placed) != len(slots):
+        raise UserError(f"{path}: field placed_object_masks has {len(placed)} entries, robot_slot_masks {len(slots)}")
+    setting = data.get("setting")
+    return {"robot_object_mask": object_mask, "robot_slot_masks": slots, "transforms": transforms,
+            "placed_object_masks": placed, "placed_clouds": placed_clouds,
+            "setting": setting if isinstance(setting, str) else None, "has_human_masks": isinstance(data.get("human_masks"), dict)}
+
+
+def parse_transforms(path: Path, raw: Any, count: int) -> list[np.ndarray]:
+    if not isinstance(raw, list) or len(raw) != count:
+        raise UserError(f"{path}: field transforms must be a list of {count} 4x4 matrices (one per slot)")
     transforms = []
-    for index, matrix in enumerate(transforms_raw):
+    for index, matrix in enumerate(raw):
         array = np.asarray(matrix, dtype=np.float64) if isinstance(matrix, list) else None
         if array is None or array.shape != (4, 4) or not np.all(np.isfinite(array)):
             raise UserError(f"{path}: field transforms[{index}] must be a finite 4x4 matrix")
         transforms.append(array)
-    if len(placed) != len(slots):
-        raise UserError(f"{path}: field placed_object_masks has {len(placed)} entries, robot_slot_masks {len(slots)}")
-    setting = data.get("setting")
-    return {"robot_object_mask": object_mask, "robot_slot_masks": slots, "transforms": transforms,
-            "placed_object_masks": placed, "setting": setting if isinstance(setting, str) else None}
+    return transforms
+
+
+def paper_placed_clouds(folder: Path, placed: list[np.ndarray], path: Path) -> list[np.ndarray]:
+    """Ground truth annotated the paper's way (no 4x4): each placed object mask on ``robot_end`` lifted with
+    ``robot_end_depth.png`` and the robot intrinsics."""
+    from slerp.geometry import lift_mask
+
+    depth_path = folder / "robot_end_depth.png"
+    if not depth_path.is_file():
+        raise UserError(f"{path}: field transforms is absent, so {depth_path} (the robot view with the object placed) is needed")
+    depth = read_depth(depth_path, placed[0].shape, "robot_end image")
+    robot = parse_intrinsics(folder / "intrinsics.json")["robot"]
+    return [lift_mask(mask, depth, robot) for mask in placed]

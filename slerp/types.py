@@ -1,4 +1,4 @@
-"""Data passed between the SLeRP stages, and the protocols of their backends.
+"""Data passed between the SLeRP stages.
 
 Images are RGB uint8 (H, W, 3), masks bool (H, W), pixels float (N, 2) as (u, v), boxes
 (x0, y0, x1, y1) ints with x1/y1 exclusive.
@@ -6,7 +6,6 @@ Images are RGB uint8 (H, W, 3), masks bool (H, W), pixels float (N, 2) as (u, v)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
@@ -41,6 +40,8 @@ class Reidentification:
     object_score: float
     slot_score: float
     notes: list[str] = field(default_factory=list)
+    similar: list["SlotCandidate"] | None = None  # depth-checked similar empty slots, when the backend finds them
+    tray_transform: np.ndarray | None = None  # (4, 4) human camera -> robot camera for the tray, when registered
 
 
 @dataclass
@@ -49,42 +50,6 @@ class SlotCandidate:
 
     mask: np.ndarray
     score: float
-
-
-class Matcher(Protocol):
-    """``matching`` backends (sift, lightglue, efficientloftr)."""
-
-    name: str
-
-    def match(self, image_a: np.ndarray, box_a: Box, image_b: np.ndarray, box_b: Box) -> Matches:
-        """Keypoint matches between the patch ``box_a`` of A and ``box_b`` of B, in full-image pixels."""
-        ...
-
-
-class Reidentifier(Protocol):
-    """``reid`` backends (classical, sam2)."""
-
-    name: str
-
-    def reidentify(self, human_image: np.ndarray, human_object_mask: np.ndarray, human_slot_mask: np.ndarray,
-                   robot_image: np.ndarray) -> Reidentification: ...
-
-
-class SlotFinder(Protocol):
-    """``slots`` backends (ncc, dinov2): similar empty slots besides the demonstrated one."""
-
-    name: str
-
-    def find(self, robot_image: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray) -> list[SlotCandidate]: ...
-
-
-class DepthEstimator(Protocol):
-    """``depth`` backends (sensor, depth_anything): metres float32 (H, W) for a frame without depth."""
-
-    name: str
-    estimated: bool  # True: the scale is estimated, not measured
-
-    def estimate(self, image: np.ndarray) -> np.ndarray: ...
 
 
 def mask_box(mask: np.ndarray, pad: float, shape: tuple[int, int] | None = None, min_pad_px: int = 4) -> Box | None:

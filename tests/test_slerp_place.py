@@ -24,7 +24,7 @@ def scene_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def given_flags(folder: Path) -> list[str]:
     return ["--human-slot-mask", str(folder / "gt/human_slot.png"), "--human-object-mask", str(folder / "gt/human_object.png"),
-            "--human-end-object-mask", str(folder / "gt/human_end_object.png")]
+            "--human-end-object-mask", str(folder / "gt/human_end_object.png"), "reid.backend=classical"]
 
 
 def test_benchmark_scene_is_byte_identical_for_one_seed(scene_dir: Path, tmp_path: Path) -> None:
@@ -70,9 +70,13 @@ def test_place_with_a_random_slotnet_runs_end_to_end(scene_dir: Path, tmp_path: 
     checkpoint = tmp_path / "tiny"
     SlotNet(SlotNetConfig.from_preset("tiny", image_size=64)).save_pretrained(checkpoint)
     out = tmp_path / "out"
-    assert main(["place", "--scene", str(scene_dir), "--checkpoint", str(checkpoint), "--out", str(out)]) == 0
+    code = main(["place", "--scene", str(scene_dir), "--checkpoint", str(checkpoint), "--out", str(out), "reid.backend=classical",
+                 "demo.slot_from_depth=false"])
+    assert code in (0, 3)  # 3: no slot got a transform
     result = json.loads((out / "result.json").read_text())
-    assert result["human"]["sources"] == {"slot_mask": "slotnet", "object_mask": "difference", "end_object_mask": "difference"}
+    sources = result["human"]["sources"]
+    assert sources["object_mask"] == sources["end_object_mask"] == "depth"
+    assert sources["slot_mask"] in ("slotnet", "none")  # none: the random Slot-Net's slot failed the depth checks
     assert result["models"]["slotnet"] == str(checkpoint)
     for slot in result["slots"]:  # poor masks: every slot has a transform or says why not
         assert (slot["transform"] is None) == bool(slot["reason"])
@@ -85,7 +89,7 @@ def test_too_few_inliers_gives_a_null_transform_and_a_reason(scene_dir: Path, tm
     cv2.imwrite(str(tmp_path / "tiny.png"), tiny)
     out = tmp_path / "out"
     assert main(["place", "--scene", str(scene_dir), "--out", str(out), *given_flags(scene_dir),
-                 "--robot-object-mask", str(tmp_path / "tiny.png")]) == 0
+                 "--robot-object-mask", str(tmp_path / "tiny.png")]) == 3
     result = json.loads((out / "result.json").read_text())
     assert all(slot["transform"] is None for slot in result["slots"])
     assert "object robot->human" in result["slots"][0]["reason"]
@@ -97,7 +101,7 @@ def test_evaluate_scores_and_prints_the_table(scene_dir: Path, tmp_path: Path, c
     (root / "broken").mkdir()
     (root / "broken" / "gt.json").write_text("{}")
     out_json = tmp_path / "metrics.json"
-    assert main(["evaluate", "--scenes", str(root), "--json", str(out_json), "--human-masks", "given"]) == 0
+    assert main(["evaluate", "--scenes", str(root), "--json", str(out_json), "--human-masks", "given", "reid.backend=classical"]) == 0
     result = json.loads(out_json.read_text())
     assert result["skipped"]["count"] == 1 and "broken" in result["skipped"]["scenes"][0]["scene"]
     assert result["settings"]["view"]["n"] == 1
@@ -166,21 +170,5 @@ def test_mask_of_the_wrong_size(scene_dir: Path, tmp_path: Path, capsys: pytest.
 
 
 def test_no_checkpoint_and_no_slot_mask(scene_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    code = main(["place", "--scene", str(scene_dir), "--out", str(tmp_path / "o")])
+    code = main(["place", "--scene", str(scene_dir), "--out", str(tmp_path / "o"), "demo.slot_from_depth=false"])
     assert code == 2 and "--checkpoint" in capsys.readouterr().err
-
-
-def test_difference_masks_recover_the_human_object_given_the_slot(scene_dir: Path) -> None:
-    from slerp.demonstration import build_demonstration
-    from slerp.place import DEFAULTS
-    from slotnet.config import load_config
-    from slotnet.imageio import read_mask
-
-    scene = load_scene(scene_dir)
-    shape = scene.shape("human_start")
-    demo = build_demonstration(scene.images["human_start"], scene.images["human_end"], load_config(DEFAULTS),
-                               read_mask(scene_dir / "gt/human_slot.png", shape), None, None)
-    assert demo.sources == {"slot_mask": "given", "object_mask": "difference", "end_object_mask": "difference"}
-    for predicted, truth in ((demo.object_mask, "gt/human_object.png"), (demo.end_object_mask, "gt/human_end_object.png")):
-        gt = read_mask(scene_dir / truth, shape)
-        assert (predicted & gt).sum() / (predicted | gt).sum() > 0.85

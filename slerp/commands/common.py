@@ -14,5 +14,16 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="dotted overrides of slerp/defaults.yaml")
 
 
+EXIT_NO_TRANSFORM = 3  # `slerp place` ran, but no slot got a placement transform
+
+
+def add_human_source_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--human-source", choices=["auto", "stills", "video"], default="auto",
+                        help="the human frames: the stills human_start/human_end, the video human.mp4 + human_depth/, "
+                             "or auto (the stills when present)")
+    parser.add_argument("--human-video", metavar="V", default=None, help="a human RGB-D video elsewhere (with --human-depth)")
+    parser.add_argument("--human-depth", metavar="DIR", default=None, help="its depth folder: one uint16 mm PNG per frame")
+
+
 def resolve_config(args: argparse.Namespace) -> Any:
     return load_config(DEFAULTS, args.config, args.overrides)

@@ -23,8 +23,9 @@ def run(args: argparse.Namespace) -> int:
     from slotnet.devices import autocast_dtype, resolve_device, resolve_dtype
     from slotnet.errors import UserError
     from slotnet.imageio import write_image
-    from slotnet.inference import read_pair, read_video_pair
+    from slotnet.inference import read_pair
     from slotnet.sheet import overlay_mask
+    from slotnet.video import read_video_pair
 
     if args.video and (args.start or args.end):
         raise UserError("give either --video or --start/--end, not both")

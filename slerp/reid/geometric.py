@@ -1,0 +1,159 @@
+"""``reid.backend=geometric``: re-identification in 3-D from the depth of both views (no weights).
+
+Both views are lifted (:mod:`slerp.tabletop`). The object: every region standing on the robot
+table except the tray (the largest footprint) and what stands inside the tray's outline is a
+candidate, scored against the human object by height above the table, footprint in m², hue /
+saturation histogram (after a grey-world white balance) and SIFT matches; the winner's mask grows
+into the pixels more than ``reid.grow_height_m`` above the table near it, then is closed and its
+holes filled. The slot: the tray is registered from the human to the robot view
+(:func:`slerp.registration.register_thing`); the demonstrated slot's centre, carried across, picks
+the robot cavity under it (or, for a flat seat, the slot's own carried pixels). The other cavities
+of the same size that are empty in depth are the similar slots.
+"""
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import cv2
+import numpy as np
+
+from slerp.features import match_descriptors, sift_features
+from slerp.geometry import apply_transform, lift_mask, projected_mask
+from slerp.registration import View, register_thing
+from slerp.tabletop import Region, Tabletop, cavities, fill_holes, footprint_area, plane_basis, tray_outline, tray_top_height
+from slerp.types import Reidentification, SlotCandidate, within_distance
+
+
+def gray_world(image: np.ndarray) -> np.ndarray:
+    """RGB uint8 with each channel scaled to the image's mean grey (a white-balance change cancels)."""
+    means = image.reshape(-1, 3).astype(np.float32).mean(axis=0) + 1e-3
+    return np.clip(image.astype(np.float32) * (means.mean() / means), 0, 255).astype(np.uint8)
+
+
+def hue_saturation_histogram(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    hsv = cv2.cvtColor(gray_world(image), cv2.COLOR_RGB2HSV)
+    hist = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), [18, 8], [0, 180, 0, 256])
+    return cv2.normalize(hist, None, 1.0, 0.0, cv2.NORM_L1)
+
+
+def describe(view: View, mask: np.ndarray) -> dict[str, Any]:
+    """Height (m), footprint (m²), colour histogram and SIFT descriptors of the thing under ``mask``."""
+    tabletop = view.tabletop
+    stand = mask & tabletop.valid & (tabletop.height > 0.005)
+    heights = tabletop.height[stand]
+    coords = tabletop.points[stand].astype(np.float64) @ plane_basis(tabletop.plane.normal).T
+    _, descriptors = sift_features(view.image, mask=mask, max_features=500)
+    return {"height": float(np.percentile(heights, 95)) if heights.size else 0.0, "footprint": footprint_area(coords),
+            "hist": hue_saturation_histogram(view.image, mask), "sift": descriptors}
+
+
+def candidate_score(human: dict[str, Any], robot: dict[str, Any], ratio: float) -> tuple[float, dict[str, float]]:
+    """Similarity in [0, 1] of two descriptions, and its parts."""
+    height = float(np.exp(-abs(human["height"] - robot["height"]) / (0.2 * human["height"] + 0.004)))
+    area = float(np.exp(-abs(np.log((human["footprint"] + 1e-6) / (robot["footprint"] + 1e-6))) / 0.4))
+    colour = float(cv2.compareHist(human["hist"], robot["hist"], cv2.HISTCMP_INTERSECT))
+    pairs, _ = match_descriptors(human["sift"], robot["sift"], ratio, True)
+    sift = min(1.0, len(pairs) / 15.0)
+    parts = {"height": height, "footprint": area, "colour": colour, "sift": sift}
+    return 0.3 * height + 0.3 * area + 0.3 * colour + 0.1 * sift, parts
+
+
+def grow_mask(tabletop: Tabletop, seed: np.ndarray, others: np.ndarray, grow_height_m: float) -> np.ndarray:
+    """The seed grown into nearby pixels standing on the table, then closed with its holes filled."""
+    size = float(np.sqrt(max(int(seed.sum()), 1)))
+    near = within_distance(seed, 0.12 * size + 3)
+    grown = seed | (near & (tabletop.height > grow_height_m) & ~others)
+    grown = cv2.morphologyEx(grown.astype(np.uint8), cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0
+    return fill_holes(grown) & (near | seed)
+
+
+def object_candidates(tabletop: Tabletop) -> list[Region]:
+    """Regions on the table: not the tray, not standing inside its outline."""
+    outline = tray_outline(tabletop)
+    return [r for r in tabletop.regions[1:] if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
+
+
+class GeometricReid:
+    name: ClassVar[str] = "geometric"
+    priority: ClassVar[int] = 20
+    auto: ClassVar[bool] = True
+    uses_depth: ClassVar[bool] = True
+
+    @classmethod
+    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
+        return True, "table plane, objects and tray cavities from depth (no weights)"
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg.reid
+
+    def find_object(self, human: View, human_mask: np.ndarray, robot: View) -> tuple[np.ndarray, float, str]:
+        shape = robot.image.shape[:2]
+        candidates = object_candidates(robot.tabletop)
+        if not candidates or not human_mask.any():
+            return np.zeros(shape, bool), 0.0, f"object: {len(candidates)} candidate regions on the robot table"
+        wanted = describe(human, human_mask)
+        scored = []
+        for region in candidates:
+            score, parts = candidate_score(wanted, describe(robot, region.mask), float(self.cfg.ratio))
+            scored.append((score, parts, region))
+        scored.sort(key=lambda s: -s[0])
+        score, parts, winner = scored[0]
+        others = np.zeros(shape, bool)
+        for region in robot.tabletop.regions:
+            if region is not winner:
+                others |= region.mask
+        mask = grow_mask(robot.tabletop, winner.mask, others, float(self.cfg.grow_height_m))
+        detail = ", ".join(f"{k} {v:.2f}" for k, v in parts.items())
+        return mask, score, f"object: best of {len(candidates)} regions, score {score:.3f} ({detail})"
+
+    def reidentify_rgbd(self, human: View, human_object_mask: np.ndarray, human_slot_mask: np.ndarray,
+                        robot: View) -> Reidentification:
+        object_mask, object_score, note = self.find_object(human, human_object_mask, robot)
+        notes = [note]
+        shape = robot.image.shape[:2]
+        slot_mask, slot_score, similar, tray_transform = np.zeros(shape, bool), 0.0, [], None
+        human_tray, robot_tray = human.tabletop.tray, robot.tabletop.tray
+        if human_tray is None or robot_tray is None or not human_slot_mask.any():
+            notes.append("slot: no tray in one of the views, or no human slot mask")
+            return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        human_tray_mask = tray_outline(human.tabletop) & ~within_distance(human_object_mask, 3)
+        tray_transform, tray_score, which = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop))
+        notes.append(f"tray: human->robot by {which}, score {tray_score:.3f}")
+        if tray_transform is None:
+            return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, tray_transform, object_mask)
+        notes.append(slot_note)
+        slot_score = max(tray_score, 0.0) / 3.0
+        return Reidentification(object_mask, slot_mask, object_score, slot_score, notes, similar, tray_transform)
+
+    def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
+                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], str]:
+        """The demonstrated slot in the robot view and the similar empty cavities."""
+        cfg = self.cfg
+        robot_tt = robot.tabletop
+        carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
+        carried = fill_holes(cv2.morphologyEx(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape).astype(np.uint8),
+                                              cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0)
+        found = [c & ~object_mask for c in cavities(robot_tt, float(cfg.cavity_gap_m), int(cfg.min_slot_px))]
+        if not carried.any():
+            return carried, [], "slot: the carried human slot leaves the robot view"
+        overlaps = [float((c & carried).sum()) / float((c | carried).sum()) for c in found]
+        if not found or max(overlaps) < 0.2:
+            return carried, [], f"slot: no robot cavity under the carried slot ({len(found)} cavities): the carried slot (flat seat)"
+        best = int(np.argmax(overlaps))
+        slot = found[best]
+        area = float(slot.sum())
+        top = tray_top_height(robot_tt)
+        similar = []
+        for index, cavity in enumerate(found):
+            if index == best or not 0.6 * area <= cavity.sum() <= 1.6 * area:
+                continue
+            standing = float((robot_tt.height[cavity] > top - 0.5 * float(cfg.cavity_gap_m)).mean())
+            if standing > 0.15:
+                continue  # something stands in it: occupied
+            similar.append(SlotCandidate(cavity, 1.0 - standing))
+        note = f"slot: cavity {best} of {len(found)} under the carried slot (IoU {overlaps[best]:.2f}); {len(similar)} similar empty"
+        return slot, similar, note
+
+
+BACKEND = GeometricReid

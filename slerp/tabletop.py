@@ -1,0 +1,240 @@
+"""The tabletop in one RGB-D view: the table plane, what stands on it, the tray and its cavities.
+
+Every view is lifted with its depth and intrinsics. The table is the plane found by RANSAC that
+has the most points near it and few points below it (the tray top is a plane too, but the table
+around it lies below it). Heights are metres above that plane (positive towards the camera).
+Objects are the connected regions more than ``object_height_m`` above the table, cut where the
+depth jumps; the tray is the one with the largest footprint on the plane; its cavities are the
+regions inside its outline lower than its top surface.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from slerp.geometry import Intrinsics
+
+DEPTH_JUMP = 0.04  # a neighbour whose depth differs by more than this share of the depth is another surface
+
+
+@dataclass
+class Plane:
+    """``normal · p + offset`` is the height of p above the plane (the camera side is positive)."""
+
+    normal: np.ndarray
+    offset: float
+
+    def height(self, points: np.ndarray) -> np.ndarray:
+        return points @ self.normal + self.offset
+
+
+@dataclass
+class Region:
+    """A connected region standing on the table: its pixels and the descriptors re-identification compares."""
+
+    mask: np.ndarray
+    height_m: float  # 95th percentile of its heights
+    footprint_m2: float  # area of the convex hull of its points projected onto the table plane
+
+
+@dataclass
+class Tabletop:
+    depth: np.ndarray  # float32 (H, W) metres, holes filled from the nearest valid pixel
+    valid: np.ndarray  # bool (H, W): the sensor gave a depth there
+    points: np.ndarray  # float32 (H, W, 3) camera frame
+    plane: Plane
+    height: np.ndarray  # float32 (H, W) metres above the table
+    regions: list[Region]  # largest footprint first
+    intrinsics: Intrinsics
+
+    @property
+    def tray(self) -> Region | None:
+        return self.regions[0] if self.regions else None
+
+    def plane_coordinates(self, mask: np.ndarray) -> np.ndarray:
+        """(N, 2) metres: the mask's points in an orthonormal basis of the table plane."""
+        basis = plane_basis(self.plane.normal)
+        return self.points[mask].astype(np.float64) @ basis.T
+
+
+def fill_nearest(depth: np.ndarray) -> np.ndarray:
+    """Every 0 (no depth) replaced by the value of its nearest valid pixel."""
+    holes = depth <= 0
+    if not holes.any() or holes.all():
+        return depth.copy()
+    _, labels = cv2.distanceTransformWithLabels(holes.astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    valid_labels = labels[~holes]
+    lookup = np.zeros(int(labels.max()) + 1, np.float32)
+    lookup[valid_labels] = depth[~holes]
+    return lookup[labels].astype(np.float32)
+
+
+def smooth_depth(depth: np.ndarray) -> np.ndarray:
+    """Holes filled from the nearest valid pixel, then a 5x5 median (sensor noise and speckle)."""
+    filled = fill_nearest(depth.astype(np.float32))
+    return cv2.medianBlur(filled, 5)
+
+
+def lift_depth(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """float32 (H, W, 3) camera-frame points of every pixel."""
+    h, w = depth.shape
+    cols = (np.arange(w, dtype=np.float32) - intrinsics.cx) / intrinsics.fx
+    rows = (np.arange(h, dtype=np.float32) - intrinsics.cy) / intrinsics.fy
+    points = np.empty((h, w, 3), np.float32)
+    points[..., 0] = cols[None, :] * depth
+    points[..., 1] = rows[:, None] * depth
+    points[..., 2] = depth
+    return points
+
+
+def plane_from_points(points: np.ndarray) -> Plane:
+    """Least-squares plane: the eigenvector of the smallest eigenvalue of the 3x3 covariance."""
+    centre = points.mean(axis=0)
+    centred = points - centre
+    _, vectors = np.linalg.eigh(centred.T @ centred)
+    normal = vectors[:, 0]
+    offset = -float(normal @ centre)
+    if offset < 0:  # the camera (origin) on the positive side
+        normal, offset = -normal, -offset
+    return Plane(normal, offset)
+
+
+def fit_table_plane(points: np.ndarray, seed: int, iterations: int = 200, threshold_m: float = 0.006,
+                    below_m: float = 0.02, below_weight: float = 3.0) -> Plane | None:
+    """RANSAC over (N, 3) points: score = near points - ``below_weight`` x points more than ``below_m`` below."""
+    if len(points) < 50:
+        return None
+    rng = np.random.default_rng(seed)
+    best_score, best = -np.inf, None
+    scale = 1.0 + points[:, 2] / 1.5  # sensor noise grows with distance
+    for _ in range(iterations):
+        a, b, c = points[rng.choice(len(points), 3, replace=False)]
+        normal = np.cross(b - a, c - a)
+        norm = float(np.linalg.norm(normal))
+        if norm < 1e-9:
+            continue
+        normal = normal / norm
+        offset = -float(normal @ a)
+        if offset < 0:
+            normal, offset = -normal, -offset
+        heights = points @ normal + offset
+        score = int((np.abs(heights) < threshold_m * scale).sum()) - below_weight * int((heights < -below_m).sum())
+        if score > best_score:
+            best_score, best = score, Plane(normal, offset)
+    if best is None:
+        return None
+    for _ in range(2):  # refit on the inliers
+        near = np.abs(best.height(points)) < threshold_m * scale
+        if near.sum() < 10:
+            break
+        best = plane_from_points(points[near])
+    return best
+
+
+def plane_basis(normal: np.ndarray) -> np.ndarray:
+    """(2, 3): two orthonormal vectors spanning the plane with ``normal``."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    first = np.cross(normal, helper)
+    first /= np.linalg.norm(first)
+    return np.stack([first, np.cross(normal, first)])
+
+
+def depth_edges(depth: np.ndarray) -> np.ndarray:
+    """bool (H, W): pixels whose right or lower neighbour lies on another surface (a depth jump)."""
+    edges = np.zeros(depth.shape, bool)
+    jump_x = np.abs(np.diff(depth, axis=1)) > DEPTH_JUMP * depth[:, 1:]
+    jump_y = np.abs(np.diff(depth, axis=0)) > DEPTH_JUMP * depth[1:, :]
+    edges[:, :-1] |= jump_x
+    edges[:-1, :] |= jump_y
+    return edges
+
+
+def footprint_area(coords: np.ndarray) -> float:
+    """m²: the area of the convex hull of (N, 2) plane coordinates."""
+    if len(coords) < 3:
+        return 0.0
+    hull = cv2.convexHull(coords.astype(np.float32))
+    return float(cv2.contourArea(hull))
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """bool (H, W): every outer contour of ``mask`` filled."""
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros(mask.shape, np.uint8)
+    cv2.drawContours(filled, contours, -1, 1, thickness=-1)
+    return filled > 0
+
+
+def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
+    """bool (H, W): the convex hull of ``mask``'s pixels."""
+    ys, xs = np.nonzero(mask)
+    out = np.zeros(mask.shape, np.uint8)
+    if len(xs) >= 3:
+        hull = cv2.convexHull(np.stack([xs, ys], axis=1).astype(np.int32))
+        cv2.fillConvexPoly(out, hull, 1)
+    return (out > 0) | mask
+
+
+def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, object_height_m: float = 0.01,
+                   min_region_px: int = 40, sample_step: int = 4) -> Tabletop | None:
+    """The tabletop of one view (None when no table plane can be fitted)."""
+    valid = depth_m > 0
+    depth = smooth_depth(depth_m)
+    points = lift_depth(depth, intrinsics)
+    sample = points[::sample_step, ::sample_step][valid[::sample_step, ::sample_step]].astype(np.float64)
+    plane = fit_table_plane(sample, seed)
+    if plane is None:
+        return None
+    height = (points @ plane.normal.astype(np.float32) + np.float32(plane.offset)).astype(np.float32)
+    above = (height > object_height_m) & ~depth_edges(depth)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(above.astype(np.uint8), connectivity=4)
+    basis = plane_basis(plane.normal).astype(np.float32)
+    regions: list[Region] = []
+    for label in range(1, count):
+        if stats[label, cv2.CC_STAT_AREA] < min_region_px:
+            continue
+        x, y, w, h = stats[label, :4]
+        mask = np.zeros(depth.shape, bool)
+        mask[y:y + h, x:x + w] = labels[y:y + h, x:x + w] == label
+        region_points = points[mask]
+        footprint = footprint_area(region_points @ basis.T)
+        regions.append(Region(mask, float(np.percentile(height[mask], 95)), footprint))
+    regions.sort(key=lambda r: -r.footprint_m2)
+    return Tabletop(depth, valid, points, plane, height, regions, intrinsics)
+
+
+def tray_outline(tabletop: Tabletop) -> np.ndarray:
+    """bool (H, W): the filled convex hull of the tray region (empty when there is none)."""
+    tray = tabletop.tray
+    if tray is None:
+        return np.zeros(tabletop.depth.shape, bool)
+    return convex_hull_mask(tray.mask)
+
+
+def tray_top_height(tabletop: Tabletop) -> float:
+    """Metres: the height of the tray's top surface (the 80th percentile of its heights)."""
+    tray = tabletop.tray
+    return 0.0 if tray is None else float(np.percentile(tabletop.height[tray.mask], 80))
+
+
+def cavities(tabletop: Tabletop, gap_m: float, min_px: int, border_px: int = 2) -> list[np.ndarray]:
+    """The tray's cavities: regions inside its outline lower than its top by more than ``gap_m``,
+    not touching the outline's border (those are the tray's outer side faces); each its convex hull."""
+    outline = tray_outline(tabletop)
+    if not outline.any():
+        return []
+    top = tray_top_height(tabletop)
+    low = outline & (tabletop.height < top - gap_m)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(low.astype(np.uint8), connectivity=4)
+    inner = cv2.erode(outline.astype(np.uint8), np.ones((2 * border_px + 1, 2 * border_px + 1), np.uint8)) > 0
+    out = []
+    for label in range(1, count):
+        if stats[label, cv2.CC_STAT_AREA] < min_px:
+            continue
+        component = labels == label
+        if (component & ~inner).sum() > 0.05 * stats[label, cv2.CC_STAT_AREA]:
+            continue
+        out.append(convex_hull_mask(component))
+    return out
