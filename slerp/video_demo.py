@@ -2,7 +2,7 @@
 
 Consecutive frames are compared at quarter resolution: a pixel moved when its depth changed by more
 than ``video.depth_change_m`` (after a 5x5 median, holes filled) or its grey value by more than
-``video.gray_change``. A transition moves when more than ``video.moving_share`` of the pixels moved.
+``video.gray_change``, opened with a 3x3 square. A transition moves when more than ``video.moving_share`` of the pixels moved.
 The start frame is the last frame before the first moving transition (the hand has not entered;
 frame 0 when the video moves at once), the end frame the first frame of the still run that ends the
 video (the hand has left). The start and end depths are the medians over up to ``video.still_frames``
@@ -12,6 +12,7 @@ frame after which the end-object region no longer changes (it arrived).
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,29 +32,37 @@ class VideoChoice:
     end_depth: np.ndarray
 
 
-def small(array: np.ndarray) -> np.ndarray:
-    return cv2.resize(array, (max(1, array.shape[1] // 4), max(1, array.shape[0] // 4)), interpolation=cv2.INTER_AREA)
+def small(array: np.ndarray, interpolation: int = cv2.INTER_AREA) -> np.ndarray:
+    return cv2.resize(array, (max(1, array.shape[1] // 4), max(1, array.shape[0] // 4)), interpolation=interpolation)
 
 
 def small_frames(frames: list[np.ndarray], depths: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Quarter-resolution grey frames and filtered depths."""
+    """Quarter-resolution grey frames and filtered depths (0 where the sensor gave none: holes differ per frame)."""
     from slerp.tabletop import smooth_depth
 
     grays = [small(cv2.cvtColor(f, cv2.COLOR_RGB2GRAY).astype(np.float32)) for f in frames]
-    return grays, [smooth_depth(small(d.astype(np.float32))) for d in depths]
+    out = []
+    for depth in depths:
+        nearest = small(depth.astype(np.float32), cv2.INTER_NEAREST)
+        out.append(np.where(nearest > 0, smooth_depth(nearest), 0).astype(np.float32))
+    return grays, out
 
 
 def moved_pixels(gray_a: np.ndarray, gray_b: np.ndarray, depth_a: np.ndarray, depth_b: np.ndarray, cfg: Any) -> np.ndarray:
+    """bool: pixels whose depth (where both frames have one) or grey value changed, opened with a 3x3
+    square (sensor noise moves single pixels, a hand or an object moves blobs)."""
     both = (depth_a > 0) & (depth_b > 0)
-    return (both & (np.abs(depth_a - depth_b) > float(cfg.video.depth_change_m))) | (
+    moved = (both & (np.abs(depth_a - depth_b) > float(cfg.video.depth_change_m))) | (
         np.abs(gray_a - gray_b) > float(cfg.video.gray_change))
+    return cv2.morphologyEx(moved.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
 
 
 def still_median(depths: list[np.ndarray], indices: range) -> np.ndarray:
     """Median depth over ``indices`` ignoring 0 (no depth) where another frame has one."""
     stack = np.stack([depths[i] for i in indices]).astype(np.float32)
     stack[stack <= 0] = np.nan
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels: no frame has a depth there
         median = np.nanmedian(stack, axis=0)
     return np.nan_to_num(median, nan=0.0).astype(np.float32)
 

@@ -123,24 +123,36 @@ def planar_pose(x: float, y: float, yaw_deg: float) -> np.ndarray:
     return make_transform(rotation_z(np.deg2rad(yaw_deg)), np.array([x, y, 0.0]))
 
 
-def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = False) -> dict:
+def sensor(depth: np.ndarray, rgb: np.ndarray, rng: np.random.Generator, gain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth noise growing with distance, holes at depth edges, a colour gain."""
+    noisy = depth + rng.normal(0, 1, depth.shape) * 0.0015 * (depth / 0.5) ** 2
+    jump = np.zeros(depth.shape, bool)
+    jump[:, 1:] |= np.abs(np.diff(depth, axis=1)) > 0.01
+    jump[1:, :] |= np.abs(np.diff(depth, axis=0)) > 0.01
+    noisy[jump & (rng.random(depth.shape) < 0.6)] = 0
+    return noisy, np.clip(rgb * gain, 0, 255).astype(np.uint8)
+
+
+def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = False, noise: bool = False) -> dict:
     """A scene folder: stills (and optionally a video), intrinsics, gt.json with masks and transforms."""
     rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
     k = Intrinsics(150.0, 150.0, W / 2, H / 2)
-    human_tray = planar_pose(0.0, 0.0, 0.0)
-    robot_tray = planar_pose(0.03, -0.02, 25.0 + rng.uniform(-5, 5))
-    human_cam = camera_pose(np.array([0.12, -0.25, 0.42]), np.array([0.1, 0.06, 0.0]))
-    robot_cam = camera_pose(np.array([0.35, -0.15, 0.45]), np.array([0.12, 0.06, 0.0]))
-    human_object = planar_pose(0.1, -0.08, 10.0)
-    robot_object = planar_pose(-0.02, -0.09, -30.0)
+    jitter = (lambda a: rng.uniform(-a, a)) if seed else (lambda a: 0.0)
+    human_tray = planar_pose(0.0, 0.0, jitter(20))
+    robot_tray = planar_pose(0.03 + jitter(0.03), -0.02 + jitter(0.03), 25.0 + jitter(60))
+    human_cam = camera_pose(np.array([0.12 + jitter(0.1), -0.25 + jitter(0.05), 0.42 + jitter(0.05)]), np.array([0.1, 0.06, 0.0]))
+    robot_cam = camera_pose(np.array([0.35 + jitter(0.1), -0.15 + jitter(0.1), 0.45 + jitter(0.05)]), np.array([0.12, 0.06, 0.0]))
+    human_object = planar_pose(0.1 + jitter(0.03), -0.08, 10.0 + jitter(40))
+    robot_object = planar_pose(-0.02 + jitter(0.02), -0.09 + jitter(0.02), -30.0 + jitter(60))
     distractor = Box(np.array([-0.015, -0.015, 0]), np.array([0.015, 0.015, 0.06]), (170, 60, 60), planar_pose(0.3, 0.2, 5), 3)
     tray_h, cavs = tray_boxes(human_tray)
     tray_r, _ = tray_boxes(robot_tray)
     frames = {}
     for name, cam, boxes in (("human_start", human_cam, [*tray_h, object_box(human_object), distractor]),
                              ("human_end", human_cam, [*tray_h, object_box(in_cavity_pose(human_tray, cavs[slot_index])), distractor]),
-                             ("robot", robot_cam, [*tray_r, object_box(robot_object), distractor])):
+                             ("robot", robot_cam, [*tray_r, object_box(robot_object), distractor]),
+                             ("robot_end", robot_cam, [*tray_r, object_box(in_cavity_pose(robot_tray, cavs[slot_index])), distractor])):
         frames[name] = ray_cast(boxes, cam, k)
     robot_slots = [opening_mask(robot_tray, lo, hi, robot_cam, k, frames["robot"][0]) for lo, hi in cavs]
     order = [slot_index] + [i for i in range(len(cavs)) if i != slot_index]
@@ -156,11 +168,20 @@ def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = 
         cv2.imwrite(str(gt_dir / name), mask.astype(np.uint8) * 255)
         return f"gt/{name}"
 
+    human_slot = opening_mask(human_tray, *cavs[slot_index], human_cam, k, frames["human_start"][0])
+    if video:
+        video_info = write_video(folder, frames, human_cam, k, tray_h, distractor, human_object,
+                                 in_cavity_pose(human_tray, cavs[slot_index]), rng if noise else None)
+    if noise:
+        robot_gain = np.array([1.1, 0.95, 0.85])
+        gains = {"human_start": np.ones(3), "human_end": np.ones(3), "robot": robot_gain, "robot_end": robot_gain}
+        for name, (depth, labels, rgb) in list(frames.items()):
+            frames[name] = (*sensor(depth, rgb, rng, gains[name]), labels)
+            frames[name] = (frames[name][0], labels, frames[name][1])
     for name, (depth, _, rgb) in frames.items():
         cv2.imwrite(str(folder / f"{name}.jpg"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])
         cv2.imwrite(str(folder / f"{name}_depth.png"), np.rint(depth * 1000).astype(np.uint16))
     (folder / "intrinsics.json").write_text(json.dumps({c: k.to_dict() for c in ("human", "robot")}))
-    human_slot = opening_mask(human_tray, *cavs[slot_index], human_cam, k, frames["human_start"][0])
     gt = {"robot_object_mask": save_mask("robot_object.png", frames["robot"][1] == 1),
           "robot_slot_masks": [save_mask(f"slot_{i}.png", robot_slots[j]) for i, j in enumerate(order)],
           "transforms": transforms,
@@ -168,15 +189,16 @@ def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = 
           "human_masks": {"slot_mask": save_mask("human_slot.png", human_slot),
                           "object_mask": save_mask("human_object.png", frames["human_start"][1] == 1),
                           "end_object_mask": save_mask("human_end_object.png", frames["human_end"][1] == 1)},
+          "robot_end_object_mask": save_mask("robot_end_object.png", frames["robot_end"][1] == 1),
           "setting": "view"}
     if video:
-        gt["video"] = write_video(folder, frames, human_cam, k, tray_h, distractor, human_object, in_cavity_pose(human_tray, cavs[slot_index]))
+        gt["video"] = video_info
     (folder / "gt.json").write_text(json.dumps(gt))
     return gt
 
 
 def write_video(folder: Path, frames: dict, cam: np.ndarray, k: Intrinsics, tray: list[Box], distractor: Box,
-                start_pose: np.ndarray, end_pose: np.ndarray) -> dict:
+                start_pose: np.ndarray, end_pose: np.ndarray, rng: np.random.Generator | None) -> dict:
     """3 still frames, a hand box carrying the object from its start to its end pose in 6 frames, 3 still frames."""
     (folder / "human_depth").mkdir(exist_ok=True)
     writer = cv2.VideoWriter(str(folder / "human.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (W, H))
@@ -192,6 +214,8 @@ def write_video(folder: Path, frames: dict, cam: np.ndarray, k: Intrinsics, tray
         sequence.append(ray_cast([*tray, object_box(obj), distractor, hand_box], cam, k))
     sequence += [frames["human_end"]] * 3
     for index, (depth, _, rgb) in enumerate(sequence):
+        if rng is not None:
+            depth, rgb = sensor(depth, rgb, rng, np.ones(3))
         writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         cv2.imwrite(str(folder / "human_depth" / f"{index:06d}.png"), np.rint(depth * 1000).astype(np.uint16))
     writer.release()
