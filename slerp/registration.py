@@ -28,11 +28,18 @@ class View:
 
     image: np.ndarray
     gray: np.ndarray  # float32 (H, W)
+    balanced: np.ndarray  # RGB uint8, grey-world white balance (a white-balance change cancels)
     tabletop: Tabletop
 
 
+def gray_world(image: np.ndarray) -> np.ndarray:
+    """RGB uint8 with each channel scaled to the image's mean grey."""
+    means = image.reshape(-1, 3).astype(np.float32).mean(axis=0) + 1e-3
+    return np.clip(image.astype(np.float32) * (means.mean() / means), 0, 255).astype(np.uint8)
+
+
 def make_view(image: np.ndarray, tabletop: Tabletop) -> View:
-    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), tabletop)
+    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), gray_world(image), tabletop)
 
 
 @dataclass

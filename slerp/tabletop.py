@@ -109,10 +109,12 @@ def fit_table_plane(points: np.ndarray, seed: int, iterations: int = 200, thresh
     rng = np.random.default_rng(seed)
     best_score, best = -np.inf, None
     scale = 1.0 + points[:, 2] / 1.5  # sensor noise grows with distance
-    for _ in range(iterations):
-        a, b, c = points[rng.choice(len(points), 3, replace=False)]
-        normal = np.cross(b - a, c - a)
-        norm = float(np.linalg.norm(normal))
+    picks = rng.integers(0, len(points), size=(iterations, 3))
+    for i, j, k in picks:
+        a, b, c = points[i], points[j], points[k]
+        u, v = b - a, c - a
+        normal = np.array([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
+        norm = float(np.sqrt(normal @ normal))
         if norm < 1e-9:
             continue
         normal = normal / norm
@@ -178,12 +180,14 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
 
 
 def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, object_height_m: float = 0.01,
-                   min_region_px: int = 40, sample_step: int = 4) -> Tabletop | None:
-    """The tabletop of one view (None when no table plane can be fitted)."""
+                   min_region_px: int = 40, plane_samples: int = 5000) -> Tabletop | None:
+    """The tabletop of one view (None when no table plane can be fitted); the plane is fitted on about
+    ``plane_samples`` pixels on a regular grid."""
     valid = depth_m > 0
     depth = smooth_depth(depth_m)
     points = lift_depth(depth, intrinsics)
-    sample = points[::sample_step, ::sample_step][valid[::sample_step, ::sample_step]].astype(np.float64)
+    step = max(1, int(round(np.sqrt(depth.size / plane_samples))))
+    sample = points[::step, ::step][valid[::step, ::step]].astype(np.float64)
     plane = fit_table_plane(sample, seed)
     if plane is None:
         return None

@@ -21,17 +21,12 @@ from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, projected_mask
 from slerp.registration import View, register_thing
 from slerp.tabletop import Region, Tabletop, cavities, fill_holes, footprint_area, plane_basis, tray_outline, tray_top_height
-from slerp.types import Reidentification, SlotCandidate, within_distance
+from slerp.types import Reidentification, SlotCandidate, mask_box, within_distance
 
 
-def gray_world(image: np.ndarray) -> np.ndarray:
-    """RGB uint8 with each channel scaled to the image's mean grey (a white-balance change cancels)."""
-    means = image.reshape(-1, 3).astype(np.float32).mean(axis=0) + 1e-3
-    return np.clip(image.astype(np.float32) * (means.mean() / means), 0, 255).astype(np.uint8)
-
-
-def hue_saturation_histogram(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    hsv = cv2.cvtColor(gray_world(image), cv2.COLOR_RGB2HSV)
+def hue_saturation_histogram(balanced: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The normalised 18 x 8 hue / saturation histogram of a white-balanced RGB image under ``mask``."""
+    hsv = cv2.cvtColor(balanced, cv2.COLOR_RGB2HSV)
     hist = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), [18, 8], [0, 180, 0, 256])
     return cv2.normalize(hist, None, 1.0, 0.0, cv2.NORM_L1)
 
@@ -42,9 +37,15 @@ def describe(view: View, mask: np.ndarray) -> dict[str, Any]:
     stand = mask & tabletop.valid & (tabletop.height > 0.005)
     heights = tabletop.height[stand]
     coords = tabletop.points[stand].astype(np.float64) @ plane_basis(tabletop.plane.normal).T
-    _, descriptors = sift_features(view.image, mask=mask, max_features=500)
+    box = mask_box(mask, 0.1)
+    if box is None:
+        return {"height": 0.0, "footprint": 0.0, "hist": hue_saturation_histogram(view.balanced, mask),
+                "sift": np.zeros((0, 128), np.float32)}
+    x0, y0, x1, y1 = box
+    crop = mask[y0:y1, x0:x1]
+    _, descriptors = sift_features(view.image[y0:y1, x0:x1], mask=crop, max_features=500)
     return {"height": float(np.percentile(heights, 95)) if heights.size else 0.0, "footprint": footprint_area(coords),
-            "hist": hue_saturation_histogram(view.image, mask), "sift": descriptors}
+            "hist": hue_saturation_histogram(view.balanced[y0:y1, x0:x1], crop), "sift": descriptors}
 
 
 def candidate_score(human: dict[str, Any], robot: dict[str, Any], ratio: float) -> tuple[float, dict[str, float]]:

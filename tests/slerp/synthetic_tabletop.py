@@ -137,7 +137,7 @@ def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = 
     """A scene folder: stills (and optionally a video), intrinsics, gt.json with masks and transforms."""
     rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
-    k = Intrinsics(150.0, 150.0, W / 2, H / 2)
+    k = Intrinsics(150.0 * W / 160, 150.0 * W / 160, W / 2, H / 2)
     jitter = (lambda a: rng.uniform(-a, a)) if seed else (lambda a: 0.0)
     human_tray = planar_pose(0.0, 0.0, jitter(20))
     robot_tray = planar_pose(0.03 + jitter(0.03), -0.02 + jitter(0.03), 25.0 + jitter(60))
