@@ -1,0 +1,29 @@
+"""The Python API example of docs/slerp-placement.md runs as written on a scene folder."""
+from __future__ import annotations
+
+import os
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import synthetic_tabletop as synth  # noqa: E402
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "slerp-placement.md"
+
+
+def test_python_api_example_runs(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
+    assert len(blocks) == 1 and "from slerp import Placer" in blocks[0]
+    scene = tmp_path / "scenes" / "view_0000"
+    synth.write_scene(scene, slot_index=2, seed=0, video=True)
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        exec(compile(blocks[0], str(DOC), "exec"), {})
+    finally:
+        os.chdir(cwd)
+    printed = capsys.readouterr().out
+    assert "no transform" not in printed.splitlines()[0] and (tmp_path / "placement_out" / "result.json").is_file()
