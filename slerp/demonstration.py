@@ -98,8 +98,9 @@ def seat_footprint(table: Tabletop, end_object: np.ndarray) -> np.ndarray:
     return convex_hull_mask(mask)
 
 
-def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any) -> tuple[np.ndarray, str]:
-    """(slot mask, "cavity" | "seat" | "none") on the start frame: the cavity the end object lies in, or its seat."""
+def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np.ndarray | None = None) -> tuple[np.ndarray, str]:
+    """(slot mask, "cavity" | "seat" | "none") on the start frame: the cavity the end object lies in, or
+    its seat: the marked tray-top region under its footprint (:mod:`slerp.seats`), else the footprint."""
     if not end_object.any():
         return np.zeros_like(end_object), "none"
     demo = cfg.demo
@@ -114,7 +115,16 @@ def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any) -> tuple[
         return best, "cavity"
     if table.tray is None or not (end_object & table.tray.mask).any():
         return np.zeros_like(end_object), "none"
-    return seat_footprint(table, end_object), "seat"
+    footprint = seat_footprint(table, end_object)
+    if start is not None:
+        from slerp.registration import gray_world
+        from slerp.seats import best_overlap, seat_regions
+
+        regions = seat_regions(gray_world(start), table, footprint)
+        index = best_overlap(regions, footprint)
+        if index is not None and regions[index].sum() < float(demo.max_slot_ratio) * area:
+            return regions[index], "seat"
+    return footprint, "seat"
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -158,7 +168,7 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
     if slot_mask is not None:
         sources["slot_mask"] = "given"
         return Demonstration(slot_mask, object_mask, end_object_mask, sources, None, notes)
-    depth_slot, kind = (slot_from_depth(tables[0], end_object_mask, cfg) if tables is not None and cfg.demo.slot_from_depth
+    depth_slot, kind = (slot_from_depth(tables[0], end_object_mask, cfg, start) if tables is not None and cfg.demo.slot_from_depth
                         else (np.zeros_like(end_object_mask), "none"))
     slot_mask, sources["slot_mask"] = depth_slot, kind
     if slotnet_model is not None:

@@ -210,6 +210,10 @@ class Placer:
             similar = reid.similar if reid is not None and reid.similar is not None else None
             if similar is None:
                 similar = self.stages["slots"].find(scene.images["robot"], slot0, object_mask)
+                if "robot" in views:
+                    from slerp.reid.geometric import empty_in_depth
+
+                    similar = [c for c in similar if empty_in_depth(views["robot"].tabletop, c.mask)]
             slot_masks.extend((candidate.mask, candidate.score) for candidate in similar)
         return object_mask, float(object_score), slot_masks, reid
 

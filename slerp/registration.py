@@ -130,11 +130,13 @@ def best_transform(hypotheses: list[np.ndarray], source: View, source_mask: np.n
 
 
 def register_thing(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
-                   extra: list[np.ndarray] | None = None) -> tuple[np.ndarray | None, float, str]:
+                   extra: list[np.ndarray] | None = None,
+                   tops_m: tuple[float, float] | None = None) -> tuple[np.ndarray | None, float, str]:
     """The transform carrying the thing under ``source_mask`` onto the one under ``target_mask``:
-    the best of the frame hypotheses and ``extra`` (e.g. a keypoint fit). Returns (T, score, which)."""
-    frame_s = thing_frame(source.tabletop, source_mask)
-    frame_t = thing_frame(target.tabletop, target_mask)
+    the best of the frame hypotheses and ``extra`` (e.g. a keypoint fit). ``tops_m``: the top-face
+    heights in both views when known (the tray's: boxes standing in it are higher). Returns (T, score, which)."""
+    frame_s = thing_frame(source.tabletop, source_mask, None if tops_m is None else tops_m[0])
+    frame_t = thing_frame(target.tabletop, target_mask, None if tops_m is None else tops_m[1])
     hypotheses: list[np.ndarray] = []
     names: list[str] = []
     if frame_s is not None and frame_t is not None:

@@ -74,6 +74,13 @@ def object_candidates(tabletop: Tabletop) -> list[Region]:
     return [r for r in tabletop.regions[1:] if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
 
 
+def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005) -> bool:
+    """True when nothing stands in ``mask`` above the tray top (under 10 % of its pixels)."""
+    if not mask.any():
+        return False
+    return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < 0.1
+
+
 class GeometricReid:
     name: ClassVar[str] = "geometric"
     priority: ClassVar[int] = 20
@@ -112,13 +119,14 @@ class GeometricReid:
         object_mask, object_score, note = self.find_object(human, human_object_mask, robot)
         notes = [note]
         shape = robot.image.shape[:2]
-        slot_mask, slot_score, similar, tray_transform = np.zeros(shape, bool), 0.0, [], None
+        slot_mask, slot_score, tray_transform = np.zeros(shape, bool), 0.0, None
         human_tray, robot_tray = human.tabletop.tray, robot.tabletop.tray
         if human_tray is None or robot_tray is None or not human_slot_mask.any():
             notes.append("slot: no tray in one of the views, or no human slot mask")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         human_tray_mask = tray_outline(human.tabletop) & ~within_distance(human_object_mask, 3)
-        tray_transform, tray_score, which = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop))
+        tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
+        tray_transform, tray_score, which = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops_m=tops)
         notes.append(f"tray: human->robot by {which}, score {tray_score:.3f}")
         if tray_transform is None:
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
@@ -128,8 +136,8 @@ class GeometricReid:
         return Reidentification(object_mask, slot_mask, object_score, slot_score, notes, similar, tray_transform)
 
     def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
-                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], str]:
-        """The demonstrated slot in the robot view and the similar empty cavities."""
+                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat)."""
         cfg = self.cfg
         robot_tt = robot.tabletop
         carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
@@ -137,10 +145,10 @@ class GeometricReid:
                                               cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0)
         found = [c & ~object_mask for c in cavities(robot_tt, float(cfg.cavity_gap_m), int(cfg.min_slot_px))]
         if not carried.any():
-            return carried, [], "slot: the carried human slot leaves the robot view"
+            return carried, None, "slot: the carried human slot leaves the robot view"
         overlaps = [float((c & carried).sum()) / float((c | carried).sum()) for c in found]
         if not found or max(overlaps) < 0.2:
-            return carried, [], f"slot: no robot cavity under the carried slot ({len(found)} cavities): the carried slot (flat seat)"
+            return self.find_seats(robot, carried, object_mask, len(found))
         best = int(np.argmax(overlaps))
         slot = found[best]
         area = float(slot.sum())
@@ -155,6 +163,23 @@ class GeometricReid:
             similar.append(SlotCandidate(cavity, 1.0 - standing))
         note = f"slot: cavity {best} of {len(found)} under the carried slot (IoU {overlaps[best]:.2f}); {len(similar)} similar empty"
         return slot, similar, note
+
+
+    def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray,
+                   cavity_count: int) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """A flat seat: the marked tray-top region under the carried slot and the other empty ones of its size;
+        without a marked region, the carried slot itself (similar seats then come from the slots stage)."""
+        from slerp.seats import best_overlap, seat_regions
+
+        regions = [r & ~object_mask for r in seat_regions(robot.balanced, robot.tabletop, carried)]
+        index = best_overlap(regions, carried)
+        if index is None:
+            return carried, None, f"slot: no robot cavity ({cavity_count}) or marked seat under the carried slot: the carried slot"
+        slot = regions[index]
+        area = float(slot.sum())
+        similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
+                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, r)]
+        return slot, similar, f"slot: marked seat {index} of {len(regions)} under the carried slot; {len(similar)} similar empty"
 
 
 BACKEND = GeometricReid

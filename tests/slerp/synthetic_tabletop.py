@@ -33,12 +33,24 @@ def camera_pose(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return make_transform(np.stack([right, down, forward], axis=1), eye)
 
 
-def tray_boxes(pose: np.ndarray, rows: int = 2, cols: int = 3) -> tuple[list[Box], list[tuple[np.ndarray, np.ndarray]]]:
-    """A tray 0.24 x 0.16 m with rows x cols cavities; returns its boxes and each cavity's (lo, hi) in the tray frame."""
+def tray_boxes(pose: np.ndarray, rows: int = 2, cols: int = 3, seats: bool = False) -> tuple[list[Box], list[tuple[np.ndarray, np.ndarray]]]:
+    """A tray 0.24 x 0.16 m with rows x cols cavities (or, with ``seats``, a flat top with marked squares);
+    returns its boxes and each slot's (lo, hi) in the tray frame."""
     size = np.array([0.24, 0.16])
     rim = 0.02
     cell = (size - rim * np.array([cols + 1, rows + 1])) / np.array([cols, rows])
     colour = (150, 120, 90)
+    if seats:
+        boxes = [Box(np.array([0, 0, 0.0]), np.array([size[0], size[1], TOP]), colour, pose, 2)]
+        slots = []
+        for r in range(rows):
+            for c in range(cols):
+                lo = np.array([rim + c * (cell[0] + rim), rim + r * (cell[1] + rim), TOP])
+                hi = np.array([lo[0] + cell[0], lo[1] + cell[1], TOP + 0.001])
+                boxes.append(Box(lo, hi, (60, 60, 200), pose, 2))
+                slots.append((lo, hi))
+        boxes.append(Box(np.array([0.003, 0.003, TOP]), np.array([0.017, 0.017, TOP + 0.002]), (40, 40, 40), pose, 2))
+        return boxes, slots
     boxes = [Box(np.array([0, 0, 0.0]), np.array([size[0], size[1], FLOOR]), colour, pose, 2)]
     cavs = []
     for r in range(rows + 1):  # full-width strips between cavity rows
@@ -115,7 +127,8 @@ def object_box(pose: np.ndarray) -> Box:
 
 def in_cavity_pose(tray_pose: np.ndarray, cavity: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     lo, hi = cavity
-    centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, FLOOR])
+    seat = hi[2] > TOP  # a marked seat: the object rests on the mark, in a cavity on its floor
+    centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] if seat else FLOOR])
     return tray_pose @ make_transform(np.eye(3), centre)
 
 
@@ -133,7 +146,8 @@ def sensor(depth: np.ndarray, rgb: np.ndarray, rng: np.random.Generator, gain: n
     return noisy, np.clip(rgb * gain, 0, 255).astype(np.uint8)
 
 
-def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = False, noise: bool = False) -> dict:
+def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = False, noise: bool = False,
+                occupied: tuple[int, ...] = (), seats: bool = False) -> dict:
     """A scene folder: stills (and optionally a video), intrinsics, gt.json with masks and transforms."""
     rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
@@ -146,8 +160,10 @@ def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = 
     human_object = planar_pose(0.1 + jitter(0.03), -0.08, 10.0 + jitter(40))
     robot_object = planar_pose(-0.02 + jitter(0.02), -0.09 + jitter(0.02), -30.0 + jitter(60))
     distractor = Box(np.array([-0.015, -0.015, 0]), np.array([0.015, 0.015, 0.06]), (170, 60, 60), planar_pose(0.3, 0.2, 5), 3)
-    tray_h, cavs = tray_boxes(human_tray)
-    tray_r, _ = tray_boxes(robot_tray)
+    tray_h, cavs = tray_boxes(human_tray, seats=seats)
+    tray_r, _ = tray_boxes(robot_tray, seats=seats)
+    tray_r = tray_r + [Box(np.array([-0.02, -0.015, 0.0]), np.array([0.02, 0.015, 0.035]), (90, 90, 160),
+                           in_cavity_pose(robot_tray, cavs[i]), 5) for i in occupied]
     frames = {}
     for name, cam, boxes in (("human_start", human_cam, [*tray_h, object_box(human_object), distractor]),
                              ("human_end", human_cam, [*tray_h, object_box(in_cavity_pose(human_tray, cavs[slot_index])), distractor]),
@@ -155,7 +171,7 @@ def write_scene(folder: Path, slot_index: int = 1, seed: int = 0, video: bool = 
                              ("robot_end", robot_cam, [*tray_r, object_box(in_cavity_pose(robot_tray, cavs[slot_index])), distractor])):
         frames[name] = ray_cast(boxes, cam, k)
     robot_slots = [opening_mask(robot_tray, lo, hi, robot_cam, k, frames["robot"][0]) for lo, hi in cavs]
-    order = [slot_index] + [i for i in range(len(cavs)) if i != slot_index]
+    order = [slot_index] + [i for i in range(len(cavs)) if i != slot_index and i not in occupied]
     transforms = []
     world_to_robot = np.linalg.inv(robot_cam)
     for index in order:

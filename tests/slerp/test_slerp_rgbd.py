@@ -231,3 +231,30 @@ def test_evaluate_three_ways_and_paper_style_ground_truth(clean_scene: Path, tmp
     (paper / "robot_end_depth.png").unlink()
     assert main(["evaluate", "--scenes", str(root), "--json", str(metrics), "--human-source", "video"]) == 2
     assert "robot_end_depth.png" in capsys.readouterr().err
+
+
+def test_occupied_cavities_are_not_similar_slots(tmp_path: Path) -> None:
+    folder = tmp_path / "occupied"
+    synth.write_scene(folder, slot_index=1, seed=0, occupied=(3, 5))
+    scene = load_scene(folder, with_gt=True)
+    placement = Placer(load_config(DEFAULTS)).place(scene)
+    assert scene.gt is not None and len(scene.gt["robot_slot_masks"]) == 4
+    assert len(placement.slots) == 4
+    for predicted, truth in zip(placement.slots, scene.gt["robot_slot_masks"][:1], strict=False):
+        assert iou(predicted.mask, truth) > 0.75
+    for truth in scene.gt["robot_slot_masks"]:  # every empty slot found once
+        assert max(iou(s.mask, truth) for s in placement.slots) > 0.6
+
+
+def test_a_marked_flat_seat_is_the_slot(tmp_path: Path) -> None:
+    folder = tmp_path / "seats"
+    synth.write_scene(folder, slot_index=1, seed=0, seats=True)
+    scene = load_scene(folder)
+    from slerp.demonstration import seat_footprint
+
+    demo, views, _, _ = Placer(load_config(DEFAULTS)).demonstrate(scene)
+    entry = json.loads((folder / "gt.json").read_text())["human_masks"]
+    truth = read_mask(folder / entry["slot_mask"], scene.shape("human_start"))
+    assert demo.sources["slot_mask"] == "seat"
+    footprint = seat_footprint(views["human_start"].tabletop, demo.end_object_mask)
+    assert iou(demo.slot_mask, truth) > 0.6 > iou(footprint, truth)  # the marked region, not only the object's footprint
