@@ -33,7 +33,8 @@ def camera_pose(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return make_transform(np.stack([right, down, forward], axis=1), eye)
 
 
-def tray_boxes(pose: np.ndarray, rows: int = 2, cols: int = 3, seats: bool = False) -> tuple[list[Box], list[tuple[np.ndarray, np.ndarray]]]:
+def tray_boxes(pose: np.ndarray, rows: int = 2, cols: int = 3,
+               seats: bool = False) -> tuple[list[Box], list[tuple[np.ndarray, np.ndarray]]]:
     """A tray 0.24 x 0.16 m with rows x cols cavities (or, with ``seats``, a flat top with marked squares);
     returns its boxes and each slot's (lo, hi) in the tray frame."""
     size = np.array([0.24, 0.16])
