@@ -116,8 +116,11 @@ def tiny_dinov2(folder: Path) -> Path:
 def test_depth_anything_fills_missing_depth_and_the_result_says_estimated(tmp_path: Path) -> None:
     import json
     import shutil
+    import sys
 
-    from slerp.benchmark import build_scene
+    sys.path.insert(0, str(Path(__file__).parent / "slerp"))
+    from planar_scene import build_scene
+
     from slerp.cli import main
 
     scene = tmp_path / "scene"

@@ -1,0 +1,94 @@
+"""Materials (albedo: a colour or a procedural texture in metres) and lighting (one directional light,
+ambient, white balance, exposure).
+
+Textures come from :func:`datagen.render.textures.random_texture` (procedural; no photographs). A
+textured material looks its texture up at ``uv / texel_m`` (nearest texel, wrapping); each face is
+offset in the texture so that faces differ. A weakly textured material is its colour times a faint
+grain: near uniform, with no marks for any matcher.
+"""
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass
+
+import numpy as np
+
+from datagen.render.textures import random_texture
+
+FACE_OFFSET_TEXELS = 97
+GRAIN_TEXELS = 64
+
+
+@dataclass
+class Material:
+    """``texture``: (h, w, 3) float32 albedo in [0, 1], or None for ``color`` (3,) times a faint ``grain``."""
+
+    color: np.ndarray
+    texture: np.ndarray | None
+    texel_m: float
+    grain: float = 0.0
+
+    def albedo(self, uv: np.ndarray, face: np.ndarray) -> np.ndarray:
+        """Albedo (n, 3) float32 at texture coordinates ``uv`` (n, 2) metres on faces ``face`` (n,)."""
+        if self.texture is None and self.grain <= 0:
+            return np.broadcast_to(self.color.astype(np.float32), (len(uv), 3))
+        iu = np.floor(uv[:, 0] / self.texel_m).astype(np.int64) + FACE_OFFSET_TEXELS * face
+        iv = np.floor(uv[:, 1] / self.texel_m).astype(np.int64) + 31 * face
+        if self.texture is not None:
+            h, w = self.texture.shape[:2]
+            return self.texture[iv % h, iu % w]
+        grain = _GRAIN[(iv % GRAIN_TEXELS), (iu % GRAIN_TEXELS)]
+        return (self.color[None, :] * (1.0 + self.grain * grain[:, None])).astype(np.float32)
+
+
+_GRAIN = np.random.default_rng(20261218).standard_normal((GRAIN_TEXELS, GRAIN_TEXELS)).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """``direction``: unit vector toward the light (world); ``color`` its RGB intensity; ``ambient`` the
+    fraction of light that reaches shadowed and back-facing surfaces; ``gains`` the camera's per-channel
+    white balance times exposure."""
+
+    direction: np.ndarray
+    color: np.ndarray
+    ambient: float
+    gains: np.ndarray
+
+    def shade(self, albedo: np.ndarray, normals: np.ndarray, lit: np.ndarray) -> np.ndarray:
+        """Lambert + ambient: albedo (n, 3), unit normals (n, 3), lit (n,) in [0, 1] (1 = not in shadow)."""
+        lambert = np.clip(normals @ self.direction, 0.0, 1.0) * lit
+        factor = self.ambient + (1.0 - self.ambient) * lambert
+        return albedo * factor[:, None].astype(np.float32) * (self.color * self.gains).astype(np.float32)
+
+
+def hsv_color(h: float, s: float, v: float) -> np.ndarray:
+    return np.array(colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1))))
+
+
+def plain_material(rng: np.random.Generator, saturated: bool | None = None, grain: float | None = None) -> Material:
+    """A near uniform colour (plastic, painted wood, cardboard)."""
+    saturated = bool(rng.random() < 0.5) if saturated is None else saturated
+    s = float(rng.uniform(0.45, 0.9)) if saturated else float(rng.uniform(0.0, 0.3))
+    color = hsv_color(float(rng.uniform(0, 1)), s, float(rng.uniform(0.3, 0.9)))
+    return Material(color, None, 0.001, float(rng.uniform(0.005, 0.03)) if grain is None else grain)
+
+
+def textured_material(rng: np.random.Generator, kinds: tuple[str, ...], side_px: int, texel_m: float) -> Material:
+    texture, _ = random_texture(rng, (side_px, side_px), kinds=kinds)
+    return Material(texture.mean(axis=(0, 1)), texture, texel_m)
+
+
+def skin_material(rng: np.random.Generator) -> Material:
+    color = hsv_color(float(rng.uniform(0.02, 0.08)), float(rng.uniform(0.25, 0.6)), float(rng.uniform(0.35, 0.95)))
+    return Material(color, None, 0.002, 0.02)
+
+
+def random_lighting(rng: np.random.Generator, warmth: float, exposure: float) -> Lighting:
+    """A light 30-80 deg above the table at any azimuth; ``warmth`` shifts red against blue (white balance)."""
+    azimuth = float(rng.uniform(0, 2 * np.pi))
+    elevation = float(np.deg2rad(rng.uniform(30, 80)))
+    direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    tint = np.array([1.0 + 0.5 * warmth, 1.0, 1.0 - 0.5 * warmth]) * float(rng.uniform(0.9, 1.1))
+    gains = np.array([1.0 - 0.3 * warmth, 1.0, 1.0 + 0.3 * warmth]) * exposure * rng.uniform(0.97, 1.03, 3)
+    return Lighting(direction, tint, float(rng.uniform(0.3, 0.55)), gains)
