@@ -16,7 +16,8 @@ import numpy as np
 
 from slerp.geometry import Intrinsics
 
-DEPTH_JUMP = 0.04  # a neighbour whose depth differs by more than this share of the depth is another surface
+DEPTH_JUMP_M = 0.008  # a neighbour whose depth differs by more than this (and DEPTH_JUMP_SHARE of the depth) is another surface
+DEPTH_JUMP_SHARE = 0.012
 
 
 @dataclass
@@ -146,8 +147,8 @@ def plane_basis(normal: np.ndarray) -> np.ndarray:
 def depth_edges(depth: np.ndarray) -> np.ndarray:
     """bool (H, W): pixels whose right or lower neighbour lies on another surface (a depth jump)."""
     edges = np.zeros(depth.shape, bool)
-    jump_x = np.abs(np.diff(depth, axis=1)) > DEPTH_JUMP * depth[:, 1:]
-    jump_y = np.abs(np.diff(depth, axis=0)) > DEPTH_JUMP * depth[1:, :]
+    jump_x = np.abs(np.diff(depth, axis=1)) > np.maximum(DEPTH_JUMP_M, DEPTH_JUMP_SHARE * depth[:, 1:])
+    jump_y = np.abs(np.diff(depth, axis=0)) > np.maximum(DEPTH_JUMP_M, DEPTH_JUMP_SHARE * depth[1:, :])
     edges[:, :-1] |= jump_x
     edges[:-1, :] |= jump_y
     return edges

@@ -20,7 +20,17 @@ import numpy as np
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, projected_mask
 from slerp.registration import View, register_thing
-from slerp.tabletop import Region, Tabletop, cavities, fill_holes, footprint_area, plane_basis, tray_outline, tray_top_height
+from slerp.tabletop import (
+    Region,
+    Tabletop,
+    cavities,
+    convex_hull_mask,
+    fill_holes,
+    footprint_area,
+    plane_basis,
+    tray_outline,
+    tray_top_height,
+)
 from slerp.types import Reidentification, SlotCandidate, mask_box, within_distance
 
 
@@ -141,13 +151,12 @@ class GeometricReid:
         cfg = self.cfg
         robot_tt = robot.tabletop
         carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
-        carried = fill_holes(cv2.morphologyEx(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape).astype(np.uint8),
-                                              cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0)
+        carried = convex_hull_mask(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape))
         found = [c & ~object_mask for c in cavities(robot_tt, float(cfg.cavity_gap_m), int(cfg.min_slot_px))]
         if not carried.any():
             return carried, None, "slot: the carried human slot leaves the robot view"
-        overlaps = [float((c & carried).sum()) / float((c | carried).sum()) for c in found]
-        if not found or max(overlaps) < 0.2:
+        overlaps = [float((c & carried).sum()) / float(min(c.sum(), carried.sum())) for c in found]
+        if not found or max(overlaps) < 0.3:
             return self.find_seats(robot, carried, object_mask, len(found))
         best = int(np.argmax(overlaps))
         slot = found[best]
@@ -161,7 +170,7 @@ class GeometricReid:
             if standing > 0.15:
                 continue  # something stands in it: occupied
             similar.append(SlotCandidate(cavity, 1.0 - standing))
-        note = f"slot: cavity {best} of {len(found)} under the carried slot (IoU {overlaps[best]:.2f}); {len(similar)} similar empty"
+        note = f"slot: cavity {best} of {len(found)} under the carried slot (overlap {overlaps[best]:.2f}); {len(similar)} similar empty"
         return slot, similar, note
 
 
