@@ -11,6 +11,7 @@ look alike there (normalised cross-correlation of grey values, which ignores gai
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -118,23 +119,20 @@ def transform_score(transform: np.ndarray, source: View, source_mask: np.ndarray
     return in_mask + agree + ncc
 
 
-def best_transform(hypotheses: list[np.ndarray], source: View, source_mask: np.ndarray, target: View,
-                   target_mask: np.ndarray) -> tuple[np.ndarray | None, float, int]:
-    """(transform, score, index) of the best-scoring hypothesis; (None, -inf, -1) when there is none."""
-    best, best_score, best_index = None, -np.inf, -1
-    for index, transform in enumerate(hypotheses):
-        score = transform_score(transform, source, source_mask, target, target_mask)
-        if score > best_score:
-            best, best_score, best_index = transform, score, index
-    return best, best_score, best_index
+def rank_hypotheses(hypotheses: list[np.ndarray], names: list[str], source: View, source_mask: np.ndarray, target: View,
+                    target_mask: np.ndarray) -> list[tuple[float, np.ndarray, str]]:
+    """(score, transform, name) of every hypothesis, best first."""
+    ranked = [(transform_score(t, source, source_mask, target, target_mask), t, n) for t, n in zip(hypotheses, names, strict=True)]
+    return sorted(ranked, key=lambda r: -r[0])
 
 
 def register_thing(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
-                   extra: list[np.ndarray] | None = None,
-                   tops_m: tuple[float, float] | None = None) -> tuple[np.ndarray | None, float, str]:
+                   extra: list[np.ndarray] | None = None, tops_m: tuple[float, float] | None = None,
+                   ranked: bool = False) -> Any:
     """The transform carrying the thing under ``source_mask`` onto the one under ``target_mask``:
     the best of the frame hypotheses and ``extra`` (e.g. a keypoint fit). ``tops_m``: the top-face
-    heights in both views when known (the tray's: boxes standing in it are higher). Returns (T, score, which)."""
+    heights in both views when known (the tray's: boxes standing in it are higher). Returns
+    (T, score, which), (None, -inf, "none") without hypotheses, or with ``ranked`` every (score, T, which) best first."""
     frame_s = thing_frame(source.tabletop, source_mask, None if tops_m is None else tops_m[0])
     frame_t = thing_frame(target.tabletop, target_mask, None if tops_m is None else tops_m[1])
     hypotheses: list[np.ndarray] = []
@@ -146,5 +144,10 @@ def register_thing(source: View, source_mask: np.ndarray, target: View, target_m
     for transform in extra or []:
         hypotheses.append(transform)
         names.append("keypoints")
-    transform, score, index = best_transform(hypotheses, source, source_mask, target, target_mask)
-    return transform, score, names[index] if index >= 0 else "none"
+    order = rank_hypotheses(hypotheses, names, source, source_mask, target, target_mask)
+    if ranked:
+        return order
+    if not order:
+        return None, -np.inf, "none"
+    score, transform, name = order[0]
+    return transform, score, name

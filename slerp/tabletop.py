@@ -49,6 +49,9 @@ class Tabletop:
     height: np.ndarray  # float32 (H, W) metres above the table
     regions: list[Region]  # largest footprint first
     intrinsics: Intrinsics
+    outline: np.ndarray  # bool (H, W): the filled convex hull of the tray (the largest region)
+    top_m: float  # the tray's top height above the table
+    top_spread_m: float  # the noise of the tray top's heights (robust standard deviation)
 
     @property
     def tray(self) -> Region | None:
@@ -72,10 +75,10 @@ def fill_nearest(depth: np.ndarray) -> np.ndarray:
     return lookup[labels].astype(np.float32)
 
 
-def smooth_depth(depth: np.ndarray) -> np.ndarray:
-    """Holes filled from the nearest valid pixel, then a 5x5 median (sensor noise and speckle)."""
+def smooth_depth(depth: np.ndarray, size: int = 5) -> np.ndarray:
+    """Holes filled from the nearest valid pixel, then a ``size`` x ``size`` median (sensor noise and speckle)."""
     filled = fill_nearest(depth.astype(np.float32))
-    return cv2.medianBlur(filled, 5)
+    return cv2.medianBlur(filled, size)
 
 
 def lift_depth(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
@@ -185,7 +188,7 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
     """The tabletop of one view (None when no table plane can be fitted); the plane is fitted on about
     ``plane_samples`` pixels on a regular grid."""
     valid = depth_m > 0
-    depth = smooth_depth(depth_m)
+    depth = smooth_depth(depth_m, 3)  # 3x3 keeps a tray's thin walls
     points = lift_depth(depth, intrinsics)
     step = max(1, int(round(np.sqrt(depth.size / plane_samples))))
     sample = points[::step, ::step][valid[::step, ::step]].astype(np.float64)
@@ -207,31 +210,44 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
         footprint = footprint_area(region_points @ basis.T)
         regions.append(Region(mask, float(np.percentile(height[mask], 95)), footprint))
     regions.sort(key=lambda r: -r.footprint_m2)
-    return Tabletop(depth, valid, points, plane, height, regions, intrinsics)
+    outline = convex_hull_mask(regions[0].mask) if regions else np.zeros(depth.shape, bool)
+    top, spread = top_height(height, regions, outline)
+    return Tabletop(depth, valid, points, plane, height, regions, intrinsics, outline, top, spread)
+
+
+def top_height(height: np.ndarray, regions: list[Region], outline: np.ndarray) -> tuple[float, float]:
+    """(top, spread) in metres: the tray's top is the median of its heights near their 75th percentile in a
+    ring just inside its outline (the border around the slots: boxes standing in the slots and thin walls
+    between them do not move it); the spread is their robust standard deviation (sensor noise)."""
+    if not regions:
+        return 0.0, 0.0
+    ring = outline & ~(cv2.erode(outline.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0) & regions[0].mask
+    heights = height[ring] if ring.sum() >= 20 else height[regions[0].mask]
+    upper = float(np.percentile(heights, 75))
+    near = heights[np.abs(heights - upper) < 0.005]
+    top = float(np.median(near))
+    return top, float(1.4826 * np.median(np.abs(near - top)))
 
 
 def tray_outline(tabletop: Tabletop) -> np.ndarray:
     """bool (H, W): the filled convex hull of the tray region (empty when there is none)."""
-    tray = tabletop.tray
-    if tray is None:
-        return np.zeros(tabletop.depth.shape, bool)
-    return convex_hull_mask(tray.mask)
+    return tabletop.outline
 
 
 def tray_top_height(tabletop: Tabletop) -> float:
-    """Metres: the height of the tray's top surface (the 80th percentile of its heights)."""
-    tray = tabletop.tray
-    return 0.0 if tray is None else float(np.percentile(tabletop.height[tray.mask], 80))
+    """Metres: the height of the tray's top surface (:func:`top_height`)."""
+    return tabletop.top_m
 
 
 def cavities(tabletop: Tabletop, gap_m: float, min_px: int, border_px: int = 2) -> list[np.ndarray]:
-    """The tray's cavities: regions inside its outline lower than its top by more than ``gap_m``,
+    """The tray's cavities: regions inside its outline lower than its top by more than ``gap_m`` (or 2.5 x
+    the top's noise),
     not touching the outline's border (those are the tray's outer side faces); each its convex hull."""
     outline = tray_outline(tabletop)
     if not outline.any():
         return []
     top = tray_top_height(tabletop)
-    low = outline & (tabletop.height < top - gap_m)
+    low = outline & (tabletop.height < top - max(gap_m, 2.5 * tabletop.top_spread_m))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(low.astype(np.uint8), connectivity=4)
     inner = cv2.erode(outline.astype(np.uint8), np.ones((2 * border_px + 1, 2 * border_px + 1), np.uint8)) > 0
     out = []

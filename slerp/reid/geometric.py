@@ -85,10 +85,13 @@ def object_candidates(tabletop: Tabletop) -> list[Region]:
 
 
 def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005) -> bool:
-    """True when nothing stands in ``mask`` above the tray top (under 10 % of its pixels)."""
+    """True when nothing stands in ``mask`` above the tray top (under 30 % of its pixels: a box standing in a slot fills most of it)."""
     if not mask.any():
         return False
-    return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < 0.1
+    return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < 0.3
+
+
+SYMMETRY_MARGIN = 0.5  # tray hypotheses scoring within this of the best are checked for an empty slot
 
 
 class GeometricReid:
@@ -136,14 +139,33 @@ class GeometricReid:
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         human_tray_mask = tray_outline(human.tabletop) & ~within_distance(human_object_mask, 3)
         tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
-        tray_transform, tray_score, which = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops_m=tops)
-        notes.append(f"tray: human->robot by {which}, score {tray_score:.3f}")
-        if tray_transform is None:
+        ranked = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops_m=tops, ranked=True)
+        if not ranked:
+            notes.append("tray: no frame in one of the views")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
-        slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, tray_transform, object_mask)
+        # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
+        # carries the slot onto a cavity or seat with nothing standing in it
+        tried = []
+        for rank, (score, transform, which) in enumerate(ranked):
+            if score < ranked[0][0] - SYMMETRY_MARGIN:
+                break
+            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask)
+            tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
+            if similar is not None and empty_in_depth(robot.tabletop, slot_mask):
+                break
+        else:
+            tried = tried[:1]
+        score, tray_transform, which, rank, slot_mask, similar, slot_note = tried[-1]
+        notes.append(f"tray: human->robot by {which} (hypothesis {rank + 1} of {len(ranked)}), score {score:.3f}")
         notes.append(slot_note)
-        slot_score = max(tray_score, 0.0) / 3.0
-        return Reidentification(object_mask, slot_mask, object_score, slot_score, notes, similar, tray_transform)
+        return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform)
+
+    def slot_is_empty(self, table: Tabletop, slot: np.ndarray) -> bool:
+        """Nothing stands in the slot: under 15 % of its pixels reach half a cavity gap below the tray top."""
+        if not slot.any():
+            return False
+        top = tray_top_height(table)
+        return float((table.height[slot] > top - 0.5 * float(self.cfg.cavity_gap_m)).mean()) < 0.15
 
     def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
                    object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
@@ -153,12 +175,16 @@ class GeometricReid:
         carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
         carried = convex_hull_mask(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape))
         found = [c & ~object_mask for c in cavities(robot_tt, float(cfg.cavity_gap_m), int(cfg.min_slot_px))]
+        if found:  # slivers beside a box standing in a cavity are not cavities
+            typical = float(np.median([c.sum() for c in found]))
+            found = [c for c in found if c.sum() >= 0.3 * typical]
         if not carried.any():
             return carried, None, "slot: the carried human slot leaves the robot view"
-        overlaps = [float((c & carried).sum()) / float(min(c.sum(), carried.sum())) for c in found]
-        if not found or max(overlaps) < 0.3:
+        shared = [float((c & carried).sum()) for c in found]
+        overlaps = [a / float(min(c.sum(), carried.sum())) for a, c in zip(shared, found, strict=True)]
+        best = int(np.argmax(shared)) if found else -1
+        if best < 0 or overlaps[best] < 0.3:
             return self.find_seats(robot, carried, object_mask, len(found))
-        best = int(np.argmax(overlaps))
         slot = found[best]
         area = float(slot.sum())
         top = tray_top_height(robot_tt)
@@ -166,9 +192,9 @@ class GeometricReid:
         for index, cavity in enumerate(found):
             if index == best or not 0.6 * area <= cavity.sum() <= 1.6 * area:
                 continue
-            standing = float((robot_tt.height[cavity] > top - 0.5 * float(cfg.cavity_gap_m)).mean())
-            if standing > 0.15:
+            if not self.slot_is_empty(robot_tt, cavity):
                 continue  # something stands in it: occupied
+            standing = float((robot_tt.height[cavity] > top - 0.5 * float(cfg.cavity_gap_m)).mean())
             similar.append(SlotCandidate(cavity, 1.0 - standing))
         note = f"slot: cavity {best} of {len(found)} under the carried slot (overlap {overlaps[best]:.2f}); {len(similar)} similar empty"
         return slot, similar, note
