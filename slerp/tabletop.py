@@ -183,10 +183,37 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
     return (out > 0) | mask
 
 
+TRAY_MIN_FOOTPRINT_M2 = 0.008  # a tray covers at least about 9 x 9 cm
+TRAY_FLATNESS = 2.5  # and is this many times wider (sqrt of its footprint) than high
+BOARD_HEIGHT_M = 0.004  # a thin board (flat seats on a plate) stands at least this far above the table
+
+
+def raised_regions(height: np.ndarray, points: np.ndarray, edges: np.ndarray, basis: np.ndarray, threshold_m: float,
+                   min_px: int) -> list[Region]:
+    """Connected regions more than ``threshold_m`` above the table, cut at depth edges, largest footprint first."""
+    above = (height > threshold_m) & ~edges
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(above.astype(np.uint8), connectivity=4)
+    regions: list[Region] = []
+    for label in range(1, count):
+        if stats[label, cv2.CC_STAT_AREA] < min_px:
+            continue
+        x, y, w, h = stats[label, :4]
+        mask = np.zeros(height.shape, bool)
+        mask[y:y + h, x:x + w] = labels[y:y + h, x:x + w] == label
+        footprint = footprint_area(points[mask] @ basis.T)
+        regions.append(Region(mask, float(np.percentile(height[mask], 95)), footprint))
+    return sorted(regions, key=lambda r: -r.footprint_m2)
+
+
+def is_tray(region: Region) -> bool:
+    return region.footprint_m2 >= TRAY_MIN_FOOTPRINT_M2 and np.sqrt(region.footprint_m2) >= TRAY_FLATNESS * region.height_m
+
+
 def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, object_height_m: float = 0.01,
                    min_region_px: int = 40, plane_samples: int = 5000) -> Tabletop | None:
     """The tabletop of one view (None when no table plane can be fitted); the plane is fitted on about
-    ``plane_samples`` pixels on a regular grid."""
+    ``plane_samples`` pixels on a regular grid. ``regions[0]`` is the tray: the largest region when it is
+    wide and flat, else a thin board found at ``BOARD_HEIGHT_M``."""
     valid = depth_m > 0
     depth = smooth_depth(depth_m, 3)  # 3x3 keeps a tray's thin walls
     points = lift_depth(depth, intrinsics)
@@ -196,20 +223,13 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
     if plane is None:
         return None
     height = (points @ plane.normal.astype(np.float32) + np.float32(plane.offset)).astype(np.float32)
-    above = (height > object_height_m) & ~depth_edges(depth)
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(above.astype(np.uint8), connectivity=4)
+    edges = depth_edges(depth)
     basis = plane_basis(plane.normal).astype(np.float32)
-    regions: list[Region] = []
-    for label in range(1, count):
-        if stats[label, cv2.CC_STAT_AREA] < min_region_px:
-            continue
-        x, y, w, h = stats[label, :4]
-        mask = np.zeros(depth.shape, bool)
-        mask[y:y + h, x:x + w] = labels[y:y + h, x:x + w] == label
-        region_points = points[mask]
-        footprint = footprint_area(region_points @ basis.T)
-        regions.append(Region(mask, float(np.percentile(height[mask], 95)), footprint))
-    regions.sort(key=lambda r: -r.footprint_m2)
+    regions = raised_regions(height, points, edges, basis, object_height_m, min_region_px)
+    if not regions or not is_tray(regions[0]):
+        boards = [r for r in raised_regions(height, points, edges, basis, BOARD_HEIGHT_M, min_region_px) if is_tray(r)]
+        if boards:
+            regions.insert(0, boards[0])
     outline = convex_hull_mask(regions[0].mask) if regions else np.zeros(depth.shape, bool)
     top, spread = top_height(height, regions, outline)
     return Tabletop(depth, valid, points, plane, height, regions, intrinsics, outline, top, spread)
