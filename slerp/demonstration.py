@@ -113,9 +113,9 @@ def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np
             best, best_overlap = cavity, overlap
     if best is not None and best_overlap > 0.3 * area:
         return best, "cavity"
-    if table.tray is None or not (end_object & table.tray.mask).any():
+    if table.tray is not None and not (end_object & table.tray.mask).any():
         return np.zeros_like(end_object), "none"
-    footprint = seat_footprint(table, end_object)
+    footprint = seat_footprint(table, end_object)  # on the tray top, or on the table when seats lie on it
     if start is not None:
         from slerp.registration import gray_world
         from slerp.seats import best_overlap, seat_regions
@@ -124,7 +124,7 @@ def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np
         index = best_overlap(regions, footprint)
         if index is not None and regions[index].sum() < float(demo.max_slot_ratio) * area:
             return regions[index], "seat"
-    return footprint, "seat"
+    return (footprint, "seat") if table.tray is not None else (np.zeros_like(end_object), "none")
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:

@@ -53,9 +53,16 @@ class Tabletop:
     top_m: float  # the tray's top height above the table
     top_spread_m: float  # the noise of the tray top's heights (robust standard deviation)
 
+    has_tray: bool = True  # False: no wide flat region (flat seats directly on the table, or no tray in view)
+
     @property
     def tray(self) -> Region | None:
-        return self.regions[0] if self.regions else None
+        return self.regions[0] if self.regions and self.has_tray else None
+
+    @property
+    def objects(self) -> list[Region]:
+        """Every region but the tray."""
+        return self.regions[1:] if self.tray is not None else list(self.regions)
 
     def plane_coordinates(self, mask: np.ndarray) -> np.ndarray:
         """(N, 2) metres: the mask's points in an orthonormal basis of the table plane."""
@@ -183,8 +190,8 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
     return (out > 0) | mask
 
 
-TRAY_MIN_FOOTPRINT_M2 = 0.008  # a tray covers at least about 9 x 9 cm
-TRAY_FLATNESS = 2.5  # and is this many times wider (sqrt of its footprint) than high
+TRAY_MIN_FOOTPRINT_M2 = 0.006  # a tray covers at least about 8 x 8 cm
+TRAY_FLATNESS = 1.5  # and is this many times wider (sqrt of its footprint) than high
 BOARD_HEIGHT_M = 0.004  # a thin board (flat seats on a plate) stands at least this far above the table
 
 
@@ -230,7 +237,10 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
         boards = [r for r in raised_regions(height, points, edges, basis, BOARD_HEIGHT_M, min_region_px) if is_tray(r)]
         if boards:
             regions.insert(0, boards[0])
-    outline = convex_hull_mask(regions[0].mask) if regions else np.zeros(depth.shape, bool)
+    has_tray = bool(regions) and is_tray(regions[0])
+    if not has_tray:
+        return Tabletop(depth, valid, points, plane, height, regions, intrinsics, np.zeros(depth.shape, bool), 0.0, 0.0, False)
+    outline = convex_hull_mask(regions[0].mask)
     top, spread = top_height(height, regions, outline)
     return Tabletop(depth, valid, points, plane, height, regions, intrinsics, outline, top, spread)
 

@@ -81,7 +81,7 @@ def grow_mask(tabletop: Tabletop, seed: np.ndarray, others: np.ndarray, grow_hei
 def object_candidates(tabletop: Tabletop) -> list[Region]:
     """Regions on the table: not the tray, not standing inside its outline."""
     outline = tray_outline(tabletop)
-    return [r for r in tabletop.regions[1:] if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
+    return [r for r in tabletop.objects if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
 
 
 def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005) -> bool:
@@ -134,9 +134,17 @@ class GeometricReid:
         shape = robot.image.shape[:2]
         slot_mask, slot_score, tray_transform = np.zeros(shape, bool), 0.0, None
         human_tray, robot_tray = human.tabletop.tray, robot.tabletop.tray
-        if human_tray is None or robot_tray is None or not human_slot_mask.any():
-            notes.append("slot: no tray in one of the views, or no human slot mask")
+        if not human_slot_mask.any():
+            notes.append("slot: the human slot mask is empty")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        if human_tray is None or robot_tray is None:
+            found = self.find_pads(human, human_slot_mask, robot, object_mask)
+            if found is None:
+                notes.append("slot: no tray in one of the views, and no seats of the slot's colour on the table")
+                return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+            slot_mask, similar, transform, note = found
+            notes.append(note)
+            return Reidentification(object_mask, slot_mask, object_score, 0.5, notes, similar, transform)
         human_tray_mask = tray_outline(human.tabletop) & ~within_distance(human_object_mask, 3)
         tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
         ranked = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops_m=tops, ranked=True)
@@ -199,6 +207,37 @@ class GeometricReid:
         note = f"slot: cavity {best} of {len(found)} under the carried slot (overlap {overlaps[best]:.2f}); {len(similar)} similar empty"
         return slot, similar, note
 
+
+    def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
+                  object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
+        """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as
+        one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
+        from slerp.seats import best_overlap, seat_colour, seat_regions
+
+        colour = seat_colour(human.balanced, human.tabletop, human_slot_mask)
+        if colour is None:
+            return None
+        pads_h = seat_regions(human.balanced, human.tabletop, None, colour=colour)
+        pads_r = [p & ~object_mask for p in seat_regions(robot.balanced, robot.tabletop, None, colour_tolerance=30.0, colour=colour)]
+        if not pads_h or not pads_r:
+            return None
+        union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
+        tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
+        ranked = register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
+        if not ranked:
+            return None
+        score, transform, which = ranked[0]
+        carried_points = apply_transform(transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
+        carried = convex_hull_mask(projected_mask(carried_points, robot.tabletop.intrinsics, object_mask.shape))
+        index = best_overlap(pads_r, carried)
+        if index is None:
+            return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
+        slot = pads_r[index]
+        area = float(slot.sum())
+        similar = [SlotCandidate(p, 1.0) for k, p in enumerate(pads_r)
+                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, p)]
+        return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
+                                          f"score {score:.3f}); {len(similar)} similar empty")
 
     def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray,
                    cavity_count: int) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
