@@ -2,7 +2,7 @@
 ambient, white balance, exposure).
 
 Textures come from :func:`datagen.render.textures.random_texture` (procedural; no photographs). A
-textured material looks its texture up at ``uv / texel_m`` (nearest texel, wrapping); each face is
+textured material looks its texture up at ``uv / texel_m`` (nearest texel, mirrored repeat); each face is
 offset in the texture so that faces differ. A weakly textured material is its colour times a faint
 grain: near uniform, with no marks for any matcher.
 """
@@ -36,9 +36,15 @@ class Material:
         iv = np.floor(uv[:, 1] / self.texel_m).astype(np.int64) + 31 * face
         if self.texture is not None:
             h, w = self.texture.shape[:2]
-            return self.texture[iv % h, iu % w]
+            return self.texture[_mirror(iv, h), _mirror(iu, w)]
         grain = _GRAIN[(iv % GRAIN_TEXELS), (iu % GRAIN_TEXELS)]
         return (self.color[None, :] * (1.0 + self.grain * grain[:, None])).astype(np.float32)
+
+
+def _mirror(index: np.ndarray, size: int) -> np.ndarray:
+    """Mirrored repeat (0..n-1, n-1..0, ...): a texture tiles without seams."""
+    folded = index % (2 * size)
+    return np.where(folded < size, folded, 2 * size - 1 - folded)
 
 
 _GRAIN = np.random.default_rng(20261218).standard_normal((GRAIN_TEXELS, GRAIN_TEXELS)).astype(np.float32)
