@@ -172,39 +172,40 @@ class PerforatedSlab(Primitive):
     def corners(self) -> np.ndarray:
         return Box(self.entity, self.material, pose=self.pose, half=self.half).corners()
 
-    def _hole_intervals(self, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(enter, leave) (n, K) of every hole's vertical prism (rectangles first, then discs); empty = (inf, -inf)."""
-        parts_enter, parts_leave = [], []
-        o3 = o[..., None, :] if o.ndim > 1 else o[None, None, :]
-        d3 = d[:, None, :]
-        if len(self.rect_holes):
-            centre = np.concatenate([self.rect_holes[:, :2], np.zeros((len(self.rect_holes), 1))], axis=1)
-            half = np.concatenate([self.rect_holes[:, 2:4], np.full((len(self.rect_holes), 1), np.inf)], axis=1)
-            near, far, _ = _slab(centre - half, centre + half, o3, d3)
-            parts_enter.append(near)
-            parts_leave.append(np.where(near <= far, far, -np.inf))
-        if len(self.round_holes):
-            holes = self.round_holes
-            enter, leave, ok = _circle_interval(o3, d3, holes[:, 0], holes[:, 1], holes[:, 2])
-            parts_enter.append(np.where(ok, enter, np.inf))
-            parts_leave.append(np.where(ok, leave, -np.inf))
-        return np.concatenate(parts_enter, axis=1), np.concatenate(parts_leave, axis=1)
+    def _holes(self) -> list[tuple[str, np.ndarray]]:
+        return [("rect", h) for h in self.rect_holes] + [("round", h) for h in self.round_holes]
 
     def intersect(self, origin: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         o, d = _to_local(self.pose, origin, directions)
         near, far, axis = _slab(-self.half, self.half, o, d)
         entering_negative = np.take_along_axis(d, axis[:, None], axis=1)[:, 0] > 0
         face = (2 * axis + entering_negative).astype(np.int16)
-        t = near.copy()
-        if len(self.rect_holes) + len(self.round_holes):
-            enter, leave = self._hole_intervals(o, d)
-            inside = (enter < near[:, None]) & (near[:, None] < leave)
-            in_hole = inside.any(axis=1)
-            which = inside.argmax(axis=1)
-            t = np.where(in_hole, np.take_along_axis(leave, which[:, None], axis=1)[:, 0], near)
-            face = np.where(in_hole, 6 + which, face).astype(np.int16)
-        hit = (near <= far) & (near > EPS_T) & (t <= far)
-        return np.where(hit, t, np.inf), face
+        hit = (near <= far) & (near > EPS_T)
+        t = np.where(hit, near, np.inf)
+        # a ray that enters through the top (or bottom) face inside a hole's outline goes down the hole and
+        # meets its wall, or leaves through the other opening (a miss); holes are disjoint and inside the slab
+        rows = np.flatnonzero(hit & (axis == 2))
+        o_rows = o if o.ndim == 1 else o[rows]
+        entry = o_rows + near[rows, None] * d[rows]
+        for k, (kind, hole) in enumerate(self._holes()):
+            dx, dy = entry[:, 0] - hole[0], entry[:, 1] - hole[1]
+            if kind == "rect":
+                inside = (np.abs(dx) < hole[2]) & (np.abs(dy) < hole[3])
+            else:
+                inside = dx * dx + dy * dy < hole[2] * hole[2]
+            if not inside.any():
+                continue
+            sel = rows[inside]
+            o_sel = o if o.ndim == 1 else o[sel]
+            if kind == "rect":
+                lo = np.array([hole[0] - hole[2], hole[1] - hole[3], -np.inf])
+                hi = np.array([hole[0] + hole[2], hole[1] + hole[3], np.inf])
+                _, leave, _ = _slab(lo, hi, o_sel, d[sel])
+            else:
+                _, leave, _ = _circle_interval(o_sel, d[sel], hole[0], hole[1], hole[2])
+            t[sel] = np.where(leave <= far[sel], leave, np.inf)
+            face[sel] = 6 + k
+        return t, face
 
     def surface(self, points: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rotation = self.pose[:3, :3]

@@ -23,7 +23,8 @@ class DepthSensor:
     max_range_m: float
 
     def sigma(self, depth_m: np.ndarray) -> np.ndarray:
-        return self.sigma_ref_m * (depth_m / self.ref_m) ** 2
+        scaled = depth_m * (1.0 / self.ref_m)
+        return (scaled * scaled) * self.sigma_ref_m
 
     def edges(self, depth_m: np.ndarray) -> np.ndarray:
         """Pixels next to a depth jump larger than ``edge_jump_m`` (or next to no depth), both sides."""
@@ -34,9 +35,10 @@ class DepthSensor:
 
     def measure(self, depth_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """True depth (H, W) metres, 0 = nothing -> uint16 millimetres as the sensor reports it."""
-        valid = (depth_m > 0) & (depth_m < self.max_range_m)
-        noise = rng.standard_normal(depth_m.shape, dtype=np.float32) * self.sigma(depth_m).astype(np.float32)
-        mm = np.clip(np.rint((depth_m + noise) * 1000.0), 1, 65535).astype(np.uint16)
+        depth = depth_m.astype(np.float32)
+        valid = (depth > 0) & (depth < self.max_range_m)
+        noise = rng.standard_normal(depth.shape, dtype=np.float32) * self.sigma(depth)
+        mm = np.clip(np.rint((depth + noise) * np.float32(1000.0)), 1, 65535).astype(np.uint16)
         mm[~valid] = 0
         edge = np.flatnonzero(self.edges(depth_m))
         flat = mm.reshape(-1)

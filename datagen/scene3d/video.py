@@ -20,8 +20,9 @@ from datagen.scene3d.raycast import Frame, ViewRenderer
 from datagen.scene3d.views import object_primitive, static_primitives, view_renderer
 
 # frames per phase: still, enter, descend, grip, carry, lower, release, leave, still
-PHASES = (("still", 4), ("enter", 6), ("descend", 3), ("grip", 1), ("carry", 9), ("lower", 3), ("release", 1),
-          ("leave", 5), ("still_end", 4))
+PHASES = (("still", 4), ("enter", 5), ("descend", 3), ("grip", 1), ("carry", 8), ("lower", 3), ("release", 1),
+          ("leave", 4), ("still_end", 4))
+STILL_PHASES = ("still", "still_end")
 OPEN_FINGERS_M = 0.012
 HAND_CLEARANCE_PX = 40
 
@@ -161,6 +162,13 @@ class HumanVideo:
 
     def frames(self, with_points: tuple[int, ...] = (0,)) -> Iterator[VideoFrame]:
         """Every frame in order; the frames in ``with_points`` carry their world hit points."""
+        still: dict[str, Frame] = {}  # nothing moves within a still phase: render it once
         for index in range(self.n_frames):
             phase, prims = self.dynamic(index)
-            yield VideoFrame(index, self.renderer.frame(prims, with_points=index in with_points), len(prims) > 1, phase)
+            points = index in with_points
+            frame = still.get(phase) if not points else None
+            if frame is None:
+                frame = self.renderer.frame(prims, with_points=points)
+                if phase in STILL_PHASES:
+                    still[phase] = frame
+            yield VideoFrame(index, frame, len(prims) > 1, phase)
