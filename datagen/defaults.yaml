@@ -9,7 +9,7 @@ workers: 1                # processes on this machine (ranks across machines com
 ranks:
   timeout_s: 600          # rank 0 gives up on a rank whose heartbeat has not changed for this long (a rerun resumes)
 source:
-  backend: auto           # auto | procedural | coco
+  backend: auto           # auto | procedural | coco | scene3d
   coco: null              # COCO annotations json (datagen build --source coco:FILE)
   images: null            # image folder of the COCO source (--images DIR)
   size: 384               # procedural renders: long side of the object-centric image, px

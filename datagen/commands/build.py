@@ -16,7 +16,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created with its parents if missing)")
     parser.add_argument("--config", type=Path, metavar="YAML", help="YAML with datagen keys (see datagen/defaults.yaml)")
     parser.add_argument("--overwrite", action="store_true", help="replace a previous build in DIR (otherwise resume or refuse)")
-    parser.add_argument("--source", metavar="procedural|coco:FILE", help="source of object-centric images (default: source.backend)")
+    parser.add_argument("--source", metavar="procedural|scene3d|coco:FILE",
+                        help="source of object-centric images (default: source.backend)")
     parser.add_argument("--images", metavar="DIR", help="image folder of a coco source")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="show a progress bar")
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="dotted config overrides, e.g. num_sources=4 canvas.size=512")
@@ -26,15 +27,15 @@ def source_overrides(source: str | None, images: str | None) -> list[str]:
     """``--source`` / ``--images`` as config overrides."""
     out: list[str] = []
     if source is not None:
-        if source == "procedural":
-            out.append("source.backend=procedural")
+        if source in ("procedural", "scene3d"):
+            out.append(f"source.backend={source}")
         elif source.startswith("coco:") and len(source) > 5:
             coco_file = Path(source[5:])
             if not coco_file.is_file():
                 raise UserError(f"--source {source}: annotation file {coco_file} does not exist")
             out += ["source.backend=coco", f"source.coco={coco_file}"]
         else:
-            raise UserError(f"--source {source!r}: use procedural or coco:FILE")
+            raise UserError(f"--source {source!r}: use procedural or coco:FILE, or scene3d")
     if images is not None:
         if not Path(images).is_dir():
             raise UserError(f"--images {images}: folder does not exist")

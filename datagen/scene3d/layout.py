@@ -86,18 +86,21 @@ def _table_poses(rng: np.random.Generator, tray: Tray, radii: list[float]) -> tu
     return tray_pose, places
 
 
-def _intrinsics(rng: np.random.Generator) -> tuple[float, float, float, float]:
-    h, w = IMAGE_SIZE
-    f = float(rng.uniform(500.0, 640.0))
-    return f, f * float(rng.uniform(0.995, 1.005)), w / 2 + float(rng.uniform(-8, 8)), h / 2 + float(rng.uniform(-6, 6))
+def _intrinsics(rng: np.random.Generator, image_size: tuple[int, int]) -> tuple[float, float, float, float]:
+    """Focal 500-640 px at 640 px wide (scaled to the width), principal point near the centre."""
+    h, w = image_size
+    scale = w / 640.0
+    f = float(rng.uniform(500.0, 640.0)) * scale
+    return (f, f * float(rng.uniform(0.995, 1.005)), w / 2 + float(rng.uniform(-8, 8)) * scale,
+            h / 2 + float(rng.uniform(-6, 6)) * scale)
 
 
 def sample_camera(rng: np.random.Generator, needed: np.ndarray, base: dict[str, float] | None,
-                  new_viewpoint: bool) -> tuple[PinholeCamera, dict[str, float]]:
+                  new_viewpoint: bool, image_size: tuple[int, int]) -> tuple[PinholeCamera, dict[str, float]]:
     """A camera seeing every ``needed`` point: any azimuth, tilt up to 50 deg off vertical, 0.4-1.0 m.
     With ``base`` (the human camera) and no new viewpoint, the robot camera stays near it."""
     target = needed.mean(axis=0)
-    h, w = IMAGE_SIZE
+    h, w = image_size
     for _ in range(80):
         if base is None or new_viewpoint:
             turn = float(rng.choice([-1, 1]) * rng.uniform(40, 180))
@@ -109,13 +112,13 @@ def sample_camera(rng: np.random.Generator, needed: np.ndarray, base: dict[str, 
             tilt = float(np.clip(base["tilt_deg"] + rng.uniform(-8, 8), *CAMERA_TILT_DEG))
             distance = float(np.clip(base["distance_m"] * rng.uniform(0.9, 1.1), *CAMERA_DISTANCE_M))
         aim = target + np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.0])
-        fx, fy, cx, cy = _intrinsics(rng)
+        fx, fy, cx, cy = _intrinsics(rng, image_size)
         roll = float(np.deg2rad(rng.uniform(-8, 8)))
         while distance <= CAMERA_DISTANCE_M[1] + 1e-9:
             az, tl = np.deg2rad(azimuth), np.deg2rad(max(tilt, 0.5))
             position = aim + distance * np.array([np.sin(tl) * np.cos(az), np.sin(tl) * np.sin(az), np.cos(tl)])
             camera = PinholeCamera(fx, fy, cx, cy, w, h, look_at(position, aim, roll))
-            if camera.in_view(needed, VIEW_MARGIN_PX):
+            if camera.in_view(needed, VIEW_MARGIN_PX * w / 640.0):
                 return camera, {"azimuth_deg": azimuth % 360, "tilt_deg": tilt, "distance_m": distance}
             distance += 0.04
     raise RuntimeError("no camera pose keeps the tray and the objects in view")
@@ -131,7 +134,8 @@ def _needed_points(spec_tray: Tray, tray_pose: np.ndarray, objects: list[tuple[O
 
 
 def sample_view(rng: np.random.Generator, spec_tray: Tray, obj: ObjectSpec, distractors: list[ObjectSpec], occupied: list[int],
-                table: Material, lighting: Lighting, base: dict[str, float] | None, new_viewpoint: bool) -> ViewLayout:
+                table: Material, lighting: Lighting, base: dict[str, float] | None, new_viewpoint: bool,
+                image_size: tuple[int, int]) -> ViewLayout:
     for _ in range(50):
         placed = _table_poses(rng, spec_tray, [obj.radius_xy] + [d.radius_xy for d in distractors])
         if placed is not None:
@@ -143,7 +147,7 @@ def sample_view(rng: np.random.Generator, spec_tray: Tray, obj: ObjectSpec, dist
     distractor_poses = [(d, pose_xy_yaw(xy[0], xy[1], d.half[2], float(rng.uniform(-np.pi, np.pi))))
                         for d, xy in zip(distractors, places[1:], strict=True)]
     needed = _needed_points(spec_tray, tray_pose, [(obj, object_pose)])
-    camera, params = sample_camera(rng, needed, base, new_viewpoint)
+    camera, params = sample_camera(rng, needed, base, new_viewpoint, image_size)
     return ViewLayout(tray_pose, object_pose, distractor_poses, occupied, table, lighting, camera, params)
 
 
@@ -151,11 +155,12 @@ def table_material(rng: np.random.Generator) -> Material:
     return textured_material(rng, TABLE_KINDS, 512, float(rng.uniform(0.0015, 0.004)))
 
 
-def sample_scene(seed: int, variation: Variation) -> SceneSpec:
-    """Everything of one scene, drawn from ``seed`` alone."""
+def sample_scene(seed: int, variation: Variation, image_size: tuple[int, int] = IMAGE_SIZE,
+                 tray_kind: str | None = None) -> SceneSpec:
+    """Everything of one scene, drawn from ``seed`` alone; ``tray_kind`` ("cavity" | "seats") fixes the tray kind."""
     rng = np.random.default_rng(seed)
     obj = sample_object(rng)
-    tray = sample_tray(rng, obj.half[:2], obj.height, obj.kind == "cylinder")
+    tray = sample_tray(rng, obj.half[:2], obj.height, obj.kind == "cylinder", tray_kind)
     demo_slot = int(rng.integers(0, tray.n_slots))
     room = tray.slot_half - (obj.half[:2] if tray.shape == "rect" else np.array([obj.half[0]] * 2))
     offset = rng.uniform(-0.5, 0.5, 2) * np.maximum(room, 0.0)
@@ -177,7 +182,7 @@ def sample_scene(seed: int, variation: Variation) -> SceneSpec:
     human_light = random_lighting(rng, float(rng.uniform(-0.3, 0.3)), float(rng.uniform(0.9, 1.15)))
     change = 0.5 if variation.new_table else 0.15
     robot_light = random_lighting(rng, float(rng.uniform(-change, change)), float(rng.uniform(1 - change, 1 + change)))
-    human = sample_view(rng, tray, obj, distractors, human_occupied, human_table, human_light, None, False)
+    human = sample_view(rng, tray, obj, distractors, human_occupied, human_table, human_light, None, False, image_size)
     robot = sample_view(rng, tray, obj, distractors, robot_occupied, robot_table, robot_light, human.camera_params,
-                        variation.new_viewpoint)
+                        variation.new_viewpoint, image_size)
     return SceneSpec(seed, obj, tray, demo_slot, object_in_slot, occupants, occupant_in_slot, sample_hand(rng), human, robot)

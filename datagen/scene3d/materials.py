@@ -98,3 +98,17 @@ def random_lighting(rng: np.random.Generator, warmth: float, exposure: float) ->
     tint = np.array([1.0 + 0.5 * warmth, 1.0, 1.0 - 0.5 * warmth]) * float(rng.uniform(0.9, 1.1))
     gains = np.array([1.0 - 0.3 * warmth, 1.0, 1.0 + 0.3 * warmth]) * exposure * rng.uniform(0.97, 1.03, 3)
     return Lighting(direction, tint, float(rng.uniform(0.3, 0.55)), gains)
+
+
+def perturbed_lighting(rng: np.random.Generator, lighting: Lighting, turn_deg: float, exposure: float, warmth: float) -> Lighting:
+    """The same light moved by up to ``turn_deg``, exposure scaled by up to ``1 +- exposure``, white balance
+    shifted by up to ``warmth`` (a cloud, a lamp, auto exposure between two frames)."""
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    angle = np.deg2rad(rng.uniform(-turn_deg, turn_deg))
+    d = lighting.direction
+    turned = d * np.cos(angle) + np.cross(axis, d) * np.sin(angle) + axis * (axis @ d) * (1 - np.cos(angle))
+    turned[2] = max(turned[2], 0.3)
+    shift = float(rng.uniform(-warmth, warmth))
+    gains = lighting.gains * np.array([1.0 - 0.3 * shift, 1.0, 1.0 + 0.3 * shift]) * float(rng.uniform(1 - exposure, 1 + exposure))
+    return Lighting(turned / np.linalg.norm(turned), lighting.color, lighting.ambient, gains)

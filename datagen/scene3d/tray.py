@@ -105,9 +105,12 @@ def tray_material(rng: np.random.Generator) -> Material:
     return textured_material(rng, ("noise", "paper", "pattern"), 256, 0.001)
 
 
-def sample_tray(rng: np.random.Generator, object_half: np.ndarray, object_height: float, round_object: bool) -> Tray:
-    """A tray whose slots fit an object of footprint half sizes ``object_half`` (x, y) and ``object_height``."""
-    kind = "cavity" if rng.random() < 0.7 else "seats"
+def sample_tray(rng: np.random.Generator, object_half: np.ndarray, object_height: float, round_object: bool,
+                kind: str | None = None) -> Tray:
+    """A tray whose slots fit an object of footprint half sizes ``object_half`` (x, y) and ``object_height``;
+    ``kind`` ("cavity" | "seats") or a random one."""
+    drawn = "cavity" if rng.random() < 0.7 else "seats"
+    kind = kind or drawn
     shape = "round" if round_object and rng.random() < 0.8 else "rect"
     clearance = float(rng.uniform(0.002, 0.008))
     if shape == "round":

@@ -13,7 +13,7 @@ import numpy as np
 
 from datagen.scene3d.camera import PinholeCamera
 from datagen.scene3d.layout import TABLE_HALF_EXTENT_M, SceneSpec, ViewLayout
-from datagen.scene3d.materials import Lighting
+from datagen.scene3d.materials import Lighting, perturbed_lighting
 from datagen.scene3d.primitives import Primitive, TablePlane
 from datagen.scene3d.raycast import Frame, ViewRenderer, cast
 from datagen.scene3d.tray import TRAY_ENTITY
@@ -107,3 +107,39 @@ def camera_motion(spec: SceneSpec, slot: int) -> np.ndarray:
     view = spec.robot
     world_to_robot = view.camera.world_to_camera
     return world_to_robot @ spec.placed_pose(view, slot) @ np.linalg.inv(view.object_pose) @ view.camera.camera_to_world
+
+
+@dataclass
+class DemonstrationPair:
+    """Two stills of the human view: ``start`` (the slot empty, the object at its table place) and ``end``
+    (the object in the demonstrated slot), the camera nudged and the light changed between them;
+    ``slot_mask`` on start, ``object_mask`` on end."""
+
+    start: Frame
+    end: Frame
+    slot_mask: np.ndarray
+    object_mask: np.ndarray
+
+
+def nudged_camera(camera: PinholeCamera, rng: np.random.Generator, turn_deg: float, shift_m: float) -> PinholeCamera:
+    """The camera turned by up to ``turn_deg`` about a random axis and moved by up to ``shift_m`` (a hand-held camera)."""
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    angle = np.deg2rad(rng.uniform(-turn_deg, turn_deg))
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    rotation = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+    pose = camera.camera_to_world.copy()
+    pose[:3, :3] = rotation @ pose[:3, :3]
+    pose[:3, 3] += rng.uniform(-shift_m, shift_m, 3)
+    return PinholeCamera(camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height, pose)
+
+
+def demonstration_pair(spec: SceneSpec, rng: np.random.Generator, turn_deg: float, shift_m: float) -> DemonstrationPair:
+    view = spec.human
+    static = static_primitives(spec, view)
+    end = view_renderer(view.camera, static, view.lighting).frame(
+        [object_primitive(spec, spec.placed_pose(view, spec.demo_slot))], with_points=False)
+    camera = nudged_camera(view.camera, rng, turn_deg, shift_m)
+    light = perturbed_lighting(rng, view.lighting, 15.0, 0.12, 0.15)
+    start = view_renderer(camera, static, light).frame([object_primitive(spec, view.object_pose)])
+    return DemonstrationPair(start, end, slot_mask(spec, view, start, spec.demo_slot), end.mask(OBJECT_ENTITY))

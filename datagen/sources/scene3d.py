@@ -1,0 +1,94 @@
+"""A Slot-Net source from the 3-D tabletop renderer (:mod:`datagen.scene3d`): full RGB frames of a tray
+with identical slots seen in perspective (up to 50 deg off vertical), one pair per source.
+
+    src = Scene3DSource(cfg)                  # cfg.num_sources, cfg.source.size (square frames of that side)
+    image = src.load("egg in egg carton", "egg_in_egg_carton_3d_0002", seed)
+
+END is the frame with the pick object in the demonstrated slot; the slot's START is the frame before
+the person moved it: the slot empty, the object at its place on the table, the camera nudged (up to
+1.5 deg, 4 mm) and the light changed (direction, exposure, white balance), each with its own sensor
+noise, so START and END differ everywhere, as two frames of a real video do. ``slot_mask`` is the
+empty slot on START, ``object_mask`` the object on END. Other slots may hold other objects.
+
+The frame is the whole picture (``foreground_alpha`` all ones, as a photo crop). The canvas stage's 2-D
+placement (scale, rotation, an outpainted background around it) suits object-centric crops, not a
+camera frame: it would show the frame as a small turned picture on another table. So this source
+renders square frames and ``configs/datagen_scene3d.yaml`` sets the canvas to the frame (same size,
+scale 1, no rotation, no margin) and ``canvas.video_fraction=0`` (START already shows the pick object on
+the table; a video-style canvas would paste a second copy). The per-frame camera effects of the
+canvas (photometric jitter, blur, light gradient) still apply. The task picks the tray kind:
+``flat_seat`` tasks get flat seats, others cavities.
+"""
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from datagen.scene3d.layout import Variation, sample_scene
+from datagen.scene3d.sensor import DEFAULT_COLOR
+from datagen.scene3d.views import demonstration_pair
+from datagen.tasks import get_task
+from datagen.types import ObjectCentricImage, SlotAnnotation
+from slotnet.config import get_setting
+from slotnet.errors import SampleError
+
+DEFAULT_SIZE = 384
+DEFAULT_NUM_SOURCES = 8
+CAMERA_TURN_DEG = 1.5
+CAMERA_SHIFT_M = 0.004
+MIN_SLOT_PIXELS = 20
+ONE_VIEW = Variation(new_viewpoint=False, new_table=False, new_occupancy=False)
+
+
+class Scene3DSource:
+    """Renders ``num_sources`` start/end frame pairs per task with the 3-D ray caster."""
+
+    name: ClassVar[str] = "scene3d"
+    priority: ClassVar[int] = 5
+    auto: ClassVar[bool] = False  # only when named: ``auto`` keeps the procedural renderer
+    oracle: ClassVar[bool] = True  # the slot carries its true start frame
+
+    @classmethod
+    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
+        return True, "embedded 3-D ray caster (always available)"
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg
+        self.size = int(get_setting(cfg, "source.size", DEFAULT_SIZE))
+        self.num_sources = int(get_setting(cfg, "num_sources", DEFAULT_NUM_SOURCES))
+
+    def source_ids(self, task: str) -> list[str]:
+        """``{slug}_3d_{i:04d}`` for i < num_sources (sorted, no dots)."""
+        slug = get_task(task).slug
+        return [f"{slug}_3d_{i:04d}" for i in range(self.num_sources)]
+
+    def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
+        spec_task = get_task(task)
+        prefix = f"{spec_task.slug}_3d_"
+        if not source_id.startswith(prefix) or not source_id[len(prefix):].isdigit():
+            raise SampleError(f"source {source_id!r} is not a scene3d source of task {spec_task.name!r} (expected {prefix}NNNN)")
+        width = height = self.size
+        kind = "seats" if spec_task.family == "flat_seat" else "cavity"
+        try:
+            spec = sample_scene(int(seed), ONE_VIEW, image_size=(height, width), tray_kind=kind)
+            pair = demonstration_pair(spec, np.random.default_rng([int(seed), 1]), CAMERA_TURN_DEG, CAMERA_SHIFT_M)
+        except RuntimeError as err:  # no layout / camera found for this draw
+            raise SampleError(f"source {source_id}: 3-D scene failed ({err})") from err
+        if pair.slot_mask.sum() < MIN_SLOT_PIXELS or pair.object_mask.sum() < MIN_SLOT_PIXELS:
+            raise SampleError(f"source {source_id}: the slot or the placed object is hardly visible")
+        noise = np.random.default_rng([int(seed), 2])
+        end = DEFAULT_COLOR.measure(pair.end.rgb, noise)
+        start = DEFAULT_COLOR.measure(pair.start.rgb, noise)
+        slot = SlotAnnotation(slot_id=int(spec.demo_slot), slot_mask=pair.slot_mask, object_mask=pair.object_mask,
+                              start_image=start, object_name=f"{spec.obj.kind}")
+        params: dict[str, Any] = {
+            "source_id": source_id, "renderer": "scene3d", "object": spec.obj.metadata(),
+            "tray": {"kind": spec.tray.kind, "slot_shape": spec.tray.shape, "slots": spec.tray.n_slots},
+            "occupied_slots": spec.human.occupied, "camera": spec.human.camera_params, "offered_slots": [int(spec.demo_slot)],
+        }
+        return ObjectCentricImage(source_id=source_id, task=spec_task.name, end_image=end,
+                                  foreground_alpha=np.ones((height, width), np.float32), slots=[slot], params=params)
+
+
+BACKEND = Scene3DSource
