@@ -2,7 +2,7 @@
 ambient, white balance, exposure).
 
 Textures come from :func:`datagen.render.textures.random_texture` (procedural; no photographs). A
-textured material looks its texture up at ``uv / texel_m`` (nearest texel, wrapping); each face is
+textured material looks its texture up at ``uv / texel_m`` (nearest texel, mirrored repeat); each face is
 offset in the texture so that faces differ. A weakly textured material is its colour times a faint
 grain: near uniform, with no marks for any matcher.
 """
@@ -36,9 +36,15 @@ class Material:
         iv = np.floor(uv[:, 1] / self.texel_m).astype(np.int64) + 31 * face
         if self.texture is not None:
             h, w = self.texture.shape[:2]
-            return self.texture[iv % h, iu % w]
+            return self.texture[_mirror(iv, h), _mirror(iu, w)]
         grain = _GRAIN[(iv % GRAIN_TEXELS), (iu % GRAIN_TEXELS)]
         return (self.color[None, :] * (1.0 + self.grain * grain[:, None])).astype(np.float32)
+
+
+def _mirror(index: np.ndarray, size: int) -> np.ndarray:
+    """Mirrored repeat (0..n-1, n-1..0, ...): a texture tiles without seams."""
+    folded = index % (2 * size)
+    return np.where(folded < size, folded, 2 * size - 1 - folded)
 
 
 _GRAIN = np.random.default_rng(20261218).standard_normal((GRAIN_TEXELS, GRAIN_TEXELS)).astype(np.float32)
@@ -92,3 +98,17 @@ def random_lighting(rng: np.random.Generator, warmth: float, exposure: float) ->
     tint = np.array([1.0 + 0.5 * warmth, 1.0, 1.0 - 0.5 * warmth]) * float(rng.uniform(0.9, 1.1))
     gains = np.array([1.0 - 0.3 * warmth, 1.0, 1.0 + 0.3 * warmth]) * exposure * rng.uniform(0.97, 1.03, 3)
     return Lighting(direction, tint, float(rng.uniform(0.3, 0.55)), gains)
+
+
+def perturbed_lighting(rng: np.random.Generator, lighting: Lighting, turn_deg: float, exposure: float, warmth: float) -> Lighting:
+    """The same light moved by up to ``turn_deg``, exposure scaled by up to ``1 +- exposure``, white balance
+    shifted by up to ``warmth`` (a cloud, a lamp, auto exposure between two frames)."""
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    angle = np.deg2rad(rng.uniform(-turn_deg, turn_deg))
+    d = lighting.direction
+    turned = d * np.cos(angle) + np.cross(axis, d) * np.sin(angle) + axis * (axis @ d) * (1 - np.cos(angle))
+    turned[2] = max(turned[2], 0.3)
+    shift = float(rng.uniform(-warmth, warmth))
+    gains = lighting.gains * np.array([1.0 - 0.3 * shift, 1.0, 1.0 + 0.3 * shift]) * float(rng.uniform(1 - exposure, 1 + exposure))
+    return Lighting(turned / np.linalg.norm(turned), lighting.color, lighting.ambient, gains)
