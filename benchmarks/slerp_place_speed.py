@@ -1,10 +1,11 @@
 """Time per stage of `slerp place` (classical backends, tiny Slot-Net) on synthetic 640x480 scenes.
 
-    python benchmarks/slerp_place_speed.py [--n 6] [--checkpoint C] [--given-masks]
+    python benchmarks/slerp_place_speed.py [--n 6] [--checkpoint C] [--given-masks] [--human-source video|stills]
 
 Builds ``--n`` scenes per setting with ``slerp benchmark`` into a temporary folder (or uses
 ``--scenes``), loads the Placer once (a tiny random-weight Slot-Net is written when no checkpoint is
-given), then runs read + place + write on every scene. Prints, per stage, the median wall time and
+given), then runs read (with ``--human-source video``: decoding the video and its depth folder and
+choosing the frames) + place + write on every scene. Prints, per stage, the median wall time and
 the median process CPU time (the machine is shared: CPU time is the figure that does not depend on
 the other jobs), and the total per scene. The target is <= 3 s per scene.
 """
@@ -26,6 +27,7 @@ def main() -> int:
     parser.add_argument("--scenes", default=None, help="use these scene folders instead of building new ones")
     parser.add_argument("--checkpoint", default=None, help="Slot-Net checkpoint (default: a tiny random one)")
     parser.add_argument("--given-masks", action="store_true", help="give the three human masks (no Slot-Net)")
+    parser.add_argument("--human-source", choices=["video", "stills"], default="video", help="the human frames (default video)")
     args = parser.parse_args()
 
     import torch
@@ -61,7 +63,7 @@ def main() -> int:
     wall_total: list[float] = []
     for index, folder in enumerate(scenes):
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        scene = load_scene(folder)
+        scene = load_scene(folder, human_source=args.human_source, video_cfg=cfg)
         given = {}
         if args.given_masks:
             shape = scene.shape("human_start")
@@ -82,7 +84,8 @@ def main() -> int:
             stages.setdefault(name, []).append(seconds)
         cpu_total.append(cpu)
         wall_total.append(wall)
-    print(f"{len(wall_total)} scenes at 640x480, {'given human masks' if args.given_masks else 'Slot-Net tiny'}")
+    print(f"{len(wall_total)} scenes at 640x480, {'given human masks' if args.given_masks else 'Slot-Net tiny'}, "
+          f"human {args.human_source}")
     print(f"{'stage':18s} {'median wall s':>14s}")
     for name, values in stages.items():
         print(f"{name:18s} {statistics.median(values):14.3f}")

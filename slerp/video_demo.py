@@ -2,13 +2,14 @@
 
 Consecutive frames are compared at quarter resolution: a pixel moved when its depth changed by more
 than ``video.depth_change_m`` (after a 5x5 median, holes filled) or its grey value by more than
-``video.gray_change``, opened with a 3x3 square. A transition moves when more than ``video.moving_share`` of the pixels moved.
-The start frame is the last frame before the first moving transition (the hand has not entered;
-frame 0 when the video moves at once), the end frame the first frame of the still run that ends the
-video (the hand has left). The start and end depths are the medians over up to ``video.still_frames``
-frames of their still runs (less sensor noise, fewer holes). Between them, the object's start place
-and the slot are followed: the frame where the start place first changes (the object leaves) and the
-frame after which the end-object region no longer changes (it arrived).
+``video.gray_change``, opened with a 3x3 square. A transition moves when more than
+``video.moving_share`` of the pixels moved. The start frame is the first frame of the still run that
+opens the video (frame 0, before the hand enters; when the video opens moving, the first frame of its
+first still run), the end frame the first frame of the still run that ends the video (the hand has
+left). The start and end depths are the medians over up to ``video.still_frames`` frames of their
+still runs (less sensor noise, fewer holes). Between them, the object's start place and the slot are
+followed: the frame where the start place first changes (the object leaves) and the frame after
+which the end-object region no longer changes (it arrived).
 """
 from __future__ import annotations
 
@@ -82,9 +83,13 @@ def choose_frames(frames: list[np.ndarray], depths: list[np.ndarray], cfg: Any, 
     end = len(moving)
     while end > 0 and not moving[end - 1]:
         end -= 1
-    start = moving.index(True)
+    first_motion = moving.index(True)
+    start = 0
+    if first_motion == 0:  # the video opens moving: the first frame of the first still run
+        start = next(k for k in range(len(moving)) if not moving[k])
+        first_motion = next((k for k in range(start, len(moving)) if moving[k]), start)
     keep = int(cfg.video.still_frames)
-    start_depth = still_median(depths, range(max(0, start - keep + 1), start + 1))
+    start_depth = still_median(depths, range(start, max(start + 1, min(first_motion + 1, start + keep))))
     end_depth = still_median(depths, range(end, min(len(frames), end + keep)))
     return VideoChoice(start, end, len(frames), moving, start_depth, end_depth)
 

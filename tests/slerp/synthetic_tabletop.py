@@ -236,4 +236,4 @@ def write_video(folder: Path, frames: dict, cam: np.ndarray, k: Intrinsics, tray
         writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         cv2.imwrite(str(folder / "human_depth" / f"{index:06d}.png"), np.rint(depth * 1000).astype(np.uint16))
     writer.release()
-    return {"start_frame": 2, "end_frame": 9, "frames": len(sequence)}
+    return {"start_frame": 0, "end_frame": 9, "frames": len(sequence)}

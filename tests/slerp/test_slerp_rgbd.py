@@ -112,7 +112,7 @@ def test_place_from_the_video_alone(clean_scene: Path, tmp_path: Path, capsys: p
     gt = json.loads((clean_scene / "gt.json").read_text())
     assert (result["video"]["start_frame"], result["video"]["end_frame"]) == (gt["video"]["start_frame"], gt["video"]["end_frame"])
     assert result["video"]["consistent"] and result["video"]["left_frame"] <= result["video"]["arrived_frame"]
-    assert "start frame 2, end frame 9 of 12" in capsys.readouterr().out
+    assert "start frame 0, end frame 9 of 12" in capsys.readouterr().out
     slot = result["slots"][0]
     transform = np.array(slot["transform"])
     scene = load_scene(clean_scene, with_gt=True)
@@ -201,6 +201,7 @@ def test_video_flags_and_the_shared_reader(clean_scene: Path, tmp_path: Path) ->
     frames = read_video_frames(clean_scene / "human.mp4")
     start, end = read_video_pair(clean_scene / "human.mp4", 2, -1)
     assert np.array_equal(start, frames[2]) and np.array_equal(end, frames[-1])
+    assert len(frames) == 12
     out = tmp_path / "out"
     assert main(["place", "--scene", str(clean_scene), "--out", str(out), "--human-video", str(clean_scene / "human.mp4"),
                  "--human-depth", str(clean_scene / "human_depth")]) == 0
