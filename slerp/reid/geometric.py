@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from slerp.features import match_descriptors, sift_features
-from slerp.geometry import apply_transform, lift_mask, projected_mask
+from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
 from slerp.registration import View, register_thing
 from slerp.tabletop import (
     Region,
@@ -92,6 +92,32 @@ def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.
 
 
 SYMMETRY_MARGIN = 0.5  # tray hypotheses scoring within this of the best are checked for an empty slot
+OCCUPANT_WEIGHT = 0.5
+
+
+def occupants(table: Tabletop, exclude: np.ndarray) -> list[Region]:
+    """Regions standing inside the tray's outline (boxes in its slots), except those touching ``exclude``."""
+    outline = tray_outline(table)
+    return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()]
+
+
+def occupant_agreement(human: View, robot: View, transform: np.ndarray, human_object_mask: np.ndarray) -> float:
+    """Share of the human view's standing boxes in the tray that ``transform`` carries onto one in the robot view
+    (0 when the human tray holds none)."""
+    standing = occupants(human.tabletop, within_distance(human_object_mask, 2))
+    if not standing:
+        return 0.0
+    target = np.zeros(robot.image.shape[:2], bool)
+    for region in occupants(robot.tabletop, np.zeros_like(target)):
+        target |= region.mask
+    target = within_distance(target, 3)
+    hits = 0
+    for region in standing:
+        centre = apply_transform(transform, human.tabletop.points[region.mask].astype(np.float64).mean(axis=0)[None])
+        pixel, in_front = project_points(centre, robot.tabletop.intrinsics)
+        u, v = int(round(pixel[0, 0])), int(round(pixel[0, 1]))
+        hits += bool(in_front[0] and 0 <= v < target.shape[0] and 0 <= u < target.shape[1] and target[v, u])
+    return hits / len(standing)
 
 
 class GeometricReid:
@@ -151,6 +177,10 @@ class GeometricReid:
         if not ranked:
             notes.append("tray: no frame in one of the views")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
+        # robot view's standing boxes gains up to OCCUPANT_WEIGHT
+        ranked = sorted(((score + OCCUPANT_WEIGHT * occupant_agreement(human, robot, transform, human_object_mask), transform, which)
+                         for score, transform, which in ranked), key=lambda r: -r[0])
         # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
         # carries the slot onto a cavity or seat with nothing standing in it
         tried = []
