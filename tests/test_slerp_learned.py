@@ -81,7 +81,7 @@ def test_auto_falls_back_to_classical_and_says_why() -> None:
     cfg = load_config(DEFAULTS)
     name, reason = MATCHING.resolve("auto", cfg)
     assert name == "sift" and "lightglue unavailable: matching.lightglue_model is not set" in reason
-    assert REID.resolve("auto", cfg)[0] == "classical"
+    assert REID.resolve("auto", cfg)[0] == "geometric"
     assert SIMILAR.resolve("auto", cfg)[0] == "ncc"
     assert DEPTH.resolve("auto", cfg)[0] == "sensor"
     with pytest.raises(UserError, match="matching.lightglue_model is not set"):
@@ -130,7 +130,8 @@ def test_depth_anything_fills_missing_depth_and_the_result_says_estimated(tmp_pa
     flags = ["--human-slot-mask", str(scene / "gt/human_slot.png"), "--human-object-mask", str(scene / "gt/human_object.png"),
              "--human-end-object-mask", str(scene / "gt/human_end_object.png")]
     out = tmp_path / "out"
-    assert main(["place", "--scene", str(scene), "--out", str(out), *flags, f"depth.model={model}"]) == 0
+    # 3: random weights estimate a depth on which no slot gets a transform; result.json is written either way
+    assert main(["place", "--scene", str(scene), "--out", str(out), *flags, f"depth.model={model}"]) in (0, 3)
     result = json.loads((out / "result.json").read_text())
     assert result["backends"]["depth"] == "depth_anything" and result["models"]["depth"] == str(model)
     assert result["depth"] == {"estimated_frames": ["robot"], "scale": "estimated"}
