@@ -31,6 +31,7 @@ class View:
     gray: np.ndarray  # float32 (H, W)
     balanced: np.ndarray  # RGB uint8, grey-world white balance (a white-balance change cancels)
     tabletop: Tabletop
+    chroma: np.ndarray  # float32 (H, W, 2): CIE a*, b* of the balanced image (colour apart from brightness)
 
 
 def gray_world(image: np.ndarray) -> np.ndarray:
@@ -40,7 +41,16 @@ def gray_world(image: np.ndarray) -> np.ndarray:
 
 
 def make_view(image: np.ndarray, tabletop: Tabletop) -> View:
-    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), gray_world(image), tabletop)
+    balanced = gray_world(image)
+    chroma = cv2.cvtColor(balanced, cv2.COLOR_RGB2LAB)[..., 1:].astype(np.float32)
+    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), balanced, tabletop, chroma)
+
+
+def ncc(a: np.ndarray, b: np.ndarray) -> float:
+    """Normalised cross-correlation of two equally long value arrays (0 when either is flat)."""
+    a, b = a - a.mean(), b - b.mean()
+    denominator = float(np.sqrt((a * a).sum() * (b * b).sum()))
+    return float((a * b).sum()) / denominator if denominator > 1e-6 else 0.0
 
 
 @dataclass
@@ -94,7 +104,7 @@ def sample_pixels(mask: np.ndarray, valid: np.ndarray, count: int) -> tuple[np.n
 def transform_score(transform: np.ndarray, source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
                     samples: int = 1500, depth_tolerance_m: float = 0.012) -> float:
     """In [-1, 3]: share of carried source pixels inside the target mask + share agreeing with the
-    target depth (or hidden behind it) + NCC of their grey values."""
+    target depth (or hidden behind it) + the mean NCC of their grey values and of their chroma (a*, b*)."""
     rows, cols = sample_pixels(source_mask, source.tabletop.valid, samples)
     if len(rows) < 10:
         return -1.0
@@ -111,12 +121,10 @@ def transform_score(transform: np.ndarray, source: View, source_mask: np.ndarray
     in_mask = float(target_mask[v, u].sum()) / n
     seen_depth = target.tabletop.depth[v, u]
     agree = float((moved[:, 2] > seen_depth - depth_tolerance_m).sum()) / n  # on the surface or hidden behind it
-    a = source.gray[rows[inside_image], cols[inside_image]]
-    b = target.gray[v, u]
-    a, b = a - a.mean(), b - b.mean()
-    denominator = float(np.sqrt((a * a).sum() * (b * b).sum()))
-    ncc = float((a * b).sum()) / denominator if denominator > 1e-6 else 0.0
-    return in_mask + agree + ncc
+    rows, cols = rows[inside_image], cols[inside_image]
+    grey = ncc(source.gray[rows, cols], target.gray[v, u])
+    colour = ncc(source.chroma[rows, cols].ravel(), target.chroma[v, u].ravel())  # tells apart colours of equal brightness
+    return in_mask + agree + 0.5 * (grey + colour)
 
 
 def rank_hypotheses(hypotheses: list[np.ndarray], names: list[str], source: View, source_mask: np.ndarray, target: View,
