@@ -104,7 +104,8 @@ def _write_video(writer: _SceneWriter, spec: SceneSpec) -> dict[str, Any]:
         out.release()
     timeline = {"start_frame": start, "end_frame": end, "frames": video.n_frames, "fps": VIDEO_FPS,
                 "hand_visible_frames": [hand_frames[0], hand_frames[-1]] if hand_frames else None,
-                "phases": {name: video.phase_start(name) for name, _ in PHASES}}
+                "phases": {name: video.phase_start(name) for name, _ in PHASES},
+                "jitter_px": [list(video.jitter(k)) for k in range(video.n_frames)]}
     return {"video": timeline, "human_masks": {k: masks[k] for k in ("slot_mask", "object_mask", "end_object_mask")}}
 
 

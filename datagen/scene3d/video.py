@@ -4,7 +4,9 @@ hand-free still frames again.
 
 The hand's path is a list of key points of the grip point (the top centre of the held object) joined
 by smooth steps; while held, the object hangs from the grip point and turns from its start yaw to its
-yaw in the slot. The arm points away from the scene toward where the camera's frame edge is nearest.
+yaw in the slot. The arm points away from the camera (turned by up to 100 deg), so it comes in from a
+frame edge. While the hand moves, each frame is shifted by up to ``JITTER_PX`` whole pixels (a hand-held
+camera); the still frames are not, so the first and last frames are exact renders.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ PHASES = (("still", 4), ("enter", 5), ("descend", 3), ("grip", 1), ("carry", 8),
           ("leave", 4), ("still_end", 4))
 STILL_PHASES = ("still", "still_end")
 OPEN_FINGERS_M = 0.012
+JITTER_PX = 1  # a hand-held camera shakes while the hand moves: whole-pixel shifts of those frames
 HAND_CLEARANCE_PX = 40
 
 
@@ -43,6 +46,22 @@ def _phase_at(index: int) -> tuple[str, float]:
             return name, (index - start + 1) / n
         start += n
     raise IndexError(index)
+
+
+def shifted(frame: Frame, dx: int, dy: int) -> Frame:
+    """The frame moved by whole pixels (edges repeated): RGB, depth, ids and points stay consistent."""
+    if dx == 0 and dy == 0:
+        return frame
+
+    def move(a: np.ndarray) -> np.ndarray:
+        pad = [(abs(dy), abs(dy)), (abs(dx), abs(dx))] + [(0, 0)] * (a.ndim - 2)
+        padded = np.pad(a, pad, mode="edge")
+        h, w = a.shape[:2]
+        y0, x0 = abs(dy) - dy, abs(dx) - dx
+        return padded[y0:y0 + h, x0:x0 + w]
+
+    points = move(frame.points) if frame.points.ndim == 3 else frame.points
+    return Frame(move(frame.rgb), move(frame.depth), move(frame.prim), frame.entities, points)
 
 
 def _smooth(s: float) -> float:
@@ -160,6 +179,15 @@ class HumanVideo:
             prims += self.spec.hand.primitives(grip, self.arm_dir, axis, half_width + opening, self.finger_depth)
         return phase, prims
 
+    def jitter(self, index: int) -> tuple[int, int]:
+        """The camera shake of frame ``index`` in whole pixels (0 in the still phases: the stills stay exact)."""
+        phase, _ = _phase_at(index)
+        if phase in STILL_PHASES:
+            return 0, 0
+        rng = np.random.default_rng([self.spec.seed, 11, index])
+        dx, dy = rng.integers(-JITTER_PX, JITTER_PX + 1, 2)
+        return int(dx), int(dy)
+
     def frames(self, with_points: tuple[int, ...] = (0,)) -> Iterator[VideoFrame]:
         """Every frame in order; the frames in ``with_points`` carry their world hit points."""
         still: dict[str, Frame] = {}  # nothing moves within a still phase: render it once
@@ -171,4 +199,5 @@ class HumanVideo:
                 frame = self.renderer.frame(prims, with_points=points)
                 if phase in STILL_PHASES:
                     still[phase] = frame
-            yield VideoFrame(index, frame, len(prims) > 1, phase)
+            dx, dy = self.jitter(index)
+            yield VideoFrame(index, shifted(frame, dx, dy), len(prims) > 1, phase)

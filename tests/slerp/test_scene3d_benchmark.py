@@ -164,3 +164,18 @@ def test_settings_change_what_they_say() -> None:
     for spec in (view, background, *occupancy):
         assert spec.demo_slot not in spec.human.occupied and spec.demo_slot not in spec.robot.occupied
         assert not np.allclose(spec.human.tray_pose, spec.robot.tray_pose)  # the tray moved between the views
+
+
+def test_camera_shake_moves_whole_frames_only_while_the_hand_moves() -> None:
+    from datagen.scene3d.video import STILL_PHASES, shifted
+
+    spec = sample_scene(SEED, VARIATIONS["view"])
+    video = HumanVideo(spec)
+    shakes = [video.jitter(k) for k in range(video.n_frames)]
+    phases = [video.state(k)[0] for k in range(video.n_frames)]
+    assert all(s == (0, 0) for s, p in zip(shakes, phases, strict=True) if p in STILL_PHASES)
+    assert any(s != (0, 0) for s in shakes)
+    frame = video.renderer.frame(video.dynamic(0)[1])
+    moved = shifted(frame, 1, -1)  # one pixel right and up
+    np.testing.assert_array_equal(moved.depth[:-1, 1:], frame.depth[1:, :-1])
+    np.testing.assert_array_equal(moved.prim[:-1, 1:], frame.prim[1:, :-1])
