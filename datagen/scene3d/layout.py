@@ -21,6 +21,7 @@ TABLE_HALF_EXTENT_M = 1.6
 CAMERA_DISTANCE_M = (0.4, 1.0)
 CAMERA_TILT_DEG = (0.0, 50.0)  # off vertical
 VIEW_MARGIN_PX = 12
+SCENE_ATTEMPTS = 5
 TABLE_KINDS = ("wood", "stone", "fabric", "noise", "paper", "pattern")
 
 
@@ -157,8 +158,19 @@ def table_material(rng: np.random.Generator) -> Material:
 
 def sample_scene(seed: int, variation: Variation, image_size: tuple[int, int] = IMAGE_SIZE,
                  tray_kind: str | None = None) -> SceneSpec:
-    """Everything of one scene, drawn from ``seed`` alone; ``tray_kind`` ("cavity" | "seats") fixes the tray kind."""
+    """Everything of one scene, drawn from ``seed`` alone; ``tray_kind`` ("cavity" | "seats") fixes the tray kind.
+    A draw whose layout or cameras do not fit is drawn again from the same stream (still deterministic)."""
     rng = np.random.default_rng(seed)
+    for _ in range(SCENE_ATTEMPTS - 1):
+        try:
+            return _draw_scene(rng, seed, variation, image_size, tray_kind)
+        except RuntimeError:
+            continue
+    return _draw_scene(rng, seed, variation, image_size, tray_kind)
+
+
+def _draw_scene(rng: np.random.Generator, seed: int, variation: Variation, image_size: tuple[int, int],
+                tray_kind: str | None) -> SceneSpec:
     obj = sample_object(rng)
     tray = sample_tray(rng, obj.half[:2], obj.height, obj.kind == "cylinder", tray_kind)
     demo_slot = int(rng.integers(0, tray.n_slots))
