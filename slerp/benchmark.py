@@ -12,7 +12,8 @@ Folder (written atomically; a folder with ``gt.json`` is kept on a rerun)::
 
     human.mp4  human_depth/NNNNNN.png          the video (mp4v) and one uint16 mm depth per frame
     human_start.jpg  human_end.jpg  robot.jpg  robot_end.jpg  + *_depth.png   stills (uint16 mm, 0 = none)
-    intrinsics.json  gt.json  gt/*.png                                        masks as 0/255 PNGs
+    intrinsics.json  extrinsics.json (robot camera -> base = world: table z = 0, z up)
+    gt.json  gt/*.png                                                         masks as 0/255 PNGs
 
 ``gt.json`` ``transforms[i]`` moves the object, in the robot camera frame (metres), from where
 ``robot.jpg`` shows it into robot slot i (the demonstrated slot first) with the demonstrated pose.
@@ -126,6 +127,9 @@ def write_scene(folder: Path, spec: SceneSpec, setting: str) -> dict[str, Any]:
     writer.still("robot_end", *writer.sensed(robot.end.rgb, robot.end.depth))
     intrinsics = {"human": spec.human.camera.intrinsics_dict(), "robot": spec.robot.camera.intrinsics_dict()}
     (folder / "intrinsics.json").write_text(json.dumps(intrinsics, indent=1) + "\n")
+    # the robot's base frame is the world frame: on the table (z = 0), z up
+    extrinsics = {"camera_to_base": _matrix(spec.robot.camera.camera_to_world)}
+    (folder / "extrinsics.json").write_text(json.dumps(extrinsics, indent=1) + "\n")
     gt = {
         "setting": setting,
         "seed": int(spec.seed),

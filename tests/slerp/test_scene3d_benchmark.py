@@ -37,6 +37,8 @@ def test_the_folder_follows_the_scene_contract(bench: Path) -> None:
     assert gt["object"]["kind"] in ("box", "cylinder") and len(gt["object"]["size_m"]) == 3
     assert gt["tray"]["slot_count"] >= 2 and set(gt["tray"]["pose_in_camera"]) == {"human", "robot"}
     assert np.asarray(gt["cameras"]["robot"]["camera_to_world"]).shape == (4, 4)
+    extrinsics = json.loads((folder / "extrinsics.json").read_text())["camera_to_base"]
+    assert extrinsics == gt["cameras"]["robot"]["camera_to_world"]
     for key in ("slot_mask", "object_mask", "end_object_mask"):
         assert read_mask(folder / gt["human_masks"][key]).sum() > 20, key
     for name in ("robot_end.jpg", "robot_end_depth.png"):
