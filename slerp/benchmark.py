@@ -158,8 +158,11 @@ def build_scene(folder: str | Path, setting: str, seed: int) -> dict[str, Any]:
     if setting not in SETTINGS:
         raise UserError(f"--setting {setting!r} is unknown (use {', '.join(SETTINGS)})")
     folder = Path(folder)
-    for leftover in leftover_temporaries(folder):
-        shutil.rmtree(leftover, ignore_errors=True) if leftover.is_dir() else leftover.unlink(missing_ok=True)
+    for leftover in leftover_temporaries(folder):  # what a killed run left behind
+        if leftover.is_dir():
+            shutil.rmtree(leftover, ignore_errors=True)
+        else:
+            leftover.unlink(missing_ok=True)
     spec = sample_scene(seed, VARIATIONS[setting])
     with atomic_directory(folder) as tmp:
         gt = write_scene(tmp, spec, setting)
