@@ -89,9 +89,9 @@ def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Se
     pixel indices ``flat``; ``hits.prim - offset`` indexes ``primitives``."""
     directions = camera.directions.reshape(-1, 3)[flat]
     points = camera.origin + hits.t.ravel()[flat, None] * directions
-    ids = hits.prim.ravel()[flat].astype(np.int64) - offset
+    ids = hits.prim.ravel()[flat] - np.int16(offset)
     faces = hits.face.ravel()[flat]
-    order = np.argsort(ids, kind="stable")
+    order = np.argsort(ids, kind="stable")  # int16 keys: a radix sort
     bounds = np.concatenate([[0], np.cumsum(np.bincount(ids, minlength=len(primitives)))])
     albedo = np.empty((len(flat), 3), np.float32)
     normals = np.empty((len(flat), 3))
