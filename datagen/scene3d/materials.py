@@ -63,9 +63,14 @@ class Lighting:
 
     def shade(self, albedo: np.ndarray, normals: np.ndarray, lit: np.ndarray) -> np.ndarray:
         """Lambert + ambient: albedo (n, 3), unit normals (n, 3), lit (n,) in [0, 1] (1 = not in shadow)."""
-        lambert = np.clip(normals @ self.direction, 0.0, 1.0) * lit
-        factor = self.ambient + (1.0 - self.ambient) * lambert
-        return albedo * factor[:, None].astype(np.float32) * (self.color * self.gains).astype(np.float32)
+        d = self.direction.astype(np.float32)
+        n = normals.astype(np.float32)
+        lambert = n[:, 0] * d[0] + n[:, 1] * d[1] + n[:, 2] * d[2]
+        np.clip(lambert, 0.0, 1.0, out=lambert)
+        factor = np.float32(self.ambient) + np.float32(1.0 - self.ambient) * lambert * lit
+        out = albedo * factor[:, None]
+        out *= (self.color * self.gains).astype(np.float32)
+        return out
 
 
 def hsv_color(h: float, s: float, v: float) -> np.ndarray:

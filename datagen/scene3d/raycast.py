@@ -94,7 +94,7 @@ def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Se
     order = np.argsort(ids, kind="stable")  # int16 keys: a radix sort
     bounds = np.concatenate([[0], np.cumsum(np.bincount(ids, minlength=len(primitives)))])
     albedo = np.empty((len(flat), 3), np.float32)
-    normals = np.empty((len(flat), 3))
+    normals = np.empty((len(flat), 3), np.float32)
     for index, primitive in enumerate(primitives):
         sel = order[bounds[index]:bounds[index + 1]]
         if len(sel) == 0:
@@ -150,9 +150,14 @@ class ViewRenderer:
         size = SHADOW_MAP_SIZE
         self.cells = (np.clip(np.rint(self.uv[:, 1]), 0, size - 1).astype(np.int64),
                       np.clip(np.rint(self.uv[:, 0]), 0, size - 1).astype(np.int64))
-        self.points = np.zeros((camera.height * camera.width, 3))
-        self.points[self.hit_flat] = points
-        lit = self.static_shadow.lit(self.uv, self.along)
+        if len(self.hit_flat) == camera.height * camera.width:  # every ray hit something (the usual case)
+            self.points = points
+        else:
+            self.points = np.zeros((camera.height * camera.width, 3))
+            self.points[self.hit_flat] = points
+        lit = np.ones(len(points), np.float32)  # no caster above a point: nothing to look up
+        near = np.flatnonzero(self.static_shadow.touches(self.cells))
+        lit[near] = self.static_shadow.lit(self.uv[near], self.along[near])
         self.static_lit = lit
         self.rgb = np.empty((camera.height * camera.width, 3), np.float32)
         self.rgb[:] = BACKGROUND_RGB * lighting.gains.astype(np.float32)
