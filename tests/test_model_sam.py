@@ -209,7 +209,7 @@ def test_predict_from_video_frames(sam_sources, tmp_path, capsys) -> None:
     start, end = read_image(sam_sources["start"]), read_image(sam_sources["end"])
     _write_clip(tmp_path / "clip.mp4", [start, start, end, end])
     code, out, _ = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4", "--start-frame", "0",
-                         "--end-frame", "-1", "--dtype", "bf16", "--out", tmp_path / "m.png"], capsys)
+                         "--end-frame", "-1", "--dtype", "auto", "--out", tmp_path / "m.png"], capsys)
     assert code == 0, out
     assert cv2.imread(str(tmp_path / "m.png"), cv2.IMREAD_UNCHANGED).shape == (48, 80)
     code, _, err = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4",
