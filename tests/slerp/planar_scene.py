@@ -36,6 +36,7 @@ TEXTURE_SIDE = 560  # px, long side of the tray texture
 TRAY_HEIGHT_M = 0.03
 OBJECT_REST_M = 0.025  # the object's top face above the table when it lies beside the tray
 OBJECT_RISE_M = 0.012  # ... above the tray plane once in a slot
+TABLE_SIDE_M = 1.4
 SURFACES = ("wood table", "marble counter", "stone table", "cloth tablecloth", "checkered tablecloth", "plain white table")
 
 
@@ -209,41 +210,73 @@ def _depth_mm(depth: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(depth * 1000.0), 0, 65535).astype(np.uint16)
 
 
-def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
-    """Write one scene folder; returns its summary (task, slot count, setting)."""
-    if setting not in SETTINGS:
-        raise UserError(f"--setting {setting!r} is unknown (use {', '.join(SETTINGS)})")
-    rng = np.random.default_rng(seed)
-    task = str(TASKS[int(rng.integers(0, len(TASKS)))])
-    asset = tray_asset(task, int(rng.integers(0, 2 ** 31)))
-    th, tw = asset.alpha.shape
-    tray_w = float(rng.uniform(0.26, 0.32))
-    mpp = tray_w / tw  # metres per texture px (tray and its objects share it)
-    tray_pose = make_transform(rotation_z(float(rng.uniform(-0.3, 0.3))), np.array([0.0, 0.0, TRAY_HEIGHT_M]))
-    tray_layer = Layer("tray", asset.color, asset.alpha, tray_pose, texture_frame(tw, th, mpp))
+class PlanarScene:
+    """One planar scene: everything drawn from ``seed`` in a fixed order, then :meth:`write`."""
 
-    demo_slot, obj_color, obj_alpha, oy0, ox0 = asset.picks[int(rng.integers(0, len(asset.picks)))]
-    oh, ow = obj_alpha.shape
-    obj_frame = texture_frame(ow, oh, mpp)
-    n_slots = len(asset.slot_regions)
+    def __init__(self, setting: str, seed: int) -> None:
+        self.setting, self.seed = setting, seed
+        self.rng = rng = np.random.default_rng(seed)
+        self.task = str(TASKS[int(rng.integers(0, len(TASKS)))])
+        self.asset = asset = tray_asset(self.task, int(rng.integers(0, 2 ** 31)))
+        self.th, self.tw = asset.alpha.shape
+        tray_w = float(rng.uniform(0.26, 0.32))
+        self.mpp = tray_w / self.tw  # metres per texture px (tray and its objects share it)
+        self.tray_pose = make_transform(rotation_z(float(rng.uniform(-0.3, 0.3))), np.array([0.0, 0.0, TRAY_HEIGHT_M]))
+        self.tray_layer = Layer("tray", asset.color, asset.alpha, self.tray_pose, texture_frame(self.tw, self.th, self.mpp))
+        self.demo_slot, self.obj_color, self.obj_alpha, self.oy0, self.ox0 = asset.picks[int(rng.integers(0, len(asset.picks)))]
+        self.oh, self.ow = self.obj_alpha.shape
+        self.obj_frame = texture_frame(self.ow, self.oh, self.mpp)
+        self.other_picks = [p for p in asset.picks if p[0] != self.demo_slot] or [asset.picks[0]]
+        self.free = [s for s in range(len(asset.slot_regions)) if s != self.demo_slot]
+        self._sample_occupancy()
+        self._sample_tables()
+        self.human_start_pose = self.start_pose()
+        self.robot_start_pose = self.start_pose()
+        self.human_cam, human_pose_params = self.pick_camera(None, self.human_start_pose)
+        self.robot_cam, _ = self.pick_camera(human_pose_params, self.robot_start_pose)
 
-    def slot_local(slot: int, sprite_y0: int, sprite_x0: int, sprite_hw: tuple[int, int], from_slot: int) -> np.ndarray:
+    def _sample_occupancy(self) -> None:
+        rng, free = self.rng, self.free
+        n_human = int(rng.integers(0, max(1, len(free) // 2) + 1))
+        self.human_occupied = sorted(rng.choice(free, size=n_human, replace=False).tolist()) if n_human else []
+        self.robot_occupied = list(self.human_occupied)
+        if self.setting == "occupancy":
+            for _ in range(20):
+                n_robot = int(rng.integers(1, max(2, len(free) // 2 + 1) + 1))
+                self.robot_occupied = sorted(rng.choice(free, size=min(n_robot, len(free) - 1), replace=False).tolist())
+                if self.robot_occupied != self.human_occupied:
+                    break
+
+    def _sample_tables(self) -> None:
+        rng = self.rng
+        self.human_prompt = SURFACES[int(rng.integers(0, len(SURFACES)))]
+        self.robot_prompt = self.human_prompt
+        self.table_seed = int(rng.integers(0, 2 ** 31))
+        self.robot_table_seed = self.table_seed
+        if self.setting == "background":
+            shift = int(rng.integers(1, len(SURFACES)))
+            self.robot_prompt = SURFACES[(SURFACES.index(self.human_prompt) + shift) % len(SURFACES)]
+            self.robot_table_seed = int(rng.integers(0, 2 ** 31))
+
+    def slot_local(self, slot: int, sprite_y0: int, sprite_x0: int, sprite_hw: tuple[int, int], from_slot: int) -> np.ndarray:
         """Tray-local position (x, y) of a sprite drawn at (y0, x0) for ``from_slot``, moved to ``slot``."""
-        du = asset.slot_centers[slot][0] - asset.slot_centers[from_slot][0]
-        dv = asset.slot_centers[slot][1] - asset.slot_centers[from_slot][1]
+        centers = self.asset.slot_centers
+        du = centers[slot][0] - centers[from_slot][0]
+        dv = centers[slot][1] - centers[from_slot][1]
         cu = sprite_x0 + sprite_hw[1] / 2.0 + du
         cv = sprite_y0 + sprite_hw[0] / 2.0 + dv
-        return np.array([(cu - tw / 2.0) * mpp, (th / 2.0 - cv) * mpp])
+        return np.array([(cu - self.tw / 2.0) * self.mpp, (self.th / 2.0 - cv) * self.mpp])
 
-    def placed_pose(slot: int) -> np.ndarray:
-        xy = slot_local(slot, oy0, ox0, (oh, ow), demo_slot)
-        return tray_pose @ make_transform(np.eye(3), np.array([xy[0], xy[1], OBJECT_RISE_M]))
+    def placed_pose(self, slot: int) -> np.ndarray:
+        xy = self.slot_local(slot, self.oy0, self.ox0, (self.oh, self.ow), self.demo_slot)
+        return self.tray_pose @ make_transform(np.eye(3), np.array([xy[0], xy[1], OBJECT_RISE_M]))
 
-    def start_pose() -> np.ndarray:
+    def start_pose(self) -> np.ndarray:
+        rng, mpp = self.rng, self.mpp
         angle = float(rng.uniform(0, 2 * np.pi))
         side = int(rng.integers(0, 3))  # left, right, front of the tray
-        half_w, half_h = tw * mpp / 2, th * mpp / 2
-        gap = max(oh, ow) * mpp * 0.75 + 0.015
+        half_w, half_h = self.tw * mpp / 2, self.th * mpp / 2
+        gap = max(self.oh, self.ow) * mpp * 0.75 + 0.015
         if side == 0:
             xy = (-half_w - gap, float(rng.uniform(-half_h, half_h) * 0.6))
         elif side == 1:
@@ -252,58 +285,38 @@ def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
             xy = (float(rng.uniform(-half_w, half_w) * 0.6), -half_h - gap)
         return make_transform(rotation_z(angle), np.array([xy[0], xy[1], OBJECT_REST_M]))
 
-    other_picks = [p for p in asset.picks if p[0] != demo_slot] or [asset.picks[0]]
-    free = [s for s in range(n_slots) if s != demo_slot]
-
-    def occupant_layers(occupied: list[int]) -> list[Layer]:
+    def occupant_layers(self, occupied: list[int]) -> list[Layer]:
         layers = []
         for k, slot in enumerate(occupied):
-            source_slot, color, alpha, y0, x0 = other_picks[k % len(other_picks)]
-            xy = slot_local(slot, y0, x0, alpha.shape, source_slot)
-            pose = tray_pose @ make_transform(np.eye(3), np.array([xy[0], xy[1], OBJECT_RISE_M]))
-            layers.append(Layer(f"occupant_{slot}", color, alpha, pose, texture_frame(alpha.shape[1], alpha.shape[0], mpp)))
+            source_slot, color, alpha, y0, x0 = self.other_picks[k % len(self.other_picks)]
+            xy = self.slot_local(slot, y0, x0, alpha.shape, source_slot)
+            pose = self.tray_pose @ make_transform(np.eye(3), np.array([xy[0], xy[1], OBJECT_RISE_M]))
+            layers.append(Layer(f"occupant_{slot}", color, alpha, pose, texture_frame(alpha.shape[1], alpha.shape[0], self.mpp)))
         return layers
 
-    n_human = int(rng.integers(0, max(1, len(free) // 2) + 1))
-    human_occupied = sorted(rng.choice(free, size=n_human, replace=False).tolist()) if n_human else []
-    robot_occupied = list(human_occupied)
-    if setting == "occupancy":
-        for _ in range(20):
-            n_robot = int(rng.integers(1, max(2, len(free) // 2 + 1) + 1))
-            robot_occupied = sorted(rng.choice(free, size=min(n_robot, len(free) - 1), replace=False).tolist())
-            if robot_occupied != human_occupied:
-                break
-
-    human_prompt = SURFACES[int(rng.integers(0, len(SURFACES)))]
-    robot_prompt = human_prompt
-    table_seed = int(rng.integers(0, 2 ** 31))
-    robot_table_seed = table_seed
-    if setting == "background":
-        robot_prompt = SURFACES[(SURFACES.index(human_prompt) + int(rng.integers(1, len(SURFACES)))) % len(SURFACES)]
-        robot_table_seed = int(rng.integers(0, 2 ** 31))
-    table_side_m = 1.4
-
-    def table_layer(prompt: str, tseed: int) -> Layer:
+    def table_layer(self, prompt: str, tseed: int) -> Layer:
         tex = table_texture(prompt, tseed)
-        frame = texture_frame(tex.shape[1], tex.shape[0], table_side_m / tex.shape[1])
+        frame = texture_frame(tex.shape[1], tex.shape[0], TABLE_SIDE_M / tex.shape[1])
         return Layer("table", tex, np.ones(tex.shape[:2], np.float32), np.eye(4), frame)
 
-    human_start_pose = start_pose()
-    robot_start_pose = start_pose()
-    tray_corners = np.array([[x, y, TRAY_HEIGHT_M, 1.0] for x in (-tw * mpp / 2, tw * mpp / 2) for y in (-th * mpp / 2, th * mpp / 2)])
-    tray_corners = (tray_pose @ np.c_[tray_corners[:, :2], np.zeros(4), np.ones(4)].T).T[:, :3]
+    def tray_corners(self) -> np.ndarray:
+        hw, hh = self.tw * self.mpp / 2, self.th * self.mpp / 2
+        corners = np.array([[x, y, 0.0, 1.0] for x in (-hw, hw) for y in (-hh, hh)])
+        return (self.tray_pose @ corners.T).T[:, :3]
 
-    def object_corners(pose: np.ndarray) -> np.ndarray:
-        local = np.array([[x, y, 0.0, 1.0] for x in (-ow * mpp / 2, ow * mpp / 2) for y in (-oh * mpp / 2, oh * mpp / 2)])
+    def object_corners(self, pose: np.ndarray) -> np.ndarray:
+        hw, hh = self.ow * self.mpp / 2, self.oh * self.mpp / 2
+        local = np.array([[x, y, 0.0, 1.0] for x in (-hw, hw) for y in (-hh, hh)])
         return (pose @ local.T).T[:, :3]
 
-    def pick_camera(base: tuple[float, float, float] | None, start: np.ndarray) -> tuple[Camera, tuple[float, float, float]]:
+    def pick_camera(self, base: tuple[float, float, float] | None, start: np.ndarray) -> tuple[Camera, tuple[float, float, float]]:
+        rng = self.rng
         target = np.array([0.0, 0.0, TRAY_HEIGHT_M]) + 0.3 * np.array([start[0, 3], start[1, 3], 0.0])
-        needed = np.vstack([tray_corners, object_corners(start)])
+        needed = np.vstack([self.tray_corners(), self.object_corners(start)])
         for attempt in range(60):
             if base is None:
                 az, el, dist = float(rng.uniform(-125, -55)), float(rng.uniform(55, 75)), float(rng.uniform(0.34, 0.42))
-            elif setting == "view":
+            elif self.setting == "view":
                 sign = 1.0 if rng.random() < 0.5 else -1.0
                 az = base[0] + sign * float(rng.uniform(15, 35))
                 el = float(np.clip(base[1] + rng.uniform(-12, 12), 45, 82))
@@ -317,72 +330,75 @@ def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
                 return camera, (az, el, dist)
         raise RuntimeError("no camera pose keeps the tray and the object in view")
 
-    human_cam, human_pose_params = pick_camera(None, human_start_pose)
-    robot_cam, _ = pick_camera(human_pose_params, robot_start_pose)
-    human_table = table_layer(human_prompt, table_seed)
-    same_table = robot_prompt == human_prompt and robot_table_seed == table_seed
-    robot_table = human_table if same_table else table_layer(robot_prompt, robot_table_seed)
+    def obj_layer(self, pose: np.ndarray) -> Layer:
+        return Layer("object", self.obj_color, self.obj_alpha, pose, self.obj_frame)
 
-    def obj_layer(pose: np.ndarray) -> Layer:
-        return Layer("object", obj_color, obj_alpha, pose, obj_frame)
+    def write(self, folder: Path) -> dict[str, Any]:
+        """Render the three frames and write the folder; returns its summary (task, slot count, setting)."""
+        rng = self.rng
+        human_table = self.table_layer(self.human_prompt, self.table_seed)
+        same_table = self.robot_prompt == self.human_prompt and self.robot_table_seed == self.table_seed
+        robot_table = human_table if same_table else self.table_layer(self.robot_prompt, self.robot_table_seed)
+        self.human_static = [human_table, self.tray_layer, *self.occupant_layers(self.human_occupied)]
+        self.robot_static = [robot_table, self.tray_layer, *self.occupant_layers(self.robot_occupied)]
+        gain_human = float(rng.uniform(0.97, 1.03))
+        gain_robot = gain_human * (float(rng.uniform(0.85, 1.15)) if self.setting == "background" else float(rng.uniform(0.96, 1.04)))
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "gt").mkdir(exist_ok=True)
+        hs_color, hs_depth, hs_front = render(self.human_cam, self.human_static + [self.obj_layer(self.human_start_pose)])
+        he_color, he_depth, he_front = render(self.human_cam, self.human_static + [self.obj_layer(self.placed_pose(self.demo_slot))])
+        r_color, r_depth, r_front = render(self.robot_cam, self.robot_static + [self.obj_layer(self.robot_start_pose)])
+        noise_rng = np.random.default_rng(int(rng.integers(0, 2 ** 31)))
+        write_image(folder / "human_start.jpg", _to_u8(hs_color, noise_rng, gain_human))
+        write_image(folder / "human_end.jpg", _to_u8(he_color, noise_rng, gain_human))
+        write_image(folder / "robot.jpg", _to_u8(r_color, noise_rng, gain_robot))
+        for name, depth in (("human_start", hs_depth), ("human_end", he_depth), ("robot", r_depth)):
+            _write_png16(folder / f"{name}_depth.png", _depth_mm(depth))
+        intrinsics = {"human": self.human_cam.intrinsics.to_dict(), "robot": self.robot_cam.intrinsics.to_dict()}
+        (folder / "intrinsics.json").write_text(json.dumps(intrinsics, indent=1) + "\n")
+        return self._write_ground_truth(folder, hs_front, he_front, r_front)
 
-    human_static = [human_table, tray_layer, *occupant_layers(human_occupied)]
-    robot_static = [robot_table, tray_layer, *occupant_layers(robot_occupied)]
-    gain_human = float(rng.uniform(0.97, 1.03))
-    gain_robot = gain_human * (float(rng.uniform(0.85, 1.15)) if setting == "background" else float(rng.uniform(0.96, 1.04)))
+    def _write_ground_truth(self, folder: Path, hs_front: np.ndarray, he_front: np.ndarray, r_front: np.ndarray) -> dict[str, Any]:
+        """Human-frame masks (for the given-mask evaluation) and the robot view's slots, placed masks, transforms."""
+        tray_index, object_index, robot_object_index = 1, len(self.human_static), len(self.robot_static)
+        demo_slot, regions = self.demo_slot, self.asset.slot_regions
+        human_slot = warp_region(self.human_cam, self.tray_layer, regions[demo_slot]) & (hs_front == tray_index)
+        write_image(folder / "gt" / "human_slot.png", human_slot)
+        write_image(folder / "gt" / "human_object.png", hs_front == object_index)
+        write_image(folder / "gt" / "human_end_object.png", he_front == object_index)
+        write_image(folder / "gt" / "robot_object.png", r_front == robot_object_index)
+        robot_empty = [demo_slot] + [s for s in self.free if s not in self.robot_occupied]
+        world_to_robot = self.robot_cam.world_to_camera
+        slot_paths, placed_paths, transforms = [], [], []
+        for slot in robot_empty:
+            region = warp_region(self.robot_cam, self.tray_layer, regions[slot]) & (r_front == tray_index)
+            if slot != demo_slot and region.sum() < 0.5 * warp_region(self.robot_cam, self.tray_layer, regions[slot]).sum():
+                continue  # mostly hidden: not an empty slot the robot can see
+            _, _, placed_front = render(self.robot_cam, self.robot_static + [self.obj_layer(self.placed_pose(slot))])
+            write_image(folder / "gt" / f"slot_{slot}.png", region)
+            write_image(folder / "gt" / f"placed_{slot}.png", placed_front == robot_object_index)
+            slot_paths.append(f"gt/slot_{slot}.png")
+            placed_paths.append(f"gt/placed_{slot}.png")
+            moved = world_to_robot @ self.placed_pose(slot) @ invert_transform(self.robot_start_pose) @ invert_transform(world_to_robot)
+            transforms.append([[round(float(v), 9) for v in row] for row in moved])
+        gt = {
+            "setting": self.setting, "task": self.task, "seed": int(self.seed),
+            "robot_object_mask": "gt/robot_object.png", "robot_slot_masks": slot_paths, "transforms": transforms,
+            "placed_object_masks": placed_paths,
+            "human_masks": {"slot_mask": "gt/human_slot.png", "object_mask": "gt/human_object.png",
+                            "end_object_mask": "gt/human_end_object.png"},
+            "occupied": {"human": self.human_occupied, "robot": self.robot_occupied},
+            "demonstrated_slot": int(demo_slot),
+        }
+        (folder / "gt.json").write_text(json.dumps(gt, indent=1) + "\n")
+        return {"folder": str(folder), "task": self.task, "setting": self.setting, "slots": len(slot_paths)}
 
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "gt").mkdir(exist_ok=True)
-    hs_color, hs_depth, hs_front = render(human_cam, human_static + [obj_layer(human_start_pose)])
-    he_color, he_depth, he_front = render(human_cam, human_static + [obj_layer(placed_pose(demo_slot))])
-    r_color, r_depth, r_front = render(robot_cam, robot_static + [obj_layer(robot_start_pose)])
-    object_index = len(human_static)  # the object is the last layer (human frames)
-    robot_object_index = len(robot_static)
-    noise_rng = np.random.default_rng(int(rng.integers(0, 2 ** 31)))
-    write_image(folder / "human_start.jpg", _to_u8(hs_color, noise_rng, gain_human))
-    write_image(folder / "human_end.jpg", _to_u8(he_color, noise_rng, gain_human))
-    write_image(folder / "robot.jpg", _to_u8(r_color, noise_rng, gain_robot))
-    for name, depth in (("human_start", hs_depth), ("human_end", he_depth), ("robot", r_depth)):
-        _write_png16(folder / f"{name}_depth.png", _depth_mm(depth))
-    intrinsics = {"human": human_cam.intrinsics.to_dict(), "robot": robot_cam.intrinsics.to_dict()}
-    (folder / "intrinsics.json").write_text(json.dumps(intrinsics, indent=1) + "\n")
 
-    # ground truth: human-frame masks (for the given-mask evaluation) and the robot view
-    tray_index = 1
-    human_slot = warp_region(human_cam, tray_layer, asset.slot_regions[demo_slot]) & (hs_front == tray_index)
-    write_image(folder / "gt" / "human_slot.png", human_slot)
-    write_image(folder / "gt" / "human_object.png", hs_front == object_index)
-    write_image(folder / "gt" / "human_end_object.png", he_front == object_index)
-    write_image(folder / "gt" / "robot_object.png", r_front == robot_object_index)
-    robot_empty = [demo_slot] + [s for s in free if s not in robot_occupied]
-    world_to_robot = robot_cam.world_to_camera
-    slot_paths, placed_paths, transforms = [], [], []
-    for slot in robot_empty:
-        region = warp_region(robot_cam, tray_layer, asset.slot_regions[slot]) & (r_front == tray_index)
-        if slot != demo_slot and region.sum() < 0.5 * warp_region(robot_cam, tray_layer, asset.slot_regions[slot]).sum():
-            continue  # mostly hidden: not an empty slot the robot can see
-        _, _, placed_front = render(robot_cam, robot_static + [obj_layer(placed_pose(slot))])
-        write_image(folder / "gt" / f"slot_{slot}.png", region)
-        write_image(folder / "gt" / f"placed_{slot}.png", placed_front == robot_object_index)
-        slot_paths.append(f"gt/slot_{slot}.png")
-        placed_paths.append(f"gt/placed_{slot}.png")
-        moved = world_to_robot @ placed_pose(slot) @ invert_transform(robot_start_pose) @ invert_transform(world_to_robot)
-        transforms.append([[round(float(v), 9) for v in row] for row in moved])
-    gt = {
-        "setting": setting,
-        "task": task,
-        "seed": int(seed),
-        "robot_object_mask": "gt/robot_object.png",
-        "robot_slot_masks": slot_paths,
-        "transforms": transforms,
-        "placed_object_masks": placed_paths,
-        "human_masks": {"slot_mask": "gt/human_slot.png", "object_mask": "gt/human_object.png",
-                        "end_object_mask": "gt/human_end_object.png"},
-        "occupied": {"human": human_occupied, "robot": robot_occupied},
-        "demonstrated_slot": int(demo_slot),
-    }
-    (folder / "gt.json").write_text(json.dumps(gt, indent=1) + "\n")
-    return {"folder": str(folder), "task": task, "setting": setting, "slots": len(slot_paths)}
+def build_scene(folder: Path, setting: str, seed: int) -> dict[str, Any]:
+    """Write one planar scene folder; returns its summary (task, slot count, setting)."""
+    if setting not in SETTINGS:
+        raise UserError(f"--setting {setting!r} is unknown (use {', '.join(SETTINGS)})")
+    return PlanarScene(setting, seed).write(Path(folder))
 
 
 def _write_png16(path: Path, depth_mm: np.ndarray) -> None:
