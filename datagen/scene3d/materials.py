@@ -16,17 +16,23 @@ import numpy as np
 from datagen.render.textures import random_texture
 
 FACE_OFFSET_TEXELS = 97
+SHININESS = 40.0
+PLASTIC_GLOSS = 0.25  # moulded plastic, painted surfaces
+PRINT_GLOSS = 0.08  # paper, print, wood
+SKIN_GLOSS = 0.06
 GRAIN_TEXELS = 64
 
 
 @dataclass
 class Material:
-    """``texture``: (h, w, 3) float32 albedo in [0, 1], or None for ``color`` (3,) times a faint ``grain``."""
+    """``texture``: (h, w, 3) float32 albedo in [0, 1], or None for ``color`` (3,) times a faint ``grain``;
+    ``gloss``: strength of the specular highlight (Blinn-Phong, exponent ``SHININESS``)."""
 
     color: np.ndarray
     texture: np.ndarray | None
     texel_m: float
     grain: float = 0.0
+    gloss: float = 0.0
 
     def albedo(self, uv: np.ndarray, face: np.ndarray) -> np.ndarray:
         """Albedo (n, 3) float32 at texture coordinates ``uv`` (n, 2) metres on faces ``face`` (n,)."""
@@ -61,16 +67,25 @@ class Lighting:
     ambient: float
     gains: np.ndarray
 
-    def shade(self, albedo: np.ndarray, normals: np.ndarray, lit: np.ndarray) -> np.ndarray:
-        """Lambert + ambient: albedo (n, 3), unit normals (n, 3), lit (n,) in [0, 1] (1 = not in shadow)."""
+    def shade(self, albedo: np.ndarray, normals: np.ndarray, lit: np.ndarray, highlight: np.ndarray) -> np.ndarray:
+        """Lambert + ambient + a specular ``highlight`` (n,): albedo (n, 3), unit normals (n, 3), lit (n,) in
+        [0, 1] (1 = not in shadow)."""
         d = self.direction.astype(np.float32)
         n = normals.astype(np.float32)
         lambert = n[:, 0] * d[0] + n[:, 1] * d[1] + n[:, 2] * d[2]
         np.clip(lambert, 0.0, 1.0, out=lambert)
         factor = np.float32(self.ambient) + np.float32(1.0 - self.ambient) * lambert * lit
         out = albedo * factor[:, None]
+        out += (highlight * lit)[:, None]
         out *= (self.color * self.gains).astype(np.float32)
         return out
+
+    def highlight(self, normals: np.ndarray, to_camera: np.ndarray, gloss: np.ndarray) -> np.ndarray:
+        """Blinn-Phong ``gloss * max(0, n.h)^SHININESS`` (n,) float32, ``to_camera`` unit vectors (n, 3)."""
+        half = to_camera + self.direction
+        half /= np.linalg.norm(half, axis=1, keepdims=True)
+        cosine = np.clip((normals * half).sum(axis=1), 0.0, 1.0).astype(np.float32)
+        return gloss * cosine ** np.float32(SHININESS)
 
 
 def hsv_color(h: float, s: float, v: float) -> np.ndarray:
@@ -82,17 +97,17 @@ def plain_material(rng: np.random.Generator, saturated: bool | None = None, grai
     saturated = bool(rng.random() < 0.5) if saturated is None else saturated
     s = float(rng.uniform(0.45, 0.9)) if saturated else float(rng.uniform(0.0, 0.3))
     color = hsv_color(float(rng.uniform(0, 1)), s, float(rng.uniform(0.3, 0.9)))
-    return Material(color, None, 0.001, float(rng.uniform(0.005, 0.03)) if grain is None else grain)
+    return Material(color, None, 0.001, float(rng.uniform(0.005, 0.03)) if grain is None else grain, PLASTIC_GLOSS)
 
 
 def textured_material(rng: np.random.Generator, kinds: tuple[str, ...], side_px: int, texel_m: float) -> Material:
     texture, _ = random_texture(rng, (side_px, side_px), kinds=kinds)
-    return Material(texture.mean(axis=(0, 1)), texture, texel_m)
+    return Material(texture.mean(axis=(0, 1)), texture, texel_m, 0.0, PRINT_GLOSS)
 
 
 def skin_material(rng: np.random.Generator) -> Material:
     color = hsv_color(float(rng.uniform(0.02, 0.08)), float(rng.uniform(0.25, 0.6)), float(rng.uniform(0.35, 0.95)))
-    return Material(color, None, 0.002, 0.02)
+    return Material(color, None, 0.002, 0.02, SKIN_GLOSS)
 
 
 def random_lighting(rng: np.random.Generator, warmth: float, exposure: float) -> Lighting:

@@ -83,10 +83,10 @@ def cast(grid: Any, primitives: Sequence[Any]) -> Hits:
     return Hits(best_t, best_prim, best_face)
 
 
-def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Sequence[Any],
-             offset: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(albedo (M, 3) float32, unit normals facing the camera (M, 3), world points (M, 3)) at the flat
-    pixel indices ``flat``; ``hits.prim - offset`` indexes ``primitives``."""
+def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Sequence[Any], lighting: Lighting,
+             offset: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(albedo (M, 3) float32, unit normals facing the camera (M, 3), world points (M, 3), specular
+    highlight (M,)) at the flat pixel indices ``flat``; ``hits.prim - offset`` indexes ``primitives``."""
     directions = camera.directions.reshape(-1, 3)[flat]
     points = camera.origin + hits.t.ravel()[flat, None] * directions
     ids = hits.prim.ravel()[flat] - np.int16(offset)
@@ -95,6 +95,7 @@ def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Se
     bounds = np.concatenate([[0], np.cumsum(np.bincount(ids, minlength=len(primitives)))])
     albedo = np.empty((len(flat), 3), np.float32)
     normals = np.empty((len(flat), 3), np.float32)
+    gloss = np.zeros(len(flat), np.float32)
     for index, primitive in enumerate(primitives):
         sel = order[bounds[index]:bounds[index + 1]]
         if len(sel) == 0:
@@ -102,10 +103,12 @@ def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Se
         n, uv = primitive.surface(points[sel], faces[sel])
         albedo[sel] = primitive.material.albedo(uv, faces[sel])
         normals[sel] = n
+        gloss[sel] = primitive.material.gloss
     # a surface seen from behind (a thin wall at a grazing angle) is lit like its front
     backward = (normals * directions).sum(axis=1) > 0
     normals[backward] *= -1.0
-    return albedo, normals, points
+    to_camera = -directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    return albedo, normals, points, lighting.highlight(normals, to_camera, gloss)
 
 
 class ShadowMap:
@@ -144,7 +147,7 @@ class ViewRenderer:
         self.shadow_center = np.asarray(shadow_center, np.float64)
         self.hits = cast(camera, self.static)
         self.hit_flat = np.flatnonzero(self.hits.prim.ravel() >= 0)
-        self.albedo, self.normals, points = surfaces(camera, self.hits, self.hit_flat, self.static)
+        self.albedo, self.normals, points, self.highlight = surfaces(camera, self.hits, self.hit_flat, self.static, lighting)
         self.static_shadow = ShadowMap(self.static, lighting, self.shadow_center)
         self.uv, self.along = self.static_shadow.grid.coordinates(points)
         size = SHADOW_MAP_SIZE
@@ -161,7 +164,7 @@ class ViewRenderer:
         self.static_lit = lit
         self.rgb = np.empty((camera.height * camera.width, 3), np.float32)
         self.rgb[:] = BACKGROUND_RGB * lighting.gains.astype(np.float32)
-        self.rgb[self.hit_flat] = lighting.shade(self.albedo, self.normals, lit)
+        self.rgb[self.hit_flat] = lighting.shade(self.albedo, self.normals, lit, self.highlight)
 
     def frame(self, dynamic: Sequence[Any], shade: bool = True, with_points: bool = True) -> Frame:
         """The view with ``dynamic`` primitives added (their indices follow the static ones); ``with_points``
@@ -185,16 +188,16 @@ class ViewRenderer:
             near = np.flatnonzero(shadow.touches(self.cells))
             rows = self.hit_flat[near]
             lit = self.static_lit[near] * shadow.lit(self.uv[near], self.along[near])
-            rgb[rows] = self.lighting.shade(self.albedo[near], self.normals[near], lit)
+            rgb[rows] = self.lighting.shade(self.albedo[near], self.normals[near], lit, self.highlight[near])
         won = np.flatnonzero(win.ravel())
         if len(won):
             merged = Hits(np.where(win, dyn.t, np.inf), np.where(win, dyn.prim, -1), dyn.face)
-            albedo, normals, p = surfaces(camera, merged, won, dynamic)
+            albedo, normals, p, highlight = surfaces(camera, merged, won, dynamic, self.lighting)
             uv, along = self.static_shadow.grid.coordinates(p)
             lit = self.static_shadow.lit(uv, along)
             if shadow is not None:
                 lit = lit * shadow.lit(uv, along)
-            rgb[won] = self.lighting.shade(albedo, normals, lit)
+            rgb[won] = self.lighting.shade(albedo, normals, lit, highlight)
             if with_points:
                 points[won] = p
         return Frame(rgb.reshape(*shape, 3), depth, prim, entities, points.reshape(*shape, 3) if with_points else points)
