@@ -5,7 +5,7 @@
     robot = robot_views(spec)           # the robot view, its empty slots, the object placed in each
 
 Modules: ``camera`` (pinhole camera, orthographic light grid), ``primitives`` (table plane, boxes,
-upright cylinders, capsules, perforated slabs = cavity walls), ``raycast`` (z-buffer, Lambert + ambient,
+upright cylinders, capsules, perforated slabs = cavity walls), ``raycast`` (z-buffer, Lambert + ambient + highlights,
 shadow maps, static/dynamic compositing), ``materials`` (procedural textures, lighting, white balance),
 ``sensor`` (depth noise growing with distance, mm steps, edge holes, dropouts; RGB noise), ``tray``
 (cavity trays and flat seats with identical slots), ``objects`` (pick objects, distractors, hand model),

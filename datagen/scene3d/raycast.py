@@ -1,4 +1,4 @@
-"""The z-buffer of a ray grid: nearest hit per ray over all primitives, then Lambert shading with shadow maps.
+"""The z-buffer of a ray grid: nearest hit per ray over all primitives, then Lambert + Blinn-Phong shading with shadow maps.
 
     hits = cast(camera, primitives)                       # t (= camera depth), primitive index, face per pixel
     view = ViewRenderer(camera, static, lighting, centre)  # the still part of a view, cast and shaded once
