@@ -12,7 +12,8 @@ Folder (written atomically; a folder with ``gt.json`` is kept on a rerun)::
 
     human.mp4  human_depth/NNNNNN.png          the video (mp4v) and one uint16 mm depth per frame
     human_start.jpg  human_end.jpg  robot.jpg  robot_end.jpg  + *_depth.png   stills (uint16 mm, 0 = none)
-    intrinsics.json  gt.json  gt/*.png                                        masks as 0/255 PNGs
+    intrinsics.json  extrinsics.json (robot camera -> base = world: table z = 0, z up)
+    gt.json  gt/*.png                                                         masks as 0/255 PNGs
 
 ``gt.json`` ``transforms[i]`` moves the object, in the robot camera frame (metres), from where
 ``robot.jpg`` shows it into robot slot i (the demonstrated slot first) with the demonstrated pose.
@@ -104,7 +105,8 @@ def _write_video(writer: _SceneWriter, spec: SceneSpec) -> dict[str, Any]:
         out.release()
     timeline = {"start_frame": start, "end_frame": end, "frames": video.n_frames, "fps": VIDEO_FPS,
                 "hand_visible_frames": [hand_frames[0], hand_frames[-1]] if hand_frames else None,
-                "phases": {name: video.phase_start(name) for name, _ in PHASES}}
+                "phases": {name: video.phase_start(name) for name, _ in PHASES},
+                "jitter_px": [list(video.jitter(k)) for k in range(video.n_frames)]}
     return {"video": timeline, "human_masks": {k: masks[k] for k in ("slot_mask", "object_mask", "end_object_mask")}}
 
 
@@ -125,6 +127,9 @@ def write_scene(folder: Path, spec: SceneSpec, setting: str) -> dict[str, Any]:
     writer.still("robot_end", *writer.sensed(robot.end.rgb, robot.end.depth))
     intrinsics = {"human": spec.human.camera.intrinsics_dict(), "robot": spec.robot.camera.intrinsics_dict()}
     (folder / "intrinsics.json").write_text(json.dumps(intrinsics, indent=1) + "\n")
+    # the robot's base frame is the world frame: on the table (z = 0), z up
+    extrinsics = {"camera_to_base": _matrix(spec.robot.camera.camera_to_world)}
+    (folder / "extrinsics.json").write_text(json.dumps(extrinsics, indent=1) + "\n")
     gt = {
         "setting": setting,
         "seed": int(spec.seed),
@@ -153,8 +158,11 @@ def build_scene(folder: str | Path, setting: str, seed: int) -> dict[str, Any]:
     if setting not in SETTINGS:
         raise UserError(f"--setting {setting!r} is unknown (use {', '.join(SETTINGS)})")
     folder = Path(folder)
-    for leftover in leftover_temporaries(folder):
-        shutil.rmtree(leftover, ignore_errors=True) if leftover.is_dir() else leftover.unlink(missing_ok=True)
+    for leftover in leftover_temporaries(folder):  # what a killed run left behind
+        if leftover.is_dir():
+            shutil.rmtree(leftover, ignore_errors=True)
+        else:
+            leftover.unlink(missing_ok=True)
     spec = sample_scene(seed, VARIATIONS[setting])
     with atomic_directory(folder) as tmp:
         gt = write_scene(tmp, spec, setting)

@@ -37,6 +37,8 @@ def test_the_folder_follows_the_scene_contract(bench: Path) -> None:
     assert gt["object"]["kind"] in ("box", "cylinder") and len(gt["object"]["size_m"]) == 3
     assert gt["tray"]["slot_count"] >= 2 and set(gt["tray"]["pose_in_camera"]) == {"human", "robot"}
     assert np.asarray(gt["cameras"]["robot"]["camera_to_world"]).shape == (4, 4)
+    extrinsics = json.loads((folder / "extrinsics.json").read_text())["camera_to_base"]
+    assert extrinsics == gt["cameras"]["robot"]["camera_to_world"]
     for key in ("slot_mask", "object_mask", "end_object_mask"):
         assert read_mask(folder / gt["human_masks"][key]).sum() > 20, key
     for name in ("robot_end.jpg", "robot_end_depth.png"):
@@ -164,3 +166,18 @@ def test_settings_change_what_they_say() -> None:
     for spec in (view, background, *occupancy):
         assert spec.demo_slot not in spec.human.occupied and spec.demo_slot not in spec.robot.occupied
         assert not np.allclose(spec.human.tray_pose, spec.robot.tray_pose)  # the tray moved between the views
+
+
+def test_camera_shake_moves_whole_frames_only_while_the_hand_moves() -> None:
+    from datagen.scene3d.video import STILL_PHASES, shifted
+
+    spec = sample_scene(SEED, VARIATIONS["view"])
+    video = HumanVideo(spec)
+    shakes = [video.jitter(k) for k in range(video.n_frames)]
+    phases = [video.state(k)[0] for k in range(video.n_frames)]
+    assert all(s == (0, 0) for s, p in zip(shakes, phases, strict=True) if p in STILL_PHASES)
+    assert any(s != (0, 0) for s in shakes)
+    frame = video.renderer.frame(video.dynamic(0)[1])
+    moved = shifted(frame, 1, -1)  # one pixel right and up
+    np.testing.assert_array_equal(moved.depth[:-1, 1:], frame.depth[1:, :-1])
+    np.testing.assert_array_equal(moved.prim[:-1, 1:], frame.prim[1:, :-1])
