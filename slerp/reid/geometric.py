@@ -1,0 +1,289 @@
+"""``reid.backend=geometric``: re-identification in 3-D from the depth of both views (no weights).
+
+Both views are lifted (:mod:`slerp.tabletop`). The object: every region standing on the robot
+table except the tray (the largest footprint) and what stands inside the tray's outline is a
+candidate, scored against the human object by height above the table, footprint in m², hue /
+saturation histogram (after a grey-world white balance) and SIFT matches; the winner's mask grows
+into the pixels more than ``reid.grow_height_m`` above the table near it, then is closed and its
+holes filled. The slot: the tray is registered from the human to the robot view
+(:func:`slerp.registration.register_thing`); the demonstrated slot's centre, carried across, picks
+the robot cavity under it (or, for a flat seat, the slot's own carried pixels). The other cavities
+of the same size that are empty in depth are the similar slots.
+"""
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import cv2
+import numpy as np
+
+from slerp.features import match_descriptors, sift_features
+from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
+from slerp.registration import View, register_thing
+from slerp.tabletop import (
+    Region,
+    Tabletop,
+    cavities,
+    convex_hull_mask,
+    fill_holes,
+    footprint_area,
+    plane_basis,
+    tray_outline,
+    tray_top_height,
+)
+from slerp.types import Reidentification, SlotCandidate, mask_box, within_distance
+
+
+def hue_saturation_histogram(balanced: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The normalised 18 x 8 hue / saturation histogram of a white-balanced RGB image under ``mask``."""
+    hsv = cv2.cvtColor(balanced, cv2.COLOR_RGB2HSV)
+    hist = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), [18, 8], [0, 180, 0, 256])
+    return cv2.normalize(hist, None, 1.0, 0.0, cv2.NORM_L1)
+
+
+def describe(view: View, mask: np.ndarray) -> dict[str, Any]:
+    """Height (m), footprint (m²), colour histogram and SIFT descriptors of the thing under ``mask``."""
+    tabletop = view.tabletop
+    stand = mask & tabletop.valid & (tabletop.height > 0.005)
+    heights = tabletop.height[stand]
+    coords = tabletop.points[stand].astype(np.float64) @ plane_basis(tabletop.plane.normal).T
+    box = mask_box(mask, 0.1)
+    if box is None:
+        return {"height": 0.0, "footprint": 0.0, "hist": hue_saturation_histogram(view.balanced, mask),
+                "sift": np.zeros((0, 128), np.float32)}
+    x0, y0, x1, y1 = box
+    crop = mask[y0:y1, x0:x1]
+    _, descriptors = sift_features(view.image[y0:y1, x0:x1], mask=crop, max_features=500)
+    return {"height": float(np.percentile(heights, 95)) if heights.size else 0.0, "footprint": footprint_area(coords),
+            "hist": hue_saturation_histogram(view.balanced[y0:y1, x0:x1], crop), "sift": descriptors}
+
+
+def candidate_score(human: dict[str, Any], robot: dict[str, Any], ratio: float) -> tuple[float, dict[str, float]]:
+    """Similarity in [0, 1] of two descriptions, and its parts."""
+    height = float(np.exp(-abs(human["height"] - robot["height"]) / (0.2 * human["height"] + 0.004)))
+    area = float(np.exp(-abs(np.log((human["footprint"] + 1e-6) / (robot["footprint"] + 1e-6))) / 0.4))
+    colour = float(cv2.compareHist(human["hist"], robot["hist"], cv2.HISTCMP_INTERSECT))
+    pairs, _ = match_descriptors(human["sift"], robot["sift"], ratio, True)
+    sift = min(1.0, len(pairs) / 15.0)
+    parts = {"height": height, "footprint": area, "colour": colour, "sift": sift}
+    return 0.3 * height + 0.3 * area + 0.3 * colour + 0.1 * sift, parts
+
+
+def grow_mask(tabletop: Tabletop, seed: np.ndarray, others: np.ndarray, grow_height_m: float) -> np.ndarray:
+    """The seed grown into nearby pixels standing on the table, then closed with its holes filled."""
+    size = float(np.sqrt(max(int(seed.sum()), 1)))
+    near = within_distance(seed, 0.12 * size + 3)
+    grown = seed | (near & (tabletop.height > grow_height_m) & ~others)
+    grown = cv2.morphologyEx(grown.astype(np.uint8), cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0
+    return fill_holes(grown) & (near | seed)
+
+
+def object_candidates(tabletop: Tabletop) -> list[Region]:
+    """Regions on the table: not the tray, not standing inside its outline."""
+    outline = tray_outline(tabletop)
+    return [r for r in tabletop.objects if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
+
+
+def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005) -> bool:
+    """True when nothing stands in ``mask`` above the tray top (under 30 % of its pixels: a box standing in a slot fills most of it)."""
+    if not mask.any():
+        return False
+    return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < 0.3
+
+
+SYMMETRY_MARGIN = 0.5  # tray hypotheses scoring within this of the best are checked for an empty slot
+OCCUPANT_WEIGHT = 0.5
+
+
+def occupants(table: Tabletop, exclude: np.ndarray) -> list[Region]:
+    """Regions standing inside the tray's outline (boxes in its slots), except those touching ``exclude``."""
+    outline = tray_outline(table)
+    return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()]
+
+
+def occupant_agreement(human: View, robot: View, transform: np.ndarray, human_object_mask: np.ndarray) -> float:
+    """Share of the human view's standing boxes in the tray that ``transform`` carries onto one in the robot view
+    (0 when the human tray holds none)."""
+    standing = occupants(human.tabletop, within_distance(human_object_mask, 2))
+    if not standing:
+        return 0.0
+    target = np.zeros(robot.image.shape[:2], bool)
+    for region in occupants(robot.tabletop, np.zeros_like(target)):
+        target |= region.mask
+    target = within_distance(target, 3)
+    hits = 0
+    for region in standing:
+        centre = apply_transform(transform, human.tabletop.points[region.mask].astype(np.float64).mean(axis=0)[None])
+        pixel, in_front = project_points(centre, robot.tabletop.intrinsics)
+        u, v = int(round(pixel[0, 0])), int(round(pixel[0, 1]))
+        hits += bool(in_front[0] and 0 <= v < target.shape[0] and 0 <= u < target.shape[1] and target[v, u])
+    return hits / len(standing)
+
+
+class GeometricReid:
+    name: ClassVar[str] = "geometric"
+    priority: ClassVar[int] = 20
+    auto: ClassVar[bool] = True
+    uses_depth: ClassVar[bool] = True
+
+    @classmethod
+    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
+        return True, "table plane, objects and tray cavities from depth (no weights)"
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg.reid
+
+    def find_object(self, human: View, human_mask: np.ndarray, robot: View) -> tuple[np.ndarray, float, str]:
+        shape = robot.image.shape[:2]
+        candidates = object_candidates(robot.tabletop)
+        if not candidates or not human_mask.any():
+            return np.zeros(shape, bool), 0.0, f"object: {len(candidates)} candidate regions on the robot table"
+        wanted = describe(human, human_mask)
+        scored = []
+        for region in candidates:
+            score, parts = candidate_score(wanted, describe(robot, region.mask), float(self.cfg.ratio))
+            scored.append((score, parts, region))
+        scored.sort(key=lambda s: -s[0])
+        score, parts, winner = scored[0]
+        others = np.zeros(shape, bool)
+        for region in robot.tabletop.regions:
+            if region is not winner:
+                others |= region.mask
+        mask = grow_mask(robot.tabletop, winner.mask, others, float(self.cfg.grow_height_m))
+        detail = ", ".join(f"{k} {v:.2f}" for k, v in parts.items())
+        return mask, score, f"object: best of {len(candidates)} regions, score {score:.3f} ({detail})"
+
+    def reidentify_rgbd(self, human: View, human_object_mask: np.ndarray, human_slot_mask: np.ndarray,
+                        robot: View) -> Reidentification:
+        object_mask, object_score, note = self.find_object(human, human_object_mask, robot)
+        notes = [note]
+        shape = robot.image.shape[:2]
+        slot_mask, slot_score, tray_transform = np.zeros(shape, bool), 0.0, None
+        human_tray, robot_tray = human.tabletop.tray, robot.tabletop.tray
+        if not human_slot_mask.any():
+            notes.append("slot: the human slot mask is empty")
+            return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        if human_tray is None or robot_tray is None:
+            found = self.find_pads(human, human_slot_mask, robot, object_mask)
+            if found is None:
+                notes.append("slot: no tray in one of the views, and no seats of the slot's colour on the table")
+                return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+            slot_mask, similar, transform, note = found
+            notes.append(note)
+            return Reidentification(object_mask, slot_mask, object_score, 0.5, notes, similar, transform)
+        human_tray_mask = tray_outline(human.tabletop) & ~within_distance(human_object_mask, 3)
+        tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
+        ranked = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops_m=tops, ranked=True)
+        if not ranked:
+            notes.append("tray: no frame in one of the views")
+            return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
+        # robot view's standing boxes gains up to OCCUPANT_WEIGHT
+        ranked = sorted(((score + OCCUPANT_WEIGHT * occupant_agreement(human, robot, transform, human_object_mask), transform, which)
+                         for score, transform, which in ranked), key=lambda r: -r[0])
+        # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
+        # carries the slot onto a cavity or seat with nothing standing in it
+        tried = []
+        for rank, (score, transform, which) in enumerate(ranked):
+            if score < ranked[0][0] - SYMMETRY_MARGIN:
+                break
+            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask)
+            tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
+            if similar is not None and empty_in_depth(robot.tabletop, slot_mask):
+                break
+        else:
+            tried = tried[:1]
+        score, tray_transform, which, rank, slot_mask, similar, slot_note = tried[-1]
+        notes.append(f"tray: human->robot by {which} (hypothesis {rank + 1} of {len(ranked)}), score {score:.3f}")
+        notes.append(slot_note)
+        return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform)
+
+    def slot_is_empty(self, table: Tabletop, slot: np.ndarray) -> bool:
+        """Nothing stands in the slot: under 15 % of its pixels reach half a cavity gap below the tray top."""
+        if not slot.any():
+            return False
+        top = tray_top_height(table)
+        return float((table.height[slot] > top - 0.5 * float(self.cfg.cavity_gap_m)).mean()) < 0.15
+
+    def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
+                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat)."""
+        cfg = self.cfg
+        robot_tt = robot.tabletop
+        carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
+        carried = convex_hull_mask(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape))
+        found = [c & ~object_mask for c in cavities(robot_tt, float(cfg.cavity_gap_m), int(cfg.min_slot_px))]
+        if found:  # slivers beside a box standing in a cavity are not cavities
+            typical = float(np.median([c.sum() for c in found]))
+            found = [c for c in found if c.sum() >= 0.3 * typical]
+        if not carried.any():
+            return carried, None, "slot: the carried human slot leaves the robot view"
+        shared = [float((c & carried).sum()) for c in found]
+        overlaps = [a / float(min(c.sum(), carried.sum())) for a, c in zip(shared, found, strict=True)]
+        best = int(np.argmax(shared)) if found else -1
+        if best < 0 or overlaps[best] < 0.3:
+            return self.find_seats(robot, carried, object_mask, len(found))
+        slot = found[best]
+        area = float(slot.sum())
+        top = tray_top_height(robot_tt)
+        similar = []
+        for index, cavity in enumerate(found):
+            if index == best or not 0.6 * area <= cavity.sum() <= 1.6 * area:
+                continue
+            if not self.slot_is_empty(robot_tt, cavity):
+                continue  # something stands in it: occupied
+            standing = float((robot_tt.height[cavity] > top - 0.5 * float(cfg.cavity_gap_m)).mean())
+            similar.append(SlotCandidate(cavity, 1.0 - standing))
+        note = f"slot: cavity {best} of {len(found)} under the carried slot (overlap {overlaps[best]:.2f}); {len(similar)} similar empty"
+        return slot, similar, note
+
+
+    def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
+                  object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
+        """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as
+        one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
+        from slerp.seats import best_overlap, seat_colour, seat_regions
+
+        colour = seat_colour(human.balanced, human.tabletop, human_slot_mask)
+        if colour is None:
+            return None
+        pads_h = seat_regions(human.balanced, human.tabletop, None, colour=colour)
+        pads_r = [p & ~object_mask for p in seat_regions(robot.balanced, robot.tabletop, None, colour_tolerance=30.0, colour=colour)]
+        if not pads_h or not pads_r:
+            return None
+        union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
+        tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
+        ranked = register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
+        if not ranked:
+            return None
+        score, transform, which = ranked[0]
+        carried_points = apply_transform(transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
+        carried = convex_hull_mask(projected_mask(carried_points, robot.tabletop.intrinsics, object_mask.shape))
+        index = best_overlap(pads_r, carried)
+        if index is None:
+            return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
+        slot = pads_r[index]
+        area = float(slot.sum())
+        similar = [SlotCandidate(p, 1.0) for k, p in enumerate(pads_r)
+                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, p)]
+        return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
+                                          f"score {score:.3f}); {len(similar)} similar empty")
+
+    def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray,
+                   cavity_count: int) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """A flat seat: the marked tray-top region under the carried slot and the other empty ones of its size;
+        without a marked region, the carried slot itself (similar seats then come from the slots stage)."""
+        from slerp.seats import best_overlap, seat_regions
+
+        regions = [r & ~object_mask for r in seat_regions(robot.balanced, robot.tabletop, carried)]
+        index = best_overlap(regions, carried)
+        if index is None:
+            return carried, None, f"slot: no robot cavity ({cavity_count}) or marked seat under the carried slot: the carried slot"
+        slot = regions[index]
+        area = float(slot.sum())
+        similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
+                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, r)]
+        return slot, similar, f"slot: marked seat {index} of {len(regions)} under the carried slot; {len(similar)} similar empty"
+
+
+BACKEND = GeometricReid
