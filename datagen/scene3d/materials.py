@@ -16,7 +16,7 @@ import numpy as np
 from datagen.render.textures import random_texture
 
 FACE_OFFSET_TEXELS = 97
-SHININESS = 40.0
+SHININESS_SQUARINGS = 5  # Blinn-Phong exponent 2^5 = 32, by repeated squaring (a float pow is slow)
 PLASTIC_GLOSS = 0.25  # moulded plastic, painted surfaces
 PRINT_GLOSS = 0.08  # paper, print, wood
 SKIN_GLOSS = 0.06
@@ -26,7 +26,7 @@ GRAIN_TEXELS = 64
 @dataclass
 class Material:
     """``texture``: (h, w, 3) float32 albedo in [0, 1], or None for ``color`` (3,) times a faint ``grain``;
-    ``gloss``: strength of the specular highlight (Blinn-Phong, exponent ``SHININESS``)."""
+    ``gloss``: strength of the specular highlight (Blinn-Phong, exponent 32)."""
 
     color: np.ndarray
     texture: np.ndarray | None
@@ -81,11 +81,13 @@ class Lighting:
         return out
 
     def highlight(self, normals: np.ndarray, to_camera: np.ndarray, gloss: np.ndarray) -> np.ndarray:
-        """Blinn-Phong ``gloss * max(0, n.h)^SHININESS`` (n,) float32, ``to_camera`` unit vectors (n, 3)."""
-        half = to_camera + self.direction
-        half /= np.linalg.norm(half, axis=1, keepdims=True)
-        cosine = np.clip((normals * half).sum(axis=1), 0.0, 1.0).astype(np.float32)
-        return gloss * cosine ** np.float32(SHININESS)
+        """Blinn-Phong ``gloss * max(0, n.h)^32`` (n,) float32, ``to_camera`` unit vectors (n, 3)."""
+        half = (to_camera + self.direction).astype(np.float32)
+        half /= np.sqrt((half * half).sum(axis=1, keepdims=True))
+        cosine = np.clip((normals * half).sum(axis=1), 0.0, 1.0)
+        for _ in range(SHININESS_SQUARINGS):
+            cosine *= cosine
+        return gloss * cosine
 
 
 def hsv_color(h: float, s: float, v: float) -> np.ndarray:

@@ -107,7 +107,7 @@ def surfaces(camera: PinholeCamera, hits: Hits, flat: np.ndarray, primitives: Se
     # a surface seen from behind (a thin wall at a grazing angle) is lit like its front
     backward = (normals * directions).sum(axis=1) > 0
     normals[backward] *= -1.0
-    to_camera = -directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    to_camera = -directions / np.sqrt((directions * directions).sum(axis=1, keepdims=True))
     return albedo, normals, points, lighting.highlight(normals, to_camera, gloss)
 
 
