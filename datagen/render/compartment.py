@@ -6,7 +6,7 @@ decor (wheels: a toy vehicle's wheels and cab).
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -63,6 +63,51 @@ def _grid_merge(rng: np.random.Generator, rows: int, cols: int, cw: float, ch: f
         else:
             rects += [(c * cw, r * ch, cw, ch) for c in range(cols)]
     return rects[:cells]
+
+
+def _footprint(rng: np.random.Generator, kind: str, fill: float, inner_w: float, inner_h: float) -> tuple[float, float, float]:
+    """(length, breadth, angle) of a pick object in an inner_w x inner_h compartment: long things lie
+    along it, boxy things square to it, the rest at any angle."""
+    long_side, short_side = max(inner_w, inner_h), min(inner_w, inner_h)
+    axis_deg = 0.0 if inner_w >= inner_h else 90.0
+    if kind == "glove":
+        length, breadth = fill * long_side, min(fill * short_side, fill * long_side * 0.55)
+        angle = axis_deg + float(rng.choice([0.0, 180.0])) + rng.uniform(-6, 6)
+    elif kind in LONG_KINDS:
+        length, breadth = fill * long_side * 1.15, min(short_side * 0.8, long_side * 0.2)
+        angle = axis_deg + float(rng.choice([0.0, 180.0])) + rng.uniform(-4, 4)
+    elif kind in ("cards", "notepad", "box", "toy_car", "wood", "block"):
+        length, breadth = fill * long_side, fill * short_side * rng.uniform(0.7, 0.95)
+        if kind == "block":
+            length = breadth = fill * short_side
+        angle = axis_deg + float(rng.choice([0.0, 180.0])) + rng.uniform(-6, 6)
+    else:
+        length = breadth = fill * short_side
+        angle = float(rng.uniform(0, 360))
+    return min(length, long_side * 0.95), min(breadth, short_side * 0.95), angle
+
+
+def _fill_compartments(scene: Scene, rng: np.random.Generator, light: Light, params: dict[str, Any], kind: str,
+                       rects: list[Rect], comp_polys: list[np.ndarray], px: Callable[[float, float], tuple[float, float]],
+                       border: float, wall: float, scale: float) -> None:
+    """One slot per compartment; a seeded subset holds a pick object, jittered inside it."""
+    filled = choose_filled(rng, len(rects))
+    for index, ((x, y, w, h), poly) in enumerate(zip(rects, comp_polys, strict=True)):
+        region = poly_coverage(scene.shape, [poly]) >= 0.5
+        cx, cy = px(border + x + w / 2, border + y + h / 2)
+        inner_w, inner_h = (w - wall) * scale, (h - wall) * scale
+        slot = scene.add_slot(region, center=[round(cx, 2), round(cy, 2)], size=[round(inner_w, 2), round(inner_h, 2)])
+        if not filled[index]:
+            continue
+        fill = rand_float(rng, params.get("object_fill"), (0.6, 0.8))
+        length, breadth, angle = _footprint(rng, kind, fill, inner_w, inner_h)
+        long_side, short_side = max(inner_w, inner_h), min(inner_w, inner_h)
+        jitter_u = max(0.0, long_side - length) * 0.25
+        jitter_v = max(0.0, short_side - breadth) * 0.25
+        du, dv = rng.uniform(-jitter_u, jitter_u), rng.uniform(-jitter_v, jitter_v)
+        ox_, oy_ = (du, dv) if inner_w >= inner_h else (dv, du)
+        sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + ox_, cy + oy_, length, breadth, angle)
+        add_pick(scene, slot, kind, sprite, obj_h * 0.5, obj_params)
 
 
 def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
@@ -127,38 +172,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
     occlusion = 0.3 * (comp_depth / depth) * compartments
     paint_body(scene, body, material, color, height_map, scale * 0.4, occlusion)
 
-    filled = choose_filled(rng, len(rects))
-    for index, ((x, y, w, h), poly) in enumerate(zip(rects, comp_polys, strict=True)):
-        region = poly_coverage(scene.shape, [poly]) >= 0.5
-        cx, cy = px(border + x + w / 2, border + y + h / 2)
-        inner_w, inner_h = (w - wall) * scale, (h - wall) * scale
-        slot = scene.add_slot(region, center=[round(cx, 2), round(cy, 2)], size=[round(inner_w, 2), round(inner_h, 2)])
-        if not filled[index]:
-            continue
-        fill = rand_float(rng, params.get("object_fill"), (0.6, 0.8))
-        long_side, short_side = max(inner_w, inner_h), min(inner_w, inner_h)
-        axis_deg = 0.0 if inner_w >= inner_h else 90.0
-        if kind == "glove":
-            length, breadth = fill * long_side, min(fill * short_side, fill * long_side * 0.55)
-            angle = axis_deg + float(rng.choice([0.0, 180.0])) + rng.uniform(-6, 6)
-        elif kind in LONG_KINDS:
-            length, breadth = fill * long_side * 1.15, min(short_side * 0.8, long_side * 0.2)
-            angle = axis_deg + float(rng.choice([0.0, 180.0])) + rng.uniform(-4, 4)
-        elif kind in ("cards", "notepad", "box", "toy_car", "wood", "block"):
-            length, breadth = fill * long_side, fill * short_side * rng.uniform(0.7, 0.95)
-            if kind == "block":
-                length = breadth = fill * short_side
-            angle = axis_deg + float(rng.choice([0.0, 180.0])) + rng.uniform(-6, 6)
-        else:
-            length = breadth = fill * short_side
-            angle = float(rng.uniform(0, 360))
-        length, breadth = min(length, long_side * 0.95), min(breadth, short_side * 0.95)
-        jitter_u = max(0.0, long_side - length) * 0.25
-        jitter_v = max(0.0, short_side - breadth) * 0.25
-        du, dv = rng.uniform(-jitter_u, jitter_u), rng.uniform(-jitter_v, jitter_v)
-        ox_, oy_ = (du, dv) if inner_w >= inner_h else (dv, du)
-        sprite, obj_h, obj_params = draw_top(kind, rng, light, cx + ox_, cy + oy_, length, breadth, angle)
-        add_pick(scene, slot, kind, sprite, obj_h * 0.5, obj_params)
+    _fill_compartments(scene, rng, light, params, kind, rects, comp_polys, px, border, wall, scale)
 
     scene.params.update({
         "placement": {"layout": layout, "cells": cells, "material": material, "color": as_list(color),
