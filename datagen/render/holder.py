@@ -32,6 +32,38 @@ def _profile(kind: str, rng: np.random.Generator, n: int = 40) -> tuple[np.ndarr
     return t, r
 
 
+def _fill_openings(scene: Scene, rng: np.random.Generator, light: Light, obj: str, kind: str, containers: list[tuple],
+                   openings: list[np.ndarray], fronts: list[np.ndarray], heights: np.ndarray, radii: np.ndarray,
+                   scale: float) -> None:
+    """One slot per opening; a filled one holds a standing object, hidden below the rim outside the opening."""
+    count = len(containers)
+    filled = choose_filled(rng, count)
+    for k, (cx, rim_y, neck, *_rest) in enumerate(containers):
+        slot = scene.add_slot(openings[k] >= 0.5, center=[round(cx, 2), round(rim_y, 2)], radius=round(neck, 2), kind=kind)
+        if not filled[k]:
+            continue
+        depth_px = heights[k] * scale * 0.6
+        rx = radii[k] * scale
+        # how far the object rises above the rim: tall holders hide more of it, bowls less
+        reach = max(heights[k] * scale, 1.6 * rx)
+        if obj == "pen":
+            h, w = reach * rng.uniform(0.5, 0.8) + depth_px, max(neck * rng.uniform(0.12, 0.18), rx * 0.1)
+        elif obj == "utensil":
+            h, w = reach * rng.uniform(0.6, 0.9) + depth_px, max(neck * rng.uniform(0.15, 0.22), rx * 0.12)
+        else:
+            h, w = reach * rng.uniform(0.8, 1.1) + depth_px, rx * rng.uniform(0.5, 0.8)
+        bx = cx + rng.uniform(-0.35, 0.35) * neck
+        by = rim_y + depth_px
+        lean = float(rng.uniform(-18, 18))
+        sprite, obj_params = draw_upright(obj, rng, light, bx, by, h, w, lean)
+        # hide what is below the rim outside the opening (inside the container or behind its wall)
+        alpha = sprite.alpha.copy()
+        ya, xa = max(sprite.y0, 0), max(sprite.x0, 0)
+        yb, xb = min(sprite.y0 + alpha.shape[0], scene.height), min(sprite.x0 + alpha.shape[1], scene.width)
+        alpha[ya - sprite.y0:yb - sprite.y0, xa - sprite.x0:xb - sprite.x0] *= 1.0 - fronts[k][ya:yb, xa:xb]
+        add_pick(scene, slot, obj, Sprite(sprite.y0, sprite.x0, sprite.color, alpha), 0.0, obj_params, cast_shadow=False)
+
+
 def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: int, view_deg: float = 0.0,
           dr: SceneRandomizer | None = None) -> Scene:
     kind = str(params.get("kind", "pen_cup"))
@@ -101,31 +133,7 @@ def build(params: dict[str, Any], rng: np.random.Generator, light: Light, size: 
         below = np.clip(yy[:, None] - rim_y + 0.5, 0.0, 1.0) * np.ones((1, scene.width), np.float32)
         fronts.append((below * (1.0 - inner)).astype(np.float32))
 
-    filled = choose_filled(rng, count)
-    for k, (cx, rim_y, neck, *_rest) in enumerate(containers):
-        slot = scene.add_slot(openings[k] >= 0.5, center=[round(cx, 2), round(rim_y, 2)], radius=round(neck, 2), kind=kind)
-        if not filled[k]:
-            continue
-        depth_px = heights[k] * scale * 0.6
-        rx = radii[k] * scale
-        # how far the object rises above the rim: tall holders hide more of it, bowls less
-        reach = max(heights[k] * scale, 1.6 * rx)
-        if obj == "pen":
-            h, w = reach * rng.uniform(0.5, 0.8) + depth_px, max(neck * rng.uniform(0.12, 0.18), rx * 0.1)
-        elif obj == "utensil":
-            h, w = reach * rng.uniform(0.6, 0.9) + depth_px, max(neck * rng.uniform(0.15, 0.22), rx * 0.12)
-        else:
-            h, w = reach * rng.uniform(0.8, 1.1) + depth_px, rx * rng.uniform(0.5, 0.8)
-        bx = cx + rng.uniform(-0.35, 0.35) * neck
-        by = rim_y + depth_px
-        lean = float(rng.uniform(-18, 18))
-        sprite, obj_params = draw_upright(obj, rng, light, bx, by, h, w, lean)
-        # hide what is below the rim outside the opening (inside the container or behind its wall)
-        alpha = sprite.alpha.copy()
-        ya, xa = max(sprite.y0, 0), max(sprite.x0, 0)
-        yb, xb = min(sprite.y0 + alpha.shape[0], scene.height), min(sprite.x0 + alpha.shape[1], scene.width)
-        alpha[ya - sprite.y0:yb - sprite.y0, xa - sprite.x0:xb - sprite.x0] *= 1.0 - fronts[k][ya:yb, xa:xb]
-        add_pick(scene, slot, obj, Sprite(sprite.y0, sprite.x0, sprite.color, alpha), 0.0, obj_params, cast_shadow=False)
+    _fill_openings(scene, rng, light, obj, kind, containers, openings, fronts, heights, radii, scale)
 
     scene.params.update({"placement": {"kind": kind, "openings": count, "material": material, "color": as_list(color),
                                        "radii": [round(float(r), 4) for r in radii], "heights": [round(float(h), 4) for h in heights],
