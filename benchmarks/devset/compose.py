@@ -25,6 +25,7 @@ from benchmarks.devset.effects import SceneLight, Shot, develop
 from benchmarks.devset.placement import (
     PLACEMENT_KINDS,
     Op,
+    Placement,
     Solid,
     build_placement,
     expand_walls,
@@ -176,6 +177,208 @@ def _downsample_mask(mask: np.ndarray, size: int) -> np.ndarray:
     return cv2.resize(mask.astype(np.float32), (size, size), interpolation=cv2.INTER_AREA) > 0.5
 
 
+@dataclass
+class _Shot:
+    """The camera and light of one sample (both frames), chosen before anything is drawn."""
+
+    camera: Camera
+    tilt: float
+    fov: float
+    azimuth: float
+    fill: float
+    ppu: float  # canvas pixels per plane unit
+    light_dir: np.ndarray
+    shadow_strength: float
+
+
+@dataclass
+class _PickObject:
+    """The pick object: its footprint in the target slot and how it is drawn wherever it lies."""
+
+    family: str
+    foot: np.ndarray
+    ratio: float
+    photo: Photo
+    matched: bool
+    height: float
+    shading: dict[str, float]
+    seed: int
+
+    def solid(self, shot: _Shot, foot: np.ndarray, z0: float, tag: str | None) -> Solid:
+        # the same object wherever it is: same photo crop (same seed), same shading
+        return make_prism(foot, z0, self.height, self.photo, np.random.default_rng(self.seed), shot.ppu, shot.light_dir,
+                          shot.shadow_strength, tag, self.shading)
+
+
+def _aim_camera(rng: np.random.Generator, cfg: DevsetConfig, outline: np.ndarray, pick_hole: np.ndarray, z: float,
+                view: tuple[float, float, float, float], n: int) -> tuple[Camera, float]:
+    """A camera at (tilt, fov, azimuth) whose view the placement object fills by about ``fill``, with
+    the target slot inside the frame; (camera, the fill it got)."""
+    tilt, fov, azimuth, fill = view
+    camera = None
+    for _ in range(30):
+        distance = 60.0
+        offset = rng.uniform(-0.25, 0.25, 2) * (outline.max(axis=0) - outline.min(axis=0)) * (1 - fill)
+        for _ in range(4):
+            cam = Camera.looking_at(outline.mean(axis=0) + offset, distance, tilt, azimuth, fov, n)
+            area = polygon_area(cam.project(outline, z))
+            distance *= math.sqrt(area / (fill * n * n))
+        cam = Camera.looking_at(outline.mean(axis=0) + offset, distance, tilt, azimuth, fov, n)
+        if _inside_frame(cam, pick_hole, z, n * 0.06):
+            camera = cam
+            break
+        fill *= 0.93
+    if camera is None:
+        camera = Camera.looking_at(pick_hole.mean(axis=0), distance * 1.3, tilt, azimuth, fov, n)
+    return camera, fill
+
+
+def _pick_object(rng: np.random.Generator, cfg: DevsetConfig, style: str, placement: Placement, pick_index: int,
+                 library: PhotoLibrary) -> _PickObject:
+    ratio = float(rng.uniform(*(cfg.object_to_slot if style == "removal" else cfg.video_object_to_slot)))
+    family, foot = fill_in_hole(placement.holes[pick_index], placement.hole_families[pick_index], ratio, rng)
+    # some pick objects are of the placement object's own material (a white egg in a white carton):
+    # then little of the object differs from its empty slot by more than a few grey levels
+    matched = rng.random() < cfg.matched_material[STYLES.index(style)]
+    photo = placement.material if matched else pick_photo(rng, library.all)
+    if matched:  # lit like the floor of a well, sides barely darker: the object hardly stands out
+        photo = Photo(photo.name, np.clip(photo.image * rng.uniform(0.65, 0.95), 0, 255).astype(np.uint8), "texture")
+    height = float(rng.uniform(0.3, 1.2) * math.sqrt(polygon_area(foot)))
+    shading = {"cover": float(rng.uniform(0.15, 0.7)), "side": float(rng.uniform(0.75, 0.95) if matched else rng.uniform(0.45, 0.8)),
+               "specular": float(rng.uniform(0.15, 0.45)) if rng.random() < 0.4 else 0.0}
+    return _PickObject(family, foot, ratio, photo, bool(matched), height, shading, int(rng.integers(0, 2 ** 31)))
+
+
+def _other_slots(rng: np.random.Generator, cfg: DevsetConfig, placement: Placement, pick_index: int, pick: _PickObject,
+                 shot: _Shot, library: PhotoLibrary) -> tuple[list[Op], list[int], list[str]]:
+    """The other slots: empty, a copy of the pick object, or another object; (ops, empty slots, contents)."""
+    ops: list[Op] = []
+    empty_holes = []
+    contents = []
+    for i, hole in enumerate(placement.holes):
+        if i == pick_index:
+            continue
+        roll = rng.random()
+        if roll < 0.45:
+            empty_holes.append(i)
+            contents.append("empty")
+            continue
+        _, foot = fill_in_hole(hole, placement.hole_families[i], float(rng.uniform(*cfg.object_to_slot)), rng)
+        if roll < 0.75:  # a copy of the pick object
+            solid = make_prism(foot, placement.floor, pick.height, pick.photo, np.random.default_rng(pick.seed), shot.ppu,
+                               shot.light_dir, shot.shadow_strength, None, pick.shading)
+            contents.append("copy")
+        else:
+            solid = make_prism(foot, placement.floor, float(rng.uniform(0.3, 1.2) * math.sqrt(polygon_area(foot))),
+                               pick_photo(rng, library.all), rng, shot.ppu, shot.light_dir, shot.shadow_strength)
+            contents.append("other")
+        ops += solid_ops(solid, shot.camera)
+    return ops, empty_holes, contents
+
+
+def _distractors(rng: np.random.Generator, cfg: DevsetConfig, placement: Placement, pick: _PickObject, shot: _Shot,
+                 library: PhotoLibrary) -> tuple[list[Op], list[np.ndarray], list[str]]:
+    """Distractors on the table, clear of the placement object and each other; (ops, footprints, photo names)."""
+    ops: list[Op] = []
+    avoid = [placement.outline]
+    names = []
+    for _ in range(int(rng.integers(cfg.distractors[0], cfg.distractors[1] + 1))):
+        area = polygon_area(pick.foot) * rng.uniform(0.4, 2.5)
+        fam = str(rng.choice(["box", "cylinder", "blob", "poly"]))
+        foot0 = object_outline(fam, area, rng, aspect=float(rng.uniform(0.5, 2.0)))
+        radius = float(np.linalg.norm(foot0, axis=1).max())
+        spot = _table_spot(rng, shot.camera, radius, avoid, gap=0.5)
+        if spot is None:
+            continue
+        foot = transform(foot0, affine(float(rng.uniform(0, 2 * math.pi)))) + spot
+        flat = rng.random() < 0.3  # cards, papers, labels lying flat
+        height = float(rng.uniform(0.03, 0.1) if flat else rng.uniform(0.3, 1.3) * math.sqrt(area))
+        photo = pick_photo(rng, library.all)
+        ops += solid_ops(make_prism(foot, 0.0, height, photo, rng, shot.ppu, shot.light_dir, shot.shadow_strength), shot.camera)
+        avoid.append(foot)
+        names.append(photo.name)
+    return ops, avoid, names
+
+
+def _video_start(rng: np.random.Generator, cfg: DevsetConfig, placement: Placement, pick: _PickObject, shot: _Shot,
+                 empty_holes: list[int], avoid: list[np.ndarray], n: int) -> tuple[list[Op], str]:
+    """Where the pick object lies in the start frame of a video-style sample: another empty slot, half
+    out of view at the frame edge, on the table, or (no room there) on the placement object's top."""
+    camera = shot.camera
+    start_ops: list[Op] = []
+    start_where = "absent"
+    if empty_holes and rng.random() < cfg.video_other_slot_probability:
+        j = empty_holes[int(rng.integers(len(empty_holes)))]
+        hole = placement.holes[j]
+        foot = pick.foot - pick.foot.mean(axis=0) + hole.mean(axis=0)
+        c = hole.astype(np.float32).reshape(-1, 1, 2)
+        if all(cv2.pointPolygonTest(c, (float(x), float(y)), True) >= 0 for x, y in foot):
+            start_ops = solid_ops(pick.solid(shot, foot, placement.floor, "pick"), camera)
+            start_where = f"slot{j}"
+    if not start_ops and rng.random() < cfg.video_edge_probability:
+        side = int(rng.integers(4))
+        along, across = rng.uniform(0.15, 0.85) * n, rng.uniform(-0.02, 0.06) * n
+        px = [(along, across), (n - across, along), (along, n - across), (across, along)][side]
+        spot = camera.unproject(np.array([px]))[0]
+        local = pick.foot - pick.foot.mean(axis=0)
+        start_ops = solid_ops(pick.solid(shot, transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, "pick"), camera)
+        start_where = "frame_edge"
+    if not start_ops:
+        local = pick.foot - pick.foot.mean(axis=0)
+        radius = float(np.linalg.norm(local, axis=1).max())
+        spot = _table_spot(rng, camera, radius, avoid, gap=0.8)
+        if spot is None:  # no room on the table in view: it lies on the placement object's top
+            spot = placement.outline.mean(axis=0)
+            start_ops = solid_ops(pick.solid(shot, transform(local, affine(float(rng.uniform(0, 6.3)))) + spot,
+                                             placement.height, "pick"), camera)
+            start_where = "tray_top"
+        else:
+            start_ops = solid_ops(pick.solid(shot, transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, "pick"), camera)
+            start_where = "table"
+    return start_ops, start_where
+
+
+def _backdrop(rng: np.random.Generator, cfg: DevsetConfig, library: PhotoLibrary, shot: _Shot, placement: Placement,
+              ops: list[Op], n: int) -> tuple[np.ndarray, Photo, tuple[np.ndarray, np.ndarray] | None, str | None]:
+    """The table and (seen from a tilt, when above everything drawn) a wall behind it; (table, its photo, wall, its name)."""
+    camera = shot.camera
+    table_photo = pick_photo(rng, library.textures if rng.random() < 0.75 else library.photos)
+    table = _table(camera, table_photo, rng)
+    wall = None
+    wall_name = None
+    if shot.tilt > 12 and rng.random() < cfg.wall_probability:
+        tops = [camera.project(placement.outline, placement.height)[:, 1].min()]
+        for op in ops:
+            if op.canvas is None:
+                continue
+            h, w = op.canvas.rgba.shape[:2]
+            corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], np.float64)
+            tops.append(camera.project(transform(corners, op.canvas.to_plane), op.z)[:, 1].min())
+        edge = min(tops) - n * 0.04
+        if edge > n * 0.1:
+            wall_photo = pick_photo(rng, library.photos if rng.random() < 0.6 else library.textures)
+            wall = _wall(n, float(rng.uniform(n * 0.06, edge)), wall_photo, rng)
+            wall_name = wall_photo.name
+    return table, table_photo, wall, wall_name
+
+
+def _shots(rng: np.random.Generator, cfg: DevsetConfig, style: str) -> list[Shot]:
+    """The per-frame camera state: small differences in removal style, a shake and relight in video style."""
+    if style == "removal":
+        return [Shot.sample(rng, cfg.removal_gain_sigma, cfg.removal_wb_sigma, cfg.jpeg) for _ in range(2)]
+    return [Shot.sample(rng, cfg.video_gain_sigma, cfg.video_wb_sigma, cfg.jpeg, cfg.video_shake_px, cfg.video_relight),
+            Shot.sample(rng, cfg.video_gain_sigma, cfg.video_wb_sigma, cfg.jpeg, 0.0, cfg.video_relight)]
+
+
+def _slot_mask(camera: Camera, placement: Placement, pick_index: int, n: int, size: int) -> np.ndarray:
+    """The target slot's opening at the top of the placement object, as seen by the camera (output size)."""
+    slot_px = np.zeros((n, n), np.uint8)
+    shift = 4
+    opening = camera.project(placement.holes[pick_index], placement.height)
+    cv2.fillPoly(slot_px, [np.round(opening * (1 << shift)).astype(np.int32)], 255, cv2.LINE_AA, shift)
+    return _downsample_mask(slot_px.astype(np.float32) / 255.0, size)
+
+
 def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetConfig) -> Sample:
     """One triplet of ``style`` from ``seed`` (same seed, same library, same config -> same bytes)."""
     if style not in STYLES:
@@ -193,160 +396,34 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     # pose the layout at the origin; choose the camera distance for the fill, then aim near the tray
     pose = affine(float(rng.uniform(-0.4, 0.4)))
     outline = transform(outline0, pose)
-    pick_hole = transform(holes0[pick_index], pose)
-    camera = None
-    for _ in range(30):
-        distance = 60.0
-        offset = rng.uniform(-0.25, 0.25, 2) * (outline.max(axis=0) - outline.min(axis=0)) * (1 - fill)
-        for _ in range(4):
-            cam = Camera.looking_at(outline.mean(axis=0) + offset, distance, tilt, azimuth, fov, n)
-            area = polygon_area(cam.project(outline, layout[3]))
-            distance *= math.sqrt(area / (fill * n * n))
-        cam = Camera.looking_at(outline.mean(axis=0) + offset, distance, tilt, azimuth, fov, n)
-        if _inside_frame(cam, pick_hole, layout[3], n * 0.06):
-            camera = cam
-            break
-        fill *= 0.93
-    if camera is None:
-        camera = Camera.looking_at(pick_hole.mean(axis=0), distance * 1.3, tilt, azimuth, fov, n)
+    camera, fill = _aim_camera(rng, cfg, outline, transform(holes0[pick_index], pose), layout[3], (tilt, fov, azimuth, fill), n)
     ppu = camera.scale_at(outline.mean(axis=0)) * 1.25
     light_dir = np.array([math.cos(a := rng.uniform(0, 2 * math.pi)), math.sin(a)]) * rng.uniform(0.15, 0.7)
-    shadow_strength = float(rng.uniform(0.2, 0.55))
+    shot = _Shot(camera, tilt, fov, azimuth, fill, ppu, light_dir, float(rng.uniform(0.2, 0.55)))
     placement = build_placement(rng, kind, pose, library, camera, ppu, light_dir, layout)
 
-    # the pick object and the other slots' contents
-    ratio = float(rng.uniform(*(cfg.object_to_slot if style == "removal" else cfg.video_object_to_slot)))
-    obj_family, pick_foot = fill_in_hole(placement.holes[pick_index], placement.hole_families[pick_index], ratio, rng)
-    # some pick objects are of the placement object's own material (a white egg in a white carton):
-    # then little of the object differs from its empty slot by more than a few grey levels
-    matched = rng.random() < cfg.matched_material[STYLES.index(style)]
-    obj_photo = placement.material if matched else pick_photo(rng, library.all)
-    if matched:  # lit like the floor of a well, sides barely darker: the object hardly stands out
-        obj_photo = Photo(obj_photo.name, np.clip(obj_photo.image * rng.uniform(0.65, 0.95), 0, 255).astype(np.uint8), "texture")
-    obj_height = float(rng.uniform(0.3, 1.2) * math.sqrt(polygon_area(pick_foot)))
-    obj_shading = {"cover": float(rng.uniform(0.15, 0.7)), "side": float(rng.uniform(0.75, 0.95) if matched else rng.uniform(0.45, 0.8)),
-                   "specular": float(rng.uniform(0.15, 0.45)) if rng.random() < 0.4 else 0.0}
-    obj_seed = int(rng.integers(0, 2 ** 31))
-
-    def pick_solid(foot: np.ndarray, z0: float, tag: str | None) -> Solid:
-        # the same object wherever it is: same photo crop (same seed), same shading
-        return make_prism(foot, z0, obj_height, obj_photo, np.random.default_rng(obj_seed), ppu, light_dir,
-                          shadow_strength, tag, obj_shading)
-
-    scene_ops: list[Op] = list(placement.ops)
-    empty_holes = []
-    contents = []
-    for i, hole in enumerate(placement.holes):
-        if i == pick_index:
-            continue
-        roll = rng.random()
-        if roll < 0.45:
-            empty_holes.append(i)
-            contents.append("empty")
-            continue
-        fam, foot = fill_in_hole(hole, placement.hole_families[i], float(rng.uniform(*cfg.object_to_slot)), rng)
-        if roll < 0.75:  # a copy of the pick object
-            solid = make_prism(foot, placement.floor, obj_height, obj_photo, np.random.default_rng(obj_seed), ppu, light_dir,
-                               shadow_strength, None, obj_shading)
-            contents.append("copy")
-        else:
-            solid = make_prism(foot, placement.floor, float(rng.uniform(0.3, 1.2) * math.sqrt(polygon_area(foot))),
-                               pick_photo(rng, library.all), rng, ppu, light_dir, shadow_strength)
-            contents.append("other")
-        scene_ops += solid_ops(solid, camera)
-
-    # distractors on the table
-    avoid = [placement.outline]
-    distractor_names = []
-    for _ in range(int(rng.integers(cfg.distractors[0], cfg.distractors[1] + 1))):
-        area = polygon_area(pick_foot) * rng.uniform(0.4, 2.5)
-        fam = str(rng.choice(["box", "cylinder", "blob", "poly"]))
-        foot0 = object_outline(fam, area, rng, aspect=float(rng.uniform(0.5, 2.0)))
-        radius = float(np.linalg.norm(foot0, axis=1).max())
-        spot = _table_spot(rng, camera, radius, avoid, gap=0.5)
-        if spot is None:
-            continue
-        foot = transform(foot0, affine(float(rng.uniform(0, 2 * math.pi)))) + spot
-        flat = rng.random() < 0.3  # cards, papers, labels lying flat
-        height = float(rng.uniform(0.03, 0.1) if flat else rng.uniform(0.3, 1.3) * math.sqrt(area))
-        photo = pick_photo(rng, library.all)
-        scene_ops += solid_ops(make_prism(foot, 0.0, height, photo, rng, ppu, light_dir, shadow_strength), camera)
-        avoid.append(foot)
-        distractor_names.append(photo.name)
-
-    # where the pick object is in the start frame (video style)
-    start_where = "absent"
-    start_ops: list[Op] = []
-    if style == "video":
-        if empty_holes and rng.random() < cfg.video_other_slot_probability:
-            j = empty_holes[int(rng.integers(len(empty_holes)))]
-            hole = placement.holes[j]
-            foot = pick_foot - pick_foot.mean(axis=0) + hole.mean(axis=0)
-            c = hole.astype(np.float32).reshape(-1, 1, 2)
-            if all(cv2.pointPolygonTest(c, (float(x), float(y)), True) >= 0 for x, y in foot):
-                start_ops = solid_ops(pick_solid(foot, placement.floor, "pick"), camera)
-                start_where = f"slot{j}"
-        if not start_ops and rng.random() < cfg.video_edge_probability:
-            side = int(rng.integers(4))
-            along, across = rng.uniform(0.15, 0.85) * n, rng.uniform(-0.02, 0.06) * n
-            px = [(along, across), (n - across, along), (along, n - across), (across, along)][side]
-            spot = camera.unproject(np.array([px]))[0]
-            local = pick_foot - pick_foot.mean(axis=0)
-            start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, "pick"), camera)
-            start_where = "frame_edge"
-        if not start_ops:
-            local = pick_foot - pick_foot.mean(axis=0)
-            radius = float(np.linalg.norm(local, axis=1).max())
-            spot = _table_spot(rng, camera, radius, avoid, gap=0.8)
-            if spot is None:  # no room on the table in view: it lies on the placement object's top
-                spot = placement.outline.mean(axis=0)
-                start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot,
-                                                 placement.height, "pick"), camera)
-                start_where = "tray_top"
-            else:
-                start_ops = solid_ops(pick_solid(transform(local, affine(float(rng.uniform(0, 6.3)))) + spot, 0.0, "pick"), camera)
-                start_where = "table"
-    end_ops = solid_ops(pick_solid(pick_foot, placement.floor, "pick"), camera)
+    pick = _pick_object(rng, cfg, style, placement, pick_index, library)
+    slot_ops, empty_holes, contents = _other_slots(rng, cfg, placement, pick_index, pick, shot, library)
+    distractor_ops, avoid, distractor_names = _distractors(rng, cfg, placement, pick, shot, library)
+    scene_ops = list(placement.ops) + slot_ops + distractor_ops
+    start_ops, start_where = _video_start(rng, cfg, placement, pick, shot, empty_holes, avoid, n) if style == "video" else ([], "absent")
+    end_ops = solid_ops(pick.solid(shot, pick.foot, placement.floor, "pick"), camera)
 
     # the table, the wall behind it, the light; both frames render the same scene except the pick object
-    table_photo = pick_photo(rng, library.textures if rng.random() < 0.75 else library.photos)
-    table = _table(camera, table_photo, rng)
-    wall = None
-    wall_name = None
-    if tilt > 12 and rng.random() < cfg.wall_probability:
-        tops = [camera.project(placement.outline, placement.height)[:, 1].min()]
-        for op in scene_ops + start_ops + end_ops:
-            if op.canvas is None:
-                continue
-            h, w = op.canvas.rgba.shape[:2]
-            corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], np.float64)
-            tops.append(camera.project(transform(corners, op.canvas.to_plane), op.z)[:, 1].min())
-        edge = min(tops) - n * 0.04
-        if edge > n * 0.1:
-            wall_photo = pick_photo(rng, library.photos if rng.random() < 0.6 else library.textures)
-            wall = _wall(n, float(rng.uniform(n * 0.06, edge)), wall_photo, rng)
-            wall_name = wall_photo.name
+    table, table_photo, wall, wall_name = _backdrop(rng, cfg, library, shot, placement, scene_ops + start_ops + end_ops, n)
     light = SceneLight.sample(rng)
-    if style == "removal":
-        shots = [Shot.sample(rng, cfg.removal_gain_sigma, cfg.removal_wb_sigma, cfg.jpeg) for _ in range(2)]
-    else:
-        shots = [Shot.sample(rng, cfg.video_gain_sigma, cfg.video_wb_sigma, cfg.jpeg, cfg.video_shake_px, cfg.video_relight),
-                 Shot.sample(rng, cfg.video_gain_sigma, cfg.video_wb_sigma, cfg.jpeg, 0.0, cfg.video_relight)]
+    shots = _shots(rng, cfg, style)
     start_render, start_cover = _render(camera, table, wall, scene_ops + start_ops, light_dir)
     end_render, pick_cover = _render(camera, table, wall, scene_ops + end_ops, light_dir)
     start, start_jpeg = develop(start_render, light, shots[0], cfg.size)
     end, end_jpeg = develop(end_render, light, shots[1], cfg.size)
 
-    slot_px = np.zeros((n, n), np.uint8)
-    shift = 4
-    opening = camera.project(placement.holes[pick_index], placement.height)
-    cv2.fillPoly(slot_px, [np.round(opening * (1 << shift)).astype(np.int32)], 255, cv2.LINE_AA, shift)
-    slot_mask = _downsample_mask(slot_px.astype(np.float32) / 255.0, cfg.size)
+    slot_mask = _slot_mask(camera, placement, pick_index, n, cfg.size)
     object_mask = _downsample_mask(pick_cover, cfg.size)
     meta = {
         "style": style, "seed": int(seed), "placement": kind, "slots": len(placement.holes), "slot_index": pick_index,
-        "other_slots": contents, "object_family": obj_family, "object_photo": obj_photo.name, "matched_material": bool(matched),
-        "object_to_slot_area": round(ratio, 4), "table_photo": table_photo.name, "wall_photo": wall_name,
+        "other_slots": contents, "object_family": pick.family, "object_photo": pick.photo.name, "matched_material": pick.matched,
+        "object_to_slot_area": round(pick.ratio, 4), "table_photo": table_photo.name, "wall_photo": wall_name,
         "distractors": distractor_names, "start_location": start_where,
         "camera": {"tilt_deg": round(tilt, 3), "fov_deg": round(fov, 3), "azimuth_deg": round(azimuth, 3), "fill": round(fill, 4)},
         "shots": {"start": shots[0].describe(), "end": shots[1].describe()},
