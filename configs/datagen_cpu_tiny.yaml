@@ -10,12 +10,12 @@
 # from its own render and placement (variety beats repeats). Per task 2 renders go to val and 2 to
 # test: ~200 triplets each (< 256: the training loop validates on all of val, so its IoU is the one
 # `slotnet evaluate --split val` gives) and ~3,500 to train (about 11 epochs of 4,800 x 8 samples).
-# Chosen on the photographic dev set (benchmarks/devset/, issue 9 note): slots_per_source 2 +
+# Chosen on the photographic dev set (benchmarks/devset/): slots_per_source 2 +
 # canvas.fill beat every slot of 20 renders with the crop scale [0.4, 0.95] by 10 / 5 IoU points
 # (removal / video).
 num_sources: 40
 per_slot: 1
-# At most 2 filled slots per render: a 12-slot egg carton no longer makes 12 near-identical
+# At most 2 filled slots per render: a 12-slot egg carton does not make 12 near-identical
 # triplets of small slots for every one of a coaster (median slot 0.75 -> 1.7 % of the frame).
 slots_per_source: 2
 source:

@@ -2,7 +2,7 @@
 #   datagen build --task all --config configs/datagen_cpu_tiny.yaml --out D workers=2
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=D data.val=D output_dir=R
 # 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
-# Chosen by ablation on the photographic dev set (benchmarks/devset/, issue 9 note): 128 px for 3600
+# Chosen by ablation on the photographic dev set (benchmarks/devset/): 128 px for 3600
 # steps beat 256 px for 1200 steps (equal wall time) on video-style pairs (40.3 vs 34.0 IoU), lost on
 # removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps,
 # lr 2e-3 ended 3.7 points lower on its own val split; 4800 steps beat 3600 by 3.1 on video pairs.

@@ -412,7 +412,7 @@ class SlotNet(nn.Module):
     def gradient_checkpointing_enable(self) -> None:
         """Recompute the vision encoder's layers in backward (ViT-B step: 19.4 -> 8.3 GB)."""
         encoder = self.sam.vision_encoder
-        # transformers 5 renamed it (the old name warns); fall back for transformers 4.
+        # transformers 5 calls it activation_checkpointing_enable (the other name warns there); transformers 4 has only the other.
         enable = getattr(encoder, "activation_checkpointing_enable", None) or encoder.gradient_checkpointing_enable
         enable()
 

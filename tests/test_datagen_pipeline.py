@@ -136,7 +136,7 @@ def _register(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 # removal style, no scene light, clutter or camera effects: START equals END outside the change;
-# the placement scale of the earlier default (the discs stay several px wide on a 96 px canvas)
+# and a placement scale that keeps the discs several px wide on a 96 px canvas
 PLAIN = ("canvas.scale=[0.3,0.6]", "canvas.video_fraction=0", "canvas.photometric_jitter=false", "canvas.light_gradient=0",
          "canvas.shadow_prob=0", "canvas.glare_prob=0", "canvas.defocus_prob=0", "canvas.motion_blur_prob=0",
          "canvas.clutter_copies=[0,0]", "canvas.clutter_placements=[0,0]")

@@ -1,4 +1,4 @@
-"""The issue's "Done when" command on tiny save_pretrained folders, and `datagen backends` truth."""
+"""The full build on tiny save_pretrained folders of every generative backend, and `datagen backends` truth."""
 from __future__ import annotations
 
 import json

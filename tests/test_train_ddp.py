@@ -85,7 +85,7 @@ def test_two_cpu_processes_stay_in_step_on_disjoint_data_and_resume(data: Path, 
     scores = json.loads((run / "best" / "val_scores.json").read_text())
     assert scores["n"] == val_count
     reference = evaluate([str(data)], checkpoints=[run / "best"], baselines="none", split="val")
-    # 0.1 points (issue 9): the ranks ran with 1 thread, this process may use more (float rounding).
+    # within 0.1 points: the ranks ran with 1 thread, this process may use more (float rounding).
     assert scores["iou"] == pytest.approx(reference["datasets"][str(data)]["methods"]["slotnet:best"]["iou"], abs=0.1)
 
 

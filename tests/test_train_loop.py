@@ -238,7 +238,7 @@ def test_validation_is_exactly_slotnet_evaluate(tmp_path: Path) -> None:
 
 def test_train_validation_iou_equals_evaluate_and_checkpoint_predicts(tmp_path: Path, capfd: pytest.CaptureFixture,
                                                                       caplog: pytest.LogCaptureFixture) -> None:
-    """issue 10: `slotnet predict --checkpoint R/checkpoint-20/model` after 20 steps; issue 9: val IoU == evaluate IoU.
+    """`slotnet predict --checkpoint R/checkpoint-20/model` works after 20 steps, and val IoU == evaluate IoU.
 
     ``output_dir`` is two missing folders deep (created like mkdir -p).
     """
@@ -267,7 +267,7 @@ def test_train_validation_iou_equals_evaluate_and_checkpoint_predicts(tmp_path: 
     assert logged["step"] == 20 and logged["n"] == 8
     reference = evaluate([str(data)], checkpoints=[run / "final"], baselines="none", split="val")
     expected = reference["datasets"][str(data)]["methods"]["slotnet:final"]
-    # issue 9 asks for 0.1 points; same model, same threads, same predict path and batching: exact here.
+    # within 0.1 points is the contract; same model, same threads, same predict path and batching: exact here.
     assert logged["iou"] == pytest.approx(expected["iou"], abs=1e-6) and logged["f1"] == pytest.approx(expected["f1"], abs=1e-6)
     assert 0.5 < expected["iou"] < 99.5  # non-trivial masks: the equality is not 0 == 0
     assert re.search(rf"step 20 validation: IoU {expected['iou']:.2f} F1 {expected['f1']:.2f} over 8 images",

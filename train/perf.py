@@ -1,6 +1,6 @@
 """Training-speed settings chosen once at start-up: threads and the optimizer kernel.
 
-The training loop calls one line where it now sets the threads (``train/setup.py:setup_run``)::
+The training loop sets the threads in one line (``train/setup.py:setup_run``)::
 
     perf = configure_training(cfg, use_cpu)      # then AdamW(..., **perf.optimizer_kwargs) in make_optimizer
 
