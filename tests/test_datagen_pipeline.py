@@ -21,8 +21,9 @@ from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
+from tests.helpers.paths import DATAGEN_DEFAULTS
 
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+DEFAULTS = DATAGEN_DEFAULTS
 TASK = "egg in egg carton"
 CROP_H, CROP_W = 60, 84
 SLOT_CENTRES = ((20, 30), (42, 30), (64, 30))

@@ -10,6 +10,7 @@ import pytest
 from datagen import canvas
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.seeding import derive_seed
+from tests.helpers.arrays import box_mask
 
 SIZE = 160
 PLAIN = {"video_fraction": 1.0, "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
@@ -62,12 +63,6 @@ def _canvas(mask: np.ndarray, t: canvas.CanvasTransform) -> np.ndarray:
     return canvas.full_mask(patch, t.roi, SIZE)
 
 
-def _box(roi: list[int]) -> np.ndarray:
-    out = np.zeros((SIZE, SIZE), bool)
-    out[roi[1]:roi[3], roi[0]:roi[2]] = True
-    return out
-
-
 def test_other_slot_empties_the_partner_slot_in_end_only() -> None:
     image, target, partner = _two_slot_source()
     for seed in range(5):
@@ -78,7 +73,7 @@ def test_other_slot_empties_the_partner_slot_in_end_only() -> None:
         assert extras["style"] == "video" and info["where"] == "other_slot" and info["from_slot_id"] == 1
         assert np.array_equal(start, clean_start)  # START already shows the partner slot filled
         changed = np.any(end != clean_end, axis=2)
-        assert changed.any() and not changed[~_box(info["roi"])].any()
+        assert changed.any() and not changed[~box_mask(SIZE, info["roi"])].any()
         # END now shows the partner slot empty (its true start pixels) and the target still filled
         yy, xx = np.mgrid[:40, :80]
         partner_core = _canvas((xx - 64) ** 2 + (yy - 20) ** 2 <= 16, t)  # inside the blue object, off its bilinear rim
@@ -113,7 +108,7 @@ def test_the_object_lies_away_from_the_target_slot_and_end_is_untouched(where: s
         placed += 1
         assert info["where"] == where and np.array_equal(end, clean_end)
         changed = np.any(start != clean_start, axis=2)
-        assert changed.any() and not changed[~_box(info["roi"])].any()
+        assert changed.any() and not changed[~box_mask(SIZE, info["roi"])].any()
         # the target slot and the object in it stay exactly as they were: the slot is visible in START
         keep = _canvas(target.slot_mask | target.object_mask, t)
         assert not changed[keep].any()

@@ -21,6 +21,7 @@ import webdataset as wds
 from slotnet.cli import main as slotnet_main
 from slotnet.datasets import SkipReport, iter_samples
 from slotnet.triplets import encode_triplet
+from tests.helpers.arrays import iou_f1
 
 # ------------------------------------------------------------------------------------------- helpers
 
@@ -94,25 +95,19 @@ def reference_means(folder: Path, threshold: int = 50) -> dict[str, Any]:
     sums = {"image-diff": [0.0, 0.0, 0], "object-mask": [0.0, 0.0, 0]}
     per_image: dict[str, float] = {}
 
-    def score(pred: np.ndarray, gt: np.ndarray) -> tuple[float, float]:
-        inter, n_pred, n_gt = int((pred & gt).sum()), int(pred.sum()), int(gt.sum())
-        if n_pred + n_gt == 0:
-            return 1.0, 1.0
-        return inter / (n_pred + n_gt - inter), 2 * inter / (n_pred + n_gt)
-
     for key in keys:
         start_file = next(f for f in os.listdir(folder) if f.startswith(key + ".start."))
         end_file = next(f for f in os.listdir(folder) if f.startswith(key + ".end."))
         start = cv2.imread(str(folder / start_file), cv2.IMREAD_GRAYSCALE).astype(np.int32)
         end = cv2.imread(str(folder / end_file), cv2.IMREAD_GRAYSCALE).astype(np.int32)
         gt = cv2.imread(str(folder / f"{key}.mask.png"), cv2.IMREAD_GRAYSCALE) > 127
-        iou, f1 = score(np.abs(start - end) > threshold, gt)
+        iou, f1 = iou_f1(np.abs(start - end) > threshold, gt)
         per_image[key] = iou
         sums["image-diff"][0] += iou
         sums["image-diff"][1] += f1
         sums["image-diff"][2] += 1
         if (folder / f"{key}.objmask.png").exists():
-            iou, f1 = score(cv2.imread(str(folder / f"{key}.objmask.png"), cv2.IMREAD_GRAYSCALE) > 127, gt)
+            iou, f1 = iou_f1(cv2.imread(str(folder / f"{key}.objmask.png"), cv2.IMREAD_GRAYSCALE) > 127, gt)
             sums["object-mask"][0] += iou
             sums["object-mask"][1] += f1
             sums["object-mask"][2] += 1

@@ -11,13 +11,7 @@ from test_eval_data import make_triplets, write_plain
 from slotnet.baselines import mask_box, sam_box
 from slotnet.cli import main as slotnet_main
 from slotnet.evaluate import evaluate
-
-
-def _iou_f1(pred: np.ndarray, gt: np.ndarray) -> tuple[float, float]:
-    inter, n_pred, n_gt = int((pred & gt).sum()), int(pred.sum()), int(gt.sum())
-    if n_pred + n_gt == 0:
-        return 1.0, 1.0
-    return inter / (n_pred + n_gt - inter), 2 * inter / (n_pred + n_gt)
+from tests.helpers.arrays import iou_f1
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -58,7 +52,7 @@ def test_slotnet_rows_agree_with_model_predict(tmp_path: Path, tiny_checkpoints:
     # Independent check: one model.predict per sample and hand-written IoU/F1 means.
     for name, path in tiny_checkpoints.items():
         model = SlotNet.from_pretrained(path)
-        scores = [_iou_f1(model.predict(t["start"], t["end"]).mask, t["slot"]) for t in triplets]
+        scores = [iou_f1(model.predict(t["start"], t["end"]).mask, t["slot"]) for t in triplets]
         assert methods[f"slotnet:{name}"]["iou"] == pytest.approx(100 * np.mean([s[0] for s in scores]), abs=0.1)
         assert methods[f"slotnet:{name}"]["f1"] == pytest.approx(100 * np.mean([s[1] for s in scores]), abs=0.1)
 

@@ -15,6 +15,7 @@ from slotnet.errors import SampleError, UserError
 from slotnet.imageio import gray_difference, read_image, read_mask
 from slotnet.registry import BackendRegistry
 from slotnet.triplets import check_key, decode_triplet, encode_triplet, resolve_shards, slugify
+from tests.helpers.paths import REPO_ROOT
 
 DEFAULTS = {
     "seed": 0,
@@ -350,7 +351,7 @@ def test_shipped_configs_list_only_what_differs_from_the_defaults(name: str) -> 
     """A key equal to its train/defaults.yaml value is allowed only as a paper value, marked with its source."""
     import yaml
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = REPO_ROOT
     defaults = yaml.safe_load((repo / "train" / "defaults.yaml").read_text())
     path = repo / "configs" / name
     lines = path.read_text().splitlines()
@@ -400,7 +401,7 @@ def test_the_shipped_datagen_cpu_config_loads_validates_and_differs_from_the_def
 
     from datagen.pipeline import validate_config
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = REPO_ROOT
     cfg = load_config(repo / "datagen" / "defaults.yaml", repo / "configs" / "datagen_cpu_tiny.yaml")
     validate_config(cfg)  # typed by load_config, range-checked here
     defaults = yaml.safe_load((repo / "datagen" / "defaults.yaml").read_text())

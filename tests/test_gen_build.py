@@ -10,6 +10,7 @@ import pytest
 
 from datagen.cli import main
 from slotnet.imageio import decode_image
+from tests.helpers.paths import EXAMPLE_MANIFESTS
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 TASK = "mug on coaster"
@@ -65,7 +66,7 @@ def backends_report(capsys: pytest.CaptureFixture, *overrides: str) -> dict[str,
 def test_backends_tells_the_truth(capsys: pytest.CaptureFixture, tiny_models: dict[str, Path], tmp_path: Path) -> None:
     procedural = backends_report(capsys, *model_overrides(tiny_models))
     assert procedural["removal"].startswith("removal: auto -> oracle")  # rendered sources know the true start image
-    examples = Path(__file__).resolve().parents[1] / "data_manifests" / "examples"
+    examples = EXAMPLE_MANIFESTS
     photos = ["source.backend=coco", f"source.coco={examples / 'coco_mug_on_coaster.json'}", f"source.images={examples / 'images'}"]
     plain = backends_report(capsys, *photos)
     assert plain["source"] == "source: coco (requested)"

@@ -12,9 +12,10 @@ from datagen.sources.coco import CocoSource, decode_segmentation, encode_rle
 from slotnet.config import load_config
 from slotnet.errors import SampleError, UserError
 from slotnet.imageio import encode_png, read_image
+from tests.helpers.paths import DATAGEN_DEFAULTS, EXAMPLE_MANIFESTS
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+DEFAULTS = DATAGEN_DEFAULTS
 TASK = "mug on coaster"
 H, W = 40, 48
 
@@ -167,7 +168,7 @@ def test_export_coco_round_trip(tmp_path: Path) -> None:
 
 
 def test_example_manifest_loads() -> None:
-    folder = Path(__file__).resolve().parents[1] / "data_manifests" / "examples"
+    folder = EXAMPLE_MANIFESTS
     path = folder / "coco_mug_on_coaster.json"
     # The example ships with the repository (README): a missing one is a failure, not a skip.
     assert path.is_file(), f"{path}: the shipped COCO example is missing"

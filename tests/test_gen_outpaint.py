@@ -8,9 +8,10 @@ import pytest
 
 from datagen.outpaint.sdxl import SDXLOutpaint, depth_to_control, neutral_canvas, outpaint_prompt, paste_object, refine_mask
 from slotnet.config import load_config
+from tests.helpers.paths import DATAGEN_DEFAULTS
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+DEFAULTS = DATAGEN_DEFAULTS
 SCENE = {"top": "mug", "bottom": "coaster", "style": "photo", "objects": "a mug", "background": "a kitchen"}
 
 

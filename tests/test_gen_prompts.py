@@ -9,14 +9,9 @@ from tiny_models import BAD_SCENE, GOOD_SCENE
 
 from datagen.prompts.llama import LlamaPrompts, PromptParseError, chat_messages, parse_scene
 from datagen.stage_types import PROMPT_KEYS
-from slotnet.config import load_config
+from tests.helpers.configs import datagen_config
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
-
-
-def make_cfg(*overrides: str):  # Config
-    return load_config(DEFAULTS, None, list(overrides))
 
 
 def test_parse_scene_accepts_chatter_and_lists() -> None:
@@ -43,7 +38,7 @@ def test_parse_scene_rejects(text: str, reason: str) -> None:
 
 
 def test_random_weights_fall_back_to_template(tiny_models: dict[str, Path]) -> None:
-    cfg = make_cfg(f"prompts.model={tiny_models['llama']}", "prompts.min_new_tokens=6", "prompts.max_new_tokens=12",
+    cfg = datagen_config(f"prompts.model={tiny_models['llama']}", "prompts.min_new_tokens=6", "prompts.max_new_tokens=12",
                    "prompts.max_attempts=2")
     backend = LlamaPrompts(cfg)
     result = backend.generate("mug on coaster", seed=4)
@@ -58,7 +53,7 @@ def test_random_weights_fall_back_to_template(tiny_models: dict[str, Path]) -> N
 
 
 def test_controlled_model_success_and_retry(forced_llama: Path) -> None:
-    backend = LlamaPrompts(make_cfg(f"prompts.model={forced_llama}", "prompts.max_attempts=3"))
+    backend = LlamaPrompts(datagen_config(f"prompts.model={forced_llama}", "prompts.max_attempts=3"))
     assert backend.reply("mug on coaster", 0) in (json.dumps(BAD_SCENE), json.dumps(GOOD_SCENE))
     attempts = []
     for seed in range(12):
@@ -74,8 +69,8 @@ def test_controlled_model_success_and_retry(forced_llama: Path) -> None:
 
 
 def test_available_and_messages(tiny_models: dict[str, Path]) -> None:
-    assert LlamaPrompts.available(make_cfg(), {}) == (False, "prompts.model is not set")
-    assert LlamaPrompts.available(make_cfg(f"prompts.model={tiny_models['llama']}"), {})[0]
+    assert LlamaPrompts.available(datagen_config(), {}) == (False, "prompts.model is not set")
+    assert LlamaPrompts.available(datagen_config(f"prompts.model={tiny_models['llama']}"), {})[0]
     messages = chat_messages("egg in egg carton")
     assert [m["role"] for m in messages] == ["system", "user", "assistant", "user"]
     assert "egg in egg carton" in messages[-1]["content"] and set(json.loads(messages[2]["content"])) == set(PROMPT_KEYS)

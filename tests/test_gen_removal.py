@@ -11,17 +11,12 @@ from datagen import hf
 from datagen.removal.lama import LamaRemoval
 from datagen.removal.sdxl import SDXLRemoval, feather_alpha, patch_similarity, removal_prompts
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
-from slotnet.config import load_config
 from slotnet.errors import UserError
 from slotnet.imageio import dilate_mask as dilate
+from tests.helpers.configs import datagen_config
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
 SCENE = {"top": "mug", "bottom": "coaster", "style": "photo", "objects": "a mug", "background": "a kitchen"}
-
-
-def make_cfg(*overrides: str):  # Config
-    return load_config(DEFAULTS, None, list(overrides))
 
 
 def make_image(height: int = 56, width: int = 72) -> tuple[ObjectCentricImage, SlotAnnotation]:
@@ -55,7 +50,7 @@ def lama_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_sdxl_removal_pastes_back_exactly_and_is_seeded(tiny_models: dict[str, Path]) -> None:
-    cfg = make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=3",
+    cfg = datagen_config(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=3",
                    "removal.feather_px=2", "removal.residual_threshold=1.5")
     backend = SDXLRemoval(cfg)
     image, slot = make_image(58, 70)  # not a multiple of 8: worked at 56x72, resized back
@@ -79,7 +74,7 @@ def test_sdxl_removal_pastes_back_exactly_and_is_seeded(tiny_models: dict[str, P
 
 def test_sdxl_second_round_runs_when_object_is_still_there(tiny_models: dict[str, Path], lama_file: Path) -> None:
     # threshold below any similarity: the check always says "object still there" -> lama second round
-    cfg = make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=2",
+    cfg = datagen_config(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=2",
                    "removal.residual_threshold=-2.0", "removal.fallback=lama", "removal.prefill=none",
                    f"removal.lama_model={lama_file}", f"removal.vae={tiny_models['inpaint'] / 'vae'}")
     assert SDXLRemoval.available(cfg, {})[0]
@@ -95,7 +90,7 @@ def test_sdxl_second_round_runs_when_object_is_still_there(tiny_models: dict[str
 
 
 def test_lama_backend_pads_to_8_and_pastes_back(lama_file: Path) -> None:
-    cfg = make_cfg(f"removal.lama_model={lama_file}", "removal.dilate_px=1")
+    cfg = datagen_config(f"removal.lama_model={lama_file}", "removal.dilate_px=1")
     ok, reason = LamaRemoval.available(cfg, {})
     assert ok, reason
     image, slot = make_image(61, 70)
@@ -109,18 +104,18 @@ def test_lama_backend_pads_to_8_and_pastes_back(lama_file: Path) -> None:
 
 
 def test_available_only_when_paths_resolve_locally(tmp_path: Path, tiny_models: dict[str, Path]) -> None:
-    ok, reason = SDXLRemoval.available(make_cfg(), {})
+    ok, reason = SDXLRemoval.available(datagen_config(), {})
     assert not ok and reason == "removal.model is not set"
-    ok, reason = SDXLRemoval.available(make_cfg("removal.model=nobody/not-a-cached-model-xyz"), {})
+    ok, reason = SDXLRemoval.available(datagen_config("removal.model=nobody/not-a-cached-model-xyz"), {})
     assert not ok and "not in the local Hugging Face cache" in reason
-    ok, reason = SDXLRemoval.available(make_cfg(f"removal.model={tmp_path / 'missing'}"), {})
+    ok, reason = SDXLRemoval.available(datagen_config(f"removal.model={tmp_path / 'missing'}"), {})
     assert not ok and "removal.model" in reason
     # lama as pre-fill needs its file too
-    ok, reason = SDXLRemoval.available(make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.prefill=lama"), {})
+    ok, reason = SDXLRemoval.available(datagen_config(f"removal.model={tiny_models['inpaint']}", "removal.prefill=lama"), {})
     assert not ok and reason.startswith("removal.lama_model")
-    assert SDXLRemoval.available(make_cfg(f"removal.model={tiny_models['inpaint']}"), {})[0]
+    assert SDXLRemoval.available(datagen_config(f"removal.model={tiny_models['inpaint']}"), {})[0]
     with pytest.raises(UserError, match="removal.prefill"):
-        SDXLRemoval(make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.prefill=magic"))
+        SDXLRemoval(datagen_config(f"removal.model={tiny_models['inpaint']}", "removal.prefill=magic"))
 
 
 def test_mask_helpers_hand_cases() -> None:
@@ -168,7 +163,7 @@ def test_hf_device_dtype_and_generator(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_large_crops_are_inpainted_downscaled(tiny_models: dict[str, Path]) -> None:
-    cfg = make_cfg(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=2", "removal.max_side=32")
+    cfg = datagen_config(f"removal.model={tiny_models['inpaint']}", "removal.steps=2", "removal.dilate_px=2", "removal.max_side=32")
     backend = SDXLRemoval(cfg)
     image, slot = make_image(58, 70)
     assert backend._prepare(image, slot)[2] == (24, 32)  # 58x70 * 32/70 -> 26.5x32 -> multiples of 8

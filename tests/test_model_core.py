@@ -15,6 +15,7 @@ from slotnet.errors import UserError
 from slotnet.imageio import gray_difference
 from slotnet.model import SlotNet, SlotNetConfig, _to_prediction
 from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE, read_safetensors_metadata
+from tests.helpers.arrays import batch_tensor
 
 
 def boost_logits(model: SlotNet, target_std: float = 3.0) -> SlotNet:
@@ -24,7 +25,7 @@ def boost_logits(model: SlotNet, target_std: float = 3.0) -> SlotNet:
     """
     start, end = _pair(seed=0, hw=(64, 64))
     with torch.no_grad():
-        low_res = model(*model.prepare_inputs(_tensor(start), _tensor(end)))
+        low_res = model(*model.prepare_inputs(batch_tensor(start), batch_tensor(end)))
         factor = target_std / float(low_res.std())
         last = model.sam.mask_decoder.output_hypernetworks_mlps[0].proj_out
         last.weight.mul_(factor)
@@ -39,10 +40,6 @@ def _pair(seed: int, hw: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     end = start.copy()
     end[hw[0] // 4: hw[0] // 2, hw[1] // 4: hw[1] // 2] = rng.integers(0, 256, 3, dtype=np.uint8)
     return start, end
-
-
-def _tensor(image: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(image).permute(2, 0, 1)[None].contiguous()
 
 
 @pytest.fixture(scope="module")
@@ -61,10 +58,10 @@ def test_resized_shape_is_sams_rounding() -> None:
 
 def test_gray_matches_cv2_bit_for_bit() -> None:
     image = np.random.default_rng(1).integers(0, 256, (37, 53, 3), dtype=np.uint8)
-    gray = prep.gray_uint8(_tensor(image))[0, 0].numpy()
+    gray = prep.gray_uint8(batch_tensor(image))[0, 0].numpy()
     assert np.array_equal(gray, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY))
     other = np.random.default_rng(2).integers(0, 256, (37, 53, 3), dtype=np.uint8)
-    diff = prep.gray_difference_uint8(_tensor(image), _tensor(other))[0].numpy()
+    diff = prep.gray_difference_uint8(batch_tensor(image), batch_tensor(other))[0].numpy()
     assert diff.shape == (3, 37, 53) and np.array_equal(diff[2], gray_difference(image, other))
 
 
@@ -79,15 +76,15 @@ def test_normalize_hand_values_and_zero_padding() -> None:
 
 def test_prepare_inputs_diff_and_end_prompts(model: SlotNet) -> None:
     start, end = _pair(seed=2, hw=(50, 70))
-    pixel_start, pixel_prompt = model.prepare_inputs(_tensor(start), _tensor(start))
+    pixel_start, pixel_prompt = model.prepare_inputs(batch_tensor(start), batch_tensor(start))
     assert pixel_start.shape == pixel_prompt.shape == (1, 3, 64, 64)
     # start == end: the diff prompt is gray 0 everywhere -> -mean/std in the valid 46x64 region, 0 in the padding
     expected = torch.tensor([-123.675 / 58.395, -116.28 / 57.12, -103.53 / 57.375]).view(3, 1, 1)
     assert torch.allclose(pixel_prompt[0, :, :46, :], expected.expand(3, 46, 64), atol=1e-6)
     assert torch.all(pixel_prompt[0, :, 46:, :] == 0) and torch.all(pixel_start[0, :, 46:, :] == 0)
     end_model = SlotNet(SlotNetConfig.from_preset("tiny", prompt="end", image_size=64, patch_size=8))
-    _, end_prompt = end_model.prepare_inputs(_tensor(start), _tensor(end))
-    end_pixels, _ = end_model.prepare_inputs(_tensor(end), _tensor(end))
+    _, end_prompt = end_model.prepare_inputs(batch_tensor(start), batch_tensor(end))
+    end_pixels, _ = end_model.prepare_inputs(batch_tensor(end), batch_tensor(end))
     assert torch.equal(end_prompt, end_pixels)
 
 
@@ -125,8 +122,8 @@ def test_forward_shapes_and_one_batched_encoder_call(model: SlotNet) -> None:
 def test_prompt_changes_the_output(model: SlotNet) -> None:
     start, end = _pair(seed=3, hw=(64, 64))
     with torch.no_grad():
-        same = model(*model.prepare_inputs(_tensor(start), _tensor(start)))
-        changed = model(*model.prepare_inputs(_tensor(start), _tensor(end)))
+        same = model(*model.prepare_inputs(batch_tensor(start), batch_tensor(start)))
+        changed = model(*model.prepare_inputs(batch_tensor(start), batch_tensor(end)))
     assert float((same - changed).abs().max()) > 1e-3
 
 
@@ -214,7 +211,7 @@ def test_save_load_gives_identical_logits(model: SlotNet, tmp_path) -> None:
     assert config["sam_config"]["vision_config"]["image_size"] == 64
     loaded = SlotNet.from_pretrained(tmp_path / "ckpt")
     start, end = _pair(seed=9, hw=(64, 64))
-    inputs = model.prepare_inputs(_tensor(start), _tensor(end))
+    inputs = model.prepare_inputs(batch_tensor(start), batch_tensor(end))
     with torch.no_grad():
         assert torch.equal(model(*inputs), loaded(*inputs))
     keys = load_file(str(tmp_path / "ckpt" / "model.safetensors")).keys()
@@ -253,7 +250,7 @@ def test_state_dict_lists_the_tied_positional_matrix_once(model: SlotNet) -> Non
     assert torch.equal(other.state_dict()[tied], state[source] + 1)
 
 
-def test_accelerate_save_finds_no_shared_tensor(model: SlotNet, tmp_path, caplog) -> None:
+def test_accelerate_save_finds_no_sharedbatch_tensor(model: SlotNet, tmp_path, caplog) -> None:
     """accelerate's safetensors save printed "Removed shared tensor ..." for the tied matrix at every checkpoint."""
     from accelerate import PartialState
     from accelerate.utils import save

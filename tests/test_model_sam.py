@@ -19,6 +19,7 @@ from slotnet.cli import main
 from slotnet.errors import UserError
 from slotnet.imageio import read_image, write_image
 from slotnet.model import SlotNet, SlotNetConfig
+from tests.helpers.paths import TEST_DATA
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +46,7 @@ def sam_sources(tmp_path_factory) -> dict[str, Any]:
             "end": root / "end.png", "state": sam.state_dict()}
 
 
-RELEASE_KEYS = Path(__file__).parent / "data" / "sam_original_keys.json"
+RELEASE_KEYS = TEST_DATA / "sam_original_keys.json"
 
 
 def release_keys(preset: str) -> dict[str, list[int]]:
@@ -204,12 +205,15 @@ def _write_clip(path: Path, frames: list[np.ndarray]) -> None:
 
 
 def test_predict_from_video_frames(sam_sources, tmp_path, capsys) -> None:
+    from slotnet.devices import cpu_has_native_bf16
+
     checkpoint = tmp_path / "ckpt"
     slotnet_from_sam(sam_sources["pth"]).save_pretrained(checkpoint)
     start, end = read_image(sam_sources["start"]), read_image(sam_sources["end"])
     _write_clip(tmp_path / "clip.mp4", [start, start, end, end])
     code, out, _ = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4", "--start-frame", "0",
-                         "--end-frame", "-1", "--dtype", "bf16", "--out", tmp_path / "m.png"], capsys)
+                         "--end-frame", "-1", "--dtype", "bf16" if cpu_has_native_bf16() else "fp32", "--out", tmp_path / "m.png"],
+                        capsys)
     assert code == 0, out
     assert cv2.imread(str(tmp_path / "m.png"), cv2.IMREAD_UNCHANGED).shape == (48, 80)
     code, _, err = _run(["predict", "--checkpoint", checkpoint, "--video", tmp_path / "clip.mp4",

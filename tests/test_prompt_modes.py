@@ -12,18 +12,15 @@ import torch
 from slotnet import preprocessing as prep
 from slotnet.errors import UserError
 from slotnet.model import PROMPT_MODES, SlotNet, SlotNetConfig
+from tests.helpers.arrays import batch_tensor
 
 # 2 x 2 RGB pixels: unchanged; a colour change; black -> white; white -> black.
 START = np.array([[[10, 20, 30], [100, 100, 100]], [[0, 0, 0], [255, 255, 255]]], np.uint8)
 END = np.array([[[10, 20, 30], [50, 150, 100]], [[255, 255, 255], [0, 0, 0]]], np.uint8)
 
 
-def _tensor(image: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(image).permute(2, 0, 1)[None].contiguous()
-
-
 def test_signed_prompt_on_a_hand_computed_2x2() -> None:
-    out = prep.prompt_uint8(_tensor(START), _tensor(END), "signed")[0].permute(1, 2, 0).numpy()
+    out = prep.prompt_uint8(batch_tensor(START), batch_tensor(END), "signed")[0].permute(1, 2, 0).numpy()
     # 128 + floor((end - start) / 2) per channel: d = 0 -> 128; (-50, 50, 0) -> (103, 153, 128);
     # +255 -> 255; -255 -> 0.
     assert out.dtype == np.uint8
@@ -31,7 +28,7 @@ def test_signed_prompt_on_a_hand_computed_2x2() -> None:
 
 
 def test_diff_end_prompt_on_a_hand_computed_2x2() -> None:
-    out = prep.prompt_uint8(_tensor(START), _tensor(END), "diff_end")[0].permute(1, 2, 0).numpy()
+    out = prep.prompt_uint8(batch_tensor(START), batch_tensor(END), "diff_end")[0].permute(1, 2, 0).numpy()
     # gray = (9798 R + 19235 G + 3735 B + 16384) >> 15: (10, 20, 30) -> 611114 >> 15 = 18;
     # (100, 100, 100) -> 100; (50, 150, 100) -> 3765034 >> 15 = 114; black 0, white 255.
     # Channels [|gray start - gray end|, gray end, gray start].
@@ -39,7 +36,7 @@ def test_diff_end_prompt_on_a_hand_computed_2x2() -> None:
 
 
 def test_the_paper_prompt_is_unchanged() -> None:
-    out = prep.prompt_uint8(_tensor(START), _tensor(END), "diff")[0].numpy()
+    out = prep.prompt_uint8(batch_tensor(START), batch_tensor(END), "diff")[0].numpy()
     assert out.tolist() == [[[0, 14], [255, 255]]] * 3
 
 

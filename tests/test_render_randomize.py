@@ -21,8 +21,9 @@ from datagen.tasks import get_task
 from slotnet.config import load_config
 from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
+from tests.helpers.paths import DATAGEN_DEFAULTS
 
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+DEFAULTS = DATAGEN_DEFAULTS
 FAST = ["source.backend=procedural", "removal.backend=oracle", "prompts.backend=template", "outpaint.backend=procedural",
         "canvas.size=96", "source.size=96", "seed=0"]
 

@@ -23,11 +23,12 @@ from slotnet.shardio import (
     split_member_name,
 )
 from slotnet.triplets import decode_triplet
+from tests.helpers.paths import REPO_ROOT
 from train.decoding import decode_for_training
 from train.stream import TripletStream
 from train.testing import write_toy_dataset
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = REPO_ROOT
 CPU_TINY = REPO / "configs" / "slotnet_cpu_tiny.yaml"
 
 

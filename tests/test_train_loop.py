@@ -24,6 +24,7 @@ from slotnet.imageio import read_image, write_image
 from slotnet.model import SlotNet
 from slotnet.sheet import GUTTER_PX, HEADER_PX
 from slotnet.triplets import resolve_shards
+from tests.helpers.paths import REPO_ROOT
 from train import checkpointing
 from train.checkpointing import MODEL_DIR, STATE_FILE, list_checkpoints, save_checkpoint
 from train.cli import load_train_config
@@ -33,7 +34,7 @@ from train.setup import setup_run
 from train.testing import boosted_tiny_slotnet, toy_triplet, write_toy_dataset
 from train.validation import resolve_validation_data, score_rank, validate
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = REPO_ROOT
 CPU_TINY = REPO / "configs" / "slotnet_cpu_tiny.yaml"
 # Small and fast: 64 px model, batch 2, no worker processes unless a test asks for them.
 FAST = ["model.image_size=64", "train.batch_size=2", "data.num_workers=0", "data.shuffle_buffer=8",

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import ast
 import importlib
-from pathlib import Path
 
 import pytest
 import yaml
 
 from slotnet.sections import build_section, section_keys
+from tests.helpers.paths import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = REPO_ROOT
 PACKAGES = ("slotnet", "datagen", "train", "slerp")
 
 
