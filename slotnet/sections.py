@@ -46,7 +46,9 @@ class Rule:
     def describe(self, integer: bool) -> str:
         kind = "integers" if integer else "numbers"
         if self.pair:
-            return f"[lo, hi] {kind} with {_bound_text(self, 'lo')} <= lo <= hi <= {_bound_text(self, 'hi')}"
+            lo_op, hi_op = ("<" if self.lo_open else "<="), ("<" if self.hi_open else "<=")
+            text = f"[lo, hi] {kind} with {_bound_text(self, 'lo')} {lo_op} lo <= hi {hi_op} {_bound_text(self, 'hi')}"
+            return text + (" or null" if self.nullable else "")
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         parts = []

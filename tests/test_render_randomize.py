@@ -131,8 +131,8 @@ def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:
 @pytest.mark.parametrize("override, needle", [
     ("canvas.video_fraction=1.5", "canvas.video_fraction must be in [0, 1]"),
     ("canvas.video_where.table=1.5", "canvas.video_where.table must be a weight in [0, 1]"),
-    ("slots_per_source=0", "slots_per_source must be null or an integer >= 1"),
-    ("canvas.fill=[0.9,0.2]", "canvas.fill must be null or [lo, hi] with 0 < lo <= hi <= 1"),
+    ("slots_per_source=0", "slots_per_source must be in [1, inf] or null"),
+    ("canvas.fill=[0.9,0.2]", "canvas.fill must be [lo, hi] numbers with 0 < lo <= hi <= 1 or null"),
     ("canvas.video_where.hand=1", "unknown config key 'canvas.video_where.hand'"),
     ("canvas.jitter_jpeg=[90,50]", "canvas.jitter_jpeg must be [lo, hi]"),
     ("canvas.jitter_exposure=-0.1", "canvas.jitter_exposure must be in [0, 1)"),
