@@ -105,8 +105,8 @@ def train_step(run: TrainingRun, keys_file: TextIO | None = None) -> StepOutput:
     Advances ``run.state`` (step, samples_seen) and ``run.data_state`` (the data position).
     ``keys_file`` gets one line per micro-batch: ``step index key key ...`` (``train.record_keys``).
     """
-    accelerator, model, unwrapped, cfg = run.accelerator, run.model, run.unwrapped, run.cfg
-    tcfg = cfg.train
+    accelerator, model, unwrapped = run.accelerator, run.model, run.unwrapped
+    tcfg, loss = run.settings.train, run.settings.loss
     model.train()
     sums = {"loss": 0.0, "dice": 0.0, "bce": 0.0}
     low_res: torch.Tensor | None = None
@@ -126,14 +126,13 @@ def train_step(run: TrainingRun, keys_file: TextIO | None = None) -> StepOutput:
             pixel_start, pixel_prompt = unwrapped.prepare_letterboxed(start, end, valid_hw)
             low_res = model(pixel_start, pixel_prompt)
             losses = mask_loss(
-                low_res, mask, image_size=unwrapped.image_size, resolution=cfg.loss.resolution,
-                dice_weight=float(cfg.loss.dice_weight), bce_weight=float(cfg.loss.bce_weight),
-                dice_eps=float(cfg.loss.dice_eps),
+                low_res, mask, image_size=unwrapped.image_size, resolution=loss.resolution,
+                dice_weight=loss.dice_weight, bce_weight=loss.bce_weight, dice_eps=loss.dice_eps,
             )
             check_finite(accelerator, losses["loss"], run.state.step + 1, batch["keys"])
             accelerator.backward(losses["loss"])
             if accelerator.sync_gradients and tcfg.max_grad_norm:
-                accelerator.clip_grad_norm_(run.trainable, float(tcfg.max_grad_norm))
+                accelerator.clip_grad_norm_(run.trainable, tcfg.max_grad_norm)
             run.optimizer.step()
             run.optimizer.zero_grad(set_to_none=True)
         for name in sums:
@@ -141,7 +140,7 @@ def train_step(run: TrainingRun, keys_file: TextIO | None = None) -> StepOutput:
     assert low_res is not None
     run.scheduler.step()
     run.state.step += 1
-    run.state.samples_seen += int(tcfg.batch_size) * run.accumulation * accelerator.num_processes
+    run.state.samples_seen += tcfg.batch_size * run.accumulation * accelerator.num_processes
     return StepOutput(run.state.step, sums, low_res.detach(), batch)
 
 
@@ -281,7 +280,7 @@ class StopFlag:
 
 @contextlib.contextmanager
 def _keys_file(run: TrainingRun) -> Iterator[TextIO | None]:
-    if not run.cfg.train.record_keys:
+    if not run.settings.train.record_keys:
         yield None
         return
     folder = run.output_dir / "keys"
@@ -297,7 +296,7 @@ def _due(step: int, every: int, last: int) -> bool:
 def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) -> TrainResult:
     """Train Slot-Net as ``cfg`` says (see module doc). ``step_hook(step)`` runs after each step (tests)."""
     run = setup_run(cfg)
-    tcfg, accelerator, state = cfg.train, run.accelerator, run.state
+    tcfg, accelerator, state = run.settings.train, run.accelerator, run.state
     last_val: dict[str, Any] | None = None
     interrupted: str | None = None
     window_start, window_samples = time.perf_counter(), 0
@@ -307,17 +306,17 @@ def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) ->
             out = train_step(run, keys_file)
             step = out.step
             window_samples += state.samples_seen - before
-            if _due(step, int(tcfg.log_steps), run.max_steps):
+            if _due(step, tcfg.log_steps, run.max_steps):
                 log_step(run, out, window_samples / max(time.perf_counter() - window_start, 1e-9))
                 window_start, window_samples = time.perf_counter(), 0
-            if tcfg.image_steps and step % int(tcfg.image_steps) == 0 and accelerator.is_main_process:
+            if tcfg.image_steps and step % tcfg.image_steps == 0 and accelerator.is_main_process:
                 log_prediction_image(run, out)
-            if _due(step, int(tcfg.validation_steps), run.max_steps):
+            if _due(step, tcfg.validation_steps, run.max_steps):
                 last_val = validate_and_keep_best(run, step) or last_val
             if step_hook is not None:
                 step_hook(step)
             stop_now = _any_rank(accelerator, stop.signal_name is not None)
-            if _due(step, int(tcfg.checkpointing_steps), run.max_steps) or stop_now:
+            if _due(step, tcfg.checkpointing_steps, run.max_steps) or stop_now:
                 save_checkpoint(accelerator, run.output_dir, step, state, run.data_state, tcfg.checkpoints_total_limit)
             if stop_now:
                 interrupted = stop.signal_name or "signal"

@@ -79,11 +79,20 @@ def loss_settings(cfg: Mapping[str, Any]) -> LossSettings:
     return build_section(LossSettings, cfg["loss"], "loss")
 
 
-def check_config(cfg: Mapping[str, Any]) -> None:
-    """Every section's rules (one-line :class:`UserError` naming the key), and data.train set."""
-    train_settings(cfg)
-    loss_settings(cfg)
-    data = data_settings(cfg)
-    Augmentation.from_config(cfg["data"]["augment"])
-    if data.train in (None, "", []):
+@dataclass(frozen=True)
+class RunSettings:
+    """The typed sections of one training config."""
+
+    train: TrainSettings
+    data: DataSettings
+    augment: Augmentation
+    loss: LossSettings
+
+
+def check_config(cfg: Mapping[str, Any]) -> RunSettings:
+    """Every section built and range-checked (one-line :class:`UserError` naming the key), data.train set."""
+    settings = RunSettings(train_settings(cfg), data_settings(cfg), Augmentation.from_config(cfg["data"]["augment"]),
+                           loss_settings(cfg))
+    if settings.data.train in (None, "", []):
         raise UserError("data.train is not set (a datagen output folder, a glob or a list of shards)")
+    return settings

@@ -21,7 +21,7 @@ from slotnet.errors import UserError
 from slotnet.triplets import resolve_shards
 from train.checkpointing import TrainState, list_checkpoints, register_model_hooks, resolve_resume
 from train.perf import configure_training
-from train.settings import check_config
+from train.settings import RunSettings, TrainSettings, check_config
 from train.stream import DataState, make_train_loader
 from train.validation import ValidationData, describe, resolve_validation_data
 
@@ -34,6 +34,7 @@ class TrainingRun:
     processes); ``unwrapped`` is the :class:`~slotnet.model.SlotNet` itself (same parameters)."""
 
     cfg: Config
+    settings: RunSettings  # the typed sections of cfg
     output_dir: Path
     accelerator: Any
     model: torch.nn.Module
@@ -52,11 +53,11 @@ class TrainingRun:
 
     @property
     def max_steps(self) -> int:
-        return int(self.cfg.train.max_steps)
+        return self.settings.train.max_steps
 
     @property
     def accumulation(self) -> int:
-        return int(self.cfg.train.gradient_accumulation_steps)
+        return self.settings.train.gradient_accumulation_steps
 
 
 def lr_lambda(step: int, warmup_steps: int, max_steps: int, schedule: str, min_ratio: float) -> float:
@@ -163,18 +164,17 @@ def resolve_mixed_precision(name: str, use_cpu: bool) -> str:
     return mixed_precision_name(resolve_dtype(name, "cpu" if use_cpu else "cuda", option="train.mixed_precision"))
 
 
-def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | None]:
+def make_accelerator(tcfg: TrainSettings, output_dir: Path) -> tuple[Any, str, str | None]:
     """(Accelerator, resolved mixed precision, tracker name or None)."""
     from accelerate import Accelerator
     from accelerate.utils import ProjectConfiguration
 
-    tcfg = cfg.train
-    use_cpu = bool(tcfg.cpu) or not torch.cuda.is_available()
+    use_cpu = tcfg.cpu or not torch.cuda.is_available()
     mixed_precision = resolve_mixed_precision(tcfg.mixed_precision, use_cpu)
-    log_with = None if tcfg.log_with in (None, "none") else str(tcfg.log_with)
+    log_with = None if tcfg.log_with in (None, "none") else tcfg.log_with
     accelerator = Accelerator(
         mixed_precision=mixed_precision,
-        gradient_accumulation_steps=int(tcfg.gradient_accumulation_steps),
+        gradient_accumulation_steps=tcfg.gradient_accumulation_steps,
         log_with=log_with,
         project_config=ProjectConfiguration(project_dir=str(output_dir), logging_dir=str(output_dir / "logs")),
         cpu=use_cpu,
@@ -182,19 +182,18 @@ def make_accelerator(cfg: Config, output_dir: Path) -> tuple[Any, str, str | Non
     return accelerator, mixed_precision, log_with
 
 
-def make_optimizer(cfg: Config, model: torch.nn.Module, optimizer_kwargs: Mapping[str, Any] | None = None,
+def make_optimizer(cfg: Config, tcfg: TrainSettings, model: torch.nn.Module, optimizer_kwargs: Mapping[str, Any] | None = None,
                    ) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR, list[torch.nn.Parameter]]:
     """AdamW over the trainable parameters and its warmup + cosine/constant schedule.
 
     ``optimizer_kwargs`` come from :func:`train.perf.configure_training` (the fused CPU kernel).
     """
-    tcfg = cfg.train
     trainable = [p for p in model.parameters() if p.requires_grad]
     if not trainable:
         raise UserError(f"model.train_parts {list(cfg.model.train_parts)} leaves nothing to train")
-    optimizer = torch.optim.AdamW(trainable, lr=float(tcfg.lr), betas=tuple(tcfg.betas), weight_decay=float(tcfg.weight_decay),
+    optimizer = torch.optim.AdamW(trainable, lr=tcfg.lr, betas=tcfg.betas, weight_decay=tcfg.weight_decay,
                                   **dict(optimizer_kwargs or {}))
-    warmup, max_steps, schedule, floor = int(tcfg.lr_warmup_steps), int(tcfg.max_steps), str(tcfg.lr_scheduler), float(tcfg.min_lr_ratio)
+    warmup, max_steps, schedule, floor = tcfg.lr_warmup_steps, tcfg.max_steps, tcfg.lr_scheduler, tcfg.min_lr_ratio
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_lambda(s, warmup, max_steps, schedule, floor))
     return optimizer, scheduler, trainable
 
@@ -220,30 +219,30 @@ def setup_run(cfg: Config) -> TrainingRun:
     """Everything before the first step (see module doc). Collective with several processes."""
     from accelerate.utils import set_seed
 
-    check_config(cfg)
-    tcfg = cfg.train
+    settings = check_config(cfg)
+    tcfg, data = settings.train, settings.data
     output_dir = Path(str(cfg.output_dir))
     output_dir.mkdir(parents=True, exist_ok=True)  # like mkdir -p: missing parents too
-    accelerator, mixed_precision, log_with = make_accelerator(cfg, output_dir)
+    accelerator, mixed_precision, log_with = make_accelerator(tcfg, output_dir)
     rank, world = accelerator.process_index, accelerator.num_processes
     setup_logging(output_dir, accelerator.is_main_process)
     perf = configure_training(cfg, use_cpu=accelerator.device.type == "cpu")  # threads, fused AdamW
     set_seed(int(cfg.seed) + rank)  # per-rank torch/numpy/random seeds; the data streams have their own
 
-    train_shards = resolve_data(cfg.data.train, cfg.data.train_split, "data.train")
-    val_data, no_val_reason = resolve_validation_data(cfg.data.val, cfg.data.val_split, cfg.data.val_max_samples)
+    train_shards = resolve_data(data.train, data.train_split, "data.train")
+    val_data, no_val_reason = resolve_validation_data(data.val, data.val_split, data.val_max_samples)
     if val_data is None:
         log.warning("%s: validation is skipped and best/ = final/", no_val_reason)
 
     model = build_model(cfg)
-    optimizer, scheduler, trainable = make_optimizer(cfg, model, perf.optimizer_kwargs)
+    optimizer, scheduler, trainable = make_optimizer(cfg, tcfg, model, perf.optimizer_kwargs)
     prepared, optimizer = accelerator.prepare(model, optimizer)
     state = TrainState(world_size=world)
     accelerator.register_for_checkpointing(scheduler)
     accelerator.register_for_checkpointing(state)
     register_model_hooks(accelerator)
 
-    accumulation = int(tcfg.gradient_accumulation_steps)
+    accumulation = tcfg.gradient_accumulation_steps
     resume_path = resolve_resume(tcfg.resume, output_dir)
     if tcfg.resume == "latest" and resume_path is None:
         log.info("train.resume=latest: no checkpoint in %s, starting from step 0", output_dir)
@@ -255,8 +254,8 @@ def setup_run(cfg: Config) -> TrainingRun:
     if log_with is not None:
         accelerator.init_trackers("slotnet", config=flat_hparams(cfg) if state.step == 0 else None)
 
-    max_steps = int(tcfg.max_steps)
-    reseed_steps = int(cfg.data.reseed_steps or tcfg.checkpointing_steps)
+    max_steps = tcfg.max_steps
+    reseed_steps = data.reseed_steps or tcfg.checkpointing_steps
     unwrapped = accelerator.unwrap_model(prepared)
     loader = make_train_loader(
         train_shards, cfg, image_size=unwrapped.image_size, rank=rank, world_size=world,
@@ -271,7 +270,7 @@ def setup_run(cfg: Config) -> TrainingRun:
         tcfg.batch_size, accumulation, state.step, max_steps, mixed_precision,
     )
     return TrainingRun(
-        cfg=cfg, output_dir=output_dir, accelerator=accelerator, model=prepared, unwrapped=unwrapped,
+        cfg=cfg, settings=settings, output_dir=output_dir, accelerator=accelerator, model=prepared, unwrapped=unwrapped,
         optimizer=optimizer, scheduler=scheduler, trainable=trainable, state=state, data_state=data_state,
         batches=iter(loader), val_data=val_data, no_val_reason=no_val_reason, mixed_precision=mixed_precision,
         log_with=log_with, resumed_from=str(resume_path) if resume_path is not None else None,
