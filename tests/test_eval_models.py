@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_eval_data import make_triplets, write_plain
 
 from slotnet.baselines import mask_box, sam_box
 from slotnet.cli import main as slotnet_main
 from slotnet.evaluate import evaluate
 from tests.helpers.arrays import iou_f1
+from tests.helpers.eval_data import make_triplets, write_plain
 
 
 @pytest.fixture(scope="module", autouse=True)
