@@ -68,3 +68,18 @@ def test_every_key_has_a_yaml_default_and_the_defaults_build(module: str, name: 
             assert isinstance(node, dict) and part in node, f"{name}: {where}.{key} is not in the defaults YAML"
             node = node[part]
     build_section(cls, section, where)
+
+
+@pytest.mark.parametrize("config", sorted(p.name for p in (ROOT / "configs").glob("*.yaml")))
+def test_every_shipped_config_builds_its_sections(config: str) -> None:
+    path = ROOT / "configs" / config
+    if config.startswith("datagen"):
+        from datagen.pipeline import validate_config
+        from slotnet.config import load_config
+
+        validate_config(load_config(ROOT / "datagen" / "defaults.yaml", path))
+    else:
+        from train.cli import load_train_config
+        from train.settings import check_config
+
+        assert check_config(load_train_config(path, ["data.train=shards"])).data.train == "shards"
