@@ -22,6 +22,7 @@ from typing import Any, ClassVar
 import cv2
 import numpy as np
 
+from datagen.outpaint.distractors import draw_distractor
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
 from slotnet.config import get_setting
@@ -343,99 +344,7 @@ class ProceduralOutpaint:
     @staticmethod
     def _distractor(img: np.ndarray, d: dict[str, Any], n: int, p: dict[str, Any]) -> None:
         """Draw one distractor (shaded shapes + soft shadow) in a local window of ``img``."""
-        r = d["r"] * n
-        half = int(np.ceil(r * 1.6)) + 4
-        cx_full, cy_full = d["x"] * n, d["y"] * n
-        x0, y0 = int(cx_full) - half, int(cy_full) - half
-        xa, ya, xb, yb = max(0, x0), max(0, y0), min(n, x0 + 2 * half), min(n, y0 + 2 * half)
-        if xa >= xb or ya >= yb:
-            return
-        region = img[ya:yb, xa:xb]
-        shape = region.shape[:2]
-        cx, cy = cx_full - xa, cy_full - ya  # local coordinates
-        color = np.asarray(d["color"], np.float32)
-        kind = d["kind"]
-        albedo: np.ndarray = color
-        if d.get("texture") is not None:
-            albedo = _pool_window(d["texture"], n, shape)
-        a = p["light_dir_rad"]
-        sdx, sdy = -np.cos(a) * r * 0.25, -np.sin(a) * r * 0.25
-
-        def mask_of(draw: Any) -> np.ndarray:
-            mask = np.zeros(shape, np.uint8)
-            draw(mask)
-            return mask
-
-        def fill(draw: Any, rgb: np.ndarray, profile: str = "dome") -> None:
-            sub = mask_of(draw).astype(np.float32) / 255.0
-            if profile != "flat":
-                dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
-                edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
-                t = np.clip(dist / edge, 0, 1)
-                t = np.sqrt(t * (2 - t))  # rounded edge
-                gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
-                gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
-                # the outward normal is -grad(t); the light comes from (cos a, sin a)
-                lit = 0.85 + 0.15 * t - 0.6 * edge * (np.cos(a) * gx + np.sin(a) * gy)
-                rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
-            else:
-                rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
-            region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
-
-        def shadow(draw: Any) -> None:
-            mask = cv2.warpAffine(mask_of(draw), np.float32([[1, 0, sdx], [0, 1, sdy]]), (shape[1], shape[0]))
-            soft = cv2.GaussianBlur(mask, (0, 0), max(1.0, r * 0.12)).astype(np.float32) / 255.0
-            region[...] *= (1.0 - 0.4 * soft)[..., None]
-
-        def circle(rad: float, x: float | None = None, y: float | None = None) -> Any:
-            x = cx if x is None else x
-            y = cy if y is None else y
-            return lambda m: cv2.circle(m, (int(round(x * 16)), int(round(y * 16))), int(round(rad * 16)), 255, -1, cv2.LINE_AA, 4)
-
-        def box(w: float, h: float, ang: float) -> Any:
-            pts = cv2.boxPoints(((cx, cy), (w, h), ang))
-            return lambda m: cv2.fillPoly(m, [np.round(pts * 16).astype(np.int32)], 255, cv2.LINE_AA, 4)
-
-        if kind in ("cup", "jar", "plant"):
-            shadow(circle(r * 0.75))
-            fill(circle(r * 0.75), color, "bevel")
-            inner = {"cup": np.float32([0.3, 0.18, 0.1]), "jar": color * 0.6, "plant": np.float32([0.2, 0.45, 0.18])}[kind]
-            fill(circle(r * (0.6 if kind != "plant" else 0.7)), inner, "dome" if kind == "plant" else "flat")
-            if kind == "cup":
-                fill(circle(r * 0.22, cx + r * 0.85, cy), color, "bevel")
-        elif kind in ("plate", "bowl"):
-            shadow(circle(r))
-            fill(circle(r), np.float32([0.95, 0.95, 0.93]) if kind == "plate" else color, "bevel")
-            fill(circle(r * 0.65), np.float32([0.9, 0.9, 0.88]) if kind == "plate" else color * 0.8, "flat")
-            if kind == "bowl":
-                for k in range(3):
-                    fill(
-                        circle(r * 0.25, cx + r * 0.3 * np.cos(k * 2.1), cy + r * 0.3 * np.sin(k * 2.1)),
-                        np.asarray(hsv(0.02 + 0.1 * k, 0.8, 0.8), np.float32),
-                    )
-        elif kind == "tin":  # a printed can seen from above
-            shadow(circle(r * 0.7))
-            fill(circle(r * 0.7), albedo, "bevel")
-            fill(circle(r * 0.55), np.float32([0.75, 0.75, 0.78]), "dome")
-        elif kind == "pen":  # thin and long: sharp edges, strong colour
-            a_rad = np.deg2rad(d["angle"])
-            ex, ey = np.cos(a_rad) * r * 1.3, np.sin(a_rad) * r * 1.3
-            pts = np.float32([[cx - ex, cy - ey], [cx + ex, cy + ey]])
-
-            def pen(m: np.ndarray) -> None:
-                cv2.line(m, tuple(np.round(pts[0] * 16).astype(int)), tuple(np.round(pts[1] * 16).astype(int)), 255,
-                         max(1, int(round(r * 0.18))), cv2.LINE_AA, 4)
-            shadow(pen)
-            fill(pen, color, "bevel")
-        else:  # book, towel, box, sheet, mat, board: rectangles
-            w, h = {"book": (1.5 * r, 2.0 * r), "towel": (1.4 * r, 2.2 * r), "box": (1.6 * r, 1.1 * r), "sheet": (1.4 * r, 1.98 * r),
-                    "mat": (2.5 * r, 1.8 * r), "board": (2.2 * r, 1.4 * r)}[kind]
-            flat = kind in ("towel", "sheet", "mat")
-            if kind != "mat":
-                shadow(box(w, h, d["angle"]))
-            fill(box(w, h, d["angle"]), albedo, "flat" if flat else "bevel")
-            if kind == "book":
-                fill(box(w * 0.9, h * 0.15, d["angle"]), np.float32([0.95, 0.92, 0.82]), "flat")
-
+        texture = None if d.get("texture") is None else functools.partial(_pool_window, d["texture"], n)
+        draw_distractor(img, d, n, p["light_dir_rad"], texture)
 
 BACKEND = ProceduralOutpaint
