@@ -22,8 +22,9 @@ from slotnet.config import load_config
 from slotnet.imageio import encode_jpeg, jpeg_quant_tables
 from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
+from tests.helpers.paths import DATAGEN_DEFAULTS
 
-DEFAULTS = Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml"
+DEFAULTS = DATAGEN_DEFAULTS
 FAST = ["source.backend=procedural", "removal.backend=oracle", "prompts.backend=template", "outpaint.backend=procedural",
         "canvas.size=96", "source.size=96", "seed=0"]
 
@@ -143,7 +144,7 @@ def test_default_build_is_byte_identical_for_one_seed(tmp_path: Path) -> None:
     ("canvas.video_fraction=1.5", "canvas.video_fraction must be in [0, 1]"),
     ("canvas.video_where.table=1.5", "canvas.video_where must be a mapping whose values are in [0, 1] (table: 1.5)"),
     ("slots_per_source=0", "slots_per_source must be in [1, inf] or null"),
-    ("canvas.fill=[0.9,0.2]", "canvas.fill must be [lo, hi] numbers with 0 <= lo <= hi <= 1"),
+    ("canvas.fill=[0.9,0.2]", "canvas.fill must be [lo, hi] numbers with 0 < lo <= hi <= 1 or null"),
     ("canvas.video_where.hand=1", "unknown config key 'canvas.video_where.hand'"),
     ("canvas.jitter_jpeg=[90,50]", "canvas.jitter_jpeg must be [lo, hi]"),
     ("canvas.jitter_exposure=-0.1", "canvas.jitter_exposure must be in [0, 1)"),

@@ -24,6 +24,7 @@ from slotnet.imageio import read_image, write_image
 from slotnet.model import SlotNet
 from slotnet.sheet import GUTTER_PX, HEADER_PX
 from slotnet.triplets import resolve_shards
+from tests.helpers.paths import REPO_ROOT
 from train import checkpointing
 from train.checkpointing import MODEL_DIR, STATE_FILE, list_checkpoints, save_checkpoint
 from train.cli import load_train_config
@@ -33,7 +34,7 @@ from train.setup import setup_run
 from train.testing import boosted_tiny_slotnet, toy_triplet, write_toy_dataset
 from train.validation import resolve_validation_data, score_rank, validate
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = REPO_ROOT
 CPU_TINY = REPO / "configs" / "slotnet_cpu_tiny.yaml"
 # Small and fast: 64 px model, batch 2, no worker processes unless a test asks for them.
 FAST = ["model.image_size=64", "train.batch_size=2", "data.num_workers=0", "data.shuffle_buffer=8",
@@ -238,7 +239,7 @@ def test_validation_is_exactly_slotnet_evaluate(tmp_path: Path) -> None:
 
 def test_train_validation_iou_equals_evaluate_and_checkpoint_predicts(tmp_path: Path, capfd: pytest.CaptureFixture,
                                                                       caplog: pytest.LogCaptureFixture) -> None:
-    """issue 10: `slotnet predict --checkpoint R/checkpoint-20/model` after 20 steps; issue 9: val IoU == evaluate IoU.
+    """`slotnet predict --checkpoint R/checkpoint-20/model` works after 20 steps, and val IoU == evaluate IoU.
 
     ``output_dir`` is two missing folders deep (created like mkdir -p).
     """
@@ -267,7 +268,7 @@ def test_train_validation_iou_equals_evaluate_and_checkpoint_predicts(tmp_path: 
     assert logged["step"] == 20 and logged["n"] == 8
     reference = evaluate([str(data)], checkpoints=[run / "final"], baselines="none", split="val")
     expected = reference["datasets"][str(data)]["methods"]["slotnet:final"]
-    # issue 9 asks for 0.1 points; same model, same threads, same predict path and batching: exact here.
+    # within 0.1 points is the contract; same model, same threads, same predict path and batching: exact here.
     assert logged["iou"] == pytest.approx(expected["iou"], abs=1e-6) and logged["f1"] == pytest.approx(expected["f1"], abs=1e-6)
     assert 0.5 < expected["iou"] < 99.5  # non-trivial masks: the equality is not 0 == 0
     assert re.search(rf"step 20 validation: IoU {expected['iou']:.2f} F1 {expected['f1']:.2f} over 8 images",
