@@ -43,7 +43,7 @@ class FolderLock:
                 return self
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                handle = open(self.path, "a+", encoding="ascii")  # noqa: SIM115 - held open while locked
+                handle = open(self.path, "a+", encoding="ascii")  # held open while the lock is held
             except OSError as err:
                 raise UserError(f"{self.where}: cannot create the lock file {self.path} ({err.strerror})") from None
             try:

@@ -84,8 +84,9 @@ def bbox_roi(points: np.ndarray, canvas_size: int, pad: int = 1) -> Roi:
     y0 = int(math.floor(points[:, 1].min() + 0.5)) - pad
     x1 = int(math.ceil(points[:, 0].max() + 0.5)) + pad
     y1 = int(math.ceil(points[:, 1].max() + 0.5)) + pad
-    clip = lambda v: max(0, min(canvas_size, v))  # noqa: E731
-    return clip(x0), clip(y0), clip(x1), clip(y1)
+    x0, x1 = (max(0, min(canvas_size, v)) for v in (x0, x1))
+    y0, y1 = (max(0, min(canvas_size, v)) for v in (y0, y1))
+    return x0, y0, x1, y1
 
 
 def sample_transform(crop_size: tuple[int, int], placement: PlacementSettings, rng: np.random.Generator,
