@@ -1,4 +1,4 @@
-"""The Python API example of docs/slerp-placement.md runs as written on a scene folder."""
+"""The Python API example of docs/slerp.md runs as written on a scene folder."""
 from __future__ import annotations
 
 import os
@@ -11,7 +11,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import synthetic_tabletop as synth  # noqa: E402
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "slerp-placement.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "slerp.md"
 
 
 def test_python_api_example_runs(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
