@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -48,11 +49,18 @@ def _read_keys(run: Path, rank: int) -> list[tuple[int, int, list[str]]]:
     return rows
 
 
+def _free_port() -> int:
+    """A TCP port nobody listens on now (a fixed one collides with another suite running on the machine)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
 def test_two_cpu_processes_stay_in_step_on_disjoint_data_and_resume(data: Path, tmp_path: Path) -> None:
     manifest = json.loads((data / "manifest.json").read_text())
     assert sum(s["split"] == "train" for s in manifest["shards"]) >= 2
     run = tmp_path / "run"
-    base = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533",
+    base = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", str(_free_port()),
             "-m", "train", "slotnet", f"data.train={data}", f"data.val={data}", f"output_dir={run}",
             "data.num_workers=1", "train.checkpointing_steps=2", "train.validation_steps=2", "train.record_keys=true",
             "train.log_with=none", *FAST]
