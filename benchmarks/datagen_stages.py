@@ -3,7 +3,7 @@
     .venv/bin/python -m benchmarks.datagen_stages --canvas 128 --reps 3 --threads 1
     .venv/bin/python -m benchmarks.datagen_stages --gpu-unet      # real-size SDXL UNet it/s at 1024^2, bf16 (CUDA only)
 
-Builds the tiny random-weight models of tests/tiny_models.py into a temporary folder, renders one
+Builds the tiny random-weight models of tests/helpers/tiny_models.py into a temporary folder, renders one
 procedural source (source.size px), then times, interleaved ``--reps`` times (best of each is
 reported, so the ratios hold on a noisy shared machine):
 
@@ -51,7 +51,7 @@ def stage_benchmark(args: argparse.Namespace) -> dict[str, Any]:
     from datagen.removal import REMOVAL
     from datagen.sources import SOURCES
     from slotnet.config import load_config
-    from tests import tiny_models
+    from tests.helpers import tiny_models
 
     torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:

@@ -252,7 +252,7 @@ def test_style_defaults_match_defaults_yaml() -> None:
     from datagen.outpaint.procedural import ProceduralOutpaint
     from slotnet.config import load_config
 
-    cfg = load_config(Path(__file__).resolve().parents[1] / "datagen" / "defaults.yaml", None, [])
+    cfg = load_config(Path(__file__).resolve().parents[2] / "datagen" / "defaults.yaml", None, [])
     assert canvas.StyleSettings.from_config(cfg.canvas) == canvas.StyleSettings()
     bare, configured = ProceduralOutpaint({}), ProceduralOutpaint(cfg)
     assert (bare.work_side, bare.texture_prob, bare.distractors, bare.clutter_near) == (

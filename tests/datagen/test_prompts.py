@@ -5,11 +5,11 @@ import json
 from pathlib import Path
 
 import pytest
-from tiny_models import BAD_SCENE, GOOD_SCENE
 
 from datagen.prompts.llama import LlamaPrompts, PromptParseError, chat_messages, parse_scene
 from datagen.stage_types import PROMPT_KEYS
 from tests.helpers.configs import datagen_config
+from tests.helpers.tiny_models import BAD_SCENE, GOOD_SCENE
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 

@@ -1,5 +1,5 @@
 """Video-style START locations (``canvas.video_where``): on the placement object, in another slot,
-at the frame edge; the draw order and the fallbacks (config checks: test_render_randomize.py)."""
+at the frame edge; the draw order and the fallbacks (config checks: tests/datagen/test_randomize.py)."""
 from __future__ import annotations
 
 import collections

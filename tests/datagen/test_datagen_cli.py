@@ -78,7 +78,7 @@ def test_the_documented_command_end_to_end(tmp_path: Path) -> None:
         mask = cv2.imdecode(np.frombuffer(raw["mask.png"], np.uint8), cv2.IMREAD_UNCHANGED)
         assert mask.ndim == 2 and set(np.unique(mask)) <= {0, 255} and mask.any()
         # the defaults: a style per sample and camera effects on both frames (exact start == end
-        # outside the change, in the plain style, is tests/test_datagen_pipeline.py's)
+        # outside the change, in the plain style, is tests/datagen/test_pipeline.py's)
         assert trip.meta["style"] in ("removal", "video")
         assert all("photometric_jitter" in trip.meta["camera"][frame] for frame in ("start", "end"))
         assert trip.meta["task"] == TASK and "matrix" in trip.meta["transform"]
