@@ -259,7 +259,7 @@ def build_all(root: str | Path) -> dict[str, Path]:
     }
 
 
-# --- pytest fixtures (import them into a test module: ``from tiny_models import tiny_models``) ----
+# --- pytest fixtures (registered for every test by tests/conftest.py) ----
 GOOD_SCENE = {"top": "mug", "bottom": "coaster", "style": "photo, morning light",
               "objects": "a white ceramic mug on a cork coaster", "background": "a wooden kitchen table"}
 BAD_SCENE = {"top": "mug"}  # valid JSON, wrong keys: parse_scene rejects it
