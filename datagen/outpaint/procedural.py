@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping
 
@@ -43,7 +44,7 @@ _DISTRACTOR_WORDS = (
 )
 DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box", "sheet", "mat", "pen", "board", "tin")
 TEXTURED = ("sheet", "mat", "board", "box", "book", "towel", "tin")  # kinds drawn with a texture when textured
-TEXTURE_POOL_PIXELS = 1 << 24  # cached surface textures per work size: this many pixels (uint8 RGB: 48 MiB)
+TEXTURE_POOL_PIXELS = 1 << 22  # cached textures per work size: this many pixels (uint8 RGB: 12 MiB)
 
 
 def texture_pool_size(n: int) -> int:
@@ -62,17 +63,26 @@ def _texture_tile(n: int, variant: int) -> np.ndarray:
 
 
 def _pool_pick(rng: np.random.Generator) -> dict[str, Any]:
-    """A window of a pooled texture (JSON-able): which texture and where (fractions of the free range)."""
-    return {"variant": int(rng.integers(0, 1 << 30)), "u": round(float(rng.random()), 6), "v": round(float(rng.random()), 6)}
+    """A window of a pooled texture (JSON-able): which texture, turned how (one of the 8 turns and
+    mirrorings of the square), with which channel order and where (fractions of the free range)."""
+    return {"variant": int(rng.integers(0, 1 << 30)), "turn": int(rng.integers(0, 8)),
+            "channels": [int(c) for c in rng.permutation(3)],
+            "u": round(float(rng.random()), 6), "v": round(float(rng.random()), 6)}
+
+
+def _turned(tile: np.ndarray, turn: int) -> np.ndarray:
+    """One of the 8 symmetries of the square (0: as is): a view, no copy."""
+    tile = np.rot90(tile, turn % 4)
+    return tile[:, ::-1] if turn >= 4 else tile
 
 
 def _pool_window(pick: dict[str, Any], n: int, shape: tuple[int, int]) -> np.ndarray:
     """(h, w, 3) float32 window of the pooled texture ``pick`` of side ``n`` (h, w <= n): a wall, a
     printed sheet, a mat; cut from the cache so a textured distractor costs no texture synthesis."""
     h, w = shape
-    tile = _texture_tile(n, pick["variant"] % texture_pool_size(n))
+    tile = _turned(_texture_tile(n, pick["variant"] % texture_pool_size(n)), pick["turn"])
     y0, x0 = int(pick["v"] * (n - h + 1)), int(pick["u"] * (n - w + 1))
-    return tile[y0:y0 + h, x0:x0 + w].astype(np.float32) * (1.0 / 255.0)
+    return tile[y0:y0 + h, x0:x0 + w][..., pick["channels"]].astype(np.float32) * (1.0 / 255.0)
 
 
 def _text_seed(text: str) -> int:
@@ -97,6 +107,14 @@ def _centred_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     return xx, yy
 
 
+def _smooth_noise(rng: np.random.Generator, n: int, cell_px: float, octaves: int) -> np.ndarray:
+    """``value_noise`` (n, n) of large cells, drawn on a quarter-resolution grid and upsampled once
+    (its finest octave still spans several px there, so the upsampled field is just as smooth)."""
+    small = max(8, n // 4)
+    field = value_noise(rng, (small, small), cell_px * small / n, octaves)
+    return cv2.resize(field, (n, n), interpolation=cv2.INTER_CUBIC)
+
+
 @functools.lru_cache(maxsize=64)
 def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     """A grey (n, n) float32 pattern around 1.0 for ``surface`` (checkered: (n, n, 2) bands + weave).
@@ -108,25 +126,25 @@ def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     shape = (n, n)
     yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n
     if surface == "wood":
-        a = np.deg2rad(rng.uniform(-25, 25))
+        a = math.radians(rng.uniform(-25, 25))  # Python floats: the arrays stay float32
         period = rng.uniform(0.02, 0.05)
         plank = rng.uniform(0.14, 0.25)
-        across = -np.sin(a) * xx + np.cos(a) * yy
-        along = np.cos(a) * xx + np.sin(a) * yy
+        across = -math.sin(a) * xx + math.cos(a) * yy
+        along = math.cos(a) * xx + math.sin(a) * yy
         # each plank has its own grain phase; the grain wavers gently along the plank
         plank_index = np.floor(across / plank)
         phase = (np.sin(plank_index * 12.9898) * 43758.5453) % 1.0
-        warp = value_noise(rng, shape, n / 3, 2) * period * 0.6 + np.sin(along * rng.uniform(4, 9) + phase * 6.28) * period * 0.3
+        warp = _smooth_noise(rng, n, n / 3, 2) * period * 0.6 + np.sin(along * rng.uniform(4, 9) + phase * 6.28) * period * 0.3
         t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / period) + phase * 6.28)
-        streaks = cv2.blur(rng.standard_normal(shape).astype(np.float32), (15, 1))
+        streaks = cv2.blur(rng.standard_normal(shape, dtype=np.float32), (15, 1))
         seams = (np.abs(((across / plank) % 1.0) - 0.5) > 0.493).astype(np.float32)
         tone = 1.0 + 0.08 * (phase - 0.5)
         out = (0.8 + 0.2 * (1 - t ** 3) + 0.035 * streaks) * tone * (1 - 0.35 * seams)
     elif surface == "marble":
-        field = value_noise(rng, shape, n / 3, 4)
+        field = _smooth_noise(rng, n, n / 3, 4)
         veins = np.exp(-((field % 0.5 - 0.25) / 0.012) ** 2)  # thin veins along the field's level sets
-        fade = np.clip(value_noise(rng, shape, n / 4, 2) * 1.5 + 0.3, 0, 1)  # veins fade in and out
-        cloud = value_noise(rng, shape, n / 6, 3)
+        fade = np.clip(_smooth_noise(rng, n, n / 4, 2) * 1.5 + 0.3, 0, 1)  # veins fade in and out
+        cloud = _smooth_noise(rng, n, n / 6, 3)
         out = 0.96 + 0.04 * cloud - 0.3 * veins * fade
     elif surface == "stone":
         out = 1.0 + 0.12 * value_noise(rng, shape, n / 20, 3) + 0.06 * value_noise(rng, shape, 1.5, 1)
@@ -396,7 +414,7 @@ class ProceduralOutpaint:
                 gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
                 gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
                 # the outward normal is -grad(t); the light comes from (cos a, sin a)
-                lit = 0.85 + 0.15 * t - 0.6 * edge * (np.cos(a) * gx + np.sin(a) * gy)
+                lit = 0.85 + 0.15 * t - 0.6 * edge * (math.cos(a) * gx + math.sin(a) * gy)
                 rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
             else:
                 rgb_map = np.broadcast_to(rgb, sub.shape + (3,))

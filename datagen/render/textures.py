@@ -12,6 +12,7 @@ with cv2 (no per-pixel Python loops): a 512² texture takes a few milliseconds.
 from __future__ import annotations
 
 import colorsys
+import math
 from typing import Any, Sequence
 
 import cv2
@@ -64,16 +65,34 @@ def noise_grid(rng: np.random.Generator, shape: tuple[int, int], cell_px: float)
     return big[oy:oy + h, ox:ox + w]
 
 
+PYRAMID_CELL_PX = 16.0  # an octave with cells this many px or more is drawn at half resolution (recursively)
+
+
 def pink_noise(rng: np.random.Generator, shape: tuple[int, int], largest_px: float | None = None, beta: float = 1.0,
                finest_px: float = 2.0) -> np.ndarray:
     """1/f^beta noise (h, w) float32 with zero mean and unit std: octaves of value noise whose
-    amplitude grows with their cell size (beta = 1: the amplitude spectrum of natural images)."""
+    amplitude grows with their cell size (beta = 1: the amplitude spectrum of natural images).
+
+    Coarse octaves are smooth, so each is drawn on the coarsest grid of a half-resolution pyramid
+    where its cells still span ``PYRAMID_CELL_PX / 2`` px or more; the levels are summed coarse to
+    fine with one 2x bicubic upsampling each (the cost of about two full-resolution octaves).
+    """
     h, w = shape
     cell = float(largest_px or max(h, w) / 2)
-    out = np.zeros(shape, np.float32)
+    levels: list[np.ndarray] = [np.zeros(shape, np.float32)]  # levels[k]: the octaves drawn at 1 / 2**k
     while cell >= finest_px:
-        out += (cell ** beta) * noise_grid(rng, shape, cell)
+        k = 0
+        while cell / 2 ** (k + 1) >= PYRAMID_CELL_PX / 2 and min(h, w) // 2 ** (k + 1) >= 8:
+            k += 1
+        while len(levels) <= k:
+            levels.append(np.zeros((-(-h // 2 ** len(levels)), -(-w // 2 ** len(levels))), np.float32))
+        levels[k] += (cell ** beta) * noise_grid(rng, levels[k].shape, cell / 2 ** k)
         cell /= 2.0
+    out = levels[-1]
+    for finer in reversed(levels[:-1]):
+        fh, fw = finer.shape
+        up = cv2.resize(out, (2 * out.shape[1], 2 * out.shape[0]), interpolation=cv2.INTER_CUBIC)
+        out = cv2.add(finer, up[:fh, :fw])
     out -= out.mean()
     return out / max(float(out.std()), 1e-6)
 
@@ -106,12 +125,12 @@ def _wood(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, info: 
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
     a = float(rng.uniform(0, np.pi))
     ring = float(rng.uniform(0.015, 0.08)) * max(h, w)
-    across = -np.sin(a) * xx + np.cos(a) * yy
+    across = -math.sin(a) * xx + math.cos(a) * yy  # Python floats: the arrays stay float32
     warp = pink_noise(rng, shape, max(h, w) / 2, 1.2, 4.0) * ring * float(rng.uniform(0.5, 2.0))
     t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / ring))
     fibre = rng.standard_normal(shape, dtype=np.float32)
     k = max(3, int(ring)) | 1
-    fibre = cv2.blur(fibre, (k, 1)) if abs(np.cos(a)) > 0.7 else cv2.blur(fibre, (1, k))
+    fibre = cv2.blur(fibre, (k, 1)) if abs(math.cos(a)) > 0.7 else cv2.blur(fibre, (1, k))
     t = np.clip(t ** float(rng.uniform(1.5, 3.5)) * 0.8 + 0.12 * fibre + 0.1, 0, 1)
     dark = np.asarray(pal[0], np.float32) * 0.6
     light = np.asarray(pal[1], np.float32)
@@ -246,7 +265,8 @@ def _pattern(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, inf
     h, w = shape
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
     a = float(rng.uniform(0, np.pi))
-    u, v = np.cos(a) * xx + np.sin(a) * yy, -np.sin(a) * xx + np.cos(a) * yy
+    ca, sa = math.cos(a), math.sin(a)  # Python floats: the arrays stay float32
+    u, v = ca * xx + sa * yy, -sa * xx + ca * yy
     period = float(rng.uniform(0.02, 0.2)) * max(h, w)
     variant = str(rng.choice(["checks", "stripes", "dots", "tiles"]))
     info.update(variant=variant, period_px=round(period, 2))
