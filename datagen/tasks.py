@@ -126,7 +126,8 @@ def _load(path: Path | Traversable) -> tuple[TaskSpec, ...]:
     if not path.is_file():
         raise UserError(f"{path}: task registry not found (set ${TASKS_ENV}, or reinstall the package: it ships datagen/tasks.yaml)")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        # the C loader where libyaml is built in: the registry is parsed once per (worker) process
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as err:
         raise UserError(f"{path}: not valid YAML: {err}") from err
     return _parse(path, data)

@@ -6,6 +6,7 @@ import contextlib
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -16,7 +17,7 @@ from datagen import manifest as mf
 from datagen.pipeline.planning import ShardPlan, make_plan
 from datagen.pipeline.ranks import Heartbeat, beat_interval, dist_env, failed_path, mark_failed, wait_for_records
 from datagen.pipeline.stages import STAGES, BackendChoice, Log, StageBackends, resolve_backends, stderr_log, validate_config
-from datagen.pipeline.workers import SourceWorker, source_results
+from datagen.pipeline.workers import SourceWorker, source_results, start_pool
 from datagen.shards import ShardWriter
 from slotnet.config import Config
 from slotnet.errors import UserError
@@ -95,16 +96,23 @@ def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: dict[str,
     """Plan, keep complete shards, write the pending ones of this rank; rank 0 merges the manifest."""
     previous_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # workers = cores: keeps one-process numbers honest and lets workers scale
+    pool, done = None, False
     try:
         backends = StageBackends(cfg, {k: v.name for k, v in choices.items()})
+        # the worker processes start while this one plans (their start-up overlaps the probe render)
+        pool = start_pool(cfg, backends.names, cfg.workers) if cfg.workers > 1 else None
         plan = make_plan(cfg, backends.sources, backends.names["source"], tasks, world)
         pending, own_records = _keep_complete_shards(out, [s for s in plan.shards if s.rank == rank])
         kept = len(own_records)
         if kept and rank == 0:
             log(f"resuming: keeping {kept} complete shard(s) of rank {rank}, redoing {len(pending)}")
-        written = _write_shards(SourceWorker(cfg, backends), out, pending, cfg.workers, progress and rank == 0, own_records)
+        written = _write_shards(SourceWorker(cfg, backends), out, pending, cfg.workers, progress and rank == 0, own_records,
+                                pool)
+        done = True
     finally:
         cv2.setNumThreads(previous_threads)
+        if pool is not None:  # on an error, do not wait for the workers' queued sources
+            pool.shutdown(wait=done, cancel_futures=not done)
 
     manifest = None
     if rank == 0:
@@ -137,7 +145,7 @@ def _keep_complete_shards(out: Path, mine: list[ShardPlan]) -> tuple[list[ShardP
 
 
 def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], workers: int, progress: bool,
-                  records: dict[str, dict[str, Any]]) -> int:
+                  records: dict[str, dict[str, Any]], pool: ProcessPoolExecutor | None = None) -> int:
     """Write the pending shards in plan order; their records are added to ``records``. Returns the
     number of triplets written."""
     refs = [ref for shard in pending for ref in shard.sources]
@@ -149,7 +157,7 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
 
         bar = tqdm(total=len(refs), unit="source", desc="datagen", file=sys.stderr, dynamic_ncols=True)
     written = 0
-    results = source_results(worker, refs, worker.backends.names, workers)
+    results = source_results(worker, refs, worker.backends.names, workers, pool)
     try:
         for shard in pending:
             skipped: list[dict[str, Any]] = []

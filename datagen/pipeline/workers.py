@@ -125,9 +125,24 @@ def _work_source(ref: SourceRef) -> SourceResult:
     return _WORKER.process(ref)
 
 
+def _ready() -> None:
+    """A no-op task: submitting one per worker spawns the workers (and runs their initializer) now."""
+
+
+def start_pool(cfg: Config, names: Mapping[str, str], workers: int) -> ProcessPoolExecutor:
+    """``workers`` spawn processes, started at once: their imports and set-up overlap the main
+    process's planning (its probe render) instead of following it."""
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(cfg.to_dict(), dict(names)))
+    for _ in range(workers):
+        pool.submit(_ready)
+    return pool
+
+
 def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mapping[str, str],
-                   workers: int) -> Generator[SourceResult, None, None]:
-    """The result of each of ``refs``, in order: in this process, or in ``workers`` spawn processes.
+                   workers: int, pool: ProcessPoolExecutor | None = None) -> Generator[SourceResult, None, None]:
+    """The result of each of ``refs``, in order: in this process, or in ``workers`` spawn processes
+    (``pool``: already started by :func:`start_pool`; its owner shuts it down).
 
     A worker process that dies (killed, out of memory) is a one-line error naming the source, not a
     hang; the shards written before it stay, so a rerun resumes.
@@ -136,8 +151,9 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
         for ref in refs:
             yield worker.process(ref)
         return
-    pool = ProcessPoolExecutor(min(workers, len(refs)), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(worker.cfg.to_dict(), dict(names)))
+    owned = pool is None
+    if pool is None:
+        pool = start_pool(worker.cfg, names, min(workers, len(refs)))
     delivered = 0
     try:
         results = pool.map(_work_source, refs)
@@ -152,4 +168,5 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     finally:
         # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
         finished = delivered == len(refs)
-        pool.shutdown(wait=finished, cancel_futures=not finished)
+        if owned or not finished:
+            pool.shutdown(wait=finished, cancel_futures=not finished)
