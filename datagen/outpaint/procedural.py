@@ -179,6 +179,48 @@ class OutpaintRandomization:
         return build_section(cls, config_section(cfg, "outpaint"), "outpaint")
 
 
+def _shape_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
+    """The bounding box of ``mask``'s non-zero pixels grown by ``pad`` px (clipped), or None."""
+    x, y, w, h = cv2.boundingRect(mask)
+    if not w or not h:
+        return None
+    return slice(max(0, y - pad), min(mask.shape[0], y + h + pad)), slice(max(0, x - pad), min(mask.shape[1], x + w + pad))
+
+
+def _fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: str, light_dir: float) -> None:
+    """Paint ``rgb`` (a colour or an albedo map of the region) through the uint8 ``mask``, shaded
+    as a dome / bevel lit from ``light_dir`` (or flat). Only the shape's box (plus a 2 px empty
+    ring: distances and slopes there are those of the whole region) is computed."""
+    box = _shape_box(mask, 2)
+    if box is None:
+        return
+    region, sub = region[box], mask[box].astype(np.float32) / 255.0
+    rgb = rgb[box] if rgb.ndim == 3 else rgb
+    if profile != "flat":
+        dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
+        edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
+        t = np.clip(dist / edge, 0, 1)
+        t = np.sqrt(t * (2 - t))  # rounded edge
+        gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
+        gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
+        # the outward normal is -grad(t); the light comes from (cos a, sin a)
+        lit = 0.85 + 0.15 * t - 0.6 * edge * (math.cos(light_dir) * gx + math.sin(light_dir) * gy)
+        rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
+    else:
+        rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
+    region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
+
+
+def _shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:
+    """Darken ``region`` under the Gaussian-blurred uint8 ``mask`` (up to 40 %), computed only over
+    the mask's box grown past the blur's reach (beyond it the blur of an empty mask is 0)."""
+    box = _shape_box(mask, int(4 * sigma) + 3)
+    if box is None:
+        return
+    soft = cv2.GaussianBlur(mask[box], (0, 0), sigma).astype(np.float32) / 255.0
+    region[box] *= (1.0 - 0.4 * soft)[..., None]
+
+
 class ProceduralOutpaint:
     """Table textures, gradients, light and distractor objects from the prompt dict; no weights."""
 
@@ -343,7 +385,8 @@ class ProceduralOutpaint:
             tile = _texture_tile(n, texture["variant"])
             tile = tile.transpose(1, 0, 2) if texture["transpose"] else tile
             tile = tile[::-1 if flip_y else 1, ::-1 if flip_x else 1][..., texture["channels"]]
-            img = tile.astype(np.float32) * (np.asarray(texture["gains"], np.float32) / 255.0)
+            img = np.empty(tile.shape, np.float32)  # C order whatever the turn: no copy after
+            np.multiply(tile, np.asarray(texture["gains"], np.float32) / 255.0, out=img)
         else:
             pattern = _pattern(p["surface"], n, p["pattern_variant"])
             pattern = pattern[::-1 if flip_y else 1, ::-1 if flip_x else 1]
@@ -353,7 +396,8 @@ class ProceduralOutpaint:
                 bands, weave = pattern[..., 0:1], pattern[..., 1:2]
                 img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
             else:
-                img = base * pattern[..., None]
+                img = np.empty((n, n, 3), np.float32)
+                np.multiply(base, pattern[..., None], out=img)
         img = np.ascontiguousarray(img, dtype=np.float32)
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)
@@ -373,9 +417,9 @@ class ProceduralOutpaint:
         a = p["light_dir_rad"]
         ramp = 1.0 + p["light_falloff"] * 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
         vignette = 1.0 - p["vignette"] * 2.0 * (xx * xx + yy * yy)
-        gain = (ramp * vignette * p["brightness"]).astype(np.float32)
-        gain = cv2.resize(gain, (n, n), interpolation=cv2.INTER_LINEAR)
-        img *= gain[..., None] * np.asarray(p["tint"], np.float32)
+        gain = ((ramp * vignette * p["brightness"])[..., None] * np.asarray(p["tint"])).astype(np.float32)
+        gain = cv2.resize(gain, (n, n), interpolation=cv2.INTER_LINEAR)  # (n, n, 3): tint folded in
+        cv2.multiply(img, gain, dst=img)
         np.clip(img, 0.0, 1.0, out=img)
 
     @staticmethod
@@ -405,25 +449,11 @@ class ProceduralOutpaint:
             return mask
 
         def fill(draw: Any, rgb: np.ndarray, profile: str = "dome") -> None:
-            sub = mask_of(draw).astype(np.float32) / 255.0
-            if profile != "flat":
-                dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
-                edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
-                t = np.clip(dist / edge, 0, 1)
-                t = np.sqrt(t * (2 - t))  # rounded edge
-                gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
-                gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
-                # the outward normal is -grad(t); the light comes from (cos a, sin a)
-                lit = 0.85 + 0.15 * t - 0.6 * edge * (math.cos(a) * gx + math.sin(a) * gy)
-                rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
-            else:
-                rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
-            region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
+            _fill(region, mask_of(draw), rgb, profile, a)
 
         def shadow(draw: Any) -> None:
             mask = cv2.warpAffine(mask_of(draw), np.float32([[1, 0, sdx], [0, 1, sdy]]), (shape[1], shape[0]))
-            soft = cv2.GaussianBlur(mask, (0, 0), max(1.0, r * 0.12)).astype(np.float32) / 255.0
-            region[...] *= (1.0 - 0.4 * soft)[..., None]
+            _shadow(region, mask, max(1.0, r * 0.12))
 
         def circle(rad: float, x: float | None = None, y: float | None = None) -> Any:
             x = cx if x is None else x
