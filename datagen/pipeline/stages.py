@@ -103,7 +103,8 @@ class SourceLoader:
         key = (task, source_id, seed)
         if self._kept is not None and self._kept[0] == key:
             image = self._kept[1]
-            self._kept = None
+            if not keep:
+                self._kept = None
             return image
         image = self.source.load(task, source_id, seed)
         if keep:

@@ -1,6 +1,7 @@
 """All triplets of one source, and the pool of spawn processes that builds sources in parallel.
 
-A source is loaded (rendered) once; each slot's removal runs once; each augmentation warps only its
+A source is built in ``SourceWorker.parts`` units (ranges of its slots) and loaded (rendered) once per process
+that builds a part of it; each slot's removal runs once; each augmentation warps only its
 ROI. Bad items become skip records (counted in the manifest), never a failed build. Results come
 back in plan order whatever ``workers`` is, so the bytes written do not depend on it.
 """
@@ -46,6 +47,13 @@ def choose_slots(slots: Sequence[Any], limit: int | None, seed: int) -> list[Any
     return [slots[i] for i in keep]
 
 
+# each source is built as this many units (contiguous ranges of its slots), whatever ``workers`` is:
+# sources of uneven size then balance across worker processes (a source is rendered once per
+# process that builds a part of it; with one process, once). One unit when removal batches slots
+# (removal.batch_size > 1): a batch holds the slots of one source.
+SOURCE_PARTS = 2
+
+
 class SourceWorker:
     """What one process does with one source: load it, remove each filled slot, then place,
     outpaint and composite ``per_slot`` augmentations of each slot."""
@@ -55,21 +63,32 @@ class SourceWorker:
         self.backends = backends
         self.alpha_canvas = AlphaCanvas()
         self.canvas = CanvasSettings.from_config(cfg)  # once per process, not per triplet
+        self.parts = 1 if int(cfg.removal.batch_size) > 1 else SOURCE_PARTS  # from the config alone
 
-    def process(self, ref: SourceRef) -> SourceResult:
+    def process(self, ref: SourceRef, part: int = 0, parts: int = 1) -> SourceResult:
+        """Part ``part`` of ``parts`` of the source: its chosen slots cut into ``parts`` contiguous
+        ranges (the parts of one source, in order, are the whole source). Source-level skips are
+        recorded by part 0 only; the render is held for the source's next part (one per process)."""
         cfg, backends, names = self.cfg, self.backends, self.backends.names
         out = SourceResult(ref)
         try:
-            image = backends.sources.load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id))
+            image = backends.sources.load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id),
+                                          keep=part + 1 < parts)
             check_source(image)
         except SampleError as err:
-            out.skipped.append(skip_record(ref, "source", err, triplets=0))
+            if part == 0:
+                out.skipped.append(skip_record(ref, "source", err, triplets=0))
             return out
         if not image.slots:
-            out.skipped.append(skip_record(ref, "source", "no filled slots", triplets=0))
+            if part == 0:
+                out.skipped.append(skip_record(ref, "source", "no filled slots", triplets=0))
             return out
         slots = choose_slots(sorted(image.slots, key=lambda s: s.slot_id), cfg.slots_per_source,
                              derive_seed(cfg.seed, "slots", ref.task, ref.source_id))
+        share = -(-len(slots) // parts)
+        slots = slots[part * share:(part + 1) * share]
+        if not slots:
+            return out
         prompt = backends.prompts.get(image.task, image.source_id, 0).prompt
         removed_slots = remove_slots(backends.removal, image, slots, prompt, cfg.seed, cfg.removal.batch_size)
         for slot, removed in zip(slots, removed_slots, strict=True):
@@ -119,10 +138,15 @@ def _init_worker(cfg_dict: dict, names: dict[str, str]) -> None:
     _WORKER = SourceWorker(cfg, StageBackends(cfg, names))
 
 
-def _work_source(ref: SourceRef) -> SourceResult:
+def _work_unit(unit: tuple[SourceRef, int]) -> SourceResult:
     if _WORKER is None:
         raise RuntimeError("datagen worker process was not initialised")
-    return _WORKER.process(ref)
+    return _WORKER.process(unit[0], unit[1], _WORKER.parts)
+
+
+def _merged(ref: SourceRef, parts: Sequence[SourceResult]) -> SourceResult:
+    """One source's result from its parts' (in part order: samples stay in key order)."""
+    return SourceResult(ref, [s for p in parts for s in p.samples], [k for p in parts for k in p.skipped])
 
 
 def _ready() -> None:
@@ -149,22 +173,22 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     """
     if workers <= 1 or len(refs) <= 1:
         for ref in refs:
-            yield worker.process(ref)
+            yield _merged(ref, [worker.process(ref, part, worker.parts) for part in range(worker.parts)])
         return
     owned = pool is None
     if pool is None:
-        pool = start_pool(worker.cfg, names, min(workers, len(refs)))
+        pool = start_pool(worker.cfg, names, min(workers, len(refs) * worker.parts))
     delivered = 0
     try:
-        results = pool.map(_work_source, refs)
+        results = pool.map(_work_unit, [(ref, part) for ref in refs for part in range(worker.parts)])
         for ref in refs:
             try:
-                result = next(results)
+                parts = [next(results) for _ in range(worker.parts)]
             except BrokenProcessPool:
                 raise UserError(f"a datagen worker process died while building source {ref.task}/{ref.source_id} "
                                 f"(killed, or out of memory?); rerun the same command to resume") from None
             delivered += 1
-            yield result
+            yield _merged(ref, parts)
     finally:
         # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
         finished = delivered == len(refs)

@@ -1,0 +1,54 @@
+"""A source built in parts (ranges of its slots) gives the samples of the whole source, rendered once
+per process; removal batches keep a source whole."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from datagen.pipeline.planning import SourceRef
+from datagen.pipeline.stages import StageBackends
+from datagen.pipeline.workers import SOURCE_PARTS, SourceWorker, _merged
+from slotnet.config import load_config
+from slotnet.errors import SampleError
+
+DEFAULTS = Path(__file__).resolve().parents[2] / "datagen" / "defaults.yaml"
+NAMES = {"source": "procedural", "removal": "oracle", "prompts": "template", "outpaint": "procedural"}
+REF = SourceRef("egg in egg carton", "egg_in_egg_carton_0000", "train")
+
+
+def _worker(*overrides: str) -> SourceWorker:
+    cfg = load_config(DEFAULTS, None, ["canvas.size=96", "per_slot=1", "num_sources=1", *overrides])
+    return SourceWorker(cfg, StageBackends(cfg, NAMES))
+
+
+def test_the_parts_of_a_source_are_the_whole_source_in_key_order(monkeypatch: pytest.MonkeyPatch) -> None:
+    whole = _worker().process(REF, 0, 1)
+    worker = _worker()
+    assert worker.parts == SOURCE_PARTS == 2
+    renders: list[str] = []
+    load = worker.backends.sources.source.load
+    monkeypatch.setattr(worker.backends.sources.source, "load", lambda *a: renders.append(a[1]) or load(*a))
+    parts = [worker.process(REF, part, worker.parts) for part in range(worker.parts)]
+    assert renders == [REF.source_id]  # the render is held for the next part
+    assert all(p.samples for p in parts)  # the slots are shared out (the source has several)
+    merged = _merged(REF, parts)
+    keys = [s["__key__"] for s in merged.samples]
+    assert keys == [s["__key__"] for s in whole.samples] and keys == sorted(keys)
+    assert merged.samples == whole.samples and merged.skipped == whole.skipped
+
+
+def test_a_missing_source_is_one_skip_record_whatever_the_parts(monkeypatch: pytest.MonkeyPatch) -> None:
+    worker = _worker()
+    ref = REF
+
+    def fail(*args: object) -> None:
+        raise SampleError("cannot render (test)")
+
+    monkeypatch.setattr(worker.backends.sources.source, "load", fail)
+    parts = [worker.process(ref, part, worker.parts) for part in range(worker.parts)]
+    assert [len(p.skipped) for p in parts] == [1, 0] and parts[0].skipped[0]["stage"] == "source"
+
+
+def test_batched_removal_keeps_each_source_in_one_unit() -> None:
+    assert _worker("removal.batch_size=4").parts == 1
