@@ -18,7 +18,7 @@ from slerp.scene import load_scene
 @pytest.fixture(scope="module")
 def scene_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("bench") / "view_0000"
-    build_scene(folder, "view", seed=11)
+    build_scene(folder, "view", seed=12)
     return folder
 
 
@@ -29,7 +29,7 @@ def given_flags(folder: Path) -> list[str]:
 
 def test_benchmark_scene_is_byte_identical_for_one_seed(scene_dir: Path, tmp_path: Path) -> None:
     again = tmp_path / "again"
-    build_scene(again, "view", seed=11)
+    build_scene(again, "view", seed=12)
     for name in ("robot.jpg", "human_start.jpg", "robot_depth.png", "gt.json", "gt/placed_0.png"):
         if name == "gt/placed_0.png":
             name = json.loads((scene_dir / "gt.json").read_text())["placed_object_masks"][0]
