@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from datagen.defaults import config_section
+from datagen.outpaint.shading import shade_fill, soft_shadow
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
 from slotnet.sections import build_section, setting
@@ -177,48 +178,6 @@ class OutpaintRandomization:
         """From a datagen config (its ``outpaint`` section over the defaults' one; ``None``: the
         defaults); one-line :class:`UserError` naming the key on a bad value."""
         return build_section(cls, config_section(cfg, "outpaint"), "outpaint")
-
-
-def _shape_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
-    """The bounding box of ``mask``'s non-zero pixels grown by ``pad`` px (clipped), or None."""
-    x, y, w, h = cv2.boundingRect(mask)
-    if not w or not h:
-        return None
-    return slice(max(0, y - pad), min(mask.shape[0], y + h + pad)), slice(max(0, x - pad), min(mask.shape[1], x + w + pad))
-
-
-def _fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: str, light_dir: float) -> None:
-    """Paint ``rgb`` (a colour or an albedo map of the region) through the uint8 ``mask``, shaded
-    as a dome / bevel lit from ``light_dir`` (or flat). Only the shape's box (plus a 2 px empty
-    ring: distances and slopes there are those of the whole region) is computed."""
-    box = _shape_box(mask, 2)
-    if box is None:
-        return
-    region, sub = region[box], mask[box].astype(np.float32) / 255.0
-    rgb = rgb[box] if rgb.ndim == 3 else rgb
-    if profile != "flat":
-        dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
-        edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
-        t = np.clip(dist / edge, 0, 1)
-        t = np.sqrt(t * (2 - t))  # rounded edge
-        gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
-        gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
-        # the outward normal is -grad(t); the light comes from (cos a, sin a)
-        lit = 0.85 + 0.15 * t - 0.6 * edge * (math.cos(light_dir) * gx + math.sin(light_dir) * gy)
-        rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
-    else:
-        rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
-    region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
-
-
-def _shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:
-    """Darken ``region`` under the Gaussian-blurred uint8 ``mask`` (up to 40 %), computed only over
-    the mask's box grown past the blur's reach (beyond it the blur of an empty mask is 0)."""
-    box = _shape_box(mask, int(4 * sigma) + 3)
-    if box is None:
-        return
-    soft = cv2.GaussianBlur(mask[box], (0, 0), sigma).astype(np.float32) / 255.0
-    region[box] *= (1.0 - 0.4 * soft)[..., None]
 
 
 class ProceduralOutpaint:
@@ -449,11 +408,11 @@ class ProceduralOutpaint:
             return mask
 
         def fill(draw: Any, rgb: np.ndarray, profile: str = "dome") -> None:
-            _fill(region, mask_of(draw), rgb, profile, a)
+            shade_fill(region, mask_of(draw), rgb, profile, a)
 
         def shadow(draw: Any) -> None:
             mask = cv2.warpAffine(mask_of(draw), np.float32([[1, 0, sdx], [0, 1, sdy]]), (shape[1], shape[0]))
-            _shadow(region, mask, max(1.0, r * 0.12))
+            soft_shadow(region, mask, max(1.0, r * 0.12))
 
         def circle(rad: float, x: float | None = None, y: float | None = None) -> Any:
             x = cx if x is None else x
