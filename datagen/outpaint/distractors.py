@@ -7,6 +7,7 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
+from datagen.outpaint.shading import shade_fill, soft_shadow
 from datagen.render.draw import hsv
 
 Draw = Callable[[np.ndarray], Any]  # draws a shape into a uint8 mask (255 inside)
@@ -29,27 +30,12 @@ class _Window:
 
     def fill(self, draw: Draw, rgb: np.ndarray, profile: str = "dome") -> None:
         """Composite ``rgb`` inside the shape, shaded as a dome, a bevel or flat."""
-        region, a = self.region, self.a
-        sub = self.mask_of(draw).astype(np.float32) / 255.0
-        if profile != "flat":
-            dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
-            edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
-            t = np.clip(dist / edge, 0, 1)
-            t = np.sqrt(t * (2 - t))  # rounded edge
-            gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
-            gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
-            # the outward normal is -grad(t); the light comes from (cos a, sin a)
-            lit = 0.85 + 0.15 * t - 0.6 * edge * (np.cos(a) * gx + np.sin(a) * gy)
-            rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
-        else:
-            rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
-        region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
+        shade_fill(self.region, self.mask_of(draw), rgb, profile, self.a)
 
     def shadow(self, draw: Draw) -> None:
         """Darken a blurred copy of the shape, offset away from the light."""
         mask = cv2.warpAffine(self.mask_of(draw), np.float32([[1, 0, self.sdx], [0, 1, self.sdy]]), (self.shape[1], self.shape[0]))
-        soft = cv2.GaussianBlur(mask, (0, 0), max(1.0, self.r * 0.12)).astype(np.float32) / 255.0
-        self.region[...] *= (1.0 - 0.4 * soft)[..., None]
+        soft_shadow(self.region, mask, max(1.0, self.r * 0.12))
 
     def circle(self, rad: float, x: float | None = None, y: float | None = None) -> Draw:
         x = self.cx if x is None else x

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping
 
@@ -44,7 +45,7 @@ _DISTRACTOR_WORDS = (
 )
 DISTRACTORS = ("cup", "plate", "book", "jar", "plant", "bowl", "towel", "box", "sheet", "mat", "pen", "board", "tin")
 TEXTURED = ("sheet", "mat", "board", "box", "book", "towel", "tin")  # kinds drawn with a texture when textured
-TEXTURE_POOL_PIXELS = 1 << 24  # cached surface textures per work size: this many pixels (uint8 RGB: 48 MiB)
+TEXTURE_POOL_PIXELS = 1 << 22  # cached textures per work size: this many pixels (uint8 RGB: 12 MiB)
 
 
 def texture_pool_size(n: int) -> int:
@@ -63,17 +64,26 @@ def _texture_tile(n: int, variant: int) -> np.ndarray:
 
 
 def _pool_pick(rng: np.random.Generator) -> dict[str, Any]:
-    """A window of a pooled texture (JSON-able): which texture and where (fractions of the free range)."""
-    return {"variant": int(rng.integers(0, 1 << 30)), "u": round(float(rng.random()), 6), "v": round(float(rng.random()), 6)}
+    """A window of a pooled texture (JSON-able): which texture, turned how (one of the 8 turns and
+    mirrorings of the square), with which channel order and where (fractions of the free range)."""
+    return {"variant": int(rng.integers(0, 1 << 30)), "turn": int(rng.integers(0, 8)),
+            "channels": [int(c) for c in rng.permutation(3)],
+            "u": round(float(rng.random()), 6), "v": round(float(rng.random()), 6)}
+
+
+def _turned(tile: np.ndarray, turn: int) -> np.ndarray:
+    """One of the 8 symmetries of the square (0: as is): a view, no copy."""
+    tile = np.rot90(tile, turn % 4)
+    return tile[:, ::-1] if turn >= 4 else tile
 
 
 def _pool_window(pick: dict[str, Any], n: int, shape: tuple[int, int]) -> np.ndarray:
     """(h, w, 3) float32 window of the pooled texture ``pick`` of side ``n`` (h, w <= n): a wall, a
     printed sheet, a mat; cut from the cache so a textured distractor costs no texture synthesis."""
     h, w = shape
-    tile = _texture_tile(n, pick["variant"] % texture_pool_size(n))
+    tile = _turned(_texture_tile(n, pick["variant"] % texture_pool_size(n)), pick["turn"])
     y0, x0 = int(pick["v"] * (n - h + 1)), int(pick["u"] * (n - w + 1))
-    return tile[y0:y0 + h, x0:x0 + w].astype(np.float32) * (1.0 / 255.0)
+    return tile[y0:y0 + h, x0:x0 + w][..., pick["channels"]].astype(np.float32) * (1.0 / 255.0)
 
 
 def _text_seed(text: str) -> int:
@@ -98,6 +108,14 @@ def _centred_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     return xx, yy
 
 
+def _smooth_noise(rng: np.random.Generator, n: int, cell_px: float, octaves: int) -> np.ndarray:
+    """``value_noise`` (n, n) of large cells, drawn on a quarter-resolution grid and upsampled once
+    (its finest octave still spans several px there, so the upsampled field is just as smooth)."""
+    small = max(8, n // 4)
+    field = value_noise(rng, (small, small), cell_px * small / n, octaves)
+    return cv2.resize(field, (n, n), interpolation=cv2.INTER_CUBIC)
+
+
 @functools.lru_cache(maxsize=64)
 def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     """A grey (n, n) float32 pattern around 1.0 for ``surface`` (checkered: (n, n, 2) bands + weave).
@@ -109,25 +127,25 @@ def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     shape = (n, n)
     yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n
     if surface == "wood":
-        a = np.deg2rad(rng.uniform(-25, 25))
+        a = math.radians(rng.uniform(-25, 25))  # Python floats: the arrays stay float32
         period = rng.uniform(0.02, 0.05)
         plank = rng.uniform(0.14, 0.25)
-        across = -np.sin(a) * xx + np.cos(a) * yy
-        along = np.cos(a) * xx + np.sin(a) * yy
+        across = -math.sin(a) * xx + math.cos(a) * yy
+        along = math.cos(a) * xx + math.sin(a) * yy
         # each plank has its own grain phase; the grain wavers gently along the plank
         plank_index = np.floor(across / plank)
         phase = (np.sin(plank_index * 12.9898) * 43758.5453) % 1.0
-        warp = value_noise(rng, shape, n / 3, 2) * period * 0.6 + np.sin(along * rng.uniform(4, 9) + phase * 6.28) * period * 0.3
+        warp = _smooth_noise(rng, n, n / 3, 2) * period * 0.6 + np.sin(along * rng.uniform(4, 9) + phase * 6.28) * period * 0.3
         t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / period) + phase * 6.28)
-        streaks = cv2.blur(rng.standard_normal(shape).astype(np.float32), (15, 1))
+        streaks = cv2.blur(rng.standard_normal(shape, dtype=np.float32), (15, 1))
         seams = (np.abs(((across / plank) % 1.0) - 0.5) > 0.493).astype(np.float32)
         tone = 1.0 + 0.08 * (phase - 0.5)
         out = (0.8 + 0.2 * (1 - t ** 3) + 0.035 * streaks) * tone * (1 - 0.35 * seams)
     elif surface == "marble":
-        field = value_noise(rng, shape, n / 3, 4)
+        field = _smooth_noise(rng, n, n / 3, 4)
         veins = np.exp(-((field % 0.5 - 0.25) / 0.012) ** 2)  # thin veins along the field's level sets
-        fade = np.clip(value_noise(rng, shape, n / 4, 2) * 1.5 + 0.3, 0, 1)  # veins fade in and out
-        cloud = value_noise(rng, shape, n / 6, 3)
+        fade = np.clip(_smooth_noise(rng, n, n / 4, 2) * 1.5 + 0.3, 0, 1)  # veins fade in and out
+        cloud = _smooth_noise(rng, n, n / 6, 3)
         out = 0.96 + 0.04 * cloud - 0.3 * veins * fade
     elif surface == "stone":
         out = 1.0 + 0.12 * value_noise(rng, shape, n / 20, 3) + 0.06 * value_noise(rng, shape, 1.5, 1)
@@ -326,7 +344,8 @@ class ProceduralOutpaint:
             tile = _texture_tile(n, texture["variant"])
             tile = tile.transpose(1, 0, 2) if texture["transpose"] else tile
             tile = tile[::-1 if flip_y else 1, ::-1 if flip_x else 1][..., texture["channels"]]
-            img = tile.astype(np.float32) * (np.asarray(texture["gains"], np.float32) / 255.0)
+            img = np.empty(tile.shape, np.float32)  # C order whatever the turn: no copy after
+            np.multiply(tile, np.asarray(texture["gains"], np.float32) / 255.0, out=img)
         else:
             pattern = _pattern(p["surface"], n, p["pattern_variant"])
             pattern = pattern[::-1 if flip_y else 1, ::-1 if flip_x else 1]
@@ -336,7 +355,8 @@ class ProceduralOutpaint:
                 bands, weave = pattern[..., 0:1], pattern[..., 1:2]
                 img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
             else:
-                img = base * pattern[..., None]
+                img = np.empty((n, n, 3), np.float32)
+                np.multiply(base, pattern[..., None], out=img)
         img = np.ascontiguousarray(img, dtype=np.float32)
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)
@@ -356,9 +376,9 @@ class ProceduralOutpaint:
         a = p["light_dir_rad"]
         ramp = 1.0 + p["light_falloff"] * 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
         vignette = 1.0 - p["vignette"] * 2.0 * (xx * xx + yy * yy)
-        gain = (ramp * vignette * p["brightness"]).astype(np.float32)
-        gain = cv2.resize(gain, (n, n), interpolation=cv2.INTER_LINEAR)
-        img *= gain[..., None] * np.asarray(p["tint"], np.float32)
+        gain = ((ramp * vignette * p["brightness"])[..., None] * np.asarray(p["tint"])).astype(np.float32)
+        gain = cv2.resize(gain, (n, n), interpolation=cv2.INTER_LINEAR)  # (n, n, 3): tint folded in
+        cv2.multiply(img, gain, dst=img)
         np.clip(img, 0.0, 1.0, out=img)
 
     @staticmethod

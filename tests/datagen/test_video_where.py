@@ -11,32 +11,13 @@ from datagen import canvas
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.seeding import derive_seed
 from tests.helpers.arrays import box_mask
+from tests.helpers.canvas import apply_style as _apply_style
+from tests.helpers.canvas import sample_transform as _sample_transform
 
 SIZE = 160
 PLAIN = {"video_fraction": 1.0, "photometric_jitter": False, "light_gradient": 0.0, "shadow_prob": 0.0, "glare_prob": 0.0,
          "defocus_prob": 0.0, "motion_blur_prob": 0.0, "clutter_copies": [0, 0], "clutter_placements": [0, 0]}
 YELLOW, BLUE, HOLE = (250, 230, 40), (40, 60, 250), (30, 30, 30)
-
-
-def _settings(canvas_keys: dict) -> canvas.CanvasSettings:
-    """The canvas settings of datagen/defaults.yaml with ``canvas_keys`` over them."""
-    return canvas.CanvasSettings.from_config({"canvas": canvas_keys})
-
-
-def _sample_transform(crop_size: tuple[int, int], canvas_keys: dict, rng: np.random.Generator,
-                      object_box: canvas.Roi | None = None) -> canvas.CanvasTransform:
-    return canvas.sample_transform(crop_size, _settings(canvas_keys).placement, rng, object_box=object_box)
-
-
-def _apply_style(start: np.ndarray, end: np.ndarray, image: ObjectCentricImage, slot: SlotAnnotation,
-                 t: canvas.CanvasTransform, alpha_roi: np.ndarray, seed: int, canvas_keys: dict) -> tuple:
-    """``canvas.apply_style`` of the pair as the pipeline builds it: (start, end, extras)."""
-    stack = canvas.stack_masks([slot.slot_mask, slot.object_mask, np.zeros_like(slot.slot_mask)])
-    crop = canvas.warp_crop(image, stack, None, t, "test")
-    np.testing.assert_array_equal(crop.alpha_roi, alpha_roi)
-    pair = canvas.PlacedPair(start, end, image, slot, crop, seed)
-    extras = canvas.apply_style(pair, _settings(canvas_keys))
-    return pair.start, pair.end, extras
 
 
 def _two_slot_source() -> tuple[ObjectCentricImage, SlotAnnotation, SlotAnnotation]:

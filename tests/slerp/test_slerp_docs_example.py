@@ -3,13 +3,11 @@ from __future__ import annotations
 
 import os
 import re
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import synthetic_tabletop as synth  # noqa: E402
+import tests.slerp.synthetic_tabletop as synth
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "slerp.md"
 

@@ -116,12 +116,9 @@ def tiny_dinov2(folder: Path) -> Path:
 def test_depth_anything_fills_missing_depth_and_the_result_says_estimated(tmp_path: Path) -> None:
     import json
     import shutil
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parent / "slerp"))
-    from planar_scene import build_scene
 
     from slerp.cli import main
+    from tests.slerp.planar_scene import build_scene
 
     scene = tmp_path / "scene"
     build_scene(scene, "background", seed=5)

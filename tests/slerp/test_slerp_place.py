@@ -3,25 +3,22 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent / "slerp"))
-from planar_scene import build_scene  # noqa: E402  (planar scenes: these backends assume one homography)
-
-from slerp.cli import main  # noqa: E402
-from slerp.evaluate import scene_metrics  # noqa: E402
-from slerp.scene import load_scene  # noqa: E402
+from slerp.cli import main
+from slerp.evaluate import scene_metrics
+from slerp.scene import load_scene
+from tests.slerp.planar_scene import build_scene  # planar scenes: these backends assume one homography
 
 
 @pytest.fixture(scope="module")
 def scene_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("bench") / "view_0000"
-    build_scene(folder, "view", seed=11)
+    build_scene(folder, "view", seed=12)
     return folder
 
 

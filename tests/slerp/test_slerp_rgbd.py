@@ -4,22 +4,19 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import synthetic_tabletop as synth  # noqa: E402
-
-from slerp.cli import main  # noqa: E402
-from slerp.geometry import make_transform, quaternion_to_rotation, rotation_to_quaternion, rotation_z  # noqa: E402
-from slerp.place import DEFAULTS, Placer  # noqa: E402
-from slerp.scene import load_scene  # noqa: E402
-from slotnet.config import load_config  # noqa: E402
-from slotnet.imageio import read_mask  # noqa: E402
+import tests.slerp.synthetic_tabletop as synth
+from slerp.cli import main
+from slerp.geometry import make_transform, quaternion_to_rotation, rotation_to_quaternion, rotation_z
+from slerp.place import DEFAULTS, Placer
+from slerp.scene import load_scene
+from slotnet.config import load_config
+from slotnet.imageio import read_mask
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:

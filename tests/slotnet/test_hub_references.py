@@ -187,7 +187,7 @@ def test_online_an_explicit_id_asks_the_hub_for_that_revision(tmp_path: Path) ->
     asked: list[str] = []
 
     class NotFound(http.server.BaseHTTPRequestHandler):
-        def do_GET(self) -> None:  # noqa: N802 - the http.server hook name
+        def do_GET(self) -> None:  # the http.server hook name
             asked.append(self.path)
             self.send_response(404)
             self.send_header("X-Error-Code", "RepoNotFound")
