@@ -14,7 +14,7 @@ for t in all_tasks():
     if not t.eval_task: print('--task=' + t.name)")
 mapfile -t EVAL_TASKS < <($B/python -c "from datagen.tasks import eval_tasks
 for t in eval_tasks(): print('--task=' + t.name)")
-STYLE=(canvas.photometric_jitter=true canvas.pick_object_in_start=true)
+STYLE=(canvas.photometric_jitter=true canvas.video_fraction=1.0)
 COMMON=(canvas.size=256 "canvas.scale=[0.5,0.8]" --no-progress)
 $B/datagen build "${TRAIN_TASKS[@]}" --out "$W/train" "${COMMON[@]}" num_sources=7 per_slot=2 seed=0 workers=2 "${STYLE[@]}"
 $B/datagen build "${EVAL_TASKS[@]}" --out "$W/unseen_style" "${COMMON[@]}" num_sources=14 per_slot=1 seed=7 "${STYLE[@]}"
