@@ -67,9 +67,10 @@ class _SceneWriter:
     def sensed(self, rgb: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return DEFAULT_COLOR.measure(rgb, self.noise), DEFAULT_DEPTH.measure(depth, self.noise)
 
-    def still(self, name: str, rgb8: np.ndarray, depth_mm: np.ndarray) -> None:
+    def still(self, name: str, rgb8: np.ndarray, depth_mm: np.ndarray, depth_png: bytes | None = None) -> None:
+        """``name``.jpg and its depth PNG (``depth_png``: the already encoded bytes of ``depth_mm``)."""
         (self.folder / f"{name}.jpg").write_bytes(encode_jpeg(rgb8))
-        (self.folder / f"{name}_depth.png").write_bytes(_png16(depth_mm))
+        (self.folder / f"{name}_depth.png").write_bytes(_png16(depth_mm) if depth_png is None else depth_png)
 
     def mask(self, name: str, mask: np.ndarray) -> str:
         (self.folder / "gt" / f"{name}.png").write_bytes(encode_mask_png(mask))
@@ -91,15 +92,16 @@ def _write_video(writer: _SceneWriter, spec: SceneSpec) -> dict[str, Any]:
         for item in video.frames():
             rgb8, depth_mm = writer.sensed(item.frame.rgb, item.frame.depth)
             out.write(cv2.cvtColor(rgb8, cv2.COLOR_RGB2BGR))
-            (writer.folder / "human_depth" / f"{item.index:06d}.png").write_bytes(_png16(depth_mm))
+            depth_png = _png16(depth_mm)
+            (writer.folder / "human_depth" / f"{item.index:06d}.png").write_bytes(depth_png)
             if item.frame.mask("hand").any():
                 hand_frames.append(item.index)
             if item.index == start:
-                writer.still("human_start", rgb8, depth_mm)
+                writer.still("human_start", rgb8, depth_mm, depth_png)
                 masks["object_mask"] = writer.mask("human_object", item.frame.mask(OBJECT_ENTITY))
                 masks["slot_mask"] = writer.mask("human_slot", slot_mask(spec, spec.human, item.frame, spec.demo_slot))
             if item.index == end:
-                writer.still("human_end", rgb8, depth_mm)
+                writer.still("human_end", rgb8, depth_mm, depth_png)
                 masks["end_object_mask"] = writer.mask("human_end_object", item.frame.mask(OBJECT_ENTITY))
     finally:
         out.release()

@@ -19,6 +19,7 @@ from datagen.scene3d.layout import SceneSpec, ViewLayout
 from datagen.scene3d.objects import UP
 from datagen.scene3d.primitives import Primitive
 from datagen.scene3d.raycast import Frame, ViewRenderer
+from datagen.scene3d.tray import pose_xy_yaw
 from datagen.scene3d.views import object_primitive, static_primitives, view_renderer
 
 # frames per phase: still, enter, descend, grip, carry, lower, release, leave, still
@@ -70,14 +71,6 @@ def _smooth(s: float) -> float:
 
 def _yaw(pose: np.ndarray) -> float:
     return float(np.arctan2(pose[1, 0], pose[0, 0]))
-
-
-def _pose(center: np.ndarray, yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    out = np.eye(4)
-    out[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
-    out[:3, 3] = center
-    return out
 
 
 class HumanVideo:
@@ -166,7 +159,7 @@ class HumanVideo:
             else:
                 top = self.end_top + lift * (1 - _smooth(s))
                 yaw = _yaw(self.start_pose) + self.turn
-            return phase, _pose(top - UP * self.spec.obj.half[2], yaw), top, 0.0
+            return phase, pose_xy_yaw(*(top - UP * self.spec.obj.half[2]), yaw), top, 0.0
         if phase == "release":
             return phase, self.end_pose, self.end_top, OPEN_FINGERS_M
         return phase, self.end_pose, self.end_top + lift + (self.out_end - self.end_top - lift) * _smooth(s), OPEN_FINGERS_M

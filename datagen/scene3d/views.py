@@ -88,17 +88,20 @@ def robot_views(spec: SceneSpec) -> RobotViews:
     start = renderer.frame([object_primitive(spec, view.object_pose)])
     alone = tray_only(spec, view)
     candidates = [spec.demo_slot] + [k for k in range(spec.tray.n_slots) if k != spec.demo_slot and k not in view.occupied]
+    end = renderer.frame([object_primitive(spec, spec.placed_pose(view, spec.demo_slot))], with_points=False)
     slots, slot_masks, placed_masks = [], [], []
     for slot in candidates:
         mask = slot_mask(spec, view, start, slot)
-        unoccluded = int(slot_mask(spec, view, alone, slot).sum())
-        if slot != spec.demo_slot and (unoccluded < MIN_SLOT_PIXELS or mask.sum() < MIN_VISIBLE_SLOT_FRACTION * unoccluded):
-            continue  # mostly hidden: not an empty slot the robot can see
-        placed = renderer.frame([object_primitive(spec, spec.placed_pose(view, slot))], shade=False, with_points=False)
+        if slot != spec.demo_slot:
+            unoccluded = int(slot_mask(spec, view, alone, slot).sum())
+            if unoccluded < MIN_SLOT_PIXELS or mask.sum() < MIN_VISIBLE_SLOT_FRACTION * unoccluded:
+                continue  # mostly hidden: not an empty slot the robot can see
+            placed = renderer.frame([object_primitive(spec, spec.placed_pose(view, slot))], shade=False, with_points=False)
+        else:
+            placed = end  # the demonstrated slot's placed frame is the robot-side end frame
         slots.append(slot)
         slot_masks.append(mask)
         placed_masks.append(placed.mask(OBJECT_ENTITY))
-    end = renderer.frame([object_primitive(spec, spec.placed_pose(view, spec.demo_slot))], with_points=False)
     return RobotViews(start, end, slots, slot_masks, placed_masks, renderer)
 
 
