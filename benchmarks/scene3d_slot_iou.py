@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from slotnet.errors import UserError, cli_entry
+from slotnet.fsutil import read_json_object
 
 BASELINES = ("image-diff", "object-mask")
 STILLS = {"start.jpg": "human_start.jpg", "end.jpg": "human_end.jpg"}
@@ -43,10 +44,7 @@ def scene_folders(root: str | Path) -> list[Path]:
 
 def _read_gt(folder: Path) -> dict[str, Any]:
     path = folder / "gt.json"
-    try:
-        gt = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise UserError(f"{path}: cannot read ({type(err).__name__}: {err})") from None
+    gt = read_json_object(path)
     masks = gt.get("human_masks")
     if not isinstance(masks, dict) or not isinstance(masks.get("slot_mask"), str):
         raise UserError(f"{path}: field human_masks.slot_mask is missing")

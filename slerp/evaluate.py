@@ -217,12 +217,11 @@ def find_scenes(root: str | Path) -> list[Path]:
 
 def read_human_masks(folder: Path, shape: tuple[int, int], keys: tuple[str, ...]) -> dict[str, np.ndarray]:
     """gt.json's ``human_masks`` entries named by ``keys`` as bool masks of ``shape``."""
-    import json
-
     from slotnet.errors import UserError
+    from slotnet.fsutil import read_json_object
     from slotnet.imageio import read_mask
 
-    entry = json.loads((folder / "gt.json").read_text()).get("human_masks")
+    entry = read_json_object(folder / "gt.json").get("human_masks")
     if not isinstance(entry, dict):
         raise UserError(f"{folder / 'gt.json'}: field human_masks is missing")
     out = {}

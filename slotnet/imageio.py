@@ -66,26 +66,6 @@ def encode_jpeg(image: np.ndarray, quality: int = 95) -> bytes:
     return buf.tobytes()
 
 
-def jpeg_quant_tables(data: bytes) -> list[bytes]:
-    """The quantisation tables of a baseline JPEG (the 64 bytes of each 8-bit DQT table, in file
-    order): two JPEGs from the same encoder have the same tables exactly when their quality is."""
-    tables: list[bytes] = []
-    pos = 2  # after SOI
-    while pos + 4 <= len(data) and data[pos] == 0xFF:
-        marker, length = data[pos + 1], int.from_bytes(data[pos + 2:pos + 4], "big")
-        if marker == 0xDA:  # start of scan: no tables after it
-            break
-        if marker == 0xDB:
-            body = data[pos + 4:pos + 2 + length]
-            while len(body) >= 65:
-                precision = body[0] >> 4
-                size = 64 * (2 if precision else 1)
-                tables.append(bytes(body[1:1 + size]))
-                body = body[1 + size:]
-        pos += 2 + length
-    return tables
-
-
 def encode_png(image: np.ndarray) -> bytes:
     """RGB uint8 (H, W, 3) or gray (H, W) -> PNG bytes."""
     arr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image

@@ -24,6 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from slotnet.config import get_dotted
 from slotnet.errors import UserError
 
 T = TypeVar("T")
@@ -88,13 +89,7 @@ def section_keys(cls: type) -> list[str]:
     return [_rule(f).key or f.name for f in dataclasses.fields(cls)]
 
 
-def _lookup(section: Mapping[str, Any], key: str) -> tuple[bool, Any]:
-    node: Any = section
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return False, None
-        node = node[part]
-    return True, node
+_MISSING = object()
 
 
 def _is_number(value: Any, integer: bool) -> bool:
@@ -197,8 +192,8 @@ def build_section(cls: type[T], section: Mapping[str, Any], where: str, **fixed:
         rule = _rule(f)
         key = rule.key or f.name
         name = f"{where}.{key}" if where else key
-        found, value = _lookup(section, key)
-        if not found:
+        value = get_dotted(section, key, _MISSING)
+        if value is _MISSING:
             raise UserError(f"config: {name} is missing (every key has a default in the package's defaults YAML)")
         try:
             values[f.name] = _convert(f.name, hints[f.name], value, rule)

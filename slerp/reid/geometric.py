@@ -27,7 +27,6 @@ from slerp.tabletop import (
     convex_hull_mask,
     fill_holes,
     footprint_area,
-    plane_basis,
     tray_outline,
     tray_top_height,
 )
@@ -46,7 +45,7 @@ def describe(view: View, mask: np.ndarray) -> dict[str, Any]:
     tabletop = view.tabletop
     stand = mask & tabletop.valid & (tabletop.height > 0.005)
     heights = tabletop.height[stand]
-    coords = tabletop.points[stand].astype(np.float64) @ plane_basis(tabletop.plane.normal).T
+    coords = tabletop.plane_coordinates(stand)
     box = mask_box(mask, 0.1)
     if box is None:
         return {"height": 0.0, "footprint": 0.0, "hist": hue_saturation_histogram(view.balanced, mask),

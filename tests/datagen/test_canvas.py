@@ -306,7 +306,8 @@ def test_sensor_noise_has_the_recorded_std_and_no_bias() -> None:
 
 
 def test_the_camera_jpeg_is_encoded_once_at_the_drawn_quality() -> None:
-    from slotnet.imageio import decode_image, encode_jpeg, jpeg_quant_tables
+    from slotnet.imageio import decode_image, encode_jpeg
+    from tests.helpers.jpeg import jpeg_quant_tables
 
     rng = np.random.default_rng(0)
     image = cv2.GaussianBlur(rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), (0, 0), 2.0)

@@ -19,9 +19,10 @@ from datagen.render.textures import TEXTURE_KINDS, random_texture
 from datagen.sources.procedural import ProceduralSource
 from datagen.tasks import get_task
 from slotnet.config import load_config
-from slotnet.imageio import encode_jpeg, jpeg_quant_tables
+from slotnet.imageio import encode_jpeg
 from slotnet.shardio import iter_tar_samples
 from slotnet.triplets import decode_triplet
+from tests.helpers.jpeg import jpeg_quant_tables
 from tests.helpers.paths import DATAGEN_DEFAULTS
 
 DEFAULTS = DATAGEN_DEFAULTS

@@ -26,6 +26,7 @@ import numpy as np
 
 from slerp.geometry import Intrinsics, invert_transform, make_transform, rotation_z
 from slotnet.errors import UserError
+from slotnet.fsutil import atomic_write_bytes
 from slotnet.imageio import write_image
 
 SETTINGS = ("view", "background", "occupancy")
@@ -405,6 +406,4 @@ def _write_png16(path: Path, depth_mm: np.ndarray) -> None:
     ok, buf = cv2.imencode(".png", depth_mm)
     if not ok:
         raise RuntimeError(f"cv2 failed to encode {path}")
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(buf.tobytes())
-    tmp.replace(path)
+    atomic_write_bytes(path, buf.tobytes())
