@@ -7,8 +7,8 @@ from typing import Any, Mapping
 import cv2
 import numpy as np
 
-from datagen.canvas.composite import PlacedPair
-from datagen.canvas.geometry import CanvasTransform, blend, full_mask, sub_roi, warp_alpha, warp_image, warp_masks
+from datagen.canvas.composite import PlacedCrop, PlacedPair
+from datagen.canvas.geometry import CanvasTransform, blend, full_mask, sub_roi, warp_alpha, warp_image
 from datagen.canvas.paste import cutout, paste_free
 from datagen.canvas.settings import VIDEO_WHERE, StyleSettings
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
@@ -37,13 +37,13 @@ def video_where_order(seed: int, weights: Mapping[str, float]) -> list[str]:
     return [first, *rest]
 
 
-def keepout_mask(slot: SlotAnnotation, transform: CanvasTransform) -> np.ndarray:
-    """bool (S, S): the target slot and the pick object in it, grown by a quarter of the object's
-    size: what a START object must not cover (the slot has to stay visible and empty)."""
-    size = transform.canvas_size
-    slot_patch, object_patch = warp_masks([slot.slot_mask, slot.object_mask], transform.matrix, transform.roi)
-    both = full_mask(slot_patch | object_patch, transform.roi, size)
-    grow = max(2, int(round(0.25 * math.sqrt(max(1, int(object_patch.sum()))))))
+def keepout_mask(crop: PlacedCrop) -> np.ndarray:
+    """bool (S, S): the target slot and the pick object in it (as the crop placed them), grown by a
+    quarter of the object's size: what a START object must not cover (the slot has to stay visible
+    and empty)."""
+    transform = crop.transform
+    both = full_mask(crop.slot_roi | crop.object_roi, transform.roi, transform.canvas_size)
+    grow = max(2, int(round(0.25 * math.sqrt(max(1, int(crop.object_roi.sum()))))))
     return cv2.dilate(both.view(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).view(bool)
 
 
@@ -98,13 +98,14 @@ def place_object_elsewhere(
     transform: CanvasTransform,
     seed: int,
     free: np.ndarray | None = None,
+    cut: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """The video style on the free table: paste the pick object (cut from the END crop with its mask)
     away from the placed object, in place on ``start`` (S, S, 3) only. ``free`` (S, S) bool: where it
     may go (default: outside the placed crop's bounding box). Tries the placed scale (x 0.85-1.15),
-    then smaller (a farther object). Returns what was done."""
+    then smaller (a farther object). ``cut``: the cut-out, when the caller has it already. Returns what was done."""
     rng = np.random.default_rng(derive_seed(seed, "pick_object_in_start"))
-    cut = cutout(end_crop, object_mask)
+    cut = cutout(end_crop, object_mask) if cut is None else cut
     if cut is None:
         return {"placed": False, "why": "empty object mask"}
     if free is None:
@@ -152,12 +153,12 @@ def place_pick_object_in_start(pair: PlacedPair, free: np.ndarray, settings: Sty
     if not order:
         return {"placed": False, "why": "canvas.video_where gives no location a weight"}
     image, slot, transform = pair.image, pair.slot, pair.transform
-    keepout = keepout_mask(slot, transform)
+    keepout = keepout_mask(pair.crop)
     cut = cutout(image.end_image, slot.object_mask)
     for where in order:
         rng = np.random.default_rng(derive_seed(pair.seed, "pick_object_in_start", where))
         if where == "table":
-            info = place_object_elsewhere(pair.start, image.end_image, slot.object_mask, transform, pair.seed, free)
+            info = place_object_elsewhere(pair.start, image.end_image, slot.object_mask, transform, pair.seed, free, cut)
         elif where == "other_slot":
             info = move_from_other_slot(pair.end, image, slot, transform, keepout, rng)
         elif cut is None:

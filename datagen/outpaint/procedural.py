@@ -194,7 +194,6 @@ class ProceduralOutpaint:
     def __init__(self, cfg: Any) -> None:
         self.cfg = cfg
         settings = OutpaintRandomization.from_config(cfg)
-        self.settings = settings
         self.work_side = settings.work_side
         self.texture_prob = settings.texture_prob
         self.distractors = settings.distractors
@@ -202,7 +201,7 @@ class ProceduralOutpaint:
 
     def work_size(self, size: int) -> int:
         """Side of the grid the background is drawn on (then upsampled to ``size``)."""
-        return int(min(size, max(64, self.work_side)))
+        return int(min(size, self.work_side))  # work_side >= 64 (OutpaintRandomization)
 
     # ------------------------------------------------------------------------------------------
     def scene_params(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> dict[str, Any]:

@@ -192,5 +192,5 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     finally:
         # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
         finished = delivered == len(refs)
-        if owned or not finished:
+        if owned:  # a pool handed in is shut down by its owner (run.build)
             pool.shutdown(wait=finished, cancel_futures=not finished)
