@@ -296,39 +296,41 @@ def _due(step: int, every: int, last: int) -> bool:
 def run_training(cfg: Config, step_hook: Callable[[int], None] | None = None) -> TrainResult:
     """Train Slot-Net as ``cfg`` says (see module doc). ``step_hook(step)`` runs after each step (tests)."""
     run = setup_run(cfg)
-    tcfg, accelerator, state = run.settings.train, run.accelerator, run.state
-    last_val: dict[str, Any] | None = None
-    interrupted: str | None = None
-    window_start, window_samples = time.perf_counter(), 0
-    with StopFlag() as stop, _keys_file(run) as keys_file:
-        while state.step < run.max_steps:
-            before = state.samples_seen
-            out = train_step(run, keys_file)
-            run.advance(out.losses)
-            step = out.step
-            window_samples += state.samples_seen - before
-            if _due(step, tcfg.log_steps, run.max_steps):
-                log_step(run, out, window_samples / max(time.perf_counter() - window_start, 1e-9))
-                window_start, window_samples = time.perf_counter(), 0
-            if tcfg.image_steps and step % tcfg.image_steps == 0 and accelerator.is_main_process:
-                log_prediction_image(run, out)
-            if _due(step, tcfg.validation_steps, run.max_steps):
-                last_val = validate_and_keep_best(run, step) or last_val
-            if step_hook is not None:
-                step_hook(step)
-            stop_now = _any_rank(accelerator, stop.signal_name is not None)
-            if _due(step, tcfg.checkpointing_steps, run.max_steps) or stop_now:
-                save_checkpoint(accelerator, run.output_dir, step, state, run.data_state, tcfg.checkpoints_total_limit)
-            if stop_now:
-                interrupted = stop.signal_name or "signal"
-                log.warning("stopped by %s at step %d; resume with train.resume=latest", interrupted, step)
-                break
-    if interrupted is None:
-        finish(run)
-    total_bad = int(sum(d.get("bad_samples", 0) for d in gather_objects(accelerator, run.data_state.state_dict())))
-    if total_bad:
-        log.warning("%d bad samples were skipped", total_bad)
-    accelerator.end_training()
-    run.release()
+    try:  # the output_dir lock and the step bar are given back however the run ends
+        tcfg, accelerator, state = run.settings.train, run.accelerator, run.state
+        last_val: dict[str, Any] | None = None
+        interrupted: str | None = None
+        window_start, window_samples = time.perf_counter(), 0
+        with StopFlag() as stop, _keys_file(run) as keys_file:
+            while state.step < run.max_steps:
+                before = state.samples_seen
+                out = train_step(run, keys_file)
+                run.advance(out.losses)
+                step = out.step
+                window_samples += state.samples_seen - before
+                if _due(step, tcfg.log_steps, run.max_steps):
+                    log_step(run, out, window_samples / max(time.perf_counter() - window_start, 1e-9))
+                    window_start, window_samples = time.perf_counter(), 0
+                if tcfg.image_steps and step % tcfg.image_steps == 0 and accelerator.is_main_process:
+                    log_prediction_image(run, out)
+                if _due(step, tcfg.validation_steps, run.max_steps):
+                    last_val = validate_and_keep_best(run, step) or last_val
+                if step_hook is not None:
+                    step_hook(step)
+                stop_now = _any_rank(accelerator, stop.signal_name is not None)
+                if _due(step, tcfg.checkpointing_steps, run.max_steps) or stop_now:
+                    save_checkpoint(accelerator, run.output_dir, step, state, run.data_state, tcfg.checkpoints_total_limit)
+                if stop_now:
+                    interrupted = stop.signal_name or "signal"
+                    log.warning("stopped by %s at step %d; resume with train.resume=latest", interrupted, step)
+                    break
+        if interrupted is None:
+            finish(run)
+        total_bad = int(sum(d.get("bad_samples", 0) for d in gather_objects(accelerator, run.data_state.state_dict())))
+        if total_bad:
+            log.warning("%d bad samples were skipped", total_bad)
+        accelerator.end_training()
+    finally:
+        run.release()
     return TrainResult(step=state.step, output_dir=run.output_dir, interrupted=interrupted, resumed_from=run.resumed_from,
                        val=last_val, bad_samples=total_bad)
