@@ -44,8 +44,20 @@ def test_slotnet_evaluate_shows_a_bar_with_the_manifest_total(eval_data: Path, c
     assert capsys.readouterr().err == ""
 
 
-def test_slerp_evaluate_shows_a_bar_per_scene(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_slerp_evaluate_shows_a_bar_per_scene(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    import tqdm
+
     from slerp.cli import main
+
+    class EveryUpdate(tqdm.tqdm):
+        """The project's bar, printing on every update: a scene can take less than its 0.5 s refresh interval."""
+
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            kwargs["mininterval"] = 0
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(tqdm, "tqdm", EveryUpdate)
 
     assert main(["benchmark", "--out", str(tmp_path / "scenes"), "--setting", "view", "--n", "2"]) == 0
     capsys.readouterr()
