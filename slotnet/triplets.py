@@ -5,7 +5,7 @@ A webdataset sample is one (start, end, slot mask) triplet::
     __key__      "egg_in_egg_carton_0003_s02_a017"   (no dots: webdataset splits keys at the first dot)
     start.jpg    RGB start frame, the slot still empty
     end.jpg      RGB end frame, the pick object placed in the slot
-    mask.png     the slot, single channel 0/255, same size as the images
+    mask.png     the slot, single channel 0/255 (written as a 1-bit grey PNG), same size as the images
     objmask.png  the pick object in the end frame, 0/255 (optional for user data)
     json         metadata: task, source_id, slot_id, aug_index, seed, transform, backends, prompt, ...
 

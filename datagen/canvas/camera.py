@@ -54,7 +54,8 @@ def _cast_shadow(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[
 
 
 def _glare(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, Any]]:
-    """Specular glare spots: additive (S, S, 3) float32 in grey levels, and their record."""
+    """Specular glare spots: additive (S, S, 3) uint8 grey levels, and their record. Rounding the
+    glare before a saturating add to a uint8 frame gives what rounding the sum would."""
     work = 64
     spots = np.zeros((work, work), np.float32)
     count = int(rng.integers(1, 4))
@@ -64,8 +65,11 @@ def _glare(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, A
         yy, xx = np.mgrid[0:work, 0:work].astype(np.float32)
         spots += np.exp(-(((xx - cx) / rx) ** 2 + ((yy - cy) / ry) ** 2)).astype(np.float32) * float(rng.uniform(0.3, 1.0))
     amplitude = float(rng.uniform(40.0, 140.0))
-    glare = cv2.merge([np.clip(spots, 0, 1.5) * amplitude] * 3)  # (64, 64, 3): upsampled once, by scene_light
-    return cv2.resize(glare, (size, size), interpolation=cv2.INTER_CUBIC), {"spots": count, "amplitude": round(amplitude, 3)}
+    # grey: one channel, cubic to the light's work side, then bilinear (cheap on uint8) to S
+    mid = light_work_side(size)
+    grey = cv2.resize(np.clip(spots, 0, 1.5) * amplitude, (mid, mid), interpolation=cv2.INTER_CUBIC)
+    grey = cv2.resize(cv2.convertScaleAbs(grey), (size, size), interpolation=cv2.INTER_LINEAR)
+    return cv2.merge([grey, grey, grey]), {"spots": count, "amplitude": round(amplitude, 3)}
 
 
 def light_work_side(size: int) -> int:
@@ -75,7 +79,7 @@ def light_work_side(size: int) -> int:
 
 def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[np.ndarray | None, np.ndarray | None, float, dict[str, Any]]:
     """The scene's light, the same on both frames: gain (S, S, 3) float32 (gradient x cast shadow),
-    additive glare (S, S, 3) float32 in grey levels, and a defocus sigma (px; 0: sharp). None where
+    additive glare (S, S, 3) uint8 in grey levels, and a defocus sigma (px; 0: sharp). None where
     there is nothing. The fields are smooth: drawn small, upsampled once."""
     rng = np.random.default_rng(derive_seed(seed, "scene_light"))
     info: dict[str, Any] = {}
@@ -123,12 +127,12 @@ def defocus(image: np.ndarray, sigma: float, factor: int) -> np.ndarray:
 def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None, sigma: float,
                 factor: int = 1) -> np.ndarray:
     """``image * gain + glare`` (rounded), then the defocus blur at 1 / ``factor`` resolution (RGB uint8
-    (h, w, 3) -> new array). ``gain`` / ``glare``: (h, w, 3) float32 or None."""
+    (h, w, 3) -> new array). ``gain``: (h, w, 3) float32, ``glare``: (h, w, 3) uint8, or None."""
     out = image
     if gain is not None:
         out = cv2.multiply(out, gain, dtype=cv2.CV_8U)  # uint8 x float32 -> rounded, saturated uint8
     if glare is not None:
-        out = cv2.add(out, glare, dtype=cv2.CV_8U)
+        out = cv2.add(out, glare)  # saturating
     if sigma > 0.3:
         out = defocus(out, sigma, factor)
     return out if out is not image else image.copy()
@@ -208,14 +212,17 @@ def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple
 
 NOISE_BANK_SEED = 0x5E25  # the sensor-noise bank is the same in every process and run
 NOISE_BANK_MARGIN = 256  # a frame's noise is a window at a random offset in [0, margin]² of the bank
+NOISE_BANK_SCALE = 256  # the bank holds standard normals x this, as int16: half the bytes of float32 to read
 
 
 @functools.lru_cache(maxsize=2)
 def noise_bank(side: int) -> np.ndarray:
-    """(side + margin)² x 3 float32 standard normals, drawn once per process and frame side."""
-    bank = np.empty((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), np.float32)
+    """(side + margin)² x 3 int16 standard normals x :data:`NOISE_BANK_SCALE`, drawn once per
+    process and frame side."""
+    normals = np.empty((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), np.float32)
     cv2.setRNGSeed(NOISE_BANK_SEED + side)  # cv2's generator: several times faster than numpy's normals
-    cv2.randn(bank, (0.0,) * 3, (1.0,) * 3)
+    cv2.randn(normals, (0.0,) * 3, (1.0,) * 3)
+    bank = np.rint(normals * NOISE_BANK_SCALE).astype(np.int16)  # |normal| < 128 (cv2.randn stays within ~7)
     bank.setflags(write=False)
     return bank
 
@@ -248,8 +255,9 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings) -
         bank = noise_bank(max(h, wd))
         oy, ox = (int(v) for v in rng.integers(0, NOISE_BANK_MARGIN + 1, 2))
         sign = 1.0 if rng.random() < 0.5 else -1.0
-        # uint8 + sigma x float32 normals -> rounded, saturated uint8, in one pass
-        out = cv2.addWeighted(out, 1.0, bank[oy:oy + h, ox:ox + wd], sign * noise_sigma, 0.0, dtype=cv2.CV_8U)
+        # uint8 + sigma x normals -> rounded, saturated uint8, in one pass
+        window = bank[oy:oy + h, ox:ox + wd]
+        out = cv2.addWeighted(out, 1.0, window, sign * noise_sigma / NOISE_BANK_SCALE, 0.0, dtype=cv2.CV_8U)
     jpeg = encode_jpeg(out, quality)
     return out, {"gain": round(gain, 6), "white_balance": [round(float(b), 6) for b in balance], "offset": round(offset, 6),
                  "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}, jpeg

@@ -86,6 +86,13 @@ def _pool_window(pick: dict[str, Any], n: int, shape: tuple[int, int]) -> np.nda
     return tile[y0:y0 + h, x0:x0 + w][..., pick["channels"]].astype(np.float32) * (1.0 / 255.0)
 
 
+def _flipped(image: np.ndarray, flip_y: bool, flip_x: bool) -> np.ndarray:
+    """``image`` flipped up-down and/or left-right: a contiguous copy (cv2.flip), or itself."""
+    if not (flip_y or flip_x):
+        return image
+    return cv2.flip(image, -1 if flip_y and flip_x else (0 if flip_y else 1))
+
+
 def _text_seed(text: str) -> int:
     return int.from_bytes(hashlib.sha256(text.encode("utf-8")).digest()[:8], "big") >> 1
 
@@ -341,21 +348,20 @@ class ProceduralOutpaint:
         texture = p.get("texture")
         if texture is not None:  # a cached photo-statistics texture, turned and recoloured per call
             tile = _texture_tile(n, texture["variant"])
-            tile = tile.transpose(1, 0, 2) if texture["transpose"] else tile
-            tile = tile[::-1 if flip_y else 1, ::-1 if flip_x else 1][..., texture["channels"]]
-            img = np.empty(tile.shape, np.float32)  # C order whatever the turn: no copy after
-            np.multiply(tile, np.asarray(texture["gains"], np.float32) / 255.0, out=img)
+            tile = _flipped(cv2.transpose(tile) if texture["transpose"] else tile, flip_y, flip_x)
+            # output channel c = input channel channels[c] x gains[c] / 255, in one pass
+            recolour = np.zeros((3, 3), np.float32)
+            recolour[np.arange(3), texture["channels"]] = np.asarray(texture["gains"], np.float32) / 255.0
+            img = cv2.transform(tile.astype(np.float32), recolour)
         else:
-            pattern = _pattern(p["surface"], n, p["pattern_variant"])
-            pattern = pattern[::-1 if flip_y else 1, ::-1 if flip_x else 1]
+            pattern = _flipped(_pattern(p["surface"], n, p["pattern_variant"]), flip_y, flip_x)
             if p["surface"] == "checkered":
                 # gingham: pattern channels = (band level 0 / 0.5 / 1, weave)
                 light = np.float32([0.96, 0.95, 0.92])
                 bands, weave = pattern[..., 0:1], pattern[..., 1:2]
                 img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
             else:
-                img = np.empty((n, n, 3), np.float32)
-                np.multiply(base, pattern[..., None], out=img)
+                img = cv2.transform(pattern, base.reshape(3, 1))  # grey pattern x base colour
         img = np.ascontiguousarray(img, dtype=np.float32)
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)

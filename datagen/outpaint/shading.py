@@ -7,6 +7,8 @@ import math
 import cv2
 import numpy as np
 
+from datagen.canvas.camera import defocus, defocus_factor
+
 
 def _shape_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
     """The bounding box of ``mask``'s non-zero pixels grown by ``pad`` px (clipped), or None."""
@@ -42,9 +44,13 @@ def shade_fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: s
 
 def soft_shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:
     """Darken ``region`` under the Gaussian-blurred uint8 ``mask`` (up to 40 %), computed only over
-    the mask's box grown past the blur's reach (beyond it the blur of an empty mask is 0)."""
+    the mask's box grown past the blur's reach (beyond it the blur of an empty mask is 0); a wide
+    blur runs on a 2x or 4x smaller grid (the box edge-padded to a multiple of 4 for it)."""
     box = _shape_box(mask, int(4 * sigma) + 3)
     if box is None:
         return
-    soft = cv2.GaussianBlur(mask[box], (0, 0), sigma).astype(np.float32) / 255.0
+    sub = mask[box]
+    h, w = sub.shape
+    padded = cv2.copyMakeBorder(sub, 0, -h % 4, 0, -w % 4, cv2.BORDER_REPLICATE)
+    soft = defocus(padded, sigma, defocus_factor(sigma, padded.shape))[:h, :w].astype(np.float32) / 255.0
     region[box] *= (1.0 - 0.4 * soft)[..., None]
