@@ -53,6 +53,11 @@ def record_path(out: Path, shard_name: str) -> Path:
     return state_dir(out) / "shards" / f"{shard_name}.json"
 
 
+def has_shard_records(out: Path) -> bool:
+    """Whether a run before this one recorded a complete shard in ``out`` (this run is a resume)."""
+    return any((state_dir(out) / "shards").glob("*.json"))
+
+
 def write_json(path: Path, data: Any, fsync: bool = True) -> None:
     """A state or manifest file, atomically (:func:`slotnet.fsutil.atomic_write_json`): sorted keys,
     indent 1, so the same content gives the same bytes."""

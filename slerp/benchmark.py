@@ -21,7 +21,6 @@ Folder (written atomically; a folder with ``gt.json`` is kept on a rerun)::
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +32,7 @@ from datagen.scene3d.sensor import DEFAULT_COLOR, DEFAULT_DEPTH
 from datagen.scene3d.video import PHASES, HumanVideo
 from datagen.scene3d.views import OBJECT_ENTITY, camera_motion, robot_views, slot_mask
 from slotnet.errors import UserError
-from slotnet.fsutil import atomic_directory, leftover_temporaries
+from slotnet.fsutil import atomic_directory, remove_leftover_temporaries
 from slotnet.imageio import encode_jpeg, encode_mask_png
 
 SETTINGS = ("view", "background", "occupancy")
@@ -160,11 +159,7 @@ def build_scene(folder: str | Path, setting: str, seed: int) -> dict[str, Any]:
     if setting not in SETTINGS:
         raise UserError(f"--setting {setting!r} is unknown (use {', '.join(SETTINGS)})")
     folder = Path(folder)
-    for leftover in leftover_temporaries(folder):  # what a killed run left behind
-        if leftover.is_dir():
-            shutil.rmtree(leftover, ignore_errors=True)
-        else:
-            leftover.unlink(missing_ok=True)
+    remove_leftover_temporaries(folder)  # what a killed run left behind
     spec = sample_scene(seed, VARIATIONS[setting])
     with atomic_directory(folder) as tmp:
         gt = write_scene(tmp, spec, setting)

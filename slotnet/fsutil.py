@@ -25,7 +25,7 @@ import re
 import shutil
 import uuid
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
 from slotnet.errors import UserError
 
@@ -55,6 +55,21 @@ def leftover_temporaries(path: str | Path) -> list[Path]:
     path = Path(path)
     candidates = path.parent.glob(glob.escape(path.name) + "*" + TMP_SUFFIX)
     return sorted(p for p in candidates if temporary_target(p.name) == path.name)
+
+
+def remove_leftover_temporaries(path: str | Path, also: Iterable[Path] = ()) -> list[Path]:
+    """Delete the :func:`leftover_temporaries` of ``path`` and the paths in ``also`` (folders with
+    their contents, files); returns what was there. For a resumed run, before it writes ``path`` again."""
+    removed = []
+    for leftover in [*leftover_temporaries(path), *also]:
+        if leftover.is_dir() and not leftover.is_symlink():
+            shutil.rmtree(leftover)
+        elif leftover.is_symlink() or leftover.exists():
+            leftover.unlink(missing_ok=True)
+        else:
+            continue
+        removed.append(leftover)
+    return removed
 
 
 def _make_parent(path: Path) -> None:

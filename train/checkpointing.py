@@ -31,7 +31,7 @@ from typing import Any, Mapping
 import torch
 
 from slotnet.errors import UserError
-from slotnet.fsutil import atomic_directory, atomic_write_json, leftover_temporaries, publish_directory
+from slotnet.fsutil import atomic_directory, atomic_write_json, publish_directory, remove_leftover_temporaries
 from slotnet.model_card import CardFacts, with_validation
 
 log = logging.getLogger("train")
@@ -209,9 +209,7 @@ def save_checkpoint(accelerator: Any, output_dir: Path, step: int, state: TrainS
 
 def _remove_leftovers(target: Path) -> None:
     """Temporary folders of ``target`` that a killed run left (and the ``.partial`` of older versions)."""
-    for leftover in [*leftover_temporaries(target), target.with_name(target.name + PARTIAL_SUFFIX)]:
-        if leftover.is_dir():
-            shutil.rmtree(leftover)
+    remove_leftover_temporaries(target, also=[target.with_name(target.name + PARTIAL_SUFFIX)])
 
 
 def export_model(accelerator: Any, model: torch.nn.Module, target: Path,

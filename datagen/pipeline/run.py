@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -22,7 +21,8 @@ from datagen.shards import ShardWriter
 from slotnet.config import Config
 from slotnet.errors import UserError
 from slotnet.folder_lock import FolderLock
-from slotnet.fsutil import leftover_temporaries
+from slotnet.fsutil import remove_leftover_temporaries
+from slotnet.progress import progress_bar
 
 LOCK_PREFIX = ".datagen-rank"  # --out/.datagen-rank<R>.lock, held by the build process of rank R
 
@@ -99,15 +99,20 @@ def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: dict[str,
     pool, done = None, False
     try:
         backends = StageBackends(cfg, {k: v.name for k, v in choices.items()})
-        # the worker processes start while this one plans (their start-up overlaps the probe render)
-        pool = start_pool(cfg, backends.names, cfg.workers) if cfg.workers > 1 else None
+        worker = SourceWorker(cfg, backends)
+        # a fresh build's worker processes start while this one plans (their start-up overlaps the
+        # probe render); a resume's only once the plan shows work left, as many as it has units
+        fresh = not mf.has_shard_records(out)
+        pool = start_pool(cfg, backends.names, cfg.workers) if cfg.workers > 1 and fresh else None
         plan = make_plan(cfg, backends.sources, backends.names["source"], tasks, world)
         pending, own_records = _keep_complete_shards(out, [s for s in plan.shards if s.rank == rank])
         kept = len(own_records)
         if kept and rank == 0:
             log(f"resuming: keeping {kept} complete shard(s) of rank {rank}, redoing {len(pending)}")
-        written = _write_shards(SourceWorker(cfg, backends), out, pending, cfg.workers, progress and rank == 0, own_records,
-                                pool)
+        units = sum(len(shard.sources) for shard in pending) * worker.parts
+        if pool is None and cfg.workers > 1 and units > 1:
+            pool = start_pool(cfg, backends.names, min(cfg.workers, units))
+        written = _write_shards(worker, out, pending, cfg.workers, progress and rank == 0, own_records, pool)
         done = True
     finally:
         cv2.setNumThreads(previous_threads)
@@ -132,8 +137,7 @@ def _keep_complete_shards(out: Path, mine: list[ShardPlan]) -> tuple[list[ShardP
     pending: list[ShardPlan] = []
     kept: dict[str, dict[str, Any]] = {}
     for shard in mine:
-        for leftover in leftover_temporaries(out / shard.name):
-            leftover.unlink(missing_ok=True)
+        remove_leftover_temporaries(out / shard.name)
         record = mf.shard_complete(out, shard.name)
         if record is not None:
             kept[shard.name] = record
@@ -151,11 +155,7 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
     refs = [ref for shard in pending for ref in shard.sources]
     if not refs:
         return 0
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(refs), unit="source", desc="datagen", file=sys.stderr, dynamic_ncols=True)
+    bar = progress_bar(len(refs), "datagen", "source", enabled=progress)
     written = 0
     results = source_results(worker, refs, worker.backends.names, workers, pool)
     try:
@@ -169,9 +169,8 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
                     for sample in result.samples:
                         writer.write(sample)
                     skipped.extend(result.skipped)
-                    if bar is not None:
-                        bar.update(1)
-                        bar.set_postfix(triplets=written + writer.count, refresh=False)
+                    bar.update(1)
+                    bar.set_postfix(triplets=written + writer.count, refresh=False)
                 info = writer.finish()
                 record = {"name": shard.name, "split": shard.split, "rank": shard.rank, "index": shard.index,
                           "count": info.count, "sha256": info.sha256, "bytes": info.bytes,
@@ -183,6 +182,5 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
             records[shard.name] = record
     finally:
         results.close()
-        if bar is not None:
-            bar.close()
+        bar.close()
     return written

@@ -171,16 +171,17 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     A worker process that dies (killed, out of memory) is a one-line error naming the source, not a
     hang; the shards written before it stay, so a rerun resumes.
     """
-    if workers <= 1 or len(refs) <= 1:
+    units = [(ref, part) for ref in refs for part in range(worker.parts)]
+    if workers <= 1 or (pool is None and len(units) <= 1):  # a started pool builds even one source
         for ref in refs:
             yield _merged(ref, [worker.process(ref, part, worker.parts) for part in range(worker.parts)])
         return
     owned = pool is None
     if pool is None:
-        pool = start_pool(worker.cfg, names, min(workers, len(refs) * worker.parts))
+        pool = start_pool(worker.cfg, names, min(workers, len(units)))
     delivered = 0
     try:
-        results = pool.map(_work_unit, [(ref, part) for ref in refs for part in range(worker.parts)])
+        results = pool.map(_work_unit, units)
         for ref in refs:
             try:
                 parts = [next(results) for _ in range(worker.parts)]

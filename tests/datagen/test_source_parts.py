@@ -52,3 +52,23 @@ def test_a_missing_source_is_one_skip_record_whatever_the_parts(monkeypatch: pyt
 
 def test_batched_removal_keeps_each_source_in_one_unit() -> None:
     assert _worker("removal.batch_size=4").parts == 1
+
+
+def test_a_started_pool_builds_even_one_source_and_a_resume_with_nothing_left_starts_none(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from datagen.pipeline import build, run
+
+    started: list[int] = []
+    start_pool = run.start_pool
+    monkeypatch.setattr(run, "start_pool", lambda cfg, names, workers: started.append(workers) or start_pool(cfg, names, workers))
+
+    def inline(*args: object) -> None:
+        raise AssertionError("a source was built in the main process beside a started pool")
+
+    monkeypatch.setattr(SourceWorker, "process", inline)  # the spawned workers import their own copy
+    backends = [f"{stage}.backend={name}" for stage, name in NAMES.items()]
+    cfg = load_config(DEFAULTS, None, ["canvas.size=64", "per_slot=1", "num_sources=1", "workers=2", *backends])
+    first = build(cfg, ["egg in egg carton"], tmp_path / "out", log=lambda m: None, progress=False, rank_world=(0, 1))
+    assert first.written > 0 and started == [2]
+    again = build(cfg, ["egg in egg carton"], tmp_path / "out", log=lambda m: None, progress=False, rank_world=(0, 1))
+    assert again.written == 0 and again.kept_shards == first.written_shards and started == [2]  # no second pool

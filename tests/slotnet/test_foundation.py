@@ -305,6 +305,26 @@ def test_atomic_writes_create_parents_and_leave_no_temporaries(tmp_path: Path) -
         atomic_write_text(tmp_path / "file" / "inner.txt", "y")
 
 
+def test_leftover_temporaries_of_one_target_are_removed_files_and_folders_alike(tmp_path: Path) -> None:
+    from slotnet.fsutil import remove_leftover_temporaries, temp_sibling
+
+    target = tmp_path / "shard.tar"
+    target.write_bytes(b"kept")
+    left_file, left_dir, old_style = temp_sibling(target), temp_sibling(target), tmp_path / "shard.tar.tmp"
+    left_file.write_bytes(b"half")
+    left_dir.mkdir()
+    (left_dir / "inner.bin").write_bytes(b"x")
+    old_style.write_bytes(b"older writer")
+    other = temp_sibling(tmp_path / "shard.tar2")  # another target's temporary stays
+    other.write_bytes(b"not ours")
+    extra = tmp_path / "shard.tar.partial"
+    extra.mkdir()
+    removed = remove_leftover_temporaries(target, also=[extra, tmp_path / "absent"])
+    assert sorted(removed) == sorted([left_file, left_dir, old_style, extra])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["shard.tar", other.name])
+    assert target.read_bytes() == b"kept" and remove_leftover_temporaries(target) == []
+
+
 # ----------------------------------------------------------------------------------------- CLI errors
 
 
