@@ -125,7 +125,7 @@ def _smooth_noise(rng: np.random.Generator, n: int, cell_px: float, octaves: int
 
 @functools.lru_cache(maxsize=64)
 def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
-    """A grey (n, n) float32 pattern around 1.0 for ``surface`` (checkered: (n, n, 2) bands + weave).
+    """A grey (n, n) float32 pattern around 1.0 for ``surface`` (checkered: (n, n, 3) colour weights).
 
     Generated once per process from a fixed seed per (surface, variant), so the background of a
     given prompt and seed is the same in every process; cached because it is the costly part.
@@ -160,8 +160,11 @@ def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
         weave = 1.0 + np.sin(xx * n * 2.2) * np.sin(yy * n * 2.2) * 0.04 + 0.04 * value_noise(rng, shape, n / 10, 2)
         if surface == "checkered":
             period = rng.uniform(0.04, 0.08)
-            bands = (np.floor(xx / period) % 2 + np.floor(yy / period) % 2) * 0.5
-            out = np.stack([bands, weave], axis=-1)
+            bands = (np.floor(xx / period) % 2 + np.floor(yy / period) % 2) * 0.5  # 0, 0.5 or 1
+            # gingham colour = light (1 - b) + base b (1.25 where b < 1), times the weave: linear in
+            # these 3 channels (see _surface), so one cv2.transform colours it
+            full = bands == 1
+            out = np.stack([weave * ~full, weave * bands * ~full, weave * full], axis=-1)
         else:
             out = weave
     else:
@@ -281,7 +284,8 @@ class ProceduralOutpaint:
         (the opaque foreground covers it, so it never changes what START or END show of the object)."""
         grid = 64
         if canvas_alpha is not None and canvas_alpha.size:
-            occupied = cv2.resize(canvas_alpha.astype(np.float32), (grid, grid), interpolation=cv2.INTER_AREA) > 0.005
+            alpha = canvas_alpha.astype(np.float32, copy=False)
+            occupied = cv2.resize(alpha, (grid, grid), interpolation=cv2.INTER_AREA) > 0.005
         else:
             occupied = np.zeros((grid, grid), bool)
         placed: list[dict[str, Any]] = []
@@ -293,7 +297,7 @@ class ProceduralOutpaint:
                 r_cells = int(np.ceil((radius + 0.03) * grid))
                 cx, cy = int(x * grid), int(y * grid)
                 window = occupied[max(0, cy - r_cells):cy + r_cells + 1, max(0, cx - r_cells):cx + r_cells + 1]
-                clear_of_others = all(np.hypot(x - d["x"], y - d["y"]) > radius + d["r"] + 0.02 for d in placed)
+                clear_of_others = all(math.hypot(x - d["x"], y - d["y"]) > radius + d["r"] + 0.02 for d in placed)
                 if (close or not window.any()) and clear_of_others:
                     palette, _ = random_palette(rng, n=1)
                     textured = name in TEXTURED and texture_prob > 0 and rng.random() < texture_prob
@@ -356,10 +360,9 @@ class ProceduralOutpaint:
         else:
             pattern = _flipped(_pattern(p["surface"], n, p["pattern_variant"]), flip_y, flip_x)
             if p["surface"] == "checkered":
-                # gingham: pattern channels = (band level 0 / 0.5 / 1, weave)
+                # gingham: the pattern's channels weigh the light cloth, the half band and the full band
                 light = np.float32([0.96, 0.95, 0.92])
-                bands, weave = pattern[..., 0:1], pattern[..., 1:2]
-                img = (light * (1 - bands) + base * bands * (1.0 + 0.25 * (bands < 1))) * weave
+                img = cv2.transform(pattern, np.stack([light, 1.25 * base - light, base], axis=1))
             else:
                 img = cv2.transform(pattern, base.reshape(3, 1))  # grey pattern x base colour
         img = np.ascontiguousarray(img, dtype=np.float32)
