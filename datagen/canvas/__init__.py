@@ -27,6 +27,7 @@ The slot and object masks are never touched by the style: they stay the exact wa
 from __future__ import annotations
 
 from datagen.canvas.camera import (
+    LightGain,
     channel_gains,
     defocus,
     defocus_factor,
@@ -81,7 +82,7 @@ from datagen.canvas.video import (
 )
 
 __all__ = [
-    "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightSettings", "PlacedCrop",
+    "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightGain", "LightSettings", "PlacedCrop",
     "PlacedPair", "PlacementSettings", "Roi", "StyleSettings", "affine_matrix", "apply_style", "bbox_roi", "blend",
     "channel_gains", "defocus", "defocus_factor", "composite_pair", "cutout", "differing_box", "edge_centres", "free_table", "full_mask",
     "keepout_mask", "light_frame", "light_pair", "line_kernel", "motion_blur", "move_from_other_slot", "noise_bank", "object_box",

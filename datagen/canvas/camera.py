@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -77,10 +78,35 @@ def light_work_side(size: int) -> int:
     return min(size, 256)
 
 
-def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[np.ndarray | None, np.ndarray | None, float, dict[str, Any]]:
-    """The scene's light, the same on both frames: gain (S, S, 3) float32 (gradient x cast shadow),
-    additive glare (S, S, 3) uint8 in grey levels, and a defocus sigma (px; 0: sharp). None where
-    there is nothing. The fields are smooth: drawn small, upsampled once."""
+@dataclass(frozen=True)
+class LightGain:
+    """The light's gain over a frame, ``field * scale``: ``field`` (h, w, 3) uint8, its peak at 255.
+    The field is smooth, so 8 bits (a step of 1/255 of the peak) do: a quarter of the memory
+    traffic of float32 in the full-frame resize and multiply."""
+
+    field: np.ndarray
+    scale: float
+
+    @classmethod
+    def upsampled(cls, gain: np.ndarray, size: int) -> "LightGain":
+        """From a small (w, w) float32 gain (negative = 0), bilinear to (size, size)."""
+        gain = np.maximum(gain, 0.0)
+        peak = max(float(gain.max()), 1e-6)
+        grey = cv2.convertScaleAbs(gain, alpha=255.0 / peak)
+        return cls(cv2.resize(cv2.merge([grey, grey, grey]), (size, size), interpolation=cv2.INTER_LINEAR), peak / 255.0)
+
+    def window(self, x0: int, y0: int, x1: int, y1: int) -> "LightGain":
+        return LightGain(self.field[y0:y1, x0:x1], self.scale)
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        """``image * gain``, rounded and saturated (uint8 (h, w, 3) -> new array)."""
+        return cv2.multiply(image, self.field, scale=self.scale)
+
+
+def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[LightGain | None, np.ndarray | None, float, dict[str, Any]]:
+    """The scene's light, the same on both frames: the gain (gradient x cast shadow), additive glare
+    (S, S, 3) uint8 in grey levels, and a defocus sigma (px; 0: sharp). None where there is
+    nothing. The fields are smooth: drawn small, upsampled once."""
     rng = np.random.default_rng(derive_seed(seed, "scene_light"))
     info: dict[str, Any] = {}
     work = light_work_side(size)
@@ -99,8 +125,7 @@ def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[np.ndarr
     if settings.defocus_prob > 0 and settings.defocus_max > 0 and rng.random() < settings.defocus_prob:
         sigma = float(rng.uniform(0.25, 1.0)) * settings.defocus_max * size
         info["defocus_sigma_px"] = round(sigma, 4)
-    gain3 = None if gain is None else cv2.resize(cv2.merge([gain, gain, gain]), (size, size), interpolation=cv2.INTER_LINEAR)
-    return gain3, glare, sigma, info
+    return None if gain is None else LightGain.upsampled(gain, size), glare, sigma, info
 
 
 def defocus_factor(sigma: float, shape: tuple[int, ...]) -> int:
@@ -124,13 +149,13 @@ def defocus(image: np.ndarray, sigma: float, factor: int) -> np.ndarray:
     return cv2.resize(cv2.GaussianBlur(small, (0, 0), low), (w, h), interpolation=cv2.INTER_LINEAR)
 
 
-def light_frame(image: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None, sigma: float,
+def light_frame(image: np.ndarray, gain: LightGain | None, glare: np.ndarray | None, sigma: float,
                 factor: int = 1) -> np.ndarray:
     """``image * gain + glare`` (rounded), then the defocus blur at 1 / ``factor`` resolution (RGB uint8
-    (h, w, 3) -> new array). ``gain``: (h, w, 3) float32, ``glare``: (h, w, 3) uint8, or None."""
+    (h, w, 3) -> new array). ``glare``: (h, w, 3) uint8 or None."""
     out = image
     if gain is not None:
-        out = cv2.multiply(out, gain, dtype=cv2.CV_8U)  # uint8 x float32 -> rounded, saturated uint8
+        out = gain.apply(out)
     if glare is not None:
         out = cv2.add(out, glare)  # saturating
     if sigma > 0.3:
@@ -154,7 +179,7 @@ def _grow(box: tuple[int, int, int, int], pad: int, h: int, w: int, align: int) 
     return x0, y0, min(w, x1), min(h, y1)
 
 
-def light_pair(start: np.ndarray, end: np.ndarray, gain: np.ndarray | None, glare: np.ndarray | None,
+def light_pair(start: np.ndarray, end: np.ndarray, gain: LightGain | None, glare: np.ndarray | None,
                sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`light_frame` of both frames, lighting END whole and START only where it differs from
     END (the frames are equal elsewhere): pixel for pixel the same as lighting both whole."""
@@ -169,7 +194,7 @@ def light_pair(start: np.ndarray, end: np.ndarray, gain: np.ndarray | None, glar
     reach = int(np.ceil(4.0 * sigma)) + 2 * factor + 2 if sigma > 0.3 else 0
     x0, y0, x1, y1 = _grow(box, reach, h, w, factor)  # what the difference reaches after the blur
     sx0, sy0, sx1, sy1 = _grow(box, 2 * reach, h, w, factor)  # what those pixels are computed from
-    region = light_frame(start[sy0:sy1, sx0:sx1], None if gain is None else gain[sy0:sy1, sx0:sx1],
+    region = light_frame(start[sy0:sy1, sx0:sx1], None if gain is None else gain.window(sx0, sy0, sx1, sy1),
                          None if glare is None else glare[sy0:sy1, sx0:sx1], sigma, factor)
     lit_start[y0:y1, x0:x1] = region[y0 - sy0:y1 - sy0, x0 - sx0:x1 - sx0]
     return lit_start, lit_end
@@ -219,10 +244,9 @@ NOISE_BANK_SCALE = 256  # the bank holds standard normals x this, as int16: half
 def noise_bank(side: int) -> np.ndarray:
     """(side + margin)² x 3 int16 standard normals x :data:`NOISE_BANK_SCALE`, drawn once per
     process and frame side."""
-    normals = np.empty((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), np.float32)
+    bank = np.empty((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), np.int16)
     cv2.setRNGSeed(NOISE_BANK_SEED + side)  # cv2's generator: several times faster than numpy's normals
-    cv2.randn(normals, (0.0,) * 3, (1.0,) * 3)
-    bank = np.rint(normals * NOISE_BANK_SCALE).astype(np.int16)  # |normal| < 128 (cv2.randn stays within ~7)
+    cv2.randn(bank, (0.0,) * 3, (float(NOISE_BANK_SCALE),) * 3)  # drawn in float, rounded into int16
     bank.setflags(write=False)
     return bank
 
