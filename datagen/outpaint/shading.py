@@ -25,21 +25,28 @@ def shade_fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: s
     box = _shape_box(mask, 2)
     if box is None:
         return
-    region, sub = region[box], mask[box].astype(np.float32) / 255.0
+    region, sub_u8 = region[box], mask[box]
+    sub = sub_u8.astype(np.float32) * np.float32(1 / 255)
     rgb = rgb[box] if rgb.ndim == 3 else rgb
     if profile != "flat":
-        dist = cv2.distanceTransform((sub > 0.5).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
+        inside = cv2.threshold(sub_u8, 127, 1, cv2.THRESH_BINARY)[1]  # sub > 0.5
+        dist = cv2.distanceTransform(inside, cv2.DIST_L2, 3)
         edge = max(1.0, float(dist.max()) * (1.0 if profile == "dome" else 0.25))
-        t = np.clip(dist / edge, 0, 1)
+        t = np.minimum(dist * np.float32(1 / edge), 1)
         t = np.sqrt(t * (2 - t))  # rounded edge
-        gx = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3) * 0.125
-        gy = cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3) * 0.125
-        # the outward normal is -grad(t); the light comes from (cos a, sin a)
-        lit = 0.85 + 0.15 * t - 0.6 * edge * (math.cos(light_dir) * gx + math.sin(light_dir) * gy)
-        rgb_map = rgb * np.clip(lit, 0.55, 1.25)[..., None]
+        # lit = 0.85 + 0.15 t - 0.6 edge (light . grad t): the outward normal is -grad(t), the light
+        # comes from (cos a, sin a); the constants ride on the Sobel scales
+        lit = cv2.Sobel(t, cv2.CV_32F, 1, 0, ksize=3, scale=-0.075 * edge * math.cos(light_dir))
+        lit += cv2.Sobel(t, cv2.CV_32F, 0, 1, ksize=3, scale=-0.075 * edge * math.sin(light_dir))
+        lit += 0.15 * t + 0.85
+        np.clip(lit, 0.55, 1.25, out=lit)
+        if rgb.ndim == 3:  # an albedo map
+            rgb_map = cv2.multiply(np.ascontiguousarray(rgb), cv2.merge([lit, lit, lit]))
+        else:
+            rgb_map = cv2.transform(lit, np.asarray(rgb, np.float32).reshape(3, 1))
     else:
-        rgb_map = np.broadcast_to(rgb, sub.shape + (3,))
-    region[...] = rgb_map * sub[..., None] + region * (1 - sub[..., None])
+        rgb_map = np.ascontiguousarray(rgb) if rgb.ndim == 3 else np.full(region.shape, rgb, np.float32)
+    region[...] = cv2.blendLinear(rgb_map, np.ascontiguousarray(region), sub, 1 - sub)
 
 
 def soft_shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:
@@ -52,5 +59,7 @@ def soft_shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:
     sub = mask[box]
     h, w = sub.shape
     padded = cv2.copyMakeBorder(sub, 0, -h % 4, 0, -w % 4, cv2.BORDER_REPLICATE)
-    soft = defocus(padded, sigma, defocus_factor(sigma, padded.shape))[:h, :w].astype(np.float32) / 255.0
-    region[box] *= (1.0 - 0.4 * soft)[..., None]
+    shade = defocus(padded, sigma, defocus_factor(sigma, padded.shape))[:h, :w].astype(np.float32)
+    shade *= np.float32(-0.4 / 255)
+    shade += 1.0
+    region[box] = cv2.multiply(np.ascontiguousarray(region[box]), cv2.merge([shade, shade, shade]))
