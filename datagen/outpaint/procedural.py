@@ -132,7 +132,8 @@ def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     """
     rng = np.random.default_rng(_text_seed(f"{surface}/{n}/{variant}"))
     shape = (n, n)
-    yy, xx = np.mgrid[0:n, 0:n].astype(np.float32) / n
+    axis = np.arange(n, dtype=np.float32) / n
+    yy, xx = axis[:, None], axis[None, :]  # broadcast: a row and a column, not two n x n grids
     if surface == "wood":
         a = math.radians(rng.uniform(-25, 25))  # Python floats: the arrays stay float32
         period = rng.uniform(0.02, 0.05)
