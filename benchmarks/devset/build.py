@@ -1,13 +1,18 @@
 """Build the cross-domain dev set: photographic triplets, half removal style, half video style.
 
-    python -m benchmarks.devset.build --out DIR --n 120 --seed 1234 [--size 256] [--photos FOLDER]
+    python -m benchmarks.devset.build --out DIR --n 120 --seed 1234 [--size 256] [--generator 2] [--photos FOLDER]
 
 Writes a plain folder that ``slotnet evaluate --data DIR`` reads::
 
     DIR/devset.json                     what was built: seed, size, count, photographs, generator knobs
     DIR/KEY.start.jpg  KEY.end.jpg      the two shots (JPEG at each shot's own quality)
     DIR/KEY.mask.png   KEY.objmask.png  slot opening / visible pick object in the end frame (0/255)
-    DIR/KEY.json                        {"task": "devset_removal" | "devset_video", "style": ..., "name": ..., ...}
+    DIR/KEY.json                        {"task": "devset_<style>_<hard case>", "style": ..., "hard_case": ..., ...}
+
+Generator 2 (the default) is the harder, wider dev set: every sample has one hard-case kind (see
+benchmarks/devset/hardcases.py; the task names it, so the per-task table is per style and kind) and
+the photographs include generator 2's extra sources. ``--generator 1`` rebuilds the first dev set
+byte for byte (task ``devset_<style>``, its photographs only).
 
 Sample i has style removal for even i and video for odd i; its seed is derived from (--seed, i)
 alone, so any subset of samples is the same whatever --n is, and the same command writes the same
@@ -25,8 +30,9 @@ from pathlib import Path
 
 import cv2
 
-from benchmarks.devset.assets import PhotoLibrary
-from benchmarks.devset.compose import STYLES, DevsetConfig, Sample, generate_sample
+from benchmarks.devset.assets import SOURCES, SOURCES_V2, PhotoLibrary
+from benchmarks.devset.compose import STYLES, Sample, generate_sample, generator_config
+from benchmarks.devset.hardcases import hard_case
 from slotnet.errors import UserError, cli_entry
 from slotnet.fsutil import atomic_write_bytes, atomic_write_json
 from slotnet.imageio import encode_mask_png
@@ -34,7 +40,7 @@ from slotnet.seeding import derive_seed
 from slotnet.triplets import check_key, slugify
 
 INFO_NAME = "devset.json"
-GENERATOR_VERSION = 1
+GENERATORS = (1, 2)
 
 
 def default_cache() -> Path:
@@ -61,19 +67,26 @@ def write_sample(out: Path, key: str, sample: Sample, meta: dict) -> None:
 
 
 def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLibrary | None = None,
-          cache: str | Path | None = None, photos: str | Path | None = None, quiet: bool = False) -> dict:
+          cache: str | Path | None = None, photos: str | Path | None = None, quiet: bool = False,
+          generator: int = 2) -> dict:
     """Build (or resume) the dev set in ``out``; returns the ``devset.json`` content."""
     if n < 1:
         raise UserError(f"--n {n}: must be at least 1")
     if not 32 <= size <= 2048:
         raise UserError(f"--size {size}: must be in 32..2048")
+    if generator not in GENERATORS:
+        raise UserError(f"--generator {generator}: use one of {', '.join(map(str, GENERATORS))}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if library is None:
-        library = PhotoLibrary.from_folder(photos) if photos is not None else PhotoLibrary.from_pinned(cache or default_cache())
-    cfg = DevsetConfig(size=size)
-    identity = {"generator_version": GENERATOR_VERSION, "seed": int(seed), "size": int(size),
+    if library is None and photos is not None:
+        library = PhotoLibrary.from_folder(photos)
+    elif library is None:
+        library = PhotoLibrary.from_pinned(cache or default_cache(), SOURCES if generator == 1 else SOURCES_V2)
+    cfg, hard = generator_config(generator, size)
+    identity = {"generator_version": generator, "seed": int(seed), "size": int(size),
                 "photos": library.origin, "photo_files": library.names(), "config": cfg.__dict__}
+    if hard is not None:
+        identity["hard_cases"] = hard.__dict__
     info_path = out / INFO_NAME
     if info_path.is_file():
         previous = json.loads(info_path.read_text())
@@ -90,9 +103,10 @@ def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLib
             kept += 1
             continue
         sample_seed = derive_seed(seed, "devset", index)
-        sample = generate_sample(library, style, sample_seed, cfg)
+        case = None if hard is None else hard_case(style, index)
+        sample = generate_sample(library, style, sample_seed, cfg, hard, case)
         meta = dict(sample.meta)
-        meta.update({"task": f"devset_{style}", "key": key, "index": index,
+        meta.update({"task": f"devset_{style}" if case is None else f"devset_{style}_{case}", "key": key, "index": index,
                      "name": slugify(f"{meta['object_family']} in {meta['placement']} {style}")})
         write_sample(out, key, sample, meta)
         built += 1
@@ -100,6 +114,9 @@ def build(out: str | Path, n: int, seed: int, size: int = 256, library: PhotoLib
             rate = built / max(time.perf_counter() - started, 1e-9)
             print(f"devset: {index + 1}/{n} samples ({rate:.1f}/s)", file=sys.stderr)
     info = {"identity": identity, "count": n, "styles": {s: sum(sample_style(i) == s for i in range(n)) for s in STYLES}}
+    if hard is not None:
+        tasks = [f"{sample_style(i)}_{hard_case(sample_style(i), i)}" for i in range(n)]
+        info["hard_cases"] = {t: tasks.count(t) for t in sorted(set(tasks))}
     atomic_write_json(info_path, info, indent=1, sort_keys=True)
     if not quiet:
         print(f"devset: {out}: {built} built, {kept} kept, {time.perf_counter() - started:.1f} s", file=sys.stderr)
@@ -112,6 +129,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--n", type=int, default=120, help="number of triplets (default 120, half of each style)")
     parser.add_argument("--seed", type=int, default=1234, help="base seed (default 1234)")
     parser.add_argument("--size", type=int, default=256, help="output side in pixels (default 256)")
+    parser.add_argument("--generator", type=int, default=2, choices=GENERATORS,
+                        help="2 (default): the hard cases and the extra photographs; 1: the first dev set, byte for byte")
     parser.add_argument("--photos", default=None, metavar="FOLDER",
                         help="use the image files of FOLDER instead of the pinned wheels' photographs")
     parser.add_argument("--cache", default=None, metavar="DIR",
@@ -123,7 +142,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 @cli_entry
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    build(args.out, args.n, args.seed, args.size, cache=args.cache, photos=args.photos, quiet=args.quiet)
+    build(args.out, args.n, args.seed, args.size, cache=args.cache, photos=args.photos, quiet=args.quiet,
+          generator=args.generator)
     return 0
 
 

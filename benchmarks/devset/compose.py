@@ -22,6 +22,7 @@ import numpy as np
 
 from benchmarks.devset.assets import Photo, PhotoLibrary
 from benchmarks.devset.effects import SceneLight, Shot, develop
+from benchmarks.devset.hardcases import HardConfig, beside_tray_spot, camera_shots, on_tray_spot, shadow_field
 from benchmarks.devset.placement import (
     PLACEMENT_KINDS,
     Op,
@@ -73,6 +74,15 @@ class DevsetConfig:
     # pick objects of the placement object's own material (a white egg in a white carton), per style
     matched_material: tuple[float, float] = (0.75, 0.15)
     video_edge_probability: float = 0.35                # in start the object is half out of view (brought in by hand)
+
+
+def generator_config(generator: int, size: int) -> tuple[DevsetConfig, HardConfig | None]:
+    """Generator 1: the first dev set (no hard cases). Generator 2: harder and wider (hard cases, more photographs)."""
+    if generator == 1:
+        return DevsetConfig(size=size), None
+    return DevsetConfig(size=size, max_tilt=40.0, video_object_to_slot=(0.65, 0.98), removal_gain_sigma=0.04,
+                        removal_wb_sigma=0.02, jpeg=(60, 92), video_other_slot_probability=0.3,
+                        video_edge_probability=0.15), HardConfig()
 
 
 @dataclass
@@ -234,23 +244,28 @@ def _aim_camera(rng: np.random.Generator, cfg: DevsetConfig, outline: np.ndarray
 
 
 def _pick_object(rng: np.random.Generator, cfg: DevsetConfig, style: str, placement: Placement, pick_index: int,
-                 library: PhotoLibrary) -> _PickObject:
+                 library: PhotoLibrary, low_contrast: tuple[float, float] | None = None) -> _PickObject:
     ratio = float(rng.uniform(*(cfg.object_to_slot if style == "removal" else cfg.video_object_to_slot)))
     family, foot = fill_in_hole(placement.holes[pick_index], placement.hole_families[pick_index], ratio, rng)
     # some pick objects are of the placement object's own material (a white egg in a white carton):
     # then little of the object differs from its empty slot by more than a few grey levels
-    matched = rng.random() < cfg.matched_material[STYLES.index(style)]
+    matched = rng.random() < cfg.matched_material[STYLES.index(style)] or low_contrast is not None
     photo = placement.material if matched else pick_photo(rng, library.all)
+    if low_contrast is not None and placement.floor_material is not None:  # close to the floor it covers
+        photo = placement.floor_material
     if matched:  # lit like the floor of a well, sides barely darker: the object hardly stands out
-        photo = Photo(photo.name, np.clip(photo.image * rng.uniform(0.65, 0.95), 0, 255).astype(np.uint8), "texture")
+        photo = Photo(photo.name, np.clip(photo.image * rng.uniform(*(low_contrast or (0.65, 0.95))), 0, 255).astype(np.uint8),
+                      "texture")
     height = float(rng.uniform(0.3, 1.2) * math.sqrt(polygon_area(foot)))
     shading = {"cover": float(rng.uniform(0.15, 0.7)), "side": float(rng.uniform(0.75, 0.95) if matched else rng.uniform(0.45, 0.8)),
                "specular": float(rng.uniform(0.15, 0.45)) if rng.random() < 0.4 else 0.0}
+    if low_contrast is not None:  # a matt object of nearly the floor's very colour
+        shading.update({"specular": 0.0, "tone": 0.15})
     return _PickObject(family, foot, ratio, photo, bool(matched), height, shading, int(rng.integers(0, 2 ** 31)))
 
 
 def _other_slots(rng: np.random.Generator, cfg: DevsetConfig, placement: Placement, pick_index: int, pick: _PickObject,
-                 shot: _Shot, library: PhotoLibrary) -> tuple[list[Op], list[int], list[str]]:
+                 shot: _Shot, library: PhotoLibrary, keep_empty: int | None = None) -> tuple[list[Op], list[int], list[str]]:
     """The other slots: empty, a copy of the pick object, or another object; (ops, empty slots, contents)."""
     ops: list[Op] = []
     empty_holes = []
@@ -259,7 +274,7 @@ def _other_slots(rng: np.random.Generator, cfg: DevsetConfig, placement: Placeme
         if i == pick_index:
             continue
         roll = rng.random()
-        if roll < 0.45:
+        if roll < 0.45 or i == keep_empty:
             empty_holes.append(i)
             contents.append("empty")
             continue
@@ -300,14 +315,28 @@ def _distractors(rng: np.random.Generator, cfg: DevsetConfig, placement: Placeme
     return ops, avoid, names
 
 
+def _start_near_tray(hrng: np.random.Generator, where: str, placement: Placement, pick: _PickObject, pick_index: int,
+                     shot: _Shot, avoid: list[np.ndarray]) -> list[Op]:
+    """A hard case's start place: on the table beside the placement object, or on its top."""
+    local = pick.foot - pick.foot.mean(axis=0)
+    if where == "beside_tray":
+        foot = beside_tray_spot(hrng, shot.camera, placement.outline, local, avoid)
+        z0 = 0.0
+    else:
+        foot = on_tray_spot(hrng, placement.outline, placement.holes[pick_index], local)
+        z0 = placement.height
+    return [] if foot is None else solid_ops(pick.solid(shot, foot, z0, "pick"), shot.camera)
+
+
 def _video_start(rng: np.random.Generator, cfg: DevsetConfig, placement: Placement, pick: _PickObject, shot: _Shot,
-                 empty_holes: list[int], avoid: list[np.ndarray], n: int) -> tuple[list[Op], str]:
+                 empty_holes: list[int], avoid: list[np.ndarray], n: int, where: str | None = None) -> tuple[list[Op], str]:
     """Where the pick object lies in the start frame of a video-style sample: another empty slot, half
-    out of view at the frame edge, on the table, or (no room there) on the placement object's top."""
+    out of view at the frame edge, on the table, or (no room there) on the placement object's top.
+    ``where`` (``other_slot``) makes another empty slot the place whenever the object fits there."""
     camera = shot.camera
     start_ops: list[Op] = []
     start_where = "absent"
-    if empty_holes and rng.random() < cfg.video_other_slot_probability:
+    if empty_holes and (where == "other_slot" or rng.random() < cfg.video_other_slot_probability):
         j = empty_holes[int(rng.integers(len(empty_holes)))]
         hole = placement.holes[j]
         foot = pick.foot - pick.foot.mean(axis=0) + hole.mean(axis=0)
@@ -339,10 +368,13 @@ def _video_start(rng: np.random.Generator, cfg: DevsetConfig, placement: Placeme
 
 
 def _backdrop(rng: np.random.Generator, cfg: DevsetConfig, library: PhotoLibrary, shot: _Shot, placement: Placement,
-              ops: list[Op], n: int) -> tuple[np.ndarray, Photo, tuple[np.ndarray, np.ndarray] | None, str | None]:
-    """The table and (seen from a tilt, when above everything drawn) a wall behind it; (table, its photo, wall, its name)."""
+              ops: list[Op], n: int, table_photo: Photo | None = None
+              ) -> tuple[np.ndarray, Photo, tuple[np.ndarray, np.ndarray] | None, str | None]:
+    """The table (of ``table_photo`` when given) and (seen from a tilt, when above everything drawn) a
+    wall behind it; (table, its photo, wall, its name)."""
     camera = shot.camera
-    table_photo = pick_photo(rng, library.textures if rng.random() < 0.75 else library.photos)
+    drawn = pick_photo(rng, library.textures if rng.random() < 0.75 else library.photos)
+    table_photo = table_photo or drawn
     table = _table(camera, table_photo, rng)
     wall = None
     wall_name = None
@@ -379,20 +411,35 @@ def _slot_mask(camera: Camera, placement: Placement, pick_index: int, n: int, si
     return _downsample_mask(slot_px.astype(np.float32) / 255.0, size)
 
 
-def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetConfig) -> Sample:
-    """One triplet of ``style`` from ``seed`` (same seed, same library, same config -> same bytes)."""
+def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetConfig, hard: HardConfig | None = None,
+                    case: str | None = None) -> Sample:
+    """One triplet of ``style`` from ``seed`` (same seed, same library, same config -> same bytes).
+
+    ``case``: generator 2's hard-case kind (with ``hard``); its draws come from a second stream.
+    """
     if style not in STYLES:
         raise ValueError(f"style {style!r}: use one of {STYLES}")
+    if (case is None) != (hard is None):
+        raise ValueError("a hard case needs its HardConfig, and the other way round")
     rng = np.random.default_rng(seed)
+    hrng = np.random.default_rng([seed, 2])
     n = cfg.size * cfg.supersample
     kind = str(rng.choice(PLACEMENT_KINDS, p=[0.35, 0.3, 0.2, 0.15]))
+    if case in ("other_slot", "on_tray") and kind not in ("grid_tray", "round_wells"):  # several slots, room between them
+        kind = str(hrng.choice(["grid_tray", "round_wells"]))
     layout = layout_placement(rng, kind)
     outline0, holes0 = layout[0], layout[1]
     pick_index = int(rng.integers(len(holes0)))
     tilt = float(rng.uniform(0, cfg.max_tilt) if rng.random() < 0.85 else rng.uniform(0, 8))
+    if case == "perspective":
+        tilt = float(hrng.uniform(*hard.perspective_tilt))
     fov = float(rng.uniform(*cfg.fov))
     azimuth = float(rng.uniform(0, 360))
     fill = float(rng.uniform(*cfg.fill))
+    if case == "beside_tray":  # room on the table around the placement object for the object, on either side
+        side = math.sqrt(polygon_area(outline0))
+        reach = 2.0 * float(np.linalg.norm(holes0[pick_index] - holes0[pick_index].mean(axis=0), axis=1).max())
+        fill = min(float(hrng.uniform(*hard.beside_tray_fill)), (side / (side + 2.4 * reach)) ** 2)
     # pose the layout at the origin; choose the camera distance for the fill, then aim near the tray
     pose = affine(float(rng.uniform(-0.4, 0.4)))
     outline = transform(outline0, pose)
@@ -402,19 +449,38 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     shot = _Shot(camera, tilt, fov, azimuth, fill, ppu, light_dir, float(rng.uniform(0.2, 0.55)))
     placement = build_placement(rng, kind, pose, library, camera, ppu, light_dir, layout)
 
-    pick = _pick_object(rng, cfg, style, placement, pick_index, library)
-    slot_ops, empty_holes, contents = _other_slots(rng, cfg, placement, pick_index, pick, shot, library)
+    low_contrast = hard.low_contrast_gain if case == "low_contrast" else None
+    pick = _pick_object(rng, cfg, style, placement, pick_index, library, low_contrast)
+    others = [i for i in range(len(placement.holes)) if i != pick_index]
+    keep_empty = others[int(hrng.integers(len(others)))] if case == "other_slot" and others else None
+    slot_ops, empty_holes, contents = _other_slots(rng, cfg, placement, pick_index, pick, shot, library, keep_empty)
     distractor_ops, avoid, distractor_names = _distractors(rng, cfg, placement, pick, shot, library)
     scene_ops = list(placement.ops) + slot_ops + distractor_ops
-    start_ops, start_where = _video_start(rng, cfg, placement, pick, shot, empty_holes, avoid, n) if style == "video" else ([], "absent")
+    start_ops, start_where = [], "absent"
+    if style == "video" and case in ("beside_tray", "on_tray"):
+        start_ops = _start_near_tray(hrng, case, placement, pick, pick_index, shot, avoid)
+        start_where = case if start_ops else start_where
+    if style == "video" and not start_ops:
+        start_ops, start_where = _video_start(rng, cfg, placement, pick, shot, empty_holes, avoid, n, case)
+    if start_where == "tray_top" and case is not None:  # on the top, but not over the target slot
+        start_ops = _start_near_tray(hrng, "on_tray", placement, pick, pick_index, shot, avoid) or start_ops
     end_ops = solid_ops(pick.solid(shot, pick.foot, placement.floor, "pick"), camera)
 
     # the table, the wall behind it, the light; both frames render the same scene except the pick object
-    table, table_photo, wall, wall_name = _backdrop(rng, cfg, library, shot, placement, scene_ops + start_ops + end_ops, n)
+    same_table = pick.photo if low_contrast is not None and style == "video" else None  # it starts on its own colour
+    table, table_photo, wall, wall_name = _backdrop(rng, cfg, library, shot, placement, scene_ops + start_ops + end_ops, n, same_table)
     light = SceneLight.sample(rng)
-    shots = _shots(rng, cfg, style)
+    shots = camera_shots(rng, hard) if case == "camera" else _shots(rng, cfg, style)
     start_render, start_cover = _render(camera, table, wall, scene_ops + start_ops, light_dir)
     end_render, pick_cover = _render(camera, table, wall, scene_ops + end_ops, light_dir)
+    shadow = None
+    if case == "shadow":  # over one frame only: the hand that moves the object is out of view
+        shaded, shadow = shadow_field(hrng, n)
+        shadow["frame"] = str(hrng.choice(["start", "end"]))
+        if shadow["frame"] == "start":
+            start_render = start_render * shaded[..., None]
+        else:
+            end_render = end_render * shaded[..., None]
     start, start_jpeg = develop(start_render, light, shots[0], cfg.size)
     end, end_jpeg = develop(end_render, light, shots[1], cfg.size)
 
@@ -428,4 +494,6 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
         "camera": {"tilt_deg": round(tilt, 3), "fov_deg": round(fov, 3), "azimuth_deg": round(azimuth, 3), "fill": round(fill, 4)},
         "shots": {"start": shots[0].describe(), "end": shots[1].describe()},
     }
+    if case is not None:
+        meta.update({"hard_case": case, "shadow": shadow})
     return Sample(start, end, start_jpeg, end_jpeg, slot_mask, object_mask, _downsample_mask(start_cover, cfg.size), meta)

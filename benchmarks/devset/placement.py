@@ -159,7 +159,11 @@ def make_prism(outline: np.ndarray, z0: float, height: float, photo: Photo, rng:
     if shading is None:
         shading = {"cover": float(rng.uniform(0.15, 0.7)), "side": float(rng.uniform(0.45, 0.8)),
                    "specular": float(rng.uniform(0.15, 0.45)) if rng.random() < 0.4 else 0.0}
-    top = _surface(frame, photo, rng, shading["cover"], {"hue_deg": 8.0})
+    tone = shading.get("tone")  # the spread of the colour shift (1: the usual one)
+    shift = {"hue_deg": 8.0} if tone is None else {"hue_deg": 8.0 * tone, "sat": (1 - 0.3 * tone, 1 + 0.25 * tone),
+                                                   "value": (1 - 0.25 * tone, 1 + 0.15 * tone),
+                                                   "contrast": (1 - 0.2 * tone, 1 + 0.15 * tone)}
+    top = _surface(frame, photo, rng, shading["cover"], shift)
     if shading["specular"] > 0:
         yy, xx = np.mgrid[0:frame.height, 0:frame.width].astype(np.float32)
         cx, cy = rng.uniform(0.25, 0.75) * frame.width, rng.uniform(0.25, 0.75) * frame.height
@@ -201,6 +205,7 @@ class Placement:
     depth: float
     ops: list[Op]
     material: Photo
+    floor_material: Photo | None = None  # what the floor of a well looks like (lining, lit as a floor)
 
     @property
     def floor(self) -> float:
@@ -308,7 +313,8 @@ def build_placement(rng: np.random.Generator, kind: str, pose: np.ndarray, libra
         ink = np.full((frame.height, frame.width, 3), rng.uniform(0.0, 1.0, 3), np.float32)
         ops.append(Op(height + 1e-4, frame.canvas(ink, np.clip(sum(band(frame, h, 1.2, outside=True) for h in holes), 0, 1))))
     material_photo = Photo("placement_material", np.clip(top_rgb * 255.0 + 0.5, 0, 255).astype(np.uint8), "texture")
-    return Placement(kind, outline, holes, families, height, depth, ops, material_photo)
+    floor_photo = Photo("placement_floor", np.clip(lining * floor_gain * 255.0 + 0.5, 0, 255).astype(np.uint8), "texture")
+    return Placement(kind, outline, holes, families, height, depth, ops, material_photo, floor_photo)
 
 
 # -------------------------------------------------------------------------------------------- scene

@@ -1,10 +1,12 @@
-"""The dev-set table: Slot-Net, image-diff and object-mask IoU per style (removal, video, all).
+"""The dev-set tables: Slot-Net, image-diff and object-mask IoU per style and per hard-case kind.
 
     python -m benchmarks.devset.report --data DIR [--checkpoint RUN/final ...] [--json FILE]
 
 Runs :func:`slotnet.evaluate.evaluate` (the code behind ``slotnet evaluate``) on the dev set. Each
-sample's task is ``devset_<style>``, so evaluate's per-task breakdown is the per-style breakdown;
-``all`` is the mean over every sample. Without --checkpoint only the baselines are reported.
+sample's task is ``devset_<style>`` (generator 1) or ``devset_<style>_<hard case>`` (generator 2),
+so evaluate's per-task means are regrouped here, weighted by their counts: per style (removal,
+video, and ``all``, the mean over every sample) and, for generator 2, per hard case (each kind over
+both styles, and each style/kind pair). Without --checkpoint only the baselines are reported.
 """
 from __future__ import annotations
 
@@ -17,31 +19,66 @@ from typing import Any
 from benchmarks.devset.compose import STYLES
 from slotnet.errors import UserError, cli_entry
 
+Table = dict[str, dict[str, float | None]]
 
-def style_table(result: dict[str, Any], spec: str) -> dict[str, dict[str, float | None]]:
-    """``{method: {"removal": iou, "video": iou, "all": iou}}`` (IoU in %) from an evaluate result."""
+
+def split_task(task: str) -> tuple[str, str | None] | None:
+    """``devset_<style>[_<kind>]`` -> (style, kind or None); None for any other task."""
+    for style in STYLES:
+        prefix = f"devset_{style}"
+        if task == prefix:
+            return style, None
+        if task.startswith(prefix + "_"):
+            return style, task[len(prefix) + 1:]
+    return None
+
+
+def _groups(task: str) -> list[str]:
+    parsed = split_task(task)
+    if parsed is None:
+        return []
+    style, kind = parsed
+    return [style] if kind is None else [style, kind, f"{style}/{kind}"]
+
+
+def grouped(result: dict[str, Any], spec: str) -> tuple[Table, dict[str, int]]:
+    """``({method: {group: iou}}, {group: n})``: groups are styles, kinds, ``style/kind`` and ``all``."""
     entry = result["datasets"][spec]
-    table: dict[str, dict[str, float | None]] = {}
+    table: Table = {}
+    counts: dict[str, int] = {}
     for name in result["methods"]:
         scores = entry["methods"].get(name)
         if scores is None:
             continue
-        row: dict[str, float | None] = {}
-        for style in STYLES:
-            task = scores.get("per_task", {}).get(f"devset_{style}")
-            row[style] = None if task is None else task["iou"]
-        row["all"] = scores["iou"]
-        table[name] = row
-    return table
+        sums: dict[str, float] = {}
+        ns: dict[str, int] = {}
+        for task, task_scores in scores.get("per_task", {}).items():
+            for group in _groups(task):
+                n = int(task_scores["n"])
+                sums[group] = sums.get(group, 0.0) + float(task_scores["iou"]) * n
+                ns[group] = ns.get(group, 0) + n
+        table[name] = {g: sums[g] / ns[g] for g in ns}
+        table[name]["all"] = scores["iou"]
+        for group, n in ns.items():
+            counts[group] = max(counts.get(group, 0), n)
+    counts["all"] = int(entry["n"])
+    return table, counts
 
 
-def format_style_table(table: dict[str, dict[str, float | None]], counts: dict[str, int]) -> str:
-    header = ["method"] + [f"{s} (n={counts.get(s, 0)})" for s in STYLES] + [f"all (n={counts.get('all', 0)})"]
-    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
+def format_table(table: Table, counts: dict[str, int], columns: list[str]) -> str:
+    header = ["method"] + [f"{c} (n={counts.get(c, 0)})" for c in columns]
+    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * len(columns)]
     for name, row in table.items():
-        cells = [name] + ["-" if row[c] is None else f"{row[c]:.1f}" for c in (*STYLES, "all")]
+        cells = [name] + ["-" if row.get(c) is None else f"{row[c]:.1f}" for c in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def kind_columns(counts: dict[str, int]) -> tuple[list[str], list[str]]:
+    """(hard-case kinds, style/kind pairs) present, in a stable order."""
+    pairs = sorted(g for g in counts if "/" in g)
+    kinds = sorted({g.split("/", 1)[1] for g in pairs})
+    return kinds, pairs
 
 
 def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: int | None = None) -> tuple[str, dict[str, Any]]:
@@ -49,15 +86,22 @@ def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: i
 
     result = evaluate([data], checkpoints=checkpoints, baselines=["image-diff", "object-mask"], split="test",
                       batch_size=batch_size, device=device)
-    table = style_table(result, data)
-    entry = result["datasets"][data]
-    first = next(iter(entry["methods"].values()), {})
-    counts = {s: int(first.get("per_task", {}).get(f"devset_{s}", {}).get("n", 0)) for s in STYLES}
-    counts["all"] = int(entry["n"])
-    if counts["all"] and sum(counts[s] for s in STYLES) != counts["all"]:
-        raise UserError(f"--data {data}: {counts['all']} samples but only {sum(counts[s] for s in STYLES)} "
-                        "have task devset_removal or devset_video (not a dev set built by build.py?)")
-    return format_style_table(table, counts), {"iou": table, "counts": counts, "evaluate": result}
+    table, counts = grouped(result, data)
+    styled = sum(counts.get(s, 0) for s in STYLES)
+    if counts["all"] and styled != counts["all"]:
+        raise UserError(f"--data {data}: {counts['all']} samples but only {styled} have a task devset_removal[_KIND] "
+                        "or devset_video[_KIND] (not a dev set built by build.py?)")
+    text = format_table(table, counts, [*STYLES, "all"])
+    kinds, pairs = kind_columns(counts)
+    if kinds:
+        text += "\n\nIoU (%) per hard case (both styles)\n" + format_table(table, counts, kinds)
+        text += "\n\nIoU (%) per style and hard case\n" + format_table(table, counts, pairs)
+    style_iou = {name: {c: row.get(c) for c in (*STYLES, "all")} for name, row in table.items()}
+    payload = {"iou": style_iou, "counts": {c: counts.get(c, 0) for c in (*STYLES, "all")},
+               "hard_cases": {"iou": {name: {c: row.get(c) for c in kinds + pairs} for name, row in table.items()},
+                              "counts": {c: counts[c] for c in kinds + pairs}},
+               "evaluate": result}
+    return text, payload
 
 
 @cli_entry
@@ -67,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", action="append", default=[], help="Slot-Net checkpoint folder (repeatable)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch-size", type=int, default=None)
-    parser.add_argument("--json", default=None, help="also write the table and evaluate's result as JSON")
+    parser.add_argument("--json", default=None, help="also write the tables and evaluate's result as JSON")
     args = parser.parse_args(argv)
     if not Path(args.data).is_dir():
         raise UserError(f"--data {args.data}: not a folder")
