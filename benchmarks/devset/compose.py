@@ -41,10 +41,11 @@ from benchmarks.devset.scene import (
     Camera,
     Renderer,
     affine,
-    color_shift,
     ellipse,
     polygon_area,
+    table_view,
     transform,
+    wall_behind,
 )
 
 STYLES = ("removal", "video")
@@ -133,34 +134,6 @@ def _table_spot(rng: np.random.Generator, camera: Camera, radius: float, avoid: 
         if _clear_of(p, radius, avoid, gap):
             return p
     return None
-
-
-def _table(camera: Camera, photo: Photo, rng: np.random.Generator) -> np.ndarray:
-    """The table top: ``photo`` mapped onto the plane z = 0 and seen through the camera."""
-    n = camera.size
-    centre = camera.unproject(np.array([[n / 2, n / 2]]))[0]
-    px_per_unit = camera.scale_at(centre)
-    tex_scale = px_per_unit * rng.uniform(0.5, 1.6)  # photo px per plane unit
-    A = affine(float(rng.uniform(0, 2 * math.pi)), tex_scale, rng.uniform(0.3, 0.7) * photo.image.shape[1],
-               rng.uniform(0.3, 0.7) * photo.image.shape[0]) @ affine(tx=-centre[0], ty=-centre[1])
-    image_to_photo = A @ np.linalg.inv(camera.homography(0.0))
-    out = cv2.warpPerspective(photo.image, image_to_photo, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                              borderMode=cv2.BORDER_REFLECT_101)
-    return color_shift(out.astype(np.float32) / 255.0, rng, hue_deg=10.0, value=(0.6, 1.1))
-
-
-def _wall(n: int, edge_row: float, photo: Photo, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A photograph behind the table's far edge (rows above ``edge_row``), straight alpha."""
-    h, w = photo.image.shape[:2]
-    crop = rng.uniform(0.4, 0.9)
-    ch, cw = int(h * crop), int(w * crop)
-    y, x = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
-    wall = cv2.resize(photo.image[y:y + ch, x:x + cw], (n, n), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
-    wall = color_shift(wall, rng, hue_deg=5.0, value=(0.5, 0.9))
-    rows = np.arange(n, dtype=np.float32)[:, None] + 0.5
-    alpha = np.clip(edge_row - rows, 0, 1) * np.ones((1, n), np.float32)
-    wall[np.abs(rows[:, 0] - edge_row) < max(1.0, n / 200)] *= 0.35  # the table's dark edge
-    return wall, alpha
 
 
 def _render(camera: Camera, table: np.ndarray, wall: tuple[np.ndarray, np.ndarray] | None, ops: list[Op],
@@ -316,11 +289,11 @@ def _distractors(rng: np.random.Generator, cfg: DevsetConfig, placement: Placeme
 
 
 def _start_near_tray(hrng: np.random.Generator, where: str, placement: Placement, pick: _PickObject, pick_index: int,
-                     shot: _Shot, avoid: list[np.ndarray]) -> list[Op]:
+                     shot: _Shot, avoid: list[np.ndarray], hard: HardConfig) -> list[Op]:
     """A hard case's start place: on the table beside the placement object, or on its top."""
     local = pick.foot - pick.foot.mean(axis=0)
     if where == "beside_tray":
-        foot = beside_tray_spot(hrng, shot.camera, placement.outline, local, avoid)
+        foot = beside_tray_spot(hrng, shot.camera, placement.outline, local, avoid, hard.beside_tray_gap)
         z0 = 0.0
     else:
         foot = on_tray_spot(hrng, placement.outline, placement.holes[pick_index], local)
@@ -368,14 +341,14 @@ def _video_start(rng: np.random.Generator, cfg: DevsetConfig, placement: Placeme
 
 
 def _backdrop(rng: np.random.Generator, cfg: DevsetConfig, library: PhotoLibrary, shot: _Shot, placement: Placement,
-              ops: list[Op], n: int, table_photo: Photo | None = None
+              ops: list[Op], n: int, table_photo: Photo | None = None, texture_probability: float = 0.75
               ) -> tuple[np.ndarray, Photo, tuple[np.ndarray, np.ndarray] | None, str | None]:
     """The table (of ``table_photo`` when given) and (seen from a tilt, when above everything drawn) a
     wall behind it; (table, its photo, wall, its name)."""
     camera = shot.camera
-    drawn = pick_photo(rng, library.textures if rng.random() < 0.75 else library.photos)
+    drawn = pick_photo(rng, library.textures if rng.random() < texture_probability else library.photos)
     table_photo = table_photo or drawn
-    table = _table(camera, table_photo, rng)
+    table = table_view(camera, table_photo, rng)
     wall = None
     wall_name = None
     if shot.tilt > 12 and rng.random() < cfg.wall_probability:
@@ -389,7 +362,7 @@ def _backdrop(rng: np.random.Generator, cfg: DevsetConfig, library: PhotoLibrary
         edge = min(tops) - n * 0.04
         if edge > n * 0.1:
             wall_photo = pick_photo(rng, library.photos if rng.random() < 0.6 else library.textures)
-            wall = _wall(n, float(rng.uniform(n * 0.06, edge)), wall_photo, rng)
+            wall = wall_behind(n, float(rng.uniform(n * 0.06, edge)), wall_photo, rng)
             wall_name = wall_photo.name
     return table, table_photo, wall, wall_name
 
@@ -411,6 +384,25 @@ def _slot_mask(camera: Camera, placement: Placement, pick_index: int, n: int, si
     return _downsample_mask(slot_px.astype(np.float32) / 255.0, size)
 
 
+def _view(rng: np.random.Generator, hrng: np.random.Generator, cfg: DevsetConfig, hard: HardConfig | None, style: str,
+          case: str | None, outline0: np.ndarray, hole0: np.ndarray) -> tuple[float, float, float, float, str | None]:
+    """(tilt, fov, azimuth, fill, start place near the placement object or None), before the camera is aimed."""
+    tilt = float(rng.uniform(0, cfg.max_tilt) if rng.random() < 0.85 else rng.uniform(0, 8))
+    if case == "perspective":
+        tilt = float(hrng.uniform(*hard.perspective_tilt))
+    fov = float(rng.uniform(*cfg.fov))
+    azimuth = float(rng.uniform(0, 360))
+    fill = float(rng.uniform(*cfg.fill))
+    near = case if case in ("beside_tray", "on_tray") else None
+    if style == "video" and case is not None and near is None and case != "other_slot" and hrng.random() < hard.beside_tray_probability:
+        near = "beside_tray"
+    if near == "beside_tray":  # room on the table around the placement object for the object, on either side
+        side = math.sqrt(polygon_area(outline0))
+        reach = 2.0 * float(np.linalg.norm(hole0 - hole0.mean(axis=0), axis=1).max())
+        fill = min(float(hrng.uniform(*hard.beside_tray_fill)), (side / (side + 2.4 * reach)) ** 2)
+    return tilt, fov, azimuth, fill, near
+
+
 def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetConfig, hard: HardConfig | None = None,
                     case: str | None = None) -> Sample:
     """One triplet of ``style`` from ``seed`` (same seed, same library, same config -> same bytes).
@@ -430,16 +422,7 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     layout = layout_placement(rng, kind)
     outline0, holes0 = layout[0], layout[1]
     pick_index = int(rng.integers(len(holes0)))
-    tilt = float(rng.uniform(0, cfg.max_tilt) if rng.random() < 0.85 else rng.uniform(0, 8))
-    if case == "perspective":
-        tilt = float(hrng.uniform(*hard.perspective_tilt))
-    fov = float(rng.uniform(*cfg.fov))
-    azimuth = float(rng.uniform(0, 360))
-    fill = float(rng.uniform(*cfg.fill))
-    if case == "beside_tray":  # room on the table around the placement object for the object, on either side
-        side = math.sqrt(polygon_area(outline0))
-        reach = 2.0 * float(np.linalg.norm(holes0[pick_index] - holes0[pick_index].mean(axis=0), axis=1).max())
-        fill = min(float(hrng.uniform(*hard.beside_tray_fill)), (side / (side + 2.4 * reach)) ** 2)
+    tilt, fov, azimuth, fill, near = _view(rng, hrng, cfg, hard, style, case, outline0, holes0[pick_index])
     # pose the layout at the origin; choose the camera distance for the fill, then aim near the tray
     pose = affine(float(rng.uniform(-0.4, 0.4)))
     outline = transform(outline0, pose)
@@ -457,18 +440,21 @@ def generate_sample(library: PhotoLibrary, style: str, seed: int, cfg: DevsetCon
     distractor_ops, avoid, distractor_names = _distractors(rng, cfg, placement, pick, shot, library)
     scene_ops = list(placement.ops) + slot_ops + distractor_ops
     start_ops, start_where = [], "absent"
-    if style == "video" and case in ("beside_tray", "on_tray"):
-        start_ops = _start_near_tray(hrng, case, placement, pick, pick_index, shot, avoid)
-        start_where = case if start_ops else start_where
+    if style == "video" and near is not None:
+        start_ops = _start_near_tray(hrng, near, placement, pick, pick_index, shot, avoid, hard)
+        start_where = near if start_ops else start_where
     if style == "video" and not start_ops:
         start_ops, start_where = _video_start(rng, cfg, placement, pick, shot, empty_holes, avoid, n, case)
     if start_where == "tray_top" and case is not None:  # on the top, but not over the target slot
-        start_ops = _start_near_tray(hrng, "on_tray", placement, pick, pick_index, shot, avoid) or start_ops
+        start_ops = _start_near_tray(hrng, "on_tray", placement, pick, pick_index, shot, avoid, hard) or start_ops
     end_ops = solid_ops(pick.solid(shot, pick.foot, placement.floor, "pick"), camera)
 
     # the table, the wall behind it, the light; both frames render the same scene except the pick object
     same_table = pick.photo if low_contrast is not None and style == "video" else None  # it starts on its own colour
-    table, table_photo, wall, wall_name = _backdrop(rng, cfg, library, shot, placement, scene_ops + start_ops + end_ops, n, same_table)
+    if same_table is None and hard is not None and hrng.random() < hard.tray_like_table_probability:
+        same_table = placement.material
+    table, table_photo, wall, wall_name = _backdrop(rng, cfg, library, shot, placement, scene_ops + start_ops + end_ops, n, same_table,
+                                                    0.75 if hard is None else hard.table_texture_probability)
     light = SceneLight.sample(rng)
     shots = camera_shots(rng, hard) if case == "camera" else _shots(rng, cfg, style)
     start_render, start_cover = _render(camera, table, wall, scene_ops + start_ops, light_dir)

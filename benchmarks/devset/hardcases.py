@@ -12,7 +12,10 @@ Kinds (``HARD_CASES``), given to each style's samples in turn, so that any 14 sa
   stronger noise, low JPEG quality, a shake of up to 1.5 px;
 * ``shadow``       - a soft shadow (a hand or an arm out of view) falls over part of one frame only.
 
-Every other draw of the sample is generator 2's ordinary randomisation (see ``compose``).
+Every other draw of the sample is generator 2's ordinary randomisation (see ``compose``); in the
+video style it includes the object starting beside the tray (``beside_tray_probability``) where
+there is room in view, and a table of the placement object's own material (a white tray on a
+white table: the slots' outlines barely show).
 """
 from __future__ import annotations
 
@@ -37,6 +40,10 @@ class HardConfig:
 
     perspective_tilt: tuple[float, float] = (36.0, 48.0)
     beside_tray_fill: tuple[float, float] = (0.1, 0.3)
+    beside_tray_probability: float = 0.8                   # other video kinds: the object starts beside the tray
+    beside_tray_gap: tuple[float, float] = (0.05, 0.6)     # table units (a slot is 4-9 wide)
+    table_texture_probability: float = 0.5                 # else the table is a photograph (a busy scene)
+    tray_like_table_probability: float = 0.3               # the table of the placement object's own material
     low_contrast_gain: tuple[float, float] = (0.9, 1.08)  # the object's material against the slot floor's
     camera_gain_sigma: float = 0.1
     camera_wb_sigma: float = 0.05
@@ -72,7 +79,7 @@ def _in_view(camera: Camera, points: np.ndarray, z: float, margin: float) -> boo
 
 
 def beside_tray_spot(rng: np.random.Generator, camera: Camera, outline: np.ndarray, local: np.ndarray,
-                     avoid: list[np.ndarray], tries: int = 80) -> np.ndarray | None:
+                     avoid: list[np.ndarray], gap_range: tuple[float, float], tries: int = 80) -> np.ndarray | None:
     """A footprint (``local`` posed) on the table within a small gap of the placement ``outline``, in view."""
     centre = outline.mean(axis=0)
     radius = float(np.linalg.norm(local, axis=1).max())
@@ -80,7 +87,7 @@ def beside_tray_spot(rng: np.random.Generator, camera: Camera, outline: np.ndarr
         vertex = outline[int(rng.integers(len(outline)))]
         away = vertex - centre
         away /= max(float(np.linalg.norm(away)), 1e-9)
-        gap = float(rng.uniform(0.15, 1.2))
+        gap = float(rng.uniform(*gap_range))
         foot = transform(local, affine(float(rng.uniform(0, 2 * math.pi)))) + vertex + away * (radius + gap)
         if not _outside(outline, foot, 0.1) or not _in_view(camera, foot, 0.0, camera.size * 0.03):
             continue

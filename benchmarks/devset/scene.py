@@ -225,6 +225,34 @@ def color_shift(image: np.ndarray, rng: np.random.Generator, hue_deg: float = 12
     return np.clip(out * rng.uniform(*value), 0, 1).astype(np.float32)
 
 
+def table_view(camera: Camera, photo: Photo, rng: np.random.Generator) -> np.ndarray:
+    """The table top: ``photo`` mapped onto the plane z = 0 and seen through the camera."""
+    n = camera.size
+    centre = camera.unproject(np.array([[n / 2, n / 2]]))[0]
+    px_per_unit = camera.scale_at(centre)
+    tex_scale = px_per_unit * rng.uniform(0.5, 1.6)  # photo px per plane unit
+    A = affine(float(rng.uniform(0, 2 * math.pi)), tex_scale, rng.uniform(0.3, 0.7) * photo.image.shape[1],
+               rng.uniform(0.3, 0.7) * photo.image.shape[0]) @ affine(tx=-centre[0], ty=-centre[1])
+    image_to_photo = A @ np.linalg.inv(camera.homography(0.0))
+    out = cv2.warpPerspective(photo.image, image_to_photo, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REFLECT_101)
+    return color_shift(out.astype(np.float32) / 255.0, rng, hue_deg=10.0, value=(0.6, 1.1))
+
+
+def wall_behind(n: int, edge_row: float, photo: Photo, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A photograph behind the table's far edge (rows above ``edge_row``), straight alpha."""
+    h, w = photo.image.shape[:2]
+    crop = rng.uniform(0.4, 0.9)
+    ch, cw = int(h * crop), int(w * crop)
+    y, x = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
+    wall = cv2.resize(photo.image[y:y + ch, x:x + cw], (n, n), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
+    wall = color_shift(wall, rng, hue_deg=5.0, value=(0.5, 0.9))
+    rows = np.arange(n, dtype=np.float32)[:, None] + 0.5
+    alpha = np.clip(edge_row - rows, 0, 1) * np.ones((1, n), np.float32)
+    wall[np.abs(rows[:, 0] - edge_row) < max(1.0, n / 200)] *= 0.35  # the table's dark edge
+    return wall, alpha
+
+
 # ------------------------------------------------------------------------------------------ renderer
 
 
