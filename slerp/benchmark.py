@@ -112,10 +112,15 @@ def _write_video(writer: _SceneWriter, spec: SceneSpec) -> dict[str, Any]:
     return {"video": timeline, "human_masks": {k: masks[k] for k in ("slot_mask", "object_mask", "end_object_mask")}}
 
 
-def _tray_entry(spec: SceneSpec) -> dict[str, Any]:
+def _tray_entry(spec: SceneSpec, robot_slots: list[int]) -> dict[str, Any]:
+    """The tray's description; ``symmetric_slots``: the indices into ``robot_slot_masks`` of the visible empty
+    slots that the slot layout's symmetry turns carry the demonstrated slot onto (a mirror slot)."""
     tray = spec.tray
     poses = {name: _matrix(view.camera.world_to_camera @ view.tray_pose) for name, view in (("human", spec.human), ("robot", spec.robot))}
+    robot_index = {slot: index for index, slot in enumerate(robot_slots)}
+    symmetric = [robot_index[k] for k in tray.symmetric_slots(spec.demo_slot) if k in robot_index]
     return {"kind": tray.kind, "slot_shape": tray.shape, "slot_count": tray.n_slots,
+            "plain": tray.material.texture is None, "detail": tray.detail_kind, "symmetric_slots": symmetric,
             "slot_size_m": [round(float(2 * v), 6) for v in tray.slot_half], "cavity_depth_m": round(tray.top_z - tray.floor_z, 6),
             "pose_in_camera": poses, "pose_in_world": {"human": _matrix(spec.human.tray_pose), "robot": _matrix(spec.robot.tray_pose)}}
 
@@ -146,7 +151,7 @@ def write_scene(folder: Path, spec: SceneSpec, setting: str) -> dict[str, Any]:
         "occupied": {"human": spec.human.occupied, "robot": spec.robot.occupied},
         "object": spec.obj.metadata(),
         "distractors": {"human": [d.metadata() for d, _ in spec.human.distractors]},
-        "tray": _tray_entry(spec),
+        "tray": _tray_entry(spec, robot.slots),
         "cameras": {"human": {"camera_to_world": _matrix(spec.human.camera.camera_to_world), **spec.human.camera_params},
                     "robot": {"camera_to_world": _matrix(spec.robot.camera.camera_to_world), **spec.robot.camera_params}},
         "sensor": {"depth_sigma_m_at_0_5m": DEFAULT_DEPTH.sigma_ref_m, "depth_edge_jump_m": DEFAULT_DEPTH.edge_jump_m},

@@ -15,6 +15,10 @@ Per scene, for the demonstrated slot (the first slot of the prediction and of th
    environment, so the assignment is solved exactly by :func:`linear_assignment` (Hungarian
    algorithm with potentials, O(n^3), numpy).
 
+Beside them, **mirror**: whether the demonstrated slot went into a slot that the tray's slot layout
+makes equivalent (gt.json's ``tray.symmetric_slots``: the turn of a symmetric tray was taken wrong),
+counted per setting, so that the ambiguity of plain symmetric trays is measured, not hidden.
+
 A missing output scores as the paper says: an empty mask, and the identity as the transform.
 Figures are means over scenes (CD/EMD medians are reported as well), per setting and overall.
 """
@@ -34,7 +38,7 @@ from slotnet.metrics import mask_scores
 CHAMFER_POINTS = 3000
 EMD_POINTS = 256
 METRICS = ("obj_iou", "slot_iou", "precision", "chamfer_m", "emd_m")
-EXTRA_METRICS = ("slot_recall", "all_slots_chamfer_m", "human_slot_iou", "human_object_iou", "human_end_object_iou")
+EXTRA_METRICS = ("slot_recall", "all_slots_chamfer_m", "mirror_slot", "human_slot_iou", "human_object_iou", "human_end_object_iou")
 SLOT_METRICS = ("slot_recall", "all_slots_chamfer_m")
 DEMO_METRICS = ("human_slot_iou", "human_object_iou", "human_end_object_iou")
 LABELS = {"obj_iou": "Obj", "slot_iou": "Slot", "precision": "Prec.", "chamfer_m": "CD", "emd_m": "EMD",
@@ -189,6 +193,25 @@ def every_slot_metrics(pred_slots: list[tuple[np.ndarray, np.ndarray | None]], g
             "all_slots_chamfer_m": float(np.mean(distances)) if distances else math.nan}
 
 
+def mirror_slot(pred_slot: np.ndarray | None, gt: dict[str, Any], symmetric: list[int], found_iou: float = 0.5) -> float:
+    """1.0 when the predicted demonstrated slot misses the true one (IoU < ``found_iou``) but lands on one of the
+    ``symmetric`` ground-truth slots (indices into ``robot_slot_masks``), else 0.0."""
+    truths = gt["robot_slot_masks"]
+    if pred_slot is None or not pred_slot.any() or mask_scores(pred_slot, truths[0])["iou"] >= found_iou:
+        return 0.0
+    return float(any(mask_scores(pred_slot, truths[k])["iou"] >= found_iou for k in symmetric if 0 < k < len(truths)))
+
+
+def read_tray_entry(folder: Path) -> dict[str, Any] | None:
+    """gt.json's ``tray`` description, when it has ``symmetric_slots`` (else None)."""
+    from slotnet.fsutil import read_json_object
+
+    entry = read_json_object(folder / "gt.json").get("tray")
+    if not isinstance(entry, dict) or not isinstance(entry.get("symmetric_slots"), list):
+        return None
+    return entry
+
+
 def demonstration_metrics(demo: Any, human_masks: dict[str, np.ndarray]) -> dict[str, float]:
     """Human-frame IoUs (%) of the demonstration stage: slot and object on human_start, object on human_end."""
     return {"human_slot_iou": 100.0 * mask_scores(demo.slot_mask, human_masks["slot_mask"])["iou"],
@@ -204,6 +227,8 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         values = np.array([r["metrics"][name] for r in records], dtype=np.float64)
         out[name] = float(np.nanmean(values)) if np.isfinite(values).any() else None
         out[name + "_median"] = float(np.nanmedian(values)) if np.isfinite(values).any() else None
+    if "mirror_slot" in names:
+        out["mirror_slot_count"] = int(sum(r["metrics"]["mirror_slot"] for r in records))
     return out
 
 
@@ -264,13 +289,19 @@ def evaluate_one(folder: Path, placer: Any, cfg: Any, human_masks: str, human_so
                             first.mask if first is not None and first.mask.any() else None,
                             None if first is None else first.transform, scene.gt, robot_depth, scene.camera("robot"))
     metrics.update(every_slot_metrics([(s.mask, s.transform) for s in placement.slots], scene.gt, robot_depth, scene.camera("robot")))
+    tray = read_tray_entry(folder)
+    if tray is not None:
+        metrics["mirror_slot"] = mirror_slot(first.mask if first is not None else None, scene.gt,
+                                             [int(k) for k in tray["symmetric_slots"]])
     if scene.gt.get("has_human_masks"):
         metrics.update(demonstration_metrics(placement.demonstration, read_human_masks(folder, shape, HUMAN_KEYS)))
     if out is not None:
         write_placement(placement, scene, out / folder.name)
     return {"scene": str(folder), "setting": scene.gt.get("setting") or "all", "metrics": metrics,
             "seconds": round(seconds, 3), "reason": None if first is None else first.reason, "video": placement.video,
-            "slots_predicted": len(placement.slots), "slots_gt": len(scene.gt["robot_slot_masks"])}
+            "slots_predicted": len(placement.slots), "slots_gt": len(scene.gt["robot_slot_masks"]),
+            "tray": None if tray is None else {k: tray.get(k) for k in ("kind", "plain", "detail", "symmetric_slots")},
+            "tray_turn": placement.tray}
 
 
 def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, human_masks: str = "predicted",
@@ -313,6 +344,8 @@ def evaluate_scenes(scene_dirs: list[Path], cfg: Any, checkpoint: str | None, hu
         "definitions": {"obj_iou": "%", "slot_iou": "%", "precision": "%", "chamfer_m": "metres, mean of both directions",
                         "emd_m": f"metres, exact assignment on {EMD_POINTS} points",
                         "slot_recall": "% of the gt empty slots found with IoU >= 50",
+                        "mirror_slot": "share of scenes (mirror_slot_count: how many) whose demonstrated slot went into "
+                                       "a slot equivalent under the tray's layout symmetry",
                         "all_slots_chamfer_m": "metres, mean CD over every gt slot (identity when not found)",
                         "human_*_iou": "% on the human frames (the demonstration stage)"},
     }
@@ -335,6 +368,9 @@ def format_table(result: dict[str, Any], method: str = "SLeRP", metrics: tuple[s
             row += "| " + " ".join(cells) + "  "
         lines.append(row)
     lines.append("CD / EMD in mm")
+    if "slot_recall" in metrics and any("mirror_slot_count" in s for _, s in blocks):
+        lines.append("mirror slot (the demonstrated slot placed in one the tray's symmetry makes equivalent): " +
+                     ", ".join(f"{name} {s.get('mirror_slot_count', '-')}/{s['n']}" for name, s in blocks))
     if result["skipped"]["count"]:
         lines.append(f"skipped {result['skipped']['count']} bad scene(s)")
     return "\n".join(lines)

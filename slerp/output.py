@@ -103,6 +103,7 @@ def placement_json(placement: Placement, scene: Scene) -> dict[str, Any]:
         "frame": "robot camera (x right, y down, z forward), metres",
         "base_frame": "extrinsics.json camera_to_base" if extrinsics is not None else None,
         "video": placement.video,
+        "tray": placement.tray,
         "notes": placement.notes,
         "timings_s": placement.timings_s,
     }

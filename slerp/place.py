@@ -75,6 +75,7 @@ class Placement:
     notes: list[str]
     timings_s: dict[str, float]
     video: dict[str, Any] | None = None
+    tray: dict[str, Any] | None = None  # the tray's turn: its cues, confidence and indistinguishable alternatives
 
 
 def chain_placement(slot_h_to_r: np.ndarray, object_h: np.ndarray, object_r_to_h: np.ndarray) -> np.ndarray:
@@ -188,7 +189,7 @@ class Placer:
                                    float(self.cfg.reid.object_height_m), int(self.cfg.reid.min_region_px))
             if table is None:
                 raise UserError(f"{scene.folder}: no table plane found in the depth of {frame}")
-            views[frame] = make_view(scene.images[frame], table)
+            views[frame] = make_view(scene.images[frame], table, frame)
         return views
 
     def _reidentify(self, scene: Scene, demo: Demonstration, views: dict[str, Any], robot_object_mask: np.ndarray | None,
@@ -313,13 +314,54 @@ class Placer:
             transform = None if failed else chain_placement(fit_s, fit_h, fit_rh)  # type: ignore[arg-type]
             slots.append(SlotPlacement(mask, float(score), transform, int(summary_s.get("inliers", 0) or 0),
                                        "; ".join(failed) or None, fits))
+        tray = tray_turn_report(views, demo, reid, [mask for mask, _ in slot_masks])
+        if tray is not None and tray["ambiguous"]:
+            notes.append(f"tray: its turn cannot be told apart from {len(tray['alternatives'])} symmetric one(s); the demonstrated "
+                         f"slot may be slot(s) {tray['symmetric_alternatives']} instead")
         lap("slot_transforms")
         if estimated:
             notes.append(f"depth of {', '.join(estimated)} estimated by {self.backends['depth']}: its scale is estimated, not measured")
         notes.extend(f"demo {n}" for n in demo.notes)
         reasons = [*self.reasons, self.depth_reason]
         return Placement(object_mask, object_score, slots, demo, dict(self.backends), reasons, self.models(),
-                         estimated, notes, timings, video)
+                         estimated, notes, timings, video, tray)
+
+
+def tray_turn_report(views: dict[str, Any], demo: Demonstration, reid: Any, slot_masks: list[np.ndarray]) -> dict[str, Any] | None:
+    """The tray registration's turn, re-scored as ``reid`` scored it (:func:`slerp.registration.fixture_turns` plus
+    the boxes standing in it): ``confidence`` is the chosen turn's margin over the best other turn, ``ambiguous``
+    when another turn is within ``AMBIGUOUS_MARGIN``; ``symmetric_alternatives`` are the indices of the slots
+    (of ``result.json``'s list) that those turns carry the demonstrated slot onto. None without a tray registration."""
+    from slerp.geometry import apply_transform, lift_mask, projected_mask
+    from slerp.registration import fixture_turns, turn_confidence
+    from slerp.reid.geometric import OCCUPANT_WEIGHT, occupant_agreement
+    from slerp.tabletop import tray_outline, tray_top_height
+    from slerp.types import within_distance
+
+    human, robot = views.get("human_start"), views.get("robot")
+    chosen_transform = None if reid is None else getattr(reid, "tray_transform", None)
+    if chosen_transform is None or human is None or robot is None or human.tabletop.tray is None or robot.tabletop.tray is None:
+        return None
+    human_mask = tray_outline(human.tabletop) & ~within_distance(demo.object_mask, 3)
+    tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
+    turns = fixture_turns(human, human_mask, robot, tray_outline(robot.tabletop), tops)
+    scored = [(t.score + OCCUPANT_WEIGHT * occupant_agreement(human, robot, t.transform, demo.object_mask), t) for t in turns]
+    chosen = next((k for k, (_, t) in enumerate(scored) if np.allclose(t.transform, chosen_transform, atol=1e-9)), None)
+    if chosen is None:
+        return None
+    margin, close = turn_confidence([(score, t.transform) for score, t in scored], chosen)
+    slot_points = lift_mask(demo.slot_mask, human.tabletop.depth, human.tabletop.intrinsics)
+    alternatives, slots = [], []
+    for k in close:
+        carried = projected_mask(apply_transform(scored[k][1].transform, slot_points), robot.tabletop.intrinsics, robot.gray.shape)
+        overlaps = [int((carried & mask).sum()) for mask in slot_masks]
+        slot = int(np.argmax(overlaps)) if overlaps and max(overlaps) > 0 else None
+        alternatives.append({"hypothesis": scored[k][1].name, "score": round(scored[k][0], 4), "slot": slot, **scored[k][1].parts})
+        if slot is not None and slot != 0 and slot not in slots:
+            slots.append(slot)
+    return {"hypothesis": scored[chosen][1].name, "score": round(scored[chosen][0], 4), **scored[chosen][1].parts,
+            "confidence": None if margin is None else round(margin, 4), "ambiguous": bool(close),
+            "alternatives": alternatives, "symmetric_alternatives": slots}
 
 
 def video_summary(scene: Scene, demo: Demonstration, cfg: Any) -> dict[str, Any] | None:

@@ -7,20 +7,39 @@ the views is ``F_b · Rz(k·90°) · F_a⁻¹`` for each turn k the rectangle al
 four for a square); every hypothesis, and any other one (a keypoint fit), is scored by carrying the
 source pixels into the target view: how many land in the target mask, agree with its depth and
 look alike there (normalised cross-correlation of grey values, which ignores gain and offset).
+
+A fixture (the tray, a set of seats: a thing whose top height is given) whose slot layout is
+symmetric looks the same turned by its symmetry angle, so its turns are scored jointly on every cue
+that breaks the symmetry (:func:`fixture_turns`): the fit above, the fine detail of its top face
+(per-channel NCC of band-passed colour over the top face only, which ignores each channel's gain:
+print, grain, a label) and, where the table is the same in both views, the static scene: SIFT on the
+table around the fixture gives the camera motion, and a moved fixture is taken to turn less than a
+flip (a cost growing with its turn relative to the table). :func:`turn_confidence` says how far the
+best turn stands above its symmetric alternatives.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 
-from slerp.geometry import apply_transform, make_transform, project_points, rotation_z
+from slerp.geometry import apply_transform, make_transform, project_points, ransac_rigid, rotation_z
 from slerp.tabletop import Tabletop, plane_basis
 
 TOP_FACE_M = 0.006  # points within this of a thing's top height belong to its top face
 SQUARE_RATIO = 0.85  # a rectangle whose sides differ less than this ratio may be turned by 90 degrees
+APPEARANCE_WEIGHT = 1.0  # the fixture top face's band-passed colour NCC, in [-1, 1]
+TURN_PRIOR_WEIGHT = 0.6  # a fixture's cost of a half turn relative to the table (linear in the turn)
+AMBIGUOUS_MARGIN = 0.15  # turns whose joint scores differ less than this cannot be told apart
+DISTINCT_TURN_DEG = 45.0  # hypotheses whose rotations differ more than this are different turns
+TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everything standing on it
+BAND_SIGMAS_PX = (1.5, 6.0)  # the top face's detail: print, grain, a label
+SHIFT_PX = 2  # the detail is compared at the best of the target shifts within this (a fit is a few px off)
+STATIC_MIN_INLIERS = 20
+STATIC_INLIER_M = 0.006
+STATIC_NORMAL_DEG = 6.0  # the static motion must carry one table normal onto the other within this
 
 
 @dataclass
@@ -32,6 +51,8 @@ class View:
     balanced: np.ndarray  # RGB uint8, grey-world white balance (a white-balance change cancels)
     tabletop: Tabletop
     chroma: np.ndarray  # float32 (H, W, 2): CIE a*, b* of the balanced image (colour apart from brightness)
+    name: str = ""  # which frame, the key of ``motions``
+    motions: dict[str, Any] = field(default_factory=dict)  # static scene motion to another view, by its name
 
 
 def gray_world(image: np.ndarray) -> np.ndarray:
@@ -40,10 +61,23 @@ def gray_world(image: np.ndarray) -> np.ndarray:
     return np.clip(image.astype(np.float32) * (means.mean() / means), 0, 255).astype(np.uint8)
 
 
-def make_view(image: np.ndarray, tabletop: Tabletop) -> View:
+def masked_band_pass(image: np.ndarray, mask: np.ndarray, sigmas: tuple[float, float] = BAND_SIGMAS_PX) -> np.ndarray:
+    """RGB float32 of the pixels under ``mask``: a fine minus a coarse blur (``sigmas``), each taken over the mask alone
+    (normalised convolution), so print and grain stay while shading, highlights and the neighbouring
+    surfaces (a cavity's shaded walls) do not leak in. Zero off the mask."""
+    weight = mask.astype(np.float32)
+    rgb = image.astype(np.float32) * weight[..., None]
+    bands = []
+    for sigma in sigmas:
+        norm = cv2.GaussianBlur(weight, (0, 0), sigma)[..., None]
+        bands.append(cv2.GaussianBlur(rgb, (0, 0), sigma) / np.maximum(norm, 1e-3))
+    return (bands[0] - bands[1]) * weight[..., None]
+
+
+def make_view(image: np.ndarray, tabletop: Tabletop, name: str = "") -> View:
     balanced = gray_world(image)
     chroma = cv2.cvtColor(balanced, cv2.COLOR_RGB2LAB)[..., 1:].astype(np.float32)
-    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), balanced, tabletop, chroma)
+    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), balanced, tabletop, chroma, name=name)
 
 
 def ncc(a: np.ndarray, b: np.ndarray) -> float:
@@ -102,9 +136,10 @@ def sample_pixels(mask: np.ndarray, valid: np.ndarray, count: int) -> tuple[np.n
 
 
 def transform_score(transform: np.ndarray, source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
-                    samples: int = 1500, depth_tolerance_m: float = 0.012) -> float:
+                    samples: int = 1500, depth_tolerance_m: float = 0.012, parts: dict[str, float] | None = None) -> float:
     """In [-1, 3]: share of carried source pixels inside the target mask + share agreeing with the
-    target depth (or hidden behind it) + the mean NCC of their grey values and of their chroma (a*, b*)."""
+    target depth (or hidden behind it) + the mean NCC of their grey values and of their chroma (a*, b*);
+    ``parts`` (when given) receives the four terms."""
     rows, cols = sample_pixels(source_mask, source.tabletop.valid, samples)
     if len(rows) < 10:
         return -1.0
@@ -124,6 +159,8 @@ def transform_score(transform: np.ndarray, source: View, source_mask: np.ndarray
     rows, cols = rows[inside_image], cols[inside_image]
     grey = ncc(source.gray[rows, cols], target.gray[v, u])
     colour = ncc(source.chroma[rows, cols].ravel(), target.chroma[v, u].ravel())  # tells apart colours of equal brightness
+    if parts is not None:
+        parts.update(in_mask=in_mask, depth=agree, grey=grey, colour=colour)
     return in_mask + agree + 0.5 * (grey + colour)
 
 
@@ -134,13 +171,119 @@ def rank_hypotheses(hypotheses: list[np.ndarray], names: list[str], source: View
     return sorted(ranked, key=lambda r: -r[0])
 
 
-def register_thing(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
-                   extra: list[np.ndarray] | None = None, tops_m: tuple[float, float] | None = None,
-                   ranked: bool = False) -> Any:
-    """The transform carrying the thing under ``source_mask`` onto the one under ``target_mask``:
-    the best of the frame hypotheses and ``extra`` (e.g. a keypoint fit). ``tops_m``: the top-face
-    heights in both views when known (the tray's: boxes standing in it are higher). Returns
-    (T, score, which), (None, -inf, "none") without hypotheses, or with ``ranked`` every (score, T, which) best first."""
+@dataclass
+class TurnScore:
+    """One hypothesis of a fixture's registration: its joint score, the transform and the score's parts."""
+
+    score: float
+    transform: np.ndarray
+    name: str
+    parts: dict[str, float]
+
+
+def carry_pixels(transform: np.ndarray, source: View, rows: np.ndarray, cols: np.ndarray,
+                 target: View) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Source pixels moved by ``transform`` into the target image: (keep, v, u, moved z) for those landing inside."""
+    moved = apply_transform(transform, source.tabletop.points[rows, cols].astype(np.float64))
+    pixels, in_front = project_points(moved, target.tabletop.intrinsics)
+    u = np.rint(pixels[:, 0]).astype(np.int64)
+    v = np.rint(pixels[:, 1]).astype(np.int64)
+    h, w = target.gray.shape
+    keep = in_front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    return keep, v[keep], u[keep], moved[keep, 2]
+
+
+def top_face(view: View, mask: np.ndarray, top_m: float, sigmas: tuple[float, float] = BAND_SIGMAS_PX) -> tuple[np.ndarray, np.ndarray]:
+    """The top face under ``mask`` (pixels within TOP_FACE_M of ``top_m``, eroded by 2 px) and its
+    masked band-pass colour (:func:`masked_band_pass`, computed in the face's bounding box)."""
+    face = mask & view.tabletop.valid & (np.abs(view.tabletop.height - top_m) < TOP_FACE_M)
+    face = cv2.erode(face.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0  # off the rims' edges: walls seen from one side
+    detail = np.zeros((*face.shape, 3), np.float32)
+    rows, cols = np.nonzero(face)
+    if len(rows):
+        y0, y1, x0, x1 = max(rows.min() - 8, 0), rows.max() + 9, max(cols.min() - 8, 0), cols.max() + 9
+        detail[y0:y1, x0:x1] = masked_band_pass(view.image[y0:y1, x0:x1], face[y0:y1, x0:x1], sigmas)
+    return face, detail
+
+
+def top_face_agreement(transform: np.ndarray, source: View, faces: tuple[tuple[np.ndarray, np.ndarray], ...], target: View,
+                       samples: int = 2500, depth_tolerance_m: float = 0.008, shift_px: int = SHIFT_PX) -> float:
+    """Mean per-channel NCC of the band-passed colour (:func:`top_face`: ``faces`` of source and target) of the
+    source's top face and of the target's top face pixels it lands on, at the best whole-pixel shift of the
+    target within ``shift_px`` (each channel's gain and offset cancel; 0 where under 30 pixel pairs)."""
+    (face_s, detail_s), (face_t, detail_t) = faces
+    rows, cols = sample_pixels(face_s, source.tabletop.valid, samples)
+    if len(rows) < 30:
+        return 0.0
+    keep, v, u, z = carry_pixels(transform, source, rows, cols, target)
+    on_face = face_t[v, u] & (np.abs(z - target.tabletop.depth[v, u]) < depth_tolerance_m)
+    if on_face.sum() < 30:
+        return 0.0
+    a = detail_s[rows[keep][on_face], cols[keep][on_face]]
+    v, u = v[on_face], u[on_face]
+    h, w = face_t.shape
+    best = -1.0
+    for dv in range(-shift_px, shift_px + 1):
+        for du in range(-shift_px, shift_px + 1):
+            b = detail_t[np.clip(v + dv, 0, h - 1), np.clip(u + du, 0, w - 1)]
+            best = max(best, float(np.mean([ncc(a[:, c], b[:, c]) for c in range(3)])))
+    return best
+
+
+def table_mask(tabletop: Tabletop) -> np.ndarray:
+    """Pixels of the bare table: on the plane, away from every region standing on it (the tray included)."""
+    standing = np.zeros(tabletop.depth.shape, bool)
+    for region in tabletop.regions:
+        standing |= region.mask
+    standing |= tabletop.outline
+    standing = cv2.dilate(standing.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0
+    return tabletop.valid & (np.abs(tabletop.height) < TABLE_BAND_M) & ~standing
+
+
+def static_motion(source: View, target: View, seed: int = 0) -> np.ndarray | None:
+    """The camera motion between the views from the table alone (``p_target = S · p_source`` for points that
+    stay put), or None when the table is not the same (too few consistent SIFT matches). Cached by name."""
+    if target.name and target.name in source.motions:
+        return source.motions[target.name]
+    from slerp.features import match_descriptors, sift_features
+
+    found = None
+    masks = (table_mask(source.tabletop), table_mask(target.tabletop))
+    (points_a, desc_a), (points_b, desc_b) = (sift_features(view.image, mask, 2000)
+                                              for view, mask in zip((source, target), masks, strict=True))
+    pairs, _ = match_descriptors(desc_a, desc_b, 0.8, True)
+    if len(pairs) >= STATIC_MIN_INLIERS:
+        lifted = []
+        for view, points in ((source, points_a[pairs[:, 0]]), (target, points_b[pairs[:, 1]])):
+            cols = np.clip(np.rint(points[:, 0]).astype(np.int64), 0, view.gray.shape[1] - 1)
+            rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, view.gray.shape[0] - 1)
+            lifted.append((view.tabletop.points[rows, cols].astype(np.float64), view.tabletop.valid[rows, cols]))
+        valid = lifted[0][1] & lifted[1][1]
+        fit = ransac_rigid(lifted[0][0][valid], lifted[1][0][valid], STATIC_INLIER_M, STATIC_MIN_INLIERS, 300, seed)
+        if fit.transform is not None:
+            carried = fit.transform[:3, :3] @ source.tabletop.plane.normal
+            if np.degrees(np.arccos(np.clip(carried @ target.tabletop.plane.normal, -1.0, 1.0))) < STATIC_NORMAL_DEG:
+                found = fit.transform
+    if target.name:
+        source.motions[target.name] = found
+    return found
+
+
+def turn_about_normal(transform: np.ndarray, normal: np.ndarray) -> float:
+    """The rotation angle (degrees, in (-180, 180]) of ``transform`` about the unit ``normal``."""
+    axis = plane_basis(normal)[0]
+    turned = transform[:3, :3] @ axis
+    return float(np.degrees(np.arctan2(np.cross(axis, turned) @ normal, axis @ turned)))
+
+
+def rotation_gap_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle (degrees) of the rotation between two transforms."""
+    cosine = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
+
+
+def frames_and_hypotheses(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
+                          extra: list[np.ndarray] | None, tops_m: tuple[float, float] | None) -> tuple[list[np.ndarray], list[str]]:
     frame_s = thing_frame(source.tabletop, source_mask, None if tops_m is None else tops_m[0])
     frame_t = thing_frame(target.tabletop, target_mask, None if tops_m is None else tops_m[1])
     hypotheses: list[np.ndarray] = []
@@ -152,7 +295,59 @@ def register_thing(source: View, source_mask: np.ndarray, target: View, target_m
     for transform in extra or []:
         hypotheses.append(transform)
         names.append("keypoints")
-    order = rank_hypotheses(hypotheses, names, source, source_mask, target, target_mask)
+    return hypotheses, names
+
+
+def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray, tops_m: tuple[float, float],
+                  extra: list[np.ndarray] | None = None) -> list[TurnScore]:
+    """Every hypothesis of a fixture's registration scored on all its cues (module docstring), best first:
+    ``in_mask`` + ``depth`` (:func:`transform_score`'s geometric terms) + APPEARANCE_WEIGHT x ``top_face``
+    - TURN_PRIOR_WEIGHT x |``turn_deg``| / 180 (the turn relative to the table; no prior where the table was
+    not matched). The parts are kept (``grey`` and ``colour`` for the record only)."""
+    hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, tops_m)
+    if not hypotheses:
+        return []
+    static = static_motion(source, target)
+    faces = (top_face(source, source_mask, tops_m[0]), top_face(target, target_mask, tops_m[1]))
+    out = []
+    for transform, name in zip(hypotheses, names, strict=True):
+        terms: dict[str, float] = {}
+        transform_score(transform, source, source_mask, target, target_mask, parts=terms)
+        parts = {"top_face": top_face_agreement(transform, source, faces, target), **terms}
+        # no grey / chroma NCC over the whole fixture: its walls look alike from alike viewpoints, which would
+        # favour the turn that keeps the tray's pose relative to the camera, not a cue of the tray itself
+        score = parts["in_mask"] + parts["depth"] + APPEARANCE_WEIGHT * parts["top_face"]
+        if static is not None:
+            parts["turn_deg"] = turn_about_normal(np.linalg.inv(static) @ transform, source.tabletop.plane.normal)
+            score -= TURN_PRIOR_WEIGHT * abs(parts["turn_deg"]) / 180.0
+        out.append(TurnScore(float(score), transform, name, {k: round(float(v), 4) for k, v in parts.items()}))
+    return sorted(out, key=lambda t: -t.score)
+
+
+def turn_confidence(ranked: list[tuple[float, np.ndarray]], chosen: int = 0) -> tuple[float | None, list[int]]:
+    """How far hypothesis ``chosen`` scores above the best hypothesis of another turn (None without one; negative
+    when another turn scored higher), and the indices of the other turns within AMBIGUOUS_MARGIN of it."""
+    score, transform = ranked[chosen]
+    others = [(k, s) for k, (s, t) in enumerate(ranked) if k != chosen and rotation_gap_deg(t, transform) > DISTINCT_TURN_DEG]
+    if not others:
+        return None, []
+    margin = score - max(s for _, s in others)
+    return float(margin), [k for k, s in others if abs(score - s) < AMBIGUOUS_MARGIN]
+
+
+def register_thing(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
+                   extra: list[np.ndarray] | None = None, tops_m: tuple[float, float] | None = None,
+                   ranked: bool = False) -> Any:
+    """The transform carrying the thing under ``source_mask`` onto the one under ``target_mask``:
+    the best of the frame hypotheses and ``extra`` (e.g. a keypoint fit). ``tops_m``: the top-face
+    heights in both views when known, which makes the thing a fixture (the tray, seats: boxes standing
+    in it are higher) scored by :func:`fixture_turns`. Returns (T, score, which), (None, -inf, "none")
+    without hypotheses, or with ``ranked`` every (score, T, which) best first."""
+    if tops_m is not None:
+        order = [(t.score, t.transform, t.name) for t in fixture_turns(source, source_mask, target, target_mask, tops_m, extra)]
+    else:
+        hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, None)
+        order = rank_hypotheses(hypotheses, names, source, source_mask, target, target_mask)
     if ranked:
         return order
     if not order:

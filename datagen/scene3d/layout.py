@@ -1,8 +1,9 @@
 """Scene sampling: what stands where on the table in the human video and in the robot view, the
 cameras and the lighting of each view.
 
-Between the two views the tray is moved and turned, the object rests at another table place and the
-distractors move; the lighting and white balance change. :class:`Variation` says what else changes
+Between the two views the tray is moved and turned (:func:`tray_turn`: mostly a nudge, sometimes set
+down anew, sometimes turned any way), the object rests at another table place and the distractors
+move; the lighting and white balance change. :class:`Variation` says what else changes
 (another robot viewpoint, another table, other slots occupied). World frame: z up, metres, table z = 0.
 """
 from __future__ import annotations
@@ -23,6 +24,9 @@ CAMERA_TILT_DEG = (0.0, 50.0)  # off vertical
 VIEW_MARGIN_PX = 12
 SCENE_ATTEMPTS = 5
 TABLE_KINDS = ("wood", "stone", "fabric", "noise", "paper", "pattern")
+# how a person moves a tray between the demonstration and the robot's turn: (share, kind, degrees)
+TRAY_TURNS = ((0.55, "nudge", 12.0), (0.25, "set_down", 90.0), (0.20, "any", 180.0))
+NUDGE_LIMIT_DEG = 35.0
 
 
 @dataclass(frozen=True)
@@ -67,10 +71,25 @@ class SceneSpec:
         return view.tray_pose @ self.tray.slot_pose(slot) @ self.occupant_in_slot[slot]
 
 
-def _table_poses(rng: np.random.Generator, tray: Tray, radii: list[float]) -> tuple[np.ndarray, list[np.ndarray]] | None:
-    """A tray pose and a table place (x, y) for each radius, keeping footprints apart; None on failure."""
-    tray_pose = pose_xy_yaw(float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), 0.0, float(rng.uniform(-np.pi, np.pi)))
-    tray_radius = float(np.hypot(*tray.half_size))
+def tray_turn(rng: np.random.Generator) -> float:
+    """The tray's turn (radians) between the two views, drawn from :data:`TRAY_TURNS`: a nudge (normal,
+    12 degrees, clipped at 35), set down anew (uniform within 90 degrees) or turned any way (uniform)."""
+    roll = float(rng.random())
+    kind, degrees = TRAY_TURNS[-1][1:]
+    for share, name, limit in TRAY_TURNS:
+        if roll < share:
+            kind, degrees = name, limit
+            break
+        roll -= share
+    if kind == "nudge":
+        return float(np.deg2rad(np.clip(rng.normal(0.0, degrees), -NUDGE_LIMIT_DEG, NUDGE_LIMIT_DEG)))
+    return float(np.deg2rad(rng.uniform(-degrees, degrees)))
+
+
+def _table_poses(rng: np.random.Generator, tray: Tray, radii: list[float], yaw: float) -> tuple[np.ndarray, list[np.ndarray]] | None:
+    """A tray pose turned by ``yaw`` and a table place (x, y) for each radius, keeping footprints apart; None on failure."""
+    tray_pose = pose_xy_yaw(float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), 0.0, yaw)
+    tray_radius = float(np.linalg.norm(tray.footprint_corners()[:, :2], axis=1).max())
     taken: list[tuple[np.ndarray, float]] = [(tray_pose[:2, 3], tray_radius)]
     places = []
     for k, radius in enumerate(radii):
@@ -136,9 +155,9 @@ def _needed_points(spec_tray: Tray, tray_pose: np.ndarray, objects: list[tuple[O
 
 def sample_view(rng: np.random.Generator, spec_tray: Tray, obj: ObjectSpec, distractors: list[ObjectSpec], occupied: list[int],
                 table: Material, lighting: Lighting, base: dict[str, float] | None, new_viewpoint: bool,
-                image_size: tuple[int, int]) -> ViewLayout:
+                image_size: tuple[int, int], tray_yaw: float) -> ViewLayout:
     for _ in range(50):
-        placed = _table_poses(rng, spec_tray, [obj.radius_xy] + [d.radius_xy for d in distractors])
+        placed = _table_poses(rng, spec_tray, [obj.radius_xy] + [d.radius_xy for d in distractors], tray_yaw)
         if placed is not None:
             break
     else:
@@ -194,7 +213,8 @@ def _draw_scene(rng: np.random.Generator, seed: int, variation: Variation, image
     human_light = random_lighting(rng, float(rng.uniform(-0.3, 0.3)), float(rng.uniform(0.9, 1.15)))
     change = 0.5 if variation.new_table else 0.15
     robot_light = random_lighting(rng, float(rng.uniform(-change, change)), float(rng.uniform(1 - change, 1 + change)))
-    human = sample_view(rng, tray, obj, distractors, human_occupied, human_table, human_light, None, False, image_size)
+    human_yaw = float(rng.uniform(-np.pi, np.pi))
+    human = sample_view(rng, tray, obj, distractors, human_occupied, human_table, human_light, None, False, image_size, human_yaw)
     robot = sample_view(rng, tray, obj, distractors, robot_occupied, robot_table, robot_light, human.camera_params,
-                        variation.new_viewpoint, image_size)
+                        variation.new_viewpoint, image_size, human_yaw + tray_turn(rng))
     return SceneSpec(seed, obj, tray, demo_slot, object_in_slot, occupants, occupant_in_slot, sample_hand(rng), human, robot)

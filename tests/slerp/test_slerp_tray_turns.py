@@ -1,0 +1,84 @@
+"""slerp.registration's fixture turns: a symmetric tray turned by its symmetry angle is told apart by a
+label on it or by the static scene's turn prior, and reported as ambiguous when nothing tells the turns apart."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slerp.geometry import Intrinsics, invert_transform, make_transform, rotation_z
+from slerp.registration import (
+    AMBIGUOUS_MARGIN,
+    View,
+    fixture_turns,
+    make_view,
+    rotation_gap_deg,
+    turn_about_normal,
+    turn_confidence,
+)
+from slerp.tabletop import build_tabletop, tray_outline, tray_top_height
+from tests.slerp.synthetic_tabletop import H, W, camera_pose, planar_pose, ray_cast, tray_boxes
+
+K = Intrinsics(150.0 * W / 160, 150.0 * W / 160, W / 2, H / 2)
+HUMAN_CAMERA = camera_pose(np.array([0.12, -0.25, 0.42]), np.array([0.1, 0.06, 0.0]))
+ROBOT_CAMERA = camera_pose(np.array([0.30, -0.12, 0.45]), np.array([0.12, 0.06, 0.0]))
+TRAY_CENTRE = make_transform(np.eye(3), np.array([-0.12, -0.08, 0.0]))  # the tray's boxes start at its corner
+
+
+def tray_pose(x: float, y: float, yaw_deg: float) -> np.ndarray:
+    """The tray centred at (x, y), turned by ``yaw_deg`` about its centre."""
+    return planar_pose(x, y, yaw_deg) @ TRAY_CENTRE
+
+
+def view(camera: np.ndarray, pose: np.ndarray, labelled: bool, name: str) -> View:
+    boxes, _ = tray_boxes(pose)
+    if not labelled:
+        boxes = boxes[:-1]  # the dark mark near one corner is the tray's only asymmetric detail
+    depth, _, rgb = ray_cast(boxes, camera, K)
+    table = build_tabletop(depth.astype(np.float32), K, 0)
+    assert table is not None and table.tray is not None
+    return make_view(rgb, table, name)
+
+
+def turns_of(labelled: bool, turn_deg: float, static_known: bool) -> tuple[list, np.ndarray]:
+    """The ranked hypotheses for a tray turned by ``turn_deg`` between the views, and the true transform."""
+    human_pose, robot_pose = tray_pose(0.1, 0.06, 10.0), tray_pose(0.12, 0.05, 10.0 + turn_deg)
+    human = view(HUMAN_CAMERA, human_pose, labelled, "human_start")
+    robot = view(ROBOT_CAMERA, robot_pose, labelled, "robot")
+    camera_motion = invert_transform(ROBOT_CAMERA) @ HUMAN_CAMERA
+    human.motions["robot"] = camera_motion if static_known else None  # the table's own cue, given here
+    truth = invert_transform(ROBOT_CAMERA) @ robot_pose @ invert_transform(human_pose) @ HUMAN_CAMERA
+    tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
+    return fixture_turns(human, tray_outline(human.tabletop), robot, tray_outline(robot.tabletop), tops), truth
+
+
+def confidence(turns: list) -> tuple[float | None, list[int]]:
+    return turn_confidence([(t.score, t.transform) for t in turns])
+
+
+def test_a_labelled_symmetric_tray_turned_by_a_half_turn_is_registered_the_right_way_round() -> None:
+    turns, truth = turns_of(labelled=True, turn_deg=180.0, static_known=False)
+    assert rotation_gap_deg(turns[0].transform, truth) < 5.0
+    assert turns[0].parts["top_face"] > turns[1].parts["top_face"] + 0.2
+    margin, close = confidence(turns)
+    assert margin is not None and margin > AMBIGUOUS_MARGIN and close == []
+
+
+def test_a_plain_symmetric_tray_turned_by_a_half_turn_is_reported_ambiguous() -> None:
+    turns, _ = turns_of(labelled=False, turn_deg=180.0, static_known=False)
+    margin, close = confidence(turns)
+    assert margin is not None and abs(margin) < AMBIGUOUS_MARGIN
+    assert len(close) == 1 and rotation_gap_deg(turns[close[0]].transform, turns[0].transform) > 170.0
+
+
+def test_the_static_scene_prior_resolves_a_plain_tray_nudged_by_a_small_turn() -> None:
+    turns, truth = turns_of(labelled=False, turn_deg=20.0, static_known=True)
+    assert rotation_gap_deg(turns[0].transform, truth) < 5.0
+    assert turns[0].parts["turn_deg"] == pytest.approx(20.0, abs=3.0)
+    margin, close = confidence(turns)
+    assert margin is not None and margin > AMBIGUOUS_MARGIN and close == []
+
+
+def test_turn_about_the_table_normal_reads_the_yaw() -> None:
+    normal = np.array([0.0, 0.0, 1.0])
+    assert turn_about_normal(make_transform(rotation_z(np.deg2rad(-30.0)), np.zeros(3)), normal) == pytest.approx(-30.0)
+    assert abs(turn_about_normal(make_transform(rotation_z(np.pi), np.zeros(3)), normal)) == pytest.approx(180.0)
