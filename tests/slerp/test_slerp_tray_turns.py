@@ -82,3 +82,16 @@ def test_turn_about_the_table_normal_reads_the_yaw() -> None:
     normal = np.array([0.0, 0.0, 1.0])
     assert turn_about_normal(make_transform(rotation_z(np.deg2rad(-30.0)), np.zeros(3)), normal) == pytest.approx(-30.0)
     assert abs(turn_about_normal(make_transform(rotation_z(np.pi), np.zeros(3)), normal)) == pytest.approx(180.0)
+
+
+def test_mirror_slot_counts_a_placement_in_the_symmetric_slot_only() -> None:
+    from slerp.evaluate import mirror_slot
+
+    masks = [np.zeros((20, 30), bool) for _ in range(3)]
+    for k, mask in enumerate(masks):
+        mask[5:15, 2 + 10 * k:8 + 10 * k] = True
+    gt = {"robot_slot_masks": masks}
+    assert mirror_slot(masks[2], gt, [2]) == 1.0  # the demonstrated slot's mirror
+    assert mirror_slot(masks[1], gt, [2]) == 0.0  # another slot, not a symmetric one
+    assert mirror_slot(masks[0], gt, [2]) == 0.0  # the right slot
+    assert mirror_slot(None, gt, [2]) == 0.0
