@@ -38,6 +38,9 @@ TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everyth
 BAND_SIGMAS_PX = (1.5, 6.0)  # the top face's detail: print, grain, a label
 SHIFT_PX = 2  # the detail is compared at the best of the target shifts within this (a fit is a few px off)
 STATIC_MIN_INLIERS = 20
+STATIC_SCALE = 0.5
+STATIC_FEATURES = 1000
+STATIC_ITERATIONS = 150
 STATIC_INLIER_M = 0.006
 STATIC_NORMAL_DEG = 6.0  # the static motion must carry one table normal onto the other within this
 
@@ -248,9 +251,14 @@ def static_motion(source: View, target: View, seed: int = 0) -> np.ndarray | Non
     from slerp.features import match_descriptors, sift_features
 
     found = None
-    masks = (table_mask(source.tabletop), table_mask(target.tabletop))
-    (points_a, desc_a), (points_b, desc_b) = (sift_features(view.image, mask, 2000)
-                                              for view, mask in zip((source, target), masks, strict=True))
+    features = []
+    for view in (source, target):  # at STATIC_SCALE: the table's texture is coarse, and SIFT's cost goes with the pixels
+        mask = cv2.resize(table_mask(view.tabletop).astype(np.uint8), None, fx=STATIC_SCALE, fy=STATIC_SCALE,
+                          interpolation=cv2.INTER_NEAREST) > 0
+        small = cv2.resize(view.image, (mask.shape[1], mask.shape[0]), interpolation=cv2.INTER_AREA)
+        points, descriptors = sift_features(small, mask, STATIC_FEATURES)
+        features.append(((points + 0.5) / STATIC_SCALE - 0.5, descriptors))
+    (points_a, desc_a), (points_b, desc_b) = features
     pairs, _ = match_descriptors(desc_a, desc_b, 0.8, True)
     if len(pairs) >= STATIC_MIN_INLIERS:
         lifted = []
@@ -259,7 +267,7 @@ def static_motion(source: View, target: View, seed: int = 0) -> np.ndarray | Non
             rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, view.gray.shape[0] - 1)
             lifted.append((view.tabletop.points[rows, cols].astype(np.float64), view.tabletop.valid[rows, cols]))
         valid = lifted[0][1] & lifted[1][1]
-        fit = ransac_rigid(lifted[0][0][valid], lifted[1][0][valid], STATIC_INLIER_M, STATIC_MIN_INLIERS, 300, seed)
+        fit = ransac_rigid(lifted[0][0][valid], lifted[1][0][valid], STATIC_INLIER_M, STATIC_MIN_INLIERS, STATIC_ITERATIONS, seed)
         if fit.transform is not None:
             carried = fit.transform[:3, :3] @ source.tabletop.plane.normal
             if np.degrees(np.arccos(np.clip(carried @ target.tabletop.plane.normal, -1.0, 1.0))) < STATIC_NORMAL_DEG:
