@@ -316,8 +316,10 @@ class Placer:
                                        "; ".join(failed) or None, fits))
         tray = tray_turn_report(views, demo, reid, [mask for mask, _ in slot_masks])
         if tray is not None and tray["ambiguous"]:
-            notes.append(f"tray: its turn cannot be told apart from {len(tray['alternatives'])} symmetric one(s); the demonstrated "
-                         f"slot may be slot(s) {tray['symmetric_alternatives']} instead")
+            where = (f"slot(s) {tray['symmetric_alternatives']}" if tray["symmetric_alternatives"]
+                     else "a slot not among those found")
+            notes.append(f"tray: its turn cannot be told apart from {len(tray['alternatives'])} other turn(s); the demonstrated "
+                         f"slot may be {where} instead")
         lap("slot_transforms")
         if estimated:
             notes.append(f"depth of {', '.join(estimated)} estimated by {self.backends['depth']}: its scale is estimated, not measured")

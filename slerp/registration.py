@@ -38,6 +38,7 @@ TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everyth
 BAND_SIGMAS_PX = (1.5, 6.0)  # the top face's detail: print, grain, a label
 SHIFT_PX = 2  # the detail is compared at the best of the target shifts within this (a fit is a few px off)
 STATIC_MIN_INLIERS = 20
+WHITE_REFERENCE_MIN_PX = 200
 STATIC_SCALE = 0.5
 STATIC_FEATURES = 1000
 STATIC_ITERATIONS = 150
@@ -51,17 +52,28 @@ class View:
 
     image: np.ndarray
     gray: np.ndarray  # float32 (H, W)
-    balanced: np.ndarray  # RGB uint8, grey-world white balance (a white-balance change cancels)
+    balanced: np.ndarray  # RGB uint8, white-balanced on the tray top (:func:`white_reference`): a white-balance change cancels
     tabletop: Tabletop
     chroma: np.ndarray  # float32 (H, W, 2): CIE a*, b* of the balanced image (colour apart from brightness)
     name: str = ""  # which frame, the key of ``motions``
     motions: dict[str, Any] = field(default_factory=dict)  # static scene motion to another view, by its name
 
 
-def gray_world(image: np.ndarray) -> np.ndarray:
-    """RGB uint8 with each channel scaled to the image's mean grey."""
-    means = image.reshape(-1, 3).astype(np.float32).mean(axis=0) + 1e-3
+def gray_world(image: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """RGB uint8 with each channel scaled so that the pixels under ``reference`` (default: all) average to grey."""
+    pixels = image.reshape(-1, 3) if reference is None else image[reference]
+    means = pixels.astype(np.float32).mean(axis=0) + 1e-3
     return np.clip(image.astype(np.float32) * (means.mean() / means), 0, 255).astype(np.uint8)
+
+
+def white_reference(tabletop: Tabletop) -> np.ndarray | None:
+    """The tray's top face, which both views share, as the white-balance reference; None (the whole image) without
+    a tray. Grey world over the whole image takes the table's colour for the light's: with another table it
+    shifts every colour, and the object's hue no longer matches across the views."""
+    if tabletop.tray is None:
+        return None
+    face = tabletop.outline & tabletop.valid & (np.abs(tabletop.height - tabletop.top_m) < TOP_FACE_M)
+    return face if face.sum() >= WHITE_REFERENCE_MIN_PX else None
 
 
 def masked_band_pass(image: np.ndarray, mask: np.ndarray, sigmas: tuple[float, float] = BAND_SIGMAS_PX) -> np.ndarray:
@@ -78,7 +90,7 @@ def masked_band_pass(image: np.ndarray, mask: np.ndarray, sigmas: tuple[float, f
 
 
 def make_view(image: np.ndarray, tabletop: Tabletop, name: str = "") -> View:
-    balanced = gray_world(image)
+    balanced = gray_world(image, white_reference(tabletop))
     chroma = cv2.cvtColor(balanced, cv2.COLOR_RGB2LAB)[..., 1:].astype(np.float32)
     return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), balanced, tabletop, chroma, name=name)
 
