@@ -280,12 +280,38 @@ def cavities(tabletop: Tabletop, gap_m: float, min_px: int, border_px: int = 2) 
     low = outline & (tabletop.height < top - max(gap_m, 2.5 * tabletop.top_spread_m))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(low.astype(np.uint8), connectivity=4)
     inner = cv2.erode(outline.astype(np.uint8), np.ones((2 * border_px + 1, 2 * border_px + 1), np.uint8)) > 0
-    out = []
+    components = []
     for label in range(1, count):
         if stats[label, cv2.CC_STAT_AREA] < min_px:
             continue
         component = labels == label
         if (component & ~inner).sum() > 0.05 * stats[label, cv2.CC_STAT_AREA]:
             continue
-        out.append(convex_hull_mask(component))
+        components.append(component)
+    areas = [float(c.sum()) for c in components]
+    typical = float(np.median([a for a in areas if a >= 0.25 * max(areas)])) if areas else 0.0  # slivers aside
+    out = []
+    for component in components:  # one far larger than the typical cavity may be several joined
+        parts = split_at_bridges(component, min_px) if component.sum() > MERGED_CAVITY_RATIO * typical else [component]
+        out.extend(convex_hull_mask(part) for part in parts)
     return out
+
+
+MERGED_CAVITY_RATIO = 1.5
+
+
+def split_at_bridges(component: np.ndarray, min_px: int) -> list[np.ndarray]:
+    """A region that an opening of up to 7 px cuts into parts of at least ``min_px`` (two cavities joined where
+    the thin wall between them lost its depth) as those parts, each grown back into the region; else itself."""
+    for side in (5, 7):
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.erode(component.astype(np.uint8), kernel), connectivity=4)
+        keep = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_px]
+        if len(keep) < 2:
+            continue
+        grown = np.where(np.isin(labels, keep), labels, 0).astype(np.int32)
+        for _ in range(side):  # each part grows into the region's unclaimed pixels, one pixel a step
+            spread = cv2.dilate(grown.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32)
+            grown = np.where((grown == 0) & component, spread, grown)
+        return [grown == k for k in keep]
+    return [component]

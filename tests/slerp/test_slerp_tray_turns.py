@@ -95,3 +95,17 @@ def test_mirror_slot_counts_a_placement_in_the_symmetric_slot_only() -> None:
     assert mirror_slot(masks[1], gt, [2]) == 0.0  # another slot, not a symmetric one
     assert mirror_slot(masks[0], gt, [2]) == 0.0  # the right slot
     assert mirror_slot(None, gt, [2]) == 0.0
+
+
+def test_two_cavities_joined_by_a_thin_bridge_are_split_and_one_cavity_is_kept() -> None:
+    from slerp.tabletop import split_at_bridges
+
+    joined = np.zeros((40, 60), bool)
+    joined[5:35, 3:27] = joined[5:35, 33:57] = True
+    joined[18:20, 27:33] = True  # the wall between them, lost in the depth
+    parts = split_at_bridges(joined, 100)
+    assert len(parts) == 2 and all(p.sum() >= 24 * 30 for p in parts)
+    assert not (parts[0] & parts[1]).any() and np.array_equal(parts[0] | parts[1], joined)
+    single = np.zeros((40, 60), bool)
+    single[5:35, 3:57] = True
+    assert len(split_at_bridges(single, 100)) == 1
