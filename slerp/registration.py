@@ -38,7 +38,7 @@ TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everyth
 BAND_SIGMAS_PX = (1.5, 6.0)  # the top face's detail: print, grain, a label
 SHIFT_PX = 2  # the detail is compared at the best of the target shifts within this (a fit is a few px off)
 STATIC_MIN_INLIERS = 20
-WHITE_REFERENCE_MIN_PX = 200
+WHITE_REFERENCE_MIN_PX = 2000
 STATIC_SCALE = 0.5
 STATIC_FEATURES = 1000
 STATIC_ITERATIONS = 150
@@ -52,9 +52,10 @@ class View:
 
     image: np.ndarray
     gray: np.ndarray  # float32 (H, W)
-    balanced: np.ndarray  # RGB uint8, white-balanced on the tray top (:func:`white_reference`): a white-balance change cancels
+    balanced: np.ndarray  # RGB uint8, grey-world white balance (colours compared within the view)
     tabletop: Tabletop
-    chroma: np.ndarray  # float32 (H, W, 2): CIE a*, b* of the balanced image (colour apart from brightness)
+    chroma: np.ndarray  # float32 (H, W, 2): CIE a*, b* of ``matched`` (colour apart from brightness)
+    matched: np.ndarray  # RGB uint8, white-balanced on what stands on the table (:func:`white_reference`): across views
     name: str = ""  # which frame, the key of ``motions``
     motions: dict[str, Any] = field(default_factory=dict)  # static scene motion to another view, by its name
 
@@ -67,13 +68,15 @@ def gray_world(image: np.ndarray, reference: np.ndarray | None = None) -> np.nda
 
 
 def white_reference(tabletop: Tabletop) -> np.ndarray | None:
-    """The tray's top face, which both views share, as the white-balance reference; None (the whole image) without
-    a tray. Grey world over the whole image takes the table's colour for the light's: with another table it
-    shifts every colour, and the object's hue no longer matches across the views."""
-    if tabletop.tray is None:
-        return None
-    face = tabletop.outline & tabletop.valid & (np.abs(tabletop.height - tabletop.top_m) < TOP_FACE_M)
-    return face if face.sum() >= WHITE_REFERENCE_MIN_PX else None
+    """What stands on the table (the tray, the objects, the distractors: the same things in both views) as the
+    white-balance reference; None (the whole image) when that is too little. Grey world over the whole image
+    takes the table's colour for the light's: with another table it shifts every colour, and the object's hue
+    no longer matches across the views."""
+    standing = tabletop.outline.copy()
+    for region in tabletop.regions:
+        standing |= region.mask
+    standing &= tabletop.valid
+    return standing if standing.sum() >= WHITE_REFERENCE_MIN_PX else None
 
 
 def masked_band_pass(image: np.ndarray, mask: np.ndarray, sigmas: tuple[float, float] = BAND_SIGMAS_PX) -> np.ndarray:
@@ -90,9 +93,10 @@ def masked_band_pass(image: np.ndarray, mask: np.ndarray, sigmas: tuple[float, f
 
 
 def make_view(image: np.ndarray, tabletop: Tabletop, name: str = "") -> View:
-    balanced = gray_world(image, white_reference(tabletop))
-    chroma = cv2.cvtColor(balanced, cv2.COLOR_RGB2LAB)[..., 1:].astype(np.float32)
-    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), balanced, tabletop, chroma, name=name)
+    matched = gray_world(image, white_reference(tabletop))
+    chroma = cv2.cvtColor(matched, cv2.COLOR_RGB2LAB)[..., 1:].astype(np.float32)
+    return View(image, cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), gray_world(image), tabletop, chroma,
+                matched, name=name)
 
 
 def ncc(a: np.ndarray, b: np.ndarray) -> float:
