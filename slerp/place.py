@@ -347,11 +347,13 @@ def tray_turn_report(views: dict[str, Any], demo: Demonstration, reid: Any, slot
     human_mask = tray_outline(human.tabletop) & ~within_distance(demo.object_mask, 3)
     tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
     turns = fixture_turns(human, human_mask, robot, tray_outline(robot.tabletop), tops)
-    scored = [(t.score + OCCUPANT_WEIGHT * occupant_agreement(human, robot, t.transform, demo.object_mask), t) for t in turns]
+    occupancy = [OCCUPANT_WEIGHT * occupant_agreement(human, robot, t.transform, demo.object_mask) for t in turns]
+    scored = [(t.score + bonus, t) for bonus, t in zip(occupancy, turns, strict=True)]
     chosen = next((k for k, (_, t) in enumerate(scored) if np.allclose(t.transform, chosen_transform, atol=1e-9)), None)
     if chosen is None:
         return None
-    margin, close = turn_confidence([(score, t.transform) for score, t in scored], chosen)
+    # how sure: the tray's own cues, the table and the boxes standing in it (not the viewer tie-break)
+    margin, close = turn_confidence([(t.cues + bonus, t.transform) for bonus, t in zip(occupancy, turns, strict=True)], chosen)
     slot_points = lift_mask(demo.slot_mask, human.tabletop.depth, human.tabletop.intrinsics)
     alternatives, slots = [], []
     for k in close:

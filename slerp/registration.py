@@ -32,6 +32,7 @@ TOP_FACE_M = 0.006  # points within this of a thing's top height belong to its t
 SQUARE_RATIO = 0.85  # a rectangle whose sides differ less than this ratio may be turned by 90 degrees
 APPEARANCE_WEIGHT = 1.0  # the fixture top face's band-passed colour NCC, in [-1, 1]
 TURN_PRIOR_WEIGHT = 0.6  # a fixture's cost of a half turn relative to the table (linear in the turn)
+VIEW_PRIOR_WEIGHT = 0.1  # without the table: a tie-break, the cost of a half turn relative to the viewer
 AMBIGUOUS_MARGIN = 0.15  # turns whose joint scores differ less than this cannot be told apart
 DISTINCT_TURN_DEG = 45.0  # hypotheses whose rotations differ more than this are different turns
 TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everything standing on it
@@ -192,12 +193,29 @@ def rank_hypotheses(hypotheses: list[np.ndarray], names: list[str], source: View
 
 @dataclass
 class TurnScore:
-    """One hypothesis of a fixture's registration: its joint score, the transform and the score's parts."""
+    """One hypothesis of a fixture's registration: its joint score (``cues``: the part from the fixture and the
+    table, which says how sure the turn is; ``score`` adds the viewer tie-break), the transform and the parts."""
 
     score: float
     transform: np.ndarray
     name: str
     parts: dict[str, float]
+    cues: float = 0.0
+
+
+def viewer_turn(transform: np.ndarray, source: View, target: View) -> float:
+    """Degrees: how much ``transform`` turns a thing relative to each camera's image-up direction on the table
+    (0 when the thing keeps its pose as each viewer sees it)."""
+    angles = []
+    for view, axis in ((source, plane_basis(source.tabletop.plane.normal)[0]), (target, None)):
+        normal = view.tabletop.plane.normal
+        up = np.array([0.0, -1.0, 0.0]) - (normal[1] * -1.0) * normal  # image up, dropped onto the table
+        up /= max(float(np.linalg.norm(up)), 1e-9)
+        if axis is None:
+            axis = transform[:3, :3] @ plane_basis(source.tabletop.plane.normal)[0]
+            axis -= (axis @ normal) * normal
+        angles.append(np.degrees(np.arctan2(np.cross(up, axis) @ normal, up @ axis)))
+    return float((angles[1] - angles[0] + 180.0) % 360.0 - 180.0)
 
 
 def carry_pixels(transform: np.ndarray, source: View, rows: np.ndarray, cols: np.ndarray,
@@ -326,8 +344,9 @@ def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_ma
                   extra: list[np.ndarray] | None = None) -> list[TurnScore]:
     """Every hypothesis of a fixture's registration scored on all its cues (module docstring), best first:
     ``in_mask`` + ``depth`` (:func:`transform_score`'s geometric terms) + APPEARANCE_WEIGHT x ``top_face``
-    - TURN_PRIOR_WEIGHT x |``turn_deg``| / 180 (the turn relative to the table; no prior where the table was
-    not matched). The parts are kept (``grey`` and ``colour`` for the record only)."""
+    - TURN_PRIOR_WEIGHT x |``turn_deg``| / 180 (the turn relative to the table), or where the table was not
+    matched - VIEW_PRIOR_WEIGHT x |``viewer_turn_deg``| / 180 (relative to the viewers), a tie-break kept out of
+    ``cues``. The parts are kept (``grey`` and ``colour`` for the record only)."""
     hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, tops_m)
     if not hypotheses:
         return []
@@ -341,10 +360,14 @@ def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_ma
         # no grey / chroma NCC over the whole fixture: its walls look alike from alike viewpoints, which would
         # favour the turn that keeps the tray's pose relative to the camera, not a cue of the tray itself
         score = parts["in_mask"] + parts["depth"] + APPEARANCE_WEIGHT * parts["top_face"]
+        cues = score
         if static is not None:
             parts["turn_deg"] = turn_about_normal(np.linalg.inv(static) @ transform, source.tabletop.plane.normal)
-            score -= TURN_PRIOR_WEIGHT * abs(parts["turn_deg"]) / 180.0
-        out.append(TurnScore(float(score), transform, name, {k: round(float(v), 4) for k, v in parts.items()}))
+            cues = score = score - TURN_PRIOR_WEIGHT * abs(parts["turn_deg"]) / 180.0
+        else:  # people set a tray down facing them, and cameras look from where people stand: a weak tie-break
+            parts["viewer_turn_deg"] = viewer_turn(transform, source, target)
+            score -= VIEW_PRIOR_WEIGHT * abs(parts["viewer_turn_deg"]) / 180.0
+        out.append(TurnScore(float(score), transform, name, {k: round(float(v), 4) for k, v in parts.items()}, float(cues)))
     return sorted(out, key=lambda t: -t.score)
 
 

@@ -14,6 +14,7 @@ from slerp.registration import (
     rotation_gap_deg,
     turn_about_normal,
     turn_confidence,
+    viewer_turn,
 )
 from slerp.tabletop import build_tabletop, tray_outline, tray_top_height
 from tests.slerp.synthetic_tabletop import H, W, camera_pose, planar_pose, ray_cast, tray_boxes
@@ -52,7 +53,7 @@ def turns_of(labelled: bool, turn_deg: float, static_known: bool) -> tuple[list,
 
 
 def confidence(turns: list) -> tuple[float | None, list[int]]:
-    return turn_confidence([(t.score, t.transform) for t in turns])
+    return turn_confidence([(t.cues, t.transform) for t in turns])
 
 
 def test_a_labelled_symmetric_tray_turned_by_a_half_turn_is_registered_the_right_way_round() -> None:
@@ -109,3 +110,12 @@ def test_two_cavities_joined_by_a_thin_bridge_are_split_and_one_cavity_is_kept()
     single = np.zeros((40, 60), bool)
     single[5:35, 3:57] = True
     assert len(split_at_bridges(single, 100)) == 1
+
+
+def test_viewer_turn_is_zero_for_a_tray_kept_as_each_camera_sees_it_and_a_half_turn_otherwise() -> None:
+    human = view(HUMAN_CAMERA, tray_pose(0.1, 0.06, 10.0), True, "human_start")
+    robot = view(HUMAN_CAMERA, tray_pose(0.1, 0.06, 10.0), True, "robot")  # the same camera
+    assert viewer_turn(np.eye(4), human, robot) == pytest.approx(0.0, abs=1.0)
+    normal = human.tabletop.plane.normal
+    flip = make_transform(2 * np.outer(normal, normal) - np.eye(3), np.zeros(3))  # a half turn about the table normal
+    assert abs(viewer_turn(flip, human, robot)) == pytest.approx(180.0, abs=1.0)
