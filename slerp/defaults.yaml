@@ -6,6 +6,8 @@ demo:                        # the human demonstration (masks on human_start / h
   depth_change_m: 0.015      # end - start depth beyond this: the end object (nearer) / the start object (farther)
   colour_threshold: 30       # colour change (0-255, after a global per-channel gain) that grows an object mask
   stand_m: 0.003             # grown pixels must stand this far above the table
+  shadow_spread: 2.0         # a darker pixel whose channel ratios stay within this factor is a cast shadow ...
+  shadow_flat_m: 0.0025      # ... when its depth changed by less than this; shadows do not grow the object masks
   min_object_px: 30          # a depth-change blob smaller than this is not the object
   slot_from_depth: true      # the slot from the tray cavity (or seat) under the end object; false: Slot-Net only
   cavity_gap_m: 0.003        # a cavity lies this far below the tray top

@@ -47,23 +47,33 @@ def largest_blob(mask: np.ndarray, min_px: int) -> np.ndarray:
     return fill_holes(labels == best)
 
 
-def colour_changed(start: np.ndarray, end: np.ndarray, unchanged: np.ndarray, threshold: float) -> np.ndarray:
-    """bool (H, W): pixels whose colour changed once a global per-channel gain (lighting) is removed."""
+def colour_change(start: np.ndarray, end: np.ndarray, unchanged: np.ndarray, threshold: float,
+                  shadow_spread: float) -> tuple[np.ndarray, np.ndarray]:
+    """(changed, shadow), bool (H, W): pixels whose colour changed once a global per-channel gain (lighting)
+    is removed, and those of them that only got darker with their chromaticity kept (a cast shadow: every
+    channel falls by about one factor, the largest of the three ratios within ``shadow_spread`` x the smallest)."""
     s = start.astype(np.float32)
     e = end.astype(np.float32)
     keep = unchanged if unchanged.sum() > 100 else np.ones(unchanged.shape, bool)
     gain = (np.median(e[keep], axis=0) + 1.0) / (np.median(s[keep], axis=0) + 1.0)
-    return np.abs(e - s * gain).max(axis=2) > threshold
+    expected = s * gain
+    changed = np.abs(e - expected).max(axis=2) > threshold
+    ratio = (e + 4.0) / (expected + 4.0)
+    shadow = changed & (ratio.max(axis=2) < 1.0) & (ratio.max(axis=2) < shadow_spread * ratio.min(axis=2))
+    return changed, shadow
 
 
 def object_masks(start: np.ndarray, end: np.ndarray, start_depth: np.ndarray, end_depth: np.ndarray,
                  start_table: Tabletop, end_table: Tabletop, cfg: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(start object, end object) from the depth difference and the colour change next to it."""
+    """(start object, end object) from the depth difference and the colour change next to it; a cast
+    shadow (darker, same chromaticity, no change in depth) does not grow them."""
     demo = cfg.demo
     change = smooth_depth(end_depth) - smooth_depth(start_depth)
     threshold = float(demo.depth_change_m)
     nearer, farther = change < -threshold, change > threshold
-    colour = colour_changed(start, end, np.abs(change) < 0.5 * threshold, float(demo.colour_threshold))
+    colour, shadow = colour_change(start, end, np.abs(change) < 0.5 * threshold, float(demo.colour_threshold),
+                                   float(demo.shadow_spread))
+    colour &= ~(shadow & (np.abs(change) < float(demo.shadow_flat_m)))
     colour = cv2.morphologyEx(colour.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     min_px = int(demo.min_object_px)
     stand = float(demo.stand_m)
