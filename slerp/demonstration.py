@@ -25,6 +25,8 @@ from slerp.geometry import project_points
 from slerp.tabletop import Tabletop, cavities, convex_hull_mask, fill_holes, smooth_depth, tray_top_height
 from slerp.types import within_distance
 
+SEAT_FOOTPRINT_RATIO = 2.0  # a seat region larger than the object's footprint x this has merged with a neighbour
+
 
 @dataclass
 class Demonstration:
@@ -92,13 +94,15 @@ def object_masks(start: np.ndarray, end: np.ndarray, start_depth: np.ndarray, en
     return out[0], out[1]
 
 
-def seat_footprint(table: Tabletop, end_object: np.ndarray) -> np.ndarray:
-    """The end object's points dropped onto the tray top, projected back into the image (convex hull)."""
-    points = table.points[end_object & table.valid].astype(np.float64)
+def seat_footprint(table: Tabletop, end_object: np.ndarray, end_table: Tabletop | None = None) -> np.ndarray:
+    """The end object's points (from ``end_table``, else ``table``) dropped onto ``table``'s tray top (the table
+    without a tray), projected back into the image (convex hull)."""
+    source = table if end_table is None else end_table
+    points = source.points[end_object & source.valid].astype(np.float64)
     if len(points) < 3:
         return end_object.copy()
-    heights = table.plane.height(points)
-    dropped = points - (heights - tray_top_height(table))[:, None] * table.plane.normal[None, :]
+    heights = source.plane.height(points)
+    dropped = points - (heights - tray_top_height(table))[:, None] * source.plane.normal[None, :]
     pixels, in_front = project_points(dropped, table.intrinsics)
     h, w = end_object.shape
     mask = np.zeros((h, w), bool)
@@ -108,9 +112,12 @@ def seat_footprint(table: Tabletop, end_object: np.ndarray) -> np.ndarray:
     return convex_hull_mask(mask)
 
 
-def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np.ndarray | None = None) -> tuple[np.ndarray, str]:
+def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np.ndarray | None = None,
+                    end_table: Tabletop | None = None) -> tuple[np.ndarray, str]:
     """(slot mask, "cavity" | "seat" | "none") on the start frame: the cavity the end object lies in, or
-    its seat: the marked tray-top region under its footprint (:mod:`slerp.seats`), else the footprint."""
+    its seat: the marked tray-top region under its footprint (:mod:`slerp.seats`), else the footprint. The
+    footprint drops the end object's points, lifted from ``end_table`` (the end frame, where it stands), onto
+    the start frame's tray top."""
     if not end_object.any():
         return np.zeros_like(end_object), "none"
     demo = cfg.demo
@@ -125,16 +132,16 @@ def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np
         return best, "cavity"
     if table.tray is not None and not (end_object & table.tray.mask).any():
         return np.zeros_like(end_object), "none"
-    footprint = seat_footprint(table, end_object)  # on the tray top, or on the table when seats lie on it
+    footprint = seat_footprint(table, end_object, end_table)  # on the tray top, or on the table when seats lie on it
     if start is not None:
         from slerp.registration import gray_world
-        from slerp.seats import best_overlap, seat_regions
+        from slerp.seats import best_overlap, lab_image, seat_regions
 
-        regions = seat_regions(gray_world(start), table, footprint)
+        regions = seat_regions(lab_image(gray_world(start)), table, footprint)
         index = best_overlap(regions, footprint)
-        if index is not None and regions[index].sum() < float(demo.max_slot_ratio) * area:
+        if index is not None and regions[index].sum() < min(float(demo.max_slot_ratio) * area, SEAT_FOOTPRINT_RATIO * footprint.sum()):
             return regions[index], "seat"
-    return (footprint, "seat") if table.tray is not None else (np.zeros_like(end_object), "none")
+    return footprint, "seat"  # no marked region of its own (or one merged with the surface's texture): the footprint
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -178,8 +185,9 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
     if slot_mask is not None:
         sources["slot_mask"] = "given"
         return Demonstration(slot_mask, object_mask, end_object_mask, sources, None, notes)
-    depth_slot, kind = (slot_from_depth(tables[0], end_object_mask, cfg, start) if tables is not None and cfg.demo.slot_from_depth
-                        else (np.zeros_like(end_object_mask), "none"))
+    depth_slot, kind = np.zeros_like(end_object_mask), "none"
+    if tables is not None and cfg.demo.slot_from_depth:
+        depth_slot, kind = slot_from_depth(tables[0], end_object_mask, cfg, start, tables[1])
     slot_mask, sources["slot_mask"] = depth_slot, kind
     if slotnet_model is not None:
         from slerp.slot_model import predict_slot

@@ -20,6 +20,7 @@ import numpy as np
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
 from slerp.registration import View, register_thing
+from slerp.seats import lab_image
 from slerp.tabletop import (
     Region,
     Tabletop,
@@ -83,11 +84,15 @@ def object_candidates(tabletop: Tabletop) -> list[Region]:
     return [r for r in tabletop.objects if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
 
 
-def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005) -> bool:
-    """True when nothing stands in ``mask`` above the tray top (under 30 % of its pixels: a box standing in a slot fills most of it)."""
+def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005, max_share: float = 0.3) -> bool:
+    """True when under ``max_share`` of ``mask``'s pixels stand more than ``clearance_m`` above the tray top (a box
+    standing in a slot fills most of it). A seat's surface lies at the top: the default (5 mm above it, 30 %)
+    serves seats and any slot; a cavity's floor lies below the top, so :meth:`GeometricReid.slot_is_empty`
+    asks the same with a negative clearance (half a cavity gap below the top, 15 %), which also finds a box
+    lower than the tray's walls."""
     if not mask.any():
         return False
-    return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < 0.3
+    return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < max_share
 
 
 SYMMETRY_MARGIN = 0.5  # tray hypotheses scoring within this of the best are checked for an empty slot
@@ -100,23 +105,45 @@ def occupants(table: Tabletop, exclude: np.ndarray) -> list[Region]:
     return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()]
 
 
+class OccupantCheck:
+    """The human tray's standing boxes (their centres) and the robot tray's (a mask), found once per scene;
+    :meth:`agreement` scores one tray hypothesis."""
+
+    def __init__(self, human: View, robot: View, human_object_mask: np.ndarray) -> None:
+        standing = occupants(human.tabletop, within_distance(human_object_mask, 2))
+        self.centres = np.array([human.tabletop.points[r.mask].astype(np.float64).mean(axis=0) for r in standing]).reshape(-1, 3)
+        target = np.zeros(robot.image.shape[:2], bool)
+        for region in occupants(robot.tabletop, np.zeros_like(target)):
+            target |= region.mask
+        self.target = within_distance(target, 3) if target.any() else target
+        self.intrinsics = robot.tabletop.intrinsics
+
+    def agreement(self, transform: np.ndarray) -> float:
+        """Share of the human boxes that ``transform`` carries onto a robot box (0 when the human tray holds none)."""
+        if not len(self.centres):
+            return 0.0
+        pixels, in_front = project_points(apply_transform(transform, self.centres), self.intrinsics)
+        h, w = self.target.shape
+        cols, rows = np.rint(pixels[:, 0]).astype(np.int64), np.rint(pixels[:, 1]).astype(np.int64)
+        inside = in_front & (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+        hits = inside.copy()
+        hits[inside] = self.target[rows[inside], cols[inside]]
+        return float(hits.mean())
+
+
 def occupant_agreement(human: View, robot: View, transform: np.ndarray, human_object_mask: np.ndarray) -> float:
     """Share of the human view's standing boxes in the tray that ``transform`` carries onto one in the robot view
     (0 when the human tray holds none)."""
-    standing = occupants(human.tabletop, within_distance(human_object_mask, 2))
-    if not standing:
-        return 0.0
-    target = np.zeros(robot.image.shape[:2], bool)
-    for region in occupants(robot.tabletop, np.zeros_like(target)):
-        target |= region.mask
-    target = within_distance(target, 3)
-    hits = 0
-    for region in standing:
-        centre = apply_transform(transform, human.tabletop.points[region.mask].astype(np.float64).mean(axis=0)[None])
-        pixel, in_front = project_points(centre, robot.tabletop.intrinsics)
-        u, v = int(round(pixel[0, 0])), int(round(pixel[0, 1]))
-        hits += bool(in_front[0] and 0 <= v < target.shape[0] and 0 <= u < target.shape[1] and target[v, u])
-    return hits / len(standing)
+    return OccupantCheck(human, robot, human_object_mask).agreement(transform)
+
+
+def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int) -> list[np.ndarray]:
+    """The robot tray's cavities less the object mask, without slivers beside a box standing in a cavity."""
+    found = [c & ~object_mask for c in cavities(table, gap_m, min_px)]
+    if found:
+        typical = float(np.median([c.sum() for c in found]))
+        found = [c for c in found if c.sum() >= 0.3 * typical]
+    return found
 
 
 class GeometricReid:
@@ -178,15 +205,18 @@ class GeometricReid:
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
         # robot view's standing boxes gains up to OCCUPANT_WEIGHT
-        ranked = sorted(((score + OCCUPANT_WEIGHT * occupant_agreement(human, robot, transform, human_object_mask), transform, which)
+        check = OccupantCheck(human, robot, human_object_mask)
+        ranked = sorted(((score + OCCUPANT_WEIGHT * check.agreement(transform), transform, which)
                          for score, transform, which in ranked), key=lambda r: -r[0])
+        found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px))
+        robot_lab = lab_image(robot.balanced)
         # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
         # carries the slot onto a cavity or seat with nothing standing in it
         tried = []
         for rank, (score, transform, which) in enumerate(ranked):
             if score < ranked[0][0] - SYMMETRY_MARGIN:
                 break
-            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask)
+            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab)
             tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
             if similar is not None and empty_in_depth(robot.tabletop, slot_mask):
                 break
@@ -198,30 +228,27 @@ class GeometricReid:
         return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform)
 
     def slot_is_empty(self, table: Tabletop, slot: np.ndarray) -> bool:
-        """Nothing stands in the slot: under 15 % of its pixels reach half a cavity gap below the tray top."""
-        if not slot.any():
-            return False
-        top = tray_top_height(table)
-        return float((table.height[slot] > top - 0.5 * float(self.cfg.cavity_gap_m)).mean()) < 0.15
+        """Nothing stands in the cavity: under 15 % of its pixels reach half a cavity gap below the tray top."""
+        return empty_in_depth(table, slot, -0.5 * float(self.cfg.cavity_gap_m), 0.15)
 
     def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
-                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
-        """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat)."""
+                   object_mask: np.ndarray, found: list[np.ndarray] | None = None,
+                   robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat);
+        ``found`` (the robot cavities, :func:`robot_cavities`) and ``robot_lab`` (its Lab image), when already known."""
         cfg = self.cfg
         robot_tt = robot.tabletop
         carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
         carried = convex_hull_mask(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape))
-        found = [c & ~object_mask for c in cavities(robot_tt, float(cfg.cavity_gap_m), int(cfg.min_slot_px))]
-        if found:  # slivers beside a box standing in a cavity are not cavities
-            typical = float(np.median([c.sum() for c in found]))
-            found = [c for c in found if c.sum() >= 0.3 * typical]
+        if found is None:
+            found = robot_cavities(robot_tt, object_mask, float(cfg.cavity_gap_m), int(cfg.min_slot_px))
         if not carried.any():
             return carried, None, "slot: the carried human slot leaves the robot view"
         shared = [float((c & carried).sum()) for c in found]
         overlaps = [a / float(min(c.sum(), carried.sum())) for a, c in zip(shared, found, strict=True)]
         best = int(np.argmax(shared)) if found else -1
         if best < 0 or overlaps[best] < 0.3:
-            return self.find_seats(robot, carried, object_mask, len(found))
+            return self.find_seats(robot, carried, object_mask, len(found), robot_lab)
         slot = found[best]
         area = float(slot.sum())
         top = tray_top_height(robot_tt)
@@ -241,13 +268,15 @@ class GeometricReid:
                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
         """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as
         one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        from slerp.seats import best_overlap, seat_colour, seat_regions
+        from slerp.seats import best_overlap, lab_image, seat_colour, seat_regions, tray_top_mask
 
-        colour = seat_colour(human.balanced, human.tabletop, human_slot_mask)
+        human_lab = lab_image(human.balanced)
+        colour = seat_colour(human_lab, tray_top_mask(human.tabletop, 0.005), human_slot_mask)
         if colour is None:
             return None
-        pads_h = seat_regions(human.balanced, human.tabletop, None, colour=colour)
-        pads_r = [p & ~object_mask for p in seat_regions(robot.balanced, robot.tabletop, None, colour_tolerance=30.0, colour=colour)]
+        pads_h = seat_regions(human_lab, human.tabletop, None, colour=colour)
+        pads_r = [p & ~object_mask for p in seat_regions(lab_image(robot.balanced), robot.tabletop, None, colour_tolerance=30.0,
+                                                         colour=colour)]
         if not pads_h or not pads_r:
             return None
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
@@ -268,13 +297,14 @@ class GeometricReid:
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
                                           f"score {score:.3f}); {len(similar)} similar empty")
 
-    def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray,
-                   cavity_count: int) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+    def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray, cavity_count: int,
+                   robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
         """A flat seat: the marked tray-top region under the carried slot and the other empty ones of its size;
         without a marked region, the carried slot itself (similar seats then come from the slots stage)."""
-        from slerp.seats import best_overlap, seat_regions
+        from slerp.seats import best_overlap, lab_image, seat_regions
 
-        regions = [r & ~object_mask for r in seat_regions(robot.balanced, robot.tabletop, carried)]
+        lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
+        regions = [r & ~object_mask for r in seat_regions(lab, robot.tabletop, carried)]
         index = best_overlap(regions, carried)
         if index is None:
             return carried, None, f"slot: no robot cavity ({cavity_count}) or marked seat under the carried slot: the carried slot"
