@@ -19,6 +19,12 @@ video:                       # the human RGB-D video (human.mp4 + human_depth/)
   moving_share: 0.002        # a transition moves when more than this share of the pixels moved
   still_frames: 5            # the start / end depths are medians over up to this many still frames
 
+track:                       # following the object through the human video (start frame -> end frame)
+  backend: auto              # auto | classical | sam2
+  model: null                # sam2: a local transformers Sam2 folder (Sam2VideoModel)
+  frames: 8                  # sam2: at most this many frames, evenly spaced from the start to the end frame
+  min_score: 0.5             # sam2: a tracked end mask with a lower object score is not used
+
 reid:                        # object + demonstrated slot in the robot view
   backend: auto              # auto | geometric | classical | sam2
   model: null                # sam2: a local transformers Sam2 folder (Sam2VideoModel)

@@ -5,10 +5,14 @@ From depth (both human frames have it, measured or estimated):
 * the depth of both frames has its holes filled from the nearest valid pixel and a 5x5 median;
 * the end object is what came more than ``demo.depth_change_m`` nearer, the start object what went
   as much farther; each grows into the pixels next to it whose colour changed (after a global
-  per-channel gain is removed) and that stand more than ``demo.stand_m`` above the table;
+  per-channel gain is removed) and that stand more than ``demo.stand_m`` above the table, except a
+  cast shadow (darker with its chromaticity kept, and flat in depth);
+* from a video, the tracker (``track.backend``, :mod:`slerp.track`) follows the object from the start
+  to the end frame; a mask it gives there (``sam2``) is the end object;
 * the slot: the start frame's tray cavity (a region inside the tray's outline lower than its top)
-  that the end object lies in, as its convex hull; with no such cavity, a flat seat: the end
-  object's footprint dropped onto the tray top. With a Slot-Net checkpoint, Slot-Net's slot on
+  that the end object lies in, as its convex hull; with no such cavity, a flat seat: the marked
+  region under the end object's footprint (its end-frame points dropped onto the tray top, or the
+  table), else that footprint. With a Slot-Net checkpoint, Slot-Net's slot on
   human_start is checked against this: one that lands on the object's start place is rejected, one
   that overlaps the end object is kept when depth found no slot.
 Each of the three masks can be given instead.
@@ -25,6 +29,7 @@ from slerp.geometry import project_points
 from slerp.tabletop import Tabletop, cavities, convex_hull_mask, fill_holes, smooth_depth, tray_top_height
 from slerp.types import within_distance
 
+FOOTPRINT_ABOVE_M = 0.003  # the footprint is made of the object's points standing this far above the surface
 SEAT_FOOTPRINT_RATIO = 2.0  # a seat region larger than the object's footprint x this has merged with a neighbour
 
 
@@ -33,9 +38,10 @@ class Demonstration:
     slot_mask: np.ndarray
     object_mask: np.ndarray
     end_object_mask: np.ndarray
-    sources: dict[str, str]  # "slot_mask" -> "given" | "cavity" | "seat" | "slotnet"; object masks -> "given" | "depth"
+    sources: dict[str, str]  # "slot_mask" -> "given" | "cavity" | "seat" | "slotnet"; object masks -> "given" | "depth" | a tracker
     slot_score: float | None = None
     notes: list[str] = field(default_factory=list)
+    track: Any = None  # the video tracker's :class:`slerp.track.Track` (None without a video)
 
 
 def largest_blob(mask: np.ndarray, min_px: int) -> np.ndarray:
@@ -99,10 +105,14 @@ def seat_footprint(table: Tabletop, end_object: np.ndarray, end_table: Tabletop 
     without a tray), projected back into the image (convex hull)."""
     source = table if end_table is None else end_table
     points = source.points[end_object & source.valid].astype(np.float64)
+    heights = source.plane.height(points)
+    top = tray_top_height(table)
+    standing = heights > top + FOOTPRINT_ABOVE_M  # pixels at the object's depth edges see the surface behind it
+    if standing.sum() >= 3:
+        points, heights = points[standing], heights[standing]
     if len(points) < 3:
         return end_object.copy()
-    heights = source.plane.height(points)
-    dropped = points - (heights - tray_top_height(table))[:, None] * source.plane.normal[None, :]
+    dropped = points - (heights - top)[:, None] * source.plane.normal[None, :]
     pixels, in_front = project_points(dropped, table.intrinsics)
     h, w = end_object.shape
     mask = np.zeros((h, w), bool)
@@ -162,11 +172,28 @@ def check_slotnet(slotnet_mask: np.ndarray, depth_slot: np.ndarray, start_object
     return on_start < 0.3 and on_end > 0.2
 
 
+def track_end_object(video: Any, object_mask: np.ndarray, end_object_mask: np.ndarray, cfg: Any,
+                     notes: list[str]) -> tuple[Any, str]:
+    """(the :class:`slerp.track.Track` of ``track.backend`` over the video or None, the tracker's name)."""
+    from slerp.track import tracker_for
+
+    tracker, reason = tracker_for(cfg)
+    notes.append(reason)
+    if video.video is None:
+        notes.append("track: the reduced video frames are absent")
+        return None, tracker.name
+    track = tracker.track(video.video, video.start_frame, video.end_frame, object_mask, end_object_mask)
+    notes.extend(track.notes)
+    return track, tracker.name
+
+
 def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask: np.ndarray | None,
                         object_mask: np.ndarray | None, end_object_mask: np.ndarray | None, slotnet_model: Any = None,
                         depths: tuple[np.ndarray, np.ndarray] | None = None,
-                        tables: tuple[Tabletop, Tabletop] | None = None) -> Demonstration:
-    """Fill in the masks that were not given (see the module docstring)."""
+                        tables: tuple[Tabletop, Tabletop] | None = None, video: Any = None) -> Demonstration:
+    """Fill in the masks that were not given (see the module docstring). ``video``: the human video's
+    :class:`slerp.video_demo.VideoChoice`; its tracker (``track.backend``) follows the object from the
+    start to the end frame, and a mask it gives on the end frame is the end object."""
     sources: dict[str, str] = {}
     notes: list[str] = []
     if (object_mask is None or end_object_mask is None) and (depths is None or tables is None):
@@ -177,14 +204,19 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
         object_mask, sources["object_mask"] = start_object, "depth"
     else:
         sources["object_mask"] = "given"
+    track = None
     if end_object_mask is None:
         end_object_mask, sources["end_object_mask"] = end_object, "depth"
+        if video is not None:
+            track, tracker = track_end_object(video, object_mask, end_object_mask, cfg, notes)
+            if track is not None and track.end_mask is not None:
+                end_object_mask, sources["end_object_mask"] = track.end_mask, tracker
     else:
         sources["end_object_mask"] = "given"
     slot_score = None
     if slot_mask is not None:
         sources["slot_mask"] = "given"
-        return Demonstration(slot_mask, object_mask, end_object_mask, sources, None, notes)
+        return Demonstration(slot_mask, object_mask, end_object_mask, sources, None, notes, track)
     depth_slot, kind = np.zeros_like(end_object_mask), "none"
     if tables is not None and cfg.demo.slot_from_depth:
         depth_slot, kind = slot_from_depth(tables[0], end_object_mask, cfg, start, tables[1])
@@ -195,4 +227,4 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
         predicted, slot_score = predict_slot(slotnet_model, start, end)
         if check_slotnet(predicted, depth_slot, object_mask, end_object_mask, notes) and kind != "cavity":
             slot_mask, sources["slot_mask"] = predicted, "slotnet"
-    return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score, notes)
+    return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score, notes, track)

@@ -9,7 +9,9 @@
 
 ``human_source``: ``stills`` reads human_start/human_end, ``video`` the video (its start and end
 frames chosen by :func:`slerp.video_demo.choose_frames`), ``auto`` the stills when both exist, else
-the video.
+the video. From a video, ``Scene.extra`` holds ``video_choice`` (the chosen frames, with the reduced
+video :class:`slerp.video_demo.VideoFrames`) and ``video_frames`` / ``video_depths``, its
+quarter-resolution grey frames and depths; the full-resolution frames are not kept.
 
 Every problem is a :class:`UserError` whose one line names the file and the field. Depth files may
 be absent only when the caller can estimate depth (``allow_missing_depth``): the arrays are None then.
@@ -152,7 +154,10 @@ def load_scene(folder: str | Path, allow_missing_depth: bool = False, with_gt: b
         choice = choose_frames(video_frames, video_depths, video_cfg, str(paths[0]))
         images["human_start"], images["human_end"] = video_frames[choice.start_frame], video_frames[choice.end_frame]
         depths["human_start"], depths["human_end"] = choice.start_depth, choice.end_depth
-        extra.update(video_frames=video_frames, video_depths=video_depths, video_choice=choice, video_path=str(paths[0]))
+        reduced = choice.video
+        assert reduced is not None
+        # the full frames are dropped here: the later stages read the reduced ones (a 90-frame VGA video is ~200 MB)
+        extra.update(video_frames=reduced.grays, video_depths=reduced.depths, video_choice=choice, video_path=str(paths[0]))
     for frame in frames:
         images[frame] = read_image(find_image(folder, frame))
     if images["human_start"].shape != images["human_end"].shape:

@@ -10,6 +10,10 @@ left). The start and end depths are the medians over up to ``video.still_frames`
 still runs (less sensor noise, fewer holes). Between them, the object's start place and the slot are
 followed: the frame where the start place first changes (the object leaves) and the frame after
 which the end-object region no longer changes (it arrived).
+
+The video is reduced once while it is read (:class:`VideoFrames`): quarter-resolution grey frames and
+filtered depths for the motion tests, and the RGB frames at half resolution for a tracker
+(:mod:`slerp.track`); the full-resolution frames are not kept past the start and end frames.
 """
 from __future__ import annotations
 
@@ -24,6 +28,16 @@ from slotnet.errors import UserError
 
 
 @dataclass
+class VideoFrames:
+    """The video as the later stages read it (see the module docstring)."""
+
+    grays: list[np.ndarray]  # float32 (H/4, W/4)
+    depths: list[np.ndarray]  # float32 (H/4, W/4) metres, 5x5 median, 0 where the sensor gave none
+    rgb: list[np.ndarray]  # uint8 (H/2, W/2, 3)
+    shape: tuple[int, int]  # (H, W) of the full frames
+
+
+@dataclass
 class VideoChoice:
     start_frame: int
     end_frame: int
@@ -31,10 +45,11 @@ class VideoChoice:
     moving: list[bool]  # per transition k -> k+1
     start_depth: np.ndarray
     end_depth: np.ndarray
+    video: VideoFrames | None = None
 
 
-def small(array: np.ndarray, interpolation: int = cv2.INTER_AREA) -> np.ndarray:
-    return cv2.resize(array, (max(1, array.shape[1] // 4), max(1, array.shape[0] // 4)), interpolation=interpolation)
+def small(array: np.ndarray, interpolation: int = cv2.INTER_AREA, factor: int = 4) -> np.ndarray:
+    return cv2.resize(array, (max(1, array.shape[1] // factor), max(1, array.shape[0] // factor)), interpolation=interpolation)
 
 
 def small_frames(frames: list[np.ndarray], depths: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -47,6 +62,13 @@ def small_frames(frames: list[np.ndarray], depths: list[np.ndarray]) -> tuple[li
         nearest = small(depth.astype(np.float32), cv2.INTER_NEAREST)
         out.append(np.where(nearest > 0, smooth_depth(nearest), 0).astype(np.float32))
     return grays, out
+
+
+def reduce_video(frames: list[np.ndarray], depths: list[np.ndarray]) -> VideoFrames:
+    """The :class:`VideoFrames` of a video (each frame reduced once)."""
+    grays, small_depths = small_frames(frames, depths)
+    rgb = [small(f, factor=2) for f in frames]
+    return VideoFrames(grays, small_depths, rgb, tuple(frames[0].shape[:2]))  # type: ignore[arg-type]
 
 
 def moved_pixels(gray_a: np.ndarray, gray_b: np.ndarray, depth_a: np.ndarray, depth_b: np.ndarray, cfg: Any) -> np.ndarray:
@@ -72,7 +94,8 @@ def choose_frames(frames: list[np.ndarray], depths: list[np.ndarray], cfg: Any, 
     """The start and end frames (see the module docstring); UserError for a video with no still end."""
     if len(frames) < 2:
         raise UserError(f"video {video}: a single frame (a demonstration needs a start and an end)")
-    grays, small_depths = small_frames(frames, depths)
+    reduced = reduce_video(frames, depths)
+    grays, small_depths = reduced.grays, reduced.depths
     share = float(cfg.video.moving_share)
     moving = [float(moved_pixels(grays[k], grays[k + 1], small_depths[k], small_depths[k + 1], cfg).mean()) > share
               for k in range(len(frames) - 1)]
@@ -91,13 +114,13 @@ def choose_frames(frames: list[np.ndarray], depths: list[np.ndarray], cfg: Any, 
     keep = int(cfg.video.still_frames)
     start_depth = still_median(depths, range(start, max(start + 1, min(first_motion + 1, start + keep))))
     end_depth = still_median(depths, range(end, min(len(frames), end + keep)))
-    return VideoChoice(start, end, len(frames), moving, start_depth, end_depth)
+    return VideoChoice(start, end, len(frames), moving, start_depth, end_depth, reduced)
 
 
-def follow_object(frames: list[np.ndarray], depths: list[np.ndarray], choice: VideoChoice, start_object: np.ndarray,
+def follow_object(grays: list[np.ndarray], small_depths: list[np.ndarray], choice: VideoChoice, start_object: np.ndarray,
                   end_object: np.ndarray, cfg: Any) -> dict[str, Any]:
-    """When the start place first changed (left) and when the end-object region last changed (arrived)."""
-    grays, small_depths = small_frames(frames, depths)
+    """When the start place first changed (left) and when the end-object region last changed (arrived);
+    ``grays`` / ``small_depths`` are the video's quarter-resolution frames (:class:`VideoFrames`)."""
     regions = {name: small(mask.astype(np.float32)) > 0.5 for name, mask in (("left", start_object), ("arrived", end_object))}
     first = choice.start_frame
     changes: dict[str, list[float]] = {name: [] for name in regions}

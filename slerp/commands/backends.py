@@ -16,9 +16,10 @@ def run(args: argparse.Namespace) -> int:
     from slerp.matching import MATCHING
     from slerp.reid import REID
     from slerp.similar import SIMILAR
+    from slerp.track import TRACK
 
     cfg = resolve_config(args)
-    for registry in (REID, SIMILAR, MATCHING, DEPTH):
+    for registry in (TRACK, REID, SIMILAR, MATCHING, DEPTH):
         _, reason = registry.resolve("auto", cfg)
         print(reason)
         for status in registry.statuses(cfg):

@@ -168,7 +168,7 @@ def test_dinov2_finds_the_repeated_slots(tmp_path: Path) -> None:
     assert all(not (c.mask & slot).any() for c in found[:3])
 
 
-def tiny_sam2_video(folder: Path, size: int = 128) -> Path:
+def tiny_sam2_video(folder: Path, size: int = 128, seed: int = 0) -> Path:
     """A tiny Sam2VideoModel. Constraints of this implementation: the memory attention's image
     cross-attention takes 64 channels (memory_encoder_output_channels=64), object pointers split into
     more than one 64-channel token (hidden sizes 128), and no global-attention block may open a
@@ -190,7 +190,7 @@ def tiny_sam2_video(folder: Path, size: int = 128) -> Path:
         memory_attention_hidden_size=128, memory_attention_num_layers=1, memory_attention_feed_forward_hidden_size=64,
         memory_attention_rope_feat_sizes=[size // 16, size // 16], memory_encoder_hidden_size=128, memory_encoder_output_channels=64,
         mask_downsampler_embed_dim=128, memory_fuser_embed_dim=128, memory_fuser_intermediate_dim=64, num_maskmem=2)
-    torch.manual_seed(0)
+    torch.manual_seed(seed)
     Sam2VideoModel(config).save_pretrained(folder)
     return folder
 
