@@ -31,6 +31,7 @@ reid:                        # object + demonstrated slot in the robot view
   object_height_m: 0.01      # geometric: regions standing this far above the table are objects (and the tray)
   min_region_px: 40          # geometric: smaller regions are ignored
   grow_height_m: 0.003       # geometric: the object mask grows into nearby pixels this far above the table
+  colour_spread: 1           # geometric: hue / saturation histogram bins also count for neighbours this many bins away
   cavity_gap_m: 0.003        # geometric: a cavity lies this far below the tray top
   min_slot_px: 40            # geometric: smaller cavities are ignored
   slot_context: 2.5          # classical: keypoints within slot size x this of the slot locate it

@@ -30,7 +30,7 @@ from slerp.tabletop import Tabletop, cavities, convex_hull_mask, fill_holes, smo
 from slerp.types import within_distance
 
 FOOTPRINT_ABOVE_M = 0.003  # the footprint is made of the object's points standing this far above the surface
-SEAT_FOOTPRINT_RATIO = 2.0  # a seat region larger than the object's footprint x this has merged with a neighbour
+SEAT_FOOTPRINT_RATIO = 1.8  # a seat region larger than the object's footprint x this has merged with a neighbour
 
 
 @dataclass

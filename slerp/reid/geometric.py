@@ -26,6 +26,7 @@ from slerp.tabletop import (
     Tabletop,
     cavities,
     convex_hull_mask,
+    depth_edges,
     fill_holes,
     footprint_area,
     tray_outline,
@@ -34,28 +35,37 @@ from slerp.tabletop import (
 from slerp.types import Reidentification, SlotCandidate, mask_box, within_distance
 
 
-def hue_saturation_histogram(balanced: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """The normalised 18 x 8 hue / saturation histogram of a white-balanced RGB image under ``mask``."""
+def hue_saturation_histogram(balanced: np.ndarray, mask: np.ndarray, spread: int = 0) -> np.ndarray:
+    """The normalised 18 x 8 hue / saturation histogram of a white-balanced RGB image under ``mask``; with
+    ``spread``, each bin also counts for its neighbours up to ``spread`` bins away (hue wraps around), so a light
+    change that shifts hue by a bin or saturation by a few still overlaps."""
     hsv = cv2.cvtColor(balanced, cv2.COLOR_RGB2HSV)
     hist = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), [18, 8], [0, 180, 0, 256])
-    return cv2.normalize(hist, None, 1.0, 0.0, cv2.NORM_L1)
+    for _ in range(spread):
+        hist = 0.5 * hist + 0.25 * (np.roll(hist, 1, axis=0) + np.roll(hist, -1, axis=0))
+        padded = np.pad(hist, ((0, 0), (1, 1)), mode="edge")
+        hist = (0.5 * hist + 0.25 * (padded[:, :-2] + padded[:, 2:])).astype(np.float32)
+    return cv2.normalize(hist.astype(np.float32), None, 1.0, 0.0, cv2.NORM_L1)
 
 
-def describe(view: View, mask: np.ndarray) -> dict[str, Any]:
-    """Height (m), footprint (m²), colour histogram and SIFT descriptors of the thing under ``mask``."""
+def describe(view: View, mask: np.ndarray, colour_spread: int = 0) -> dict[str, Any]:
+    """Height (m), footprint (m²), colour histogram and SIFT descriptors of the thing under ``mask``. The
+    footprint leaves out pixels at depth jumps, as the robot view's regions do (their depth mixes the object's
+    with the table's behind it)."""
     tabletop = view.tabletop
     stand = mask & tabletop.valid & (tabletop.height > 0.005)
     heights = tabletop.height[stand]
-    coords = tabletop.plane_coordinates(stand)
+    inner = stand & ~depth_edges(tabletop.depth)
+    coords = tabletop.plane_coordinates(inner if inner.sum() >= 3 else stand)
     box = mask_box(mask, 0.1)
     if box is None:
-        return {"height": 0.0, "footprint": 0.0, "hist": hue_saturation_histogram(view.balanced, mask),
+        return {"height": 0.0, "footprint": 0.0, "hist": hue_saturation_histogram(view.balanced, mask, colour_spread),
                 "sift": np.zeros((0, 128), np.float32)}
     x0, y0, x1, y1 = box
     crop = mask[y0:y1, x0:x1]
     _, descriptors = sift_features(view.image[y0:y1, x0:x1], mask=crop, max_features=500)
     return {"height": float(np.percentile(heights, 95)) if heights.size else 0.0, "footprint": footprint_area(coords),
-            "hist": hue_saturation_histogram(view.balanced[y0:y1, x0:x1], crop), "sift": descriptors}
+            "hist": hue_saturation_histogram(view.balanced[y0:y1, x0:x1], crop, colour_spread), "sift": descriptors}
 
 
 def candidate_score(human: dict[str, Any], robot: dict[str, Any], ratio: float) -> tuple[float, dict[str, float]]:
@@ -164,10 +174,11 @@ class GeometricReid:
         candidates = object_candidates(robot.tabletop)
         if not candidates or not human_mask.any():
             return np.zeros(shape, bool), 0.0, f"object: {len(candidates)} candidate regions on the robot table"
-        wanted = describe(human, human_mask)
+        spread = int(self.cfg.colour_spread)
+        wanted = describe(human, human_mask, spread)
         scored = []
         for region in candidates:
-            score, parts = candidate_score(wanted, describe(robot, region.mask), float(self.cfg.ratio))
+            score, parts = candidate_score(wanted, describe(robot, region.mask, spread), float(self.cfg.ratio))
             scored.append((score, parts, region))
         scored.sort(key=lambda s: -s[0])
         score, parts, winner = scored[0]

@@ -165,3 +165,19 @@ def test_empty_in_depth_counts_what_stands_above_the_tray_top() -> None:
     # a cavity-style test: anything above half a 3 mm gap below the top counts, so the bare table is "occupied" at -5 mm
     assert not empty_in_depth(table, bare & ~box, -0.005, 0.15)
     assert not empty_in_depth(table, np.zeros_like(box))
+
+
+def test_a_spread_colour_histogram_overlaps_a_shifted_hue() -> None:
+    import cv2
+
+    from slerp.reid.geometric import hue_saturation_histogram
+
+    def patch(hue: int) -> np.ndarray:
+        hsv = np.full((8, 8, 3), (hue, 200, 200), np.uint8)
+        return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+
+    mask = np.ones((8, 8), bool)
+    a, b = (hue_saturation_histogram(patch(h), mask) for h in (44, 56))  # one 10-degree hue bin apart
+    assert cv2.compareHist(a, b, cv2.HISTCMP_INTERSECT) == pytest.approx(0.0, abs=1e-6)
+    a, b = (hue_saturation_histogram(patch(h), mask, 1) for h in (44, 56))
+    assert cv2.compareHist(a, b, cv2.HISTCMP_INTERSECT) == pytest.approx(0.5, abs=0.05)
