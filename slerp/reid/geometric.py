@@ -141,12 +141,6 @@ class OccupantCheck:
         return float(hits.mean())
 
 
-def occupant_agreement(human: View, robot: View, transform: np.ndarray, human_object_mask: np.ndarray) -> float:
-    """Share of the human view's standing boxes in the tray that ``transform`` carries onto one in the robot view
-    (0 when the human tray holds none)."""
-    return OccupantCheck(human, robot, human_object_mask).agreement(transform)
-
-
 def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int) -> list[np.ndarray]:
     """The robot tray's cavities less the object mask, without slivers beside a box standing in a cavity."""
     found = [c & ~object_mask for c in cavities(table, gap_m, min_px)]

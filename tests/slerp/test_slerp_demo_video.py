@@ -181,3 +181,19 @@ def test_a_spread_colour_histogram_overlaps_a_shifted_hue() -> None:
     assert cv2.compareHist(a, b, cv2.HISTCMP_INTERSECT) == pytest.approx(0.0, abs=1e-6)
     a, b = (hue_saturation_histogram(patch(h), mask, 1) for h in (44, 56))
     assert cv2.compareHist(a, b, cv2.HISTCMP_INTERSECT) == pytest.approx(0.5, abs=0.05)
+
+
+def test_occupant_check_counts_the_boxes_a_turn_carries_onto_robot_boxes() -> None:
+    from slerp.geometry import make_transform
+    from slerp.reid.geometric import OccupantCheck
+
+    check = OccupantCheck.__new__(OccupantCheck)  # the per-scene parts, set by hand
+    check.centres = np.array([[0.0, 0.0, 0.5], [0.1, 0.0, 0.5]])  # two human boxes, 10 cm apart
+    check.intrinsics = K
+    check.target = np.zeros((synth.H, synth.W), bool)
+    check.target[55:66, 75:86] = True  # one robot box, around the image centre (where the first human box projects)
+    assert check.agreement(np.eye(4)) == 0.5
+    assert check.agreement(make_transform(np.eye(3), np.array([-0.1, 0.0, 0.0]))) == 0.5  # the second lands there instead
+    assert check.agreement(make_transform(np.eye(3), np.array([0.0, 0.0, -1.0]))) == 0.0  # behind the camera
+    check.centres = np.zeros((0, 3))
+    assert check.agreement(np.eye(4)) == 0.0
