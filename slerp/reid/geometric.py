@@ -216,14 +216,17 @@ class GeometricReid:
         found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px))
         robot_lab = lab_image(robot.balanced)
         # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
-        # carries the slot onto a cavity or seat with nothing standing in it
+        # carries the slot onto a cavity or seat with nothing standing in it (a cavity by the cavity test, as for the
+        # similar slots: a box lower than the tray's walls occupies it too)
         tried = []
         for rank, (score, transform, which) in enumerate(ranked):
             if score < ranked[0][0] - SYMMETRY_MARGIN:
                 break
             slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab)
             tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
-            if similar is not None and empty_in_depth(robot.tabletop, slot_mask):
+            cavity = any(slot_mask is c for c in found)  # find_slots hands back the robot cavity itself
+            if similar is not None and (self.slot_is_empty(robot.tabletop, slot_mask) if cavity
+                                        else empty_in_depth(robot.tabletop, slot_mask)):
                 break
         else:
             tried = tried[:1]
