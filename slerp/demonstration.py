@@ -66,8 +66,9 @@ def colour_change(start: np.ndarray, end: np.ndarray, unchanged: np.ndarray, thr
     gain = (np.median(e[keep], axis=0) + 1.0) / (np.median(s[keep], axis=0) + 1.0)
     expected = s * gain
     changed = np.abs(e - expected).max(axis=2) > threshold
-    ratio = (e + 4.0) / (expected + 4.0)
-    shadow = changed & (ratio.max(axis=2) < 1.0) & (ratio.max(axis=2) < shadow_spread * ratio.min(axis=2))
+    ratio = (e[changed] + 4.0) / (expected[changed] + 4.0)  # only where the colour changed
+    shadow = np.zeros_like(changed)
+    shadow[changed] = (ratio.max(axis=1) < 1.0) & (ratio.max(axis=1) < shadow_spread * ratio.min(axis=1))
     return changed, shadow
 
 
