@@ -6,6 +6,8 @@ demo:                        # the human demonstration (masks on human_start / h
   depth_change_m: 0.015      # end - start depth beyond this: the end object (nearer) / the start object (farther)
   colour_threshold: 30       # colour change (0-255, after a global per-channel gain) that grows an object mask
   stand_m: 0.003             # grown pixels must stand this far above the table
+  shadow_spread: 2.0         # a darker pixel whose channel ratios stay within this factor is a cast shadow ...
+  shadow_flat_m: 0.0025      # ... when its depth changed by less than this; shadows do not grow the object masks
   min_object_px: 30          # a depth-change blob smaller than this is not the object
   slot_from_depth: true      # the slot from the tray cavity (or seat) under the end object; false: Slot-Net only
   cavity_gap_m: 0.003        # a cavity lies this far below the tray top
@@ -17,12 +19,19 @@ video:                       # the human RGB-D video (human.mp4 + human_depth/)
   moving_share: 0.002        # a transition moves when more than this share of the pixels moved
   still_frames: 5            # the start / end depths are medians over up to this many still frames
 
+track:                       # following the object through the human video (start frame -> end frame)
+  backend: auto              # auto | classical | sam2
+  model: null                # sam2: a local transformers Sam2 folder (Sam2VideoModel)
+  frames: 8                  # sam2: at most this many frames, evenly spaced from the start to the end frame
+  min_score: 0.5             # sam2: a tracked end mask with a lower object score is not used
+
 reid:                        # object + demonstrated slot in the robot view
   backend: auto              # auto | geometric | classical | sam2
   model: null                # sam2: a local transformers Sam2 folder (Sam2VideoModel)
   object_height_m: 0.01      # geometric: regions standing this far above the table are objects (and the tray)
   min_region_px: 40          # geometric: smaller regions are ignored
   grow_height_m: 0.003       # geometric: the object mask grows into nearby pixels this far above the table
+  colour_spread: 1           # geometric: hue / saturation histogram bins also count for neighbours this many bins away
   cavity_gap_m: 0.003        # geometric: a cavity lies this far below the tray top
   min_slot_px: 40            # geometric: smaller cavities are ignored
   slot_context: 2.5          # classical: keypoints within slot size x this of the slot locate it
