@@ -106,6 +106,11 @@ class Placer:
             self.backends[stage] = name
             self.reasons.append(reason)
             self.stages[stage] = registry.create(name, cfg)
+        from slerp.track import tracker_for
+
+        tracker, reason = tracker_for(cfg)  # cached: build_demonstration gets the same tracker
+        self.backends["track"] = tracker.name
+        self.reasons.append(reason)
         self.slotnet = None
         self.depth_estimator: Any = None
         self.depth_reason = ""
@@ -128,6 +133,8 @@ class Placer:
             out["lightglue"] = cfg.matching.lightglue_model
         if self.backends.get("matching") == "efficientloftr":
             out["efficientloftr"] = cfg.matching.efficientloftr_model
+        if self.backends.get("track") == "sam2":
+            out["track"] = cfg.track.model
         if self.backends.get("depth") == "depth_anything":
             out["depth"] = cfg.depth.model
         return out
@@ -277,7 +284,8 @@ class Placer:
         demo = build_demonstration(scene.images["human_start"], scene.images["human_end"], self.cfg, human_slot_mask,
                                    human_object_mask, human_end_object_mask, self.slotnet,
                                    (scene.depths["human_start"], scene.depths["human_end"]),  # type: ignore[arg-type]
-                                   (views["human_start"].tabletop, views["human_end"].tabletop))
+                                   (views["human_start"].tabletop, views["human_end"].tabletop),
+                                   video=scene.extra.get("video_choice"))
         video = video_summary(scene, demo, self.cfg)
         lap("demonstration")
         return demo, views, estimated, video
@@ -336,7 +344,7 @@ def tray_turn_report(views: dict[str, Any], demo: Demonstration, reid: Any, slot
     (of ``result.json``'s list) that those turns carry the demonstrated slot onto. None without a tray registration."""
     from slerp.geometry import apply_transform, lift_mask, projected_mask
     from slerp.registration import fixture_turns, turn_confidence
-    from slerp.reid.geometric import OCCUPANT_WEIGHT, occupant_agreement
+    from slerp.reid.geometric import OCCUPANT_WEIGHT, OccupantCheck
     from slerp.tabletop import tray_outline, tray_top_height
     from slerp.types import within_distance
 
@@ -347,7 +355,8 @@ def tray_turn_report(views: dict[str, Any], demo: Demonstration, reid: Any, slot
     human_mask = tray_outline(human.tabletop) & ~within_distance(demo.object_mask, 3)
     tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
     turns = fixture_turns(human, human_mask, robot, tray_outline(robot.tabletop), tops)
-    occupancy = [OCCUPANT_WEIGHT * occupant_agreement(human, robot, t.transform, demo.object_mask) for t in turns]
+    check = OccupantCheck(human, robot, demo.object_mask)
+    occupancy = [OCCUPANT_WEIGHT * check.agreement(t.transform) for t in turns]
     scored = [(t.score + bonus, t) for bonus, t in zip(occupancy, turns, strict=True)]
     chosen = next((k for k, (_, t) in enumerate(scored) if np.allclose(t.transform, chosen_transform, atol=1e-9)), None)
     if chosen is None:

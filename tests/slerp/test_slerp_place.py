@@ -33,7 +33,7 @@ def test_place_with_given_human_masks_meets_the_target(scene_dir: Path, tmp_path
     result = json.loads((out / "result.json").read_text())
     assert result["robot_object_mask"] == "object.png" and result["slots"][0]["mask"] == "slot_0.png"
     assert set(result["human"]) >= {"slot_mask", "object_mask", "end_object_mask"}
-    assert result["backends"] == {"reid": "classical", "slots": "ncc", "matching": "sift", "depth": "sensor"}
+    assert result["backends"] == {"reid": "classical", "slots": "ncc", "matching": "sift", "track": "classical", "depth": "sensor"}
     assert (out / "overlay.jpg").is_file()
     scene = load_scene(scene_dir, with_gt=True)
     pred_object = cv2.imread(str(out / "object.png"), cv2.IMREAD_GRAYSCALE) > 127
