@@ -1,7 +1,7 @@
 """Slot-Net's slot IoU on the human start/end stills of ``slerp benchmark`` scenes, per setting.
 
     slerp benchmark --out B --setting view --n 20 --seed 5000      # (and background, occupancy)
-    python -m benchmarks.scene3d_slot_iou --scenes B [--scenes B2 ...] --checkpoint RUN/final [--json FILE]
+    python -m benchmarks.scene3d_slot_iou --scenes B [--scenes B2 ...] --checkpoint RUN/final [--crop both] [--json FILE]
 
 Each scene folder (one holding ``gt.json``) gives one pair: ``human_start.jpg`` / ``human_end.jpg``,
 the stills ``slerp place`` reads, with ground truth ``gt.json``'s ``human_masks.slot_mask`` (the
@@ -10,7 +10,9 @@ demonstrated slot on the start frame). The pairs are linked into a temporary pla
 setting as its task) and scored by :func:`slotnet.evaluate.evaluate`, the code behind ``slotnet
 evaluate``: the same metrics (mean over images, %) and baselines. ``objmask`` is the pick object on
 the END still (``human_masks.end_object_mask``), as datagen's ``objmask.png`` is, so the object-mask
-row is the object resting in the slot. Without --checkpoint only the baselines are reported.
+row is the object resting in the slot. Without --checkpoint only the baselines are reported. ``--crop
+change`` scores each checkpoint on the crop around the start/end change (:mod:`slotnet.framing`, as
+``slotnet predict --crop change`` and slerp's Slot-Net call), ``both`` gives both rows.
 """
 from __future__ import annotations
 
@@ -106,15 +108,35 @@ def format_setting_table(table: dict[str, dict[str, float | None]], counts: dict
     return "\n".join(lines)
 
 
+CROPS = {"none": ("none",), "change": ("change",), "both": ("none", "change")}
+
+
+def checkpoint_rows(checkpoints: list[str], crops: tuple[str, ...], device: str) -> list[Any]:
+    """What evaluate takes for each checkpoint and crop: the folder itself (no crop), or a named framed model."""
+    from slotnet.framing import FramedSlotNet
+    from slotnet.model import SlotNet
+
+    rows: list[Any] = []
+    for checkpoint in checkpoints:
+        for crop in crops:
+            if crop == "none":
+                rows.append(checkpoint)
+            else:
+                name = f"{Path(checkpoint).resolve().parent.name}/{Path(checkpoint).name} crop={crop}"
+                rows.append((name, FramedSlotNet(SlotNet.from_pretrained(checkpoint, device=device), crop)))
+    return rows
+
+
 def measure(roots: list[str], checkpoints: list[str], device: str = "cpu",
-            batch_size: int | None = None) -> tuple[str, dict[str, Any]]:
-    """Score ``checkpoints`` and the baselines on every scene of ``roots``; returns (table text, JSON payload)."""
+            batch_size: int | None = None, crops: tuple[str, ...] = ("none",)) -> tuple[str, dict[str, Any]]:
+    """Score ``checkpoints`` (once per crop mode) and the baselines on every scene of ``roots``; returns
+    (table text, JSON payload)."""
     from slotnet.evaluate import evaluate
 
     with tempfile.TemporaryDirectory(prefix="scene3d_slot_iou_") as tmp:
         stage = Path(tmp)
         counts = stage_scenes(roots, stage)
-        result = evaluate([str(stage)], checkpoints=checkpoints, baselines=list(BASELINES), split="test",
+        result = evaluate([str(stage)], checkpoints=checkpoint_rows(checkpoints, crops, device), baselines=list(BASELINES), split="test",
                           batch_size=batch_size, device=device)
     skipped = next(iter(result["datasets"].values()))["skipped"]
     if skipped["count"]:
@@ -131,9 +153,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", action="append", default=[], help="Slot-Net checkpoint folder (repeatable)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--crop", choices=sorted(CROPS), default="none",
+                        help="Slot-Net on the whole frame (none), on the crop around the change, or both rows")
     parser.add_argument("--json", default=None, help="also write the table and evaluate's result as JSON")
     args = parser.parse_args(argv)
-    text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size)
+    text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size, CROPS[args.crop])
     print("slot IoU (%) on the human start frames, per setting")
     print(text)
     if args.json:

@@ -8,6 +8,10 @@
 source:
   backend: scene3d
   size: 384
+  # The camera zooms so the tray and the object's start place cover 30-90 % of the frame (the slot a
+  # median ~1.5 % of it, as canvas.fill makes it for the 2-D sources); the whole camera frame made
+  # slots of 0.4 % that the tiny 128 px model never learned (empty predictions, measured).
+  scene3d_fill: [0.3, 0.9]
 num_sources: 40
 per_slot: 1
 canvas:

@@ -19,6 +19,9 @@ source:
   texture_prob: 0.5       # share of placement-object surfaces with a photo-statistics texture (noise, wood, stone, fabric, paper, print)
   pick_texture_prob: 0.3  # share of pick objects with a texture / print overlay
   specular_gain: [0.5, 2.0]  # range of a multiplier of every material's specular highlight
+  # scene3d renders (datagen/sources/scene3d.py):
+  scene3d_fill: null      # [lo, hi]: the camera zooms so the tray and the object's start place cover this share of
+                          # the frame AREA (as canvas.fill frames the 2-D sources); null = the whole camera frame
 splits:
   val: 0.1                # fraction of SOURCE images (never of triplets) in val
   test: 0.1

@@ -174,7 +174,7 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
     if slotnet_model is not None:
         from slerp.slot_model import predict_slot
 
-        predicted, slot_score = predict_slot(slotnet_model, start, end)
+        predicted, slot_score = predict_slot(slotnet_model, start, end, str(cfg.demo.slotnet_crop))
         if check_slotnet(predicted, depth_slot, object_mask, end_object_mask, notes) and kind != "cavity":
             slot_mask, sources["slot_mask"] = predicted, "slotnet"
     return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score, notes)

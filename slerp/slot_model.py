@@ -13,7 +13,13 @@ def load_slotnet(checkpoint: str | Path, device: str = "cpu"):  # -> slotnet.mod
     return SlotNet.from_pretrained(checkpoint, device=device)
 
 
-def predict_slot(model, start_rgb: np.ndarray, end_rgb: np.ndarray) -> tuple[np.ndarray, float]:
-    """RGB uint8 (H, W, 3) start and end -> (slot mask bool (H, W), score)."""
-    prediction = model.predict(start_rgb, end_rgb)
+def predict_slot(model, start_rgb: np.ndarray, end_rgb: np.ndarray, crop: str = "change") -> tuple[np.ndarray, float]:
+    """RGB uint8 (H, W, 3) start and end -> (slot mask bool (H, W), score), predicted on the crop around the
+    start/end change (``crop="change"``, :mod:`slotnet.framing`; ``demo.slotnet_crop``) or the whole frame (``none``)."""
+    from slotnet.errors import UserError
+    from slotnet.framing import FramedSlotNet
+
+    if crop not in ("none", "change"):
+        raise UserError(f"config: demo.slotnet_crop must be 'none' or 'change', got {crop!r}")
+    prediction = FramedSlotNet(model, crop).predict(start_rgb, end_rgb)
     return prediction.mask, float(prediction.score)

@@ -125,7 +125,8 @@ def sample_camera(rng: np.random.Generator, needed: np.ndarray, base: dict[str, 
     raise RuntimeError("no camera pose keeps the tray and the objects in view")
 
 
-def _needed_points(spec_tray: Tray, tray_pose: np.ndarray, objects: list[tuple[ObjectSpec, np.ndarray]]) -> np.ndarray:
+def needed_points(spec_tray: Tray, tray_pose: np.ndarray, objects: list[tuple[ObjectSpec, np.ndarray]]) -> np.ndarray:
+    """World points a view must see: the tray outline at its top and the bounding corners of each object."""
     points = [(tray_pose @ np.c_[spec_tray.footprint_corners(), np.ones(4)].T).T[:, :3]]
     for obj, pose in objects:
         r = obj.radius_xy
@@ -147,7 +148,7 @@ def sample_view(rng: np.random.Generator, spec_tray: Tray, obj: ObjectSpec, dist
     object_pose = pose_xy_yaw(places[0][0], places[0][1], obj.half[2], float(rng.uniform(-np.pi, np.pi)))
     distractor_poses = [(d, pose_xy_yaw(xy[0], xy[1], d.half[2], float(rng.uniform(-np.pi, np.pi))))
                         for d, xy in zip(distractors, places[1:], strict=True)]
-    needed = _needed_points(spec_tray, tray_pose, [(obj, object_pose)])
+    needed = needed_points(spec_tray, tray_pose, [(obj, object_pose)])
     camera, params = sample_camera(rng, needed, base, new_viewpoint, image_size)
     return ViewLayout(tray_pose, object_pose, distractor_poses, occupied, table, lighting, camera, params)
 

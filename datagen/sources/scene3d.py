@@ -10,6 +10,12 @@ the person moved it: the slot empty, the object at its place on the table, the c
 noise, so START and END differ everywhere, as two frames of a real video do. ``slot_mask`` is the
 empty slot on START, ``object_mask`` the object on END. Other slots may hold other objects.
 
+With ``source.scene3d_fill`` [lo, hi] the camera is framed as ``canvas.fill`` frames the 2-D sources: the
+bounding box of the tray and the object's start place (projected) covers a drawn share of the frame area,
+at a drawn place. The zoom is a change of the intrinsics (focal length and principal point, the same for
+START and END), so the framed frames are rendered at full resolution and stay pixel-aligned with their
+masks; without it the frame is the whole camera view (slots ~0.4 % of it).
+
 The frame is the whole picture (``foreground_alpha`` all ones, as a photo crop). The canvas stage's 2-D
 placement (scale, rotation, an outpainted background around it) suits object-centric crops, not a
 camera frame: it would show the frame as a small turned picture on another table. So this source
@@ -21,17 +27,23 @@ canvas (photometric jitter, blur, light gradient) still apply. The task picks th
 """
 from __future__ import annotations
 
+import dataclasses
+import math
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from datagen.scene3d.layout import Variation, sample_scene
+from datagen.defaults import config_section
+from datagen.scene3d.camera import PinholeCamera
+from datagen.scene3d.layout import SceneSpec, Variation, needed_points, sample_scene
 from datagen.scene3d.sensor import DEFAULT_COLOR
 from datagen.scene3d.views import demonstration_pair
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from datagen.tasks import get_task
 from slotnet.config import get_setting
 from slotnet.errors import SampleError
+from slotnet.sections import build_section, setting
 
 DEFAULT_SIZE = 384
 DEFAULT_NUM_SOURCES = 8
@@ -39,6 +51,49 @@ CAMERA_TURN_DEG = 1.5
 CAMERA_SHIFT_M = 0.004
 MIN_SLOT_PIXELS = 20
 ONE_VIEW = Variation(new_viewpoint=False, new_table=False, new_occupancy=False)
+FRAMING_STREAM = 3  # second entropy word of the framing draw (1: camera nudge, 2: sensor noise)
+
+
+@dataclass(frozen=True)
+class Scene3DFraming:
+    """``source.scene3d_fill``: the share of the frame area the tray + start-place box covers, or None (whole frame)."""
+
+    fill: tuple[float, float] | None = setting(lo=0.0, hi=1.0, lo_open=True, pair=True, nullable=True, key="scene3d_fill")
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> "Scene3DFraming":
+        return build_section(cls, config_section(cfg, "source"), "source")
+
+
+def region_box(spec: SceneSpec, camera: PinholeCamera) -> tuple[float, float, float, float]:
+    """(x0, y0, x1, y1) pixel box of the tray outline and the pick object at its start, seen by ``camera``."""
+    view = spec.human
+    pixels, _ = camera.project(needed_points(spec.tray, view.tray_pose, [(spec.obj, view.object_pose)]))
+    return (float(pixels[:, 0].min()), float(pixels[:, 1].min()), float(pixels[:, 0].max()), float(pixels[:, 1].max()))
+
+
+def framed_camera(camera: PinholeCamera, window: tuple[float, float, float], side: int) -> PinholeCamera:
+    """``camera`` zoomed to the square ``window`` (x0, y0, width in its pixels), rendered ``side`` px square.
+
+    A pixel u' of the new frame sees what the continuous position x0 + (u' + 0.5) * width / side - 0.5
+    of the old one sees (pixel centres at integers), so an integer window at width == side is exactly
+    the old frame's sub-array."""
+    x0, y0, width = window
+    k = side / width
+    return PinholeCamera(camera.fx * k, camera.fy * k, (camera.cx + 0.5 - x0) * k - 0.5, (camera.cy + 0.5 - y0) * k - 0.5,
+                         side, side, camera.camera_to_world)
+
+
+def draw_window(box: tuple[float, float, float, float], fill: tuple[float, float], rng: np.random.Generator) -> tuple[float, float, float]:
+    """A square window (x0, y0, width) in which ``box`` covers a drawn share in [lo, hi] of the area (less when the
+    box is too long for that share: the window is at least the box's long side), the box at a drawn place inside."""
+    bw, bh = max(box[2] - box[0], 1.0), max(box[3] - box[1], 1.0)
+    lo, hi = fill
+    share = float(rng.uniform(lo, hi)) if hi > lo else lo
+    width = max(math.sqrt(bw * bh / share), bw, bh)
+    x0 = box[0] - float(rng.uniform(0.0, width - bw))
+    y0 = box[1] - float(rng.uniform(0.0, width - bh))
+    return x0, y0, width
 
 
 class Scene3DSource:
@@ -57,6 +112,7 @@ class Scene3DSource:
         self.cfg = cfg
         self.size = int(get_setting(cfg, "source.size", DEFAULT_SIZE))
         self.num_sources = int(get_setting(cfg, "num_sources", DEFAULT_NUM_SOURCES))
+        self.framing = Scene3DFraming.from_config(cfg)
 
     def source_ids(self, task: str) -> list[str]:
         """``{slug}_3d_{i:04d}`` for i < num_sources (sorted, no dots)."""
@@ -72,6 +128,7 @@ class Scene3DSource:
         kind = "seats" if spec_task.family == "flat_seat" else "cavity"
         try:
             spec = sample_scene(int(seed), ONE_VIEW, image_size=(height, width), tray_kind=kind)
+            spec, window = self.framed(spec, int(seed))
             pair = demonstration_pair(spec, np.random.default_rng([int(seed), 1]), CAMERA_TURN_DEG, CAMERA_SHIFT_M)
         except RuntimeError as err:  # no layout / camera found for this draw
             raise SampleError(f"source {source_id}: 3-D scene failed ({err})") from err
@@ -86,9 +143,20 @@ class Scene3DSource:
             "source_id": source_id, "renderer": "scene3d", "object": spec.obj.metadata(),
             "tray": {"kind": spec.tray.kind, "slot_shape": spec.tray.shape, "slots": spec.tray.n_slots},
             "occupied_slots": spec.human.occupied, "camera": spec.human.camera_params, "offered_slots": [int(spec.demo_slot)],
+            "framing": None if window is None else [round(v, 3) for v in window],
         }
         return ObjectCentricImage(source_id=source_id, task=spec_task.name, end_image=end,
                                   foreground_alpha=np.ones((height, width), np.float32), slots=[slot], params=params)
+
+    def framed(self, spec: SceneSpec, seed: int) -> tuple[SceneSpec, tuple[float, float, float] | None]:
+        """``spec`` with its human camera zoomed by ``source.scene3d_fill``, and the window (x0, y0, width) in
+        the unframed frame's pixels; unchanged and None when it is null."""
+        if self.framing.fill is None:
+            return spec, None
+        camera = spec.human.camera
+        window = draw_window(region_box(spec, camera), self.framing.fill, np.random.default_rng([seed, FRAMING_STREAM]))
+        human = dataclasses.replace(spec.human, camera=framed_camera(camera, window, self.size))
+        return dataclasses.replace(spec, human=human), window
 
 
 BACKEND = Scene3DSource

@@ -14,6 +14,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--end-frame", type=int, default=-1, help="with --video: end frame index, negative from the end")
     parser.add_argument("--out", required=True, metavar="MASK.png", help="binary 0/255 mask PNG at the input size")
     parser.add_argument("--overlay", metavar="PICTURE", help="also write the start image with the mask tinted")
+    parser.add_argument("--crop", default="none", metavar="none|change|X0,Y0,X1,Y1",
+                        help="predict on a crop and paste the mask back: change = around where start and end differ "
+                             "(grown and squared, settings in slotnet/defaults.yaml's framing), or a pixel box (default none)")
     parser.add_argument("--device", default="cpu", help="auto, cpu, cuda or cuda:N (default cpu)")
     parser.add_argument("--dtype", default="fp32",
                         help="fp32, bf16 (autocast; emulated and slow on a CPU without native bf16) or auto (default fp32)")
@@ -22,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from slotnet.devices import autocast_dtype, resolve_device, resolve_dtype
     from slotnet.errors import UserError
+    from slotnet.framing import FramedSlotNet, parse_crop
     from slotnet.imageio import write_image
     from slotnet.inference import read_pair
     from slotnet.sheet import overlay_mask
@@ -34,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise UserError(f"--out {out}: the mask is written as PNG (use a .png name)")
+    crop = parse_crop(args.crop)
     device = resolve_device(args.device)
     dtype = autocast_dtype(resolve_dtype(args.dtype, device))
     if args.video:
@@ -43,12 +48,14 @@ def run(args: argparse.Namespace) -> int:
 
     from slotnet.model import SlotNet
 
-    model = SlotNet.from_pretrained(args.checkpoint, device=device)
+    model = FramedSlotNet(SlotNet.from_pretrained(args.checkpoint, device=device), crop)
     prediction = model.predict(start, end, dtype=dtype)
+    x0, y0, x1, y1 = model.last_boxes[0]
     write_image(out, prediction.mask)  # missing parent folders are created, like mkdir -p
     if args.overlay:
         write_image(args.overlay, overlay_mask(start, prediction.mask))
     area = float(prediction.mask.mean()) * 100
     print(f"score {prediction.score:.4f} (mean slot probability), mask {prediction.mask.shape[1]}x"
-          f"{prediction.mask.shape[0]}, {area:.2f}% of the image -> {out}")
+          f"{prediction.mask.shape[0]}, {area:.2f}% of the image, predicted on the crop "
+          f"x {x0}:{x1}, y {y0}:{y1} -> {out}")
     return 0

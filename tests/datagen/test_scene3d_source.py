@@ -10,7 +10,7 @@ import pytest
 
 from datagen.sources import SOURCES
 from slotnet.config import load_config
-from slotnet.errors import SampleError
+from slotnet.errors import SampleError, UserError
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULTS = ROOT / "datagen" / "defaults.yaml"
@@ -68,3 +68,51 @@ def test_build_with_the_scene3d_config_writes_frame_sized_triplets(tmp_path: Pat
     assert any(n.endswith(".start.jpg") for n in names) and any(n.endswith(".mask.png") for n in names)
     assert meta["source_params"]["renderer"] == "scene3d" and meta["style"] == "removal"
     assert meta["transform"]["scale"] == 1.0 and meta["transform"]["rotation_deg"] == 0.0
+
+
+def test_a_framed_camera_renders_exactly_the_window_of_the_full_frame() -> None:
+    """A window at the frame's own pixel size is the sub-array of the full render: start, end and both masks."""
+    import dataclasses
+
+    from datagen.scene3d.layout import sample_scene
+    from datagen.scene3d.views import demonstration_pair
+    from datagen.sources.scene3d import CAMERA_SHIFT_M, CAMERA_TURN_DEG, ONE_VIEW, framed_camera
+
+    spec = sample_scene(11, ONE_VIEW, image_size=(96, 96), tray_kind="cavity")
+    full = demonstration_pair(spec, np.random.default_rng(1), CAMERA_TURN_DEG, CAMERA_SHIFT_M)
+    ys, xs = np.nonzero(full.slot_mask)
+    x0, y0 = (int(np.clip(c.mean() - 24, 0, 48)) for c in (xs, ys))  # a 48 px window around the slot
+    camera = framed_camera(spec.human.camera, (float(x0), float(y0), 48.0), 48)
+    framed = dataclasses.replace(spec, human=dataclasses.replace(spec.human, camera=camera))
+    part = demonstration_pair(framed, np.random.default_rng(1), CAMERA_TURN_DEG, CAMERA_SHIFT_M)
+    window = (slice(y0, y0 + 48), slice(x0, x0 + 48))
+    assert np.array_equal(part.start.rgb, full.start.rgb[window]) and np.array_equal(part.end.rgb, full.end.rgb[window])
+    assert np.array_equal(part.slot_mask, full.slot_mask[window]) and np.array_equal(part.object_mask, full.object_mask[window])
+    assert part.slot_mask.any()
+
+
+def test_the_drawn_window_holds_the_box_at_the_drawn_share() -> None:
+    from datagen.sources.scene3d import draw_window
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x0, y0, width = draw_window((100.0, 50.0, 160.0, 90.0), (0.3, 0.9), rng)
+        assert x0 <= 100.0 and y0 <= 50.0 and x0 + width >= 160.0 and y0 + width >= 90.0
+        assert 0.3 - 1e-9 <= 60.0 * 40.0 / width**2 <= 0.9 + 1e-9
+    _, _, width = draw_window((0.0, 0.0, 100.0, 10.0), (0.9, 0.9), rng)  # too long for 90 %: the window is its long side
+    assert width == 100.0
+
+
+def test_scene3d_fill_zooms_in_on_the_tray_with_the_masks_aligned() -> None:
+    cfg = load_config(DEFAULTS, None, ["source.backend=scene3d", "source.size=128", "num_sources=3",
+                                       "source.scene3d_fill=[0.6,0.6]"])
+    framed, whole = SOURCES.create("scene3d", cfg), source(128)
+    sid = framed.source_ids(TASK)[0]
+    a, b = framed.load(TASK, sid, seed=5), whole.load(TASK, sid, seed=5)
+    assert a.params["framing"] is not None and b.params["framing"] is None
+    slot = a.slots[0]
+    assert slot.slot_mask.sum() > 2 * b.slots[0].slot_mask.sum()  # the same slot, seen larger
+    assert (slot.slot_mask & slot.object_mask).sum() / slot.slot_mask.sum() > 0.4  # START slot under the END object
+    assert slot.start_image.shape == a.end_image.shape == (128, 128, 3)
+    with pytest.raises(UserError, match=r"source\.scene3d_fill must be"):
+        SOURCES.create("scene3d", load_config(DEFAULTS, None, ["source.backend=scene3d", "source.scene3d_fill=[0.9,0.2]"]))

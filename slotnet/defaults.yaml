@@ -1,0 +1,9 @@
+# The defaults of slotnet's typed config sections (slotnet/sections.py).
+
+framing:                 # the crop around the start/end change (slotnet predict --crop change, slerp's Slot-Net call)
+  threshold: 12.0        # a pixel changed: its largest channel difference (0-255, after a per-channel gain) exceeds this
+  relative: 0.25         # ... and this share of the frame's largest difference
+  blur: 0.003            # Gaussian sigma of the difference, share of the frame's long side (2 px at 640)
+  keep: 0.1              # changed regions smaller than this share of the largest one are noise
+  margin: 0.25           # the change box grows by this x its long side on every side (the tray around it in view)
+  min_side: 0.25         # the square crop's side is at least this share of the frame's short side

@@ -1,0 +1,193 @@
+"""Frame a start/end pair for Slot-Net: crop it around where the two frames differ, predict, paste back.
+
+Slot-Net is trained on canvases where the placement object covers 15-80 % of the frame; a camera
+frame of a table shows the tray small (slots ~0.5 % of it), too few cells of the tiny model's logit
+grid. As in the paper, the input is framed from the RGB pair alone: the bounding box of the
+significant |start - end| change (after a per-channel gain that removes a global exposure / white
+balance change, and a small blur against sensor noise), grown by a margin so the tray around it is
+in view, squared and clamped to the frame; or a box the user gives. The mask predicted on the crop is
+pasted back into the full frame (outside the crop: no slot).
+
+    settings = FramingSettings.defaults()                 # slotnet/defaults.yaml, section framing
+    framed = FramedSlotNet(model, "change", settings)     # a SlotNet, or a box (x0, y0, x1, y1)
+    prediction = framed.predict(start, end)               # SlotPrediction at the full frame's size
+    box = framed.last_boxes[0]                            # the crop it used
+"""
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from slotnet.config import read_yaml
+from slotnet.errors import UserError
+from slotnet.sections import build_section, setting
+
+DEFAULTS_YAML = Path(__file__).resolve().with_name("defaults.yaml")
+MODES = ("none", "change")  # the crop: the whole frame, or around the change
+OUTSIDE_LOGIT = -1.0e4  # the logit pasted outside the crop (sigmoid 0: no slot there)
+Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, x1 / y1 exclusive
+
+
+@dataclass(frozen=True)
+class FramingSettings:
+    """How the change box is found and grown into the crop (``framing.*`` keys)."""
+
+    threshold: float = setting(lo=0.0, hi=255.0)  # a pixel changed: its largest channel difference exceeds this
+    relative: float = setting(lo=0.0, hi=1.0)  # ... and this share of the frame's largest difference
+    blur: float = setting(lo=0.0, hi=0.05)  # Gaussian sigma of the difference, share of the frame's long side
+    keep: float = setting(lo=0.0, hi=1.0)  # changed regions smaller than this share of the largest are noise
+    margin: float = setting(lo=0.0, hi=4.0)  # the box grows by this x its long side on every side
+    min_side: float = setting(lo=0.0, hi=1.0)  # the crop's side is at least this share of the frame's short side
+
+    @classmethod
+    def defaults(cls) -> "FramingSettings":
+        return cls.from_mapping({})
+
+    @classmethod
+    def from_mapping(cls, given: dict[str, Any]) -> "FramingSettings":
+        """``framing`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
+        return build_section(cls, {**_defaults()["framing"], **given}, "framing")
+
+
+@functools.lru_cache(maxsize=1)
+def _defaults() -> dict[str, Any]:
+    return read_yaml(DEFAULTS_YAML)
+
+
+def parse_crop(text: str) -> str | Box:
+    """``none`` | ``change`` | ``X0,Y0,X1,Y1`` (a pixel box, x1 / y1 exclusive) -> the mode or the box."""
+    if text in MODES:
+        return text
+    parts = text.split(",")
+    try:
+        values = [int(part) for part in parts]
+    except ValueError:
+        values = []
+    if len(values) != 4 or values[0] < 0 or values[1] < 0 or values[2] <= values[0] or values[3] <= values[1]:
+        raise UserError(f"--crop {text}: must be none, change or X0,Y0,X1,Y1 (integer pixels, 0 <= x0 < x1, 0 <= y0 < y1)")
+    return values[0], values[1], values[2], values[3]
+
+
+def change_mask(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> np.ndarray:
+    """Bool (H, W): where start and end differ significantly (see the module docstring)."""
+    a, b = start.astype(np.float32), end.astype(np.float32)
+    gain = np.median(a.reshape(-1, 3), axis=0) / np.maximum(np.median(b.reshape(-1, 3), axis=0), 1.0)
+    diff = np.abs(a - b * gain).max(axis=2)
+    sigma = settings.blur * max(diff.shape)
+    if sigma > 0:
+        diff = cv2.GaussianBlur(diff, (0, 0), sigma)
+    return diff > max(settings.threshold, settings.relative * float(diff.max()))
+
+
+def change_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
+    """The bounding box of the changed regions that are at least ``keep`` x the largest; None when nothing changed."""
+    changed = change_mask(start, end, settings).astype(np.uint8)
+    count, _, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    if count < 2:
+        return None
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    kept = stats[1:][areas >= settings.keep * areas.max()]
+    x0, y0 = kept[:, cv2.CC_STAT_LEFT], kept[:, cv2.CC_STAT_TOP]
+    x1, y1 = x0 + kept[:, cv2.CC_STAT_WIDTH], y0 + kept[:, cv2.CC_STAT_HEIGHT]
+    return int(x0.min()), int(y0.min()), int(x1.max()), int(y1.max())
+
+
+def _span(center: float, side: int, limit: int) -> tuple[int, int]:
+    """[lo, lo + side) centred on ``center``, shifted into [0, limit) (the whole range when side >= limit)."""
+    if side >= limit:
+        return 0, limit
+    lo = int(round(center - side / 2))
+    lo = min(max(lo, 0), limit - side)
+    return lo, lo + side
+
+
+def crop_box(box: Box, shape: tuple[int, int], settings: FramingSettings) -> Box:
+    """``box`` grown by the margin, squared (at least ``min_side``) and clamped to a frame of ``shape`` (H, W).
+
+    Where the square is larger than the frame along an axis, the crop takes the whole frame along it."""
+    height, width = shape
+    x0, y0, x1, y1 = box
+    long_side = max(x1 - x0, y1 - y0)
+    side = int(round(long_side * (1 + 2 * settings.margin)))
+    side = max(side, int(round(settings.min_side * min(height, width))), 1)
+    cx0, cx1 = _span((x0 + x1) / 2, side, width)
+    cy0, cy1 = _span((y0 + y1) / 2, side, height)
+    return cx0, cy0, cx1, cy1
+
+
+def clamp_box(box: Box, shape: tuple[int, int]) -> Box:
+    """A user box cut to the frame; :class:`UserError` when nothing of it is inside."""
+    height, width = shape
+    x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], width), min(box[3], height)
+    if x1 <= x0 or y1 <= y0:
+        raise UserError(f"--crop {','.join(str(v) for v in box)}: outside the {width}x{height} frame")
+    return x0, y0, x1, y1
+
+
+def frame_box(start: np.ndarray, end: np.ndarray, crop: str | Box, settings: FramingSettings) -> Box:
+    """The crop of one pair: the whole frame (``none``, or ``change`` with nothing changed), around the change, or
+    the given box."""
+    shape = start.shape[:2]
+    full = (0, 0, shape[1], shape[0])
+    if crop == "none":
+        return full
+    if crop == "change":
+        box = change_box(start, end, settings)
+        return full if box is None else crop_box(box, shape, settings)
+    if isinstance(crop, tuple):
+        return clamp_box(crop, shape)
+    raise UserError(f"crop {crop!r}: must be one of {', '.join(MODES)} or a box (x0, y0, x1, y1)")
+
+
+def paste(values: np.ndarray, box: Box, shape: tuple[int, int], outside: Any) -> np.ndarray:
+    """``values`` (the crop's h, w) placed at ``box`` in an array of ``shape`` filled with ``outside``."""
+    out = np.full(shape, outside, dtype=values.dtype)
+    x0, y0, x1, y1 = box
+    out[y0:y1, x0:x1] = values
+    return out
+
+
+class FramedSlotNet:
+    """A Slot-Net model that predicts on the framed crop of each pair and answers at the full frame's size.
+
+    ``predict`` / ``predict_batch`` take and return what :class:`slotnet.model.SlotNet`'s do, so it can
+    stand where a model does (``slotnet.evaluate``'s ``(name, model)`` rows, slerp's Slot-Net call);
+    ``last_boxes`` holds the crops of the latest call."""
+
+    def __init__(self, model: Any, crop: str | Box = "change", settings: FramingSettings | None = None) -> None:
+        self.model = model
+        self.crop = crop
+        self.settings = settings or FramingSettings.defaults()
+        self.prompt = model.prompt
+        self.image_size = model.image_size
+        self.last_boxes: list[Box] = []
+
+    def predict(self, start_rgb: np.ndarray, end_rgb: np.ndarray, dtype: Any = None):  # -> SlotPrediction
+        return self.predict_batch([start_rgb], [end_rgb], dtype=dtype)[0]
+
+    def predict_batch(self, starts: Sequence[np.ndarray], ends: Sequence[np.ndarray], dtype: Any = None,
+                      batch_size: int | None = None) -> list:
+        from slotnet.model import SlotPrediction
+
+        if len(starts) != len(ends):
+            raise UserError(f"{len(starts)} start images but {len(ends)} end images")
+        for index, (start, end) in enumerate(zip(starts, ends, strict=True)):
+            if start.shape != end.shape:
+                raise UserError(f"pair {index}: start is {start.shape[1]}x{start.shape[0]} but end is {end.shape[1]}x{end.shape[0]}")
+        boxes = [frame_box(s, e, self.crop, self.settings) for s, e in zip(starts, ends, strict=True)]
+        crops_s = [s[y0:y1, x0:x1] for s, (x0, y0, x1, y1) in zip(starts, boxes, strict=True)]
+        crops_e = [e[y0:y1, x0:x1] for e, (x0, y0, x1, y1) in zip(ends, boxes, strict=True)]
+        predictions = self.model.predict_batch(crops_s, crops_e, dtype=dtype, batch_size=batch_size)
+        self.last_boxes = boxes
+        out = []
+        for start, box, pred in zip(starts, boxes, predictions, strict=True):
+            shape = start.shape[:2]
+            out.append(SlotPrediction(paste(pred.mask, box, shape, False), pred.score,
+                                      paste(pred.logits.astype(np.float32), box, shape, np.float32(OUTSIDE_LOGIT))))
+        return out

@@ -1,0 +1,132 @@
+"""slotnet.framing: the change box of a hand-made pair, the crop around it, and the exact paste back."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from slotnet.cli import main
+from slotnet.errors import UserError
+from slotnet.framing import OUTSIDE_LOGIT, FramedSlotNet, FramingSettings, change_box, crop_box, frame_box, parse_crop
+from slotnet.imageio import write_image
+from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
+
+EXACT = FramingSettings.from_mapping({"blur": 0.0, "threshold": 20.0, "relative": 0.0, "keep": 0.1, "margin": 0.5,
+                                      "min_side": 0.0})
+
+
+def _pair() -> tuple[np.ndarray, np.ndarray]:
+    """A 200 x 300 grey start; an end 10 % brighter everywhere (an exposure change) whose block x 70:100, y 40:60
+    changed by 120 levels, and a 2-pixel speck at (250, 150) (noise: far below 10 % of the block)."""
+    rng = np.random.default_rng(0)
+    start = rng.integers(90, 110, (200, 300, 3)).astype(np.uint8)
+    end = np.clip(start.astype(np.float32) * 1.1, 0, 255).astype(np.uint8)
+    end[40:60, 70:100] = np.clip(end[40:60, 70:100].astype(np.int32) + 120, 0, 255).astype(np.uint8)
+    end[150, 250:252] = 255
+    return start, end
+
+
+def test_the_change_box_of_a_hand_made_difference() -> None:
+    start, end = _pair()
+    assert change_box(start, end, EXACT) == (70, 40, 100, 60)
+    assert change_box(start, start.copy(), EXACT) is None
+    assert frame_box(start, start.copy(), "change", EXACT) == (0, 0, 300, 200)  # nothing changed: the whole frame
+    blurred = FramingSettings.from_mapping({**vars(EXACT), "blur": 0.005})
+    x0, y0, x1, y1 = change_box(start, end, blurred)
+    assert abs(x0 - 70) <= 2 and abs(y0 - 40) <= 2 and abs(x1 - 100) <= 2 and abs(y1 - 60) <= 2
+
+
+def test_the_crop_grows_squares_and_clamps() -> None:
+    # long side 30, grown by 0.5 x 30 on each side: a 60 px square centred on the box
+    assert crop_box((70, 40, 100, 60), (200, 300), EXACT) == (55, 20, 115, 80)
+    # near the corner it is shifted into the frame, not cut
+    assert crop_box((0, 0, 30, 20), (200, 300), EXACT) == (0, 0, 60, 60)
+    # long side 180 x 1.5 = 270: more than the frame's height (the whole height), shifted into the width
+    assert crop_box((20, 10, 150, 190), (200, 300), FramingSettings.from_mapping({**vars(EXACT), "margin": 0.25})) == (
+        0, 0, 270, 200)
+    assert crop_box((70, 40, 100, 60), (200, 300), FramingSettings.from_mapping({**vars(EXACT), "min_side": 0.25})) == (
+        55, 20, 115, 80)
+    assert crop_box((70, 40, 80, 50), (200, 300), FramingSettings.from_mapping({**vars(EXACT), "min_side": 0.5})) == (
+        25, 0, 125, 100)
+    start, end = _pair()
+    assert frame_box(start, end, "change", EXACT) == (55, 20, 115, 80)
+    assert frame_box(start, end, (250, 150, 400, 400), EXACT) == (250, 150, 300, 200)  # a user box, cut to the frame
+
+
+class ThresholdModel:
+    """A stand-in that marks the bright start pixels of whatever it is given, logits = start red - 128."""
+
+    prompt = "diff"
+    image_size = 64
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[int, int]] = []
+
+    def predict_batch(self, starts, ends, dtype=None, batch_size=None) -> list[SlotPrediction]:
+        out = []
+        for start in starts:
+            self.seen.append(start.shape[:2])
+            logits = start[..., 0].astype(np.float32) - 128.0
+            out.append(SlotPrediction(logits > 0, 0.75, logits))
+        return out
+
+
+def test_crop_and_paste_maps_the_mask_exactly_back() -> None:
+    start, end = _pair()
+    for frame, level in ((start, 200), (end, 220)):  # bright in both frames (under the exposure change): no change
+        frame[45:55, 60:80] = level  # inside the crop (x 55:115, y 20:80)
+        frame[150:160, 10:20] = level  # outside the crop: no slot there
+    model = ThresholdModel()
+    framed = FramedSlotNet(model, "change", EXACT)
+    prediction = framed.predict(start, end)
+    assert framed.last_boxes == [(55, 20, 115, 80)] and model.seen == [(60, 60)]
+    expected = np.zeros((200, 300), bool)
+    expected[45:55, 60:80] = True
+    assert prediction.mask.shape == (200, 300) and np.array_equal(prediction.mask, expected)
+    assert prediction.score == 0.75
+    assert np.array_equal(prediction.logits[20:80, 55:115], start[20:80, 55:115, 0].astype(np.float32) - 128.0)
+    outside = np.ones((200, 300), bool)
+    outside[20:80, 55:115] = False
+    assert (prediction.logits[outside] == OUTSIDE_LOGIT).all()
+    with pytest.raises(UserError, match="start is 300x200 but end is 30x20"):
+        framed.predict(start, end[:20, :30])
+
+
+def test_no_crop_is_the_model_itself() -> None:
+    model = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).eval()
+    start, end = _pair()
+    direct = model.predict(start, end)
+    framed = FramedSlotNet(model, "none").predict(start, end)
+    assert np.array_equal(framed.mask, direct.mask) and np.array_equal(framed.logits, direct.logits)
+    assert framed.score == direct.score
+
+
+def test_parse_crop_and_bad_settings() -> None:
+    assert parse_crop("change") == "change" and parse_crop("none") == "none"
+    assert parse_crop("1,2,30,40") == (1, 2, 30, 40)
+    for bad in ("1,2,3", "5,2,3,40", "a,b,c,d", "middle"):
+        with pytest.raises(UserError, match="--crop"):
+            parse_crop(bad)
+    with pytest.raises(UserError, match=r"framing\.margin must be in \[0, 4\]"):
+        FramingSettings.from_mapping({"margin": 9.0})
+
+
+def test_predict_cli_crops_and_names_the_crop(tmp_path: Path, capsys) -> None:
+    checkpoint = tmp_path / "ckpt"
+    SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).save_pretrained(checkpoint)
+    start, end = _pair()
+    write_image(tmp_path / "s.png", start)
+    write_image(tmp_path / "e.png", end)
+    argv = ["predict", "--checkpoint", str(checkpoint), "--start", str(tmp_path / "s.png"), "--end", str(tmp_path / "e.png"),
+            "--out", str(tmp_path / "m.png")]
+    assert main(argv + ["--crop", "10,20,74,84"]) == 0
+    assert "predicted on the crop x 10:74, y 20:84" in capsys.readouterr().out
+    mask = cv2.imread(str(tmp_path / "m.png"), cv2.IMREAD_UNCHANGED)
+    assert mask.shape == (200, 300) and not mask[:20].any() and not mask[:, 74:].any()
+    assert main(argv + ["--crop", "change"]) == 0
+    assert "predicted on the crop x " in capsys.readouterr().out
+    assert main(argv + ["--crop", "9,9"]) == 2
+    err = capsys.readouterr().err
+    assert "--crop 9,9: must be none, change or X0,Y0,X1,Y1" in err and err.count("\n") == 1
