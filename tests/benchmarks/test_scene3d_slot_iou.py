@@ -67,3 +67,21 @@ def test_a_scene_without_the_slot_mask_is_one_line_exit_2(scenes: Path, capsys: 
     assert len(err.splitlines()) == 1 and str(gt_path) in err and "human_masks.slot_mask" in err
     with pytest.raises(UserError, match="no scene folder"):
         measure([str(scenes / "view_0" / "gt")], checkpoints=[])
+
+
+def test_crop_both_scores_each_checkpoint_on_the_frame_and_on_the_change_crop(scenes: Path, tmp_path: Path) -> None:
+    from slotnet.framing import FramedSlotNet
+    from slotnet.model import SlotNet, SlotNetConfig
+
+    checkpoint = tmp_path / "run" / "final"
+    model = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8))
+    model.save_pretrained(checkpoint)
+    _, payload = measure([str(scenes)], checkpoints=[str(checkpoint)], crops=("none", "change"))
+    rows = payload["iou"]
+    assert {"slotnet:final", "slotnet:run/final crop=change"} <= set(rows)
+    # the crop row is what the framed model itself predicts on the scenes, scored by hand
+    start = cv2.cvtColor(cv2.imread(str(scenes / "occupancy_0" / "human_start.jpg")), cv2.COLOR_BGR2RGB)
+    end = cv2.cvtColor(cv2.imread(str(scenes / "occupancy_0" / "human_end.jpg")), cv2.COLOR_BGR2RGB)
+    mask = FramedSlotNet(SlotNet.from_pretrained(checkpoint), "change").predict(start, end).mask
+    slot = _mask(slice(0, 8), slice(8, 16)) > 0
+    assert rows["slotnet:run/final crop=change"]["occupancy"] == pytest.approx(100 * (mask & slot).sum() / (mask | slot).sum())
