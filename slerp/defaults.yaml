@@ -8,7 +8,9 @@ demo:                        # the human demonstration (masks on human_start / h
   stand_m: 0.003             # grown pixels must stand this far above the table
   min_object_px: 30          # a depth-change blob smaller than this is not the object
   slot_from_depth: true      # the slot from the tray cavity (or seat) under the end object; false: Slot-Net only
-  slotnet_crop: change       # Slot-Net predicts on the crop around the start/end change (slotnet/framing.py) | none: the whole frame
+  slotnet_crop: none         # change: Slot-Net predicts on the crop around the start/end change (slotnet/framing.py);
+                             # none: on the whole frame (change let poor Slot-Net slots pass the check above on seat
+                             # scenes: human slot IoU 87.7 -> 83.6 with the CPU recipe, docs/results.md)
   cavity_gap_m: 0.003        # a cavity lies this far below the tray top
   max_slot_ratio: 4.0        # a cavity larger than the end object x this is not its slot
 

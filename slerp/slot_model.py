@@ -13,7 +13,7 @@ def load_slotnet(checkpoint: str | Path, device: str = "cpu"):  # -> slotnet.mod
     return SlotNet.from_pretrained(checkpoint, device=device)
 
 
-def predict_slot(model, start_rgb: np.ndarray, end_rgb: np.ndarray, crop: str = "change") -> tuple[np.ndarray, float]:
+def predict_slot(model, start_rgb: np.ndarray, end_rgb: np.ndarray, crop: str = "none") -> tuple[np.ndarray, float]:
     """RGB uint8 (H, W, 3) start and end -> (slot mask bool (H, W), score), predicted on the crop around the
     start/end change (``crop="change"``, :mod:`slotnet.framing`; ``demo.slotnet_crop``) or the whole frame (``none``)."""
     from slotnet.errors import UserError
