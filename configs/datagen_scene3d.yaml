@@ -8,9 +8,10 @@
 source:
   backend: scene3d
   size: 384
-  # The camera zooms so the tray and the object's start place cover 30-90 % of the frame (the slot a
-  # median ~1.5 % of it, as canvas.fill makes it for the 2-D sources); the whole camera frame made
-  # slots of 0.4 % that the tiny 128 px model never learned (empty predictions, measured).
+  # The camera zooms so the tray and the object's start place cover 30-90 % of the frame, as
+  # canvas.fill frames the 2-D sources (median slot 0.37 % of the whole frame, 1.2 % at [0.15, 0.8]).
+  # Mixed into the CPU recipe at 38 % of the samples it did not raise Slot-Net's IoU on the 3-D
+  # benchmark's human frames and cost the dev set 5 points (docs/results.md).
   scene3d_fill: [0.3, 0.9]
 num_sources: 40
 per_slot: 1
