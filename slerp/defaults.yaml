@@ -10,6 +10,9 @@ demo:                        # the human demonstration (masks on human_start / h
   shadow_flat_m: 0.0025      # ... when its depth changed by less than this; shadows do not grow the object masks
   min_object_px: 30          # a depth-change blob smaller than this is not the object
   slot_from_depth: true      # the slot from the tray cavity (or seat) under the end object; false: Slot-Net only
+  slotnet_crop: none         # change: Slot-Net predicts on the crop around the start/end change (slotnet/framing.py);
+                             # none: on the whole frame (change let poor Slot-Net slots pass the check above on seat
+                             # scenes: human slot IoU 87.7 -> 83.6 with the CPU recipe, docs/results.md)
   cavity_gap_m: 0.003        # a cavity lies this far below the tray top
   max_slot_ratio: 4.0        # a cavity larger than the end object x this is not its slot
 
