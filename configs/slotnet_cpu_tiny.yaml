@@ -24,6 +24,8 @@ data:
     pair_noise: 2.0
 model:
   image_size: 128
+  prompt: signed                  # colour end - start keeps which blob left and which arrived: +4.7 removal / +3.8 video
+                                  # on the hard dev set, +4.0 own val IoU (one seed each); the paper's gray |diff| is `diff`
 loss:
   resolution: input               # 128 x 128: small slots cover too few cells of the 32 x 32 grid
 train:
