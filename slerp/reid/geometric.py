@@ -8,7 +8,9 @@ into the pixels more than ``reid.grow_height_m`` above the table near it, then i
 holes filled. The slot: the tray is registered from the human to the robot view
 (:func:`slerp.registration.register_thing`); the demonstrated slot's centre, carried across, picks
 the robot cavity under it (or, for a flat seat, the slot's own carried pixels). The other cavities
-of the same size that are empty in depth are the similar slots.
+of the same size that are empty in depth are the similar slots. Flat seats are also registered as a layout of
+pads (their centres on the table plane, :func:`pad_fits`): seats lying on the table, and a seat tray whose
+carried slot lands on no seat.
 """
 from __future__ import annotations
 
@@ -155,26 +157,33 @@ MAX_PADS = 16  # more regions of the seat colour than this: not a layout of seat
 PAD_TOLERANCE_M = 0.015  # a carried pad centre this close to a robot pad's matches it (at most 0.3 of the pitch)
 
 
+def pad_fits(human: View, pads_h: list[np.ndarray], robot: View, pads_r: list[np.ndarray]) -> tuple[list[np.ndarray], str]:
+    """The human -> robot transforms of the pad layout fits matching the most pads (:func:`slerp.seats.pad_layout_fits`
+    over the pads' centres on the table plane), and a name for them (none with under two human pads)."""
+    from slerp.seats import pad_centres, pad_layout_fits, planar_transform
+
+    centres_h, centres_r = pad_centres(human.tabletop, pads_h), pad_centres(robot.tabletop, pads_r)
+    centres_h, centres_r = centres_h[np.isfinite(centres_h).all(axis=1)], centres_r[np.isfinite(centres_r).all(axis=1)]
+    if len(centres_h) < 2:
+        return [], ""
+    gaps = np.linalg.norm(centres_h[:, None] - centres_h[None], axis=2) + np.eye(len(centres_h))
+    fits = pad_layout_fits(centres_h, centres_r, min(PAD_TOLERANCE_M, 0.3 * float(gaps.min())))
+    transforms = [planar_transform(human.tabletop, robot.tabletop, rotation, shift) for _, _, rotation, shift in fits]
+    return transforms, (f"pad layout ({fits[0][0]} of {len(centres_h)} pads matched)" if fits else "")
+
+
 def register_pads(human: View, pads_h: list[np.ndarray], robot: View, pads_r: list[np.ndarray]) -> list[tuple[float, np.ndarray, str]]:
     """Seats on the table registered as a set of pads: their centres on the table plane are matched by 2-D rigid
     fits (:func:`slerp.seats.pad_layout_fits`); the fits matching the most pads (a regular layout leaves several:
     its turns, its shifts when pads are hidden) are ranked as a fixture by :func:`register_thing`. With fewer
     than two pads in a view, the union of the pads is registered as one rigid thing. (score, T, which), best first."""
-    from slerp.seats import pad_centres, pad_layout_fits, planar_transform
-
     union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
     tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
-    centres_h, centres_r = pad_centres(human.tabletop, pads_h), pad_centres(robot.tabletop, pads_r)
-    centres_h, centres_r = centres_h[np.isfinite(centres_h).all(axis=1)], centres_r[np.isfinite(centres_r).all(axis=1)]
-    fits = []
-    if len(centres_h) >= 2:
-        gaps = np.linalg.norm(centres_h[:, None] - centres_h[None], axis=2) + np.eye(len(centres_h))
-        fits = pad_layout_fits(centres_h, centres_r, min(PAD_TOLERANCE_M, 0.3 * float(gaps.min())))
-    if not fits:
+    transforms, name = pad_fits(human, pads_h, robot, pads_r)
+    if not transforms:
         return register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
-    transforms = [planar_transform(human.tabletop, robot.tabletop, rotation, shift) for _, _, rotation, shift in fits]
     return register_thing(human, union_h, robot, union_r, extra=transforms, tops_m=tops, ranked=True, frames=False,
-                          extra_name=f"pad layout ({fits[0][0]} of {len(centres_h)} pads matched)")
+                          extra_name=name)
 
 
 def seat_pads(human: View, human_slot_mask: np.ndarray, robot: View,
@@ -204,23 +213,15 @@ def snap_to_pads(human: View, human_slot_mask: np.ndarray, robot: View, object_m
     turn that carries the human slot's centre nearest to where it carries it, rescored as a fixture on the tray
     masks, best first (the fit of the tray's outline can be off by a seat while its turn is right). Empty for a
     cavity tray, or with under two seats in a view."""
-    from slerp.seats import pad_centres, pad_layout_fits, planar_transform
-
     under = human_slot_mask & human.tabletop.valid
     if not under.any() or np.median(human.tabletop.height[under]) < tops[0] - SEAT_DEPTH_M:
         return []  # a cavity: its floor lies below the tray top
     pads = seat_pads(human, human_slot_mask, robot, object_mask)
     if pads is None or not 2 <= len(pads[0]) <= MAX_PADS or not 2 <= len(pads[1]) <= MAX_PADS:
         return []
-    centres_h, centres_r = pad_centres(human.tabletop, pads[0]), pad_centres(robot.tabletop, pads[1])
-    centres_h, centres_r = centres_h[np.isfinite(centres_h).all(axis=1)], centres_r[np.isfinite(centres_r).all(axis=1)]
-    if len(centres_h) < 2:
+    fitted, name = pad_fits(human, pads[0], robot, pads[1])
+    if not fitted:
         return []
-    gaps = np.linalg.norm(centres_h[:, None] - centres_h[None], axis=2) + np.eye(len(centres_h))
-    fits = pad_layout_fits(centres_h, centres_r, min(PAD_TOLERANCE_M, 0.3 * float(gaps.min())))
-    if not fits:
-        return []
-    fitted = [planar_transform(human.tabletop, robot.tabletop, rotation, shift) for _, _, rotation, shift in fits]
     slot_centre = human.tabletop.points[human_slot_mask & human.tabletop.valid].astype(np.float64).mean(axis=0)
     chosen: list[np.ndarray] = []
     for _, transform, _ in ranked:
@@ -231,7 +232,7 @@ def snap_to_pads(human: View, human_slot_mask: np.ndarray, robot: View, object_m
     if not chosen:
         return []
     return register_thing(human, masks[0], robot, masks[1], extra=chosen, tops_m=tops, ranked=True, frames=False,
-                          extra_name=f"seats ({fits[0][0]} of {len(centres_h)} matched)")
+                          extra_name=name)
 
 
 class GeometricReid:
