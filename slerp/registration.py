@@ -357,7 +357,9 @@ def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_ma
     out = []
     for transform, name in zip(hypotheses, names, strict=True):
         terms: dict[str, float] = {}
-        transform_score(transform, source, source_mask, target, target_mask, parts=terms)
+        carried = transform_score(transform, source, source_mask, target, target_mask, parts=terms)
+        if not terms:  # nothing of the fixture lands in the target's view: the geometric score's -1, no parts
+            terms = {"in_mask": carried, "depth": 0.0}
         parts = {"top_face": top_face_agreement(transform, source, faces, target), **terms}
         # no grey / chroma NCC over the whole fixture: its walls look alike from alike viewpoints, which would
         # favour the turn that keeps the tray's pose relative to the camera, not a cue of the tray itself
