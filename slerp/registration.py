@@ -325,10 +325,9 @@ def rotation_gap_deg(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def frames_and_hypotheses(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
-                          extra: list[np.ndarray] | None, tops_m: tuple[float, float] | None, frames: bool = True,
-                          extra_name: str = "keypoints") -> tuple[list[np.ndarray], list[str]]:
-    frame_s = thing_frame(source.tabletop, source_mask, None if tops_m is None else tops_m[0]) if frames else None
-    frame_t = thing_frame(target.tabletop, target_mask, None if tops_m is None else tops_m[1]) if frames else None
+                          extra: list[np.ndarray] | None, tops_m: tuple[float, float] | None) -> tuple[list[np.ndarray], list[str]]:
+    frame_s = thing_frame(source.tabletop, source_mask, None if tops_m is None else tops_m[0])
+    frame_t = thing_frame(target.tabletop, target_mask, None if tops_m is None else tops_m[1])
     hypotheses: list[np.ndarray] = []
     names: list[str] = []
     if frame_s is not None and frame_t is not None:
@@ -337,19 +336,18 @@ def frames_and_hypotheses(source: View, source_mask: np.ndarray, target: View, t
             names.append(f"frames turn {k}")
     for transform in extra or []:
         hypotheses.append(transform)
-        names.append(extra_name)
+        names.append("keypoints")
     return hypotheses, names
 
 
 def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray, tops_m: tuple[float, float],
-                  extra: list[np.ndarray] | None = None, frames: bool = True, extra_name: str = "keypoints") -> list[TurnScore]:
+                  extra: list[np.ndarray] | None = None) -> list[TurnScore]:
     """Every hypothesis of a fixture's registration scored on all its cues (module docstring), best first:
     ``in_mask`` + ``depth`` (:func:`transform_score`'s geometric terms) + APPEARANCE_WEIGHT x ``top_face``
     - TURN_PRIOR_WEIGHT x |``turn_deg``| / 180 (the turn relative to the table), or where the table was not
     matched - VIEW_PRIOR_WEIGHT x |``viewer_turn_deg``| / 180 (relative to the viewers), a tie-break kept out of
-    ``cues``. The parts are kept (``grey`` and ``colour`` for the record only). ``frames`` False: only ``extra``
-    (named ``extra_name``) is scored."""
-    hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, tops_m, frames, extra_name)
+    ``cues``. The parts are kept (``grey`` and ``colour`` for the record only)."""
+    hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, tops_m)
     if not hypotheses:
         return []
     static = static_motion(source, target)
@@ -388,18 +386,16 @@ def turn_confidence(ranked: list[tuple[float, np.ndarray]], chosen: int = 0) -> 
 
 def register_thing(source: View, source_mask: np.ndarray, target: View, target_mask: np.ndarray,
                    extra: list[np.ndarray] | None = None, tops_m: tuple[float, float] | None = None,
-                   ranked: bool = False, frames: bool = True, extra_name: str = "keypoints") -> Any:
+                   ranked: bool = False) -> Any:
     """The transform carrying the thing under ``source_mask`` onto the one under ``target_mask``:
     the best of the frame hypotheses and ``extra`` (e.g. a keypoint fit). ``tops_m``: the top-face
     heights in both views when known, which makes the thing a fixture (the tray, seats: boxes standing
     in it are higher) scored by :func:`fixture_turns`. Returns (T, score, which), (None, -inf, "none")
-    without hypotheses, or with ``ranked`` every (score, T, which) best first. ``frames`` False: only ``extra``
-    (named ``extra_name``) is scored."""
+    without hypotheses, or with ``ranked`` every (score, T, which) best first."""
     if tops_m is not None:
-        order = [(t.score, t.transform, t.name)
-                 for t in fixture_turns(source, source_mask, target, target_mask, tops_m, extra, frames, extra_name)]
+        order = [(t.score, t.transform, t.name) for t in fixture_turns(source, source_mask, target, target_mask, tops_m, extra)]
     else:
-        hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, None, frames, extra_name)
+        hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, None)
         order = rank_hypotheses(hypotheses, names, source, source_mask, target, target_mask)
     if ranked:
         return order

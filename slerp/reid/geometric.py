@@ -8,9 +8,7 @@ into the pixels more than ``reid.grow_height_m`` above the table near it, then i
 holes filled. The slot: the tray is registered from the human to the robot view
 (:func:`slerp.registration.register_thing`); the demonstrated slot's centre, carried across, picks
 the robot cavity under it (or, for a flat seat, the slot's own carried pixels). The other cavities
-of the same size that are empty in depth are the similar slots. Flat seats are also registered as a layout of
-pads (their centres on the table plane, :func:`pad_fits`): seats lying on the table, and a seat tray whose
-carried slot lands on no seat.
+of the same size that are empty in depth are the similar slots.
 """
 from __future__ import annotations
 
@@ -21,7 +19,7 @@ import numpy as np
 
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
-from slerp.registration import DISTINCT_TURN_DEG, View, register_thing, rotation_gap_deg
+from slerp.registration import View, register_thing
 from slerp.seats import lab_image
 from slerp.tabletop import (
     Region,
@@ -152,89 +150,6 @@ def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_p
     return found
 
 
-SEAT_DEPTH_M = 0.004  # a seat's top lies at most this below the tray top (a cavity floor lower)
-MAX_PADS = 16  # more regions of the seat colour than this: not a layout of seats
-PAD_TOLERANCE_M = 0.015  # a carried pad centre this close to a robot pad's matches it (at most 0.3 of the pitch)
-
-
-def pad_fits(human: View, pads_h: list[np.ndarray], robot: View, pads_r: list[np.ndarray]) -> tuple[list[np.ndarray], str]:
-    """The human -> robot transforms of the pad layout fits matching the most pads (:func:`slerp.seats.pad_layout_fits`
-    over the pads' centres on the table plane), and a name for them (none with under two human pads)."""
-    from slerp.seats import pad_centres, pad_layout_fits, planar_transform
-
-    centres_h, centres_r = pad_centres(human.tabletop, pads_h), pad_centres(robot.tabletop, pads_r)
-    centres_h, centres_r = centres_h[np.isfinite(centres_h).all(axis=1)], centres_r[np.isfinite(centres_r).all(axis=1)]
-    if len(centres_h) < 2:
-        return [], ""
-    gaps = np.linalg.norm(centres_h[:, None] - centres_h[None], axis=2) + np.eye(len(centres_h))
-    fits = pad_layout_fits(centres_h, centres_r, min(PAD_TOLERANCE_M, 0.3 * float(gaps.min())))
-    transforms = [planar_transform(human.tabletop, robot.tabletop, rotation, shift) for _, _, rotation, shift in fits]
-    return transforms, (f"pad layout ({fits[0][0]} of {len(centres_h)} pads matched)" if fits else "")
-
-
-def register_pads(human: View, pads_h: list[np.ndarray], robot: View, pads_r: list[np.ndarray]) -> list[tuple[float, np.ndarray, str]]:
-    """Seats on the table registered as a set of pads: their centres on the table plane are matched by 2-D rigid
-    fits (:func:`slerp.seats.pad_layout_fits`); the fits matching the most pads (a regular layout leaves several:
-    its turns, its shifts when pads are hidden) are ranked as a fixture by :func:`register_thing`. With fewer
-    than two pads in a view, the union of the pads is registered as one rigid thing. (score, T, which), best first."""
-    union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
-    tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
-    transforms, name = pad_fits(human, pads_h, robot, pads_r)
-    if not transforms:
-        return register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
-    return register_thing(human, union_h, robot, union_r, extra=transforms, tops_m=tops, ranked=True, frames=False,
-                          extra_name=name)
-
-
-def seat_pads(human: View, human_slot_mask: np.ndarray, robot: View,
-              object_mask: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
-    """The seats of the human slot's colour in each view (the robot's less the object mask), or None when the slot
-    does not differ in colour from the surface around it (a cavity, a plain seat)."""
-    from slerp.seats import seat_colour, seat_regions, seat_surface
-
-    under = human_slot_mask & human.tabletop.valid
-    if under.sum() < 5:
-        return None
-    height = float(np.median(human.tabletop.height[under]))  # the seats' top: on a board or on the table alike
-    human_lab, top_h, top_r = lab_image(human.balanced), seat_surface(human.tabletop, height), seat_surface(robot.tabletop, height)
-    colour = seat_colour(human_lab, top_h, human_slot_mask, ring=True)
-    if colour is None:
-        return None
-    pads_h = seat_regions(human_lab, human.tabletop, None, colour=colour, top=top_h)
-    pads_r = [p & ~object_mask for p in seat_regions(lab_image(robot.balanced), robot.tabletop, None, colour_tolerance=30.0,
-                                                     colour=colour, top=top_r)]
-    return (pads_h, pads_r) if pads_h and pads_r else None
-
-
-def snap_to_pads(human: View, human_slot_mask: np.ndarray, robot: View, object_mask: np.ndarray,
-                 ranked: list[tuple[float, np.ndarray, str]], masks: tuple[np.ndarray, np.ndarray],
-                 tops: tuple[float, float]) -> list[tuple[float, np.ndarray, str]]:
-    """A seat tray's hypotheses, each replaced by the pad layout fit (:func:`slerp.seats.pad_layout_fits`) of its
-    turn that carries the human slot's centre nearest to where it carries it, rescored as a fixture on the tray
-    masks, best first (the fit of the tray's outline can be off by a seat while its turn is right). Empty for a
-    cavity tray, or with under two seats in a view."""
-    under = human_slot_mask & human.tabletop.valid
-    if not under.any() or np.median(human.tabletop.height[under]) < tops[0] - SEAT_DEPTH_M:
-        return []  # a cavity: its floor lies below the tray top
-    pads = seat_pads(human, human_slot_mask, robot, object_mask)
-    if pads is None or not 2 <= len(pads[0]) <= MAX_PADS or not 2 <= len(pads[1]) <= MAX_PADS:
-        return []
-    fitted, name = pad_fits(human, pads[0], robot, pads[1])
-    if not fitted:
-        return []
-    slot_centre = human.tabletop.points[human_slot_mask & human.tabletop.valid].astype(np.float64).mean(axis=0)
-    chosen: list[np.ndarray] = []
-    for _, transform, _ in ranked:
-        near = [(float(np.linalg.norm(apply_transform(f, slot_centre) - apply_transform(transform, slot_centre))), k)
-                for k, f in enumerate(fitted) if rotation_gap_deg(f, transform) < DISTINCT_TURN_DEG]
-        if near and not any(c is fitted[min(near)[1]] for c in chosen):
-            chosen.append(fitted[min(near)[1]])
-    if not chosen:
-        return []
-    return register_thing(human, masks[0], robot, masks[1], extra=chosen, tops_m=tops, ranked=True, frames=False,
-                          extra_name=name)
-
-
 class GeometricReid:
     name: ClassVar[str] = "geometric"
     priority: ClassVar[int] = 20
@@ -316,14 +231,6 @@ class GeometricReid:
         else:
             tried = tried[:1]
         score, tray_transform, which, rank, slot_mask, similar, slot_note = tried[-1]
-        if similar is None and slot_mask.any():  # no cavity or marked seat under the carried slot: snap onto the seats
-            masks = (human_tray_mask, tray_outline(robot.tabletop))
-            for k, candidate in enumerate(snap_to_pads(human, human_slot_mask, robot, object_mask, ranked[:2], masks, tops)):
-                snapped = self.find_slots(human, human_slot_mask, robot, candidate[1], object_mask, found, robot_lab)
-                if k == 0 or snapped[1] is not None:  # the best snapped fit's carried slot at least lies on the seats
-                    (score, tray_transform, which), (slot_mask, similar, slot_note) = candidate, snapped
-                if snapped[1] is not None:
-                    break
         notes.append(f"tray: human->robot by {which} (hypothesis {rank + 1} of {len(ranked)}), score {score:.3f}")
         notes.append(slot_note)
         return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform)
@@ -367,15 +274,22 @@ class GeometricReid:
 
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
-        """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as a
-        layout (:func:`register_pads`); the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        from slerp.seats import best_overlap
+        """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as
+        one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
+        from slerp.seats import best_overlap, lab_image, seat_colour, seat_regions, tray_top_mask
 
-        pads = seat_pads(human, human_slot_mask, robot, object_mask)
-        if pads is None or len(pads[0]) > MAX_PADS or len(pads[1]) > MAX_PADS:
+        human_lab = lab_image(human.balanced)
+        colour = seat_colour(human_lab, tray_top_mask(human.tabletop, 0.005), human_slot_mask)
+        if colour is None:
             return None
-        pads_h, pads_r = pads
-        ranked = register_pads(human, pads_h, robot, pads_r)
+        pads_h = seat_regions(human_lab, human.tabletop, None, colour=colour)
+        pads_r = [p & ~object_mask for p in seat_regions(lab_image(robot.balanced), robot.tabletop, None, colour_tolerance=30.0,
+                                                         colour=colour)]
+        if not pads_h or not pads_r:
+            return None
+        union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
+        tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
+        ranked = register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
         if not ranked:
             return None
         score, transform, which = ranked[0]
