@@ -122,14 +122,13 @@ def test_viewer_turn_is_zero_for_a_tray_kept_as_each_camera_sees_it_and_a_half_t
 
 
 def test_a_hypothesis_that_carries_the_tray_out_of_view_scores_last() -> None:
-    """An extra hypothesis (a pad fit, a keypoint fit) may carry the whole fixture behind the camera: it is
+    """An extra hypothesis (a keypoint fit) may carry the whole fixture behind the camera: it is
     scored -1 on geometry and ranked last, not a KeyError."""
     human_pose, robot_pose = tray_pose(0.1, 0.06, 10.0), tray_pose(0.12, 0.05, 10.0)
     human = view(HUMAN_CAMERA, human_pose, True, "human_start")
     robot = view(ROBOT_CAMERA, robot_pose, True, "robot")
     tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
     behind = make_transform(np.eye(3), np.array([0.0, 0.0, -5.0]))
-    turns = fixture_turns(human, tray_outline(human.tabletop), robot, tray_outline(robot.tabletop), tops,
-                          extra=[behind], extra_name="pads")
-    assert turns[-1].name == "pads" and turns[-1].parts["in_mask"] == -1.0 and turns[-1].parts["depth"] == 0.0
+    turns = fixture_turns(human, tray_outline(human.tabletop), robot, tray_outline(robot.tabletop), tops, extra=[behind])
+    assert turns[-1].name == "keypoints" and turns[-1].parts["in_mask"] == -1.0 and turns[-1].parts["depth"] == 0.0
     assert turns[0].score > turns[-1].score
