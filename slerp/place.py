@@ -384,8 +384,11 @@ def video_summary(scene: Scene, demo: Demonstration, cfg: Any) -> dict[str, Any]
     choice = scene.extra.get("video_choice")
     if choice is None:
         return None
-    followed = follow_object(scene.extra["video_frames"], scene.extra["video_depths"], choice, demo.object_mask,
-                             demo.end_object_mask, cfg)
+    track = demo.track
+    if track is not None and track.consistent is not None:  # the classical tracker followed these very masks
+        followed = {"left_frame": track.left_frame, "arrived_frame": track.arrived_frame, "consistent": track.consistent}
+    else:
+        followed = follow_object(choice.video.grays, choice.video.depths, choice, demo.object_mask, demo.end_object_mask, cfg)
     return {"path": scene.extra.get("video_path"), "frames": choice.frames, "start_frame": choice.start_frame,
             "end_frame": choice.end_frame, **followed}
 

@@ -10,8 +10,8 @@
 ``human_source``: ``stills`` reads human_start/human_end, ``video`` the video (its start and end
 frames chosen by :func:`slerp.video_demo.choose_frames`), ``auto`` the stills when both exist, else
 the video. From a video, ``Scene.extra`` holds ``video_choice`` (the chosen frames, with the reduced
-video :class:`slerp.video_demo.VideoFrames`) and ``video_frames`` / ``video_depths``, its
-quarter-resolution grey frames and depths; the full-resolution frames are not kept.
+video :class:`slerp.video_demo.VideoFrames`: quarter-resolution grey frames and depths, half-resolution
+RGB); the full-resolution frames are not kept.
 
 Every problem is a :class:`UserError` whose one line names the file and the field. Depth files may
 be absent only when the caller can estimate depth (``allow_missing_depth``): the arrays are None then.
@@ -157,7 +157,7 @@ def load_scene(folder: str | Path, allow_missing_depth: bool = False, with_gt: b
         reduced = choice.video
         assert reduced is not None
         # the full frames are dropped here: the later stages read the reduced ones (a 90-frame VGA video is ~200 MB)
-        extra.update(video_frames=reduced.grays, video_depths=reduced.depths, video_choice=choice, video_path=str(paths[0]))
+        extra.update(video_choice=choice, video_path=str(paths[0]))
     for frame in frames:
         images[frame] = read_image(find_image(folder, frame))
     if images["human_start"].shape != images["human_end"].shape:

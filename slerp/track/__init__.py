@@ -40,6 +40,7 @@ class Track:
     arrived_frame: int | None = None
     score: float | None = None
     notes: list[str] = field(default_factory=list)
+    consistent: bool | None = None  # left before it arrived (trackers that follow the change maps)
 
 
 class Tracker(Protocol):

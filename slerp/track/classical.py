@@ -28,7 +28,7 @@ class ClassicalTracker:
         followed = follow_object(video.grays, video.depths, choice, start_object, end_object, self.cfg)
         note = (f"track classical: left at frame {followed['left_frame']}, arrived at frame {followed['arrived_frame']}"
                 f"{'' if followed['consistent'] else ' (inconsistent: not left before it arrived)'}")
-        return Track(None, followed["left_frame"], followed["arrived_frame"], None, [note])
+        return Track(None, followed["left_frame"], followed["arrived_frame"], None, [note], followed["consistent"])
 
 
 BACKEND = ClassicalTracker

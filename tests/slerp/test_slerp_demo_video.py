@@ -92,18 +92,18 @@ def test_the_video_is_reduced_once_and_its_full_frames_are_not_kept(video_scene:
     scene = load_scene(video_scene, human_source="video", video_cfg=cfg)
     choice = scene.extra["video_choice"]
     assert choice.video is not None and choice.video.shape == (synth.H, synth.W)
-    assert all(g.shape == (synth.H // 4, synth.W // 4) for g in scene.extra["video_frames"])
+    assert all(g.shape == (synth.H // 4, synth.W // 4) for g in choice.video.grays)
     assert all(f.shape == (synth.H // 2, synth.W // 2, 3) for f in choice.video.rgb)
     full = [v for v in scene.extra.values() if isinstance(v, list) and v and getattr(v[0], "shape", (0,))[:2] == (synth.H, synth.W)]
     assert not full
     frames = read_video_frames(video_scene / "human.mp4")
     grays, depths = small_frames(frames, read_depth_folder(video_scene / "human_depth", len(frames), frames[0].shape[:2], "video"))
-    assert all(np.array_equal(a, b) for a, b in zip(grays, scene.extra["video_frames"], strict=True))
+    assert all(np.array_equal(a, b) for a, b in zip(grays, choice.video.grays, strict=True))
     start = np.zeros((synth.H, synth.W), bool)
     start[40:60, 60:90] = True
     end = np.roll(start, 30, axis=1)
     assert follow_object(grays, depths, choice, start, end, cfg) == follow_object(
-        scene.extra["video_frames"], scene.extra["video_depths"], choice, start, end, cfg)
+        choice.video.grays, choice.video.depths, choice, start, end, cfg)
 
 
 def demonstrate_with_video(folder: Path, overrides: list[str]) -> object:
@@ -128,6 +128,20 @@ def test_auto_tracks_classically_without_weights_and_says_so(video_scene: Path) 
     assert any(n.startswith("track: auto -> classical") for n in demo.notes)
     assert demo.track is not None and demo.track.end_mask is None
     assert demo.track.left_frame is not None and demo.track.left_frame <= demo.track.arrived_frame
+
+
+def test_the_video_summary_reuses_the_classical_track_and_equals_a_fresh_follow(video_scene: Path) -> None:
+    from slerp.place import video_summary
+    from slerp.video_demo import follow_object
+
+    cfg = load_config(DEFAULTS)
+    scene = load_scene(video_scene, human_source="video", video_cfg=cfg)
+    demo = demonstrate_with_video(video_scene, [])
+    choice = scene.extra["video_choice"]
+    fresh = follow_object(choice.video.grays, choice.video.depths, choice, demo.object_mask, demo.end_object_mask, cfg)
+    summary = video_summary(scene, demo, cfg)
+    assert summary is not None and {k: summary[k] for k in fresh} == fresh
+    assert demo.track.consistent == fresh["consistent"]
 
 
 def test_frame_indices_span_the_start_to_the_end_frame() -> None:
