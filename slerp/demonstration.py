@@ -13,8 +13,10 @@ From depth (both human frames have it, measured or estimated):
   that the end object lies in, as its convex hull; with no such cavity, a flat seat: the marked
   region under the end object's footprint (its end-frame points dropped onto the tray top, or the
   table), else that footprint. With a Slot-Net checkpoint, Slot-Net's slot on
-  human_start is checked against this: one that lands on the object's start place is rejected, one
-  that overlaps the end object is kept when depth found no slot.
+  human_start replaces the depth slot only where depth found no cavity or marked seat (the bare
+  footprint, or nothing), and only when it agrees with the video: off the object's start place,
+  mostly under the end object, and covering most of it (``demo.slotnet_on_end``). A depth cavity or
+  seat is the measured slot; Slot-Net's agreement with it is noted.
 Each of the three masks can be given instead.
 """
 from __future__ import annotations
@@ -38,7 +40,7 @@ class Demonstration:
     slot_mask: np.ndarray
     object_mask: np.ndarray
     end_object_mask: np.ndarray
-    sources: dict[str, str]  # "slot_mask" -> "given" | "cavity" | "seat" | "slotnet"; object masks -> "given" | "depth" | a tracker
+    sources: dict[str, str]  # slot_mask: given | cavity | seat | footprint | slotnet; object masks: given | depth | a tracker
     slot_score: float | None = None
     notes: list[str] = field(default_factory=list)
     track: Any = None  # the video tracker's :class:`slerp.track.Track` (None without a video)
@@ -125,7 +127,7 @@ def seat_footprint(table: Tabletop, end_object: np.ndarray, end_table: Tabletop 
 
 def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np.ndarray | None = None,
                     end_table: Tabletop | None = None) -> tuple[np.ndarray, str]:
-    """(slot mask, "cavity" | "seat" | "none") on the start frame: the cavity the end object lies in, or
+    """(slot mask, "cavity" | "seat" | "footprint" | "none") on the start frame: the cavity the end object lies in, or
     its seat: the marked tray-top region under its footprint (:mod:`slerp.seats`), else the footprint. The
     footprint drops the end object's points, lifted from ``end_table`` (the end frame, where it stands), onto
     the start frame's tray top."""
@@ -152,7 +154,7 @@ def slot_from_depth(table: Tabletop, end_object: np.ndarray, cfg: Any, start: np
         index = best_overlap(regions, footprint)
         if index is not None and regions[index].sum() < min(float(demo.max_slot_ratio) * area, SEAT_FOOTPRINT_RATIO * footprint.sum()):
             return regions[index], "seat"
-    return footprint, "seat"  # no marked region of its own (or one merged with the surface's texture): the footprint
+    return footprint, "footprint"  # no marked region of its own (or one merged with the surface's texture): the footprint
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -161,16 +163,28 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def check_slotnet(slotnet_mask: np.ndarray, depth_slot: np.ndarray, start_object: np.ndarray, end_object: np.ndarray,
-                  notes: list[str]) -> bool:
-    """True when Slot-Net's slot may be used: not on the object's start place, and on the end object."""
+                  notes: list[str], min_on_end: float = 0.5) -> bool:
+    """True when Slot-Net's slot agrees with the video: less than 0.3 of it on the object's start place, and at
+    least ``min_on_end`` of it under the end object, which it covers by as much (the end object lies in its slot)."""
     if not slotnet_mask.any():
         notes.append("slotnet: empty slot")
         return False
     on_start = float((slotnet_mask & start_object).sum()) / float(slotnet_mask.sum())
     on_end = float((slotnet_mask & end_object).sum()) / float(slotnet_mask.sum())
+    end_covered = float((slotnet_mask & end_object).sum()) / max(float(end_object.sum()), 1.0)
     notes.append(f"slotnet: IoU {iou(slotnet_mask, depth_slot):.2f} with the depth slot, {on_start:.2f} of it on the "
-                 f"start place, {on_end:.2f} on the end object")
-    return on_start < 0.3 and on_end > 0.2
+                 f"start place, {on_end:.2f} on the end object, which it covers by {end_covered:.2f}")
+    return on_start < 0.3 and on_end >= min_on_end and end_covered >= min_on_end
+
+
+def choose_slot(depth_slot: np.ndarray, kind: str, slotnet_slot: np.ndarray, start_object: np.ndarray,
+                end_object: np.ndarray, cfg: Any, notes: list[str]) -> tuple[np.ndarray, str]:
+    """(the slot, its source) from the depth slot of ``kind`` and Slot-Net's: Slot-Net's only where depth
+    found no cavity or marked seat and Slot-Net agrees with the video, or where ``demo.slot_from_depth`` is off."""
+    agrees = check_slotnet(slotnet_slot, depth_slot, start_object, end_object, notes, float(cfg.demo.slotnet_on_end))
+    if not cfg.demo.slot_from_depth or (agrees and kind in ("footprint", "none")):
+        return slotnet_slot, "slotnet"
+    return depth_slot, kind
 
 
 def track_end_object(video: Any, object_mask: np.ndarray, end_object_mask: np.ndarray, cfg: Any,
@@ -226,6 +240,5 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
         from slerp.slot_model import predict_slot
 
         predicted, slot_score = predict_slot(slotnet_model, start, end, str(cfg.demo.slotnet_crop))
-        if check_slotnet(predicted, depth_slot, object_mask, end_object_mask, notes) and kind != "cavity":
-            slot_mask, sources["slot_mask"] = predicted, "slotnet"
+        slot_mask, sources["slot_mask"] = choose_slot(depth_slot, kind, predicted, object_mask, end_object_mask, cfg, notes)
     return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score, notes, track)

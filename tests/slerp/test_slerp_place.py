@@ -56,7 +56,7 @@ def test_place_with_a_random_slotnet_runs_end_to_end(scene_dir: Path, tmp_path: 
     result = json.loads((out / "result.json").read_text())
     sources = result["human"]["sources"]
     assert sources["object_mask"] == sources["end_object_mask"] == "depth"
-    assert sources["slot_mask"] in ("slotnet", "none")  # none: the random Slot-Net's slot failed the depth checks
+    assert sources["slot_mask"] == "slotnet"  # demo.slot_from_depth=false: Slot-Net's slot, unchecked
     assert result["models"]["slotnet"] == str(checkpoint)
     for slot in result["slots"]:  # poor masks: every slot has a transform or says why not
         assert (slot["transform"] is None) == bool(slot["reason"])

@@ -102,6 +102,51 @@ def test_slotnet_slot_on_the_start_place_is_rejected() -> None:
     assert len(notes) == 2
 
 
+def test_a_slotnet_slot_much_larger_than_the_end_object_is_rejected() -> None:
+    """The measured failure: a slot 5x the end object, covering it, on a seat scene (human slot 94 -> 18)."""
+    from slerp.demonstration import check_slotnet
+
+    start = np.zeros((40, 40), bool)
+    start[2:6, 2:6] = True
+    end = np.zeros_like(start)
+    end[20:24, 20:24] = True  # 16 px
+    wide = np.zeros_like(start)
+    wide[18:27, 18:27] = True  # 81 px around it: 0.20 of it on the end object
+    half = end.copy()
+    half[20:24, 22:24] = False  # inside the end object, covering only half of it
+    notes: list[str] = []
+    assert not check_slotnet(wide, end, start, end, notes)
+    assert check_slotnet(end.copy(), end, start, end, notes)
+    assert check_slotnet(half, end, start, end, notes, min_on_end=0.5)
+    assert not check_slotnet(half, end, start, end, notes, min_on_end=0.6)
+    assert "covers by 0.50" in notes[2]
+
+
+@pytest.mark.parametrize(("kind", "slot_from_depth", "chosen"), [
+    ("cavity", True, "cavity"), ("seat", True, "seat"), ("footprint", True, "slotnet"), ("none", True, "slotnet"),
+    ("none", False, "slotnet")])
+def test_slotnet_replaces_only_a_bare_footprint(kind: str, slot_from_depth: bool, chosen: str) -> None:
+    from types import SimpleNamespace
+
+    from slerp.demonstration import choose_slot
+
+    cfg = SimpleNamespace(demo=SimpleNamespace(slotnet_on_end=0.5, slot_from_depth=slot_from_depth))
+    start = np.zeros((30, 30), bool)
+    start[2:6, 2:6] = True
+    end = np.zeros_like(start)
+    end[12:18, 12:18] = True
+    depth_slot = np.zeros_like(start)
+    depth_slot[11:19, 11:19] = True
+    slotnet_slot = end.copy()  # agrees with the video
+    mask, source = choose_slot(depth_slot, kind, slotnet_slot, start, end, cfg, [])
+    assert source == chosen
+    assert np.array_equal(mask, slotnet_slot if chosen == "slotnet" else depth_slot)
+    off = np.zeros_like(start)
+    off[22:28, 22:28] = True  # disagrees: nowhere near the end object
+    mask, source = choose_slot(depth_slot, kind, off, start, end, cfg, [])
+    assert source == ("slotnet" if not slot_from_depth else kind)
+
+
 def test_place_from_the_video_alone(clean_scene: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "out"
     assert main(["place", "--scene", str(clean_scene), "--out", str(out), "--human-source", "video"]) == 0
