@@ -64,7 +64,7 @@ def main() -> int:
                                        f"per_slot={args.per_slot}", "shards.max_samples=100000"])
     start_up = spawn_start_up_s(cfg.to_dict())
     worker = SourceWorker(cfg, StageBackends(cfg, NAMES))
-    refs = [r for s in make_plan(cfg, worker.backends.sources, "procedural", [args.task], 1).shards for r in s.sources]
+    refs = [r for s in make_plan(cfg, worker.backends, [args.task], 1).shards for r in s.sources]
     t0 = time.process_time()
     for ref in refs:
         worker.process(ref, 0, 1)

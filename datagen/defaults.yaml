@@ -10,6 +10,12 @@ ranks:
   timeout_s: 600          # rank 0 gives up on a rank whose heartbeat has not changed for this long (a rerun resumes)
 source:
   backend: auto           # auto | procedural | coco | scene3d
+  mix: null               # or a list: several sources in one build, e.g.
+                          #   - {backend: procedural, weight: 0.85}
+                          #   - {backend: scene3d, weight: 0.15, scene3d_fill: [0.3, 0.9], canvas: {scale: [1.0, 1.0]}}
+                          # each task's num_sources items are shared out by weight (procedural | scene3d; source.backend
+                          # stays auto); an entry's other keys override source.* (and, under canvas, canvas.* but size)
+                          # for its items only (datagen/pipeline/source_mix.py)
   coco: null              # COCO annotations json (datagen build --source coco:FILE)
   images: null            # image folder of the COCO source (--images DIR)
   size: 384               # procedural renders: long side of the object-centric image, px

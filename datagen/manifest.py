@@ -176,8 +176,13 @@ def build_manifest(
     shards = []
     skipped: list[dict[str, Any]] = []
     splits = {s: {"shards": 0, "triplets": 0, "sources": 0} for s in SPLITS}
+    by_backend: dict[str, dict[str, int]] = {}  # which source backend made how many sources and triplets
     for rec in records:
         shards.append({k: rec[k] for k in ("name", "split", "rank", "index", "count", "sha256", "bytes", "sources")})
+        for name in rec.get("source_backends", []):
+            by_backend.setdefault(name, {"sources": 0, "triplets": 0})["sources"] += 1
+        for name, count in rec.get("triplets_by_source", {}).items():
+            by_backend.setdefault(name, {"sources": 0, "triplets": 0})["triplets"] += int(count)
         split = splits[rec["split"]]
         split["shards"] += 1
         split["triplets"] += int(rec["count"])
@@ -198,6 +203,7 @@ def build_manifest(
         "plan": dict(plan_summary),
         "splits": splits,
         "triplets": sum(s["triplets"] for s in splits.values()),
+        "source_backends": dict(sorted(by_backend.items())),
         "shards": shards,
         "skipped_count": len(skipped),
         "skipped_by_stage": dict(sorted(by_stage.items())),

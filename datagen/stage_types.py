@@ -4,7 +4,7 @@ Images are RGB ``uint8`` (H, W, 3); masks are ``bool`` (H, W); alpha is ``float3
 
 Each stage's backend satisfies the stage Protocol (``Source``, ``Removal``, ``PromptGenerator``,
 ``Outpainter``). A backend may also offer an optional method, declared as its own runtime-checkable
-Protocol (``BatchRemoval``, ``BatchOutpainter``, ``BackgroundPainter``); the pipeline tests for it with
+Protocol (``IndexedSource``, ``BatchRemoval``, ``BatchOutpainter``, ``BackgroundPainter``); the pipeline tests for it with
 ``isinstance`` and falls back to the required method when it is absent.
 """
 from __future__ import annotations
@@ -74,6 +74,16 @@ class Source(Protocol):
 
     def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
         """Load or render one source. Raises ``SampleError`` for a bad item (skipped and counted)."""
+        ...
+
+
+@runtime_checkable
+class IndexedSource(Protocol):
+    """Optional: a source whose ids are numbered items of a task (the renderers), so ``source.mix`` can
+    give item ``index`` to it."""
+
+    def source_id(self, task: str, index: int) -> str:
+        """The id of item ``index`` of ``task`` (``source_ids(task)`` are those of 0 .. num_sources - 1)."""
         ...
 
 

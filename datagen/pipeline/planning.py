@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from datagen.pipeline.compose import sample_key
-from datagen.pipeline.stages import SourceLoader
+from datagen.pipeline.stages import SourceLoader, StageBackends
+from datagen.stage_types import IndexedSource
 from datagen.shards import shard_name
 from slotnet.config import Config
 from slotnet.errors import SampleError, UserError
@@ -20,6 +21,7 @@ class SourceRef:
     task: str
     source_id: str
     split: str
+    source: str  # the backend that makes it (one of ``source.mix``, or the build's one)
 
 
 @dataclass
@@ -88,20 +90,38 @@ def check_source_ids(source_name: str, task: str, ids: Sequence[str]) -> None:
         stems[stem] = sid
 
 
-def make_plan(cfg: Config, sources: SourceLoader, source_name: str, tasks: Sequence[str], world_size: int) -> BuildPlan:
+def task_sources(backends: StageBackends, cfg: Config, task: str) -> list[tuple[str, str]]:
+    """(backend, source id) of each source of ``task``: the single source's ids sorted, or item ``i`` of a
+    mix from the backend :meth:`SourceMix.assign` gives it, in item order."""
+    mix = backends.mix
+    if mix is None:
+        name = backends.source_names[0]
+        return [(name, sid) for sid in sorted(backends.loader(name).source_ids(task))]
+    out = []
+    for index, name in enumerate(mix.assign(int(cfg.seed), task, int(cfg.num_sources))):
+        source = backends.loader(name).source
+        if not isinstance(source, IndexedSource):
+            raise UserError(f"config: source.mix: backend {name} has no numbered items (source_id(task, index))")
+        out.append((name, source.source_id(task, index)))
+    return out
+
+
+def make_plan(cfg: Config, backends: StageBackends, tasks: Sequence[str], world_size: int) -> BuildPlan:
     """Splits by source, then greedy packing of each split's sources into shards of about
-    ``shards.max_samples`` triplets (estimated from one probe render per task); shard j of a split
-    goes to rank ``j % world_size``."""
+    ``shards.max_samples`` triplets (estimated from one probe render per task and source backend);
+    shard j of a split goes to rank ``j % world_size``."""
     by_split: dict[str, list[tuple[SourceRef, int]]] = {s: [] for s in SPLITS}
     estimates: dict[str, int] = {}
     for task in tasks:
-        ids = sorted(sources.source_ids(task))
-        check_source_ids(source_name, task, ids)
-        estimates[task] = probe_slots(sources, cfg, task, ids) if ids else 0
-        splits = assign_splits(task, ids, cfg.splits.val, cfg.splits.test)
-        for sid in ids:
-            slots = estimates[task] if cfg.slots_per_source is None else min(estimates[task], int(cfg.slots_per_source))
-            by_split[splits[sid]].append((SourceRef(task, sid, splits[sid]), slots * cfg.per_slot))
+        items = task_sources(backends, cfg, task)
+        check_source_ids(backends.names["source"], task, [sid for _, sid in items])
+        per_backend = {name: [sid for n, sid in items if n == name] for name in backends.source_names}
+        probes = {name: probe_slots(backends.loader(name), cfg, task, ids) if ids else 0 for name, ids in per_backend.items()}
+        estimates[task] = sum(probes[name] * len(ids) for name, ids in per_backend.items()) // max(1, len(items))
+        splits = assign_splits(task, [sid for _, sid in items], cfg.splits.val, cfg.splits.test)
+        for name, sid in items:
+            slots = probes[name] if cfg.slots_per_source is None else min(probes[name], int(cfg.slots_per_source))
+            by_split[splits[sid]].append((SourceRef(task, sid, splits[sid], name), slots * cfg.per_slot))
     shards: list[ShardPlan] = []
     for split in SPLITS:
         groups: list[list[SourceRef]] = []

@@ -104,7 +104,7 @@ def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: dict[str,
         # probe render); a resume's only once the plan shows work left, as many as it has units
         fresh = not mf.has_shard_records(out)
         pool = start_pool(cfg, backends.names, cfg.workers) if cfg.workers > 1 and fresh else None
-        plan = make_plan(cfg, backends.sources, backends.names["source"], tasks, world)
+        plan = make_plan(cfg, backends, tasks, world)
         pending, own_records = _keep_complete_shards(out, [s for s in plan.shards if s.rank == rank])
         kept = len(own_records)
         if kept and rank == 0:
@@ -161,6 +161,7 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
     try:
         for shard in pending:
             skipped: list[dict[str, Any]] = []
+            by_source: dict[str, int] = {}  # triplets of each source backend
             with ShardWriter(out / shard.name) as writer:
                 for ref in shard.sources:
                     result = next(results)
@@ -168,13 +169,16 @@ def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], wor
                         raise RuntimeError(f"datagen: result of {result.ref} arrived in place of {ref}")
                     for sample in result.samples:
                         writer.write(sample)
+                    by_source[ref.source] = by_source.get(ref.source, 0) + len(result.samples)
                     skipped.extend(result.skipped)
                     bar.update(1)
                     bar.set_postfix(triplets=written + writer.count, refresh=False)
                 info = writer.finish()
                 record = {"name": shard.name, "split": shard.split, "rank": shard.rank, "index": shard.index,
                           "count": info.count, "sha256": info.sha256, "bytes": info.bytes,
-                          "sources": [f"{r.task}/{r.source_id}" for r in shard.sources], "skipped": skipped}
+                          "sources": [f"{r.task}/{r.source_id}" for r in shard.sources],
+                          "source_backends": [r.source for r in shard.sources], "triplets_by_source": by_source,
+                          "skipped": skipped}
                 # the record first, then the shard's final name (the end of the block): a *.tar in
                 # the folder always has its record, so a run killed at any moment resumes it
                 mf.write_json(mf.record_path(out, shard.name), record)

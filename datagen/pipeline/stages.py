@@ -10,6 +10,7 @@ from typing import Any, Callable, Mapping
 from datagen.canvas import CanvasSettings
 from datagen.outpaint import OUTPAINT
 from datagen.outpaint.procedural import OutpaintRandomization
+from datagen.pipeline.source_mix import SourceMix, parse_mix
 from datagen.prompts import PROMPTS
 from datagen.removal import REMOVAL
 from datagen.render.randomize import RenderRandomization
@@ -25,6 +26,7 @@ STAGES = ("source", "removal", "prompts", "outpaint")
 REGISTRIES: dict[str, BackendRegistry] = {"source": SOURCES, "removal": REMOVAL, "prompts": PROMPTS, "outpaint": OUTPAINT}
 
 Log = Callable[[str], None]
+MIX_JOIN = "+"  # the source "name" of a mix: its backends joined, as the log, the manifest and the context see it
 
 
 def stderr_log(message: str) -> None:
@@ -59,6 +61,7 @@ def validate_config(cfg: Config) -> BuildSettings:
     CanvasSettings.from_config(cfg)
     RenderRandomization.from_config(cfg)
     OutpaintRandomization.from_config(cfg)
+    parse_mix(cfg)  # each entry's own source.* and canvas.* overrides
     return settings
 
 
@@ -71,16 +74,28 @@ class BackendChoice:
 
 
 def source_context(source_name: str) -> dict[str, Any]:
-    """What later stages may know about the source: does it render true start images (``oracle``)?"""
-    cls = SOURCES.backend_class(source_name)
-    return {"oracle": bool(getattr(cls, "oracle", False)), "source": source_name}
+    """What later stages may know about the source: does it render true start images (``oracle``)?
+    A mix (``procedural+scene3d``) is oracle when every one of its sources is."""
+    classes = [SOURCES.backend_class(name) for name in source_name.split(MIX_JOIN)]
+    return {"oracle": all(bool(getattr(cls, "oracle", False)) for cls in classes), "source": source_name}
+
+
+def resolve_source(cfg: Config) -> BackendChoice:
+    """``source.backend`` (auto or a name), or the backends of ``source.mix`` joined by ``+``."""
+    mix = parse_mix(cfg)
+    if mix is None:
+        return BackendChoice(*SOURCES.resolve(cfg.source.backend, cfg, {}))
+    for entry in mix.entries:  # a named backend that cannot run here stops the build with its reason
+        SOURCES.resolve(entry.backend, entry.cfg, {})
+    total = sum(e.weight for e in mix.entries)
+    shares = ", ".join(f"{e.backend} {100 * e.weight / total:.0f} %" for e in mix.entries)
+    return BackendChoice(MIX_JOIN.join(mix.names), f"source: mix -> {shares} of each task's {cfg.num_sources} sources (source.mix)")
 
 
 def resolve_backends(cfg: Config) -> dict[str, BackendChoice]:
     """``*.backend`` (auto or a name) -> the backend each stage uses, with the one-line reason."""
-    name, reason = SOURCES.resolve(cfg.source.backend, cfg, {})
-    choices = {"source": BackendChoice(name, reason)}
-    context = source_context(name)
+    choices = {"source": resolve_source(cfg)}
+    context = source_context(choices["source"].name)
     for stage in ("removal", "prompts", "outpaint"):
         chosen, why = REGISTRIES[stage].resolve(cfg[stage].backend, cfg, context)
         choices[stage] = BackendChoice(chosen, why)
@@ -147,10 +162,31 @@ class StageBackends:
     def __init__(self, cfg: Config, names: Mapping[str, str]) -> None:
         self.cfg = cfg
         self.names = dict(names)
+        self._loaders: dict[str, SourceLoader] = {}
 
     @functools.cached_property
+    def mix(self) -> SourceMix | None:
+        return parse_mix(self.cfg)
+
+    @property
+    def source_names(self) -> list[str]:
+        """The source backends of the build: the one of ``source.backend``, or those of ``source.mix``."""
+        return self.names["source"].split(MIX_JOIN)
+
+    def source_config(self, name: str) -> Config:
+        """The config the items of source ``name`` are made with (a mix entry's overrides applied)."""
+        return self.cfg if self.mix is None else self.mix.entry(name).cfg
+
+    def loader(self, name: str) -> SourceLoader:
+        if name not in self._loaders:
+            self._loaders[name] = SourceLoader(SOURCES.create(name, self.source_config(name)))
+        return self._loaders[name]
+
+    @property
     def sources(self) -> SourceLoader:
-        return SourceLoader(SOURCES.create(self.names["source"], self.cfg))
+        """The loader of a single-source build."""
+        (name,) = self.source_names
+        return self.loader(name)
 
     @functools.cached_property
     def removal(self) -> Removal:

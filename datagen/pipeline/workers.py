@@ -62,17 +62,20 @@ class SourceWorker:
         self.cfg = cfg
         self.backends = backends
         self.alpha_canvas = AlphaCanvas()
-        self.canvas = CanvasSettings.from_config(cfg)  # once per process, not per triplet
+        # once per process and source backend, not per triplet (a mix entry may set its own canvas keys)
+        self.canvases = {name: CanvasSettings.from_config(backends.source_config(name)) for name in backends.source_names}
         self.parts = 1 if int(cfg.removal.batch_size) > 1 else SOURCE_PARTS  # from the config alone
 
     def process(self, ref: SourceRef, part: int = 0, parts: int = 1) -> SourceResult:
         """Part ``part`` of ``parts`` of the source: its chosen slots cut into ``parts`` contiguous
         ranges (the parts of one source, in order, are the whole source). Source-level skips are
         recorded by part 0 only; the render is held for the source's next part (one per process)."""
-        cfg, backends, names = self.cfg, self.backends, self.backends.names
+        cfg, backends = self.cfg, self.backends
+        names = dict(backends.names, source=ref.source)  # the sample json names the backend that made it
+        settings = self.canvases[ref.source]
         out = SourceResult(ref)
         try:
-            image = backends.sources.load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id),
+            image = backends.loader(ref.source).load(ref.task, ref.source_id, source_seed(cfg, ref.task, ref.source_id),
                                           keep=part + 1 < parts)
             check_source(image)
         except SampleError as err:
@@ -105,7 +108,7 @@ class SourceWorker:
                 placements = []
                 for aug in range(first, min(first + group, cfg.per_slot)):
                     try:
-                        placements.append(place(image, work, aug, backends.prompts, self.canvas.placement, cfg.seed))
+                        placements.append(place(image, work, aug, backends.prompts, settings.placement, cfg.seed))
                     except SampleError as err:
                         out.skipped.append(skip_record(ref, "canvas", err, slot.slot_id, aug))
                 if not placements:
@@ -119,7 +122,7 @@ class SourceWorker:
                 for p, (background, info) in zip(placements, backgrounds, strict=True):
                     try:
                         out.samples.append(finish_triplet(
-                            image, work, p, background, info, settings=self.canvas, base_seed=cfg.seed,
+                            image, work, p, background, info, settings=settings, base_seed=cfg.seed,
                             granularity=cfg.prompts.granularity, jpeg_quality=cfg.shards.jpeg_quality, backend_names=names))
                     except SampleError as err:
                         out.skipped.append(skip_record(ref, "triplet", err, slot.slot_id, p.aug))

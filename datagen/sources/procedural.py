@@ -45,8 +45,11 @@ class ProceduralSource:
 
     def source_ids(self, task: str) -> list[str]:
         """``{slug}_{i:04d}`` for i < num_sources (sorted, no dots)."""
-        slug = get_task(task).slug
-        return [f"{slug}_{i:04d}" for i in range(self.num_sources)]
+        return [self.source_id(task, i) for i in range(self.num_sources)]
+
+    def source_id(self, task: str, index: int) -> str:
+        """Item ``index`` of ``task``: ``{slug}_{index:04d}``."""
+        return f"{get_task(task).slug}_{index:04d}"
 
     def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
         """Render source ``source_id`` of ``task`` with ``seed`` (deterministic).

@@ -116,8 +116,11 @@ class Scene3DSource:
 
     def source_ids(self, task: str) -> list[str]:
         """``{slug}_3d_{i:04d}`` for i < num_sources (sorted, no dots)."""
-        slug = get_task(task).slug
-        return [f"{slug}_3d_{i:04d}" for i in range(self.num_sources)]
+        return [self.source_id(task, i) for i in range(self.num_sources)]
+
+    def source_id(self, task: str, index: int) -> str:
+        """Item ``index`` of ``task``: ``{slug}_3d_{index:04d}``."""
+        return f"{get_task(task).slug}_3d_{index:04d}"
 
     def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
         spec_task = get_task(task)

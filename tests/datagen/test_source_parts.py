@@ -14,7 +14,7 @@ from slotnet.errors import SampleError
 
 DEFAULTS = Path(__file__).resolve().parents[2] / "datagen" / "defaults.yaml"
 NAMES = {"source": "procedural", "removal": "oracle", "prompts": "template", "outpaint": "procedural"}
-REF = SourceRef("egg in egg carton", "egg_in_egg_carton_0000", "train")
+REF = SourceRef("egg in egg carton", "egg_in_egg_carton_0000", "train", "procedural")
 
 
 def _worker(*overrides: str) -> SourceWorker:
