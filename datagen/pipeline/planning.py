@@ -8,8 +8,8 @@ from typing import Any, Sequence
 
 from datagen.pipeline.compose import sample_key
 from datagen.pipeline.stages import SourceLoader, StageBackends
-from datagen.stage_types import IndexedSource
 from datagen.shards import shard_name
+from datagen.stage_types import IndexedSource
 from slotnet.config import Config
 from slotnet.errors import SampleError, UserError
 from slotnet.seeding import derive_fraction, derive_seed
