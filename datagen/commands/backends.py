@@ -15,19 +15,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from datagen.pipeline import REGISTRIES, source_context
+    from datagen.pipeline.stages import resolve_source
     from slotnet.config import load_config
     from slotnet.errors import UserError
 
     cfg = load_config(DEFAULTS, args.config, args.overrides)
     try:
-        source_name, _ = REGISTRIES["source"].resolve(cfg.source.backend, cfg, {})
-        context = source_context(source_name)
-    except UserError:
-        source_name, context = None, {}  # the source line below says why
+        source = resolve_source(cfg)  # source.backend, or the backends of source.mix
+        source_line, context = source.reason, source_context(source.name)
+    except UserError as err:
+        source_line, context = f"source: {err}", {}
     for stage, registry in REGISTRIES.items():
         ctx = {} if stage == "source" else context
         try:
-            _, choice = registry.resolve(cfg[stage].backend, cfg, ctx)
+            choice = source_line if stage == "source" else registry.resolve(cfg[stage].backend, cfg, ctx)[1]
         except UserError as err:
             choice = f"{stage}: {err}"
         print(choice)
