@@ -123,3 +123,26 @@ def test_a_bad_mix_is_one_line_naming_the_field_and_exit_2(tmp_path: Path, capsy
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and message in err[0] and "Traceback" not in err[0]
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").glob("*.tar"))
+
+
+def test_two_ranks_build_disjoint_slices_whose_union_is_the_one_process_build(tmp_path: Path) -> None:
+    import threading
+
+    run(tmp_path / "one")
+    two = tmp_path / "two"
+    rank1: dict[str, Any] = {}
+    thread = threading.Thread(target=lambda: rank1.update(result=build(
+        cfg(mix_override(MIX)), [TASK], two, log=lambda m: None, progress=False, rank_world=(1, 2))))
+    thread.start()
+    manifest = run(two, rank_world=(0, 2))
+    thread.join(timeout=120)
+    assert rank1["result"].written > 0 and {s["rank"] for s in manifest["shards"]} == {0, 1}
+    assert metas(tmp_path / "one") == metas(two)
+    assert manifest["source_backends"] == json.loads((tmp_path / "one" / "manifest.json").read_text())["source_backends"]
+
+
+def test_datagen_backends_shows_the_mix(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["backends", mix_override(MIX)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "source: mix -> procedural 67 %, scene3d 33 % of each task's 8 sources (source.mix)"
+    assert any(line.startswith("removal: auto -> oracle (source procedural+scene3d") for line in lines)
