@@ -16,6 +16,9 @@ source:
                           # each task's num_sources items are shared out by weight (procedural | scene3d; source.backend
                           # stays auto); an entry's other keys override source.* (and, under canvas, canvas.* but size)
                           # for its items only (datagen/pipeline/source_mix.py)
+  mix_entry:              # what each source.mix entry starts from (its own keys win); it must name its backend
+    backend: procedural
+    weight: 1.0           # > 0; only the ratios count (equal weights: equal shares)
   coco: null              # COCO annotations json (datagen build --source coco:FILE)
   images: null            # image folder of the COCO source (--images DIR)
   size: 384               # procedural renders: long side of the object-centric image, px

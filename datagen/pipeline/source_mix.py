@@ -37,13 +37,13 @@ from slotnet.seeding import derive_fraction
 # has a fixed image list and cannot be drawn by weight
 MIXABLE = ("procedural", "scene3d")
 ENTRY_KEYS = ("backend", "weight")
-NOT_OVERRIDABLE_SOURCE = ("backend", "mix", "coco", "images")
+NOT_OVERRIDABLE_SOURCE = ("backend", "mix", "mix_entry", "coco", "images")
 NOT_OVERRIDABLE_CANVAS = ("size",)  # one canvas size per build: the outpainted backgrounds and the shards share it
 
 
 @dataclass(frozen=True)
 class MixEntry:
-    """The two keys every ``source.mix`` entry names (the others override the build's own keys)."""
+    """The two keys of a ``source.mix`` entry over ``source.mix_entry`` (its other keys override the build's own)."""
 
     backend: str = setting(choices=MIXABLE)
     weight: float = setting(lo=0.0, lo_open=True)
@@ -150,13 +150,12 @@ def parse_mix(cfg: Config) -> SourceMix | None:
         where = f"source.mix[{k}]"
         if not isinstance(raw, Mapping):
             raise UserError(f"config: {where} must be a mapping {{backend, weight, ...}}, got {raw!r}")
-        for key in ENTRY_KEYS:
-            if key not in raw:
-                raise UserError(f"config: {where}.{key} is missing (every mix entry names its backend and weight)")
+        if "backend" not in raw:
+            raise UserError(f"config: {where}.backend is missing (every mix entry names its backend)")
         if raw["backend"] not in MIXABLE and raw["backend"] in SOURCES.names():
             raise UserError(f"config: {where}.backend {raw['backend']!r} has a fixed list of images and cannot be mixed "
                             f"by weight (mixable: {', '.join(MIXABLE)}); use source.backend={raw['backend']}")
-        head = build_section(MixEntry, raw, where)
+        head = build_section(MixEntry, {**config_section(cfg, "source")["mix_entry"], **raw}, where)
         if head.backend in (e.backend for e in entries):
             raise UserError(f"config: {where}.backend {head.backend!r} is already in source.mix (one entry per backend)")
         entry_cfg = _entry_config(cfg, raw, where)

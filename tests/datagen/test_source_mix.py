@@ -52,6 +52,9 @@ def test_quotas_are_the_largest_remainders_and_each_task_gets_exactly_them() -> 
     even = parse_mix(cfg(mix_override([{"backend": "procedural", "weight": 0.85}, {"backend": "scene3d", "weight": 0.15}])))
     assert even is not None and even.quotas(10) == [9, 1]  # 8.5 / 1.5: equal remainders, the earlier entry
     assert even.quotas(40) == [34, 6] and even.quotas(20) == [17, 3]
+    # an entry without a weight takes source.mix_entry's (1.0): equal shares
+    equal = parse_mix(cfg(mix_override([{"backend": "procedural"}, {"backend": "scene3d"}])))
+    assert equal is not None and [e.weight for e in equal.entries] == [1.0, 1.0] and equal.quotas(6) == [3, 3]
     for task in (TASK, "cup on coaster"):
         backends = mix.assign(0, task, 30)
         assert backends.count("procedural") == 20 and backends.count("scene3d") == 10
@@ -109,7 +112,7 @@ def test_a_one_entry_mix_gives_the_bytes_of_the_single_backend_form(tmp_path: Pa
     ([{"backend": "procedural", "weight": 1}, {"backend": "scene3d", "weight": 0}], [],
      "source.mix[1].weight must be in (0, inf], got 0"),
     ([{"backend": "procedural", "weight": -0.5}], [], "source.mix[0].weight must be in (0, inf], got -0.5"),
-    ([{"backend": "procedural"}], [], "source.mix[0].weight is missing"),
+    ([{"weight": 1}], [], "source.mix[0].backend is missing"),
     ([{"backend": "coco", "weight": 1}], [], "source.mix[0].backend 'coco' has a fixed list of images"),
     ([{"backend": "procedural", "weight": 1}, {"backend": "procedural", "weight": 1}], [], "source.mix[1].backend 'procedural' is already"),
     ([{"backend": "scene3d", "weight": 1, "scene3d_fil": [0.3, 0.9]}], [], "source.mix[0].scene3d_fil is not a key of a mix entry"),
