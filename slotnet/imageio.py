@@ -60,7 +60,13 @@ def read_mask(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndar
 
 def encode_jpeg(image: np.ndarray, quality: int = 95) -> bytes:
     """RGB uint8 -> JPEG bytes (4:2:0, deterministic for the same input)."""
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    return encode_jpeg_bgr(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), quality)
+
+
+def encode_jpeg_bgr(image: np.ndarray, quality: int = 95) -> bytes:
+    """BGR uint8 (the channel order cv2 encodes) -> the JPEG bytes :func:`encode_jpeg` gives for
+    the same frame in RGB, without its channel-swap pass."""
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     if not ok:
         raise RuntimeError("cv2 failed to encode a JPEG")
     return buf.tobytes()

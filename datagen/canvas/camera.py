@@ -4,13 +4,14 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
 
 from datagen.canvas.settings import CameraSettings, LightSettings
-from slotnet.imageio import encode_jpeg
+from datagen.canvas.strips import PixelPass, run_in_strips
+from slotnet.imageio import encode_jpeg_bgr
 from slotnet.seeding import derive_seed
 
 
@@ -102,6 +103,10 @@ class LightGain:
         """``image * gain``, rounded and saturated (uint8 (h, w, 3) -> new array)."""
         return cv2.multiply(image, self.field, scale=self.scale)
 
+    def strip_pass(self, strip: np.ndarray, y0: int, y1: int) -> np.ndarray:
+        """:meth:`apply` to rows ``y0:y1`` of a frame (a :data:`PixelPass`)."""
+        return cv2.multiply(strip, self.field[y0:y1], scale=self.scale)
+
 
 def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[LightGain | None, np.ndarray | None, float, dict[str, Any]]:
     """The scene's light, the same on both frames: the gain (gradient x cast shadow), additive glare
@@ -126,6 +131,9 @@ def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[LightGai
         sigma = float(rng.uniform(0.25, 1.0)) * settings.defocus_max * size
         info["defocus_sigma_px"] = round(sigma, 4)
     return None if gain is None else LightGain.upsampled(gain, size), glare, sigma, info
+
+
+DEFOCUS_MIN_SIGMA_PX = 0.3  # a defocus sigma up to this is not drawn (the frame stays sharp)
 
 
 def defocus_factor(sigma: float, shape: tuple[int, ...]) -> int:
@@ -158,9 +166,18 @@ def light_frame(image: np.ndarray, gain: LightGain | None, glare: np.ndarray | N
         out = gain.apply(out)
     if glare is not None:
         out = cv2.add(out, glare)  # saturating
-    if sigma > 0.3:
+    if sigma > DEFOCUS_MIN_SIGMA_PX:
         out = defocus(out, sigma, factor)
     return out if out is not image else image.copy()
+
+
+def light_passes(gain: LightGain | None, glare: np.ndarray | None) -> list[PixelPass]:
+    """The scene light without its defocus as per-pixel passes: :func:`light_frame` with ``sigma``
+    0, strip by strip (the same pixels)."""
+    passes: list[PixelPass] = [] if gain is None else [gain.strip_pass]
+    if glare is not None:
+        passes.append(lambda strip, y0, y1: cv2.add(strip, glare[y0:y1]))  # saturating
+    return passes
 
 
 def differing_box(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int] | None:
@@ -191,7 +208,7 @@ def light_pair(start: np.ndarray, end: np.ndarray, gain: LightGain | None, glare
     if box is None:
         return lit_start, lit_end
     # the blur kernel's radius (3 sigma), the resamplings' support and a margin; regions on the small grid
-    reach = int(np.ceil(4.0 * sigma)) + 2 * factor + 2 if sigma > 0.3 else 0
+    reach = int(np.ceil(4.0 * sigma)) + 2 * factor + 2 if sigma > DEFOCUS_MIN_SIGMA_PX else 0
     x0, y0, x1, y1 = _grow(box, reach, h, w, factor)  # what the difference reaches after the blur
     sx0, sy0, sx1, sy1 = _grow(box, 2 * reach, h, w, factor)  # what those pixels are computed from
     region = light_frame(start[sy0:sy1, sx0:sx1], None if gain is None else gain.window(sx0, sy0, sx1, sy1),
@@ -216,16 +233,21 @@ def line_kernel(length: float, angle_deg: float) -> np.ndarray:
 MOTION_BLUR_FULL_MAX_PX = 12.0  # longer streaks are drawn at half resolution (a kernel of 13+ px makes filter2D use the DFT)
 
 
-def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any] | None]:
-    """Camera motion blur of one frame (a line kernel) with probability ``motion_blur_prob``; a long
-    streak is drawn at half resolution."""
+def draw_motion_blur(seed: int, settings: CameraSettings, height: int) -> tuple[float, float] | None:
+    """The camera motion blur of the frame with ``seed`` and ``height`` rows: (length px, angle deg)
+    with probability ``motion_blur_prob`` (None: no blur, or a streak too short to matter)."""
     rng = np.random.default_rng(derive_seed(seed, "motion_blur"))
     if settings.motion_blur_prob <= 0 or settings.motion_blur_max <= 0 or rng.random() >= settings.motion_blur_prob:
-        return image, None
-    length = float(rng.uniform(0.2, 1.0)) * settings.motion_blur_max * image.shape[0]
+        return None
+    length = float(rng.uniform(0.2, 1.0)) * settings.motion_blur_max * height
     if length < 1.5:
-        return image, None
-    angle = float(rng.uniform(0, 180))
+        return None
+    return length, float(rng.uniform(0, 180))
+
+
+def apply_motion_blur(image: np.ndarray, length: float, angle: float) -> tuple[np.ndarray, dict[str, Any]]:
+    """A streak of ``length`` px at ``angle`` over ``image`` (a line kernel; a long streak is drawn at
+    half resolution), and its record."""
     record = {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
     h, w = image.shape[:2]
     if length <= MOTION_BLUR_FULL_MAX_PX or h % 2 or w % 2:
@@ -233,6 +255,13 @@ def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple
     small = cv2.resize(image, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
     small = cv2.filter2D(small, -1, line_kernel(length / 2, angle), borderType=cv2.BORDER_REFLECT)
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), dict(record, resolution=0.5)
+
+
+def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any] | None]:
+    """Camera motion blur of one frame (a line kernel) with probability ``motion_blur_prob``; a long
+    streak is drawn at half resolution."""
+    streak = draw_motion_blur(seed, settings, image.shape[0])
+    return (image, None) if streak is None else apply_motion_blur(image, *streak)
 
 
 NOISE_BANK_SEED = 0x5E25  # the sensor-noise bank is the same in every process and run
@@ -260,11 +289,21 @@ def channel_gains(gains: np.ndarray, offset: float) -> np.ndarray:
     return matrix
 
 
-def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any], bytes]:
-    """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains) and an
-    offset (one per-channel affine pass), Gaussian sensor noise, and the camera's JPEG at a drawn quality.
+@dataclass(frozen=True)
+class Jitter:
+    """One frame's photometric jitter, drawn (``canvas.photometric_jitter``): the per-channel affine
+    (exposure gain x white balance, offset), the sensor noise (its sigma and the bank window) and
+    the JPEG quality; ``record`` is what the sample json keeps."""
 
-    RGB uint8 (h, w, 3) -> the frame before its JPEG, the record, and the JPEG bytes (what is stored)."""
+    matrix: np.ndarray  # (3, 4) float32 for cv2.transform
+    noise_sigma: float
+    noise_window: tuple[int, int, float]  # (oy, ox, sign): the frame's window in the noise bank
+    quality: int
+    record: dict[str, Any]
+
+
+def draw_jitter(seed: int, settings: CameraSettings) -> Jitter:
+    """The photometric jitter of the frame with ``seed`` (all of its draws, none of its work)."""
     rng = np.random.default_rng(derive_seed(seed, "photometric_jitter"))
     e, w = settings.jitter_exposure, settings.jitter_white_balance
     gain = float(rng.uniform(1.0 - e, 1.0 + e))
@@ -273,15 +312,39 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings) -
     noise_sigma = float(rng.uniform(0.0, settings.jitter_noise))
     q_lo, q_hi = settings.jitter_jpeg
     quality = int(rng.integers(q_lo, q_hi + 1))
-    out = cv2.transform(image, channel_gains(gain * balance, offset))
+    window = (0, 0, 1.0)
     if noise_sigma > 0:
-        h, wd = image.shape[:2]
-        bank = noise_bank(max(h, wd))
         oy, ox = (int(v) for v in rng.integers(0, NOISE_BANK_MARGIN + 1, 2))
-        sign = 1.0 if rng.random() < 0.5 else -1.0
-        # uint8 + sigma x normals -> rounded, saturated uint8, in one pass
-        window = bank[oy:oy + h, ox:ox + wd]
-        out = cv2.addWeighted(out, 1.0, window, sign * noise_sigma / NOISE_BANK_SCALE, 0.0, dtype=cv2.CV_8U)
-    jpeg = encode_jpeg(out, quality)
-    return out, {"gain": round(gain, 6), "white_balance": [round(float(b), 6) for b in balance], "offset": round(offset, 6),
-                 "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}, jpeg
+        window = (oy, ox, 1.0 if rng.random() < 0.5 else -1.0)
+    record = {"gain": round(gain, 6), "white_balance": [round(float(b), 6) for b in balance], "offset": round(offset, 6),
+              "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}
+    return Jitter(channel_gains(gain * balance, offset), noise_sigma, window, quality, record)
+
+
+def jitter_passes(jitter: Jitter, shape: tuple[int, ...]) -> list[PixelPass]:
+    """The per-pixel passes of ``jitter`` on an RGB frame of ``shape``: the per-channel affine, the
+    sensor noise (uint8 + sigma x the bank's normals, rounded and saturated, in one pass), then the
+    channel swap to the BGR order the JPEG encoder takes."""
+    matrix = jitter.matrix
+    passes: list[PixelPass] = [lambda strip, y0, y1: cv2.transform(strip, matrix)]
+    if jitter.noise_sigma > 0:
+        h, w = shape[:2]
+        oy, ox, sign = jitter.noise_window
+        window = noise_bank(max(h, w))[oy:oy + h, ox:ox + w]
+        weight = sign * jitter.noise_sigma / NOISE_BANK_SCALE
+        passes.append(lambda strip, y0, y1: cv2.addWeighted(strip, 1.0, window[y0:y1], weight, 0.0, dtype=cv2.CV_8U))
+    passes.append(lambda strip, y0, y1: cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
+    return passes
+
+
+def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings,
+                       before: Sequence[PixelPass] = ()) -> tuple[np.ndarray, dict[str, Any], bytes]:
+    """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains) and an
+    offset (one per-channel affine pass), Gaussian sensor noise, and the camera's JPEG at a drawn quality.
+    ``before``: per-pixel passes (the scene light) to run first, strip by strip with the jitter's.
+
+    RGB uint8 (h, w, 3) -> the frame before its JPEG (RGB: a channel-reversed view of the BGR frame
+    the JPEG was encoded from), the record, and the JPEG bytes (what is stored)."""
+    jitter = draw_jitter(seed, settings)
+    bgr = run_in_strips(image, [*before, *jitter_passes(jitter, image.shape)])
+    return bgr[:, :, ::-1], dict(jitter.record), encode_jpeg_bgr(bgr, jitter.quality)

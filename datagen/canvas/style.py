@@ -1,28 +1,47 @@
 """The style of a composited pair: clutter, the video-style START, the scene's light, the camera."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
-from datagen.canvas.camera import light_pair, motion_blur, photometric_jitter, scene_light
+from datagen.canvas.camera import (
+    DEFOCUS_MIN_SIGMA_PX,
+    apply_motion_blur,
+    draw_motion_blur,
+    light_pair,
+    light_passes,
+    photometric_jitter,
+    scene_light,
+)
 from datagen.canvas.composite import PlacedPair
 from datagen.canvas.paste import free_table, paste_clutter
 from datagen.canvas.settings import CameraSettings, CanvasSettings
+from datagen.canvas.strips import PixelPass, run_in_strips
 from datagen.canvas.video import place_pick_object_in_start, sample_style
 from slotnet.seeding import derive_seed
 
 
-def _camera(pair: PlacedPair, settings: CameraSettings) -> dict[str, Any]:
+def _camera(pair: PlacedPair, settings: CameraSettings, light: Sequence[PixelPass]) -> dict[str, Any]:
     """Motion blur and the photometric jitter, drawn independently for START and END (in ``pair``;
-    with the jitter on, the camera's JPEG of each frame goes to ``pair.start_jpeg`` / ``end_jpeg``)."""
+    with the jitter on, the camera's JPEG of each frame goes to ``pair.start_jpeg`` / ``end_jpeg``).
+    ``light``: the scene light's per-pixel passes, still to run on both frames first; they run strip
+    by strip with the jitter's unless a motion blur comes between them."""
     camera: dict[str, Any] = {}
     for name in ("start", "end"):
         frame = pair.start if name == "start" else pair.end
         frame_seed = derive_seed(pair.seed, "camera", name)
-        frame, blur = motion_blur(frame, frame_seed, settings)
+        before = list(light)
+        streak = draw_motion_blur(frame_seed, settings, frame.shape[0])
+        blur = None
+        if streak is not None:
+            frame = run_in_strips(frame, before) if before else frame
+            before = []
+            frame, blur = apply_motion_blur(frame, *streak)
         record: dict[str, Any] = {"motion_blur": blur}
         jpeg = None
         if settings.photometric_jitter:
-            frame, record["photometric_jitter"], jpeg = photometric_jitter(frame, frame_seed, settings)
+            frame, record["photometric_jitter"], jpeg = photometric_jitter(frame, frame_seed, settings, before)
+        elif before:
+            frame = run_in_strips(frame, before)
         camera[name] = record
         if name == "start":
             pair.start, pair.start_jpeg = frame, jpeg
@@ -50,8 +69,12 @@ def apply_style(pair: PlacedPair, settings: CanvasSettings) -> dict[str, Any]:
             style = "removal"  # nowhere to put it: honestly a removal-style triplet
     extras["style"] = style
     gain, glare, sigma, light_info = scene_light(pair.size, pair.seed, settings.light)
+    light: list[PixelPass] = []
     if light_info:
-        pair.start, pair.end = light_pair(pair.start, pair.end, gain, glare, sigma)
         extras["scene_light"] = light_info
-    extras["camera"] = _camera(pair, settings.camera)
+        if sigma > DEFOCUS_MIN_SIGMA_PX:  # a blur mixes pixels: whole frames, START only where it differs
+            pair.start, pair.end = light_pair(pair.start, pair.end, gain, glare, sigma)
+        else:  # per pixel: with the camera's passes, strip by strip
+            light = light_passes(gain, glare)
+    extras["camera"] = _camera(pair, settings.camera, light)
     return extras
