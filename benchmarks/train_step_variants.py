@@ -7,7 +7,9 @@ times, interleaved, and the best is kept.
                                                        [--batch-sizes 8,16] [--steps 12] [--repeats 2]
 
 Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``norel``
-(model.rel_pos=false), ``bf16`` (autocast, only on a CPU with native bf16); join them with ``_``.
+(model.rel_pos=false), ``bf16`` (autocast, only on a CPU with native bf16), ``cl`` (the model's
+weights channels-last), ``compile`` (``torch.compile`` of the model, inductor; its compile time is
+spent in the warm-up steps, not timed); join them with ``_``. ``--threads`` sets the compute threads.
 """
 from __future__ import annotations
 
@@ -37,6 +39,10 @@ def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[
     model = SlotNet(config)
     model.set_trainable(["vision_encoder", "mask_decoder"])
     model.train()
+    if "cl" in parts:
+        model = model.to(memory_format=torch.channels_last)
+    if "compile" in parts:
+        model.forward = torch.compile(model.forward)  # type: ignore[method-assign]
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4, fused=True)
     batch = _synthetic_batch(batch_size, image_size)
     loss_cfg = _config([]).loss

@@ -5,6 +5,8 @@ arrays of shape (H, W). Files on disk are read with cv2 (BGR) and converted here
 """
 from __future__ import annotations
 
+import struct
+import zlib
 from pathlib import Path
 
 import cv2
@@ -82,20 +84,57 @@ def encode_png(image: np.ndarray) -> bytes:
 
 
 # Masks: a 1-bit grey PNG (every non-zero pixel is 1; cv2 and libpng read it back as 0/255), no row
-# filter, zlib RLE: on 1024² masks a third faster to encode than 8-bit, a third the size and 2-3x
-# faster to decode. IMWRITE_PNG_FILTER is OpenCV >= 4.10.
-_MASK_PNG_PARAMS = [cv2.IMWRITE_PNG_BILEVEL, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE] + (
-    [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE] if hasattr(cv2, "IMWRITE_PNG_FILTER") else []
-)
+# filter, zlib RLE: on 1024² masks a third the size of 8-bit and 2-3x faster to decode. Written here
+# (numpy packs the bits, zlib deflates) instead of by cv2.imencode: 3-4x faster, and byte for byte
+# what libpng writes with those settings (IDAT chunks of 8 KiB, its deflate window shrunk to fit a
+# small image).
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_IDAT_BYTES = 8192  # libpng's default zlib buffer: one IDAT chunk per full buffer
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def _png_window_bits(data_size: int) -> int:
+    """The deflate window (log2 bytes) libpng's zlib header claims for ``data_size`` bytes of rows:
+    15, less for a small image (png_deflate_claim, then optimize_cmf on the written header)."""
+    bits = 15
+    if data_size <= 16384:
+        half = 1 << (bits - 1)
+        while data_size + 262 <= half:
+            half >>= 1
+            bits -= 1
+        bits = max(bits, 9)  # zlib's smallest deflate window
+        half = 1 << bits - 1
+        while data_size <= half and half >= 256:
+            half >>= 1
+            bits -= 1
+    return bits
+
+
+def _zlib_stream(raw: bytes, window_bits: int) -> bytes:
+    """``raw`` deflated with run-length matches only (distance 1: the window size never matters), its
+    header claiming a window of 2 ** ``window_bits`` bytes as libpng's does."""
+    deflate = zlib.compressobj(6, zlib.DEFLATED, 15, 8, zlib.Z_RLE)
+    stream = bytearray(deflate.compress(raw) + deflate.flush())
+    if window_bits != 15:
+        stream[0] = (window_bits - 8) << 4 | 8  # CINFO, CM = deflate
+        stream[1] &= 0xE0  # FLEVEL and FDICT stay; FCHECK makes the 16-bit header a multiple of 31
+        stream[1] += 0x1F - ((stream[0] << 8) + stream[1]) % 0x1F
+    return bytes(stream)
 
 
 def encode_mask_png(mask: np.ndarray) -> bytes:
     """bool (H, W) (or any array, non-zero = in the mask) -> single-channel PNG bytes, read as 0/255."""
-    ones = np.ascontiguousarray(mask if mask.dtype == bool else mask != 0).view(np.uint8)  # 0/1, no copy for bool
-    ok, buf = cv2.imencode(".png", ones, _MASK_PNG_PARAMS)
-    if not ok:
-        raise RuntimeError("cv2 failed to encode a PNG")
-    return buf.tobytes()
+    ones = mask if mask.dtype == bool else mask != 0
+    h, w = ones.shape
+    rows = np.zeros((h, (w + 7) // 8 + 1), np.uint8)  # each row: filter byte 0 (none), then the packed bits
+    rows[:, 1:] = np.packbits(ones, axis=1)
+    stream = _zlib_stream(rows.tobytes(), _png_window_bits(rows.size))
+    idat = b"".join(_png_chunk(b"IDAT", stream[i:i + _PNG_IDAT_BYTES]) for i in range(0, len(stream), _PNG_IDAT_BYTES))
+    header = _png_chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 1, 0, 0, 0, 0))  # 1-bit grey, no interlace
+    return _PNG_SIGNATURE + header + idat + _png_chunk(b"IEND", b"")
 
 
 def write_image(path: str | Path, image: np.ndarray) -> None:
