@@ -7,13 +7,15 @@ times, interleaved, and the best is kept.
                                                        [--batch-sizes 8,16] [--steps 12] [--repeats 2]
 
 Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``norel``
-(model.rel_pos=false), ``bf16`` (autocast, only on a CPU with native bf16), ``cl`` (the model's
+(model.rel_pos=false), ``bf16`` (autocast, only on a CPU with native bf16), ``eager`` (transformers'
+eager attention instead of the SDPA kernel the model uses), ``cl`` (the model's
 weights channels-last), ``compile`` (``torch.compile`` of the model, inductor; its compile time is
 spent in the warm-up steps, not timed); join them with ``_``. ``--threads`` sets the compute threads.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from typing import Callable
 
@@ -36,13 +38,19 @@ def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[
         raise SystemExit(f"variant {variant}: this CPU has no native bf16")
     config = SlotNetConfig.from_preset("tiny", image_size=image_size, global_attention=True if "global" in parts else None,
                                        rel_pos=False if "norel" in parts else None)
+    if "eager" in parts:
+        sdpa_config = config.sam_config
+
+        def eager_config() -> object:
+            sam = sdpa_config()
+            sam._attn_implementation = "eager"
+            return sam
+        config.sam_config = eager_config  # type: ignore[method-assign]
     model = SlotNet(config)
     model.set_trainable(["vision_encoder", "mask_decoder"])
     model.train()
     if "cl" in parts:
         model = model.to(memory_format=torch.channels_last)
-    if "compile" in parts:
-        model.forward = torch.compile(model.forward)  # type: ignore[method-assign]
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4, fused=True)
     batch = _synthetic_batch(batch_size, image_size)
     loss_cfg = _config([]).loss
@@ -50,10 +58,14 @@ def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[
     def step() -> float:
         return _train_step(model, optimizer, batch, image_size, loss_cfg, bf16)
 
-    for _ in range(3):
-        step()
+    # the FLOPs of the model's own ops, counted before compiling (a compiled graph counts its
+    # decompositions, which would make the ratio of the same maths differ)
     counter = FlopCounterMode(display=False)
     with counter:
+        step()
+    if "compile" in parts:
+        model.forward = torch.compile(model.forward)  # type: ignore[method-assign]
+    for _ in range(3):
         step()
     return step, float(counter.get_total_flops())
 
@@ -68,21 +80,24 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    best: dict[tuple[str, int], tuple[float, float]] = {}
+    best: dict[tuple[str, int], tuple[float, float, float]] = {}
     for _ in range(args.repeats):
         for variant in args.variants.split(","):
             for batch_size in (int(b) for b in args.batch_sizes.split(",")):
                 step, flops = make_step(variant, batch_size, args.image_size)
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for _ in range(args.steps):
                     step()
                 seconds = (time.perf_counter() - t0) / args.steps
+                cpu = (time.process_time() - c0) / args.steps
                 ratio = flops / seconds / measure_matmul()
-                old = best.get((variant, batch_size), (0.0, 0.0))
-                best[(variant, batch_size)] = (max(old[0], batch_size / seconds), max(old[1], ratio))
-    print(f"{'variant':20s} {'batch':>5s} {'samples/s':>10s} {'FLOP/matmul':>12s}   ({args.threads} thread(s), {args.image_size} px)")
-    for (variant, batch_size), (samples, ratio) in best.items():
-        print(f"{variant:20s} {batch_size:5d} {samples:10.1f} {ratio:12.3f}")
+                old = best.get((variant, batch_size), (0.0, 0.0, 0.0))
+                best[(variant, batch_size)] = (max(old[0], batch_size / seconds), max(old[1], batch_size / cpu), max(old[2], ratio))
+    # samples per CPU-second: the load-insensitive figure with 1 thread (with more, CPU time adds up over threads)
+    print(f"{'variant':20s} {'batch':>5s} {'samples/s':>10s} {'per CPU-s':>10s} {'FLOP/matmul':>12s}   "
+          f"({args.threads} thread(s), {args.image_size} px, load {os.getloadavg()[0]:.1f})")
+    for (variant, batch_size), (samples, per_cpu, ratio) in best.items():
+        print(f"{variant:20s} {batch_size:5d} {samples:10.1f} {per_cpu:10.1f} {ratio:12.3f}")
     return 0
 
 
