@@ -5,20 +5,95 @@ the seat (the placed object's footprint, or a slot carried from the other view),
 the median CIE Lab colour of the tray-top pixels under the seed's core (after a grey-world white
 balance); every tray-top region of that colour is a seat, as its convex hull. Each view's Lab image
 is converted once (:func:`lab_image`) and handed to these functions.
+
+Across two views the light's brightness and colour change, so a seat's Lab colour moves (its lightness
+by up to half the scale). :func:`comparable_labs` takes out what it can (each view's white balance and
+brightness, on the tray when both views have one), and :func:`matching_seats` finds the other view's
+seats in two steps: pads near the colour with lightness weighed down and of the slot's size on the
+table plane, then the pads of that view's own seat colour (the median over the first ones), so that
+a table texture that only comes near the colour does not pass.
 """
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-from slerp.tabletop import Tabletop, convex_hull_mask, tray_outline, tray_top_height
+from slerp.registration import View, white_reference
+from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, tray_outline, tray_top_height
 
 CORE_SHARE = 0.15  # the seed's core: eroded by this share of its side (its rim may lie off the seat)
+LIGHTNESS_WEIGHT = 0.35  # across views: a seat's lightness moves with the light far more than its hue
+ACROSS_TOLERANCE = 30.0  # the first step's Lab distance (lightness weighed down)
+SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; a texture patch or merged pads fall outside
+REFERENCE_GREY = 128.0  # the brightness both views are scaled to
 
 
 def lab_image(balanced: np.ndarray) -> np.ndarray:
     """float32 (H, W, 3): CIE Lab of a white-balanced RGB uint8 image (OpenCV's 8-bit scaling)."""
     return cv2.cvtColor(balanced, cv2.COLOR_RGB2LAB).astype(np.float32)
+
+
+def brightness_normalised(view: View) -> np.ndarray:
+    """float32 Lab of the view's ``matched`` image (white-balanced on what stands on the table) scaled so that the
+    same reference averages REFERENCE_GREY: the same things in both views, lit differently."""
+    reference = white_reference(view.tabletop)
+    pixels = view.matched.reshape(-1, 3) if reference is None else view.matched[reference]
+    gain = REFERENCE_GREY / max(float(pixels.astype(np.float32).mean()), 1.0)
+    return lab_image(np.clip(view.matched.astype(np.float32) * gain, 0, 255).astype(np.uint8))
+
+
+def comparable_labs(human: View, robot: View) -> tuple[np.ndarray, np.ndarray]:
+    """The two views' Lab images for comparing a seat's colour across them: brightness-normalised on the standing
+    things when both views have a tray (the tray is most of that reference), else grey world over each whole
+    image (the table, the same in most scenes, is most of it)."""
+    if human.tabletop.has_tray and robot.tabletop.has_tray:
+        return brightness_normalised(human), brightness_normalised(robot)
+    return lab_image(human.balanced), lab_image(robot.balanced)
+
+
+def slot_area_m2(table: Tabletop, mask: np.ndarray) -> float:
+    """m²: the footprint of ``mask``'s valid pixels on the table plane."""
+    inner = mask & table.valid
+    return footprint_area(table.plane_coordinates(inner)) if inner.sum() >= 3 else 0.0
+
+
+def sized_regions(table: Tabletop, close: np.ndarray, area_m2: float, min_px: int) -> list[np.ndarray]:
+    """The convex hulls of the components of ``close`` (opened, then closed) whose footprint is SEAT_AREA_RANGE of
+    ``area_m2`` (every component of ``min_px`` when ``area_m2`` is 0)."""
+    close = cv2.morphologyEx(close.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    close = cv2.morphologyEx(close, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(close, connectivity=4)
+    out = []
+    for k in range(1, count):
+        if stats[k, cv2.CC_STAT_AREA] < min_px:
+            continue
+        hull = convex_hull_mask(labels == k)
+        area = slot_area_m2(table, hull)
+        if area_m2 <= 0 or SEAT_AREA_RANGE[0] * area_m2 <= area <= SEAT_AREA_RANGE[1] * area_m2:
+            out.append(hull)
+    return out
+
+
+def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, area_m2: float, colour_tolerance: float = 20.0,
+                   height_tolerance_m: float = 0.005, min_px: int = 30) -> list[np.ndarray]:
+    """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``area_m2`` in
+    this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
+    within ``colour_tolerance``; the first step's pads when the second finds none."""
+    top = tray_top_mask(table, height_tolerance_m)
+    if top.sum() < 20:
+        return []
+    surface = np.median(lab[top], axis=0)  # the seats are a small share of it
+    weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
+    to_seat = np.linalg.norm((lab - colour) * weights, axis=2)
+    # nearer the seat colour than the surface's: a seat close in colour to its tray stays apart from it
+    near = top & (to_seat < ACROSS_TOLERANCE) & (to_seat < np.linalg.norm((lab - surface) * weights, axis=2))
+    found = sized_regions(table, near, area_m2, min_px)
+    if not found:
+        return []
+    own = np.median(lab[np.logical_or.reduce(found) & top], axis=0)
+    to_own = np.linalg.norm(lab - own, axis=2)
+    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(lab - surface, axis=2)), area_m2, min_px)
+    return refined or found
 
 
 def tray_top_mask(table: Tabletop, tolerance_m: float) -> np.ndarray:

@@ -191,8 +191,10 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
 
 
 TRAY_MIN_FOOTPRINT_M2 = 0.006  # a tray covers at least about 8 x 8 cm
+BOARD_WIDER = 2.0  # a board footprint this many times the tray-like region's replaces it as the tray
 TRAY_FLATNESS = 1.5  # and is this many times wider (sqrt of its footprint) than high
-BOARD_HEIGHT_M = 0.004  # a thin board (flat seats on a plate) stands at least this far above the table
+BOARD_HEIGHT_M = 0.003  # a thin board (flat seats on a plate) stands at least this far above the table (4 mm splits a
+# 4-5 mm board at 1 m, where the sensor noise is 2 mm)
 
 
 def raised_regions(height: np.ndarray, points: np.ndarray, edges: np.ndarray, basis: np.ndarray, threshold_m: float,
@@ -233,10 +235,11 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
     edges = depth_edges(depth)
     basis = plane_basis(plane.normal).astype(np.float32)
     regions = raised_regions(height, points, edges, basis, object_height_m, min_region_px)
-    if not regions or not is_tray(regions[0]):
-        boards = [r for r in raised_regions(height, points, edges, basis, BOARD_HEIGHT_M, min_region_px) if is_tray(r)]
-        if boards:
-            regions.insert(0, boards[0])
+    boards = [r for r in raised_regions(height, points, edges, basis, BOARD_HEIGHT_M, min_region_px) if is_tray(r)]
+    # a board under flat seats is lower than any object: a tray-like region above object height whose footprint
+    # is far smaller than the board's is a sliver (a distractor's rim, a fragment), not the tray
+    if boards and (not regions or not is_tray(regions[0]) or boards[0].footprint_m2 > BOARD_WIDER * regions[0].footprint_m2):
+        regions.insert(0, boards[0])
     has_tray = bool(regions) and is_tray(regions[0])
     if not has_tray:
         return Tabletop(depth, valid, points, plane, height, regions, intrinsics, np.zeros(depth.shape, bool), 0.0, 0.0, False)

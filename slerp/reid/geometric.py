@@ -20,7 +20,7 @@ import numpy as np
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
 from slerp.registration import View, register_thing
-from slerp.seats import lab_image
+from slerp.seats import best_overlap, comparable_labs, lab_image, matching_seats, seat_colour, seat_regions, slot_area_m2, tray_top_mask
 from slerp.tabletop import (
     Region,
     Tabletop,
@@ -256,7 +256,7 @@ class GeometricReid:
         overlaps = [a / float(min(c.sum(), carried.sum())) for a, c in zip(shared, found, strict=True)]
         best = int(np.argmax(shared)) if found else -1
         if best < 0 or overlaps[best] < 0.3:
-            return self.find_seats(robot, carried, object_mask, len(found), robot_lab)
+            return self.find_seats(human, human_slot_mask, robot, carried, object_mask, len(found), robot_lab)
         slot = found[best]
         area = float(slot.sum())
         top = tray_top_height(robot_tt)
@@ -272,19 +272,22 @@ class GeometricReid:
         return slot, similar, note
 
 
+    def human_seat(self, human: View, human_slot_mask: np.ndarray, robot: View) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, float]:
+        """(human Lab, robot Lab (:func:`slerp.seats.comparable_labs`), the human slot's seat colour or None when it
+        looks like the surface around it, the slot's footprint in m²)."""
+        human_lab, robot_lab = comparable_labs(human, robot)
+        colour = seat_colour(human_lab, tray_top_mask(human.tabletop, 0.005), human_slot_mask, SEAT_CONTRAST)
+        return human_lab, robot_lab, colour, slot_area_m2(human.tabletop, human_slot_mask)
+
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
-        """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as
+        """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
         one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        from slerp.seats import best_overlap, lab_image, seat_colour, seat_regions, tray_top_mask
-
-        human_lab = lab_image(human.balanced)
-        colour = seat_colour(human_lab, tray_top_mask(human.tabletop, 0.005), human_slot_mask)
+        human_lab, robot_lab, colour, area = self.human_seat(human, human_slot_mask, robot)
         if colour is None:
             return None
-        pads_h = seat_regions(human_lab, human.tabletop, None, colour=colour)
-        pads_r = [p & ~object_mask for p in seat_regions(lab_image(robot.balanced), robot.tabletop, None, colour_tolerance=30.0,
-                                                         colour=colour)]
+        pads_h = matching_seats(human_lab, human.tabletop, colour, area)
+        pads_r = [p & ~object_mask for p in matching_seats(robot_lab, robot.tabletop, colour, area)]
         if not pads_h or not pads_r:
             return None
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
@@ -295,7 +298,7 @@ class GeometricReid:
         score, transform, which = ranked[0]
         carried_points = apply_transform(transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
         carried = convex_hull_mask(projected_mask(carried_points, robot.tabletop.intrinsics, object_mask.shape))
-        index = best_overlap(pads_r, carried)
+        index = nearest_seat(pads_r, carried)
         if index is None:
             return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
         slot = pads_r[index]
@@ -305,22 +308,43 @@ class GeometricReid:
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
                                           f"score {score:.3f}); {len(similar)} similar empty")
 
-    def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray, cavity_count: int,
-                   robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
-        """A flat seat: the marked tray-top region under the carried slot and the other empty ones of its size;
-        without a marked region, the carried slot itself (similar seats then come from the slots stage)."""
-        from slerp.seats import best_overlap, lab_image, seat_regions
-
-        lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
-        regions = [r & ~object_mask for r in seat_regions(lab, robot.tabletop, carried)]
-        index = best_overlap(regions, carried)
+    def find_seats(self, human: View, human_slot_mask: np.ndarray, robot: View, carried: np.ndarray, object_mask: np.ndarray,
+                   cavity_count: int, robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """A flat seat: the robot tray's seats of the human slot's colour and size (:func:`slerp.seats.matching_seats`),
+        the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
+        colour under the carried slot; without either, the carried slot itself (similar seats then come from the
+        slots stage)."""
+        _, across_lab, colour, area_m2 = self.human_seat(human, human_slot_mask, robot)
+        regions = [] if colour is None else [r & ~object_mask for r in matching_seats(across_lab, robot.tabletop, colour, area_m2)]
+        index = nearest_seat(regions, carried)
+        how = "of the slot's colour"
+        if index is None:
+            lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
+            regions = [r & ~object_mask for r in seat_regions(lab, robot.tabletop, carried)]
+            index = best_overlap(regions, carried)
+            how = "marked"
         if index is None:
             return carried, None, f"slot: no robot cavity ({cavity_count}) or marked seat under the carried slot: the carried slot"
         slot = regions[index]
         area = float(slot.sum())
         similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
                    if k != index and 0.6 * area <= r.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, r)]
-        return slot, similar, f"slot: marked seat {index} of {len(regions)} under the carried slot; {len(similar)} similar empty"
+        return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
+
+
+SEAT_CONTRAST = 12.0  # Lab distance from the surface around it that makes the human slot a marked seat
+
+
+def nearest_seat(regions: list[np.ndarray], carried: np.ndarray) -> int | None:
+    """Index of the seat sharing the most pixels with the carried slot; with none shared, the seat whose centre lies
+    nearest the carried slot's, when within the carried slot's side (a registration a little off); else None."""
+    index = best_overlap(regions, carried)
+    if index is not None or not regions or not carried.any():
+        return index
+    centre = np.argwhere(carried).mean(axis=0)
+    distances = [float(np.linalg.norm(np.argwhere(r).mean(axis=0) - centre)) if r.any() else np.inf for r in regions]
+    best = int(np.argmin(distances))
+    return best if distances[best] <= np.sqrt(float(carried.sum())) else None
 
 
 BACKEND = GeometricReid
