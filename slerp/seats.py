@@ -15,6 +15,8 @@ a table texture that only comes near the colour does not pass.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -25,6 +27,8 @@ CORE_SHARE = 0.15  # the seed's core: eroded by this share of its side (its rim 
 LIGHTNESS_WEIGHT = 0.35  # across views: a seat's lightness moves with the light far more than its hue
 ACROSS_TOLERANCE = 30.0  # the first step's Lab distance (lightness weighed down)
 SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; a texture patch or merged pads fall outside
+ELONGATION_SLACK = 2.0  # a seat may look this many times more elongated than the slot (a part hidden, a merged corner)
+CLUSTER_LINK = 2.0  # pads of one layout lie within this many slot sides of a neighbour (pitch = side + wall)
 REFERENCE_GREY = 128.0  # the brightness both views are scaled to
 
 
@@ -51,15 +55,34 @@ def comparable_labs(human: View, robot: View) -> tuple[np.ndarray, np.ndarray]:
     return lab_image(human.balanced), lab_image(robot.balanced)
 
 
-def slot_area_m2(table: Tabletop, mask: np.ndarray) -> float:
-    """m²: the footprint of ``mask``'s valid pixels on the table plane."""
+@dataclass
+class SlotShape:
+    """A slot's footprint on the table plane: its area (m²) and the ratio of its long to its short side."""
+
+    area_m2: float
+    elongation: float
+
+    def admits(self, other: SlotShape) -> bool:
+        """True when ``other`` could be a seat of this shape: SEAT_AREA_RANGE of the area, and no more elongated
+        than ELONGATION_SLACK allows (a stripe of the table's texture of about the right area is long and thin)."""
+        if self.area_m2 <= 0:
+            return True
+        low, high = SEAT_AREA_RANGE
+        return low * self.area_m2 <= other.area_m2 <= high * self.area_m2 and other.elongation <= ELONGATION_SLACK * self.elongation
+
+
+def slot_shape(table: Tabletop, mask: np.ndarray) -> SlotShape:
+    """The footprint of ``mask``'s valid pixels on the table plane (area 0 under 3 pixels)."""
     inner = mask & table.valid
-    return footprint_area(table.plane_coordinates(inner)) if inner.sum() >= 3 else 0.0
+    if inner.sum() < 3:
+        return SlotShape(0.0, 1.0)
+    coords = table.plane_coordinates(inner).astype(np.float32)
+    _, sides, _ = cv2.minAreaRect(coords)
+    return SlotShape(footprint_area(coords), float(max(sides) / max(min(sides), 1e-6)))
 
 
-def sized_regions(table: Tabletop, close: np.ndarray, area_m2: float, min_px: int) -> list[np.ndarray]:
-    """The convex hulls of the components of ``close`` (opened, then closed) whose footprint is SEAT_AREA_RANGE of
-    ``area_m2`` (every component of ``min_px`` when ``area_m2`` is 0)."""
+def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: int) -> list[np.ndarray]:
+    """The convex hulls of the components of ``close`` (opened, then closed) that ``shape`` admits."""
     close = cv2.morphologyEx(close.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     close = cv2.morphologyEx(close, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(close, connectivity=4)
@@ -68,15 +91,14 @@ def sized_regions(table: Tabletop, close: np.ndarray, area_m2: float, min_px: in
         if stats[k, cv2.CC_STAT_AREA] < min_px:
             continue
         hull = convex_hull_mask(labels == k)
-        area = slot_area_m2(table, hull)
-        if area_m2 <= 0 or SEAT_AREA_RANGE[0] * area_m2 <= area <= SEAT_AREA_RANGE[1] * area_m2:
+        if shape.admits(slot_shape(table, hull)):
             out.append(hull)
     return out
 
 
-def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, area_m2: float, colour_tolerance: float = 20.0,
+def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, colour_tolerance: float = 20.0,
                    height_tolerance_m: float = 0.005, min_px: int = 30) -> list[np.ndarray]:
-    """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``area_m2`` in
+    """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``shape`` in
     this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
     within ``colour_tolerance``; the first step's pads when the second finds none."""
     top = tray_top_mask(table, height_tolerance_m)
@@ -87,13 +109,53 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, area_m2
     to_seat = np.linalg.norm((lab - colour) * weights, axis=2)
     # nearer the seat colour than the surface's: a seat close in colour to its tray stays apart from it
     near = top & (to_seat < ACROSS_TOLERANCE) & (to_seat < np.linalg.norm((lab - surface) * weights, axis=2))
-    found = sized_regions(table, near, area_m2, min_px)
+    found = sized_regions(table, near, shape, min_px)
     if not found:
         return []
     own = np.median(lab[np.logical_or.reduce(found) & top], axis=0)
     to_own = np.linalg.norm(lab - own, axis=2)
-    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(lab - surface, axis=2)), area_m2, min_px)
+    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(lab - surface, axis=2)), shape, min_px)
     return refined or found
+
+
+def pad_centres(table: Tabletop, pads: list[np.ndarray]) -> np.ndarray:
+    """(N, 2) metres: each pad's centre on the table plane (inf for a pad without depth)."""
+    return np.array([table.plane_coordinates(p & table.valid).mean(axis=0) if (p & table.valid).any() else [np.inf, np.inf]
+                     for p in pads]).reshape(-1, 2)
+
+
+def pad_cluster(table: Tabletop, pads: list[np.ndarray], shape: SlotShape, seed: int | None) -> list[np.ndarray]:
+    """The pads of the layout holding pad ``seed``: those linked to it through pads whose centres on the table plane
+    lie within CLUSTER_LINK slot sides of each other (a stray patch of the seat's colour elsewhere is no part of it)."""
+    if len(pads) < 2 or seed is None:
+        return list(pads)
+    centres = pad_centres(table, pads)
+    near = np.linalg.norm(centres[:, None] - centres[None], axis=2) <= CLUSTER_LINK * np.sqrt(max(shape.area_m2, 1e-6))
+    group, frontier = {seed}, [seed]
+    while frontier:
+        linked = {j for j in np.flatnonzero(near[frontier.pop()]) if j not in group}
+        group |= linked
+        frontier.extend(linked)
+    return [p for k, p in enumerate(pads) if k in group]
+
+
+def layout_extent(table: Tabletop, pads: list[np.ndarray], shape: SlotShape) -> float:
+    """Metres: the largest distance between two pad centres of a layout plus a slot side."""
+    centres = pad_centres(table, pads)
+    finite = centres[np.isfinite(centres).all(axis=1)]
+    spread = float(np.linalg.norm(finite[:, None] - finite[None], axis=2).max()) if len(finite) else 0.0
+    return spread + np.sqrt(max(shape.area_m2, 0.0))
+
+
+def pads_within(table: Tabletop, pads: list[np.ndarray], extent_m: float) -> list[np.ndarray]:
+    """The most pads that lie within ``extent_m`` (a layout's extent from the other view) of one of them; pads of an
+    occupied layout may be hidden, so the layout is not required to be linked."""
+    if len(pads) < 2:
+        return list(pads)
+    centres = pad_centres(table, pads)
+    within = np.linalg.norm(centres[:, None] - centres[None], axis=2) <= extent_m
+    anchor = int(np.argmax(within.sum(axis=1)))
+    return [p for k, p in enumerate(pads) if within[anchor, k]]
 
 
 def tray_top_mask(table: Tabletop, tolerance_m: float) -> np.ndarray:

@@ -12,6 +12,7 @@ of the same size that are empty in depth are the similar slots.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import cv2
@@ -20,7 +21,20 @@ import numpy as np
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
 from slerp.registration import View, register_thing
-from slerp.seats import best_overlap, comparable_labs, lab_image, matching_seats, seat_colour, seat_regions, slot_area_m2, tray_top_mask
+from slerp.seats import (
+    SlotShape,
+    best_overlap,
+    comparable_labs,
+    lab_image,
+    layout_extent,
+    matching_seats,
+    pad_cluster,
+    pads_within,
+    seat_colour,
+    seat_regions,
+    slot_shape,
+    tray_top_mask,
+)
 from slerp.tabletop import (
     Region,
     Tabletop,
@@ -272,22 +286,30 @@ class GeometricReid:
         return slot, similar, note
 
 
-    def human_seat(self, human: View, human_slot_mask: np.ndarray, robot: View) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, float]:
-        """(human Lab, robot Lab (:func:`slerp.seats.comparable_labs`), the human slot's seat colour or None when it
-        looks like the surface around it, the slot's footprint in m²)."""
+    def human_seat(self, human: View, human_slot_mask: np.ndarray, robot: View) -> HumanSeat | None:
+        """The human slot as a seat (None when it looks like the surface around it): its colour is the median over
+        the human view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it)."""
         human_lab, robot_lab = comparable_labs(human, robot)
-        colour = seat_colour(human_lab, tray_top_mask(human.tabletop, 0.005), human_slot_mask, SEAT_CONTRAST)
-        return human_lab, robot_lab, colour, slot_area_m2(human.tabletop, human_slot_mask)
+        top = tray_top_mask(human.tabletop, 0.005)
+        colour = seat_colour(human_lab, top, human_slot_mask, SEAT_CONTRAST)
+        if colour is None:
+            return None
+        shape = slot_shape(human.tabletop, human_slot_mask)
+        pads = matching_seats(human_lab, human.tabletop, colour, shape)
+        if pads:
+            colour = np.median(human_lab[np.logical_or.reduce(pads) & top], axis=0)
+        return HumanSeat(robot_lab, colour, shape, pads)
 
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
         """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
         one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        human_lab, robot_lab, colour, area = self.human_seat(human, human_slot_mask, robot)
-        if colour is None:
+        seat = self.human_seat(human, human_slot_mask, robot)
+        if seat is None:
             return None
-        pads_h = matching_seats(human_lab, human.tabletop, colour, area)
-        pads_r = [p & ~object_mask for p in matching_seats(robot_lab, robot.tabletop, colour, area)]
+        pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
+        extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
+        pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask), extent)
         if not pads_h or not pads_r:
             return None
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
@@ -314,8 +336,8 @@ class GeometricReid:
         the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
         colour under the carried slot; without either, the carried slot itself (similar seats then come from the
         slots stage)."""
-        _, across_lab, colour, area_m2 = self.human_seat(human, human_slot_mask, robot)
-        regions = [] if colour is None else [r & ~object_mask for r in matching_seats(across_lab, robot.tabletop, colour, area_m2)]
+        seat = self.human_seat(human, human_slot_mask, robot)
+        regions = [] if seat is None else seat.in_robot(robot.tabletop, object_mask)
         index = nearest_seat(regions, carried)
         how = "of the slot's colour"
         if index is None:
@@ -332,6 +354,22 @@ class GeometricReid:
         return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
 
 
+@dataclass
+class HumanSeat:
+    """The demonstrated slot as a flat seat: the robot view's Lab image comparable with the human's
+    (:func:`slerp.seats.comparable_labs`), the seat colour in it, the slot's footprint shape, the human seats."""
+
+    robot_lab: np.ndarray
+    colour: np.ndarray
+    shape: SlotShape
+    pads: list[np.ndarray]
+
+    def in_robot(self, table: Tabletop, object_mask: np.ndarray) -> list[np.ndarray]:
+        """The robot view's seats of this colour and shape, less the object's pixels."""
+        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape)]
+
+
+LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise
 SEAT_CONTRAST = 12.0  # Lab distance from the surface around it that makes the human slot a marked seat
 
 
