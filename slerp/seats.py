@@ -30,6 +30,7 @@ SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; 
 ELONGATION_SLACK = 2.0  # a seat may look this many times more elongated than the slot (a part hidden, a merged corner)
 CLUSTER_LINK = 2.0  # pads of one layout lie within this many slot sides of a neighbour (pitch = side + wall)
 REFERENCE_GREY = 128.0  # the brightness both views are scaled to
+CHROMATICITY_MIN_L = 48.0  # darker pixels' a*, b* are mostly noise: they are not scaled up further
 
 
 def lab_image(balanced: np.ndarray) -> np.ndarray:
@@ -46,13 +47,26 @@ def brightness_normalised(view: View) -> np.ndarray:
     return lab_image(np.clip(view.matched.astype(np.float32) * gain, 0, 255).astype(np.uint8))
 
 
-def comparable_labs(human: View, robot: View) -> tuple[np.ndarray, np.ndarray]:
-    """The two views' Lab images for comparing a seat's colour across them: brightness-normalised on the standing
-    things when both views have a tray (the tray is most of that reference), else grey world over each whole
-    image (the table, the same in most scenes, is most of it)."""
-    if human.tabletop.has_tray and robot.tabletop.has_tray:
-        return brightness_normalised(human), brightness_normalised(robot)
-    return lab_image(human.balanced), lab_image(robot.balanced)
+def comparable_labs(human: View, robot: View) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The two views' Lab images for comparing a seat's colour across them, under two models of the light change,
+    the likelier first: brightness-normalised on the standing things (the tray is most of that reference), and grey
+    world over each whole image (the table, the same in most scenes, is most of it); without a tray in both views
+    the second comes first; then their chromaticity (:func:`chromaticity_lab`)."""
+    normalised = (brightness_normalised(human), brightness_normalised(robot))
+    whole = (lab_image(human.balanced), lab_image(robot.balanced))
+    pairs = [normalised, whole] if human.tabletop.has_tray and robot.tabletop.has_tray else [whole, normalised]
+    return [*pairs, (chromaticity_lab(human), chromaticity_lab(robot))]
+
+
+def chromaticity_lab(view: View) -> np.ndarray:
+    """A Lab-shaped image of the view's chromaticity alone: lightness set to mid-grey and a*, b* scaled to it (a
+    darker light shrinks a* and b* with the lightness). The last model: a saturated seat under a far darker or
+    brighter light, where nothing else matches; a grey seat has no chromaticity to match."""
+    lab = lab_image(view.matched)
+    scale = REFERENCE_GREY / np.maximum(lab[..., :1], CHROMATICITY_MIN_L)
+    out = np.full_like(lab, REFERENCE_GREY)
+    out[..., 1:] = np.clip(REFERENCE_GREY + (lab[..., 1:] - REFERENCE_GREY) * scale, 0, 255)
+    return out
 
 
 @dataclass

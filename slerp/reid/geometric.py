@@ -286,31 +286,34 @@ class GeometricReid:
         return slot, similar, note
 
 
-    def human_seat(self, human: View, human_slot_mask: np.ndarray, robot: View) -> HumanSeat | None:
-        """The human slot as a seat (None when it looks like the surface around it): its colour is the median over
-        the human view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it)."""
-        human_lab, robot_lab = comparable_labs(human, robot)
+    def human_seats(self, human: View, human_slot_mask: np.ndarray, robot: View) -> list[HumanSeat]:
+        """The human slot as a seat, once per model of the light change (:func:`slerp.seats.comparable_labs`), the
+        likelier first; none when it looks like the surface around it. Its colour is the median over the human
+        view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it)."""
         top = tray_top_mask(human.tabletop, 0.005)
-        colour = seat_colour(human_lab, top, human_slot_mask, SEAT_CONTRAST)
-        if colour is None:
-            return None
         shape = slot_shape(human.tabletop, human_slot_mask)
-        pads = matching_seats(human_lab, human.tabletop, colour, shape)
-        if pads:
-            colour = np.median(human_lab[np.logical_or.reduce(pads) & top], axis=0)
-        return HumanSeat(robot_lab, colour, shape, pads)
+        out = []
+        for human_lab, robot_lab in comparable_labs(human, robot):
+            colour = seat_colour(human_lab, top, human_slot_mask, SEAT_CONTRAST)
+            if colour is None:
+                continue
+            pads = matching_seats(human_lab, human.tabletop, colour, shape)
+            if pads:
+                colour = np.median(human_lab[np.logical_or.reduce(pads) & top], axis=0)
+            out.append(HumanSeat(robot_lab, colour, shape, pads))
+        return out
 
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
         """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
         one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        seat = self.human_seat(human, human_slot_mask, robot)
-        if seat is None:
-            return None
-        pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
-        extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
-        pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask), extent)
-        if not pads_h or not pads_r:
+        for seat in self.human_seats(human, human_slot_mask, robot):
+            pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
+            extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
+            pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask), extent)
+            if pads_h and pads_r:
+                break
+        else:
             return None
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
         tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
@@ -336,9 +339,13 @@ class GeometricReid:
         the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
         colour under the carried slot; without either, the carried slot itself (similar seats then come from the
         slots stage)."""
-        seat = self.human_seat(human, human_slot_mask, robot)
-        regions = [] if seat is None else seat.in_robot(robot.tabletop, object_mask)
-        index = nearest_seat(regions, carried)
+        regions: list[np.ndarray] = []
+        index = None
+        for seat in self.human_seats(human, human_slot_mask, robot):
+            regions = seat.in_robot(robot.tabletop, object_mask)
+            index = nearest_seat(regions, carried)
+            if index is not None:
+                break
         how = "of the slot's colour"
         if index is None:
             lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
