@@ -110,11 +110,12 @@ def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: 
     return out
 
 
-def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, colour_tolerance: float = 20.0,
-                   height_tolerance_m: float = 0.005, min_px: int = 30) -> list[np.ndarray]:
+def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, own_lab: np.ndarray | None = None,
+                   colour_tolerance: float = 20.0, height_tolerance_m: float = 0.005, min_px: int = 30) -> list[np.ndarray]:
     """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``shape`` in
     this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
-    within ``colour_tolerance``; the first step's pads when the second finds none."""
+    within ``colour_tolerance`` in ``own_lab`` (the view's own Lab image, :func:`lab_image` of its grey-world
+    image; default ``lab``); the first step's pads when the second finds none."""
     top = tray_top_mask(table, height_tolerance_m)
     if top.sum() < 20:
         return []
@@ -126,9 +127,10 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     found = sized_regions(table, near, shape, min_px)
     if not found:
         return []
-    own = np.median(lab[np.logical_or.reduce(found) & top], axis=0)
-    to_own = np.linalg.norm(lab - own, axis=2)
-    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(lab - surface, axis=2)), shape, min_px)
+    own_lab = lab if own_lab is None else own_lab
+    own, surface = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0), np.median(own_lab[top], axis=0)
+    to_own = np.linalg.norm(own_lab - own, axis=2)
+    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(own_lab - surface, axis=2)), shape, min_px)
     return refined or found
 
 

@@ -293,14 +293,15 @@ class GeometricReid:
         top = tray_top_mask(human.tabletop, 0.005)
         shape = slot_shape(human.tabletop, human_slot_mask)
         out = []
+        own_labs = (lab_image(human.balanced), lab_image(robot.balanced))
         for human_lab, robot_lab in comparable_labs(human, robot):
             colour = seat_colour(human_lab, top, human_slot_mask, SEAT_CONTRAST)
             if colour is None:
                 continue
-            pads = matching_seats(human_lab, human.tabletop, colour, shape)
+            pads = matching_seats(human_lab, human.tabletop, colour, shape, own_labs[0])
             if pads:
                 colour = np.median(human_lab[np.logical_or.reduce(pads) & top], axis=0)
-            out.append(HumanSeat(robot_lab, colour, shape, pads))
+            out.append(HumanSeat(robot_lab, own_labs[1], colour, shape, pads))
         return out
 
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
@@ -367,13 +368,14 @@ class HumanSeat:
     (:func:`slerp.seats.comparable_labs`), the seat colour in it, the slot's footprint shape, the human seats."""
 
     robot_lab: np.ndarray
+    robot_own_lab: np.ndarray  # the robot view's own Lab image, in which its seats' outlines are drawn
     colour: np.ndarray
     shape: SlotShape
     pads: list[np.ndarray]
 
     def in_robot(self, table: Tabletop, object_mask: np.ndarray) -> list[np.ndarray]:
         """The robot view's seats of this colour and shape, less the object's pixels."""
-        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape)]
+        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab)]
 
 
 LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise
