@@ -115,7 +115,7 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``shape`` in
     this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
     within ``colour_tolerance`` in ``own_lab`` (the view's own Lab image, :func:`lab_image` of its grey-world
-    image; default ``lab``); the first step's pads when the second finds none."""
+    image; default ``lab``), and the seats of the first step that the second misses."""
     top = tray_top_mask(table, height_tolerance_m)
     if top.sum() < 20:
         return []
@@ -131,7 +131,8 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     own, surface = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0), np.median(own_lab[top], axis=0)
     to_own = np.linalg.norm(own_lab - own, axis=2)
     refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(own_lab - surface, axis=2)), shape, min_px)
-    return refined or found
+    # the second step's seats, and those of the first that it missed (its tolerance is tight for a seat in shade)
+    return refined + [region for region in found if best_overlap(refined, region) is None]
 
 
 def pad_centres(table: Tabletop, pads: list[np.ndarray]) -> np.ndarray:
