@@ -7,8 +7,9 @@ balance); every tray-top region of that colour is a seat, as its convex hull. Ea
 is converted once (:func:`lab_image`) and handed to these functions.
 
 Across two views the light's brightness and colour change, so a seat's Lab colour moves (its lightness
-by up to half the scale). :func:`comparable_labs` takes out what it can (each view's white balance and
-brightness, on the tray when both views have one), and :func:`matching_seats` finds the other view's
+by up to half the scale). :func:`comparable_labs` gives the two views' Lab images under three models of
+the change (white balance and brightness normalised on what stands on the table; grey world over each
+whole image; chromaticity alone), tried in turn, and :func:`matching_seats` finds the other view's
 seats in two steps: pads near the colour with lightness weighed down and of the slot's size on the
 table plane, then the pads of that view's own seat colour (the median over the first ones), so that
 a table texture that only comes near the colour does not pass.
@@ -48,10 +49,10 @@ def brightness_normalised(view: View) -> np.ndarray:
 
 
 def comparable_labs(human: View, robot: View) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The two views' Lab images for comparing a seat's colour across them, under two models of the light change,
-    the likelier first: brightness-normalised on the standing things (the tray is most of that reference), and grey
-    world over each whole image (the table, the same in most scenes, is most of it); without a tray in both views
-    the second comes first; then their chromaticity (:func:`chromaticity_lab`)."""
+    """The two views' Lab images for comparing a seat's colour across them, under three models of the light change,
+    the likelier first: brightness-normalised on the standing things (the tray is most of that reference) and grey
+    world over each whole image (the table, the same in most scenes, is most of it), the second first without a
+    tray in both views; last their chromaticity alone (:func:`chromaticity_lab`)."""
     normalised = (brightness_normalised(human), brightness_normalised(robot))
     whole = (lab_image(human.balanced), lab_image(robot.balanced))
     pairs = [normalised, whole] if human.tabletop.has_tray and robot.tabletop.has_tray else [whole, normalised]
