@@ -12,6 +12,7 @@ of the same size that are empty in depth are the similar slots.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import cv2
@@ -20,7 +21,20 @@ import numpy as np
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
 from slerp.registration import View, register_thing
-from slerp.seats import lab_image
+from slerp.seats import (
+    SlotShape,
+    best_overlap,
+    comparable_labs,
+    lab_image,
+    layout_extent,
+    matching_seats,
+    pad_cluster,
+    pads_within,
+    seat_colour,
+    seat_regions,
+    slot_shape,
+    tray_top_mask,
+)
 from slerp.tabletop import (
     Region,
     Tabletop,
@@ -256,7 +270,7 @@ class GeometricReid:
         overlaps = [a / float(min(c.sum(), carried.sum())) for a, c in zip(shared, found, strict=True)]
         best = int(np.argmax(shared)) if found else -1
         if best < 0 or overlaps[best] < 0.3:
-            return self.find_seats(robot, carried, object_mask, len(found), robot_lab)
+            return self.find_seats(human, human_slot_mask, robot, carried, object_mask, len(found), robot_lab)
         slot = found[best]
         area = float(slot.sum())
         top = tray_top_height(robot_tt)
@@ -272,20 +286,35 @@ class GeometricReid:
         return slot, similar, note
 
 
+    def human_seats(self, human: View, human_slot_mask: np.ndarray, robot: View) -> list[HumanSeat]:
+        """The human slot as a seat, once per model of the light change (:func:`slerp.seats.comparable_labs`), the
+        likelier first; none when it looks like the surface around it. Its colour is the median over the human
+        view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it)."""
+        top = tray_top_mask(human.tabletop, 0.005)
+        shape = slot_shape(human.tabletop, human_slot_mask)
+        out = []
+        own_labs = (lab_image(human.balanced), lab_image(robot.balanced))
+        for human_lab, robot_lab in comparable_labs(human, robot):
+            colour = seat_colour(human_lab, top, human_slot_mask, SEAT_CONTRAST)
+            if colour is None:
+                continue
+            pads = matching_seats(human_lab, human.tabletop, colour, shape, own_labs[0])
+            if pads:
+                colour = np.median(human_lab[np.logical_or.reduce(pads) & top], axis=0)
+            out.append(HumanSeat(robot_lab, own_labs[1], colour, shape, pads))
+        return out
+
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
                   object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
-        """Seats lying on the table (no tray): the pads of the slot's colour in each view are registered as
+        """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
         one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        from slerp.seats import best_overlap, lab_image, seat_colour, seat_regions, tray_top_mask
-
-        human_lab = lab_image(human.balanced)
-        colour = seat_colour(human_lab, tray_top_mask(human.tabletop, 0.005), human_slot_mask)
-        if colour is None:
-            return None
-        pads_h = seat_regions(human_lab, human.tabletop, None, colour=colour)
-        pads_r = [p & ~object_mask for p in seat_regions(lab_image(robot.balanced), robot.tabletop, None, colour_tolerance=30.0,
-                                                         colour=colour)]
-        if not pads_h or not pads_r:
+        for seat in self.human_seats(human, human_slot_mask, robot):
+            pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
+            extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
+            pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask), extent)
+            if pads_h and pads_r:
+                break
+        else:
             return None
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
         tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
@@ -295,7 +324,7 @@ class GeometricReid:
         score, transform, which = ranked[0]
         carried_points = apply_transform(transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
         carried = convex_hull_mask(projected_mask(carried_points, robot.tabletop.intrinsics, object_mask.shape))
-        index = best_overlap(pads_r, carried)
+        index = nearest_seat(pads_r, carried)
         if index is None:
             return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
         slot = pads_r[index]
@@ -305,22 +334,64 @@ class GeometricReid:
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
                                           f"score {score:.3f}); {len(similar)} similar empty")
 
-    def find_seats(self, robot: View, carried: np.ndarray, object_mask: np.ndarray, cavity_count: int,
-                   robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
-        """A flat seat: the marked tray-top region under the carried slot and the other empty ones of its size;
-        without a marked region, the carried slot itself (similar seats then come from the slots stage)."""
-        from slerp.seats import best_overlap, lab_image, seat_regions
-
-        lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
-        regions = [r & ~object_mask for r in seat_regions(lab, robot.tabletop, carried)]
-        index = best_overlap(regions, carried)
+    def find_seats(self, human: View, human_slot_mask: np.ndarray, robot: View, carried: np.ndarray, object_mask: np.ndarray,
+                   cavity_count: int, robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """A flat seat: the robot tray's seats of the human slot's colour and size (:func:`slerp.seats.matching_seats`),
+        the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
+        colour under the carried slot; without either, the carried slot itself (similar seats then come from the
+        slots stage)."""
+        regions: list[np.ndarray] = []
+        index = None
+        for seat in self.human_seats(human, human_slot_mask, robot):
+            regions = seat.in_robot(robot.tabletop, object_mask)
+            index = nearest_seat(regions, carried)
+            if index is not None:
+                break
+        how = "of the slot's colour"
+        if index is None:
+            lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
+            regions = [r & ~object_mask for r in seat_regions(lab, robot.tabletop, carried)]
+            index = best_overlap(regions, carried)
+            how = "marked"
         if index is None:
             return carried, None, f"slot: no robot cavity ({cavity_count}) or marked seat under the carried slot: the carried slot"
         slot = regions[index]
         area = float(slot.sum())
         similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
                    if k != index and 0.6 * area <= r.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, r)]
-        return slot, similar, f"slot: marked seat {index} of {len(regions)} under the carried slot; {len(similar)} similar empty"
+        return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
+
+
+@dataclass
+class HumanSeat:
+    """The demonstrated slot as a flat seat: the robot view's Lab image comparable with the human's
+    (:func:`slerp.seats.comparable_labs`), the seat colour in it, the slot's footprint shape, the human seats."""
+
+    robot_lab: np.ndarray
+    robot_own_lab: np.ndarray  # the robot view's own Lab image, in which its seats' outlines are drawn
+    colour: np.ndarray
+    shape: SlotShape
+    pads: list[np.ndarray]
+
+    def in_robot(self, table: Tabletop, object_mask: np.ndarray) -> list[np.ndarray]:
+        """The robot view's seats of this colour and shape, less the object's pixels."""
+        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab)]
+
+
+LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise
+SEAT_CONTRAST = 12.0  # Lab distance from the surface around it that makes the human slot a marked seat
+
+
+def nearest_seat(regions: list[np.ndarray], carried: np.ndarray) -> int | None:
+    """Index of the seat sharing the most pixels with the carried slot; with none shared, the seat whose centre lies
+    nearest the carried slot's, when within the carried slot's side (a registration a little off); else None."""
+    index = best_overlap(regions, carried)
+    if index is not None or not regions or not carried.any():
+        return index
+    centre = np.argwhere(carried).mean(axis=0)
+    distances = [float(np.linalg.norm(np.argwhere(r).mean(axis=0) - centre)) if r.any() else np.inf for r in regions]
+    best = int(np.argmin(distances))
+    return best if distances[best] <= np.sqrt(float(carried.sum())) else None
 
 
 BACKEND = GeometricReid
