@@ -6,10 +6,11 @@
 # video-style pairs (the pick object on the table, on the placement object, in another slot or at
 # the frame edge in START) and half removal-style ones.
 #
-# Sizes: 59 tasks x 40 renders x 2 filled slots x 1 augmentation: about 3,900 triplets, every one
-# from its own render and placement (variety beats repeats). Per task 2 renders go to val and 2 to
-# test: ~200 triplets each (< 256: the training loop validates on all of val, so its IoU is the one
-# `slotnet evaluate --split val` gives) and ~3,500 to train (about 11 epochs of 4,800 x 8 samples).
+# Sizes: 59 tasks x 40 items (32 procedural renders x 2 filled slots, 8 scene3d frames x 1 slot) x 1
+# augmentation: 3,576 triplets, every one from its own render and placement (variety beats repeats).
+# Per task 2 items go to val and 2 to test: ~180 triplets each (< 256: the training loop validates on
+# all of val, so its IoU is the one `slotnet evaluate --split val` gives) and ~3,200 to train (about
+# 12 epochs of 4,800 x 8 samples).
 # Chosen on the photographic dev set (benchmarks/devset/): slots_per_source 2 +
 # canvas.fill beat every slot of 20 renders with the crop scale [0.4, 0.95] by 10 / 5 IoU points
 # (removal / video).
@@ -20,6 +21,19 @@ per_slot: 1
 slots_per_source: 2
 source:
   size: 256               # the placed object is at most ~0.9 x 256 px wide: more resolution would be thrown away
+  # 20 % of each task's items are 3-D placement scenes (the renderer of `slerp benchmark`: perspective
+  # trays with cavities, the object elsewhere on the table at the start, light and camera changes),
+  # framed as canvas.fill frames the renders and taken by the canvas as they are: 472 of 3,576 triplets.
+  # Against the same build without them (same training seed and steps): photographic dev set 2
+  # +0.9 removal / +2.5 video, 3-D benchmark human frames +4.6 whole frame / +3.7 on the change crop
+  # (docs/results.md). The 38 % hand-made mix of an earlier recipe cost the dev set 5 points.
+  mix:
+    - {backend: procedural, weight: 0.8}
+    - backend: scene3d
+      weight: 0.2
+      scene3d_fill: [0.3, 0.9]
+      canvas: {scale: [1.0, 1.0], fill: null, rotation_deg: 0.0, margin: 0.0, video_fraction: 0.0,
+               clutter_copies: [0, 0], clutter_placements: [0, 0]}
 splits:
   val: 0.05
   test: 0.05
