@@ -272,10 +272,12 @@ def tray_top_height(tabletop: Tabletop) -> float:
     return tabletop.top_m
 
 
-def cavities(tabletop: Tabletop, gap_m: float, min_px: int, border_px: int = 2) -> list[np.ndarray]:
+def cavities(tabletop: Tabletop, gap_m: float, min_px: int, border_px: int = 2, expected_m2: float = 0.0) -> list[np.ndarray]:
     """The tray's cavities: regions inside its outline lower than its top by more than ``gap_m`` (or 2.5 x
     the top's noise),
-    not touching the outline's border (those are the tray's outer side faces); each its convex hull."""
+    not touching the outline's border (those are the tray's outer side faces); each its convex hull. A region
+    far larger than the typical one, or (given ``expected_m2``, a cavity's footprint known from another view)
+    than the expected footprint on the table plane, is split where it narrows (walls that lost their depth)."""
     outline = tray_outline(tabletop)
     if not outline.any():
         return []
@@ -295,7 +297,9 @@ def cavities(tabletop: Tabletop, gap_m: float, min_px: int, border_px: int = 2) 
     typical = float(np.median([a for a in areas if a >= 0.25 * max(areas)])) if areas else 0.0  # slivers aside
     out = []
     for component in components:  # one far larger than the typical cavity may be several joined
-        parts = split_at_bridges(component, min_px) if component.sum() > MERGED_CAVITY_RATIO * typical else [component]
+        merged = component.sum() > MERGED_CAVITY_RATIO * typical or (
+            expected_m2 > 0 and footprint_area(tabletop.plane_coordinates(component & tabletop.valid)) > MERGED_CAVITY_RATIO * expected_m2)
+        parts = split_at_bridges(component, min_px) if merged else [component]
         out.extend(convex_hull_mask(part) for part in parts)
     return out
 

@@ -155,9 +155,10 @@ class OccupantCheck:
         return float(hits.mean())
 
 
-def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int) -> list[np.ndarray]:
-    """The robot tray's cavities less the object mask, without slivers beside a box standing in a cavity."""
-    found = [c & ~object_mask for c in cavities(table, gap_m, min_px)]
+def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int, expected_m2: float = 0.0) -> list[np.ndarray]:
+    """The robot tray's cavities less the object mask, without slivers beside a box standing in a cavity; one far
+    larger than ``expected_m2`` (the demonstrated slot's footprint) is split (:func:`slerp.tabletop.cavities`)."""
+    found = [c & ~object_mask for c in cavities(table, gap_m, min_px, expected_m2=expected_m2)]
     if found:
         typical = float(np.median([c.sum() for c in found]))
         found = [c for c in found if c.sum() >= 0.3 * typical]
@@ -227,7 +228,8 @@ class GeometricReid:
         check = OccupantCheck(human, robot, human_object_mask)
         ranked = sorted(((score + OCCUPANT_WEIGHT * check.agreement(transform), transform, which)
                          for score, transform, which in ranked), key=lambda r: -r[0])
-        found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px))
+        found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
+                               slot_shape(human.tabletop, human_slot_mask).area_m2)
         robot_lab = lab_image(robot.balanced)
         # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
         # carries the slot onto a cavity or seat with nothing standing in it (a cavity by the cavity test, as for the

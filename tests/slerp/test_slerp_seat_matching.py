@@ -15,7 +15,7 @@ from slerp.geometry import Intrinsics
 from slerp.place import DEFAULTS, Placer
 from slerp.scene import load_scene
 from slerp.seats import SlotShape, lab_image, pad_cluster, pads_within, seat_colour, seat_regions, tray_top_mask
-from slerp.tabletop import build_tabletop
+from slerp.tabletop import build_tabletop, cavities
 from slotnet.config import load_config
 from slotnet.imageio import read_mask
 
@@ -121,3 +121,27 @@ def test_a_low_board_under_noisy_depth_is_the_tray() -> None:
     assert table is not None and table.has_tray
     assert (table.outline & board).sum() > 0.9 * board.sum()
     assert (table.outline & ~board).sum() < 0.1 * board.sum()
+
+
+def test_cavities_joined_where_walls_lost_their_depth_are_split_by_the_expected_footprint() -> None:
+    """Three 30 px cavities whose walls kept their depth only in part: one region, as large as the three, that the
+    pixel rule (no typical cavity to compare with) keeps whole and the demonstrated slot's footprint splits."""
+    h, w = 200, 260
+    k = Intrinsics(300.0, 300.0, w / 2, h / 2)
+    depth = np.full((h, w), 1.0, np.float32)
+    depth[60:140, 40:220] -= 0.03  # the tray: top 30 mm above the table
+    for c in range(3):
+        x0 = 65 + 45 * c
+        depth[85:115, x0:x0 + 30] = 1.0 - 0.005  # floor 5 mm above the table
+    for x0 in (95, 140):  # the two walls between them, each with a 5 px gap where the depth was lost
+        depth[98:103, x0:x0 + 15] = 1.0 - 0.005
+    table = build_tabletop(depth, k, seed=0, object_height_m=0.01, min_region_px=40)
+    assert table is not None and table.has_tray
+    assert len(cavities(table, 0.003, 40)) == 1
+    expected = (30 / 300.0) ** 2  # one cavity's footprint at 1 m
+    split = cavities(table, 0.003, 40, expected_m2=expected)
+    assert len(split) == 3
+    for c in range(3):  # each cavity is one part, with at most the stubs of the gaps beside it
+        truth = np.zeros((h, w), bool)
+        truth[85:115, 65 + 45 * c:95 + 45 * c] = True
+        assert sum(int((part & truth).sum()) > 0.95 * truth.sum() and part.sum() < 1.3 * truth.sum() for part in split) == 1
