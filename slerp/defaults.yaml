@@ -13,9 +13,9 @@ demo:                        # the human demonstration (masks on human_start / h
   slotnet_crop: none         # change: Slot-Net predicts on the crop around the start/end change (slotnet/framing.py);
                              # none: on the whole frame (change let poor Slot-Net slots pass the check above on seat
                              # scenes: human slot IoU 87.7 -> 83.6 with the CPU recipe, docs/results.md)
-  slotnet_on_end: 0.5        # Slot-Net's slot replaces a bare depth footprint only when this share of it lies under
-                             # the end object and it covers this share of the end object (on the CPU recipe's
-                             # checkpoint a lax 0.2 let through slots 5x the object: human slot 94 -> 18)
+  slotnet_on_end: 0.5        # where depth finds no slot, Slot-Net's is used when this share of it lies under the end
+                             # object and it covers this share of the end object (a lax 0.2 let the CPU recipe's
+                             # slots, 5x the object, replace a seat found in depth: human slot 94 -> 18)
   cavity_gap_m: 0.003        # a cavity lies this far below the tray top
   max_slot_ratio: 4.0        # a cavity larger than the end object x this is not its slot
 
@@ -38,9 +38,9 @@ reid:                        # object + demonstrated slot in the robot view
   min_region_px: 40          # geometric: smaller regions are ignored
   grow_height_m: 0.003       # geometric: the object mask grows into nearby pixels this far above the table
   colour_spread: 1           # geometric: hue / saturation histogram bins also count for neighbours this many bins away
-  slotnet_on_end: 0.5        # Slot-Net's slot replaces a bare depth footprint only when this share of it lies under
-                             # the end object and it covers this share of the end object (on the CPU recipe's
-                             # checkpoint a lax 0.2 let through slots 5x the object: human slot 94 -> 18)
+  slotnet_on_end: 0.5        # where depth finds no slot, Slot-Net's is used when this share of it lies under the end
+                             # object and it covers this share of the end object (a lax 0.2 let the CPU recipe's
+                             # slots, 5x the object, replace a seat found in depth: human slot 94 -> 18)
   cavity_gap_m: 0.003        # geometric: a cavity lies this far below the tray top
   min_slot_px: 40            # geometric: smaller cavities are ignored
   slot_context: 2.5          # classical: keypoints within slot size x this of the slot locate it

@@ -13,10 +13,10 @@ From depth (both human frames have it, measured or estimated):
   that the end object lies in, as its convex hull; with no such cavity, a flat seat: the marked
   region under the end object's footprint (its end-frame points dropped onto the tray top, or the
   table), else that footprint. With a Slot-Net checkpoint, Slot-Net's slot on
-  human_start replaces the depth slot only where depth found no cavity or marked seat (the bare
-  footprint, or nothing), and only when it agrees with the video: off the object's start place,
-  mostly under the end object, and covering most of it (``demo.slotnet_on_end``). A depth cavity or
-  seat is the measured slot; Slot-Net's agreement with it is noted.
+  human_start is the slot only where depth found none (no end object on the tray, or no depth), and
+  only when it agrees with the video: off the object's start place, mostly under the end object, and
+  covering most of it (``demo.slotnet_on_end``). A depth cavity, seat or footprint is measured and
+  wins; Slot-Net's agreement with it goes into the notes.
 Each of the three masks can be given instead.
 """
 from __future__ import annotations
@@ -179,10 +179,10 @@ def check_slotnet(slotnet_mask: np.ndarray, depth_slot: np.ndarray, start_object
 
 def choose_slot(depth_slot: np.ndarray, kind: str, slotnet_slot: np.ndarray, start_object: np.ndarray,
                 end_object: np.ndarray, cfg: Any, notes: list[str]) -> tuple[np.ndarray, str]:
-    """(the slot, its source) from the depth slot of ``kind`` and Slot-Net's: Slot-Net's only where depth
-    found no cavity or marked seat and Slot-Net agrees with the video, or where ``demo.slot_from_depth`` is off."""
+    """(the slot, its source) from the depth slot of ``kind`` and Slot-Net's: Slot-Net's only where depth found
+    no slot and Slot-Net agrees with the video, or where ``demo.slot_from_depth`` is off."""
     agrees = check_slotnet(slotnet_slot, depth_slot, start_object, end_object, notes, float(cfg.demo.slotnet_on_end))
-    if not cfg.demo.slot_from_depth or (agrees and kind in ("footprint", "none")):
+    if not cfg.demo.slot_from_depth or (agrees and kind == "none"):
         return slotnet_slot, "slotnet"
     return depth_slot, kind
 

@@ -123,9 +123,9 @@ def test_a_slotnet_slot_much_larger_than_the_end_object_is_rejected() -> None:
 
 
 @pytest.mark.parametrize(("kind", "slot_from_depth", "chosen"), [
-    ("cavity", True, "cavity"), ("seat", True, "seat"), ("footprint", True, "slotnet"), ("none", True, "slotnet"),
+    ("cavity", True, "cavity"), ("seat", True, "seat"), ("footprint", True, "footprint"), ("none", True, "slotnet"),
     ("none", False, "slotnet")])
-def test_slotnet_replaces_only_a_bare_footprint(kind: str, slot_from_depth: bool, chosen: str) -> None:
+def test_slotnet_stands_in_only_where_depth_found_no_slot(kind: str, slot_from_depth: bool, chosen: str) -> None:
     from types import SimpleNamespace
 
     from slerp.demonstration import choose_slot
@@ -144,7 +144,7 @@ def test_slotnet_replaces_only_a_bare_footprint(kind: str, slot_from_depth: bool
     off = np.zeros_like(start)
     off[22:28, 22:28] = True  # disagrees: nowhere near the end object
     mask, source = choose_slot(depth_slot, kind, off, start, end, cfg, [])
-    assert source == ("slotnet" if not slot_from_depth else kind)
+    assert source == ("slotnet" if not slot_from_depth else kind)  # disagreeing: the depth slot, even when empty
 
 
 def test_place_from_the_video_alone(clean_scene: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
