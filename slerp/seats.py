@@ -48,13 +48,13 @@ def brightness_normalised(view: View) -> np.ndarray:
     return lab_image(np.clip(view.matched.astype(np.float32) * gain, 0, 255).astype(np.uint8))
 
 
-def comparable_labs(human: View, robot: View) -> list[tuple[np.ndarray, np.ndarray]]:
+def comparable_labs(human: View, robot: View, whole: tuple[np.ndarray, np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
     """The two views' Lab images for comparing a seat's colour across them, under three models of the light change,
     the likelier first: brightness-normalised on the standing things (the tray is most of that reference) and grey
-    world over each whole image (the table, the same in most scenes, is most of it), the second first without a
-    tray in both views; last their chromaticity alone (:func:`chromaticity_lab`)."""
+    world over each whole image (``whole``: each view's :func:`lab_image` of its grey-world image; the table, the
+    same in most scenes, is most of it), the second first without a tray in both views; last their chromaticity
+    alone (:func:`chromaticity_lab`)."""
     normalised = (brightness_normalised(human), brightness_normalised(robot))
-    whole = (lab_image(human.balanced), lab_image(robot.balanced))
     pairs = [normalised, whole] if human.tabletop.has_tray and robot.tabletop.has_tray else [whole, normalised]
     return [*pairs, (chromaticity_lab(human), chromaticity_lab(robot))]
 

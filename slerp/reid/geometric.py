@@ -13,7 +13,8 @@ of the same size that are empty in depth are the similar slots.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from functools import cache
+from typing import Any, Callable, ClassVar
 
 import cv2
 import numpy as np
@@ -231,6 +232,7 @@ class GeometricReid:
         found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
                                slot_shape(human.tabletop, human_slot_mask).area_m2)
         robot_lab = lab_image(robot.balanced)
+        seats = cache(lambda: self.human_seats(human, human_slot_mask, robot, robot_lab))  # only a seat tray needs them, once
         # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
         # carries the slot onto a cavity or seat with nothing standing in it (a cavity by the cavity test, as for the
         # similar slots: a box lower than the tray's walls occupies it too)
@@ -238,7 +240,8 @@ class GeometricReid:
         for rank, (score, transform, which) in enumerate(ranked):
             if score < ranked[0][0] - SYMMETRY_MARGIN:
                 break
-            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab)
+            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab,
+                                                            seats)
             tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
             cavity = any(slot_mask is c for c in found)  # find_slots hands back the robot cavity itself
             if similar is not None and (self.slot_is_empty(robot.tabletop, slot_mask) if cavity
@@ -256,23 +259,22 @@ class GeometricReid:
         return empty_in_depth(table, slot, -0.5 * float(self.cfg.cavity_gap_m), 0.15)
 
     def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
-                   object_mask: np.ndarray, found: list[np.ndarray] | None = None,
-                   robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
-        """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat);
-        ``found`` (the robot cavities, :func:`robot_cavities`) and ``robot_lab`` (its Lab image), when already known."""
+                   object_mask: np.ndarray, found: list[np.ndarray], robot_lab: np.ndarray,
+                   seats: Callable[[], list[HumanSeat]]) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat); ``found``: the
+        robot cavities (:func:`robot_cavities`), ``robot_lab``: its Lab image, ``seats``: the human slot's
+        :meth:`human_seats`, computed on first use."""
         cfg = self.cfg
         robot_tt = robot.tabletop
         carried_points = apply_transform(tray_transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
         carried = convex_hull_mask(projected_mask(carried_points, robot_tt.intrinsics, object_mask.shape))
-        if found is None:
-            found = robot_cavities(robot_tt, object_mask, float(cfg.cavity_gap_m), int(cfg.min_slot_px))
         if not carried.any():
             return carried, None, "slot: the carried human slot leaves the robot view"
         shared = [float((c & carried).sum()) for c in found]
         overlaps = [a / float(min(c.sum(), carried.sum())) for a, c in zip(shared, found, strict=True)]
         best = int(np.argmax(shared)) if found else -1
         if best < 0 or overlaps[best] < 0.3:
-            return self.find_seats(human, human_slot_mask, robot, carried, object_mask, len(found), robot_lab)
+            return self.find_seats(seats(), robot, carried, object_mask, len(found), robot_lab)
         slot = found[best]
         area = float(slot.sum())
         top = tray_top_height(robot_tt)
@@ -288,22 +290,24 @@ class GeometricReid:
         return slot, similar, note
 
 
-    def human_seats(self, human: View, human_slot_mask: np.ndarray, robot: View) -> list[HumanSeat]:
+    def human_seats(self, human: View, human_slot_mask: np.ndarray, robot: View,
+                    robot_lab: np.ndarray | None = None) -> list[HumanSeat]:
         """The human slot as a seat, once per model of the light change (:func:`slerp.seats.comparable_labs`), the
         likelier first; none when it looks like the surface around it. Its colour is the median over the human
-        view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it)."""
+        view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it).
+        ``robot_lab``: the robot view's own Lab image, when already known."""
         top = tray_top_mask(human.tabletop, 0.005)
         shape = slot_shape(human.tabletop, human_slot_mask)
         out = []
-        own_labs = (lab_image(human.balanced), lab_image(robot.balanced))
-        for human_lab, robot_lab in comparable_labs(human, robot):
-            colour = seat_colour(human_lab, top, human_slot_mask, SEAT_CONTRAST)
+        own_labs = (lab_image(human.balanced), lab_image(robot.balanced) if robot_lab is None else robot_lab)
+        for human_compared, robot_compared in comparable_labs(human, robot, own_labs):
+            colour = seat_colour(human_compared, top, human_slot_mask, SEAT_CONTRAST)
             if colour is None:
                 continue
-            pads = matching_seats(human_lab, human.tabletop, colour, shape, own_labs[0])
+            pads = matching_seats(human_compared, human.tabletop, colour, shape, own_labs[0])
             if pads:
-                colour = np.median(human_lab[np.logical_or.reduce(pads) & top], axis=0)
-            out.append(HumanSeat(robot_lab, own_labs[1], colour, shape, pads))
+                colour = np.median(human_compared[np.logical_or.reduce(pads) & top], axis=0)
+            out.append(HumanSeat(robot_compared, own_labs[1], colour, shape, pads))
         return out
 
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
@@ -336,23 +340,22 @@ class GeometricReid:
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
                                           f"score {score:.3f}); {len(similar)} similar empty")
 
-    def find_seats(self, human: View, human_slot_mask: np.ndarray, robot: View, carried: np.ndarray, object_mask: np.ndarray,
-                   cavity_count: int, robot_lab: np.ndarray | None = None) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
-        """A flat seat: the robot tray's seats of the human slot's colour and size (:func:`slerp.seats.matching_seats`),
+    def find_seats(self, seats: list[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
+                   cavity_count: int, robot_lab: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+        """A flat seat: the robot tray's seats of the human slot's colour and size (``seats``, :meth:`human_seats`),
         the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
         colour under the carried slot; without either, the carried slot itself (similar seats then come from the
         slots stage)."""
         regions: list[np.ndarray] = []
         index = None
-        for seat in self.human_seats(human, human_slot_mask, robot):
+        for seat in seats:
             regions = seat.in_robot(robot.tabletop, object_mask)
             index = nearest_seat(regions, carried)
             if index is not None:
                 break
         how = "of the slot's colour"
         if index is None:
-            lab = lab_image(robot.balanced) if robot_lab is None else robot_lab
-            regions = [r & ~object_mask for r in seat_regions(lab, robot.tabletop, carried)]
+            regions = [r & ~object_mask for r in seat_regions(robot_lab, robot.tabletop, carried)]
             index = best_overlap(regions, carried)
             how = "marked"
         if index is None:
