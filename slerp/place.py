@@ -338,31 +338,24 @@ class Placer:
 
 
 def tray_turn_report(views: dict[str, Any], demo: Demonstration, reid: Any, slot_masks: list[np.ndarray]) -> dict[str, Any] | None:
-    """The tray registration's turn, re-scored as ``reid`` scored it (:func:`slerp.registration.fixture_turns` plus
-    the boxes standing in it): ``confidence`` is the chosen turn's margin over the best other turn, ``ambiguous``
-    when another turn is within ``AMBIGUOUS_MARGIN``; ``symmetric_alternatives`` are the indices of the slots
-    (of ``result.json``'s list) that those turns carry the demonstrated slot onto. None without a tray registration."""
+    """The tray registration's turn, as ``reid`` scored it (:func:`slerp.registration.fixture_turns` plus the boxes
+    standing in it, ``reid.tray_turns``): ``confidence`` is the chosen turn's margin over the best other turn,
+    ``ambiguous`` when another turn is within ``AMBIGUOUS_MARGIN``; ``symmetric_alternatives`` are the indices of
+    the slots (of ``result.json``'s list) that those turns carry the demonstrated slot onto. None without a tray
+    registration."""
     from slerp.geometry import apply_transform, lift_mask, projected_mask
-    from slerp.registration import fixture_turns, turn_confidence
-    from slerp.reid.geometric import OCCUPANT_WEIGHT, OccupantCheck
-    from slerp.tabletop import tray_outline, tray_top_height
-    from slerp.types import within_distance
+    from slerp.registration import turn_confidence
 
     human, robot = views.get("human_start"), views.get("robot")
-    chosen_transform = None if reid is None else getattr(reid, "tray_transform", None)
-    if chosen_transform is None or human is None or robot is None or human.tabletop.tray is None or robot.tabletop.tray is None:
+    if reid is None or reid.tray_transform is None or not reid.tray_turns or human is None or robot is None:
         return None
-    human_mask = tray_outline(human.tabletop) & ~within_distance(demo.object_mask, 3)
-    tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
-    turns = fixture_turns(human, human_mask, robot, tray_outline(robot.tabletop), tops)
-    check = OccupantCheck(human, robot, demo.object_mask)
-    occupancy = [OCCUPANT_WEIGHT * check.agreement(t.transform) for t in turns]
-    scored = [(t.score + bonus, t) for bonus, t in zip(occupancy, turns, strict=True)]
+    chosen_transform, scored_turns = reid.tray_transform, reid.tray_turns
+    scored = [(t.score + bonus, t) for bonus, t in scored_turns]
     chosen = next((k for k, (_, t) in enumerate(scored) if np.allclose(t.transform, chosen_transform, atol=1e-9)), None)
     if chosen is None:
         return None
     # how sure: the tray's own cues, the table and the boxes standing in it (not the viewer tie-break)
-    margin, close = turn_confidence([(t.cues + bonus, t.transform) for bonus, t in zip(occupancy, turns, strict=True)], chosen)
+    margin, close = turn_confidence([(t.cues + bonus, t.transform) for bonus, t in scored_turns], chosen)
     slot_points = lift_mask(demo.slot_mask, human.tabletop.depth, human.tabletop.intrinsics)
     alternatives, slots = [], []
     for k in close:

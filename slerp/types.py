@@ -6,6 +6,7 @@ Images are RGB uint8 (H, W, 3), masks bool (H, W), pixels float (N, 2) as (u, v)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +43,9 @@ class Reidentification:
     notes: list[str] = field(default_factory=list)
     similar: list["SlotCandidate"] | None = None  # depth-checked similar empty slots, when the backend finds them
     tray_transform: np.ndarray | None = None  # (4, 4) human camera -> robot camera for the tray, when registered
+    # every turn of that tray registration as it was scored: (the bonus of the boxes standing in the tray,
+    # slerp.registration.TurnScore), for result.json's tray report
+    tray_turns: list[tuple[float, Any]] | None = None
 
 
 @dataclass

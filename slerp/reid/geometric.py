@@ -21,7 +21,7 @@ import numpy as np
 
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
-from slerp.registration import View, register_thing
+from slerp.registration import View, fixture_turns, register_thing
 from slerp.seats import (
     SlotShape,
     best_overlap,
@@ -220,15 +220,15 @@ class GeometricReid:
             return Reidentification(object_mask, slot_mask, object_score, 0.5, notes, similar, transform)
         human_tray_mask = tray_outline(human.tabletop) & ~within_distance(human_object_mask, 3)
         tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
-        ranked = register_thing(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops_m=tops, ranked=True)
-        if not ranked:
+        turns = fixture_turns(human, human_tray_mask, robot, tray_outline(robot.tabletop), tops)
+        if not turns:
             notes.append("tray: no frame in one of the views")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
         # robot view's standing boxes gains up to OCCUPANT_WEIGHT
         check = OccupantCheck(human, robot, human_object_mask)
-        ranked = sorted(((score + OCCUPANT_WEIGHT * check.agreement(transform), transform, which)
-                         for score, transform, which in ranked), key=lambda r: -r[0])
+        scored_turns = [(OCCUPANT_WEIGHT * check.agreement(t.transform), t) for t in turns]
+        ranked = sorted(((t.score + bonus, t.transform, t.name) for bonus, t in scored_turns), key=lambda r: -r[0])
         found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
                                slot_shape(human.tabletop, human_slot_mask).area_m2)
         robot_lab = lab_image(robot.balanced)
@@ -252,7 +252,8 @@ class GeometricReid:
         score, tray_transform, which, rank, slot_mask, similar, slot_note = tried[-1]
         notes.append(f"tray: human->robot by {which} (hypothesis {rank + 1} of {len(ranked)}), score {score:.3f}")
         notes.append(slot_note)
-        return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform)
+        return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform,
+                                scored_turns)
 
     def slot_is_empty(self, table: Tabletop, slot: np.ndarray) -> bool:
         """Nothing stands in the cavity: under 15 % of its pixels reach half a cavity gap below the tray top."""
