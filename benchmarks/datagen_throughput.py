@@ -110,7 +110,7 @@ STAGE_FUNCTIONS = (
     ("datagen.canvas.style", "light_pair", "scene light with defocus (whole frames)", 1),
     ("datagen.canvas.style", "apply_motion_blur", "motion blur", 1),
     ("datagen.canvas.style", "photometric_jitter", "camera jitter (+ per-pixel light, JPEG)", 1),
-    ("datagen.canvas.camera", "encode_jpeg_bgr", "camera JPEG encode", 1),
+    ("datagen.canvas.jitter", "encode_jpeg_bgr", "camera JPEG encode", 1),
     ("datagen.pipeline.compose", "encode_triplet", "encode (masks; JPEGs when no jitter)", 0),
     ("datagen.shards", "ShardWriter.write", "shard write", 0),
 )

@@ -17,8 +17,10 @@ Modules, in the order data flows:
   The share is ``canvas.video_fraction``; the per-sample choice is ``derive_fraction(seed, "style")``.
   Otherwise ``"removal"`` (the paper's synthetic data): START is END with the pick object gone;
 * :mod:`~datagen.canvas.camera`: the scene's light in BOTH frames alike (a smooth lighting gradient, a
-  soft cast shadow, specular glare, defocus blur) and the camera, drawn INDEPENDENTLY for START and
-  END (motion blur, exposure, white balance, sensor noise and JPEG, ``canvas.photometric_jitter``);
+  soft cast shadow, specular glare, defocus blur) and the camera's motion blur, drawn INDEPENDENTLY
+  for START and END;
+* :mod:`~datagen.canvas.jitter`: the camera's photometric jitter, per frame (exposure, white
+  balance, sensor noise and JPEG, ``canvas.photometric_jitter``);
 * :mod:`~datagen.canvas.style`: :func:`apply_style`, the steps above in order, every draw from the
   unit seed, every choice recorded.
 
@@ -28,7 +30,6 @@ from __future__ import annotations
 
 from datagen.canvas.camera import (
     LightGain,
-    channel_gains,
     defocus,
     defocus_factor,
     differing_box,
@@ -36,8 +37,6 @@ from datagen.canvas.camera import (
     light_pair,
     line_kernel,
     motion_blur,
-    noise_bank,
-    photometric_jitter,
     scene_light,
 )
 from datagen.canvas.composite import PlacedCrop, PlacedPair, composite_pair, warp_crop
@@ -60,6 +59,7 @@ from datagen.canvas.geometry import (
     warp_mask_stack,
     warp_masks,
 )
+from datagen.canvas.jitter import noise_bank, photometric_jitter
 from datagen.canvas.paste import cutout, free_table, paste_clutter, paste_free
 from datagen.canvas.settings import (
     STYLES,
@@ -84,7 +84,7 @@ from datagen.canvas.video import (
 __all__ = [
     "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightGain", "LightSettings", "PlacedCrop",
     "PlacedPair", "PlacementSettings", "Roi", "StyleSettings", "affine_matrix", "apply_style", "bbox_roi", "blend",
-    "channel_gains", "defocus", "defocus_factor", "composite_pair", "cutout", "differing_box", "edge_centres", "free_table", "full_mask",
+    "defocus", "defocus_factor", "composite_pair", "cutout", "differing_box", "edge_centres", "free_table", "full_mask",
     "keepout_mask", "light_frame", "light_pair", "line_kernel", "motion_blur", "move_from_other_slot", "noise_bank", "object_box",
     "paste_clutter", "paste_free", "paste_roi", "photometric_jitter", "place_object_elsewhere",
     "place_pick_object_in_start", "roi_matrix", "sample_style", "sample_transform", "scene_light", "stack_masks",

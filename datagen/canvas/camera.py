@@ -1,17 +1,15 @@
-"""The scene's light (the same on START and END) and the camera (drawn per frame)."""
+"""The scene's light (the same on START and END) and the camera's blur (drawn per frame; its
+photometric jitter: :mod:`datagen.canvas.jitter`)."""
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
 
 from datagen.canvas.settings import CameraSettings, LightSettings
-from datagen.canvas.strips import PixelPass, run_in_strips
-from slotnet.imageio import encode_jpeg_bgr
 from slotnet.seeding import derive_seed
 
 
@@ -90,11 +88,12 @@ class LightGain:
 
     @classmethod
     def upsampled(cls, gain: np.ndarray, size: int) -> "LightGain":
-        """From a small (w, w) float32 gain (negative = 0), bilinear to (size, size)."""
+        """From a small (w, w) float32 gain (negative = 0), bilinear to (size, size) (one grey channel
+        resized, then merged: half the time of resizing three)."""
         gain = np.maximum(gain, 0.0)
         peak = max(float(gain.max()), 1e-6)
-        grey = cv2.convertScaleAbs(gain, alpha=255.0 / peak)
-        return cls(cv2.resize(cv2.merge([grey, grey, grey]), (size, size), interpolation=cv2.INTER_LINEAR), peak / 255.0)
+        grey = cv2.resize(cv2.convertScaleAbs(gain, alpha=255.0 / peak), (size, size), interpolation=cv2.INTER_LINEAR)
+        return cls(cv2.merge([grey, grey, grey]), peak / 255.0)
 
     def window(self, x0: int, y0: int, x1: int, y1: int) -> "LightGain":
         return LightGain(self.field[y0:y1, x0:x1], self.scale)
@@ -102,10 +101,6 @@ class LightGain:
     def apply(self, image: np.ndarray) -> np.ndarray:
         """``image * gain``, rounded and saturated (uint8 (h, w, 3) -> new array)."""
         return cv2.multiply(image, self.field, scale=self.scale)
-
-    def strip_pass(self, strip: np.ndarray, y0: int, y1: int) -> np.ndarray:
-        """:meth:`apply` to rows ``y0:y1`` of a frame (a :data:`PixelPass`)."""
-        return cv2.multiply(strip, self.field[y0:y1], scale=self.scale)
 
 
 def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[LightGain | None, np.ndarray | None, float, dict[str, Any]]:
@@ -169,15 +164,6 @@ def light_frame(image: np.ndarray, gain: LightGain | None, glare: np.ndarray | N
     if sigma > DEFOCUS_MIN_SIGMA_PX:
         out = defocus(out, sigma, factor)
     return out if out is not image else image.copy()
-
-
-def light_passes(gain: LightGain | None, glare: np.ndarray | None) -> list[PixelPass]:
-    """The scene light without its defocus as per-pixel passes: :func:`light_frame` with ``sigma``
-    0, strip by strip (the same pixels)."""
-    passes: list[PixelPass] = [] if gain is None else [gain.strip_pass]
-    if glare is not None:
-        passes.append(lambda strip, y0, y1: cv2.add(strip, glare[y0:y1]))  # saturating
-    return passes
 
 
 def differing_box(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int] | None:
@@ -262,89 +248,3 @@ def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple
     streak is drawn at half resolution."""
     streak = draw_motion_blur(seed, settings, image.shape[0])
     return (image, None) if streak is None else apply_motion_blur(image, *streak)
-
-
-NOISE_BANK_SEED = 0x5E25  # the sensor-noise bank is the same in every process and run
-NOISE_BANK_MARGIN = 256  # a frame's noise is a window at a random offset in [0, margin]² of the bank
-NOISE_BANK_SCALE = 256  # the bank holds standard normals x this, as int16: half the bytes of float32 to read
-
-
-@functools.lru_cache(maxsize=2)
-def noise_bank(side: int) -> np.ndarray:
-    """(side + margin)² x 3 int16 standard normals x :data:`NOISE_BANK_SCALE`, drawn once per
-    process and frame side."""
-    bank = np.empty((side + NOISE_BANK_MARGIN, side + NOISE_BANK_MARGIN, 3), np.int16)
-    cv2.setRNGSeed(NOISE_BANK_SEED + side)  # cv2's generator: several times faster than numpy's normals
-    cv2.randn(bank, (0.0,) * 3, (float(NOISE_BANK_SCALE),) * 3)  # drawn in float, rounded into int16
-    bank.setflags(write=False)
-    return bank
-
-
-def channel_gains(gains: np.ndarray, offset: float) -> np.ndarray:
-    """(3, 4) float32 matrix for ``cv2.transform``: channel c -> ``v * gains[c] + offset`` (one pass
-    over a uint8 frame, rounded and saturated)."""
-    matrix = np.zeros((3, 4), np.float32)
-    matrix[np.arange(3), np.arange(3)] = gains
-    matrix[:, 3] = offset
-    return matrix
-
-
-@dataclass(frozen=True)
-class Jitter:
-    """One frame's photometric jitter, drawn (``canvas.photometric_jitter``): the per-channel affine
-    (exposure gain x white balance, offset), the sensor noise (its sigma and the bank window) and
-    the JPEG quality; ``record`` is what the sample json keeps."""
-
-    matrix: np.ndarray  # (3, 4) float32 for cv2.transform
-    noise_sigma: float
-    noise_window: tuple[int, int, float]  # (oy, ox, sign): the frame's window in the noise bank
-    quality: int
-    record: dict[str, Any]
-
-
-def draw_jitter(seed: int, settings: CameraSettings) -> Jitter:
-    """The photometric jitter of the frame with ``seed`` (all of its draws, none of its work)."""
-    rng = np.random.default_rng(derive_seed(seed, "photometric_jitter"))
-    e, w = settings.jitter_exposure, settings.jitter_white_balance
-    gain = float(rng.uniform(1.0 - e, 1.0 + e))
-    balance = rng.uniform(1.0 - w, 1.0 + w, 3)
-    offset = float(rng.uniform(-6.0, 6.0))
-    noise_sigma = float(rng.uniform(0.0, settings.jitter_noise))
-    q_lo, q_hi = settings.jitter_jpeg
-    quality = int(rng.integers(q_lo, q_hi + 1))
-    window = (0, 0, 1.0)
-    if noise_sigma > 0:
-        oy, ox = (int(v) for v in rng.integers(0, NOISE_BANK_MARGIN + 1, 2))
-        window = (oy, ox, 1.0 if rng.random() < 0.5 else -1.0)
-    record = {"gain": round(gain, 6), "white_balance": [round(float(b), 6) for b in balance], "offset": round(offset, 6),
-              "noise_sigma": round(noise_sigma, 6), "jpeg_quality": quality}
-    return Jitter(channel_gains(gain * balance, offset), noise_sigma, window, quality, record)
-
-
-def jitter_passes(jitter: Jitter, shape: tuple[int, ...]) -> list[PixelPass]:
-    """The per-pixel passes of ``jitter`` on an RGB frame of ``shape``: the per-channel affine, the
-    sensor noise (uint8 + sigma x the bank's normals, rounded and saturated, in one pass), then the
-    channel swap to the BGR order the JPEG encoder takes."""
-    matrix = jitter.matrix
-    passes: list[PixelPass] = [lambda strip, y0, y1: cv2.transform(strip, matrix)]
-    if jitter.noise_sigma > 0:
-        h, w = shape[:2]
-        oy, ox, sign = jitter.noise_window
-        window = noise_bank(max(h, w))[oy:oy + h, ox:ox + w]
-        weight = sign * jitter.noise_sigma / NOISE_BANK_SCALE
-        passes.append(lambda strip, y0, y1: cv2.addWeighted(strip, 1.0, window[y0:y1], weight, 0.0, dtype=cv2.CV_8U))
-    passes.append(lambda strip, y0, y1: cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
-    return passes
-
-
-def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings,
-                       before: Sequence[PixelPass] = ()) -> tuple[np.ndarray, dict[str, Any], bytes]:
-    """``canvas.photometric_jitter``, one frame: exposure gain, white balance (per-channel gains) and an
-    offset (one per-channel affine pass), Gaussian sensor noise, and the camera's JPEG at a drawn quality.
-    ``before``: per-pixel passes (the scene light) to run first, strip by strip with the jitter's.
-
-    RGB uint8 (h, w, 3) -> the frame before its JPEG (RGB: a channel-reversed view of the BGR frame
-    the JPEG was encoded from), the record, and the JPEG bytes (what is stored)."""
-    jitter = draw_jitter(seed, settings)
-    bgr = run_in_strips(image, [*before, *jitter_passes(jitter, image.shape)])
-    return bgr[:, :, ::-1], dict(jitter.record), encode_jpeg_bgr(bgr, jitter.quality)

@@ -18,6 +18,7 @@ from datagen.pipeline.ranks import Heartbeat, beat_interval, dist_env, failed_pa
 from datagen.pipeline.stages import STAGES, BackendChoice, Log, StageBackends, resolve_backends, stderr_log, validate_config
 from datagen.pipeline.workers import SourceWorker, source_results, start_pool
 from datagen.shards import ShardWriter
+from slotnet.allocator import keep_freed_memory
 from slotnet.config import Config
 from slotnet.errors import UserError
 from slotnet.folder_lock import FolderLock
@@ -96,6 +97,7 @@ def _build_rank(cfg: Config, tasks: Sequence[str], out: Path, choices: dict[str,
     """Plan, keep complete shards, write the pending ones of this rank; rank 0 merges the manifest."""
     previous_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # workers = cores: keeps one-process numbers honest and lets workers scale
+    keep_freed_memory()  # frame-sized buffers are reused, not page-faulted in again
     pool, done = None, False
     try:
         backends = StageBackends(cfg, {k: v.name for k, v in choices.items()})

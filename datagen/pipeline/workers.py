@@ -20,6 +20,7 @@ from datagen.canvas import CanvasSettings
 from datagen.pipeline.compose import AlphaCanvas, check_source, finish_triplet, outpaint_backgrounds, place, prepare_slot, remove_slots
 from datagen.pipeline.planning import SourceRef, source_seed
 from datagen.pipeline.stages import StageBackends
+from slotnet.allocator import keep_freed_memory
 from slotnet.config import Config, to_config
 from slotnet.errors import SampleError, UserError
 from slotnet.seeding import derive_seed
@@ -137,6 +138,7 @@ _WORKER: SourceWorker | None = None  # one per spawn process, made by _init_work
 def _init_worker(cfg_dict: dict, names: dict[str, str]) -> None:
     global _WORKER
     cv2.setNumThreads(1)  # one worker = one core; parallelism comes from `workers`
+    keep_freed_memory()  # frame-sized buffers are reused, not page-faulted in again
     cfg = to_config(cfg_dict)
     _WORKER = SourceWorker(cfg, StageBackends(cfg, names))
 

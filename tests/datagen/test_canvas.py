@@ -258,7 +258,8 @@ def test_photometric_jitter_without_noise_is_exactly_the_per_channel_gain_and_of
     for seed in range(20):
         out, info, _ = canvas.photometric_jitter(image, seed, settings)
         gains = info["gain"] * np.asarray(info["white_balance"])
-        expected = np.clip(np.rint(image * gains + info["offset"]), 0, 255)
+        # the gains saturate first (the sensor clips), then the offset (its black level)
+        expected = np.clip(np.rint(np.clip(np.rint(image * gains), 0, 255) + info["offset"]), 0, 255)
         assert np.abs(out.astype(int) - expected).max() <= 1  # the record is rounded to 6 digits
         assert info["noise_sigma"] == 0.0 and info["jpeg_quality"] == 100
 
@@ -285,11 +286,11 @@ def test_sensor_noise_has_the_recorded_std_and_no_bias() -> None:
     checked = 0
     for seed in range(12):
         out, info, _ = canvas.photometric_jitter(image, seed, settings)
-        residual = out.astype(np.float64) - np.rint(128 + info["offset"])
+        residual = out.astype(np.float64) - (128 + info["offset"])  # offset and noise are rounded together
         sigma = info["noise_sigma"]
         expected = np.sqrt(sigma ** 2 + 1 / 12)  # the noise, and its rounding to grey levels (sigma >= 1)
-        if sigma < 1:
-            assert residual.std() < 1 and abs(residual.mean()) < 0.1
+        if sigma < 1:  # too little noise to dither the rounding of the offset
+            assert residual.std() < 1 and abs(residual.mean()) <= 0.5
             continue
         checked += 1
         assert abs(residual.std() - expected) < 0.02 * expected + 0.02, (seed, residual.std(), sigma)

@@ -6,7 +6,8 @@ import cv2
 import numpy as np
 
 from datagen import canvas
-from datagen.canvas import camera
+from datagen.canvas import jitter
+from slotnet.imageio import encode_jpeg
 from tests.helpers.canvas import canvas_settings as _settings
 
 
@@ -48,11 +49,31 @@ def test_scene_light_gives_an_8_bit_gain_and_a_uint8_glare_that_brightens_only()
         assert (lit.astype(int) - 100 == np.minimum(glare.astype(int), 155)).all()  # added, saturated
 
 
-def test_the_noise_bank_is_int16_standard_normals_at_its_scale_and_the_same_every_time() -> None:
-    bank = camera.noise_bank(256)
-    assert bank.dtype == np.int16 and bank.shape == (256 + camera.NOISE_BANK_MARGIN,) * 2 + (3,)
+def test_the_noise_bank_is_uint8_standard_normals_at_its_scale_and_the_same_every_time() -> None:
+    bank = jitter.noise_bank(256)
+    assert bank.dtype == np.uint8 and bank.shape == (256 + jitter.NOISE_BANK_MARGIN,) * 2 + (3,)
     assert not bank.flags.writeable
-    normals = bank.astype(np.float64) / camera.NOISE_BANK_SCALE
+    normals = (bank.astype(np.float64) - jitter.NOISE_BANK_BIAS) / jitter.NOISE_BANK_SCALE
     assert abs(normals.mean()) < 0.01 and abs(normals.std() - 1) < 0.005
-    camera.noise_bank.cache_clear()
-    np.testing.assert_array_equal(camera.noise_bank(256), bank)
+    assert normals.min() >= -4.0 and normals.max() <= 4.0 and (np.abs(normals) > 3.9).mean() < 1e-3  # clipped at 4 sigma only
+    jitter.noise_bank.cache_clear()
+    np.testing.assert_array_equal(jitter.noise_bank(256), bank)
+
+
+def test_the_jitter_with_the_scene_light_is_light_glare_gains_then_offset_to_a_grey_level() -> None:
+    """One frame through the camera with the scene light handed to it (as apply_style does without
+    a defocus blur): the light, the glare, the channel gains (each saturated), then the offset; the
+    same bytes as lighting the frame first, and within a grey level of the float chain."""
+    lit = _settings({"light_gradient": 0.5, "shadow_prob": 1.0, "glare_prob": 1.0, "jitter_noise": 0.0})
+    image = _image(96, 5)
+    for seed in range(6):
+        gain, glare, _, _ = canvas.scene_light(96, seed, lit.light)
+        assert gain is not None and glare is not None
+        out, info, jpeg = canvas.photometric_jitter(image, seed, lit.camera, gain, glare)
+        lit_first = canvas.light_frame(image, gain, glare, 0.0)
+        np.testing.assert_array_equal(out, canvas.photometric_jitter(lit_first, seed, lit.camera)[0])
+        gains = info["gain"] * np.asarray(info["white_balance"])
+        gained = np.clip(np.rint(lit_first * gains), 0, 255)
+        expected = np.clip(np.rint(gained + info["offset"]), 0, 255)
+        assert np.abs(out.astype(int) - expected).max() <= 1
+        assert jpeg == encode_jpeg(out, info["jpeg_quality"])
