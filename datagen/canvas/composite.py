@@ -21,8 +21,15 @@ class PlacedCrop:
     slot_roi: np.ndarray  # (rh, rw) bool
     object_roi: np.ndarray  # (rh, rw) bool
     change_roi: np.ndarray  # (rh, rw) bool: where the START crop differs
-    # (rh, rw) float32: what an outpainter must keep, when START's alpha differs from END's
-    keep_alpha_roi: np.ndarray | None = None
+    # (h, w) float32 in crop pixels: what an outpainter must keep, when START's alpha differs from END's
+    keep_alpha: np.ndarray | None = None
+
+    def keep_alpha_roi(self) -> np.ndarray | None:
+        """``keep_alpha`` warped into the ROI (None when START's alpha is END's); warped on demand:
+        only an outpainter that paints the full END image reads it."""
+        if self.keep_alpha is None:
+            return None
+        return warp_alpha(self.keep_alpha, self.transform.matrix, self.transform.roi)
 
 
 def warp_crop(image: ObjectCentricImage, mask_stack: np.ndarray, keep_alpha: np.ndarray | None,
@@ -35,8 +42,7 @@ def warp_crop(image: ObjectCentricImage, mask_stack: np.ndarray, keep_alpha: np.
     slot_roi, object_roi, change_roi = warp_mask_stack(mask_stack, 3, matrix, roi)
     if not slot_roi.any():
         raise SampleError(f"{where}: slot mask is empty after the canvas transform")
-    keep_alpha_roi = None if keep_alpha is None else warp_alpha(keep_alpha, matrix, roi)
-    return PlacedCrop(transform, end_roi, alpha_roi, slot_roi, object_roi, change_roi, keep_alpha_roi)
+    return PlacedCrop(transform, end_roi, alpha_roi, slot_roi, object_roi, change_roi, keep_alpha)
 
 
 @dataclass

@@ -1,9 +1,9 @@
 """The camera's photometric jitter, drawn per frame: exposure gain x white balance and an offset,
 Gaussian sensor noise, and the camera's JPEG at a drawn quality (the stored bytes).
 
-Besides the scene light's multiply (handed in), a frame costs three full-frame passes and the JPEG:
-the channel gains (one ``cv2.transform``), the noise and offset (one ``addWeighted`` of the frame
-and a window of a uint8 noise bank) and the swap to the BGR order the encoder takes.
+Besides the scene light's multiply (handed in), a frame costs two full-frame passes and the JPEG:
+the channel gains with the swap to the BGR order the encoder takes (one ``cv2.transform``), then the
+noise and offset (one ``addWeighted`` of the frame and a window of a uint8 noise bank).
 """
 from __future__ import annotations
 
@@ -95,6 +95,13 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings, l
     out = image if light is None else light.apply(image)
     if glare is not None:
         out = cv2.add(out, glare)  # saturating
-    out = cv2.transform(out, np.diag(np.float32(jitter.gains)))  # (cv2.multiply by a scalar triple is 10x slower)
-    bgr = cv2.cvtColor(add_noise_and_offset(out, jitter), cv2.COLOR_RGB2BGR)
+    bgr = add_noise_and_offset(cv2.transform(out, swapped_gains(jitter.gains)), jitter)
     return bgr[:, :, ::-1], dict(jitter.record), encode_jpeg_bgr(bgr, jitter.quality)
+
+
+def swapped_gains(gains: tuple[float, float, float]) -> np.ndarray:
+    """(3, 3) float32 for ``cv2.transform``: RGB in, each channel times its gain, BGR out (the order
+    the JPEG encoder takes) in one pass (a multiply by a scalar triple is 10x slower in OpenCV)."""
+    matrix = np.zeros((3, 3), np.float32)
+    matrix[[2, 1, 0], [0, 1, 2]] = gains
+    return matrix

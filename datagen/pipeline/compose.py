@@ -181,7 +181,8 @@ def outpaint_backgrounds(outpainter: Outpainter, outpaint_name: str, placements:
         for p in placements:
             roi = p.crop.transform.roi
             canvas_end = canvas.paste_roi(np.zeros((size, size, 3), dtype=np.uint8), p.crop.end_roi, roi)
-            keep_alpha = p.crop.alpha_roi if p.crop.keep_alpha_roi is None else p.crop.keep_alpha_roi
+            keep_alpha_roi = p.crop.keep_alpha_roi()
+            keep_alpha = p.crop.alpha_roi if keep_alpha_roi is None else keep_alpha_roi
             canvas_alpha = canvas.paste_roi(np.zeros((size, size), dtype=np.float32), keep_alpha, roi)
             units.append((canvas_end, canvas_alpha, p.prompt_result.prompt, derive_seed(p.seed, "outpaint")))
         if isinstance(outpainter, BatchOutpainter) and len(units) > 1:
