@@ -5,6 +5,10 @@ times, interleaved, and the best is kept.
 
     .venv/bin/python -m benchmarks.train_step_variants [--variants base,global,global_norel,base_bf16]
                                                        [--batch-sizes 8,16] [--steps 12] [--repeats 2]
+                                                       [--profile 15]
+
+``--profile N``: instead, ``torch.profiler`` over ``--steps`` steps of the first variant and batch
+size: the top N ops by self CPU time (what the step's time goes to besides the matmuls).
 
 Variants: ``base`` (the preset), ``global`` (model.global_attention=true), ``norel``
 (model.rel_pos=false), ``bf16`` (autocast, only on a CPU with native bf16), ``eager`` (transformers'
@@ -70,6 +74,25 @@ def make_step(variant: str, batch_size: int, image_size: int) -> tuple[Callable[
     return step, float(counter.get_total_flops())
 
 
+def profile_steps(step: Callable[[], float], steps: int, rows: int) -> None:
+    """Print the ``rows`` ops with the most self CPU time over ``steps`` steps, and their share."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(steps):
+            step()
+    averages = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+    total = sum(e.self_cpu_time_total for e in averages)
+    calls = sum(e.count for e in averages)
+    print(f"{steps} steps, {calls / steps:.0f} ops a step, {total / steps / 1000:.1f} ms self CPU a step (profiled)")
+    print(f"{'op':52s} {'calls/step':>10s} {'ms/step':>8s} {'share':>6s}")
+    for e in averages[:rows]:
+        print(f"{e.key[:52]:52s} {e.count / steps:10.1f} {e.self_cpu_time_total / steps / 1000:8.2f} "
+              f"{e.self_cpu_time_total / total:6.1%}")
+    rest = total - sum(e.self_cpu_time_total for e in averages[:rows])
+    print(f"{'(the other ' + str(len(averages) - rows) + ' ops)':52s} {'':10s} {rest / steps / 1000:8.2f} {rest / total:6.1%}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", default="base,global,global_norel,base_bf16")
@@ -78,8 +101,13 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=12)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--profile", type=int, default=0, help="profile the first variant instead: this many top ops")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    if args.profile:
+        step, flops = make_step(args.variants.split(",")[0], int(args.batch_sizes.split(",")[0]), args.image_size)
+        profile_steps(step, args.steps, args.profile)
+        return 0
     best: dict[tuple[str, int], tuple[float, float, float]] = {}
     for _ in range(args.repeats):
         for variant in args.variants.split(","):
