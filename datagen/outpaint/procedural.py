@@ -28,6 +28,7 @@ from datagen.defaults import config_section
 from datagen.outpaint.distractors import draw_distractor
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
+from datagen.shared_arrays import shared_array
 from slotnet.sections import build_section, setting
 
 SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
@@ -56,9 +57,13 @@ def texture_pool_size(n: int) -> int:
 @functools.lru_cache(maxsize=256)
 def _texture_tile(n: int, variant: int) -> np.ndarray:
     """A photo-statistics texture (n, n, 3) uint8 from a fixed seed per (n, variant), cached: the
-    costly part of a textured table, so each process makes each one once (same bytes everywhere)."""
-    tex, _ = random_texture(np.random.default_rng(_text_seed(f"texture/{n}/{variant}")), (n, n))
-    out = cv2.convertScaleAbs(tex, alpha=255.0)
+    costly part of a textured table, so each build makes each one once (shared between its worker
+    processes; the same bytes everywhere)."""
+    def make() -> np.ndarray:
+        tex, _ = random_texture(np.random.default_rng(_text_seed(f"texture/{n}/{variant}")), (n, n))
+        return cv2.convertScaleAbs(tex, alpha=255.0)
+
+    out = shared_array(f"texture-{n}-{variant}", make)
     out.setflags(write=False)
     return out
 
@@ -127,9 +132,17 @@ def _smooth_noise(rng: np.random.Generator, n: int, cell_px: float, octaves: int
 def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
     """A grey (n, n) float32 pattern around 1.0 for ``surface`` (checkered: (n, n, 3) colour weights).
 
-    Generated once per process from a fixed seed per (surface, variant), so the background of a
-    given prompt and seed is the same in every process; cached because it is the costly part.
+    Generated once per build (shared between its workers) from a fixed seed per (surface, variant),
+    so the background of a given prompt and seed is the same in every process; cached because it is
+    the costly part.
     """
+    out = shared_array(f"pattern-{surface}-{n}-{variant}", functools.partial(_draw_pattern, surface, n, variant))
+    out.setflags(write=False)
+    return out
+
+
+def _draw_pattern(surface: str, n: int, variant: int) -> np.ndarray:
+    """:func:`_pattern`, drawn."""
     rng = np.random.default_rng(_text_seed(f"{surface}/{n}/{variant}"))
     shape = (n, n)
     axis = np.arange(n, dtype=np.float32) / n
@@ -170,9 +183,7 @@ def _pattern(surface: str, n: int, variant: int) -> np.ndarray:
             out = weave
     else:
         out = 1.0 + 0.03 * value_noise(rng, shape, n / 8, 2)
-    out = np.ascontiguousarray(out, dtype=np.float32)
-    out.setflags(write=False)
-    return out
+    return np.ascontiguousarray(out, dtype=np.float32)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,9 @@ back in plan order whatever ``workers`` is, so the bytes written do not depend o
 from __future__ import annotations
 
 import multiprocessing
+import shutil
+import tempfile
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -20,6 +23,7 @@ from datagen.canvas import CanvasSettings
 from datagen.pipeline.compose import AlphaCanvas, check_source, finish_triplet, outpaint_backgrounds, place, prepare_slot, remove_slots
 from datagen.pipeline.planning import SourceRef, source_seed
 from datagen.pipeline.stages import StageBackends
+from datagen.shared_arrays import share_through
 from slotnet.allocator import keep_freed_memory
 from slotnet.config import Config, to_config
 from slotnet.errors import SampleError, UserError
@@ -135,10 +139,11 @@ class SourceWorker:
 _WORKER: SourceWorker | None = None  # one per spawn process, made by _init_worker
 
 
-def _init_worker(cfg_dict: dict, names: dict[str, str]) -> None:
+def _init_worker(cfg_dict: dict, names: dict[str, str], share_folder: str) -> None:
     global _WORKER
     cv2.setNumThreads(1)  # one worker = one core; parallelism comes from `workers`
     keep_freed_memory()  # frame-sized buffers are reused, not page-faulted in again
+    share_through(share_folder)  # the texture pool and patterns are drawn once for all workers
     cfg = to_config(cfg_dict)
     _WORKER = SourceWorker(cfg, StageBackends(cfg, names))
 
@@ -161,8 +166,10 @@ def _ready() -> None:
 def start_pool(cfg: Config, names: Mapping[str, str], workers: int) -> ProcessPoolExecutor:
     """``workers`` spawn processes, started at once: their imports and set-up overlap the main
     process's planning (its probe render) instead of following it."""
+    share_folder = tempfile.mkdtemp(prefix="datagen-shared-")
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(cfg.to_dict(), dict(names)))
+                               initializer=_init_worker, initargs=(cfg.to_dict(), dict(names), share_folder))
+    weakref.finalize(pool, shutil.rmtree, share_folder, True)  # removed with the pool
     for _ in range(workers):
         pool.submit(_ready)
     return pool
