@@ -1,8 +1,9 @@
 """All triplets of one source, and the pool of spawn processes that builds sources in parallel.
 
-A source is built in ``SourceWorker.parts`` units (ranges of its slots) and loaded (rendered) once per process
-that builds a part of it; each slot's removal runs once; each augmentation warps only its
-ROI. Bad items become skip records (counted in the manifest), never a failed build. Results come
+A source is built in ``SourceWorker.parts`` units (ranges of its slots) and loaded (rendered) once
+per process that builds a part of it: a pool builds each source whole in one process, but for the
+last few, whose parts are spread over the workers so that they finish together. Each slot's removal
+runs once; each augmentation warps only its ROI. Bad items become skip records (counted in the manifest), never a failed build. Results come
 back in plan order whatever ``workers`` is, so the bytes written do not depend on it.
 """
 from __future__ import annotations
@@ -148,6 +149,19 @@ def _init_worker(cfg_dict: dict, names: dict[str, str], share_folder: str) -> No
     _WORKER = SourceWorker(cfg, StageBackends(cfg, names))
 
 
+def _work_units(units: Sequence[tuple[SourceRef, int]]) -> list[SourceResult]:
+    """The results of ``units`` in order, in this worker process (a whole source: one render)."""
+    return [_work_unit(unit) for unit in units]
+
+
+def pool_jobs(refs: Sequence[SourceRef], parts: int, workers: int) -> list[list[tuple[SourceRef, int]]]:
+    """The units of ``refs`` grouped into pool tasks, in order: each source whole (rendered once),
+    except the last ``workers`` sources, split into their parts so that the workers finish together."""
+    split = max(0, len(refs) - workers)
+    whole = [[(ref, part) for part in range(parts)] for ref in refs[:split]]
+    return whole + [[(ref, part)] for ref in refs[split:] for part in range(parts)]
+
+
 def _work_unit(unit: tuple[SourceRef, int]) -> SourceResult:
     if _WORKER is None:
         raise RuntimeError("datagen worker process was not initialised")
@@ -193,7 +207,7 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
         pool = start_pool(worker.cfg, names, min(workers, len(units)))
     delivered = 0
     try:
-        results = pool.map(_work_unit, units)
+        results = (result for job in pool.map(_work_units, pool_jobs(refs, worker.parts, workers)) for result in job)
         for ref in refs:
             try:
                 parts = [next(results) for _ in range(worker.parts)]

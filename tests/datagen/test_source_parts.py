@@ -72,3 +72,14 @@ def test_a_started_pool_builds_even_one_source_and_a_resume_with_nothing_left_st
     assert first.written > 0 and started == [2]
     again = build(cfg, ["egg in egg carton"], tmp_path / "out", log=lambda m: None, progress=False, rank_world=(0, 1))
     assert again.written == 0 and again.kept_shards == first.written_shards and started == [2]  # no second pool
+
+
+def test_a_pool_gets_whole_sources_but_the_last_ones_in_parts() -> None:
+    from datagen.pipeline.workers import pool_jobs
+
+    refs = [SourceRef("t", f"s{i}", "train", "procedural") for i in range(5)]
+    jobs = pool_jobs(refs, 2, 2)
+    assert jobs[:3] == [[(refs[i], 0), (refs[i], 1)] for i in range(3)]  # one render each
+    assert jobs[3:] == [[(refs[3], 0)], [(refs[3], 1)], [(refs[4], 0)], [(refs[4], 1)]]  # spread: the workers end together
+    assert [unit for job in jobs for unit in job] == [(ref, part) for ref in refs for part in range(2)]  # plan order
+    assert pool_jobs(refs[:1], 2, 4) == [[(refs[0], 0)], [(refs[0], 1)]]
