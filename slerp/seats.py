@@ -22,15 +22,22 @@ import cv2
 import numpy as np
 
 from slerp.registration import View, white_reference
-from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, tray_outline, tray_top_height
+from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, plane_basis, tray_outline, tray_top_height
 
 CORE_SHARE = 0.15  # the seed's core: eroded by this share of its side (its rim may lie off the seat)
 LIGHTNESS_WEIGHT = 0.35  # across views: a seat's lightness moves with the light far more than its hue
 ACROSS_TOLERANCE = 30.0  # the first step's Lab distance (lightness weighed down)
+WIDE_ACROSS_TOLERANCE = 45.0  # the same where no seat is found at all (a strong light change on another table)
 SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; a texture patch or merged pads fall outside
 ELONGATION_SLACK = 2.0  # a seat may look this many times more elongated than the slot (a part hidden, a merged corner)
-CLUSTER_LINK = 2.0  # pads of one layout lie within this many slot sides of a neighbour (pitch = side + wall)
+CLUSTER_LINK = 3.0  # pads of one layout lie within this many slot sides of a neighbour (two pitches: one pad between may be hidden)
 REFERENCE_GREY = 128.0  # the brightness both views are scaled to
+SURFACE_MODES = 4  # main colours of a tray top (a print has a few), k-means on a sample of SURFACE_SAMPLE pixels
+SURFACE_SAMPLE = 3000
+SURFACE_ITERATIONS = 6
+SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
+SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
+SURROUND_SHARE = 0.5  # a seed whose colour covers more of its ring than this is no seat (the ring is surface)
 CHROMATICITY_MIN_L = 48.0  # darker pixels' a*, b* are mostly noise: they are not scaled up further
 
 
@@ -86,18 +93,42 @@ class SlotShape:
         return low * self.area_m2 <= other.area_m2 <= high * self.area_m2 and other.elongation <= ELONGATION_SLACK * self.elongation
 
 
-def slot_shape(table: Tabletop, mask: np.ndarray) -> SlotShape:
-    """The footprint of ``mask``'s valid pixels on the table plane (area 0 under 3 pixels)."""
+def slot_shape(table: Tabletop, mask: np.ndarray, on_surface: bool = False) -> SlotShape:
+    """The footprint of ``mask``'s valid pixels on the table plane (area 0 under 3 pixels). ``on_surface``: the mask is
+    a flat seat, so its pixels' rays are cut with the seat surface's plane (:func:`surface_points`) instead of lifted
+    by their depth (a pixel beside a box in front mixes both depths and would stretch the footprint)."""
     inner = mask & table.valid
     if inner.sum() < 3:
         return SlotShape(0.0, 1.0)
-    coords = table.plane_coordinates(inner).astype(np.float32)
+    if on_surface:
+        coords = (surface_points(table, inner) @ plane_basis(table.plane.normal).T).astype(np.float32)
+    else:
+        coords = table.plane_coordinates(inner).astype(np.float32)
     _, sides, _ = cv2.minAreaRect(coords)
     return SlotShape(footprint_area(coords), float(max(sides) / max(min(sides), 1e-6)))
 
 
+def surface_height(table: Tabletop) -> float:
+    """Metres above the table of the surface seats lie on: the tray top, or the table itself without a tray."""
+    return tray_top_height(table) if table.tray is not None else 0.0
+
+
+def surface_points(table: Tabletop, mask: np.ndarray) -> np.ndarray:
+    """(N, 3) camera-frame points where ``mask``'s pixel rays meet the plane of the seat surface (:func:`surface_height`
+    above the table); a ray parallel to it keeps its lifted point."""
+    rows, cols = np.nonzero(mask)
+    k = table.intrinsics
+    rays = np.stack([(cols - k.cx) / k.fx, (rows - k.cy) / k.fy, np.ones(len(rows))], axis=1)
+    normal = np.asarray(table.plane.normal, np.float64)
+    along = rays @ normal
+    reach = (surface_height(table) - float(table.plane.offset)) / np.where(np.abs(along) > 1e-9, along, 1.0)
+    lifted = table.points[mask].astype(np.float64)
+    return np.where((np.abs(along) > 1e-9)[:, None] & (reach > 0)[:, None], rays * reach[:, None], lifted)
+
+
 def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: int) -> list[np.ndarray]:
-    """The convex hulls of the components of ``close`` (opened, then closed) that ``shape`` admits."""
+    """The convex hulls of the components of ``close`` (opened, then closed) that ``shape`` admits; a component it
+    does not admit is split where thin bridges join seats (:func:`split_component`) and its admitted pieces kept."""
     close = cv2.morphologyEx(close.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     close = cv2.morphologyEx(close, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(close, connectivity=4)
@@ -106,13 +137,46 @@ def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: 
         if stats[k, cv2.CC_STAT_AREA] < min_px:
             continue
         hull = convex_hull_mask(labels == k)
-        if shape.admits(slot_shape(table, hull)):
+        if shape.admits(slot_shape(table, hull, on_surface=True)):
             out.append(hull)
+        elif stats[k, cv2.CC_STAT_AREA] >= 2 * min_px:
+            for share in SPLIT_SHARES:  # the thinnest cut first: a wider one also shrinks the seats
+                pieces = [p for p in split_component(table, labels == k, shape, min_px, share)
+                          if shape.admits(slot_shape(table, p, on_surface=True))]
+                if pieces:
+                    out.extend(pieces)
+                    break
     return out
 
 
+def split_component(table: Tabletop, component: np.ndarray, shape: SlotShape, min_px: int, share: float) -> list[np.ndarray]:
+    """Convex hulls of ``component``'s pieces once opened by a disc of ``share`` of the slot's side in pixels
+    (a stripe of a printed tray near the seat's colour, or a shadow, joins seats by bridges thinner than that),
+    each grown back into the component's pixels within the disc's radius."""
+    depth = float(np.median(table.depth[component]))
+    radius = int(share * np.sqrt(max(shape.area_m2, 0.0)) * table.intrinsics.fx / max(depth, 1e-3))
+    if radius < 2:
+        return []
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    opened = cv2.morphologyEx(component.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=4)
+    pieces = []
+    for k in range(1, count):
+        if stats[k, cv2.CC_STAT_AREA] < min_px:
+            continue
+        x, y, w, h = (int(v) for v in stats[k, :4])
+        x0, y0 = max(0, x - radius), max(0, y - radius)
+        x1, y1 = min(component.shape[1], x + w + radius), min(component.shape[0], y + h + radius)
+        piece = np.zeros(component.shape, bool)
+        grown = cv2.dilate((labels[y0:y1, x0:x1] == k).astype(np.uint8), kernel) > 0
+        piece[y0:y1, x0:x1] = grown & component[y0:y1, x0:x1]
+        pieces.append(convex_hull_mask(piece))
+    return pieces
+
+
 def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, own_lab: np.ndarray | None = None,
-                   colour_tolerance: float = 20.0, height_tolerance_m: float = 0.005, min_px: int = 30) -> list[np.ndarray]:
+                   colour_tolerance: float = 20.0, height_tolerance_m: float = 0.005, min_px: int = 30,
+                   across_tolerance: float = ACROSS_TOLERANCE) -> list[np.ndarray]:
     """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``shape`` in
     this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
     within ``colour_tolerance`` in ``own_lab`` (the view's own Lab image, :func:`lab_image` of its grey-world
@@ -120,20 +184,58 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     top = tray_top_mask(table, height_tolerance_m)
     if top.sum() < 20:
         return []
-    surface = np.median(lab[top], axis=0)  # the seats are a small share of it
     weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
-    to_seat = np.linalg.norm((lab - colour) * weights, axis=2)
-    # nearer the seat colour than the surface's: a seat close in colour to its tray stays apart from it
-    near = top & (to_seat < ACROSS_TOLERANCE) & (to_seat < np.linalg.norm((lab - surface) * weights, axis=2))
+    # nearer the seat colour than any of the surface's: a seat close in colour to its tray stays apart from it
+    near = nearer_than_surface(lab, top, colour, across_tolerance, weights)
     found = sized_regions(table, near, shape, min_px)
     if not found:
         return []
     own_lab = lab if own_lab is None else own_lab
-    own, surface = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0), np.median(own_lab[top], axis=0)
-    to_own = np.linalg.norm(own_lab - own, axis=2)
-    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(own_lab - surface, axis=2)), shape, min_px)
+    own = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0)
+    refined = sized_regions(table, nearer_than_surface(own_lab, top, own, colour_tolerance), shape, min_px)
     # the second step's seats, and those of the first that it missed (its tolerance is tight for a seat in shade)
     return refined + [region for region in found if best_overlap(refined, region) is None]
+
+
+def surface_colours(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, exclude: float, weights: np.ndarray) -> np.ndarray:
+    """(K, 3) Lab: the main colours of the surface ``top`` apart from the pixels within ``exclude`` of the seat
+    ``colour`` (a few k-means modes over a sample, farthest-first seeds: deterministic). A striped or printed tray has
+    several; their per-channel median can fall on the seat's colour."""
+    pixels = lab[top]
+    pixels = pixels[np.linalg.norm((pixels - colour) * weights, axis=1) >= exclude]
+    if len(pixels) < SURFACE_MODES:
+        return pixels.reshape(-1, 3)
+    pixels = pixels[:: max(1, len(pixels) // SURFACE_SAMPLE)] * weights
+    centres = [np.median(pixels, axis=0)]
+    for _ in range(SURFACE_MODES - 1):
+        gaps = np.min(np.linalg.norm(pixels[:, None] - np.array(centres)[None], axis=2), axis=1)
+        centres.append(pixels[int(np.argmax(gaps))])
+    centres_array = np.array(centres)
+    for _ in range(SURFACE_ITERATIONS):
+        nearest = np.argmin(np.linalg.norm(pixels[:, None] - centres_array[None], axis=2), axis=1)
+        centres_array = np.array([pixels[nearest == k].mean(axis=0) if (nearest == k).any() else centres_array[k]
+                                  for k in range(len(centres_array))])
+    return centres_array / weights
+
+
+def nearer_than_surface(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, tolerance: float,
+                        weights: np.ndarray | None = None) -> np.ndarray:
+    """bool (H, W): the pixels of ``top`` within ``tolerance`` of ``colour`` and nearer it than any of the surface's
+    colours: those of the pixels beyond the tolerance (:func:`surface_colours`), and the whole surface's median unless
+    it lies within half the tolerance (a mix of a print's colours, not a colour of it)."""
+    weights = np.ones(3, np.float32) if weights is None else weights
+    pixels = lab[top]
+    to_seat = np.linalg.norm((pixels - colour) * weights, axis=1)
+    keep = to_seat < tolerance
+    modes = list(surface_colours(lab, top, colour, tolerance, weights))
+    median = np.median(pixels, axis=0)  # the surface's colour when the seats are a small share of a plain top
+    if np.linalg.norm((median - colour) * weights) >= 0.5 * tolerance:
+        modes.append(median)
+    for mode in modes:
+        keep &= to_seat < np.linalg.norm((pixels - mode) * weights, axis=1)
+    near = np.zeros(top.shape, bool)
+    near[top] = keep
+    return near
 
 
 def pad_centres(table: Tabletop, pads: list[np.ndarray]) -> np.ndarray:
@@ -197,13 +299,29 @@ def seed_core(seed: np.ndarray) -> np.ndarray:
 
 
 def seat_colour(lab: np.ndarray, top: np.ndarray, seed: np.ndarray, colour_tolerance: float = 20.0) -> np.ndarray | None:
-    """The median Lab colour of the surface ``top`` under the seed's core; None when it looks like the rest of the surface."""
+    """The median Lab colour of the surface ``top`` under the seed's core; None when it looks like the surface just
+    around the seed (over SURROUND_SHARE of the ring's pixels lie within ``colour_tolerance`` of it). Pixel by pixel,
+    not against the surface's median: the median of a striped or printed tray can fall on the seat's colour."""
     under = top & seed_core(seed)
     if under.sum() < 5 or top.sum() < 20:
         return None
     colour = np.median(lab[under], axis=0)
-    surface = np.median(lab[top & ~seed], axis=0) if (top & ~seed).any() else colour
-    return None if np.linalg.norm(colour - surface) < colour_tolerance else colour
+    around = top & surround(seed)
+    if around.sum() < 5:
+        around = top & ~seed
+    if not around.any():
+        return colour
+    near = np.linalg.norm(lab[around] - colour, axis=1) < colour_tolerance
+    return None if float(near.mean()) > SURROUND_SHARE else colour
+
+
+def surround(seed: np.ndarray) -> np.ndarray:
+    """bool (H, W): a ring just outside ``seed`` (from 2 pixels off it to SURROUND_WIDTH of its side), where a seat's
+    surface shows between it and its neighbours."""
+    side = np.sqrt(float(seed.sum()))
+    outer = int(max(3, SURROUND_WIDTH * side)) + 2
+    grown = cv2.dilate(seed.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * outer + 1, 2 * outer + 1))) > 0
+    return grown & ~(cv2.dilate(seed.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
 
 
 def seat_regions(lab: np.ndarray, table: Tabletop, seed: np.ndarray | None, colour_tolerance: float = 20.0,

@@ -21,8 +21,10 @@ import numpy as np
 
 from slerp.features import match_descriptors, sift_features
 from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
-from slerp.registration import View, fixture_turns, register_thing
+from slerp.registration import TurnScore, View, fixture_turns
 from slerp.seats import (
+    ACROSS_TOLERANCE,
+    WIDE_ACROSS_TOLERANCE,
     SlotShape,
     best_overlap,
     comparable_labs,
@@ -120,31 +122,59 @@ def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.
     return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < max_share
 
 
-SYMMETRY_MARGIN = 0.5  # tray hypotheses scoring within this of the best are checked for an empty slot
+SYMMETRY_MARGIN = 1.0  # tray hypotheses scoring within this of the best are checked for an empty slot (the demonstrated one is)
 OCCUPANT_WEIGHT = 0.5
+OCCUPANT_HEIGHT_SHARE = 0.25  # a box carried onto a robot box matches it when their heights differ by no more
+OCCUPANT_FOOTPRINT_LOG = 0.7  # ... and their footprints by no more than this factor's log (about 2x)
+OBJECT_ON_SEAT_SHARE = 0.2  # a seat whose hull the robot's object covers this much is where the object stands
 
 
-def occupants(table: Tabletop, exclude: np.ndarray) -> list[Region]:
-    """Regions standing inside the tray's outline (boxes in its slots), except those touching ``exclude``."""
-    outline = tray_outline(table)
+def occupants(table: Tabletop, exclude: np.ndarray, area: np.ndarray | None = None) -> list[Region]:
+    """Regions standing inside ``area`` (default the tray's outline: boxes in its slots), except those touching
+    ``exclude``."""
+    outline = tray_outline(table) if area is None else area
     return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()]
 
 
 class OccupantCheck:
-    """The human tray's standing boxes (their centres) and the robot tray's (a mask), found once per scene;
-    :meth:`agreement` scores one tray hypothesis."""
+    """The human tray's standing boxes (their centres, heights and footprints) and the robot tray's (a mask and each
+    pixel's box), found once per scene; :meth:`agreement` scores one tray hypothesis. ``areas``: where each view's
+    occupants stand (default the tray outlines; seats on the table: their layout's hull)."""
 
-    def __init__(self, human: View, robot: View, human_object_mask: np.ndarray) -> None:
-        standing = occupants(human.tabletop, within_distance(human_object_mask, 2))
-        self.centres = np.array([human.tabletop.points[r.mask].astype(np.float64).mean(axis=0) for r in standing]).reshape(-1, 3)
-        target = np.zeros(robot.image.shape[:2], bool)
-        for region in occupants(robot.tabletop, np.zeros_like(target)):
-            target |= region.mask
-        self.target = within_distance(target, 3) if target.any() else target
+    sizes: np.ndarray | None = None  # (N, 2): each human box's height (m) and footprint (m²); None: any robot box will do
+    target_labels: np.ndarray | None = None  # int32 (H, W): 1 + the index of the robot box over ``target``, else 0
+    target_sizes: np.ndarray | None = None  # (M, 2): each robot box's height and footprint
+
+    def __init__(self, human: View, robot: View, human_object_mask: np.ndarray,
+                 areas: tuple[np.ndarray, np.ndarray] | None = None,
+                 filled: tuple[list[np.ndarray], list[np.ndarray]] = ([], [])) -> None:
+        human_area, robot_area = (None, None) if areas is None else areas
+        standing = occupants(human.tabletop, within_distance(human_object_mask, 2), human_area)
+        # ``filled``: each view's cavities with something in them; one no standing box covers is an occupant too,
+        # of no known size (a box lower than the walls is no region of its own)
+        covered = np.logical_or.reduce([r.mask for r in standing]) if standing else np.zeros(human_object_mask.shape, bool)
+        masks = [r.mask for r in standing] + [c for c in filled[0] if not (c & covered).any()]
+        self.centres = np.array([human.tabletop.points[m].astype(np.float64).mean(axis=0) for m in masks]).reshape(-1, 3)
+        self.sizes = np.array([(r.height_m, r.footprint_m2) for r in standing] + [(np.nan, np.nan)] * (len(masks) - len(standing)),
+                              np.float64).reshape(-1, 2)
+        boxes = occupants(robot.tabletop, np.zeros(robot.image.shape[:2], bool), robot_area)
+        labels = np.zeros(robot.image.shape[:2], np.uint8)
+        for index, region in enumerate(boxes[:254]):
+            labels[region.mask] = index + 1
+        sizes = [(r.height_m, r.footprint_m2) for r in boxes[:254]]
+        for cavity in filled[1]:
+            if not (labels[cavity] > 0).any() and len(sizes) < 254:
+                sizes.append((np.nan, np.nan))
+                labels[cavity] = len(sizes)
+        self.target_labels = cv2.dilate(labels, np.ones((7, 7), np.uint8)).astype(np.int32)  # a 3-pixel margin
+        self.target_sizes = np.array(sizes, np.float64).reshape(-1, 2)
+        self.target = self.target_labels > 0
         self.intrinsics = robot.tabletop.intrinsics
 
     def agreement(self, transform: np.ndarray) -> float:
-        """Share of the human boxes that ``transform`` carries onto a robot box (0 when the human tray holds none)."""
+        """Share of the human boxes that ``transform`` carries onto a robot box of about their height and footprint
+        (0 when the human tray holds none): a half turn that swaps a tall and a low box, or a wide and a thin one, is
+        no agreement."""
         if not len(self.centres):
             return 0.0
         pixels, in_front = project_points(apply_transform(transform, self.centres), self.intrinsics)
@@ -153,7 +183,53 @@ class OccupantCheck:
         inside = in_front & (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
         hits = inside.copy()
         hits[inside] = self.target[rows[inside], cols[inside]]
+        if self.sizes is not None and self.target_labels is not None and self.target_sizes is not None and len(self.target_sizes):
+            seen = self.target_labels[rows[inside], cols[inside]]
+            wanted = self.sizes[inside]
+            found = self.target_sizes[np.maximum(seen - 1, 0)]
+            unknown = np.isnan(found[:, 0]) | np.isnan(wanted[:, 0])  # a filled cavity: any box will do
+            with np.errstate(invalid="ignore"):
+                alike = unknown | ((np.abs(found[:, 0] - wanted[:, 0]) <= OCCUPANT_HEIGHT_SHARE * wanted[:, 0] + 0.005) & (
+                    np.abs(np.log((found[:, 1] + 1e-6) / (wanted[:, 1] + 1e-6))) <= OCCUPANT_FOOTPRINT_LOG))
+            hits[inside] &= alike
         return float(hits.mean())
+
+
+def seat_is_free(table: Tabletop, seat: np.ndarray, object_mask: np.ndarray) -> bool:
+    """Nothing stands on the flat seat, judged over its convex hull (:func:`empty_in_depth`): a seat's pixels come
+    without those of a box or of the robot's object standing on it, which the hull takes back in; and the object
+    covers under OBJECT_ON_SEAT_SHARE of the hull."""
+    hull = convex_hull_mask(seat)
+    if not empty_in_depth(table, hull | seat):
+        return False
+    return float((hull & object_mask).sum()) < OBJECT_ON_SEAT_SHARE * max(float(hull.sum()), 1.0)
+
+
+Ranked = list[tuple[float, np.ndarray, str]]  # (score, transform, name) of each turn, best first
+
+
+def with_occupants(turns: list[TurnScore], check: OccupantCheck) -> tuple[list[tuple[float, TurnScore]], Ranked]:
+    """Each turn's standing-box bonus (OCCUPANT_WEIGHT x :meth:`OccupantCheck.agreement`), and (score + bonus,
+    transform, name) of every turn, best first."""
+    scored = [(OCCUPANT_WEIGHT * check.agreement(t.transform), t) for t in turns]
+    return scored, sorted(((t.score + bonus, t.transform, t.name) for bonus, t in scored), key=lambda r: -r[0])
+
+
+def first_free(ranked: Ranked, attempt: Callable[[np.ndarray], tuple[Any, bool]]) -> tuple[int, float, np.ndarray, str, Any]:
+    """A symmetric fixture leaves turns that look alike: of those scoring within SYMMETRY_MARGIN of the best, the
+    first whose ``attempt`` (the slot it carries the demonstrated one onto, and whether that slot is free) finds
+    the slot free; else the best. Returns (rank, score, transform, name, what ``attempt`` gave)."""
+    best = None
+    for rank, (score, transform, which) in enumerate(ranked):
+        if score < ranked[0][0] - SYMMETRY_MARGIN:
+            break
+        result, free = attempt(transform)
+        if best is None:
+            best = (rank, score, transform, which, result)
+        if free:
+            return rank, score, transform, which, result
+    assert best is not None
+    return best
 
 
 def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int, expected_m2: float = 0.0) -> list[np.ndarray]:
@@ -211,7 +287,7 @@ class GeometricReid:
             notes.append("slot: the human slot mask is empty")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         if human_tray is None or robot_tray is None:
-            found = self.find_pads(human, human_slot_mask, robot, object_mask)
+            found = self.find_pads(human, human_slot_mask, robot, object_mask, human_object_mask)
             if found is None:
                 notes.append("slot: no tray in one of the views, and no seats of the slot's colour on the table")
                 return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
@@ -226,34 +302,35 @@ class GeometricReid:
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
         # robot view's standing boxes gains up to OCCUPANT_WEIGHT
-        check = OccupantCheck(human, robot, human_object_mask)
-        scored_turns = [(OCCUPANT_WEIGHT * check.agreement(t.transform), t) for t in turns]
-        ranked = sorted(((t.score + bonus, t.transform, t.name) for bonus, t in scored_turns), key=lambda r: -r[0])
         found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
                                slot_shape(human.tabletop, human_slot_mask).area_m2)
+        filled = self.filled(human, human_object_mask, human_slot_mask, robot, found)
+        scored_turns, ranked = with_occupants(turns, OccupantCheck(human, robot, human_object_mask, filled=filled))
         robot_lab = lab_image(robot.balanced)
         seats = cache(lambda: self.human_seats(human, human_slot_mask, robot, robot_lab))  # only a seat tray needs them, once
-        # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
-        # carries the slot onto a cavity or seat with nothing standing in it (a cavity by the cavity test, as for the
-        # similar slots: a box lower than the tray's walls occupies it too)
-        tried = []
-        for rank, (score, transform, which) in enumerate(ranked):
-            if score < ranked[0][0] - SYMMETRY_MARGIN:
-                break
-            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab,
-                                                            seats)
-            tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
-            cavity = any(slot_mask is c for c in found)  # find_slots hands back the robot cavity itself
-            if similar is not None and (self.slot_is_empty(robot.tabletop, slot_mask) if cavity
-                                        else empty_in_depth(robot.tabletop, slot_mask)):
-                break
-        else:
-            tried = tried[:1]
-        score, tray_transform, which, rank, slot_mask, similar, slot_note = tried[-1]
+
+        def attempt(transform: np.ndarray) -> tuple[tuple[np.ndarray, list[SlotCandidate] | None, str], bool]:
+            slot, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab, seats)
+            cavity = any(slot is c for c in found)  # find_slots hands back the robot cavity itself
+            free = similar is not None and (self.slot_is_empty(robot.tabletop, slot) if cavity
+                                            else seat_is_free(robot.tabletop, slot, object_mask))
+            return (slot, similar, slot_note), free
+
+        rank, score, tray_transform, which, (slot_mask, similar, slot_note) = first_free(ranked, attempt)
         notes.append(f"tray: human->robot by {which} (hypothesis {rank + 1} of {len(ranked)}), score {score:.3f}")
         notes.append(slot_note)
         return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform,
                                 scored_turns)
+
+    def filled(self, human: View, human_object_mask: np.ndarray, human_slot_mask: np.ndarray, robot: View,
+               robot_found: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The cavities with something in them (:meth:`slot_is_empty`) in the human view (not the demonstrated slot)
+        and among the robot's ``robot_found``."""
+        human_found = robot_cavities(human.tabletop, human_object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
+                                     slot_shape(human.tabletop, human_slot_mask).area_m2)
+        human_filled = [c for c in human_found
+                        if (c & human_slot_mask).sum() < 0.3 * c.sum() and not self.slot_is_empty(human.tabletop, c)]
+        return human_filled, [c for c in robot_found if not self.slot_is_empty(robot.tabletop, c)]
 
     def slot_is_empty(self, table: Tabletop, slot: np.ndarray) -> bool:
         """Nothing stands in the cavity: under 15 % of its pixels reach half a cavity gap below the tray top."""
@@ -298,7 +375,7 @@ class GeometricReid:
         view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it).
         ``robot_lab``: the robot view's own Lab image, when already known."""
         top = tray_top_mask(human.tabletop, 0.005)
-        shape = slot_shape(human.tabletop, human_slot_mask)
+        shape = slot_shape(human.tabletop, human_slot_mask, on_surface=True)
         out = []
         own_labs = (lab_image(human.balanced), lab_image(robot.balanced) if robot_lab is None else robot_lab)
         for human_compared, robot_compared in comparable_labs(human, robot, own_labs):
@@ -311,35 +388,55 @@ class GeometricReid:
             out.append(HumanSeat(robot_compared, own_labs[1], colour, shape, pads))
         return out
 
-    def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
-                  object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
+    def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View, object_mask: np.ndarray,
+                  human_object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
         """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
-        one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        for seat in self.human_seats(human, human_slot_mask, robot):
-            pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
-            extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
-            pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask), extent)
-            if pads_h and pads_r:
+        one rigid set (its turns ranked as a tray's, :func:`with_occupants`, :func:`first_free`); the carried slot
+        picks its robot pad; the other empty pads are the similar slots."""
+        # of the light models, the one that finds the most robot pads of the layout (the likelier first on a tie):
+        # a model that finds only some of them registers the layout by a part of it
+        # where no model finds any, a wider colour tolerance (the pads' layout and shapes still have to match)
+        layouts: list[tuple[list[np.ndarray], list[np.ndarray]]] = []
+        seats = self.human_seats(human, human_slot_mask, robot)
+        for tolerance in (ACROSS_TOLERANCE, WIDE_ACROSS_TOLERANCE):
+            for seat in seats:
+                pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
+                extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
+                pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask, tolerance), extent)
+                if pads_h and pads_r:
+                    layouts.append((pads_h, pads_r))
+                    if len(pads_r) >= len(pads_h):
+                        break
+            if layouts:
                 break
         else:
             return None
+        pads_h, pads_r = max(layouts, key=lambda layout: len(layout[1]))
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
         tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
-        ranked = register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
-        if not ranked:
+        turns = fixture_turns(human, union_h, robot, union_r, tops)
+        if not turns:
             return None
-        score, transform, which = ranked[0]
-        carried_points = apply_transform(transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
-        carried = convex_hull_mask(projected_mask(carried_points, robot.tabletop.intrinsics, object_mask.shape))
-        index = nearest_seat(pads_r, carried)
+        # as on a tray: boxes standing on the seats stay, and the demonstrated seat is free
+        areas = (within_distance(convex_hull_mask(union_h), 3), within_distance(convex_hull_mask(union_r), 3))
+        _, ranked = with_occupants(turns, OccupantCheck(human, robot, human_object_mask, areas))
+        human_points = lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics)
+
+        def attempt(transform: np.ndarray) -> tuple[tuple[np.ndarray, int | None], bool]:
+            carried = convex_hull_mask(projected_mask(apply_transform(transform, human_points), robot.tabletop.intrinsics,
+                                                      object_mask.shape))
+            index = nearest_seat(pads_r, carried)
+            return (carried, index), index is not None and seat_is_free(robot.tabletop, pads_r[index], object_mask)
+
+        rank, score, transform, which, (carried, index) = first_free(ranked, attempt)
         if index is None:
             return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
         slot = pads_r[index]
         area = float(slot.sum())
         similar = [SlotCandidate(p, 1.0) for k, p in enumerate(pads_r)
-                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, p)]
-        return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
-                                          f"score {score:.3f}); {len(similar)} similar empty")
+                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and seat_is_free(robot.tabletop, p, object_mask)]
+        return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, hypothesis "
+                                          f"{rank + 1} of {len(ranked)}, score {score:.3f}); {len(similar)} similar empty")
 
     def find_seats(self, seats: list[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
                    cavity_count: int, robot_lab: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
@@ -364,7 +461,7 @@ class GeometricReid:
         slot = regions[index]
         area = float(slot.sum())
         similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
-                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, r)]
+                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and seat_is_free(robot.tabletop, r, object_mask)]
         return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
 
 
@@ -379,9 +476,10 @@ class HumanSeat:
     shape: SlotShape
     pads: list[np.ndarray]
 
-    def in_robot(self, table: Tabletop, object_mask: np.ndarray) -> list[np.ndarray]:
+    def in_robot(self, table: Tabletop, object_mask: np.ndarray, across_tolerance: float = ACROSS_TOLERANCE) -> list[np.ndarray]:
         """The robot view's seats of this colour and shape, less the object's pixels."""
-        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab)]
+        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab,
+                                                          across_tolerance=across_tolerance)]
 
 
 LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise
