@@ -199,7 +199,7 @@ def test_a_spread_colour_histogram_overlaps_a_shifted_hue() -> None:
 
 def test_occupant_check_counts_the_boxes_a_turn_carries_onto_robot_boxes() -> None:
     from slerp.geometry import make_transform
-    from slerp.reid.geometric import OccupantCheck
+    from slerp.reid.occupants import OccupantCheck
 
     check = OccupantCheck.__new__(OccupantCheck)  # the per-scene parts, set by hand
     check.centres = np.array([[0.0, 0.0, 0.5], [0.1, 0.0, 0.5]])  # two human boxes, 10 cm apart
