@@ -30,11 +30,13 @@ ACROSS_TOLERANCE = 30.0  # the first step's Lab distance (lightness weighed down
 WIDE_ACROSS_TOLERANCE = 45.0  # the same where no seat is found at all (a strong light change on another table)
 SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; a texture patch or merged pads fall outside
 ELONGATION_SLACK = 2.0  # a seat may look this many times more elongated than the slot (a part hidden, a merged corner)
+WITHIN_SHARE = 0.6  # a layout's pads lie within this share of its extent of its centre (half, with slack)
 CLUSTER_LINK = 3.0  # pads of one layout lie within this many slot sides of a neighbour (two pitches: one pad between may be hidden)
 REFERENCE_GREY = 128.0  # the brightness both views are scaled to
 SURFACE_MODES = 4  # main colours of a tray top (a print has a few), k-means on a sample of SURFACE_SAMPLE pixels
 SURFACE_SAMPLE = 3000
 SURFACE_ITERATIONS = 6
+ANY_COLOUR_MODES = 6  # the surface colours tried as the seat colour where no light model finds it
 SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
 SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
 SURROUND_SHARE = 0.5  # a seed whose colour covers more of its ring than this is no seat (the ring is surface)
@@ -137,9 +139,11 @@ def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: 
         if stats[k, cv2.CC_STAT_AREA] < min_px:
             continue
         hull = convex_hull_mask(labels == k)
-        if shape.admits(slot_shape(table, hull, on_surface=True)):
+        found = slot_shape(table, hull, on_surface=True)
+        if shape.admits(found):
             out.append(hull)
-        elif stats[k, cv2.CC_STAT_AREA] >= 2 * min_px:
+        elif stats[k, cv2.CC_STAT_AREA] >= 2 * min_px and found.area_m2 >= SEAT_AREA_RANGE[0] * shape.area_m2:
+            # (a component too small already only has smaller pieces)
             for share in SPLIT_SHARES:  # the thinnest cut first: a wider one also shrinks the seats
                 pieces = [p for p in split_component(table, labels == k, shape, min_px, share)
                           if shape.admits(slot_shape(table, p, on_surface=True))]
@@ -152,24 +156,24 @@ def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: 
 def split_component(table: Tabletop, component: np.ndarray, shape: SlotShape, min_px: int, share: float) -> list[np.ndarray]:
     """Convex hulls of ``component``'s pieces once opened by a disc of ``share`` of the slot's side in pixels
     (a stripe of a printed tray near the seat's colour, or a shadow, joins seats by bridges thinner than that),
-    each grown back into the component's pixels within the disc's radius."""
+    each grown back into the component's pixels within the disc's radius. Worked on the component's box."""
     depth = float(np.median(table.depth[component]))
     radius = int(share * np.sqrt(max(shape.area_m2, 0.0)) * table.intrinsics.fx / max(depth, 1e-3))
     if radius < 2:
         return []
+    rows, cols = np.nonzero(component)
+    y0, x0 = max(0, rows.min() - radius), max(0, cols.min() - radius)
+    y1, x1 = rows.max() + radius + 1, cols.max() + radius + 1
+    crop = component[y0:y1, x0:x1].astype(np.uint8)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    opened = cv2.morphologyEx(component.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    opened = cv2.morphologyEx(crop, cv2.MORPH_OPEN, kernel)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=4)
     pieces = []
     for k in range(1, count):
         if stats[k, cv2.CC_STAT_AREA] < min_px:
             continue
-        x, y, w, h = (int(v) for v in stats[k, :4])
-        x0, y0 = max(0, x - radius), max(0, y - radius)
-        x1, y1 = min(component.shape[1], x + w + radius), min(component.shape[0], y + h + radius)
         piece = np.zeros(component.shape, bool)
-        grown = cv2.dilate((labels[y0:y1, x0:x1] == k).astype(np.uint8), kernel) > 0
-        piece[y0:y1, x0:x1] = grown & component[y0:y1, x0:x1]
+        piece[y0:y1, x0:x1] = (cv2.dilate((labels == k).astype(np.uint8), kernel) > 0) & (crop > 0)
         pieces.append(convex_hull_mask(piece))
     return pieces
 
@@ -197,17 +201,14 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     return refined + [region for region in found if best_overlap(refined, region) is None]
 
 
-def surface_colours(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, exclude: float, weights: np.ndarray) -> np.ndarray:
-    """(K, 3) Lab: the main colours of the surface ``top`` apart from the pixels within ``exclude`` of the seat
-    ``colour`` (a few k-means modes over a sample, farthest-first seeds: deterministic). A striped or printed tray has
-    several; their per-channel median can fall on the seat's colour."""
-    pixels = lab[top]
-    pixels = pixels[np.linalg.norm((pixels - colour) * weights, axis=1) >= exclude]
-    if len(pixels) < SURFACE_MODES:
+def colour_modes(pixels: np.ndarray, count: int) -> np.ndarray:
+    """(K, 3): ``count`` k-means modes of (N, 3) colours over a sample of SURFACE_SAMPLE, seeded farthest-first from
+    the median (deterministic); the pixels themselves when there are fewer."""
+    if len(pixels) < count:
         return pixels.reshape(-1, 3)
-    pixels = pixels[:: max(1, len(pixels) // SURFACE_SAMPLE)] * weights
+    pixels = pixels[:: max(1, len(pixels) // SURFACE_SAMPLE)]
     centres = [np.median(pixels, axis=0)]
-    for _ in range(SURFACE_MODES - 1):
+    for _ in range(count - 1):
         gaps = np.min(np.linalg.norm(pixels[:, None] - np.array(centres)[None], axis=2), axis=1)
         centres.append(pixels[int(np.argmax(gaps))])
     centres_array = np.array(centres)
@@ -215,24 +216,55 @@ def surface_colours(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, exclud
         nearest = np.argmin(np.linalg.norm(pixels[:, None] - centres_array[None], axis=2), axis=1)
         centres_array = np.array([pixels[nearest == k].mean(axis=0) if (nearest == k).any() else centres_array[k]
                                   for k in range(len(centres_array))])
-    return centres_array / weights
+    return centres_array
+
+
+def seats_of_any_colour(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, min_px: int = 30) -> list[np.ndarray]:
+    """The last resort where no light model finds the seat colour (a far brighter table and light): the surface's
+    own colours (:func:`colour_modes`, lightness weighed down, in ``lab``: the view's own Lab image), each one's
+    regions of the slot's shape; those of the colour with the most of them (the nearest ``colour`` on a tie), when
+    at least two."""
+    top = tray_top_mask(table, 0.005)
+    weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
+    if top.sum() < 20:
+        return []
+    weighted = lab[top].astype(np.float32) * weights
+    modes = colour_modes(weighted, ANY_COLOUR_MODES)
+    nearest = np.argmin(np.linalg.norm(weighted[:, None] - modes[None], axis=2), axis=1)
+    best: tuple[int, float, list[np.ndarray]] = (0, 0.0, [])
+    for k, mode in enumerate(modes):
+        member = np.zeros(top.shape, bool)
+        member[top] = nearest == k
+        regions = sized_regions(table, member, shape, min_px)
+        rank = (len(regions), -float(np.linalg.norm(mode - colour * weights)))
+        if rank > best[:2]:
+            best = (*rank, regions)  # type: ignore[assignment]
+    return best[2] if best[0] >= 2 else []
 
 
 def nearer_than_surface(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, tolerance: float,
                         weights: np.ndarray | None = None) -> np.ndarray:
     """bool (H, W): the pixels of ``top`` within ``tolerance`` of ``colour`` and nearer it than any of the surface's
-    colours: those of the pixels beyond the tolerance (:func:`surface_colours`), and the whole surface's median unless
-    it lies within half the tolerance (a mix of a print's colours, not a colour of it)."""
-    weights = np.ones(3, np.float32) if weights is None else weights
-    pixels = lab[top]
-    to_seat = np.linalg.norm((pixels - colour) * weights, axis=1)
-    keep = to_seat < tolerance
-    modes = list(surface_colours(lab, top, colour, tolerance, weights))
-    median = np.median(pixels, axis=0)  # the surface's colour when the seats are a small share of a plain top
-    if np.linalg.norm((median - colour) * weights) >= 0.5 * tolerance:
+    colours: the main colours of the pixels beyond the tolerance (:func:`colour_modes`; a striped or printed tray has
+    several, and their per-channel median can fall on the seat's colour), and the whole surface's median unless it
+    lies within half the tolerance (a mix of a print's colours, not a colour of it). Distances with ``weights``."""
+    weights = np.ones(3, np.float32) if weights is None else weights.astype(np.float32)
+    pixels = lab[top].astype(np.float32) * weights
+    seat = (np.asarray(colour, np.float32) * weights)[None]
+    to_seat = ((pixels - seat) ** 2).sum(axis=1)
+    keep = to_seat < tolerance**2
+    sample = pixels[:: max(1, len(pixels) // SURFACE_SAMPLE)]
+    far = sample[((sample - seat) ** 2).sum(axis=1) >= tolerance**2]
+    # a mode within the tolerance is the tail of the seats' own colour, not a surface colour
+    modes = [m for m in colour_modes(far, SURFACE_MODES) if ((m - seat[0]) ** 2).sum() >= tolerance**2]
+    median = np.median(sample, axis=0) if len(sample) else seat[0]  # the surface's colour on a plain top
+    if ((median - seat[0]) ** 2).sum() >= (0.5 * tolerance) ** 2:
         modes.append(median)
+    candidates, near_seat = pixels[keep], to_seat[keep]
+    inside = np.ones(len(candidates), bool)
     for mode in modes:
-        keep &= to_seat < np.linalg.norm((pixels - mode) * weights, axis=1)
+        inside &= near_seat < ((candidates - mode) ** 2).sum(axis=1)
+    keep[keep] = inside
     near = np.zeros(top.shape, bool)
     near[top] = keep
     return near
@@ -268,14 +300,18 @@ def layout_extent(table: Tabletop, pads: list[np.ndarray], shape: SlotShape) -> 
 
 
 def pads_within(table: Tabletop, pads: list[np.ndarray], extent_m: float) -> list[np.ndarray]:
-    """The most pads that lie within ``extent_m`` (a layout's extent from the other view) of one of them; pads of an
-    occupied layout may be hidden, so the layout is not required to be linked."""
+    """The pads of the layout of extent ``extent_m`` (from the other view): the one with the most pads within the
+    extent is the anchor; those pads' centre is the layout's, and the pads within WITHIN_SHARE of the extent of that
+    centre are kept (a patch of the colour farther off is no part of it). Pads of an occupied layout may be hidden,
+    so the layout is not required to be linked."""
     if len(pads) < 2:
         return list(pads)
     centres = pad_centres(table, pads)
     within = np.linalg.norm(centres[:, None] - centres[None], axis=2) <= extent_m
     anchor = int(np.argmax(within.sum(axis=1)))
-    return [p for k, p in enumerate(pads) if within[anchor, k]]
+    middle = centres[within[anchor]].mean(axis=0)
+    keep = np.linalg.norm(centres - middle, axis=1) <= WITHIN_SHARE * extent_m
+    return [p for k, p in enumerate(pads) if keep[k]]
 
 
 def tray_top_mask(table: Tabletop, tolerance_m: float) -> np.ndarray:

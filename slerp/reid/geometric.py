@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, Callable, ClassVar
+from typing import Any, Callable, ClassVar, Generic, Iterable, Iterator, TypeVar
 
 import cv2
 import numpy as np
@@ -36,6 +36,7 @@ from slerp.seats import (
     pads_within,
     seat_colour,
     seat_regions,
+    seats_of_any_colour,
     slot_shape,
     tray_top_mask,
 )
@@ -51,6 +52,8 @@ from slerp.tabletop import (
     tray_top_height,
 )
 from slerp.types import Reidentification, SlotCandidate, mask_box, within_distance
+
+T = TypeVar("T")
 
 
 def hue_saturation_histogram(balanced: np.ndarray, mask: np.ndarray, spread: int = 0) -> np.ndarray:
@@ -244,7 +247,7 @@ class GeometricReid:
 
     def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
                    object_mask: np.ndarray, found: list[np.ndarray], robot_lab: np.ndarray,
-                   seats: Callable[[], list[HumanSeat]]) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+                   seats: Callable[[], Iterable[HumanSeat]]) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
         """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat); ``found``: the
         robot cavities (:func:`robot_cavities`), ``robot_lab``: its Lab image, ``seats``: the human slot's
         :meth:`human_seats`, computed on first use."""
@@ -275,49 +278,36 @@ class GeometricReid:
 
 
     def human_seats(self, human: View, human_slot_mask: np.ndarray, robot: View,
-                    robot_lab: np.ndarray | None = None) -> list[HumanSeat]:
+                    robot_lab: np.ndarray | None = None) -> Lazy[HumanSeat]:
         """The human slot as a seat, once per model of the light change (:func:`slerp.seats.comparable_labs`), the
-        likelier first; none when it looks like the surface around it. Its colour is the median over the human
-        view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it).
-        ``robot_lab``: the robot view's own Lab image, when already known."""
+        likelier first, each worked out when first asked for; none when it looks like the surface around it. Its
+        colour is the median over the human view's seats of the slot's own colour and shape (a shadow on the slot
+        itself does not set it). ``robot_lab``: the robot view's own Lab image, when already known."""
         top = tray_top_mask(human.tabletop, 0.005)
         shape = slot_shape(human.tabletop, human_slot_mask, on_surface=True)
-        out = []
         own_labs = (lab_image(human.balanced), lab_image(robot.balanced) if robot_lab is None else robot_lab)
-        for human_compared, robot_compared in comparable_labs(human, robot, own_labs):
-            colour = seat_colour(human_compared, top, human_slot_mask, SEAT_CONTRAST)
-            if colour is None:
-                continue
-            pads = matching_seats(human_compared, human.tabletop, colour, shape, own_labs[0])
-            if pads:
-                colour = np.median(human_compared[np.logical_or.reduce(pads) & top], axis=0)
-            out.append(HumanSeat(robot_compared, own_labs[1], colour, shape, pads))
-        return out
+
+        def each() -> Iterator[HumanSeat]:
+            for human_compared, robot_compared in comparable_labs(human, robot, own_labs):
+                colour = seat_colour(human_compared, top, human_slot_mask, SEAT_CONTRAST)
+                if colour is None:
+                    continue
+                pads = matching_seats(human_compared, human.tabletop, colour, shape, own_labs[0])
+                if pads:
+                    colour = np.median(human_compared[np.logical_or.reduce(pads) & top], axis=0)
+                yield HumanSeat(robot_compared, own_labs[1], colour, shape, pads)
+
+        return Lazy(each())
 
     def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View, object_mask: np.ndarray,
                   human_object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
         """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
         one rigid set (its turns ranked as a tray's, :func:`with_occupants`, :func:`first_free`); the carried slot
         picks its robot pad; the other empty pads are the similar slots."""
-        # of the light models, the one that finds the most robot pads of the layout (the likelier first on a tie):
-        # a model that finds only some of them registers the layout by a part of it
-        # where no model finds any, a wider colour tolerance (the pads' layout and shapes still have to match)
-        layouts: list[tuple[list[np.ndarray], list[np.ndarray]]] = []
-        seats = self.human_seats(human, human_slot_mask, robot)
-        for tolerance in (ACROSS_TOLERANCE, WIDE_ACROSS_TOLERANCE):
-            for seat in seats:
-                pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
-                extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
-                pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask, tolerance), extent)
-                if pads_h and pads_r:
-                    layouts.append((pads_h, pads_r))
-                    if len(pads_r) >= len(pads_h):
-                        break
-            if layouts:
-                break
-        else:
+        layout = self.pad_layouts(human, human_slot_mask, robot, object_mask)
+        if layout is None:
             return None
-        pads_h, pads_r = max(layouts, key=lambda layout: len(layout[1]))
+        pads_h, pads_r = layout
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
         tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
         turns = fixture_turns(human, union_h, robot, union_r, tops)
@@ -344,7 +334,41 @@ class GeometricReid:
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, hypothesis "
                                           f"{rank + 1} of {len(ranked)}, score {score:.3f}); {len(similar)} similar empty")
 
-    def find_seats(self, seats: list[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
+    def pad_layouts(self, human: View, human_slot_mask: np.ndarray, robot: View,
+                    object_mask: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
+        """The human layout's pads and the robot's (within its extent), or None. Of the light models, the one that
+        finds the most robot pads (the likelier first on a tie: one that finds only some registers the layout by a
+        part of it); where none finds any, a wider colour tolerance, then the robot surface's own colours
+        (:func:`slerp.seats.seats_of_any_colour`); the layout and the pads' shape still have to match."""
+        layouts: list[tuple[list[np.ndarray], list[np.ndarray]]] = []
+        seats = self.human_seats(human, human_slot_mask, robot)
+        humans: dict[int, tuple[list[np.ndarray], float]] = {}  # each model's human layout and its extent (m)
+
+        def human_layout(index: int, seat: HumanSeat) -> tuple[list[np.ndarray], float]:
+            if index not in humans:
+                pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
+                humans[index] = (pads_h, layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK)
+            return humans[index]
+
+        for tolerance in (ACROSS_TOLERANCE, WIDE_ACROSS_TOLERANCE):
+            for index, seat in enumerate(seats):
+                pads_h, extent = human_layout(index, seat)
+                pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask, tolerance), extent)
+                if pads_h and pads_r:
+                    layouts.append((pads_h, pads_r))
+                    if len(pads_r) >= len(pads_h):
+                        break
+            if layouts:
+                return max(layouts, key=lambda layout: len(layout[1]))
+        first = next(iter(seats), None)
+        if first is None or not human_layout(0, first)[0]:
+            return None
+        pads_h, extent = human_layout(0, first)
+        found = seats_of_any_colour(first.robot_own_lab, robot.tabletop, first.colour, first.shape)
+        pads_r = pads_within(robot.tabletop, [r & ~object_mask for r in found], extent)
+        return (pads_h, pads_r) if pads_r else None
+
+    def find_seats(self, seats: Iterable[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
                    cavity_count: int, robot_lab: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
         """A flat seat: the robot tray's seats of the human slot's colour and size (``seats``, :meth:`human_seats`),
         the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
@@ -369,6 +393,26 @@ class GeometricReid:
         similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
                    if k != index and 0.6 * area <= r.sum() <= 1.6 * area and seat_is_free(robot.tabletop, r, object_mask)]
         return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
+
+
+class Lazy(Generic[T]):
+    """The items of an iterator, each worked out when first asked for and kept: iterated again, the kept ones first."""
+
+    def __init__(self, items: Iterator[T]) -> None:
+        self._items = items
+        self._kept: list[T] = []
+
+    def __iter__(self) -> Iterator[T]:
+        yield from self._kept
+        for item in self._items:
+            self._kept.append(item)
+            yield item
+
+    def __getitem__(self, index: int) -> T:
+        for count, item in enumerate(self):
+            if count == index:
+                return item
+        raise IndexError(index)
 
 
 @dataclass

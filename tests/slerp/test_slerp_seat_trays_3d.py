@@ -1,0 +1,39 @@
+"""Seat trays and symmetric trays on `slerp benchmark` 3-D scenes (tuning seeds): with the human masks given,
+the placement lands in the demonstrated slot where a striped tray's colours, seats on the table, or a tray's
+half turn used to send it elsewhere."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from slerp.benchmark import build_scene
+from slerp.cli import main
+from slotnet.seeding import derive_seed
+
+SCENES = {  # name: (setting, base seed, index) of `slerp benchmark --setting S --seed B`'s scene S_<index>
+    "round_seats_on_a_striped_tray": ("occupancy", 18000, 0),  # 6 round seats on a tray printed in three stripes
+    "ten_seats_on_the_table": ("view", 18000, 4),  # 2 x 5 seats lying on the table, turned by 92 degrees
+    "plain_tray_turned_by_its_symmetry": ("view", 18000, 5),  # 2 x 2 plain cavities, a box in one of them
+}
+
+
+@pytest.fixture(scope="module")
+def placed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    root = tmp_path_factory.mktemp("seat_trays_3d")
+    scenes = root / "scenes"
+    for name, (setting, base, index) in SCENES.items():
+        build_scene(scenes / name, setting, derive_seed(base, "slerp-benchmark", setting, index))
+    metrics = root / "given.json"
+    assert main(["evaluate", "--scenes", str(scenes), "--json", str(metrics), "--human-masks", "given",
+                 "--human-source", "stills", "--quiet"]) == 0
+    return {Path(s["scene"]).name: s for s in json.loads(metrics.read_text())["scenes"]}
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_the_placement_lands_in_the_demonstrated_slot(placed: dict[str, dict], name: str) -> None:
+    metrics = placed[name]["metrics"]
+    assert metrics["slot_iou"] >= 80 and not metrics["mirror_slot"]
+    assert metrics["chamfer_m"] <= 0.025  # the object's own fit adds up to ~16 mm on the round seats' tray
+
