@@ -253,11 +253,9 @@ def nearer_than_surface(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, to
     seat = (np.asarray(colour, np.float32) * weights)[None]
     to_seat = ((pixels - seat) ** 2).sum(axis=1)
     keep = to_seat < tolerance**2
-    sample = pixels[:: max(1, len(pixels) // SURFACE_SAMPLE)]
-    far = sample[((sample - seat) ** 2).sum(axis=1) >= tolerance**2]
     # a mode within the tolerance is the tail of the seats' own colour, not a surface colour
-    modes = [m for m in colour_modes(far, SURFACE_MODES) if ((m - seat[0]) ** 2).sum() >= tolerance**2]
-    median = np.median(sample, axis=0) if len(sample) else seat[0]  # the surface's colour on a plain top
+    modes = [m for m in colour_modes(pixels[~keep], SURFACE_MODES) if ((m - seat[0]) ** 2).sum() >= tolerance**2]
+    median = np.median(pixels, axis=0) if len(pixels) else seat[0]  # the surface's colour on a plain top
     if ((median - seat[0]) ** 2).sum() >= (0.5 * tolerance) ** 2:
         modes.append(median)
     candidates, near_seat = pixels[keep], to_seat[keep]
