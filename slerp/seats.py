@@ -36,6 +36,7 @@ REFERENCE_GREY = 128.0  # the brightness both views are scaled to
 SURFACE_MODES = 4  # main colours of a tray top (a print has a few), k-means on a sample of SURFACE_SAMPLE pixels
 SURFACE_SAMPLE = 3000
 SURFACE_ITERATIONS = 6
+MEDIAN_SAMPLE = 20000  # the surface's median over an evenly strided sample of about this many pixels
 ANY_COLOUR_MODES = 6  # the surface colours tried as the seat colour where no light model finds it
 SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
 SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
@@ -99,13 +100,16 @@ def slot_shape(table: Tabletop, mask: np.ndarray, on_surface: bool = False) -> S
     """The footprint of ``mask``'s valid pixels on the table plane (area 0 under 3 pixels). ``on_surface``: the mask is
     a flat seat, so its pixels' rays are cut with the seat surface's plane (:func:`surface_points`) instead of lifted
     by their depth (a pixel beside a box in front mixes both depths and would stretch the footprint)."""
-    inner = mask & table.valid
+    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))  # worked on the mask's box
+    inner = mask[y:y + h, x:x + w] & table.valid[y:y + h, x:x + w]
     if inner.sum() < 3:
         return SlotShape(0.0, 1.0)
+    rows, cols = np.nonzero(inner)
+    rows, cols = rows + y, cols + x
     if on_surface:
-        coords = (surface_points(table, inner) @ plane_basis(table.plane.normal).T).astype(np.float32)
+        coords = (surface_points(table, rows, cols) @ plane_basis(table.plane.normal).T).astype(np.float32)
     else:
-        coords = table.plane_coordinates(inner).astype(np.float32)
+        coords = (table.points[rows, cols].astype(np.float64) @ plane_basis(table.plane.normal).T).astype(np.float32)
     _, sides, _ = cv2.minAreaRect(coords)
     return SlotShape(footprint_area(coords), float(max(sides) / max(min(sides), 1e-6)))
 
@@ -115,16 +119,15 @@ def surface_height(table: Tabletop) -> float:
     return tray_top_height(table) if table.tray is not None else 0.0
 
 
-def surface_points(table: Tabletop, mask: np.ndarray) -> np.ndarray:
-    """(N, 3) camera-frame points where ``mask``'s pixel rays meet the plane of the seat surface (:func:`surface_height`
-    above the table); a ray parallel to it keeps its lifted point."""
-    rows, cols = np.nonzero(mask)
+def surface_points(table: Tabletop, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(N, 3) camera-frame points where the rays of the pixels (``rows``, ``cols``) meet the plane of the seat surface
+    (:func:`surface_height` above the table); a ray parallel to it keeps its lifted point."""
     k = table.intrinsics
     rays = np.stack([(cols - k.cx) / k.fx, (rows - k.cy) / k.fy, np.ones(len(rows))], axis=1)
     normal = np.asarray(table.plane.normal, np.float64)
     along = rays @ normal
     reach = (surface_height(table) - float(table.plane.offset)) / np.where(np.abs(along) > 1e-9, along, 1.0)
-    lifted = table.points[mask].astype(np.float64)
+    lifted = table.points[rows, cols].astype(np.float64)
     return np.where((np.abs(along) > 1e-9)[:, None] & (reach > 0)[:, None], rays * reach[:, None], lifted)
 
 
@@ -255,7 +258,8 @@ def nearer_than_surface(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, to
     keep = to_seat < tolerance**2
     # a mode within the tolerance is the tail of the seats' own colour, not a surface colour
     modes = [m for m in colour_modes(pixels[~keep], SURFACE_MODES) if ((m - seat[0]) ** 2).sum() >= tolerance**2]
-    median = np.median(pixels, axis=0) if len(pixels) else seat[0]  # the surface's colour on a plain top
+    sample = pixels[:: max(1, len(pixels) // MEDIAN_SAMPLE)]
+    median = np.median(sample, axis=0) if len(sample) else seat[0]  # the surface's colour on a plain top
     if ((median - seat[0]) ** 2).sum() >= (0.5 * tolerance) ** 2:
         modes.append(median)
     candidates, near_seat = pixels[keep], to_seat[keep]
