@@ -22,15 +22,25 @@ import cv2
 import numpy as np
 
 from slerp.registration import View, white_reference
-from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, tray_outline, tray_top_height
+from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, plane_basis, tray_outline, tray_top_height
 
 CORE_SHARE = 0.15  # the seed's core: eroded by this share of its side (its rim may lie off the seat)
 LIGHTNESS_WEIGHT = 0.35  # across views: a seat's lightness moves with the light far more than its hue
 ACROSS_TOLERANCE = 30.0  # the first step's Lab distance (lightness weighed down)
+WIDE_ACROSS_TOLERANCE = 45.0  # the same where no seat is found at all (a strong light change on another table)
 SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; a texture patch or merged pads fall outside
 ELONGATION_SLACK = 2.0  # a seat may look this many times more elongated than the slot (a part hidden, a merged corner)
-CLUSTER_LINK = 2.0  # pads of one layout lie within this many slot sides of a neighbour (pitch = side + wall)
+WITHIN_SHARE = 0.6  # a layout's pads lie within this share of its extent of its centre (half, with slack)
+CLUSTER_LINK = 3.0  # pads of one layout lie within this many slot sides of a neighbour (two pitches: one pad between may be hidden)
 REFERENCE_GREY = 128.0  # the brightness both views are scaled to
+SURFACE_MODES = 4  # main colours of a tray top (a print has a few), k-means on a sample of SURFACE_SAMPLE pixels
+SURFACE_SAMPLE = 3000
+SURFACE_ITERATIONS = 6
+MEDIAN_SAMPLE = 20000  # the surface's median over an evenly strided sample of about this many pixels
+ANY_COLOUR_MODES = 6  # the surface colours tried as the seat colour where no light model finds it
+SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
+SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
+SURROUND_SHARE = 0.5  # a seed whose colour covers more of its ring than this is no seat (the ring is surface)
 CHROMATICITY_MIN_L = 48.0  # darker pixels' a*, b* are mostly noise: they are not scaled up further
 
 
@@ -86,18 +96,44 @@ class SlotShape:
         return low * self.area_m2 <= other.area_m2 <= high * self.area_m2 and other.elongation <= ELONGATION_SLACK * self.elongation
 
 
-def slot_shape(table: Tabletop, mask: np.ndarray) -> SlotShape:
-    """The footprint of ``mask``'s valid pixels on the table plane (area 0 under 3 pixels)."""
-    inner = mask & table.valid
+def slot_shape(table: Tabletop, mask: np.ndarray, on_surface: bool = False) -> SlotShape:
+    """The footprint of ``mask``'s valid pixels on the table plane (area 0 under 3 pixels). ``on_surface``: the mask is
+    a flat seat, so its pixels' rays are cut with the seat surface's plane (:func:`surface_points`) instead of lifted
+    by their depth (a pixel beside a box in front mixes both depths and would stretch the footprint)."""
+    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))  # worked on the mask's box
+    inner = mask[y:y + h, x:x + w] & table.valid[y:y + h, x:x + w]
     if inner.sum() < 3:
         return SlotShape(0.0, 1.0)
-    coords = table.plane_coordinates(inner).astype(np.float32)
+    rows, cols = np.nonzero(inner)
+    rows, cols = rows + y, cols + x
+    if on_surface:
+        coords = (surface_points(table, rows, cols) @ plane_basis(table.plane.normal).T).astype(np.float32)
+    else:
+        coords = (table.points[rows, cols].astype(np.float64) @ plane_basis(table.plane.normal).T).astype(np.float32)
     _, sides, _ = cv2.minAreaRect(coords)
     return SlotShape(footprint_area(coords), float(max(sides) / max(min(sides), 1e-6)))
 
 
+def surface_height(table: Tabletop) -> float:
+    """Metres above the table of the surface seats lie on: the tray top, or the table itself without a tray."""
+    return tray_top_height(table) if table.tray is not None else 0.0
+
+
+def surface_points(table: Tabletop, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(N, 3) camera-frame points where the rays of the pixels (``rows``, ``cols``) meet the plane of the seat surface
+    (:func:`surface_height` above the table); a ray parallel to it keeps its lifted point."""
+    k = table.intrinsics
+    rays = np.stack([(cols - k.cx) / k.fx, (rows - k.cy) / k.fy, np.ones(len(rows))], axis=1)
+    normal = np.asarray(table.plane.normal, np.float64)
+    along = rays @ normal
+    reach = (surface_height(table) - float(table.plane.offset)) / np.where(np.abs(along) > 1e-9, along, 1.0)
+    lifted = table.points[rows, cols].astype(np.float64)
+    return np.where((np.abs(along) > 1e-9)[:, None] & (reach > 0)[:, None], rays * reach[:, None], lifted)
+
+
 def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: int) -> list[np.ndarray]:
-    """The convex hulls of the components of ``close`` (opened, then closed) that ``shape`` admits."""
+    """The convex hulls of the components of ``close`` (opened, then closed) that ``shape`` admits; a component it
+    does not admit is split where thin bridges join seats (:func:`split_component`) and its admitted pieces kept."""
     close = cv2.morphologyEx(close.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     close = cv2.morphologyEx(close, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(close, connectivity=4)
@@ -106,13 +142,48 @@ def sized_regions(table: Tabletop, close: np.ndarray, shape: SlotShape, min_px: 
         if stats[k, cv2.CC_STAT_AREA] < min_px:
             continue
         hull = convex_hull_mask(labels == k)
-        if shape.admits(slot_shape(table, hull)):
+        found = slot_shape(table, hull, on_surface=True)
+        if shape.admits(found):
             out.append(hull)
+        elif stats[k, cv2.CC_STAT_AREA] >= 2 * min_px and found.area_m2 >= SEAT_AREA_RANGE[0] * shape.area_m2:
+            # (a component too small already only has smaller pieces)
+            for share in SPLIT_SHARES:  # the thinnest cut first: a wider one also shrinks the seats
+                pieces = [p for p in split_component(table, labels == k, shape, min_px, share)
+                          if shape.admits(slot_shape(table, p, on_surface=True))]
+                if pieces:
+                    out.extend(pieces)
+                    break
     return out
 
 
+def split_component(table: Tabletop, component: np.ndarray, shape: SlotShape, min_px: int, share: float) -> list[np.ndarray]:
+    """Convex hulls of ``component``'s pieces once opened by a disc of ``share`` of the slot's side in pixels
+    (a stripe of a printed tray near the seat's colour, or a shadow, joins seats by bridges thinner than that),
+    each grown back into the component's pixels within the disc's radius. Worked on the component's box."""
+    depth = float(np.median(table.depth[component]))
+    radius = int(share * np.sqrt(max(shape.area_m2, 0.0)) * table.intrinsics.fx / max(depth, 1e-3))
+    if radius < 2:
+        return []
+    rows, cols = np.nonzero(component)
+    y0, x0 = max(0, rows.min() - radius), max(0, cols.min() - radius)
+    y1, x1 = rows.max() + radius + 1, cols.max() + radius + 1
+    crop = component[y0:y1, x0:x1].astype(np.uint8)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    opened = cv2.morphologyEx(crop, cv2.MORPH_OPEN, kernel)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=4)
+    pieces = []
+    for k in range(1, count):
+        if stats[k, cv2.CC_STAT_AREA] < min_px:
+            continue
+        piece = np.zeros(component.shape, bool)
+        piece[y0:y1, x0:x1] = (cv2.dilate((labels == k).astype(np.uint8), kernel) > 0) & (crop > 0)
+        pieces.append(convex_hull_mask(piece))
+    return pieces
+
+
 def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, own_lab: np.ndarray | None = None,
-                   colour_tolerance: float = 20.0, height_tolerance_m: float = 0.005, min_px: int = 30) -> list[np.ndarray]:
+                   colour_tolerance: float = 20.0, height_tolerance_m: float = 0.005, min_px: int = 30,
+                   across_tolerance: float = ACROSS_TOLERANCE) -> list[np.ndarray]:
     """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``shape`` in
     this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
     within ``colour_tolerance`` in ``own_lab`` (the view's own Lab image, :func:`lab_image` of its grey-world
@@ -120,20 +191,85 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     top = tray_top_mask(table, height_tolerance_m)
     if top.sum() < 20:
         return []
-    surface = np.median(lab[top], axis=0)  # the seats are a small share of it
     weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
-    to_seat = np.linalg.norm((lab - colour) * weights, axis=2)
-    # nearer the seat colour than the surface's: a seat close in colour to its tray stays apart from it
-    near = top & (to_seat < ACROSS_TOLERANCE) & (to_seat < np.linalg.norm((lab - surface) * weights, axis=2))
+    # nearer the seat colour than any of the surface's: a seat close in colour to its tray stays apart from it
+    near = nearer_than_surface(lab, top, colour, across_tolerance, weights)
     found = sized_regions(table, near, shape, min_px)
     if not found:
         return []
     own_lab = lab if own_lab is None else own_lab
-    own, surface = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0), np.median(own_lab[top], axis=0)
-    to_own = np.linalg.norm(own_lab - own, axis=2)
-    refined = sized_regions(table, top & (to_own < colour_tolerance) & (to_own < np.linalg.norm(own_lab - surface, axis=2)), shape, min_px)
+    own = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0)
+    refined = sized_regions(table, nearer_than_surface(own_lab, top, own, colour_tolerance), shape, min_px)
     # the second step's seats, and those of the first that it missed (its tolerance is tight for a seat in shade)
     return refined + [region for region in found if best_overlap(refined, region) is None]
+
+
+def colour_modes(pixels: np.ndarray, count: int) -> np.ndarray:
+    """(K, 3): ``count`` k-means modes of (N, 3) colours over a sample of SURFACE_SAMPLE, seeded farthest-first from
+    the median (deterministic); the pixels themselves when there are fewer."""
+    if len(pixels) < count:
+        return pixels.reshape(-1, 3)
+    pixels = pixels[:: max(1, len(pixels) // SURFACE_SAMPLE)]
+    centres = [np.median(pixels, axis=0)]
+    for _ in range(count - 1):
+        gaps = np.min(np.linalg.norm(pixels[:, None] - np.array(centres)[None], axis=2), axis=1)
+        centres.append(pixels[int(np.argmax(gaps))])
+    centres_array = np.array(centres)
+    for _ in range(SURFACE_ITERATIONS):
+        nearest = np.argmin(np.linalg.norm(pixels[:, None] - centres_array[None], axis=2), axis=1)
+        centres_array = np.array([pixels[nearest == k].mean(axis=0) if (nearest == k).any() else centres_array[k]
+                                  for k in range(len(centres_array))])
+    return centres_array
+
+
+def seats_of_any_colour(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: SlotShape, min_px: int = 30) -> list[np.ndarray]:
+    """The last resort where no light model finds the seat colour (a far brighter table and light): the surface's
+    own colours (:func:`colour_modes`, lightness weighed down, in ``lab``: the view's own Lab image), each one's
+    regions of the slot's shape; those of the colour with the most of them (the nearest ``colour`` on a tie), when
+    at least two."""
+    top = tray_top_mask(table, 0.005)
+    weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
+    if top.sum() < 20:
+        return []
+    weighted = lab[top].astype(np.float32) * weights
+    modes = colour_modes(weighted, ANY_COLOUR_MODES)
+    nearest = np.argmin(np.linalg.norm(weighted[:, None] - modes[None], axis=2), axis=1)
+    best: tuple[int, float, list[np.ndarray]] = (0, 0.0, [])
+    for k, mode in enumerate(modes):
+        member = np.zeros(top.shape, bool)
+        member[top] = nearest == k
+        regions = sized_regions(table, member, shape, min_px)
+        rank = (len(regions), -float(np.linalg.norm(mode - colour * weights)))
+        if rank > best[:2]:
+            best = (*rank, regions)  # type: ignore[assignment]
+    return best[2] if best[0] >= 2 else []
+
+
+def nearer_than_surface(lab: np.ndarray, top: np.ndarray, colour: np.ndarray, tolerance: float,
+                        weights: np.ndarray | None = None) -> np.ndarray:
+    """bool (H, W): the pixels of ``top`` within ``tolerance`` of ``colour`` and nearer it than any of the surface's
+    colours: the main colours of the pixels beyond the tolerance (:func:`colour_modes`; a striped or printed tray has
+    several, and their per-channel median can fall on the seat's colour), and the whole surface's median unless it
+    lies within half the tolerance (a mix of a print's colours, not a colour of it). Distances with ``weights``."""
+    weights = np.ones(3, np.float32) if weights is None else weights.astype(np.float32)
+    pixels = lab[top].astype(np.float32) * weights
+    seat = (np.asarray(colour, np.float32) * weights)[None]
+    to_seat = ((pixels - seat) ** 2).sum(axis=1)
+    keep = to_seat < tolerance**2
+    # a mode within the tolerance is the tail of the seats' own colour, not a surface colour
+    modes = [m for m in colour_modes(pixels[~keep], SURFACE_MODES) if ((m - seat[0]) ** 2).sum() >= tolerance**2]
+    sample = pixels[:: max(1, len(pixels) // MEDIAN_SAMPLE)]
+    median = np.median(sample, axis=0) if len(sample) else seat[0]  # the surface's colour on a plain top
+    if ((median - seat[0]) ** 2).sum() >= (0.5 * tolerance) ** 2:
+        modes.append(median)
+    candidates, near_seat = pixels[keep], to_seat[keep]
+    inside = np.ones(len(candidates), bool)
+    for mode in modes:
+        inside &= near_seat < ((candidates - mode) ** 2).sum(axis=1)
+    keep[keep] = inside
+    near = np.zeros(top.shape, bool)
+    near[top] = keep
+    return near
 
 
 def pad_centres(table: Tabletop, pads: list[np.ndarray]) -> np.ndarray:
@@ -166,14 +302,18 @@ def layout_extent(table: Tabletop, pads: list[np.ndarray], shape: SlotShape) -> 
 
 
 def pads_within(table: Tabletop, pads: list[np.ndarray], extent_m: float) -> list[np.ndarray]:
-    """The most pads that lie within ``extent_m`` (a layout's extent from the other view) of one of them; pads of an
-    occupied layout may be hidden, so the layout is not required to be linked."""
+    """The pads of the layout of extent ``extent_m`` (from the other view): the one with the most pads within the
+    extent is the anchor; those pads' centre is the layout's, and the pads within WITHIN_SHARE of the extent of that
+    centre are kept (a patch of the colour farther off is no part of it). Pads of an occupied layout may be hidden,
+    so the layout is not required to be linked."""
     if len(pads) < 2:
         return list(pads)
     centres = pad_centres(table, pads)
     within = np.linalg.norm(centres[:, None] - centres[None], axis=2) <= extent_m
     anchor = int(np.argmax(within.sum(axis=1)))
-    return [p for k, p in enumerate(pads) if within[anchor, k]]
+    middle = centres[within[anchor]].mean(axis=0)
+    keep = np.linalg.norm(centres - middle, axis=1) <= WITHIN_SHARE * extent_m
+    return [p for k, p in enumerate(pads) if keep[k]]
 
 
 def tray_top_mask(table: Tabletop, tolerance_m: float) -> np.ndarray:
@@ -197,13 +337,29 @@ def seed_core(seed: np.ndarray) -> np.ndarray:
 
 
 def seat_colour(lab: np.ndarray, top: np.ndarray, seed: np.ndarray, colour_tolerance: float = 20.0) -> np.ndarray | None:
-    """The median Lab colour of the surface ``top`` under the seed's core; None when it looks like the rest of the surface."""
+    """The median Lab colour of the surface ``top`` under the seed's core; None when it looks like the surface just
+    around the seed (over SURROUND_SHARE of the ring's pixels lie within ``colour_tolerance`` of it). Pixel by pixel,
+    not against the surface's median: the median of a striped or printed tray can fall on the seat's colour."""
     under = top & seed_core(seed)
     if under.sum() < 5 or top.sum() < 20:
         return None
     colour = np.median(lab[under], axis=0)
-    surface = np.median(lab[top & ~seed], axis=0) if (top & ~seed).any() else colour
-    return None if np.linalg.norm(colour - surface) < colour_tolerance else colour
+    around = top & surround(seed)
+    if around.sum() < 5:
+        around = top & ~seed
+    if not around.any():
+        return colour
+    near = np.linalg.norm(lab[around] - colour, axis=1) < colour_tolerance
+    return None if float(near.mean()) > SURROUND_SHARE else colour
+
+
+def surround(seed: np.ndarray) -> np.ndarray:
+    """bool (H, W): a ring just outside ``seed`` (from 2 pixels off it to SURROUND_WIDTH of its side), where a seat's
+    surface shows between it and its neighbours."""
+    side = np.sqrt(float(seed.sum()))
+    outer = int(max(3, SURROUND_WIDTH * side)) + 2
+    grown = cv2.dilate(seed.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * outer + 1, 2 * outer + 1))) > 0
+    return grown & ~(cv2.dilate(seed.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
 
 
 def seat_regions(lab: np.ndarray, table: Tabletop, seed: np.ndarray | None, colour_tolerance: float = 20.0,

@@ -14,15 +14,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, Callable, ClassVar
+from typing import Any, Callable, ClassVar, Generic, Iterable, Iterator, TypeVar
 
 import cv2
 import numpy as np
 
 from slerp.features import match_descriptors, sift_features
-from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
-from slerp.registration import View, fixture_turns, register_thing
+from slerp.geometry import apply_transform, lift_mask, projected_mask
+from slerp.registration import View, fixture_turns
+from slerp.reid.occupants import OccupantCheck, first_free, with_occupants
 from slerp.seats import (
+    ACROSS_TOLERANCE,
+    WIDE_ACROSS_TOLERANCE,
     SlotShape,
     best_overlap,
     comparable_labs,
@@ -33,6 +36,7 @@ from slerp.seats import (
     pads_within,
     seat_colour,
     seat_regions,
+    seats_of_any_colour,
     slot_shape,
     tray_top_mask,
 )
@@ -48,6 +52,8 @@ from slerp.tabletop import (
     tray_top_height,
 )
 from slerp.types import Reidentification, SlotCandidate, mask_box, within_distance
+
+T = TypeVar("T")
 
 
 def hue_saturation_histogram(balanced: np.ndarray, mask: np.ndarray, spread: int = 0) -> np.ndarray:
@@ -109,6 +115,9 @@ def object_candidates(tabletop: Tabletop) -> list[Region]:
     return [r for r in tabletop.objects if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
 
 
+OBJECT_ON_SEAT_SHARE = 0.2  # a seat whose hull the robot's object covers this much is where the object stands
+
+
 def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.005, max_share: float = 0.3) -> bool:
     """True when under ``max_share`` of ``mask``'s pixels stand more than ``clearance_m`` above the tray top (a box
     standing in a slot fills most of it). A seat's surface lies at the top: the default (5 mm above it, 30 %)
@@ -120,40 +129,16 @@ def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.
     return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < max_share
 
 
-SYMMETRY_MARGIN = 0.5  # tray hypotheses scoring within this of the best are checked for an empty slot
-OCCUPANT_WEIGHT = 0.5
 
 
-def occupants(table: Tabletop, exclude: np.ndarray) -> list[Region]:
-    """Regions standing inside the tray's outline (boxes in its slots), except those touching ``exclude``."""
-    outline = tray_outline(table)
-    return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()]
-
-
-class OccupantCheck:
-    """The human tray's standing boxes (their centres) and the robot tray's (a mask), found once per scene;
-    :meth:`agreement` scores one tray hypothesis."""
-
-    def __init__(self, human: View, robot: View, human_object_mask: np.ndarray) -> None:
-        standing = occupants(human.tabletop, within_distance(human_object_mask, 2))
-        self.centres = np.array([human.tabletop.points[r.mask].astype(np.float64).mean(axis=0) for r in standing]).reshape(-1, 3)
-        target = np.zeros(robot.image.shape[:2], bool)
-        for region in occupants(robot.tabletop, np.zeros_like(target)):
-            target |= region.mask
-        self.target = within_distance(target, 3) if target.any() else target
-        self.intrinsics = robot.tabletop.intrinsics
-
-    def agreement(self, transform: np.ndarray) -> float:
-        """Share of the human boxes that ``transform`` carries onto a robot box (0 when the human tray holds none)."""
-        if not len(self.centres):
-            return 0.0
-        pixels, in_front = project_points(apply_transform(transform, self.centres), self.intrinsics)
-        h, w = self.target.shape
-        cols, rows = np.rint(pixels[:, 0]).astype(np.int64), np.rint(pixels[:, 1]).astype(np.int64)
-        inside = in_front & (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
-        hits = inside.copy()
-        hits[inside] = self.target[rows[inside], cols[inside]]
-        return float(hits.mean())
+def seat_is_free(table: Tabletop, seat: np.ndarray, object_mask: np.ndarray) -> bool:
+    """Nothing stands on the flat seat, judged over its convex hull (:func:`empty_in_depth`): a seat's pixels come
+    without those of a box or of the robot's object standing on it, which the hull takes back in; and the object
+    covers under OBJECT_ON_SEAT_SHARE of the hull."""
+    hull = convex_hull_mask(seat)
+    if not empty_in_depth(table, hull | seat):
+        return False
+    return float((hull & object_mask).sum()) < OBJECT_ON_SEAT_SHARE * max(float(hull.sum()), 1.0)
 
 
 def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int, expected_m2: float = 0.0) -> list[np.ndarray]:
@@ -211,7 +196,7 @@ class GeometricReid:
             notes.append("slot: the human slot mask is empty")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         if human_tray is None or robot_tray is None:
-            found = self.find_pads(human, human_slot_mask, robot, object_mask)
+            found = self.find_pads(human, human_slot_mask, robot, object_mask, human_object_mask)
             if found is None:
                 notes.append("slot: no tray in one of the views, and no seats of the slot's colour on the table")
                 return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
@@ -226,34 +211,35 @@ class GeometricReid:
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
         # robot view's standing boxes gains up to OCCUPANT_WEIGHT
-        check = OccupantCheck(human, robot, human_object_mask)
-        scored_turns = [(OCCUPANT_WEIGHT * check.agreement(t.transform), t) for t in turns]
-        ranked = sorted(((t.score + bonus, t.transform, t.name) for bonus, t in scored_turns), key=lambda r: -r[0])
         found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
                                slot_shape(human.tabletop, human_slot_mask).area_m2)
+        filled = self.filled(human, human_object_mask, human_slot_mask, robot, found)
+        scored_turns, ranked = with_occupants(turns, OccupantCheck(human, robot, human_object_mask, filled=filled))
         robot_lab = lab_image(robot.balanced)
         seats = cache(lambda: self.human_seats(human, human_slot_mask, robot, robot_lab))  # only a seat tray needs them, once
-        # a symmetric tray leaves turns that look alike: of those scoring near the best, take the first that
-        # carries the slot onto a cavity or seat with nothing standing in it (a cavity by the cavity test, as for the
-        # similar slots: a box lower than the tray's walls occupies it too)
-        tried = []
-        for rank, (score, transform, which) in enumerate(ranked):
-            if score < ranked[0][0] - SYMMETRY_MARGIN:
-                break
-            slot_mask, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab,
-                                                            seats)
-            tried.append((score, transform, which, rank, slot_mask, similar, slot_note))
-            cavity = any(slot_mask is c for c in found)  # find_slots hands back the robot cavity itself
-            if similar is not None and (self.slot_is_empty(robot.tabletop, slot_mask) if cavity
-                                        else empty_in_depth(robot.tabletop, slot_mask)):
-                break
-        else:
-            tried = tried[:1]
-        score, tray_transform, which, rank, slot_mask, similar, slot_note = tried[-1]
+
+        def attempt(transform: np.ndarray) -> tuple[tuple[np.ndarray, list[SlotCandidate] | None, str], bool]:
+            slot, similar, slot_note = self.find_slots(human, human_slot_mask, robot, transform, object_mask, found, robot_lab, seats)
+            cavity = any(slot is c for c in found)  # find_slots hands back the robot cavity itself
+            free = similar is not None and (self.slot_is_empty(robot.tabletop, slot) if cavity
+                                            else seat_is_free(robot.tabletop, slot, object_mask))
+            return (slot, similar, slot_note), free
+
+        rank, score, tray_transform, which, (slot_mask, similar, slot_note) = first_free(ranked, attempt)
         notes.append(f"tray: human->robot by {which} (hypothesis {rank + 1} of {len(ranked)}), score {score:.3f}")
         notes.append(slot_note)
         return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform,
                                 scored_turns)
+
+    def filled(self, human: View, human_object_mask: np.ndarray, human_slot_mask: np.ndarray, robot: View,
+               robot_found: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The cavities with something in them (:meth:`slot_is_empty`) in the human view (not the demonstrated slot)
+        and among the robot's ``robot_found``."""
+        human_found = robot_cavities(human.tabletop, human_object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
+                                     slot_shape(human.tabletop, human_slot_mask).area_m2)
+        human_filled = [c for c in human_found
+                        if (c & human_slot_mask).sum() < 0.3 * c.sum() and not self.slot_is_empty(human.tabletop, c)]
+        return human_filled, [c for c in robot_found if not self.slot_is_empty(robot.tabletop, c)]
 
     def slot_is_empty(self, table: Tabletop, slot: np.ndarray) -> bool:
         """Nothing stands in the cavity: under 15 % of its pixels reach half a cavity gap below the tray top."""
@@ -261,7 +247,7 @@ class GeometricReid:
 
     def find_slots(self, human: View, human_slot_mask: np.ndarray, robot: View, tray_transform: np.ndarray,
                    object_mask: np.ndarray, found: list[np.ndarray], robot_lab: np.ndarray,
-                   seats: Callable[[], list[HumanSeat]]) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
+                   seats: Callable[[], Iterable[HumanSeat]]) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
         """The demonstrated slot in the robot view and the similar empty cavities (None for a flat seat); ``found``: the
         robot cavities (:func:`robot_cavities`), ``robot_lab``: its Lab image, ``seats``: the human slot's
         :meth:`human_seats`, computed on first use."""
@@ -292,56 +278,97 @@ class GeometricReid:
 
 
     def human_seats(self, human: View, human_slot_mask: np.ndarray, robot: View,
-                    robot_lab: np.ndarray | None = None) -> list[HumanSeat]:
+                    robot_lab: np.ndarray | None = None) -> Lazy[HumanSeat]:
         """The human slot as a seat, once per model of the light change (:func:`slerp.seats.comparable_labs`), the
-        likelier first; none when it looks like the surface around it. Its colour is the median over the human
-        view's seats of the slot's own colour and shape (a shadow on the slot itself does not set it).
-        ``robot_lab``: the robot view's own Lab image, when already known."""
+        likelier first, each worked out when first asked for; none when it looks like the surface around it. Its
+        colour is the median over the human view's seats of the slot's own colour and shape (a shadow on the slot
+        itself does not set it). ``robot_lab``: the robot view's own Lab image, when already known."""
         top = tray_top_mask(human.tabletop, 0.005)
-        shape = slot_shape(human.tabletop, human_slot_mask)
-        out = []
+        shape = slot_shape(human.tabletop, human_slot_mask, on_surface=True)
         own_labs = (lab_image(human.balanced), lab_image(robot.balanced) if robot_lab is None else robot_lab)
-        for human_compared, robot_compared in comparable_labs(human, robot, own_labs):
-            colour = seat_colour(human_compared, top, human_slot_mask, SEAT_CONTRAST)
-            if colour is None:
-                continue
-            pads = matching_seats(human_compared, human.tabletop, colour, shape, own_labs[0])
-            if pads:
-                colour = np.median(human_compared[np.logical_or.reduce(pads) & top], axis=0)
-            out.append(HumanSeat(robot_compared, own_labs[1], colour, shape, pads))
-        return out
 
-    def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View,
-                  object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
+        def each() -> Iterator[HumanSeat]:
+            for human_compared, robot_compared in comparable_labs(human, robot, own_labs):
+                colour = seat_colour(human_compared, top, human_slot_mask, SEAT_CONTRAST)
+                if colour is None:
+                    continue
+                pads = matching_seats(human_compared, human.tabletop, colour, shape, own_labs[0])
+                if pads:
+                    colour = np.median(human_compared[np.logical_or.reduce(pads) & top], axis=0)
+                yield HumanSeat(robot_compared, own_labs[1], colour, shape, pads)
+
+        return Lazy(each())
+
+    def find_pads(self, human: View, human_slot_mask: np.ndarray, robot: View, object_mask: np.ndarray,
+                  human_object_mask: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate], np.ndarray, str] | None:
         """Seats lying on the table (no tray): the pads of the slot's colour and size in each view are registered as
-        one rigid set; the carried slot picks its robot pad; the other empty pads are the similar slots."""
-        for seat in self.human_seats(human, human_slot_mask, robot):
-            pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
-            extent = layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK
-            pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask), extent)
-            if pads_h and pads_r:
-                break
-        else:
+        one rigid set (its turns ranked as a tray's, :func:`with_occupants`, :func:`first_free`); the carried slot
+        picks its robot pad; the other empty pads are the similar slots."""
+        layout = self.pad_layouts(human, human_slot_mask, robot, object_mask)
+        if layout is None:
             return None
+        pads_h, pads_r = layout
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
         tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
-        ranked = register_thing(human, union_h, robot, union_r, tops_m=tops, ranked=True)
-        if not ranked:
+        turns = fixture_turns(human, union_h, robot, union_r, tops)
+        if not turns:
             return None
-        score, transform, which = ranked[0]
-        carried_points = apply_transform(transform, lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics))
-        carried = convex_hull_mask(projected_mask(carried_points, robot.tabletop.intrinsics, object_mask.shape))
-        index = nearest_seat(pads_r, carried)
+        # as on a tray: boxes standing on the seats stay, and the demonstrated seat is free
+        areas = (within_distance(convex_hull_mask(union_h), 3), within_distance(convex_hull_mask(union_r), 3))
+        _, ranked = with_occupants(turns, OccupantCheck(human, robot, human_object_mask, areas))
+        human_points = lift_mask(human_slot_mask, human.tabletop.depth, human.tabletop.intrinsics)
+
+        def attempt(transform: np.ndarray) -> tuple[tuple[np.ndarray, int | None], bool]:
+            carried = convex_hull_mask(projected_mask(apply_transform(transform, human_points), robot.tabletop.intrinsics,
+                                                      object_mask.shape))
+            index = nearest_seat(pads_r, carried)
+            return (carried, index), index is not None and seat_is_free(robot.tabletop, pads_r[index], object_mask)
+
+        rank, score, transform, which, (carried, index) = first_free(ranked, attempt)
         if index is None:
             return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
         slot = pads_r[index]
         area = float(slot.sum())
         similar = [SlotCandidate(p, 1.0) for k, p in enumerate(pads_r)
-                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, p)]
-        return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, "
-                                          f"score {score:.3f}); {len(similar)} similar empty")
+                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and seat_is_free(robot.tabletop, p, object_mask)]
+        return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, hypothesis "
+                                          f"{rank + 1} of {len(ranked)}, score {score:.3f}); {len(similar)} similar empty")
 
-    def find_seats(self, seats: list[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
+    def pad_layouts(self, human: View, human_slot_mask: np.ndarray, robot: View,
+                    object_mask: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
+        """The human layout's pads and the robot's (within its extent), or None. Of the light models, the one that
+        finds the most robot pads (the likelier first on a tie: one that finds only some registers the layout by a
+        part of it); where none finds any, a wider colour tolerance, then the robot surface's own colours
+        (:func:`slerp.seats.seats_of_any_colour`); the layout and the pads' shape still have to match."""
+        layouts: list[tuple[list[np.ndarray], list[np.ndarray]]] = []
+        seats = self.human_seats(human, human_slot_mask, robot)
+        humans: dict[int, tuple[list[np.ndarray], float]] = {}  # each model's human layout and its extent (m)
+
+        def human_layout(index: int, seat: HumanSeat) -> tuple[list[np.ndarray], float]:
+            if index not in humans:
+                pads_h = pad_cluster(human.tabletop, seat.pads, seat.shape, best_overlap(seat.pads, human_slot_mask))
+                humans[index] = (pads_h, layout_extent(human.tabletop, pads_h, seat.shape) * LAYOUT_SLACK)
+            return humans[index]
+
+        for tolerance in (ACROSS_TOLERANCE, WIDE_ACROSS_TOLERANCE):
+            for index, seat in enumerate(seats):
+                pads_h, extent = human_layout(index, seat)
+                pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask, tolerance), extent)
+                if pads_h and pads_r:
+                    layouts.append((pads_h, pads_r))
+                    if len(pads_r) >= len(pads_h):
+                        break
+            if layouts:
+                return max(layouts, key=lambda layout: len(layout[1]))
+        first = next(iter(seats), None)
+        if first is None or not human_layout(0, first)[0]:
+            return None
+        pads_h, extent = human_layout(0, first)
+        found = seats_of_any_colour(first.robot_own_lab, robot.tabletop, first.colour, first.shape)
+        pads_r = pads_within(robot.tabletop, [r & ~object_mask for r in found], extent)
+        return (pads_h, pads_r) if pads_r else None
+
+    def find_seats(self, seats: Iterable[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
                    cavity_count: int, robot_lab: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
         """A flat seat: the robot tray's seats of the human slot's colour and size (``seats``, :meth:`human_seats`),
         the one under (or next to) the carried slot and the other empty ones; else the marked tray-top region of the
@@ -364,8 +391,28 @@ class GeometricReid:
         slot = regions[index]
         area = float(slot.sum())
         similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
-                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and empty_in_depth(robot.tabletop, r)]
+                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and seat_is_free(robot.tabletop, r, object_mask)]
         return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
+
+
+class Lazy(Generic[T]):
+    """The items of an iterator, each worked out when first asked for and kept: iterated again, the kept ones first."""
+
+    def __init__(self, items: Iterator[T]) -> None:
+        self._items = items
+        self._kept: list[T] = []
+
+    def __iter__(self) -> Iterator[T]:
+        yield from self._kept
+        for item in self._items:
+            self._kept.append(item)
+            yield item
+
+    def __getitem__(self, index: int) -> T:
+        for count, item in enumerate(self):
+            if count == index:
+                return item
+        raise IndexError(index)
 
 
 @dataclass
@@ -379,9 +426,10 @@ class HumanSeat:
     shape: SlotShape
     pads: list[np.ndarray]
 
-    def in_robot(self, table: Tabletop, object_mask: np.ndarray) -> list[np.ndarray]:
+    def in_robot(self, table: Tabletop, object_mask: np.ndarray, across_tolerance: float = ACROSS_TOLERANCE) -> list[np.ndarray]:
         """The robot view's seats of this colour and shape, less the object's pixels."""
-        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab)]
+        return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab,
+                                                          across_tolerance=across_tolerance)]
 
 
 LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise
