@@ -31,6 +31,7 @@ source:
   # scene3d renders (datagen/sources/scene3d.py):
   scene3d_fill: null      # [lo, hi]: the camera zooms so the tray and the object's start place cover this share of
                           # the frame AREA (as canvas.fill frames the 2-D sources); null = the whole camera frame
+  scene3d_start_in_slot: 0.0  # share of scene3d pairs whose pick object starts in another empty slot (else on the table)
 splits:
   val: 0.1                # fraction of SOURCE images (never of triplets) in val
   test: 0.1

@@ -145,6 +145,12 @@ def frame_box(start: np.ndarray, end: np.ndarray, crop: str | Box, settings: Fra
     raise UserError(f"crop {crop!r}: must be one of {', '.join(MODES)} or a box (x0, y0, x1, y1)")
 
 
+def cut(box: Box, *arrays: np.ndarray) -> list[np.ndarray]:
+    """Each array's ``box`` region (rows y0:y1, columns x0:x1): the crop Slot-Net sees, at training and at inference."""
+    x0, y0, x1, y1 = box
+    return [a[y0:y1, x0:x1] for a in arrays]
+
+
 def paste(values: np.ndarray, box: Box, shape: tuple[int, int], outside: Any) -> np.ndarray:
     """``values`` (the crop's h, w) placed at ``box`` in an array of ``shape`` filled with ``outside``."""
     out = np.full(shape, outside, dtype=values.dtype)
@@ -181,8 +187,8 @@ class FramedSlotNet:
             if start.shape != end.shape:
                 raise UserError(f"pair {index}: start is {start.shape[1]}x{start.shape[0]} but end is {end.shape[1]}x{end.shape[0]}")
         boxes = [frame_box(s, e, self.crop, self.settings) for s, e in zip(starts, ends, strict=True)]
-        crops_s = [s[y0:y1, x0:x1] for s, (x0, y0, x1, y1) in zip(starts, boxes, strict=True)]
-        crops_e = [e[y0:y1, x0:x1] for e, (x0, y0, x1, y1) in zip(ends, boxes, strict=True)]
+        crops = [cut(box, s, e) for s, e, box in zip(starts, ends, boxes, strict=True)]
+        crops_s, crops_e = [c[0] for c in crops], [c[1] for c in crops]
         predictions = self.model.predict_batch(crops_s, crops_e, dtype=dtype, batch_size=batch_size)
         self.last_boxes = boxes
         out = []

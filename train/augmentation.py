@@ -26,6 +26,7 @@ class Augmentation:
     pair_gain: float = setting(lo=0.0, hi=1.0)
     pair_offset: float = setting(lo=0.0, hi=255.0)
     pair_noise: float = setting(lo=0.0, hi=255.0)
+    reverse: float = setting(lo=0.0, hi=1.0)  # probability that a removal-style triplet is played backwards
 
     @classmethod
     def from_config(cls, augment: Mapping[str, Any]) -> "Augmentation":
@@ -47,6 +48,16 @@ class Augmentation:
         x0 = int(rng.integers(0, width - crop_w + 1))
         window = (slice(y0, y0 + crop_h), slice(x0, x0 + crop_w))
         return start[window], end[window], mask[window]
+
+    def reversed(self, reversible: bool, start: np.ndarray, end: np.ndarray, mask: np.ndarray,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """With probability ``reverse``, a ``reversible`` (removal-style) triplet played backwards: the object leaves the slot
+        between START and END, so nothing was placed (an empty target). The place an object leaves is the
+        second changed blob of every video-style pair; this teaches the model that only START tells the
+        two apart. Draws from ``rng`` only when ``reverse`` > 0 (other configs keep their streams)."""
+        if self.reverse <= 0 or not reversible or rng.random() >= self.reverse:
+            return start, end, mask
+        return end, start, np.zeros_like(mask)
 
     def photometric(self, start: np.ndarray, end: np.ndarray, mask: np.ndarray, rng: np.random.Generator):
         """Flips and colour jitter with ONE set of parameters for both frames (uint8 (S, S, 3))."""

@@ -9,6 +9,10 @@ Masks follow the same geometry (:func:`slotnet.preprocessing.letterbox_masks`: a
 when at least half of it is covered), the target whose bilinear upsampling ``slotnet evaluate``
 compares at the original resolution.
 
+With ``data.framing: change`` every triplet is first cut to the crop around its start/end change
+(:func:`slotnet.framing.frame_box`, the ``framing`` settings of slotnet/defaults.yaml): the crop
+``FramedSlotNet(model, "change")`` predicts on, so the model trains at the scale it is used at.
+
 Shapes: ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S); batched (B, 3, S, S) and (B, S, S).
 """
 from __future__ import annotations
@@ -18,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
+from slotnet.framing import FramingSettings, cut, frame_box
 from slotnet.preprocessing import letterbox_masks, letterbox_uint8
 from slotnet.shardio import normalise_fields
 from slotnet.triplets import decode_triplet
@@ -42,8 +47,28 @@ def letterbox_mask(mask: np.ndarray, size: int) -> np.ndarray:
     return target[0, 0].numpy() > 0.5
 
 
+def framed_triplet(start: np.ndarray, end: np.ndarray, mask: np.ndarray, framing: str
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The triplet cut to the crop ``FramedSlotNet(model, framing)`` predicts on (``none``: as it is)."""
+    if framing == "none":
+        return start, end, mask
+    box = frame_box(start, end, framing, FramingSettings.defaults())
+    framed_start, framed_end, framed_mask = cut(box, start, end, mask)
+    return framed_start, framed_end, framed_mask
+
+
+def reversible(meta: dict[str, Any]) -> bool:
+    """A triplet whose START shows the slot empty and the object nowhere (a removal-style canvas of a 2-D
+    source): played backwards, nothing is placed. scene3d frames are canvas style ``removal`` but their
+    START shows the object at its table place, so backwards it is placed there: not reversible."""
+    backends = meta.get("backends")
+    source = backends.get("source") if isinstance(backends, dict) else None
+    return meta.get("style") == "removal" and source != "scene3d"
+
+
 def decode_for_training(
-    raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None
+    raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None,
+    framing: str = "none",
 ) -> dict[str, Any]:
     """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
 
@@ -56,13 +81,15 @@ def decode_for_training(
     raw = normalise_fields(raw)  # start.jpeg / START.JPG members decode like start.jpg (as in evaluation)
     slim = {k: v for k, v in raw.items() if k != "objmask.png"}
     triplet = decode_triplet(slim)
-    key, start, end, mask, task = triplet.key, triplet.start, triplet.end, triplet.slot_mask, triplet.task
+    key, task = triplet.key, triplet.task
+    start, end, mask = framed_triplet(triplet.start, triplet.end, triplet.slot_mask, framing)
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.crop(start, end, mask, rng)
     start, end, valid_hw = letterbox_pair(start, end, image_size)
     mask = letterbox_mask(mask, image_size)
-    return augment_letterboxed({"key": key, "task": task, "start": start, "end": end, "mask": mask, "valid_hw": valid_hw},
-                               image_size, augmentation, rng)
+    sample = {"key": key, "task": task, "reversible": reversible(triplet.meta), "start": start, "end": end, "mask": mask,
+              "valid_hw": valid_hw}
+    return augment_letterboxed(sample, image_size, augmentation, rng)
 
 
 def augment_letterboxed(sample: dict[str, Any], image_size: int, augmentation: Augmentation | None,
@@ -71,7 +98,8 @@ def augment_letterboxed(sample: dict[str, Any], image_size: int, augmentation: A
     arrays where anything changes (the input sample is never written)."""
     if augmentation is None or rng is None:
         return sample
-    start, end, mask = augmentation.photometric(sample["start"], sample["end"], sample["mask"], rng)
+    start, end, mask = augmentation.reversed(bool(sample.get("reversible")), sample["start"], sample["end"], sample["mask"], rng)
+    start, end, mask = augmentation.photometric(start, end, mask, rng)
     # a flipped letterbox has its padding elsewhere: treat all as valid
     return dict(sample, start=start, end=end, mask=mask, valid_hw=(image_size, image_size))
 
@@ -83,8 +111,9 @@ class DecodedCache:
     still runs on every use, so batches are exactly those of an uncached stream. Samples are kept
     read-only. Keyed by (shard url, sample key): two datasets may hold equal keys."""
 
-    def __init__(self, limit_bytes: int) -> None:
+    def __init__(self, limit_bytes: int, framing: str = "none") -> None:
         self.limit_bytes = int(limit_bytes)
+        self.framing = framing
         self.used_bytes = 0
         self.hits = 0
         self._entries: dict[tuple[str, str], dict[str, Any]] = {}
@@ -99,7 +128,7 @@ class DecodedCache:
         if cached is not None:
             self.hits += 1
             return cached
-        sample = decode_for_training(raw, image_size, None, None)
+        sample = decode_for_training(raw, image_size, None, None, self.framing)
         size = sum(sample[name].nbytes for name in ("start", "end", "mask"))
         if self.used_bytes + size <= self.limit_bytes:
             for name in ("start", "end", "mask"):

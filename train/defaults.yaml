@@ -18,6 +18,9 @@ data:
                                   # every this many steps; null = checkpointing_steps (so resuming from a
                                   # checkpoint needs no replay)
   val_max_samples: null           # validate on the first N val samples, all processes together (null = the whole split)
+  framing: none                   # none: the whole triplet | change: the crop around the start/end change, as
+                                  # `slotnet predict --crop change` frames a pair (slotnet/defaults.yaml framing);
+                                  # validation predicts on the same crop
   augment:
     hflip: 0.5                    # probability of a horizontal flip (the same for start, end and mask)
     vflip: 0.0
@@ -33,6 +36,8 @@ data:
     pair_gain: 0.0
     pair_offset: 0.0
     pair_noise: 0.0
+    reverse: 0.0                  # probability that a removal-style triplet (json style: removal) is played
+                                  # backwards: START and END swapped, an empty target (an object leaving is no slot)
 model:
   preset: tiny                    # tiny | vit_b | vit_l | vit_h
   image_size: null                # square input side; null = the preset's (random init only)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from slotnet.errors import UserError
+from slotnet.framing import MODES as FRAMING_MODES
 from slotnet.sections import build_section, setting
 from train.augmentation import Augmentation
 
@@ -56,6 +57,7 @@ class DataSettings:
     cache_mb: float = setting(lo=0.0, hi=MAX_CACHE_MB)
     reseed_steps: int | None = setting(lo=1, nullable=True)
     val_max_samples: int | None = setting(lo=1, nullable=True)
+    framing: str = setting(choices=FRAMING_MODES)  # the crop the model trains (and validates) on
 
 
 @dataclass(frozen=True)

@@ -288,7 +288,7 @@ def _setup_locked(cfg: Config, settings: RunSettings, output_dir: Path, accelera
     set_seed(int(cfg.seed) + rank)  # per-rank torch/numpy/random seeds; the data streams have their own
 
     train_shards = resolve_data(data.train, data.train_split, "data.train")
-    val_data, no_val_reason = resolve_validation_data(data.val, data.val_split, data.val_max_samples)
+    val_data, no_val_reason = resolve_validation_data(data.val, data.val_split, data.val_max_samples, data.framing)
     if val_data is None:
         log.warning("%s: validation is skipped and best/ = final/", no_val_reason)
 

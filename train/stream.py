@@ -144,6 +144,7 @@ class TripletStream(torch.utils.data.IterableDataset):
         shuffle_buffer: int,
         shuffle_initial: int,
         cache_mb: float,
+        framing: str = "none",  # data.framing: the crop around the change (slotnet.framing) or the whole triplet
     ) -> None:
         super().__init__()
         if not shards:
@@ -163,11 +164,12 @@ class TripletStream(torch.utils.data.IterableDataset):
         self.shuffle_initial = int(shuffle_initial)
         # a zooming crop happens before the letterbox: nothing decoded is reusable then
         zooms = augmentation is not None and augmentation.zooms
-        self.cache = DecodedCache(int(cache_mb * 2**20)) if cache_mb > 0 and not zooms else None
+        self.framing = framing
+        self.cache = DecodedCache(int(cache_mb * 2**20), framing) if cache_mb > 0 and not zooms else None
 
     def _decode(self, raw: dict[str, Any], rng: np.random.Generator | None) -> dict[str, Any]:
         if self.cache is None:
-            return decode_for_training(raw, self.image_size, self.augmentation, rng)
+            return decode_for_training(raw, self.image_size, self.augmentation, rng, self.framing)
         return augment_letterboxed(self.cache.decode(raw, self.image_size), self.image_size, self.augmentation, rng)
 
     def __len__(self) -> int:
@@ -288,6 +290,7 @@ def make_train_loader(
         shuffle_buffer=data.shuffle_buffer,
         shuffle_initial=data.shuffle_initial,
         cache_mb=data.cache_mb,
+        framing=data.framing,
     )
     if dataset.shared:
         log.warning("only %d train shards for %d processes: every rank streams all of them", len(shards), world_size)

@@ -38,12 +38,14 @@ class ValidationData:
 
     ``max_samples``: score only the first N samples of the split (all ranks together); None = all.
     ``expected``: the manifest's sample count of the split when known (for the log line).
+    ``framing``: ``data.framing``; ``change`` predicts on the crop around the change (``slotnet.framing``).
     """
 
     specs: tuple[str, ...]
     split: str
     max_samples: int | None = None
     expected: int | None = None
+    framing: str = "none"
 
     def raw_samples(self, report: SkipReport) -> Iterator[RawSample]:
         """Encoded samples of every spec in evaluation's order, capped at ``max_samples``."""
@@ -51,7 +53,8 @@ class ValidationData:
         return itertools.islice(chained, self.max_samples)
 
 
-def resolve_validation_data(spec: Any, split: str, max_samples: int | None) -> tuple[ValidationData | None, str]:
+def resolve_validation_data(spec: Any, split: str, max_samples: int | None,
+                            framing: str = "none") -> tuple[ValidationData | None, str]:
     """``data.val`` -> (ValidationData, "") or (None, why there is no validation).
 
     A datagen folder whose manifest lists no ``split`` samples counts as empty (validation skipped);
@@ -77,7 +80,7 @@ def resolve_validation_data(spec: Any, split: str, max_samples: int | None) -> t
     if not kept:
         return None, f"data.val {spec} has an empty {split} split"
     cap = None if max_samples is None else int(max_samples)
-    return ValidationData(tuple(kept), split, cap, expected), ""
+    return ValidationData(tuple(kept), split, cap, expected, framing), ""
 
 
 def _decoded(raws: Iterator[RawSample], report: SkipReport) -> Iterator[EvalSample]:
@@ -104,8 +107,9 @@ def score_rank(model: "SlotNet", data: ValidationData, rank: int = 0, world_size
     tensors of all ranks gives the sums over the whole split.
     """
     from slotnet.evaluate import SlotNetMethod
+    from slotnet.framing import FramedSlotNet
 
-    method = SlotNetMethod(model, "slotnet:validation")
+    method = SlotNetMethod(model if data.framing == "none" else FramedSlotNet(model, data.framing), "slotnet:validation")
     report = SkipReport()
     mine = itertools.islice(data.raw_samples(report), rank, None, world_size)
     mean = MeanScores()
@@ -139,7 +143,7 @@ def validate(model: "SlotNet", data: ValidationData, rank: int = 0, world_size: 
 
 def describe(data: ValidationData) -> str:
     """One phrase for the log: what is validated."""
-    where = ", ".join(data.specs)
+    where = ", ".join(data.specs) + ("" if data.framing == "none" else f" (data.framing={data.framing})")
     if data.max_samples is not None and (data.expected is None or data.expected > data.max_samples):
         return f"the first {data.max_samples} {data.split} samples of {where} (data.val_max_samples)"
     return f"every {data.split} sample of {where}"

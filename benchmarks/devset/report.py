@@ -1,12 +1,14 @@
 """The dev-set tables: Slot-Net, image-diff and object-mask IoU per style and per hard-case kind.
 
-    python -m benchmarks.devset.report --data DIR [--checkpoint RUN/final ...] [--json FILE]
+    python -m benchmarks.devset.report --data DIR [--checkpoint RUN/final ...] [--crop none|change|both] [--json FILE]
 
 Runs :func:`slotnet.evaluate.evaluate` (the code behind ``slotnet evaluate``) on the dev set. Each
 sample's task is ``devset_<style>`` (generator 1) or ``devset_<style>_<hard case>`` (generator 2),
 so evaluate's per-task means are regrouped here, weighted by their counts: per style (removal,
 video, and ``all``, the mean over every sample) and, for generator 2, per hard case (each kind over
-both styles, and each style/kind pair). Without --checkpoint only the baselines are reported.
+both styles, and each style/kind pair). Without --checkpoint only the baselines are reported. ``--crop
+change`` scores each checkpoint on the crop around the start/end change (:mod:`slotnet.framing`), ``both``
+gives both rows, as in :mod:`benchmarks.scene3d_slot_iou`.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.devset.compose import STYLES
+from benchmarks.scene3d_slot_iou import CROPS
 from slotnet.errors import UserError, cli_entry
 
 Table = dict[str, dict[str, float | None]]
@@ -81,10 +84,13 @@ def kind_columns(counts: dict[str, int]) -> tuple[list[str], list[str]]:
     return kinds, pairs
 
 
-def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: int | None = None) -> tuple[str, dict[str, Any]]:
+def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: int | None = None,
+           crops: tuple[str, ...] = ("none",)) -> tuple[str, dict[str, Any]]:
+    from benchmarks.scene3d_slot_iou import checkpoint_rows
     from slotnet.evaluate import evaluate
 
-    result = evaluate([data], checkpoints=checkpoints, baselines=["image-diff", "object-mask"], split="test",
+    rows = checkpoint_rows(checkpoints, crops, device)
+    result = evaluate([data], checkpoints=rows, baselines=["image-diff", "object-mask"], split="test",
                       batch_size=batch_size, device=device)
     table, counts = grouped(result, data)
     styled = sum(counts.get(s, 0) for s in STYLES)
@@ -111,11 +117,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", action="append", default=[], help="Slot-Net checkpoint folder (repeatable)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--crop", choices=sorted(CROPS), default="none",
+                        help="Slot-Net on the whole pair (none), on the crop around the change (slotnet.framing), or both rows")
     parser.add_argument("--json", default=None, help="also write the tables and evaluate's result as JSON")
     args = parser.parse_args(argv)
     if not Path(args.data).is_dir():
         raise UserError(f"--data {args.data}: not a folder")
-    text, payload = report(args.data, args.checkpoint, args.device, args.batch_size)
+    text, payload = report(args.data, args.checkpoint, args.device, args.batch_size, CROPS[args.crop])
     print("IoU (%) per style on " + args.data)
     print(text)
     if args.json:

@@ -52,13 +52,16 @@ CAMERA_SHIFT_M = 0.004
 MIN_SLOT_PIXELS = 20
 ONE_VIEW = Variation(new_viewpoint=False, new_table=False, new_occupancy=False)
 FRAMING_STREAM = 3  # second entropy word of the framing draw (1: camera nudge, 2: sensor noise)
+START_STREAM = 4  # ... of the start-place draw (the object in another slot at the start)
 
 
 @dataclass(frozen=True)
 class Scene3DFraming:
-    """``source.scene3d_fill``: the share of the frame area the tray + start-place box covers, or None (whole frame)."""
+    """``source.scene3d_fill``: the share of the frame area the tray + start-place box covers, or None (whole
+    frame); ``source.scene3d_start_in_slot``: the share of pairs whose object starts in another empty slot."""
 
     fill: tuple[float, float] | None = setting(lo=0.0, hi=1.0, lo_open=True, pair=True, nullable=True, key="scene3d_fill")
+    start_in_slot: float = setting(lo=0.0, hi=1.0, key="scene3d_start_in_slot")
 
     @classmethod
     def from_config(cls, cfg: Any) -> "Scene3DFraming":
@@ -131,6 +134,7 @@ class Scene3DSource:
         kind = "seats" if spec_task.family == "flat_seat" else "cavity"
         try:
             spec = sample_scene(int(seed), ONE_VIEW, image_size=(height, width), tray_kind=kind)
+            spec, start_slot = self.started_in_slot(spec, int(seed))
             spec, window = self.framed(spec, int(seed))
             pair = demonstration_pair(spec, np.random.default_rng([int(seed), 1]), CAMERA_TURN_DEG, CAMERA_SHIFT_M)
         except RuntimeError as err:  # no layout / camera found for this draw
@@ -147,9 +151,24 @@ class Scene3DSource:
             "tray": {"kind": spec.tray.kind, "slot_shape": spec.tray.shape, "slots": spec.tray.n_slots},
             "occupied_slots": spec.human.occupied, "camera": spec.human.camera_params, "offered_slots": [int(spec.demo_slot)],
             "framing": None if window is None else [round(v, 3) for v in window],
+            "start_place": "table" if start_slot is None else f"slot {start_slot}",
         }
         return ObjectCentricImage(source_id=source_id, task=spec_task.name, end_image=end,
                                   foreground_alpha=np.ones((height, width), np.float32), slots=[slot], params=params)
+
+    def started_in_slot(self, spec: SceneSpec, seed: int) -> tuple[SceneSpec, int | None]:
+        """With probability ``scene3d_start_in_slot``, ``spec`` with the pick object starting in another empty slot
+        of the tray (the hard video case: both changed places look like slots), and that slot; else unchanged
+        and None. Draws nothing when the share is 0 (the scenes of other configs stay as they are)."""
+        if self.framing.start_in_slot <= 0:
+            return spec, None
+        rng = np.random.default_rng([seed, START_STREAM])
+        free = [k for k in range(spec.tray.n_slots) if k != spec.demo_slot and k not in spec.human.occupied]
+        if not free or rng.random() >= self.framing.start_in_slot:
+            return spec, None
+        slot = int(free[int(rng.integers(0, len(free)))])
+        human = dataclasses.replace(spec.human, object_pose=spec.placed_pose(spec.human, slot))
+        return dataclasses.replace(spec, human=human), slot
 
     def framed(self, spec: SceneSpec, seed: int) -> tuple[SceneSpec, tuple[float, float, float] | None]:
         """``spec`` with its human camera zoomed by ``source.scene3d_fill``, and the window (x0, y0, width) in

@@ -116,3 +116,23 @@ def test_scene3d_fill_zooms_in_on_the_tray_with_the_masks_aligned() -> None:
     assert slot.start_image.shape == a.end_image.shape == (128, 128, 3)
     with pytest.raises(UserError, match=r"source\.scene3d_fill must be"):
         SOURCES.create("scene3d", load_config(DEFAULTS, None, ["source.backend=scene3d", "source.scene3d_fill=[0.9,0.2]"]))
+
+
+def test_scene3d_start_in_slot_starts_the_object_in_another_empty_slot() -> None:
+    from datagen.scene3d.layout import sample_scene
+    from datagen.sources.scene3d import ONE_VIEW
+
+    cfg = load_config(DEFAULTS, None, ["source.backend=scene3d", "source.size=128", "num_sources=3",
+                                       "source.scene3d_start_in_slot=1.0"])
+    moved, table = SOURCES.create("scene3d", cfg), source(128)
+    sid = moved.source_ids(TASK)[0]
+    a, b = moved.load(TASK, sid, seed=5), table.load(TASK, sid, seed=5)
+    assert b.params["start_place"] == "table" and a.params["start_place"].startswith("slot ")
+    slot = int(a.params["start_place"].split()[1])
+    assert slot != a.slots[0].slot_id and slot not in a.params["occupied_slots"]
+    assert np.array_equal(a.end_image, b.end_image)  # END is the same frame: only where the object starts differs
+    assert not np.array_equal(a.slots[0].start_image, b.slots[0].start_image)
+    spec = sample_scene(5, ONE_VIEW, image_size=(128, 128), tray_kind="cavity")
+    started, chosen = moved.started_in_slot(spec, 5)
+    assert chosen == slot and np.allclose(started.human.object_pose, spec.placed_pose(spec.human, slot))
+    assert table.started_in_slot(spec, 5) == (spec, None)  # share 0: the scene as drawn

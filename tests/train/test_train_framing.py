@@ -1,0 +1,133 @@
+"""data.framing (training on the crop that ``FramedSlotNet`` predicts on) and data.augment.reverse."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from slotnet.errors import UserError
+from slotnet.framing import FramedSlotNet, FramingSettings, frame_box
+from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
+from slotnet.preprocessing import images_to_tensor, letterbox_masks
+from train.augmentation import Augmentation
+from train.cli import load_train_config
+from train.decoding import reversible
+from train.settings import data_settings
+from train.stream import TripletStream
+
+NO_AUGMENTATION = dict(hflip=0.0, vflip=0.0, brightness=0.0, contrast=0.0, saturation=0.0, hue_deg=0.0, scale=(1.0, 1.0),
+                       pair_prob=0.0, pair_gain=0.0, pair_offset=0.0, pair_noise=0.0, reverse=0.0)
+
+
+def _pair(top: int, left: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 200 x 300 noisy grey start; the end has a 24 x 30 block at (top, left) 120 levels brighter (the slot)."""
+    rng = np.random.default_rng(top)
+    start = rng.integers(90, 110, (200, 300, 3)).astype(np.uint8)
+    end = start.copy()
+    mask = np.zeros((200, 300), bool)
+    mask[top:top + 24, left:left + 30] = True
+    end[mask] = np.clip(end[mask].astype(np.int32) + 120, 0, 255).astype(np.uint8)
+    return start, end, mask
+
+
+def _shard(folder: Path, triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray]], meta: dict[str, Any]) -> list[str]:
+    import webdataset as wds
+
+    from slotnet.triplets import encode_triplet
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "train-0000.tar"
+    with wds.TarWriter(str(path)) as writer:
+        for i, (start, end, mask) in enumerate(triplets):
+            writer.write(encode_triplet(f"t{i:03d}", start, end, mask, mask, {"task": "framing", **meta}))
+    return [str(path)]
+
+
+def _stream(shards: list[str], framing: str, augmentation: Augmentation | None = None, n: int = 2) -> TripletStream:
+    return TripletStream(shards, batch_size=1, image_size=64, seed=3, rank=0, world_size=1, num_streams=1,
+                         segment_batches=4, start_batch=0, end_batch=n, augmentation=augmentation, shuffle_buffer=0,
+                         shuffle_initial=0, cache_mb=0, framing=framing)
+
+
+class _Recorder:
+    """Stands where a Slot-Net does in FramedSlotNet; keeps the crops it is asked to predict on."""
+
+    prompt = "signed"
+    image_size = 64
+
+    def __init__(self) -> None:
+        self.crops: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def predict_batch(self, starts: list[np.ndarray], ends: list[np.ndarray], dtype: Any = None,
+                      batch_size: int | None = None) -> list[SlotPrediction]:
+        self.crops += list(zip(starts, ends, strict=True))
+        return [SlotPrediction(np.zeros(s.shape[:2], bool), 0.0, np.zeros(s.shape[:2], np.float32)) for s in starts]
+
+
+def test_training_on_the_change_crop_sees_exactly_what_framed_predict_sees(tmp_path: Path) -> None:
+    """data.framing=change: a training batch through ``prepare_letterboxed`` equals ``prepare_inputs`` on the crop
+    that ``FramedSlotNet(model, "change")`` hands the model (the images ``slotnet evaluate`` decodes), bit for bit;
+    the target is the mask cut the same way."""
+    from slotnet.datasets import iter_samples
+
+    shards = _shard(tmp_path / "d", [_pair(30, 40), _pair(150, 240)], {"style": "removal"})
+    model = SlotNet(SlotNetConfig.from_preset("tiny", prompt="signed", image_size=64, patch_size=8))
+    batches = {b["keys"][0]: b for b in _stream(shards, "change")}
+    recorder = _Recorder()
+    evaluated = list(iter_samples(shards[0], "train", workers=0))
+    assert sorted(batches) == [s.key for s in evaluated] == ["t000", "t001"]
+    for sample in evaluated:
+        key, start, end, mask = sample.key, sample.start, sample.end, sample.slot_mask
+        FramedSlotNet(recorder, "change").predict(start, end)
+        crop_start, crop_end = recorder.crops[-1]
+        x0, y0, x1, y1 = frame_box(start, end, "change", FramingSettings.defaults())
+        assert crop_start.shape[:2] == (y1 - y0, x1 - x0) and (x1 - x0) < 300  # a crop, not the frame
+        batch = batches[key]
+        train_start, train_prompt = model.prepare_letterboxed(batch["start"], batch["end"], batch["valid_hw"])
+        pred_start, pred_prompt = model.prepare_inputs(images_to_tensor([crop_start]), images_to_tensor([crop_end]))
+        assert torch.equal(train_start, pred_start) and torch.equal(train_prompt, pred_prompt)
+        target, _ = letterbox_masks(torch.from_numpy(np.ascontiguousarray(mask[y0:y1, x0:x1]))[None], 64)
+        assert torch.equal(batch["mask"][0], target[0, 0] > 0.5) and batch["mask"][0].any()
+    whole = {b["keys"][0]: b for b in _stream(shards, "none")}
+    assert not torch.equal(whole["t000"]["start"], batches["t000"]["start"])  # framing none: the whole triplet
+
+
+def test_data_framing_is_checked() -> None:
+    cfg = load_train_config(None, ["data.train=x", "data.framing=zoom"])
+    with pytest.raises(UserError, match="data.framing"):
+        data_settings(cfg)
+    assert data_settings(load_train_config(None, ["data.train=x"])).framing == "none"
+
+
+def test_reverse_plays_a_removal_triplet_backwards_with_an_empty_target() -> None:
+    start, end, mask = _pair(30, 40)
+    always = Augmentation(**{**NO_AUGMENTATION, "reverse": 1.0})
+    out_start, out_end, out_mask = always.reversed(True, start, end, mask, np.random.default_rng(0))
+    assert out_start is end and out_end is start and not out_mask.any() and out_mask.shape == mask.shape
+    kept = always.reversed(False, start, end, mask, np.random.default_rng(0))
+    assert kept[0] is start and kept[1] is end and kept[2] is mask
+    rng, twin = np.random.default_rng(5), np.random.default_rng(5)
+    never = Augmentation(**NO_AUGMENTATION)
+    assert never.reversed(True, start, end, mask, rng)[2] is mask
+    assert rng.random() == twin.random()  # reverse 0 draws nothing: other configs keep their augmentation streams
+
+
+def test_only_2d_removal_style_triplets_are_reversible() -> None:
+    assert reversible({"style": "removal", "backends": {"source": "procedural"}})
+    assert not reversible({"style": "video", "backends": {"source": "procedural"}})
+    assert not reversible({"style": "removal", "backends": {"source": "scene3d"}})  # START shows the object elsewhere
+    assert not reversible({})
+
+
+def test_the_stream_reverses_removal_samples_only(tmp_path: Path) -> None:
+    triplets = [_pair(30, 40), _pair(150, 240)]
+    augmentation = Augmentation(**{**NO_AUGMENTATION, "reverse": 1.0})
+    removal = list(_stream(_shard(tmp_path / "r", triplets, {"style": "removal"}), "none", augmentation))
+    video = list(_stream(_shard(tmp_path / "v", triplets, {"style": "video"}), "none", augmentation))
+    plain = list(_stream(_shard(tmp_path / "p", triplets, {"style": "removal"}), "none", None))
+    assert all(not b["mask"].any() for b in removal)
+    assert all(b["mask"].any() for b in video)
+    assert torch.equal(removal[0]["start"], plain[0]["end"]) and torch.equal(removal[0]["end"], plain[0]["start"])
