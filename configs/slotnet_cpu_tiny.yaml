@@ -6,6 +6,9 @@
 # steps beat 256 px for 1200 steps (equal wall time) on video-style pairs (40.3 vs 34.0 IoU), lost on
 # removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps,
 # lr 2e-3 ended 3.7 points lower on its own val split; 4800 steps beat 3600 by 3.1 on video pairs.
+# Tried at 2400 steps against this config at 2400 (docs/results.md), none kept: data.framing=change,
+# data.augment.reverse=0.3 and 31 % scene3d samples moved the 3-D human frames' crop IoU by +0.3 / +0.4 / +0.9
+# and cost dev set 2 (removal / video) -3.2 / +2.3 (on its crop), -2.7 / -0.5, -1.8 / -2.5.
 # Only what differs from train/defaults.yaml is listed (preset tiny, batch 8, Dice + CE are the defaults).
 output_dir: runs/slotnet_cpu_tiny
 data:

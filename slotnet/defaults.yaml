@@ -5,5 +5,6 @@ framing:                 # the crop around the start/end change (slotnet predict
   relative: 0.25         # ... and this share of the frame's largest difference
   blur: 0.003            # Gaussian sigma of the difference, share of the frame's long side (2 px at 640)
   keep: 0.1              # changed regions smaller than this share of the largest one are noise
-  margin: 0.25           # the change box grows by this x its long side on every side (the tray around it in view)
+  margin: 0.1            # the change box grows by this x its long side on every side: 0.1 beat 0.25 on the 3-D
+                         # human frames for the recipe (29.0 vs 25.4 IoU, 48 tuning scenes; 27.8 vs 23.2 on 24 others)
   min_side: 0.25         # the square crop's side is at least this share of the frame's short side
