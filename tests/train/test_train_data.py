@@ -27,7 +27,7 @@ def toy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 # every augmentation off; a test turns on what it checks
 NO_AUGMENTATION = dict(hflip=0.0, vflip=0.0, brightness=0.0, contrast=0.0, saturation=0.0, hue_deg=0.0, scale=(1.0, 1.0),
-                       pair_prob=0.0, pair_gain=0.0, pair_offset=0.0, pair_noise=0.0)
+                       pair_prob=0.0, pair_gain=0.0, pair_offset=0.0, pair_noise=0.0, reverse=0.0)
 
 
 def _augmentation(**fields: float | tuple[float, float]) -> Augmentation:
