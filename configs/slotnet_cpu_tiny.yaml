@@ -1,19 +1,19 @@
 # The CPU recipe: a tiny Slot-Net trained from scratch on 2 CPU cores (README "The CPU workflow"):
 #   datagen build --task all --config configs/datagen_cpu_tiny.yaml --out D workers=2
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=D data.val=D output_dir=R
-# 128 px input, ViT patch 16 (8 x 8 tokens), 32 x 32 logits; 1 compute thread + 1 loader worker.
+# 192 px input, ViT patch 16 (12 x 12 tokens), 48 x 48 logits, 2400 steps; 1 compute thread + 1 loader worker.
 # Chosen by ablation on the photographic dev set (benchmarks/devset/): 128 px for 3600
 # steps beat 256 px for 1200 steps (equal wall time) on video-style pairs (40.3 vs 34.0 IoU), lost on
 # removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps,
 # lr 2e-3 ended 3.7 points lower on its own val split; 4800 steps beat 3600 by 3.1 on video pairs.
-# Tried at 2400 steps against this config at 2400 (docs/results.md), none kept: data.framing=change,
+# Tried at 2400 steps against the 128 px config at 2400 (docs/results.md), none kept: data.framing=change,
 # data.augment.reverse=0.3 and 31 % scene3d samples moved the 3-D human frames' crop IoU by +0.3 / +0.4 / +0.9
 # and cost dev set 2 (removal / video) -3.2 / +2.3 (on its crop), -2.7 / -0.5, -1.8 / -2.5.
 # Only what differs from train/defaults.yaml is listed (preset tiny, batch 8, Dice + CE are the defaults).
 output_dir: runs/slotnet_cpu_tiny
 data:
   num_workers: 1
-  cache_mb: 1024                  # ~3,500 decoded 128 px samples are ~0.4 GB: epochs 2-8 skip JPEG decoding
+  cache_mb: 1024                  # ~3,200 decoded 192 px train samples are ~0.85 GB: later epochs skip JPEG decoding
   val_max_samples: 256
   augment:
     vflip: 0.5
@@ -26,13 +26,15 @@ data:
     pair_offset: 8.0
     pair_noise: 2.0
 model:
-  image_size: 128
+  image_size: 192                 # 128 -> 192 px at 2400 steps (15.3 min wall at load 3-4): 3-D human frames
+                                  # 6.8 -> 15.5 whole frame, 24.5 -> 30.1 change crop; dev set 2 47.9 / 34.3 -> 52.2 / 39.7;
+                                  # above the 128 px recipe at 4800 steps too (10.7 / 29.0; 50.0 / 39.1; one seed each)
   prompt: signed                  # colour end - start keeps which blob left and which arrived: +4.7 removal / +3.8 video
                                   # on the hard dev set, +4.0 own val IoU (one seed each); the paper's gray |diff| is `diff`
 loss:
-  resolution: input               # 128 x 128: small slots cover too few cells of the 32 x 32 grid
+  resolution: input               # the input size: small slots cover too few cells of the logit grid
 train:
-  max_steps: 4800                # 3600 steps: 45.3 video IoU on the dev set, 4800: 48.4 (seed 0); ~13 min here
+  max_steps: 2400                # at 192 px a step costs ~2x one at 128 px: 2400 steps fit where 4800 did
   lr: 1.0e-3
   lr_warmup_steps: 100
   mixed_precision: "no"
