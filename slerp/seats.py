@@ -26,6 +26,7 @@ from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, plane_bas
 
 CORE_SHARE = 0.15  # the seed's core: eroded by this share of its side (its rim may lie off the seat)
 LIGHTNESS_WEIGHT = 0.35  # across views: a seat's lightness moves with the light far more than its hue
+LAB_WEIGHTS = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)  # L*, a*, b* in distances across views
 ACROSS_TOLERANCE = 30.0  # the first step's Lab distance (lightness weighed down)
 WIDE_ACROSS_TOLERANCE = 45.0  # the same where no seat is found at all (a strong light change on another table)
 SEAT_AREA_RANGE = (0.4, 2.0)  # a pad's footprint (m²) relative to the slot's; a texture patch or merged pads fall outside
@@ -106,10 +107,8 @@ def slot_shape(table: Tabletop, mask: np.ndarray, on_surface: bool = False) -> S
         return SlotShape(0.0, 1.0)
     rows, cols = np.nonzero(inner)
     rows, cols = rows + y, cols + x
-    if on_surface:
-        coords = (surface_points(table, rows, cols) @ plane_basis(table.plane.normal).T).astype(np.float32)
-    else:
-        coords = (table.points[rows, cols].astype(np.float64) @ plane_basis(table.plane.normal).T).astype(np.float32)
+    points = surface_points(table, rows, cols) if on_surface else table.points[rows, cols].astype(np.float64)
+    coords = (points @ plane_basis(table.plane.normal).T).astype(np.float32)
     _, sides, _ = cv2.minAreaRect(coords)
     return SlotShape(footprint_area(coords), float(max(sides) / max(min(sides), 1e-6)))
 
@@ -191,7 +190,7 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     top = tray_top_mask(table, height_tolerance_m)
     if top.sum() < 20:
         return []
-    weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
+    weights = LAB_WEIGHTS
     # nearer the seat colour than any of the surface's: a seat close in colour to its tray stays apart from it
     near = nearer_than_surface(lab, top, colour, across_tolerance, weights)
     found = sized_regions(table, near, shape, min_px)
@@ -228,7 +227,7 @@ def seats_of_any_colour(lab: np.ndarray, table: Tabletop, colour: np.ndarray, sh
     regions of the slot's shape; those of the colour with the most of them (the nearest ``colour`` on a tie), when
     at least two."""
     top = tray_top_mask(table, 0.005)
-    weights = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
+    weights = LAB_WEIGHTS
     if top.sum() < 20:
         return []
     weighted = lab[top].astype(np.float32) * weights

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.devset.compose import STYLES
-from benchmarks.scene3d_slot_iou import CROPS
+from benchmarks.scene3d_slot_iou import CROPS, checkpoint_rows
 from slotnet.errors import UserError, cli_entry
 
 Table = dict[str, dict[str, float | None]]
@@ -86,7 +86,6 @@ def kind_columns(counts: dict[str, int]) -> tuple[list[str], list[str]]:
 
 def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: int | None = None,
            crops: tuple[str, ...] = ("none",)) -> tuple[str, dict[str, Any]]:
-    from benchmarks.scene3d_slot_iou import checkpoint_rows
     from slotnet.evaluate import evaluate
 
     rows = checkpoint_rows(checkpoints, crops, device)

@@ -129,8 +129,6 @@ def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.
     return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < max_share
 
 
-
-
 def seat_is_free(table: Tabletop, seat: np.ndarray, object_mask: np.ndarray) -> bool:
     """Nothing stands on the flat seat, judged over its convex hull (:func:`empty_in_depth`): a seat's pixels come
     without those of a box or of the robot's object standing on it, which the hull takes back in; and the object
@@ -139,6 +137,13 @@ def seat_is_free(table: Tabletop, seat: np.ndarray, object_mask: np.ndarray) -> 
     if not empty_in_depth(table, hull | seat):
         return False
     return float((hull & object_mask).sum()) < OBJECT_ON_SEAT_SHARE * max(float(hull.sum()), 1.0)
+
+
+def similar_free_seats(table: Tabletop, seats: list[np.ndarray], index: int, object_mask: np.ndarray) -> list[SlotCandidate]:
+    """The seats other than ``seats[index]`` of 0.6-1.6x its pixel area that are free (:func:`seat_is_free`)."""
+    area = float(seats[index].sum())
+    return [SlotCandidate(seat, 1.0) for k, seat in enumerate(seats)
+            if k != index and 0.6 * area <= seat.sum() <= 1.6 * area and seat_is_free(table, seat, object_mask)]
 
 
 def robot_cavities(table: Tabletop, object_mask: np.ndarray, gap_m: float, min_px: int, expected_m2: float = 0.0) -> list[np.ndarray]:
@@ -211,9 +216,9 @@ class GeometricReid:
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
         # boxes standing in the tray's slots usually stay where they are: a turn that carries them onto the
         # robot view's standing boxes gains up to OCCUPANT_WEIGHT
-        found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
-                               slot_shape(human.tabletop, human_slot_mask).area_m2)
-        filled = self.filled(human, human_object_mask, human_slot_mask, robot, found)
+        slot_area_m2 = slot_shape(human.tabletop, human_slot_mask).area_m2
+        found = robot_cavities(robot.tabletop, object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px), slot_area_m2)
+        filled = self.filled(human, human_object_mask, human_slot_mask, slot_area_m2, robot, found)
         scored_turns, ranked = with_occupants(turns, OccupantCheck(human, robot, human_object_mask, filled=filled))
         robot_lab = lab_image(robot.balanced)
         seats = cache(lambda: self.human_seats(human, human_slot_mask, robot, robot_lab))  # only a seat tray needs them, once
@@ -231,12 +236,12 @@ class GeometricReid:
         return Reidentification(object_mask, slot_mask, object_score, max(score, 0.0) / 3.0, notes, similar, tray_transform,
                                 scored_turns)
 
-    def filled(self, human: View, human_object_mask: np.ndarray, human_slot_mask: np.ndarray, robot: View,
-               robot_found: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """The cavities with something in them (:meth:`slot_is_empty`) in the human view (not the demonstrated slot)
-        and among the robot's ``robot_found``."""
+    def filled(self, human: View, human_object_mask: np.ndarray, human_slot_mask: np.ndarray, slot_area_m2: float,
+               robot: View, robot_found: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The cavities with something in them (:meth:`slot_is_empty`) in the human view (not the demonstrated slot,
+        of footprint ``slot_area_m2``) and among the robot's ``robot_found``."""
         human_found = robot_cavities(human.tabletop, human_object_mask, float(self.cfg.cavity_gap_m), int(self.cfg.min_slot_px),
-                                     slot_shape(human.tabletop, human_slot_mask).area_m2)
+                                     slot_area_m2)
         human_filled = [c for c in human_found
                         if (c & human_slot_mask).sum() < 0.3 * c.sum() and not self.slot_is_empty(human.tabletop, c)]
         return human_filled, [c for c in robot_found if not self.slot_is_empty(robot.tabletop, c)]
@@ -328,9 +333,7 @@ class GeometricReid:
         if index is None:
             return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
         slot = pads_r[index]
-        area = float(slot.sum())
-        similar = [SlotCandidate(p, 1.0) for k, p in enumerate(pads_r)
-                   if k != index and 0.6 * area <= p.sum() <= 1.6 * area and seat_is_free(robot.tabletop, p, object_mask)]
+        similar = similar_free_seats(robot.tabletop, pads_r, index, object_mask)
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, hypothesis "
                                           f"{rank + 1} of {len(ranked)}, score {score:.3f}); {len(similar)} similar empty")
 
@@ -389,9 +392,7 @@ class GeometricReid:
         if index is None:
             return carried, None, f"slot: no robot cavity ({cavity_count}) or marked seat under the carried slot: the carried slot"
         slot = regions[index]
-        area = float(slot.sum())
-        similar = [SlotCandidate(r, 1.0) for k, r in enumerate(regions)
-                   if k != index and 0.6 * area <= r.sum() <= 1.6 * area and seat_is_free(robot.tabletop, r, object_mask)]
+        similar = similar_free_seats(robot.tabletop, regions, index, object_mask)
         return slot, similar, f"slot: seat {index} of {len(regions)} ({how}) under the carried slot; {len(similar)} similar empty"
 
 
