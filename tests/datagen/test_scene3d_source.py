@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import tarfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,9 +18,16 @@ DEFAULTS = ROOT / "datagen" / "defaults.yaml"
 TASK = "egg in egg carton"
 
 
-def source(size: int = 160) -> object:
-    cfg = load_config(DEFAULTS, None, ["source.backend=scene3d", f"source.size={size}", "num_sources=3"])
+def source(size: int = 160, *overrides: str) -> object:
+    cfg = load_config(DEFAULTS, None, ["source.backend=scene3d", f"source.size={size}", "num_sources=3", *overrides])
     return SOURCES.create("scene3d", cfg)
+
+
+def loaded_with(override: str, seed: int = 5) -> tuple[Any, Any, Any, Any]:
+    """The 128 px sources with ``override`` and without it, and their first item at ``seed``."""
+    changed, plain = source(128, override), source(128)
+    sid = changed.source_ids(TASK)[0]
+    return changed, plain, changed.load(TASK, sid, seed=seed), plain.load(TASK, sid, seed=seed)
 
 
 def test_a_pair_has_the_slot_empty_in_start_and_filled_in_end() -> None:
@@ -104,11 +112,7 @@ def test_the_drawn_window_holds_the_box_at_the_drawn_share() -> None:
 
 
 def test_scene3d_fill_zooms_in_on_the_tray_with_the_masks_aligned() -> None:
-    cfg = load_config(DEFAULTS, None, ["source.backend=scene3d", "source.size=128", "num_sources=3",
-                                       "source.scene3d_fill=[0.6,0.6]"])
-    framed, whole = SOURCES.create("scene3d", cfg), source(128)
-    sid = framed.source_ids(TASK)[0]
-    a, b = framed.load(TASK, sid, seed=5), whole.load(TASK, sid, seed=5)
+    _, _, a, b = loaded_with("source.scene3d_fill=[0.6,0.6]")  # framed, whole
     assert a.params["framing"] is not None and b.params["framing"] is None
     slot = a.slots[0]
     assert slot.slot_mask.sum() > 2 * b.slots[0].slot_mask.sum()  # the same slot, seen larger
@@ -122,11 +126,7 @@ def test_scene3d_start_in_slot_starts_the_object_in_another_empty_slot() -> None
     from datagen.scene3d.layout import sample_scene
     from datagen.sources.scene3d import ONE_VIEW
 
-    cfg = load_config(DEFAULTS, None, ["source.backend=scene3d", "source.size=128", "num_sources=3",
-                                       "source.scene3d_start_in_slot=1.0"])
-    moved, table = SOURCES.create("scene3d", cfg), source(128)
-    sid = moved.source_ids(TASK)[0]
-    a, b = moved.load(TASK, sid, seed=5), table.load(TASK, sid, seed=5)
+    moved, table, a, b = loaded_with("source.scene3d_start_in_slot=1.0")
     assert b.params["start_place"] == "table" and a.params["start_place"].startswith("slot ")
     slot = int(a.params["start_place"].split()[1])
     assert slot != a.slots[0].slot_id and slot not in a.params["occupied_slots"]
