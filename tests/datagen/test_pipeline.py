@@ -1,169 +1,32 @@
 """The build pipeline in-process on a tiny synthetic source (discs as slots) with exact expectations:
 mask transfer through the recorded transform, start/end agreement, determinism, resume, splits,
-skip-and-count, refusal of another config."""
+skip-and-count, refusal of another config. Batches, protocols and slot choice: test_pipeline_stages."""
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import cv2
 import numpy as np
 import pytest
 
 from datagen import canvas
-from datagen.outpaint import OUTPAINT
-from datagen.pipeline import assign_splits, build
-from datagen.pipeline.workers import choose_slots
-from datagen.sources import SOURCES
-from datagen.stage_types import ObjectCentricImage, SlotAnnotation
-from slotnet.config import load_config
-from slotnet.errors import SampleError, UserError
-from slotnet.shardio import iter_tar_samples
+from datagen.pipeline import assign_splits
+from slotnet.errors import UserError
 from slotnet.triplets import decode_triplet
-from tests.helpers.paths import DATAGEN_DEFAULTS
+from tests.helpers.disc_build import (
+    CROP_H,
+    CROP_W,
+    TASK,
+    DiscSource,
+    folder_bytes,
+    make_cfg,
+    run_build,
+    samples,
+)
 
-DEFAULTS = DATAGEN_DEFAULTS
-TASK = "egg in egg carton"
-CROP_H, CROP_W = 60, 84
-SLOT_CENTRES = ((20, 30), (42, 30), (64, 30))
-SLOT_R, OBJECT_R = 9, 6
-
-
-def disc(cx: int, cy: int, r: int) -> np.ndarray:
-    yy, xx = np.mgrid[:CROP_H, :CROP_W]
-    return (xx - cx) ** 2 + (yy - cy) ** 2 <= r * r
-
-
-class DiscSource:
-    """Object-centric image: a tray (alpha 1) with 3 dark disc slots; slots 0 and 2 hold a bright object.
-
-    Source ids listed in ``FAIL`` raise SampleError (a source that fails to render)."""
-
-    name: ClassVar[str] = "discs"
-    priority: ClassVar[int] = 0
-    auto: ClassVar[bool] = False
-    oracle: ClassVar[bool] = True
-    FAIL: ClassVar[set[str]] = set()
-    LOADS: ClassVar[list[str]] = []
-
-    @classmethod
-    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return True, "test source"
-
-    def __init__(self, cfg: Any) -> None:
-        self.cfg = cfg
-
-    def source_ids(self, task: str) -> list[str]:
-        return [f"{i:04d}" for i in range(self.cfg.num_sources)]
-
-    def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
-        DiscSource.LOADS.append(source_id)
-        if source_id in self.FAIL:
-            raise SampleError(f"source {source_id}: cannot render (test)")
-        rng = np.random.default_rng(seed)
-        tray = np.array(rng.integers(120, 200, size=3), dtype=np.uint8)
-        empty = np.empty((CROP_H, CROP_W, 3), np.uint8)
-        empty[:] = tray
-        alpha = np.zeros((CROP_H, CROP_W), np.float32)
-        alpha[8:52, 6:78] = 1.0
-        slot_masks = [disc(x, y, SLOT_R) for x, y in SLOT_CENTRES]
-        for m in slot_masks:
-            empty[m] = (40, 40, 40)
-        filled = (0, 2)
-        end = empty.copy()
-        object_masks = {}
-        for i in filled:
-            x, y = SLOT_CENTRES[i]
-            object_masks[i] = disc(x, y, OBJECT_R)
-            end[object_masks[i]] = (250, 240, 200)
-        slots = []
-        for i in filled:
-            start = end.copy()
-            start[object_masks[i]] = empty[object_masks[i]]
-            slots.append(SlotAnnotation(i, slot_masks[i], object_masks[i], start, "egg"))
-        return ObjectCentricImage(source_id, task, end, alpha, slots, {"tray": tray.tolist()})
-
-
-class FlatOutpaint:
-    """Background = a seeded vertical gradient (deterministic, cheap)."""
-
-    name: ClassVar[str] = "flat"
-    priority: ClassVar[int] = 0
-    auto: ClassVar[bool] = False
-
-    @classmethod
-    def available(cls, cfg: Any, context: dict) -> tuple[bool, str]:
-        return True, "test outpainter"
-
-    def __init__(self, cfg: Any) -> None:
-        pass
-
-    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict, seed: int) -> tuple[np.ndarray, dict]:
-        rng = np.random.default_rng(seed)
-        size = canvas_end.shape[0]
-        top, bottom = rng.integers(0, 256, size=(2, 3))
-        ramp = np.linspace(0.0, 1.0, size)[:, None, None]
-        bg = (top * (1 - ramp) + bottom * ramp).astype(np.uint8)
-        return np.ascontiguousarray(np.broadcast_to(bg, (size, size, 3))), {"backend": "flat", "model": None}
-
-    BATCHES: ClassVar[list[int]] = []
-
-    def outpaint_batch(self, units: list) -> list[tuple[np.ndarray, dict]]:
-        FlatOutpaint.BATCHES.append(len(units))
-        return [self.outpaint(*unit) for unit in units]
-
-
-BACKEND = DiscSource  # importable as a source module
-
-
-@pytest.fixture(autouse=True)
-def _register(monkeypatch: pytest.MonkeyPatch) -> None:
-    import sys
-    import types
-
-    sources_mod = types.ModuleType("datagen_test_discs")
-    sources_mod.__dict__["BACKEND"] = DiscSource
-    outpaint_mod = types.ModuleType("datagen_test_flat")
-    outpaint_mod.__dict__["BACKEND"] = FlatOutpaint
-    monkeypatch.setitem(sys.modules, "datagen_test_discs", sources_mod)
-    monkeypatch.setitem(sys.modules, "datagen_test_flat", outpaint_mod)
-    monkeypatch.setitem(SOURCES.modules, "discs", "datagen_test_discs")
-    monkeypatch.setitem(OUTPAINT.modules, "flat", "datagen_test_flat")
-    monkeypatch.delenv("RANK", raising=False)
-    monkeypatch.delenv("WORLD_SIZE", raising=False)
-    DiscSource.FAIL = set()
-    DiscSource.LOADS = []
-
-
-# removal style, no scene light, clutter or camera effects: START equals END outside the change;
-# and a placement scale that keeps the discs several px wide on a 96 px canvas
-PLAIN = ("canvas.scale=[0.3,0.6]", "canvas.video_fraction=0", "canvas.photometric_jitter=false", "canvas.light_gradient=0",
-         "canvas.shadow_prob=0", "canvas.glare_prob=0", "canvas.defocus_prob=0", "canvas.motion_blur_prob=0",
-         "canvas.clutter_copies=[0,0]", "canvas.clutter_placements=[0,0]")
-
-
-def make_cfg(*extra: str):
-    return load_config(DEFAULTS, None, [
-        "source.backend=discs", "outpaint.backend=flat", "canvas.size=96", "num_sources=5", "per_slot=2",
-        "shards.max_samples=6", "splits.val=0.2", "splits.test=0.2", *PLAIN, *extra,
-    ])
-
-
-def run_build(out: Path, *extra: str, **kw: Any):
-    return build(make_cfg(*extra), [TASK], out, log=lambda m: None, progress=False, **kw)
-
-
-def folder_bytes(out: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.is_file()}
-
-
-def samples(out: Path) -> list[dict[str, Any]]:
-    """The samples of a build, without ``__url__`` (the shard path), so two folders compare equal."""
-    manifest = json.loads((out / "manifest.json").read_text())
-    return [{k: v for k, v in s.items() if k != "__url__"}
-            for shard in manifest["shards"] for s in iter_tar_samples(out / shard["name"])]
-
+pytestmark = pytest.mark.usefixtures("disc_backends")
 
 @pytest.mark.parametrize("placement", [(), ("canvas.fill=[0.4,0.7]",)], ids=["scale", "fill"])
 def test_build_gives_exact_masks_and_start_end_agree_outside_the_change(tmp_path: Path, placement: tuple[str, ...]) -> None:
@@ -396,167 +259,3 @@ def test_opencv_removal_inpaints_only_the_dilated_object(tmp_path: Path) -> None
     # and with removal.backend=opencv a whole build runs (sources with no oracle use it via auto)
     out = run_build(tmp_path / "cv", "removal.backend=opencv", "num_sources=2").manifest
     assert out is not None and out["backends"]["removal"]["name"] == "opencv" and out["triplets"] == 8
-
-
-def test_outpaint_batches_follow_batch_size_and_do_not_change_the_samples(tmp_path: Path) -> None:
-    FlatOutpaint.BATCHES = []
-    run_build(tmp_path / "one", "per_slot=3", "num_sources=2")
-    assert FlatOutpaint.BATCHES == []  # batch_size 1: plain outpaint() calls
-    run_build(tmp_path / "two", "per_slot=3", "num_sources=2", "outpaint.batch_size=2")
-    # 2 sources x 2 filled slots x 3 augmentations: groups of 2 + 1 (a group of one calls outpaint())
-    assert FlatOutpaint.BATCHES == [2, 2, 2, 2]
-    one = {k: v for k, v in ((s["__key__"], s) for s in samples(tmp_path / "one"))}
-    two = {k: v for k, v in ((s["__key__"], s) for s in samples(tmp_path / "two"))}
-    assert one == two
-
-
-def test_template_prompt_uses_the_task_names_and_is_seeded() -> None:
-    from datagen.prompts.template import TemplatePrompts
-
-    gen = TemplatePrompts(make_cfg())
-    a, b, c = gen.generate(TASK, 1), gen.generate(TASK, 1), gen.generate(TASK, 2)
-    assert list(a.prompt) == ["top", "bottom", "style", "objects", "background"]
-    assert a.prompt["top"] == "egg" and a.prompt["bottom"] == "egg carton"
-    assert "egg" in a.prompt["objects"] and "egg carton" in a.prompt["objects"]
-    assert a.prompt == b.prompt and a.prompt != c.prompt
-    assert gen.generate("cup on saucer", 1).prompt["bottom"] == "saucer"
-
-
-class StickOutSource(DiscSource):
-    """Slot 0's object is tall: in END it also covers a bar above the tray (outside the tray's alpha).
-    Its START (object removed) has the tray's alpha only, so the bar must become background."""
-
-    name: ClassVar[str] = "stickout"
-    BAR = (slice(0, 8), slice(24, 36))  # rows, cols of the part above the tray
-
-    def load(self, task: str, source_id: str, seed: int) -> ObjectCentricImage:
-        image = super().load(task, source_id, seed)
-        end = image.end_image.copy()
-        end[self.BAR] = (255, 0, 0)
-        alpha = image.foreground_alpha.copy()
-        alpha[self.BAR] = 1.0
-        slots = []
-        for slot in image.slots:
-            start = slot.start_image.copy()
-            if slot.slot_id == 0:
-                start_alpha = image.foreground_alpha.copy()  # the bar is gone with the object
-            else:
-                start[self.BAR] = (255, 0, 0)  # another slot emptied: the tall object stays
-                start_alpha = None
-            slots.append(SlotAnnotation(slot.slot_id, slot.slot_mask, slot.object_mask, start, "egg", start_alpha))
-        return ObjectCentricImage(source_id, task, end, alpha, slots, image.params)
-
-
-class PastingOutpaint(FlatOutpaint):
-    """Like the SDXL outpainter: returns the background with the kept foreground pasted back."""
-
-    name: ClassVar[str] = "pasting"
-
-    def outpaint(self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict, seed: int) -> tuple[np.ndarray, dict]:
-        background, info = super().outpaint(canvas_end, canvas_alpha, prompt, seed)
-        a = canvas_alpha[..., None]
-        return (background * (1 - a) + canvas_end * a).round().astype(np.uint8), info
-
-
-def test_an_object_sticking_out_is_background_in_start_with_a_full_image_outpainter(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sys
-    import types
-
-    from datagen.pipeline import compose
-
-    for mod_name, cls, registry, name in (("datagen_test_stick", StickOutSource, SOURCES, "stickout"),
-                                          ("datagen_test_paste", PastingOutpaint, OUTPAINT, "pasting")):
-        module = types.ModuleType(mod_name)
-        module.__dict__["BACKEND"] = cls
-        monkeypatch.setitem(sys.modules, mod_name, module)
-        monkeypatch.setitem(registry.modules, name, mod_name)
-    captured = []
-
-    def capture(key: str, start: np.ndarray, end: np.ndarray, slot_mask: np.ndarray, object_mask: np.ndarray, meta: dict,
-                jpeg_quality: int = 95, **encoded: bytes | None) -> dict[str, Any]:
-        captured.append((meta["slot_id"], start, end))
-        return {"__key__": key, "start.jpg": b"s", "end.jpg": b"e", "mask.png": b"m", "objmask.png": b"o", "json": b"{}"}
-
-    monkeypatch.setattr(compose, "encode_triplet", capture)
-    run_build(tmp_path / "out", "num_sources=2", "source.backend=stickout", "outpaint.backend=pasting",
-              "canvas.rotation_deg=0")
-
-    def red(image: np.ndarray) -> np.ndarray:
-        return (image[..., 0] > 200) & (image[..., 1] < 60) & (image[..., 2] < 60)
-
-    assert {slot_id for slot_id, _, _ in captured} == {0, 2}
-    for slot_id, start, end in captured:
-        assert red(end).sum() > 4  # the tall object is in every END
-        if slot_id == 0:
-            assert red(start).sum() == 0  # removed with its object: background, no ghost
-        else:
-            assert red(start).sum() == red(end).sum()
-
-
-def test_removal_batches_follow_batch_size_and_do_not_change_the_samples(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sys
-    import types
-
-    from datagen.removal import REMOVAL
-    from datagen.removal.opencv import OpenCVRemoval
-
-    class BatchedOpenCV(OpenCVRemoval):
-        name: ClassVar[str] = "batched"
-        BATCHES: ClassVar[list[int]] = []
-
-        def remove_batch(self, units: list) -> list:
-            BatchedOpenCV.BATCHES.append(len(units))
-            return [self.remove(*unit) for unit in units]
-
-    module = types.ModuleType("datagen_test_batched_removal")
-    module.__dict__["BACKEND"] = BatchedOpenCV
-    monkeypatch.setitem(sys.modules, "datagen_test_batched_removal", module)
-    monkeypatch.setitem(REMOVAL.modules, "batched", "datagen_test_batched_removal")
-    run_build(tmp_path / "one", "num_sources=2", "removal.backend=batched")
-    assert BatchedOpenCV.BATCHES == []  # batch_size 1: plain remove() calls
-    run_build(tmp_path / "two", "num_sources=2", "removal.backend=batched", "removal.batch_size=4")
-    assert BatchedOpenCV.BATCHES == [2, 2]  # both filled slots of each source in one call
-    one = {s["__key__"]: s for s in samples(tmp_path / "one")}
-    two = {s["__key__"]: s for s in samples(tmp_path / "two")}
-    assert one == two and len(one) == 8
-
-
-def test_a_rank_other_than_0_waits_for_the_claim_of_rank_0_at_most_ranks_timeout_s(tmp_path: Path) -> None:
-    import time
-
-    t0 = time.monotonic()
-    with pytest.raises(UserError, match=r"rank 1: rank 0 did not claim .* within 1 s"):
-        run_build(tmp_path / "out", "ranks.timeout_s=1", rank_world=(1, 2))
-    assert time.monotonic() - t0 < 30
-
-
-def test_optional_backend_methods_are_found_by_their_protocols() -> None:
-    from datagen.outpaint.procedural import ProceduralOutpaint
-    from datagen.removal.opencv import OpenCVRemoval
-    from datagen.stage_types import BackgroundPainter, BatchOutpainter, BatchRemoval
-
-    flat = FlatOutpaint(None)
-    assert isinstance(flat, BatchOutpainter) and not isinstance(flat, BackgroundPainter)
-    painter = ProceduralOutpaint(make_cfg())
-    assert isinstance(painter, BackgroundPainter)
-    assert not isinstance(OpenCVRemoval(make_cfg()), BatchRemoval)
-
-
-def test_slots_per_source_keeps_a_seeded_subset_of_each_sources_slots(tmp_path: Path) -> None:
-    run_build(tmp_path / "all")
-    full = [decode_triplet(s).meta for s in samples(tmp_path / "all")]
-    run_build(tmp_path / "one", "slots_per_source=1")
-    one = [decode_triplet(s).meta for s in samples(tmp_path / "one")]
-    per_source: dict[str, set[int]] = {}
-    for meta in one:
-        per_source.setdefault(meta["source_id"], set()).add(meta["slot_id"])
-    assert len(one) == len(full) // 2 and all(len(ids) == 1 for ids in per_source.values())
-    chosen = {sid: next(iter(ids)) for sid, ids in per_source.items()}
-    assert len(set(chosen.values())) > 1  # a choice per source, not always the first slot
-    # the kept triplets are byte for byte those of the full build (the choice changes nothing else)
-    by_key = {s["__key__"]: s for s in samples(tmp_path / "all")}
-    assert all(by_key[s["__key__"]] == s for s in samples(tmp_path / "one"))
-    run_build(tmp_path / "again", "slots_per_source=1")
-    assert folder_bytes(tmp_path / "one") == folder_bytes(tmp_path / "again")
-    assert choose_slots([1, 2, 3], None, 0) == [1, 2, 3] and choose_slots([1, 2, 3], 5, 0) == [1, 2, 3]
