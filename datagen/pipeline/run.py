@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -16,7 +15,7 @@ from datagen import manifest as mf
 from datagen.pipeline.planning import ShardPlan, make_plan
 from datagen.pipeline.ranks import Heartbeat, beat_interval, dist_env, failed_path, mark_failed, wait_for_records
 from datagen.pipeline.stages import STAGES, BackendChoice, Log, StageBackends, resolve_backends, stderr_log, validate_config
-from datagen.pipeline.workers import SourceWorker, source_results, start_pool
+from datagen.pipeline.workers import BuildPool, SourceWorker, source_results, start_pool
 from datagen.shards import ShardWriter
 from slotnet.allocator import keep_freed_memory
 from slotnet.config import Config
@@ -151,7 +150,7 @@ def _keep_complete_shards(out: Path, mine: list[ShardPlan]) -> tuple[list[ShardP
 
 
 def _write_shards(worker: SourceWorker, out: Path, pending: list[ShardPlan], workers: int, progress: bool,
-                  records: dict[str, dict[str, Any]], pool: ProcessPoolExecutor | None = None) -> int:
+                  records: dict[str, dict[str, Any]], pool: BuildPool | None = None) -> int:
     """Write the pending shards in plan order; their records are added to ``records``. Returns the
     number of triplets written."""
     refs = [ref for shard in pending for ref in shard.sources]

@@ -12,7 +12,7 @@ import multiprocessing
 import shutil
 import tempfile
 import weakref
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Generator, Mapping, Sequence
@@ -177,22 +177,58 @@ def _ready() -> None:
     """A no-op task: submitting one per worker spawns the workers (and runs their initializer) now."""
 
 
-def start_pool(cfg: Config, names: Mapping[str, str], workers: int) -> ProcessPoolExecutor:
-    """``workers`` spawn processes, started at once: their imports and set-up overlap the main
-    process's planning (its probe render) instead of following it."""
+class BuildPool(ProcessPoolExecutor):
+    """The spawn processes of a ``workers`` > 1 build (``workers`` - 1 of them: the main process is
+    the last worker) and the folder they and the main process share arrays through."""
+
+    def __init__(self, children: int, share_folder: str, initargs: tuple[Any, ...]) -> None:
+        super().__init__(children, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
+                         initargs=(*initargs, share_folder))
+        self.children = children
+        self.share_folder = share_folder
+
+
+def start_pool(cfg: Config, names: Mapping[str, str], workers: int) -> BuildPool:
+    """The ``workers`` - 1 spawn processes (>= 1) that build beside the main process, started at once:
+    their imports and set-up overlap the main process's planning (its probe render) instead of
+    following it."""
     share_folder = tempfile.mkdtemp(prefix="datagen-shared-")
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(cfg.to_dict(), dict(names), share_folder))
+    pool = BuildPool(max(1, workers - 1), share_folder, (cfg.to_dict(), dict(names)))
     weakref.finalize(pool, shutil.rmtree, share_folder, True)  # removed with the pool
-    for _ in range(workers):
+    for _ in range(pool.children):
         pool.submit(_ready)
     return pool
 
 
+def _build_here(worker: SourceWorker, job: Sequence[tuple[SourceRef, int]]) -> list[SourceResult]:
+    """The results of one pool job, built in this (the main) process."""
+    return [worker.process(ref, part, worker.parts) for ref, part in job]
+
+
+def _job_results(worker: SourceWorker, jobs: Sequence[Sequence[tuple[SourceRef, int]]],
+                 futures: Sequence[Future]) -> Generator[SourceResult, None, None]:
+    """The results of ``jobs`` in order, the main process building beside the pool: a job nobody
+    has started yet is taken back (cancelled) and built here; while the next job in order is still
+    being built by a spawn process, the main process builds the first one after it that is still
+    free. So no process waits while there is work left, and only what the main process built ahead
+    of the order is held (about one job)."""
+    held: dict[int, list[SourceResult]] = {}
+    for i, future in enumerate(futures):
+        if i not in held and future.cancel():
+            held[i] = _build_here(worker, jobs[i])
+        while i not in held and not future.done():
+            free = next((j for j in range(i + 1, len(futures)) if j not in held and futures[j].cancel()), None)
+            if free is None:
+                break
+            held[free] = _build_here(worker, jobs[free])
+        yield from held.pop(i) if i in held else future.result()
+
+
 def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mapping[str, str],
-                   workers: int, pool: ProcessPoolExecutor | None = None) -> Generator[SourceResult, None, None]:
-    """The result of each of ``refs``, in order: in this process, or in ``workers`` spawn processes
-    (``pool``: already started by :func:`start_pool`; its owner shuts it down).
+                   workers: int, pool: BuildPool | None = None) -> Generator[SourceResult, None, None]:
+    """The result of each of ``refs``, in order: in this process, or in this process and the
+    ``workers`` - 1 spawn processes of ``pool`` (already started by :func:`start_pool`; its owner
+    shuts it down).
 
     A worker process that dies (killed, out of memory) is a one-line error naming the source, not a
     hang; the shards written before it stay, so a rerun resumes.
@@ -206,8 +242,11 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     if pool is None:
         pool = start_pool(worker.cfg, names, min(workers, len(units)))
     delivered = 0
+    jobs = pool_jobs(refs, worker.parts, pool.children + 1)
+    futures = [pool.submit(_work_units, job) for job in jobs]
+    share_through(pool.share_folder)  # what this process draws, the spawn processes read (and back)
     try:
-        results = (result for job in pool.map(_work_units, pool_jobs(refs, worker.parts, workers)) for result in job)
+        results = _job_results(worker, jobs, futures)
         for ref in refs:
             try:
                 parts = [next(results) for _ in range(worker.parts)]
@@ -217,7 +256,10 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
             delivered += 1
             yield _merged(ref, parts)
     finally:
+        share_through(None)
         # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
         finished = delivered == len(refs)
+        for future in futures:
+            future.cancel()
         if owned:  # a pool handed in is shut down by its owner (run.build)
             pool.shutdown(wait=finished, cancel_futures=not finished)

@@ -61,17 +61,50 @@ def test_a_started_pool_builds_even_one_source_and_a_resume_with_nothing_left_st
     started: list[int] = []
     start_pool = run.start_pool
     monkeypatch.setattr(run, "start_pool", lambda cfg, names, workers: started.append(workers) or start_pool(cfg, names, workers))
-
-    def inline(*args: object) -> None:
-        raise AssertionError("a source was built in the main process beside a started pool")
-
-    monkeypatch.setattr(SourceWorker, "process", inline)  # the spawned workers import their own copy
     backends = [f"{stage}.backend={name}" for stage, name in NAMES.items()]
     cfg = load_config(DEFAULTS, None, ["canvas.size=64", "per_slot=1", "num_sources=1", "workers=2", *backends])
     first = build(cfg, ["egg in egg carton"], tmp_path / "out", log=lambda m: None, progress=False, rank_world=(0, 1))
     assert first.written > 0 and started == [2]
     again = build(cfg, ["egg in egg carton"], tmp_path / "out", log=lambda m: None, progress=False, rank_world=(0, 1))
     assert again.written == 0 and again.kept_shards == first.written_shards and started == [2]  # no second pool
+
+
+class _FakeFuture:
+    """A pool job's future: started by the pool (``running``) or still queued (can be taken back)."""
+
+    def __init__(self, value: list[str], running: bool) -> None:
+        self.value, self.running, self.cancelled, self.polls = value, running, False, 0
+
+    def cancel(self) -> bool:
+        self.cancelled = not self.running
+        return self.cancelled
+
+    def done(self) -> bool:  # a started job is done at the second look
+        self.polls += 1
+        return self.running and self.polls > 1
+
+    def result(self) -> list[str]:
+        assert self.running, "waited for a job nobody builds"
+        return self.value
+
+
+def test_the_main_process_builds_the_jobs_the_pool_has_not_started_and_order_is_kept() -> None:
+    from datagen.pipeline import workers
+
+    class Here:
+        parts = 1
+        built: list[str] = []
+
+        def process(self, ref: str, part: int, parts: int) -> str:
+            self.built.append(ref)
+            return f"{ref} here"
+
+    jobs = [[(f"s{i}", 0)] for i in range(5)]
+    futures = [_FakeFuture([f"s{i} pool"], running=i in (0, 3)) for i in range(5)]
+    out = list(workers._job_results(Here(), jobs, futures))  # type: ignore[arg-type]
+    assert out == ["s0 pool", "s1 here", "s2 here", "s3 pool", "s4 here"]  # plan order whoever built it
+    # s1 is built while s0 is still being built by the pool; s4 while s3 is
+    assert Here.built == ["s1", "s2", "s4"] and [f.cancelled for f in futures] == [False, True, True, False, True]
 
 
 def test_a_pool_gets_whole_sources_but_the_last_ones_in_parts() -> None:
