@@ -28,14 +28,18 @@ class _Window:
         draw(mask)
         return mask
 
-    def fill(self, draw: Draw, rgb: np.ndarray, profile: str = "dome") -> None:
-        """Composite ``rgb`` inside the shape, shaded as a dome, a bevel or flat."""
-        shade_fill(self.region, self.mask_of(draw), rgb, profile, self.a)
+    def fill(self, shape: Draw | np.ndarray, rgb: np.ndarray, profile: str = "dome") -> None:
+        """Composite ``rgb`` inside the shape (a draw, or the mask :meth:`shadow` drew of it), shaded
+        as a dome, a bevel or flat."""
+        shade_fill(self.region, shape if isinstance(shape, np.ndarray) else self.mask_of(shape), rgb, profile, self.a)
 
-    def shadow(self, draw: Draw) -> None:
-        """Darken a blurred copy of the shape, offset away from the light."""
-        mask = cv2.warpAffine(self.mask_of(draw), np.float32([[1, 0, self.sdx], [0, 1, self.sdy]]), (self.shape[1], self.shape[0]))
-        soft_shadow(self.region, mask, max(1.0, self.r * 0.12))
+    def shadow(self, draw: Draw) -> np.ndarray:
+        """Darken a blurred copy of the shape, offset away from the light; returns the shape's mask
+        (the object itself is filled through it next: drawn once, not twice)."""
+        mask = self.mask_of(draw)
+        moved = cv2.warpAffine(mask, np.float32([[1, 0, self.sdx], [0, 1, self.sdy]]), (self.shape[1], self.shape[0]))
+        soft_shadow(self.region, moved, max(1.0, self.r * 0.12))
+        return mask
 
     def circle(self, rad: float, x: float | None = None, y: float | None = None) -> Draw:
         x = self.cx if x is None else x
@@ -50,8 +54,7 @@ class _Window:
 def _vessel(win: _Window, kind: str, color: np.ndarray) -> None:
     """A cup, jar or potted plant: a rim with its contents (and a cup's handle)."""
     r = win.r
-    win.shadow(win.circle(r * 0.75))
-    win.fill(win.circle(r * 0.75), color, "bevel")
+    win.fill(win.shadow(win.circle(r * 0.75)), color, "bevel")
     inner = {"cup": np.float32([0.3, 0.18, 0.1]), "jar": color * 0.6, "plant": np.float32([0.2, 0.45, 0.18])}[kind]
     win.fill(win.circle(r * (0.6 if kind != "plant" else 0.7)), inner, "dome" if kind == "plant" else "flat")
     if kind == "cup":
@@ -61,8 +64,7 @@ def _vessel(win: _Window, kind: str, color: np.ndarray) -> None:
 def _dish(win: _Window, kind: str, color: np.ndarray) -> None:
     """A plate (white) or a bowl (coloured, with three round things in it)."""
     r, cx, cy = win.r, win.cx, win.cy
-    win.shadow(win.circle(r))
-    win.fill(win.circle(r), np.float32([0.95, 0.95, 0.93]) if kind == "plate" else color, "bevel")
+    win.fill(win.shadow(win.circle(r)), np.float32([0.95, 0.95, 0.93]) if kind == "plate" else color, "bevel")
     win.fill(win.circle(r * 0.65), np.float32([0.9, 0.9, 0.88]) if kind == "plate" else color * 0.8, "flat")
     if kind == "bowl":
         for k in range(3):
@@ -74,8 +76,7 @@ def _dish(win: _Window, kind: str, color: np.ndarray) -> None:
 
 def _tin(win: _Window, albedo: np.ndarray) -> None:
     """A printed can seen from above."""
-    win.shadow(win.circle(win.r * 0.7))
-    win.fill(win.circle(win.r * 0.7), albedo, "bevel")
+    win.fill(win.shadow(win.circle(win.r * 0.7)), albedo, "bevel")
     win.fill(win.circle(win.r * 0.55), np.float32([0.75, 0.75, 0.78]), "dome")
 
 
@@ -89,8 +90,7 @@ def _pen(win: _Window, color: np.ndarray, angle_deg: float) -> None:
     def pen(m: np.ndarray) -> None:
         cv2.line(m, tuple(np.round(pts[0] * 16).astype(int)), tuple(np.round(pts[1] * 16).astype(int)), 255,
                  max(1, int(round(r * 0.18))), cv2.LINE_AA, 4)
-    win.shadow(pen)
-    win.fill(pen, color, "bevel")
+    win.fill(win.shadow(pen), color, "bevel")
 
 
 def _rectangle(win: _Window, kind: str, albedo: np.ndarray, angle_deg: float) -> None:
@@ -98,9 +98,8 @@ def _rectangle(win: _Window, kind: str, albedo: np.ndarray, angle_deg: float) ->
     fw, fh = RECTANGLES[kind]
     w, h = fw * win.r, fh * win.r
     flat = kind in ("towel", "sheet", "mat")
-    if kind != "mat":
-        win.shadow(win.box(w, h, angle_deg))
-    win.fill(win.box(w, h, angle_deg), albedo, "flat" if flat else "bevel")
+    outline = win.box(w, h, angle_deg)
+    win.fill(win.shadow(outline) if kind != "mat" else outline, albedo, "flat" if flat else "bevel")
     if kind == "book":
         win.fill(win.box(w * 0.9, h * 0.15, angle_deg), np.float32([0.95, 0.92, 0.82]), "flat")
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from datagen.defaults import config_section
 from datagen.outpaint.distractors import draw_distractor
+from datagen.outpaint.shading import tinted
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
 from datagen.shared_arrays import shared_array
@@ -376,7 +377,7 @@ class ProceduralOutpaint:
                 light = np.float32([0.96, 0.95, 0.92])
                 img = cv2.transform(pattern, np.stack([light, 1.25 * base - light, base], axis=1))
             else:
-                img = cv2.transform(pattern, base.reshape(3, 1))  # grey pattern x base colour
+                img = tinted(pattern, base)  # grey pattern x base colour
         img = np.ascontiguousarray(img, dtype=np.float32)
         if p["wall"]:
             horizon = int(p["wall_frac"] * n)

@@ -10,6 +10,14 @@ import numpy as np
 from datagen.canvas.camera import defocus, defocus_factor
 
 
+def tinted(grey: np.ndarray, rgb: np.ndarray) -> np.ndarray:
+    """(h, w) float32 ``grey`` times an RGB colour -> (h, w, 3) float32: the same floats as
+    ``cv2.transform(grey, rgb.reshape(3, 1))`` (each is one float32 product), in three scalar
+    multiplies and a merge: cv2's one-to-three-channel transform has no fast path and is 8x slower."""
+    r, g, b = (np.float32(c) for c in np.asarray(rgb, np.float32).reshape(3))
+    return cv2.merge([grey * r, grey * g, grey * b])
+
+
 def _shape_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
     """The bounding box of ``mask``'s non-zero pixels grown by ``pad`` px (clipped), or None."""
     x, y, w, h = cv2.boundingRect(mask)
@@ -43,7 +51,7 @@ def shade_fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: s
         if rgb.ndim == 3:  # an albedo map
             rgb_map = cv2.multiply(np.ascontiguousarray(rgb), cv2.merge([lit, lit, lit]))
         else:
-            rgb_map = cv2.transform(lit, np.asarray(rgb, np.float32).reshape(3, 1))
+            rgb_map = tinted(lit, rgb)
     else:
         rgb_map = np.ascontiguousarray(rgb) if rgb.ndim == 3 else np.full(region.shape, rgb, np.float32)
     region[...] = cv2.blendLinear(rgb_map, np.ascontiguousarray(region), sub, 1 - sub)

@@ -230,7 +230,9 @@ FINISH: dict[str, tuple[float, float]] = {
 
 
 def hsv(h: float, s: float, v: float) -> Color:
-    r, g, b = colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1)))
+    """RGB in [0, 1] of a hue (wrapped) and a saturation and value (clipped to [0, 1]). Python's
+    min / max, not np.clip: a scalar np.clip costs ~10 us, and palettes call this per distractor."""
+    r, g, b = colorsys.hsv_to_rgb(h % 1.0, min(max(float(s), 0.0), 1.0), min(max(float(v), 0.0), 1.0))
     return (r, g, b)
 
 

@@ -11,12 +11,13 @@ with cv2 (no per-pixel Python loops): a 512² texture takes a few milliseconds.
 """
 from __future__ import annotations
 
-import colorsys
 import math
 from typing import Any, Sequence
 
 import cv2
 import numpy as np
+
+from datagen.render.draw import hsv
 
 TEXTURE_KINDS = ("noise", "wood", "stone", "fabric", "paper", "print", "pattern")
 PALETTE_KINDS = ("saturated", "dull", "natural")
@@ -31,11 +32,6 @@ FONTS = (cv2.FONT_HERSHEY_SIMPLEX, cv2.FONT_HERSHEY_DUPLEX, cv2.FONT_HERSHEY_COM
 Palette = list[tuple[float, float, float]]
 
 
-def _hsv(h: float, s: float, v: float) -> tuple[float, float, float]:
-    r, g, b = colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1)))
-    return (r, g, b)
-
-
 def random_palette(rng: np.random.Generator, kind: str | None = None, n: int = 4) -> tuple[Palette, str]:
     """``n`` RGB colours: ``saturated`` (strong hues), ``dull`` (greys, low saturation) or
     ``natural`` (browns, greens, off-whites), with a spread of values so light and dark both occur."""
@@ -44,11 +40,11 @@ def random_palette(rng: np.random.Generator, kind: str | None = None, n: int = 4
     colors: Palette = []
     for _ in range(n):
         if kind == "saturated":
-            colors.append(_hsv(hue + rng.uniform(-0.5, 0.5), rng.uniform(0.65, 1.0), rng.uniform(0.45, 1.0)))
+            colors.append(hsv(hue + rng.uniform(-0.5, 0.5), rng.uniform(0.65, 1.0), rng.uniform(0.45, 1.0)))
         elif kind == "dull":
-            colors.append(_hsv(hue + rng.uniform(-0.08, 0.08), rng.uniform(0.0, 0.25), rng.uniform(0.12, 0.95)))
+            colors.append(hsv(hue + rng.uniform(-0.08, 0.08), rng.uniform(0.0, 0.25), rng.uniform(0.12, 0.95)))
         else:
-            colors.append(_hsv(rng.uniform(0.05, 0.33), rng.uniform(0.1, 0.6), rng.uniform(0.2, 0.95)))
+            colors.append(hsv(rng.uniform(0.05, 0.33), rng.uniform(0.1, 0.6), rng.uniform(0.2, 0.95)))
     return colors, kind
 
 
@@ -187,7 +183,7 @@ def _fabric(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, info
 
 def _paper(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, info: dict[str, Any]) -> np.ndarray:
     h, w = shape
-    tone = np.asarray(_hsv(rng.uniform(0.05, 0.15), rng.uniform(0.0, 0.15), rng.uniform(0.8, 0.98)), np.float32)
+    tone = np.asarray(hsv(rng.uniform(0.05, 0.15), rng.uniform(0.0, 0.15), rng.uniform(0.8, 0.98)), np.float32)
     if rng.random() < 0.3:
         tone = np.asarray(pal[0], np.float32) * 0.4 + 0.6
     fibres = cv2.blur(rng.standard_normal(shape, dtype=np.float32), (int(rng.integers(3, 9)) | 1, 1))
@@ -196,7 +192,7 @@ def _paper(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, info:
     info["variant"] = variant
     if variant in ("ruled", "grid"):
         step = int(rng.integers(6, 20))
-        ink = np.asarray(_hsv(rng.uniform(0.55, 0.65), 0.5, 0.75), np.float32)
+        ink = np.asarray(hsv(rng.uniform(0.55, 0.65), 0.5, 0.75), np.float32)
         lines = np.zeros(shape, np.float32)
         lines[::step] = 0.6
         if variant == "grid":
@@ -253,7 +249,7 @@ def _draw_print(rng: np.random.Generator, img: np.ndarray, pal: Palette, info: d
 
 
 def _print(rng: np.random.Generator, shape: tuple[int, int], pal: Palette, info: dict[str, Any]) -> np.ndarray:
-    ground = np.asarray(pal[-1], np.float32) if rng.random() < 0.5 else np.asarray(_hsv(0, 0, rng.uniform(0.85, 1.0)), np.float32)
+    ground = np.asarray(pal[-1], np.float32) if rng.random() < 0.5 else np.asarray(hsv(0, 0, rng.uniform(0.85, 1.0)), np.float32)
     img = np.broadcast_to(ground, shape + (3,)).copy()
     if rng.random() < 0.4:  # a printed colour band, as on packaging
         y0 = int(rng.integers(0, shape[0]))

@@ -1,0 +1,48 @@
+"""The procedural background's fast paths give the floats of the calls they replace, bit for bit."""
+from __future__ import annotations
+
+import colorsys
+
+import cv2
+import numpy as np
+import pytest
+
+from datagen.outpaint.distractors import _Window
+from datagen.outpaint.shading import shade_fill, soft_shadow, tinted
+from datagen.render.draw import hsv
+
+
+@pytest.mark.parametrize("shape", [(37, 53), (512, 512)])
+def test_tinted_is_the_one_to_three_channel_transform(shape: tuple[int, int]) -> None:
+    rng = np.random.default_rng(3)
+    grey = (1.0 + 0.3 * rng.standard_normal(shape)).astype(np.float32)
+    rgb = rng.random(3).astype(np.float32)
+    expected = cv2.transform(grey, rgb.reshape(3, 1))
+    out = tinted(grey, rgb)
+    assert out.dtype == np.float32 and out.shape == (*shape, 3)
+    np.testing.assert_array_equal(out, expected)
+    flipped = grey[::-1, ::-1]  # a view, as a flipped cached pattern may be
+    np.testing.assert_array_equal(tinted(flipped, rgb), cv2.transform(np.ascontiguousarray(flipped), rgb.reshape(3, 1)))
+
+
+def test_hsv_clips_saturation_and_value_as_np_clip_did() -> None:
+    for h, s, v in [(0.3, 1.4, -0.2), (1.7, -0.5, 0.5), (0.05, 0.5, 2.0), (0.9, 0.0, 1.0)]:
+        expected = colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1)))
+        assert hsv(h, s, v) == expected
+
+
+def test_a_distractor_filled_through_its_shadow_mask_is_the_one_drawn_twice() -> None:
+    rng = np.random.default_rng(5)
+    region = rng.random((120, 140, 3)).astype(np.float32)
+    old, new = region.copy(), region.copy()
+    a = 0.7
+    win_old, win_new = _Window(old, 60.0, 55.0, 30.0, a), _Window(new, 60.0, 55.0, 30.0, a)
+    colour = np.float32([0.8, 0.3, 0.2])
+    # the old path: the shape drawn for the shadow, then drawn again for the fill
+    shape = win_old.circle(22.0)
+    moved = cv2.warpAffine(win_old.mask_of(shape), np.float32([[1, 0, win_old.sdx], [0, 1, win_old.sdy]]), (140, 120))
+    soft_shadow(old, moved, max(1.0, 30.0 * 0.12))
+    shade_fill(old, win_old.mask_of(shape), colour, "bevel", a)
+    win_new.fill(win_new.shadow(win_new.circle(22.0)), colour, "bevel")
+    np.testing.assert_array_equal(new, old)
+    assert not np.array_equal(new, region)  # something was drawn
