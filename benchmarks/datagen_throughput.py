@@ -176,6 +176,7 @@ class Run:
     cpu_s: float  # main process + its children
     shard: Path
     stages: dict[str, list[float]] | None = None  # label -> [wall s, CPU s] (workers=1 only)
+    main_cpu_s: float = 0.0  # the main process alone (with workers > 1 it builds beside its spawn processes)
 
 
 def timed_build(args: argparse.Namespace, root: Path, workers: int) -> Run:
@@ -190,10 +191,11 @@ def timed_build(args: argparse.Namespace, root: Path, workers: int) -> Run:
         t0, c0, k0 = time.perf_counter(), time.process_time(), children_cpu()
         result = build(cfg, [args.task], out, log=lambda m: None, progress=False, rank_world=(0, 1))
         wall = time.perf_counter() - t0
-        cpu = time.process_time() - c0 + children_cpu() - k0
+        main_cpu = time.process_time() - c0
+        cpu = main_cpu + children_cpu() - k0
     assert result.manifest is not None  # rank 0 of a one-rank build
     return Run(workers, result.written, wall, cpu, out / result.manifest["shards"][0]["name"],
-               dict(seconds) if workers == 1 else None)
+               dict(seconds) if workers == 1 else None, main_cpu)
 
 
 def parse_args() -> argparse.Namespace:
@@ -222,6 +224,10 @@ def print_summary(best: Mapping[int, Run], floor: float, floor_cpu: float, floor
               f"{speedup / floor_speedup:.2f} of the encode floor's own 2-process speed-up ({floor_speedup:.2f}x)")
         print(f"        CPU-time bound = {(one.cpu_s / one.triplets) / (two.cpu_s / two.triplets / 2):.2f}x "
               f"(1-worker CPU / half the 2-worker CPU: the speed-up 2 idle cores would give with perfect balance)")
+        busiest = max(two.main_cpu_s, two.cpu_s - two.main_cpu_s)
+        print(f"        2-worker CPU split: main process {two.main_cpu_s:.2f} s, spawn processes {two.cpu_s - two.main_cpu_s:.2f} s; "
+              f"1-worker CPU / the busier side = {one.cpu_s / one.triplets / (busiest / two.triplets):.2f}x "
+              f"(with one spawn process: the speed-up 2 idle cores would give, memory sharing aside)")
 
 
 def main() -> int:
