@@ -223,6 +223,20 @@ def full_mask(patch: np.ndarray, roi: Roi, canvas_size: int) -> np.ndarray:
     return paste_roi(out, patch, roi)
 
 
+def dilated_full_mask(patch: np.ndarray, roi: Roi, canvas_size: int, grow: int) -> np.ndarray:
+    """bool ROI patch -> bool (S, S) canvas mask dilated by a (2 grow + 1)² square: the same pixels as
+    ``cv2.dilate`` of the whole :func:`full_mask`, computed over the ROI grown by ``grow`` only
+    (nothing outside it is within reach of the patch; the frame's edges stay where they were)."""
+    out = np.zeros((canvas_size, canvas_size), dtype=bool)
+    x0, y0 = max(0, roi[0] - grow), max(0, roi[1] - grow)
+    x1, y1 = min(canvas_size, roi[2] + grow), min(canvas_size, roi[3] + grow)
+    window = out[y0:y1, x0:x1]
+    window[roi[1] - y0:roi[3] - y0, roi[0] - x0:roi[2] - x0] = patch
+    kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
+    out[y0:y1, x0:x1] = cv2.dilate(np.ascontiguousarray(window).view(np.uint8), kernel).view(bool)
+    return out
+
+
 def blend(foreground: np.ndarray, background: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """``foreground * alpha + background * (1 - alpha)``, rounded: uint8 (h, w, 3) x2 + float32 (h, w)."""
     alpha = alpha.astype(np.float32, copy=False)

@@ -7,7 +7,17 @@ import cv2
 import numpy as np
 
 from datagen.canvas.composite import PlacedPair
-from datagen.canvas.geometry import CanvasTransform, affine_matrix, bbox_roi, blend, full_mask, transform_points, warp_alpha, warp_image
+from datagen.canvas.geometry import (
+    CanvasTransform,
+    affine_matrix,
+    bbox_roi,
+    blend,
+    dilated_full_mask,
+    full_mask,
+    transform_points,
+    warp_alpha,
+    warp_image,
+)
 from datagen.canvas.settings import StyleSettings
 from slotnet.seeding import derive_seed
 
@@ -16,10 +26,9 @@ def free_table(transform: CanvasTransform, alpha_roi: np.ndarray, pad: int = 2) 
     """bool (S, S): True where the table is free, i.e. outside the placed foreground (alpha > 0),
     grown by ``pad`` px (so a pasted object never touches a slot or the pick object)."""
     size = transform.canvas_size
-    occupied = full_mask(alpha_roi > 0, transform.roi, size)
     if pad > 0:
-        occupied = cv2.dilate(occupied.view(np.uint8), np.ones((2 * pad + 1, 2 * pad + 1), np.uint8)).view(bool)
-    return ~occupied
+        return ~dilated_full_mask(alpha_roi > 0, transform.roi, size, pad)
+    return ~full_mask(alpha_roi > 0, transform.roi, size)
 
 
 def cutout(crop: np.ndarray, mask: np.ndarray, alpha: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -97,7 +106,8 @@ def paste_free(
         for frame in frames:
             region = frame[roi[1]:roi[3], roi[0]:roi[2]]
             if shade is not None:
-                region[...] = cv2.convertScaleAbs(region.astype(np.float32) * shade[..., None])
+                # the float products of ``region * shade[..., None]``; cv2's multiply has a fast path, numpy's broadcast none
+                region[...] = cv2.convertScaleAbs(cv2.multiply(region.astype(np.float32), cv2.merge([shade, shade, shade])))
             region[...] = blend(warped, region, warped_alpha)
         if update_free:
             free[roi[1]:roi[3], roi[0]:roi[2]] &= ~body

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from datagen.canvas.composite import PlacedCrop, PlacedPair
-from datagen.canvas.geometry import CanvasTransform, blend, full_mask, sub_roi, warp_alpha, warp_image
+from datagen.canvas.geometry import CanvasTransform, blend, dilated_full_mask, full_mask, sub_roi, warp_alpha, warp_image
 from datagen.canvas.paste import cutout, paste_free
 from datagen.canvas.settings import VIDEO_WHERE, StyleSettings
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
@@ -42,9 +42,8 @@ def keepout_mask(crop: PlacedCrop) -> np.ndarray:
     quarter of the object's size: what a START object must not cover (the slot has to stay visible
     and empty)."""
     transform = crop.transform
-    both = full_mask(crop.slot_roi | crop.object_roi, transform.roi, transform.canvas_size)
     grow = max(2, int(round(0.25 * math.sqrt(max(1, int(crop.object_roi.sum()))))))
-    return cv2.dilate(both.view(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).view(bool)
+    return dilated_full_mask(crop.slot_roi | crop.object_roi, transform.roi, transform.canvas_size, grow)
 
 
 def edge_centres(size: int, reach: float, rng: np.random.Generator, count: int = 64) -> np.ndarray:
