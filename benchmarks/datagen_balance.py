@@ -33,24 +33,26 @@ def spawn_start_up_s(cfg_dict: dict) -> float:
     from datagen.pipeline.workers import _init_worker
 
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
-                             initargs=(cfg_dict, NAMES)) as pool:
+                             initargs=(cfg_dict, NAMES, None)) as pool:
         return pool.submit(_cpu_now).result()
 
 
-def makespan(units: list[tuple[object, float]], render: dict, workers: int = 2) -> float:
-    """Finish time of the busiest worker when ``units`` (ref, CPU s) are handed out in order."""
-    free, held = [0.0] * workers, [None] * workers
-    for ref, cost in units:
+def makespan(jobs: list[list[tuple[object, float]]], render: dict, starts: list[float]) -> float:
+    """Finish time of the busiest worker when ``jobs`` (lists of (ref, CPU s) units) are handed out
+    in order, each to the worker that frees first; worker k starts at ``starts[k]``."""
+    free, held = list(starts), [None] * len(starts)
+    for job in jobs:
         k = free.index(min(free))
-        free[k] += cost + (render[ref] if held[k] != ref else 0.0)
-        held[k] = ref
+        for ref, cost in job:
+            free[k] += cost + (render[ref] if held[k] != ref else 0.0)
+            held[k] = ref
     return max(free)
 
 
 def main() -> int:
     from datagen.pipeline.planning import make_plan, source_seed
     from datagen.pipeline.stages import StageBackends
-    from datagen.pipeline.workers import SOURCE_PARTS, SourceWorker
+    from datagen.pipeline.workers import SOURCE_PARTS, SourceWorker, pool_jobs
     from slotnet.config import load_config
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -86,10 +88,11 @@ def main() -> int:
     warm_up = max(0.0, cold - one)
     print(f"{triplets} triplets from {len(refs)} sources; 1 worker {one:.2f} s CPU in steady state, render {sum(render.values()):.2f} s "
           f"of it; cache fill {warm_up:.2f} s per process; spawned worker start-up {start_up:.2f} s")
-    by_source = [(r, sum(part_cost[r, p] for p in range(SOURCE_PARTS))) for r in refs]
-    by_part = [(r, part_cost[r, p]) for r in refs for p in range(SOURCE_PARTS)]
-    for name, units in (("by source", by_source), (f"by {SOURCE_PARTS} slot-range parts", by_part)):
-        two = makespan(units, render) + start_up + warm_up
+    jobs = [[(ref, part_cost[ref, part]) for ref, part in job] for job in pool_jobs(refs, SOURCE_PARTS, 2)]
+    schemes = (("the main process + 1 spawn process (datagen's scheme)", [warm_up, start_up + warm_up]),
+               ("2 spawn processes, the main process idle (before)", [start_up + warm_up] * 2))
+    for name, starts in schemes:
+        two = makespan(jobs, render, starts)
         print(f"{name}: 2 workers {two:.2f} s vs 1 worker {one + warm_up:.2f} s -> estimated speed-up {(one + warm_up) / two:.2f}x")
     return 0
 
