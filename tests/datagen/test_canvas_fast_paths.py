@@ -29,3 +29,16 @@ def test_a_contact_shade_multiplied_through_cv2_is_numpys_broadcast() -> None:
     expected = cv2.convertScaleAbs(region.astype(np.float32) * shade[..., None])
     out = cv2.convertScaleAbs(cv2.multiply(region.astype(np.float32), cv2.merge([shade, shade, shade])))
     np.testing.assert_array_equal(out, expected)
+
+
+def test_start_patch_copied_through_its_change_mask_as_boolean_indexing_did() -> None:
+    rng = np.random.default_rng(4)
+    frame = rng.integers(0, 256, (90, 120, 3), dtype=np.uint8)
+    blended = rng.integers(0, 256, (31, 47, 3), dtype=np.uint8)
+    change = rng.random((50, 70)) < 0.5
+    inside = change[7:38, 11:58]  # a view into the ROI's mask, as composite_pair cuts it
+    expected = frame.copy()
+    expected[20:51, 30:77][inside] = blended[inside]
+    region = frame[20:51, 30:77]
+    region[...] = cv2.copyTo(blended, np.ascontiguousarray(inside).view(np.uint8), np.ascontiguousarray(region))
+    np.testing.assert_array_equal(frame, expected)
