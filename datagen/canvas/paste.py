@@ -97,7 +97,8 @@ def paste_free(
             continue
         warped_alpha = warp_alpha(patch_alpha, matrix, roi)
         body = warped_alpha > 0
-        if not body.any() or not free[roi[1]:roi[3], roi[0]:roi[2]][body].all():
+        # body wholly on the free table: no body pixel off it (a comparison, not a boolean gather)
+        if not body.any() or np.any(body > free[roi[1]:roi[3], roi[0]:roi[2]]):
             continue
         if visible is not None and not visible[0] <= float(warped_alpha.sum()) / max(full_area, 1e-6) <= visible[1]:
             continue
