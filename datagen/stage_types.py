@@ -169,8 +169,9 @@ class BackgroundPainter(Protocol):
     """
 
     def background(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str],
-                   seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+                   seed: int, alpha_box: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """(size, size, 3) uint8 background (nothing of the foreground) and its parameters (a JSON-able
         dict recorded as ``outpaint.params``). ``canvas_alpha`` (size, size) float32 is where the
-        foreground will be pasted; the array is reused after the call, so do not keep it."""
+        foreground will be pasted (zero outside ``alpha_box`` (x0, y0, x1, y1), when given); the
+        array is reused after the call, so do not keep it."""
         ...

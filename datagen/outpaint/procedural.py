@@ -187,6 +187,29 @@ def _draw_pattern(surface: str, n: int, variant: int) -> np.ndarray:
     return np.ascontiguousarray(out, dtype=np.float32)
 
 
+OCCUPANCY_GRID = 64  # distractors keep clear of the placed object on a grid of this many cells a side
+
+
+def occupied_cells(canvas_alpha: np.ndarray | None, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """bool (64, 64): the grid cells the canvas alpha covers (area mean > 0.005). ``box``: where the
+    alpha can be non-zero; on a side that is a multiple of 64 only the cells over it are resized:
+    each cell is its own 16² (etc.) block mean, so they are the same floats as the whole frame's."""
+    grid = OCCUPANCY_GRID
+    if canvas_alpha is None or not canvas_alpha.size:
+        return np.zeros((grid, grid), bool)
+    alpha = canvas_alpha.astype(np.float32, copy=False)
+    h, w = alpha.shape
+    if box is None or h % grid or w % grid:
+        return cv2.resize(alpha, (grid, grid), interpolation=cv2.INTER_AREA) > 0.005
+    ky, kx = h // grid, w // grid
+    x0, y0 = max(0, box[0]) // kx, max(0, box[1]) // ky
+    x1, y1 = min(grid, -(-box[2] // kx)), min(grid, -(-box[3] // ky))
+    cells = np.zeros((grid, grid), np.float32)
+    if x1 > x0 and y1 > y0:
+        cells[y0:y1, x0:x1] = cv2.resize(alpha[y0 * ky:y1 * ky, x0 * kx:x1 * kx], (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    return cells > 0.005
+
+
 @dataclass(frozen=True)
 class OutpaintRandomization:
     """The ``outpaint.*`` keys of the procedural backgrounds (defaults: datagen/defaults.yaml only)."""
@@ -227,8 +250,10 @@ class ProceduralOutpaint:
         return int(min(size, self.work_side))  # work_side >= 64 (OutpaintRandomization)
 
     # ------------------------------------------------------------------------------------------
-    def scene_params(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int) -> dict[str, Any]:
-        """Every choice of the background (JSON-able): surface, colours, light, distractors."""
+    def scene_params(self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int,
+                     alpha_box: tuple[int, int, int, int] | None = None) -> dict[str, Any]:
+        """Every choice of the background (JSON-able): surface, colours, light, distractors.
+        ``alpha_box``: (x0, y0, x1, y1), when known, outside which ``canvas_alpha`` is 0."""
         rng = np.random.default_rng(seed)
         background = str(prompt.get("background", "")).lower()
         style = str(prompt.get("style", "")).lower()
@@ -263,7 +288,8 @@ class ProceduralOutpaint:
             "wall": bool(wall),
             "wall_frac": round(float(rng.uniform(0.12, 0.3)), 4),
             "wall_color": [round(c, 4) for c in hsv(rng.uniform(0.05, 0.15), rng.uniform(0.0, 0.2), rng.uniform(0.75, 0.95))],
-            "distractors": self._place(names, size, canvas_alpha, rng, self.clutter_near, self.texture_prob),
+            "distractors": self._place(names, size, occupied_cells(canvas_alpha, alpha_box), rng, self.clutter_near,
+                                       self.texture_prob),
         }
         # a photo-statistics texture instead of the named surface pattern (the name stays recorded)
         textured = self.texture_prob > 0 and rng.random() < self.texture_prob
@@ -290,17 +316,13 @@ class ProceduralOutpaint:
         }[surface]
 
     @staticmethod
-    def _place(names: list[str], size: int, canvas_alpha: np.ndarray | None, rng: np.random.Generator,
+    def _place(names: list[str], size: int, occupied: np.ndarray, rng: np.random.Generator,
                near: float = 0.0, texture_prob: float = 0.0) -> list[dict[str, Any]]:
         """Distractor positions (fractions of the side). A distractor keeps clear of the placed object
-        unless drawn ``near`` (probability): then it may lie right beside it or partly under it
-        (the opaque foreground covers it, so it never changes what START or END show of the object)."""
-        grid = 64
-        if canvas_alpha is not None and canvas_alpha.size:
-            alpha = canvas_alpha.astype(np.float32, copy=False)
-            occupied = cv2.resize(alpha, (grid, grid), interpolation=cv2.INTER_AREA) > 0.005
-        else:
-            occupied = np.zeros((grid, grid), bool)
+        (``occupied``: :func:`occupied_cells`) unless drawn ``near`` (probability): then it may lie
+        right beside it or partly under it (the opaque foreground covers it, so it never changes
+        what START or END show of the object)."""
+        grid = OCCUPANCY_GRID
         placed: list[dict[str, Any]] = []
         for name in names:
             radius = float(rng.uniform(0.04, 0.14))
@@ -322,10 +344,12 @@ class ProceduralOutpaint:
 
     # ------------------------------------------------------------------------------------------
     def background(
-        self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int
+        self, size: int, canvas_alpha: np.ndarray | None, prompt: dict[str, str], seed: int,
+        alpha_box: tuple[int, int, int, int] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """The background alone, (size, size, 3) uint8, and its parameters."""
-        params = self.scene_params(size, canvas_alpha, prompt, seed)
+        """The background alone, (size, size, 3) uint8, and its parameters (``alpha_box``: see
+        :meth:`scene_params`)."""
+        params = self.scene_params(size, canvas_alpha, prompt, seed, alpha_box)
         work = self.work_size(size)
         img = self._surface(params, work)
         self._lighting(img, params, work)

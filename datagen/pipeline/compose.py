@@ -174,7 +174,8 @@ def outpaint_backgrounds(outpainter: Outpainter, outpaint_name: str, placements:
     if isinstance(outpainter, BackgroundPainter):
         for p in placements:
             canvas_alpha = alpha_canvas.draw(size, p.crop.alpha_roi, p.crop.transform.roi)
-            background, params = outpainter.background(size, canvas_alpha, p.prompt_result.prompt, derive_seed(p.seed, "outpaint"))
+            background, params = outpainter.background(size, canvas_alpha, p.prompt_result.prompt, derive_seed(p.seed, "outpaint"),
+                                                        alpha_box=p.crop.transform.roi)
             results.append((background, {"backend": outpaint_name, "model": None, "params": params}))
     else:
         units = []

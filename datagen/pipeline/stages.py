@@ -156,8 +156,8 @@ class PromptBook:
 
 
 class StageBackends:
-    """The backend objects of one process, each created (its models loaded) on first use: the main
-    process of a ``workers`` > 1 build only plans, so it never loads removal/prompt/outpaint models."""
+    """The backend objects of one process, each created (its models loaded) on first use: a process
+    that only plans (a rank with nothing pending) never loads removal/prompt/outpaint models."""
 
     def __init__(self, cfg: Config, names: Mapping[str, str]) -> None:
         self.cfg = cfg

@@ -1,4 +1,5 @@
-"""All triplets of one source, and the pool of spawn processes that builds sources in parallel.
+"""All triplets of one source, and the pool of spawn processes that builds sources in parallel
+with the main process (``workers`` - 1 of them: the main process is the last worker).
 
 A source is built in ``SourceWorker.parts`` units (ranges of its slots) and loaded (rendered) once
 per process that builds a part of it: a pool builds each source whole in one process, but for the

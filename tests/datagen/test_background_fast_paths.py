@@ -46,3 +46,21 @@ def test_a_distractor_filled_through_its_shadow_mask_is_the_one_drawn_twice() ->
     win_new.fill(win_new.shadow(win_new.circle(22.0)), colour, "bevel")
     np.testing.assert_array_equal(new, old)
     assert not np.array_equal(new, region)  # something was drawn
+
+
+def test_occupied_cells_over_the_alpha_box_are_those_of_the_whole_frame() -> None:
+    from datagen.outpaint.procedural import occupied_cells
+
+    rng = np.random.default_rng(8)
+    for size in (1024, 512, 640, 96):  # 96: not a multiple of the grid (the whole frame is resized)
+        for _ in range(15):
+            alpha = np.zeros((size, size), np.float32)
+            x0, y0 = (int(v) for v in rng.integers(0, size - 4, 2))
+            x1, y1 = int(rng.integers(x0 + 1, size + 1)), int(rng.integers(y0 + 1, size + 1))
+            patch = rng.random((y1 - y0, x1 - x0)).astype(np.float32)
+            patch[patch < 0.4] = 0.0
+            alpha[y0:y1, x0:x1] = patch * 0.02  # faint: near the cells' 0.005 threshold
+            whole = cv2.resize(alpha, (64, 64), interpolation=cv2.INTER_AREA) > 0.005
+            np.testing.assert_array_equal(occupied_cells(alpha, (x0, y0, x1, y1)), whole)
+            np.testing.assert_array_equal(occupied_cells(alpha), whole)
+    assert not occupied_cells(None).any()
