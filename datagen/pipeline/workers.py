@@ -12,8 +12,9 @@ from __future__ import annotations
 import multiprocessing
 import shutil
 import tempfile
+import threading
 import weakref
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Generator, Mapping, Sequence
@@ -206,23 +207,74 @@ def _build_here(worker: SourceWorker, job: Sequence[tuple[SourceRef, int]]) -> l
     return [worker.process(ref, part, worker.parts) for ref, part in job]
 
 
-def _job_results(worker: SourceWorker, jobs: Sequence[Sequence[tuple[SourceRef, int]]],
-                 futures: Sequence[Future]) -> Generator[SourceResult, None, None]:
-    """The results of ``jobs`` in order, the main process building beside the pool: a job nobody
-    has started yet is taken back (cancelled) and built here; while the next job in order is still
-    being built by a spawn process, the main process builds the first one after it that is still
-    free. So no process waits while there is work left, and only what the main process built ahead
-    of the order is held (about one job)."""
+class JobQueue:
+    """The pool jobs handed out in plan order to whoever is free first: each spawn process of the
+    pool (one job at a time, submitted by a feeder thread of this process when its last one is done:
+    ProcessPoolExecutor would queue one more behind it, which nobody else could then take) and the
+    main process (:meth:`claim`)."""
+
+    def __init__(self, pool: Any, jobs: Sequence[Sequence[tuple[SourceRef, int]]]) -> None:
+        self.pool, self.jobs = pool, jobs
+        self._lock = threading.Lock()
+        self._next = 0
+        self._futures: dict[int, Future] = {}
+        self._stopped = False
+        # each spawn process's first job is handed out now, before the main process claims any
+        firsts = [self.claim(submit=True) for _ in range(int(pool.children))]
+        for first in firsts:
+            threading.Thread(target=self._feed, args=(first,), daemon=True).start()
+
+    def claim(self, submit: bool = False) -> int | None:
+        """The next job nobody has (None: none left), for this process or, with ``submit``, sent to the pool."""
+        with self._lock:
+            if self._stopped or self._next >= len(self.jobs):
+                return None
+            index, self._next = self._next, self._next + 1
+            if submit:
+                try:
+                    self._futures[index] = self.pool.submit(_work_units, self.jobs[index])
+                except Exception as err:  # a broken or shut-down pool: the job's result is the error
+                    self._futures[index] = failed = Future()
+                    failed.set_exception(err)
+            return index
+
+    def future(self, index: int) -> Future | None:
+        """The pool's future of job ``index`` (None: not the pool's, or not handed out yet)."""
+        with self._lock:
+            return self._futures.get(index)
+
+    def _feed(self, index: int | None) -> None:
+        """Submit a spawn process's jobs one at a time, from ``index`` on, until none is left."""
+        while index is not None:
+            future = self.future(index)
+            assert future is not None
+            wait([future])
+            index = self.claim(submit=True)
+
+    def stop(self) -> None:
+        """Hand out nothing more (the feeders end after their current job)."""
+        with self._lock:
+            self._stopped = True
+
+
+def _job_results(worker: SourceWorker, queue: JobQueue) -> Generator[SourceResult, None, None]:
+    """The results of the queue's jobs in order. While the next job in order is still being built by
+    a spawn process (or nobody has it yet), the main process builds the next job nobody has: no
+    process waits while there is work left, and only what the main process built ahead of the order
+    is held."""
     held: dict[int, list[SourceResult]] = {}
-    for i, future in enumerate(futures):
-        if i not in held and future.cancel():
-            held[i] = _build_here(worker, jobs[i])
-        while i not in held and not future.done():
-            free = next((j for j in range(i + 1, len(futures)) if j not in held and futures[j].cancel()), None)
+    for i in range(len(queue.jobs)):
+        while i not in held and not ((future := queue.future(i)) is not None and future.done()):
+            free = queue.claim()
             if free is None:
                 break
-            held[free] = _build_here(worker, jobs[free])
-        yield from held.pop(i) if i in held else future.result()
+            held[free] = _build_here(worker, queue.jobs[free])
+        if i in held:
+            yield from held.pop(i)
+        else:
+            future = queue.future(i)
+            assert future is not None  # handed out to the pool (the main process claims in order)
+            yield from future.result()
 
 
 def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mapping[str, str],
@@ -243,11 +295,10 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     if pool is None:
         pool = start_pool(worker.cfg, names, min(workers, len(units)))
     delivered = 0
-    jobs = pool_jobs(refs, worker.parts, pool.children + 1)
-    futures = [pool.submit(_work_units, job) for job in jobs]
-    share_through(pool.share_folder)  # what this process draws, the spawn processes read (and back)
+    queue = JobQueue(pool, pool_jobs(refs, worker.parts, pool.children + 1))
     try:
-        results = _job_results(worker, jobs, futures)
+        share_through(pool.share_folder)  # what this process draws, the spawn processes read (and back)
+        results = _job_results(worker, queue)
         for ref in refs:
             try:
                 parts = [next(results) for _ in range(worker.parts)]
@@ -260,7 +311,6 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
         share_through(None)
         # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
         finished = delivered == len(refs)
-        for future in futures:
-            future.cancel()
+        queue.stop()
         if owned:  # a pool handed in is shut down by its owner (run.build)
             pool.shutdown(wait=finished, cancel_futures=not finished)

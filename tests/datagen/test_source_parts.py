@@ -69,42 +69,37 @@ def test_a_started_pool_builds_even_one_source_and_a_resume_with_nothing_left_st
     assert again.written == 0 and again.kept_shards == first.written_shards and started == [2]  # no second pool
 
 
-class _FakeFuture:
-    """A pool job's future: started by the pool (``running``) or still queued (can be taken back)."""
+def test_the_main_process_builds_beside_the_pool_and_the_order_is_kept(monkeypatch: pytest.MonkeyPatch) -> None:
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
 
-    def __init__(self, value: list[str], running: bool) -> None:
-        self.value, self.running, self.cancelled, self.polls = value, running, False, 0
-
-    def cancel(self) -> bool:
-        self.cancelled = not self.running
-        return self.cancelled
-
-    def done(self) -> bool:  # a started job is done at the second look
-        self.polls += 1
-        return self.running and self.polls > 1
-
-    def result(self) -> list[str]:
-        assert self.running, "waited for a job nobody builds"
-        return self.value
-
-
-def test_the_main_process_builds_the_jobs_the_pool_has_not_started_and_order_is_kept() -> None:
     from datagen.pipeline import workers
+
+    built_here: list[str] = []
+    one_built_here = threading.Event()
 
     class Here:
         parts = 1
-        built: list[str] = []
 
         def process(self, ref: str, part: int, parts: int) -> str:
-            self.built.append(ref)
+            built_here.append(ref)
+            one_built_here.set()
             return f"{ref} here"
 
-    jobs = [[(f"s{i}", 0)] for i in range(5)]
-    futures = [_FakeFuture([f"s{i} pool"], running=i in (0, 3)) for i in range(5)]
-    out = list(workers._job_results(Here(), jobs, futures))  # type: ignore[arg-type]
-    assert out == ["s0 pool", "s1 here", "s2 here", "s3 pool", "s4 here"]  # plan order whoever built it
-    # s1 is built while s0 is still being built by the pool; s4 while s3 is
-    assert Here.built == ["s1", "s2", "s4"] and [f.cancelled for f in futures] == [False, True, True, False, True]
+    def in_the_pool(job: list[tuple[str, int]]) -> list[str]:
+        assert one_built_here.wait(10)  # the pool's first job lasts until the main process has built one
+        return [f"{ref} pool" for ref, _ in job]
+
+    class Pool(ThreadPoolExecutor):  # stands in for the spawn processes: one of them
+        children = 1
+
+    monkeypatch.setattr(workers, "_work_units", in_the_pool)
+    jobs = [[(f"s{i}", 0)] for i in range(6)]
+    with Pool(1) as pool:
+        out = list(workers._job_results(Here(), workers.JobQueue(pool, jobs)))  # type: ignore[arg-type]
+    assert [o.split()[0] for o in out] == [f"s{i}" for i in range(6)]  # plan order, whoever built it
+    assert out[0] == "s0 pool" and out[1] == "s1 here"  # s1 was built here while s0 was in the pool
+    assert len(built_here) == sum(o.endswith("here") for o in out) and 0 < len(built_here) < 6  # each job once
 
 
 def test_a_pool_gets_whole_sources_but_the_last_ones_in_parts() -> None:
