@@ -207,6 +207,9 @@ def _build_here(worker: SourceWorker, job: Sequence[tuple[SourceRef, int]]) -> l
     return [worker.process(ref, part, worker.parts) for ref, part in job]
 
 
+MAX_HELD_JOBS = 4  # jobs the main process may build ahead of the plan order (their results wait in memory)
+
+
 class JobQueue:
     """The pool jobs handed out in plan order to whoever is free first: each spawn process of the
     pool (one job at a time, submitted by a feeder thread of this process when its last one is done:
@@ -260,11 +263,13 @@ class JobQueue:
 def _job_results(worker: SourceWorker, queue: JobQueue) -> Generator[SourceResult, None, None]:
     """The results of the queue's jobs in order. While the next job in order is still being built by
     a spawn process (or nobody has it yet), the main process builds the next job nobody has: no
-    process waits while there is work left, and only what the main process built ahead of the order
-    is held."""
+    process waits while there is work left; at most :data:`MAX_HELD_JOBS` jobs built ahead of the
+    order are held in memory."""
     held: dict[int, list[SourceResult]] = {}
     for i in range(len(queue.jobs)):
         while i not in held and not ((future := queue.future(i)) is not None and future.done()):
+            if len(held) >= MAX_HELD_JOBS and queue.future(i) is not None:
+                break  # this far ahead of a slow spawn process: wait for it rather than hold more results
             free = queue.claim()
             if free is None:
                 break

@@ -111,3 +111,41 @@ def test_a_pool_gets_whole_sources_but_the_last_ones_in_parts() -> None:
     assert jobs[3:] == [[(refs[3], 0)], [(refs[3], 1)], [(refs[4], 0)], [(refs[4], 1)]]  # spread: the workers end together
     assert [unit for job in jobs for unit in job] == [(ref, part) for ref in refs for part in range(2)]  # plan order
     assert pool_jobs(refs[:1], 2, 4) == [[(refs[0], 0)], [(refs[0], 1)]]
+
+
+def test_the_main_process_holds_at_most_max_held_jobs_ahead_of_a_slow_pool(monkeypatch: pytest.MonkeyPatch) -> None:
+    import threading
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+
+    from datagen.pipeline import workers
+
+    monkeypatch.setattr(workers, "MAX_HELD_JOBS", 2)
+    built_here: list[str] = []
+    seen_by_the_slow_job: list[int] = []
+    lock = threading.Lock()
+
+    class Here:
+        parts = 1
+
+        def process(self, ref: str, part: int, parts: int) -> str:
+            with lock:
+                built_here.append(ref)
+            return f"{ref} here"
+
+    def in_the_pool(job: list[tuple[str, int]]) -> list[str]:
+        if job[0][0] == "s0":  # slow: the main process has ample time to run ahead
+            time.sleep(0.5)
+            with lock:
+                seen_by_the_slow_job.append(len(built_here))
+        return [f"{ref} pool" for ref, _ in job]
+
+    class Pool(ThreadPoolExecutor):
+        children = 1
+
+    monkeypatch.setattr(workers, "_work_units", in_the_pool)
+    jobs = [[(f"s{i}", 0)] for i in range(8)]
+    with Pool(1) as pool:
+        out = list(workers._job_results(Here(), workers.JobQueue(pool, jobs)))  # type: ignore[arg-type]
+    assert [o.split()[0] for o in out] == [f"s{i}" for i in range(8)]
+    assert seen_by_the_slow_job == [2]  # two built ahead while s0 was slow, then the main process waited
