@@ -27,7 +27,6 @@ from datagen.canvas import CanvasSettings
 from datagen.defaults import config_section
 from datagen.render.randomize import RenderRandomization
 from datagen.sources import SOURCES
-from datagen.sources.scene3d import Scene3DFraming
 from slotnet.config import Config, to_config
 from slotnet.errors import UserError
 from slotnet.sections import build_section, setting
@@ -126,6 +125,10 @@ def _entry_config(cfg: Config, raw: Mapping[str, Any], where: str) -> Config:
 
 def _check_entry_config(entry_cfg: Config, where: str) -> None:
     """The stage checks of the source and canvas keys, on the entry's config; errors name the entry."""
+    # imported here: the 3-D renderer's modules are ~0.1 s of every datagen process's start-up, and
+    # only a build with a source.mix checks its keys here
+    from datagen.sources.scene3d import Scene3DFraming
+
     try:
         CanvasSettings.from_config(entry_cfg)
         RenderRandomization.from_config(entry_cfg)
