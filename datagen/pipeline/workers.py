@@ -1,4 +1,5 @@
-"""All triplets of one source, and the pool of spawn processes that builds sources in parallel.
+"""All triplets of one source, and the pool of spawn processes that builds sources in parallel
+with the main process (``workers`` - 1 of them: the main process is the last worker).
 
 A source is built in ``SourceWorker.parts`` units (ranges of its slots) and loaded (rendered) once
 per process that builds a part of it: a pool builds each source whole in one process, but for the
@@ -11,8 +12,9 @@ from __future__ import annotations
 import multiprocessing
 import shutil
 import tempfile
+import threading
 import weakref
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Generator, Mapping, Sequence
@@ -177,22 +179,114 @@ def _ready() -> None:
     """A no-op task: submitting one per worker spawns the workers (and runs their initializer) now."""
 
 
-def start_pool(cfg: Config, names: Mapping[str, str], workers: int) -> ProcessPoolExecutor:
-    """``workers`` spawn processes, started at once: their imports and set-up overlap the main
-    process's planning (its probe render) instead of following it."""
+class BuildPool(ProcessPoolExecutor):
+    """The spawn processes of a ``workers`` > 1 build (``workers`` - 1 of them: the main process is
+    the last worker) and the folder they and the main process share arrays through."""
+
+    def __init__(self, children: int, share_folder: str, initargs: tuple[Any, ...]) -> None:
+        super().__init__(children, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
+                         initargs=(*initargs, share_folder))
+        self.children = children
+        self.share_folder = share_folder
+
+
+def start_pool(cfg: Config, names: Mapping[str, str], workers: int) -> BuildPool:
+    """The ``workers`` - 1 spawn processes (>= 1) that build beside the main process, started at once:
+    their imports and set-up overlap the main process's planning (its probe render) instead of
+    following it."""
     share_folder = tempfile.mkdtemp(prefix="datagen-shared-")
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(cfg.to_dict(), dict(names), share_folder))
+    pool = BuildPool(max(1, workers - 1), share_folder, (cfg.to_dict(), dict(names)))
     weakref.finalize(pool, shutil.rmtree, share_folder, True)  # removed with the pool
-    for _ in range(workers):
+    for _ in range(pool.children):
         pool.submit(_ready)
     return pool
 
 
+def _build_here(worker: SourceWorker, job: Sequence[tuple[SourceRef, int]]) -> list[SourceResult]:
+    """The results of one pool job, built in this (the main) process."""
+    return [worker.process(ref, part, worker.parts) for ref, part in job]
+
+
+MAX_HELD_JOBS = 4  # jobs the main process may build ahead of the plan order (their results wait in memory)
+
+
+class JobQueue:
+    """The pool jobs handed out in plan order to whoever is free first: each spawn process of the
+    pool (one job at a time, submitted by a feeder thread of this process when its last one is done:
+    ProcessPoolExecutor would queue one more behind it, which nobody else could then take) and the
+    main process (:meth:`claim`)."""
+
+    def __init__(self, pool: Any, jobs: Sequence[Sequence[tuple[SourceRef, int]]]) -> None:
+        self.pool, self.jobs = pool, jobs
+        self._lock = threading.Lock()
+        self._next = 0
+        self._futures: dict[int, Future] = {}
+        self._stopped = False
+        # each spawn process's first job is handed out now, before the main process claims any
+        firsts = [self.claim(submit=True) for _ in range(int(pool.children))]
+        for first in firsts:
+            threading.Thread(target=self._feed, args=(first,), daemon=True).start()
+
+    def claim(self, submit: bool = False) -> int | None:
+        """The next job nobody has (None: none left), for this process or, with ``submit``, sent to the pool."""
+        with self._lock:
+            if self._stopped or self._next >= len(self.jobs):
+                return None
+            index, self._next = self._next, self._next + 1
+            if submit:
+                try:
+                    self._futures[index] = self.pool.submit(_work_units, self.jobs[index])
+                except Exception as err:  # a broken or shut-down pool: the job's result is the error
+                    self._futures[index] = failed = Future()
+                    failed.set_exception(err)
+            return index
+
+    def future(self, index: int) -> Future | None:
+        """The pool's future of job ``index`` (None: not the pool's, or not handed out yet)."""
+        with self._lock:
+            return self._futures.get(index)
+
+    def _feed(self, index: int | None) -> None:
+        """Submit a spawn process's jobs one at a time, from ``index`` on, until none is left."""
+        while index is not None:
+            future = self.future(index)
+            assert future is not None
+            wait([future])
+            index = self.claim(submit=True)
+
+    def stop(self) -> None:
+        """Hand out nothing more (the feeders end after their current job)."""
+        with self._lock:
+            self._stopped = True
+
+
+def _job_results(worker: SourceWorker, queue: JobQueue) -> Generator[SourceResult, None, None]:
+    """The results of the queue's jobs in order. While the next job in order is still being built by
+    a spawn process (or nobody has it yet), the main process builds the next job nobody has: no
+    process waits while there is work left; at most :data:`MAX_HELD_JOBS` jobs built ahead of the
+    order are held in memory."""
+    held: dict[int, list[SourceResult]] = {}
+    for i in range(len(queue.jobs)):
+        while i not in held and not ((future := queue.future(i)) is not None and future.done()):
+            if len(held) >= MAX_HELD_JOBS and queue.future(i) is not None:
+                break  # this far ahead of a slow spawn process: wait for it rather than hold more results
+            free = queue.claim()
+            if free is None:
+                break
+            held[free] = _build_here(worker, queue.jobs[free])
+        if i in held:
+            yield from held.pop(i)
+        else:
+            future = queue.future(i)
+            assert future is not None  # handed out to the pool (the main process claims in order)
+            yield from future.result()
+
+
 def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mapping[str, str],
-                   workers: int, pool: ProcessPoolExecutor | None = None) -> Generator[SourceResult, None, None]:
-    """The result of each of ``refs``, in order: in this process, or in ``workers`` spawn processes
-    (``pool``: already started by :func:`start_pool`; its owner shuts it down).
+                   workers: int, pool: BuildPool | None = None) -> Generator[SourceResult, None, None]:
+    """The result of each of ``refs``, in order: in this process, or in this process and the
+    ``workers`` - 1 spawn processes of ``pool`` (already started by :func:`start_pool`; its owner
+    shuts it down).
 
     A worker process that dies (killed, out of memory) is a one-line error naming the source, not a
     hang; the shards written before it stay, so a rerun resumes.
@@ -206,8 +300,10 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
     if pool is None:
         pool = start_pool(worker.cfg, names, min(workers, len(units)))
     delivered = 0
+    queue = JobQueue(pool, pool_jobs(refs, worker.parts, pool.children + 1))
     try:
-        results = (result for job in pool.map(_work_units, pool_jobs(refs, worker.parts, workers)) for result in job)
+        share_through(pool.share_folder)  # what this process draws, the spawn processes read (and back)
+        results = _job_results(worker, queue)
         for ref in refs:
             try:
                 parts = [next(results) for _ in range(worker.parts)]
@@ -217,7 +313,9 @@ def source_results(worker: SourceWorker, refs: Sequence[SourceRef], names: Mappi
             delivered += 1
             yield _merged(ref, parts)
     finally:
+        share_through(None)
         # all delivered: join the workers; on an error (or an abandoned generator) do not wait for queued sources
         finished = delivered == len(refs)
+        queue.stop()
         if owned:  # a pool handed in is shut down by its owner (run.build)
             pool.shutdown(wait=finished, cancel_futures=not finished)
