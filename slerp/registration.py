@@ -33,6 +33,10 @@ SQUARE_RATIO = 0.85  # a rectangle whose sides differ less than this ratio may b
 APPEARANCE_WEIGHT = 1.0  # the fixture top face's band-passed colour NCC, in [-1, 1]
 TURN_PRIOR_WEIGHT = 0.6  # a fixture's cost of a half turn relative to the table (linear in the turn)
 VIEW_PRIOR_WEIGHT = 0.1  # without the table: a tie-break, the cost of a half turn relative to the viewer
+# the viewer tie-break holds only for cameras looking from about one place: tilts (off the table normal) within
+# this, and the target camera not this much nearer the table along its axis (a camera is only ever moved back)
+SAME_PLACE_TILT_DEG = 12.0
+SAME_PLACE_NEARER = 0.85
 AMBIGUOUS_MARGIN = 0.15  # turns whose joint scores differ less than this cannot be told apart
 DISTINCT_TURN_DEG = 45.0  # hypotheses whose rotations differ more than this are different turns
 TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everything standing on it
@@ -218,6 +222,22 @@ def viewer_turn(transform: np.ndarray, source: View, target: View) -> float:
     return float((angles[1] - angles[0] + 180.0) % 360.0 - 180.0)
 
 
+def camera_pose_on_table(tabletop: Tabletop) -> tuple[float, float]:
+    """(tilt in degrees off the table normal, distance in metres along the optical axis to the table) of the camera."""
+    normal = tabletop.plane.normal
+    along = max(-float(normal[2]), 1e-6)  # the optical axis (0, 0, 1) against the normal, which points at the camera
+    return float(np.degrees(np.arccos(np.clip(along, -1.0, 1.0)))), float(tabletop.plane.offset) / along
+
+
+def same_standpoint(source: View, target: View) -> bool:
+    """Whether both cameras plausibly look from one place (a person's, where the tray was set down facing them): the
+    same tilt within SAME_PLACE_TILT_DEG and the target not nearer than SAME_PLACE_NEARER of the source's distance.
+    A camera at another tilt or much nearer stands elsewhere, and its image-up says nothing about the tray's turn
+    (a robot camera 40-180 degrees of azimuth away makes the viewer tie-break pick the mirror turn more often than not)."""
+    (tilt_s, distance_s), (tilt_t, distance_t) = camera_pose_on_table(source.tabletop), camera_pose_on_table(target.tabletop)
+    return abs(tilt_s - tilt_t) <= SAME_PLACE_TILT_DEG and distance_t >= SAME_PLACE_NEARER * distance_s
+
+
 def carry_pixels(transform: np.ndarray, source: View, rows: np.ndarray, cols: np.ndarray,
                  target: View) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Source pixels moved by ``transform`` into the target image: (keep, v, u, moved z) for those landing inside."""
@@ -345,13 +365,15 @@ def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_ma
     """Every hypothesis of a fixture's registration scored on all its cues (module docstring), best first:
     ``in_mask`` + ``depth`` (:func:`transform_score`'s geometric terms) + APPEARANCE_WEIGHT x ``top_face``
     - TURN_PRIOR_WEIGHT x |``turn_deg``| / 180 (the turn relative to the table), or where the table was not
-    matched - VIEW_PRIOR_WEIGHT x |``viewer_turn_deg``| / 180 (relative to the viewers), a tie-break kept out of
-    ``cues``. The parts are kept (``grey`` and ``colour`` for the record only)."""
+    matched and both cameras look from one place (:func:`same_standpoint`) - VIEW_PRIOR_WEIGHT x
+    |``viewer_turn_deg``| / 180 (relative to the viewers), a tie-break kept out of ``cues``. The parts are kept
+    (``grey`` and ``colour`` for the record only)."""
     hypotheses, names = frames_and_hypotheses(source, source_mask, target, target_mask, extra, tops_m)
     if not hypotheses:
         return []
     static = static_motion(source, target)
     faces = (top_face(source, source_mask, tops_m[0]), top_face(target, target_mask, tops_m[1]))
+    same_place = static is None and same_standpoint(source, target)
     out = []
     for transform, name in zip(hypotheses, names, strict=True):
         terms: dict[str, float] = {}
@@ -368,7 +390,8 @@ def fixture_turns(source: View, source_mask: np.ndarray, target: View, target_ma
             cues = score = score - TURN_PRIOR_WEIGHT * abs(parts["turn_deg"]) / 180.0
         else:  # people set a tray down facing them, and cameras look from where people stand: a weak tie-break
             parts["viewer_turn_deg"] = viewer_turn(transform, source, target)
-            score -= VIEW_PRIOR_WEIGHT * abs(parts["viewer_turn_deg"]) / 180.0
+            if same_place:
+                score -= VIEW_PRIOR_WEIGHT * abs(parts["viewer_turn_deg"]) / 180.0
         out.append(TurnScore(float(score), transform, name, {k: round(float(v), 4) for k, v in parts.items()}, float(cues)))
     return sorted(out, key=lambda t: -t.score)
 

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from slerp.features import match_descriptors, sift_features
-from slerp.geometry import apply_transform, lift_mask, projected_mask
+from slerp.geometry import apply_transform, lift_mask, project_points, projected_mask
 from slerp.registration import View, fixture_turns
 from slerp.reid.occupants import OccupantCheck, first_free, with_occupants
 from slerp.seats import (
@@ -109,10 +109,40 @@ def grow_mask(tabletop: Tabletop, seed: np.ndarray, others: np.ndarray, grow_hei
     return fill_holes(grown) & (near | seed)
 
 
+def dropped_pixels(tabletop: Tabletop, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """(rows, cols) of the points under ``mask`` dropped onto the table plane and projected (those landing in the
+    image), and how many points there were: where a thing stands, whatever its height does to where it shows."""
+    points = tabletop.points[mask & tabletop.valid].astype(np.float64)
+    dropped = points - tabletop.plane.height(points)[:, None] * tabletop.plane.normal[None, :]
+    pixels, in_front = project_points(dropped, tabletop.intrinsics) if len(points) else (np.zeros((0, 2)), np.zeros(0, bool))
+    cols, rows = np.rint(pixels[:, 0]).astype(np.int64), np.rint(pixels[:, 1]).astype(np.int64)
+    h, w = mask.shape
+    inside = in_front & (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    return rows[inside], cols[inside], len(points)
+
+
+def tray_footprint(tabletop: Tabletop) -> np.ndarray:
+    """bool (H, W): the tray's footprint on the table, as seen (the hull of its points dropped onto the plane)."""
+    footprint = np.zeros(tabletop.depth.shape, bool)
+    if tabletop.tray is not None:
+        rows, cols, _ = dropped_pixels(tabletop, tabletop.tray.mask)
+        footprint[rows, cols] = True
+    return convex_hull_mask(footprint) if footprint.any() else footprint
+
+
 def object_candidates(tabletop: Tabletop) -> list[Region]:
-    """Regions on the table: not the tray, not standing inside its outline."""
-    outline = tray_outline(tabletop)
-    return [r for r in tabletop.objects if (r.mask & outline).sum() < 0.5 * r.mask.sum()]
+    """Regions on the table: not the tray, not standing inside its outline. A tall box standing in a slot, seen from
+    the side, shows mostly outside the tray's outline in the image while its base stands inside the tray: judged by
+    the image alone it became a candidate (other slots occupied, its size is the object's: both fit a slot)."""
+    outline, footprint = tray_outline(tabletop), tray_footprint(tabletop)
+    out = []
+    for region in tabletop.objects:
+        if (region.mask & outline).sum() >= 0.5 * region.mask.sum():
+            continue
+        rows, cols, count = dropped_pixels(tabletop, region.mask)
+        if footprint[rows, cols].sum() < 0.5 * max(count, 1):
+            out.append(region)
+    return out
 
 
 OBJECT_ON_SEAT_SHARE = 0.2  # a seat whose hull the robot's object covers this much is where the object stands

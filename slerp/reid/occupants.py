@@ -11,20 +11,27 @@ import numpy as np
 
 from slerp.geometry import apply_transform, project_points
 from slerp.registration import TurnScore, View
-from slerp.tabletop import Region, Tabletop, tray_outline
+from slerp.tabletop import Region, Tabletop, tray_outline, tray_top_height
 from slerp.types import within_distance
 
 SYMMETRY_MARGIN = 1.0  # tray hypotheses scoring within this of the best are checked for a free slot (the demonstrated one is)
 OCCUPANT_WEIGHT = 0.5
+# a box in a slot stands this far above the tray's top, as an object stands above the table (reid.object_height_m);
+# seats stand 1.5-4 mm above their board, whose top's noise adds a few mm more
+OCCUPANT_ABOVE_TOP_M = 0.01
 OCCUPANT_HEIGHT_SHARE = 0.25  # a box carried onto a robot box matches it when their heights differ by no more
 OCCUPANT_FOOTPRINT_LOG = 0.7  # ... and their footprints by no more than this factor's log (about 2x)
 
 
 def occupants(table: Tabletop, exclude: np.ndarray, area: np.ndarray | None = None) -> list[Region]:
-    """Regions standing inside ``area`` (default the tray's outline: boxes in its slots), except those touching
-    ``exclude``."""
+    """Regions standing inside ``area`` (default the tray's outline: boxes in its slots) higher than the tray's top by
+    more than OCCUPANT_ABOVE_TOP_M, except those touching ``exclude``. A region no higher is a piece of the tray itself
+    (the seats on a board, or its top where the depth is noisy, break into dozens of pieces), not a box: such pieces
+    landed on one another, or on the other view's boxes, under a wrong turn as often as under the right one."""
     outline = tray_outline(table) if area is None else area
-    return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()]
+    lowest = tray_top_height(table) + OCCUPANT_ABOVE_TOP_M
+    return [r for r in table.objects if (r.mask & outline).sum() >= 0.5 * r.mask.sum() and not (r.mask & exclude).any()
+            and r.height_m > lowest]
 
 
 class OccupantCheck:

@@ -74,3 +74,60 @@ def test_a_seat_on_a_tray_printed_in_three_stripes_keeps_its_colour() -> None:
     assert colour is not None and np.allclose(colour, seat_lab)
     near = nearer_than_surface(lab, top, seat_lab, 30.0)
     assert (near == seat).all()  # the seat, and none of the stripes, though the surface's median is the seat's colour
+
+
+def test_pieces_of_a_seat_board_are_no_occupants_and_a_box_standing_on_a_seat_is() -> None:
+    """A seat tray's board (top 6 mm above the table) with seats 2-4 mm above it: where its depth is noisy the seats'
+    tops come out as regions of their own, 12-13 mm above the table. They are part of the tray, not boxes standing in
+    its slots; a 3 cm box on a seat is one."""
+    from types import SimpleNamespace
+
+    from slerp.reid.occupants import occupants
+    from slerp.tabletop import Region
+
+    h, w = 60, 90
+    outline = np.zeros((h, w), bool)
+    outline[5:55, 5:85] = True
+
+    def region(col: int, height_m: float) -> Region:
+        mask = np.zeros((h, w), bool)
+        mask[20:30, col:col + 10] = True
+        return Region(mask, height_m, 0.0004)
+
+    seat_piece, another_piece, box = region(10, 0.0125), region(30, 0.013), region(60, 0.036)
+    table = SimpleNamespace(objects=[seat_piece, another_piece, box], outline=outline, top_m=0.006)
+    found = occupants(table, np.zeros((h, w), bool))  # type: ignore[arg-type]
+    assert len(found) == 1 and found[0] is box
+
+
+def test_a_tall_box_standing_in_a_slot_is_no_object_candidate_though_it_shows_outside_the_tray() -> None:
+    """Other slots occupied: a tall box standing in the tray's far cavity, seen from the near side, shows mostly
+    above the tray's outline in the image (under a third of it inside). Its base stands inside the tray, so it is an
+    occupant, not a candidate for the object, though it looks like the object (the same size and colour)."""
+    from slerp import default_config
+    from slerp.registration import make_view
+    from slerp.reid.geometric import GeometricReid, object_candidates
+    from slerp.tabletop import build_tabletop, tray_outline
+
+    tray_pose = synth.planar_pose(0.0, 0.0, 0.0)
+    tray, cavities = synth.tray_boxes(tray_pose)
+    size = (np.array([-0.015, -0.012, 0.0]), np.array([0.015, 0.012, 0.11]))
+    occupant = synth.Box(*size, (200, 60, 60), synth.in_cavity_pose(tray_pose, cavities[4]), 3)
+    pick = synth.Box(*size, (200, 60, 60), synth.planar_pose(0.32, 0.05, 20.0), 1)
+    robot_camera = synth.camera_pose(np.array([0.16, -0.30, 0.26]), np.array([0.16, 0.08, 0.0]))
+    depth, labels, rgb = synth.ray_cast([*tray, occupant, pick], robot_camera, K)
+    robot_table = build_tabletop(depth.astype(np.float32), K, 0)
+    assert robot_table is not None
+    shown = labels == 3
+    assert (shown & tray_outline(robot_table)).sum() < 0.4 * shown.sum()
+    candidates = object_candidates(robot_table)
+    assert len(candidates) == 1 and (candidates[0].mask & (labels == 1)).sum() > 0.9 * candidates[0].mask.sum()
+
+    human_camera = synth.camera_pose(np.array([0.10, -0.28, 0.40]), np.array([0.14, 0.06, 0.0]))
+    human_pick = synth.Box(*size, (200, 60, 60), synth.planar_pose(0.30, -0.02, -30.0), 1)
+    h_depth, h_labels, h_rgb = synth.ray_cast([*tray, human_pick], human_camera, K)
+    human_table = build_tabletop(h_depth.astype(np.float32), K, 1)
+    assert human_table is not None
+    reid = GeometricReid(default_config())
+    mask, _, _ = reid.find_object(make_view(h_rgb, human_table), h_labels == 1, make_view(rgb, robot_table))
+    assert (mask & (labels == 1)).sum() > 0.8 * (labels == 1).sum() and not (mask & shown).any()

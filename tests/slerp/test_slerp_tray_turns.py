@@ -12,6 +12,7 @@ from slerp.registration import (
     fixture_turns,
     make_view,
     rotation_gap_deg,
+    same_standpoint,
     turn_about_normal,
     turn_confidence,
     viewer_turn,
@@ -132,3 +133,49 @@ def test_a_hypothesis_that_carries_the_tray_out_of_view_scores_last() -> None:
     turns = fixture_turns(human, tray_outline(human.tabletop), robot, tray_outline(robot.tabletop), tops, extra=[behind])
     assert turns[-1].name == "keypoints" and turns[-1].parts["in_mask"] == -1.0 and turns[-1].parts["depth"] == 0.0
     assert turns[0].score > turns[-1].score
+
+
+def test_the_viewer_tie_break_is_left_out_for_a_robot_camera_standing_elsewhere() -> None:
+    """The viewer tie-break assumes both cameras look from where the person stood. A robot camera across the table,
+    at another tilt, makes the true (barely moved) tray look half turned to it: there the turns are scored on the
+    tray's own cues alone; from about the same place the tie-break stays."""
+    human_pose, robot_pose = tray_pose(0.1, 0.06, 10.0), tray_pose(0.11, 0.06, 14.0)
+    human = view(HUMAN_CAMERA, human_pose, False, "human_start")
+    across = camera_pose(np.array([0.08, 0.36, 0.26]), np.array([0.1, 0.06, 0.0]))  # the table's other side, lower
+    nearby = view(ROBOT_CAMERA, robot_pose, False, "robot")
+    far = view(across, robot_pose, False, "robot_across")
+    assert same_standpoint(human, nearby) and not same_standpoint(human, far)
+    for robot, tie_break in ((nearby, True), (far, False)):
+        human.motions[robot.name] = None  # no static scene: the viewer tie-break is the only prior
+        tops = (tray_top_height(human.tabletop), tray_top_height(robot.tabletop))
+        turns = fixture_turns(human, tray_outline(human.tabletop), robot, tray_outline(robot.tabletop), tops)
+        assert len(turns) >= 2 and all("viewer_turn_deg" in t.parts for t in turns)
+        kept_out = [t.score == pytest.approx(t.cues, abs=1e-9) for t in turns]
+        assert not any(kept_out) if tie_break else all(kept_out)
+
+
+def test_a_rendered_view_scene_s_cameras_are_read_as_standing_apart(tmp_path) -> None:  # noqa: ANN001 - pytest's tmp_path
+    """A `view` benchmark scene (tuning seed 22000, scene 1): the robot camera, 40-180 degrees of azimuth away, looks
+    at the same tilt as the human's but from 18 % nearer. Each camera's tilt and distance read from its view's table
+    plane match the renderer's, and the cameras are read as standing apart, so the viewer tie-break is left out (with
+    it, this scene's plain symmetric tray went onto the mirror slot; without it the tray's own cues pick the turn)."""
+    import json
+
+    from slerp.benchmark import build_scene
+    from slerp.registration import camera_pose_on_table
+    from slerp.scene import load_scene
+    from slotnet.seeding import derive_seed
+
+    folder = tmp_path / "view_0001"
+    build_scene(folder, "view", derive_seed(22000, "slerp-benchmark", "view", 1))
+    scene = load_scene(folder, human_source="stills")
+    cameras = json.loads((folder / "gt.json").read_text())["cameras"]
+    views = {}
+    for frame, camera in (("human_start", "human"), ("robot", "robot")):
+        table = build_tabletop(scene.depths[frame], scene.camera(frame), 0)
+        assert table is not None
+        tilt, distance = camera_pose_on_table(table)
+        assert tilt == pytest.approx(cameras[camera]["tilt_deg"], abs=1.0)
+        assert distance == pytest.approx(cameras[camera]["distance_m"], abs=0.05)  # the renderer aims a little above the table
+        views[frame] = make_view(scene.images[frame], table, frame)
+    assert not same_standpoint(views["human_start"], views["robot"])
