@@ -15,7 +15,8 @@ and mix the prompt's channels independently of the image branch - the only place
 roles can differ when the encoder is shared, and the only new weights when the encoder is frozen
 (decoder-only fine-tuning). It is initialised to the identity with zero bias: deterministic (two
 inits from the same SAM weights are identical), and at step 0 the model is exactly the paper's
-"encoder output as dense prompt" design. ``prompt_projection="none"`` removes it.
+"encoder output as dense prompt" design. ``prompt_projection="none"`` removes it; ``"fusion"`` adds
+a start-and-prompt mix to it (:mod:`slotnet.prompt_fusion`).
 """
 from __future__ import annotations
 
@@ -34,10 +35,10 @@ from slotnet import state_dicts
 from slotnet.errors import UserError
 from slotnet.hub import resolve
 from slotnet.model_card import CardFacts, CardSource, write_model_card
+from slotnet.prompt_fusion import PROMPT_PROJECTIONS, build_prompt_projection
 from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE
 
 PROMPT_MODES = prep.PROMPT_MODES  # built by slotnet.preprocessing.prompt_uint8 (one builder for all paths)
-PROMPT_PROJECTIONS = ("linear", "none")
 TRAINABLE_PARTS = ("vision_encoder", "mask_decoder", "prompt_projection")
 INIT_SEED = 0  # fixed seed of the random init of a fresh (non-SAM) model: two inits are identical
 
@@ -154,7 +155,8 @@ class SlotNetConfig:
         if self.prompt not in PROMPT_MODES:
             raise UserError(f"model.prompt {self.prompt!r} is unknown (use one of {', '.join(PROMPT_MODES)})")
         if self.prompt_projection not in PROMPT_PROJECTIONS:
-            raise UserError(f"model.prompt_projection {self.prompt_projection!r} is unknown (use 'linear' or 'none')")
+            raise UserError(f"model.prompt_projection {self.prompt_projection!r} is unknown "
+                            f"(use one of {', '.join(PROMPT_PROJECTIONS)})")
         if not self.sam:
             self.sam = _sam_dicts(self.preset, None, None)
 
@@ -240,13 +242,7 @@ class SlotNet(nn.Module):
         with _seeded(INIT_SEED):  # every random init draws from a fixed seed, not the caller's RNG
             self.sam = SamModel(config.sam_config())
             channels = int(self.sam.config.mask_decoder_config.hidden_size)
-            if config.prompt_projection == "linear":
-                self.prompt_projection: nn.Module = nn.Conv2d(channels, channels, kernel_size=1)
-                with torch.no_grad():
-                    self.prompt_projection.weight.copy_(torch.eye(channels).view(channels, channels, 1, 1))
-                    self.prompt_projection.bias.zero_()
-            else:
-                self.prompt_projection = nn.Identity()
+            self.prompt_projection = build_prompt_projection(config.prompt_projection, channels)
         self.register_state_dict_post_hook(_drop_tied_duplicate)
         self.register_load_state_dict_pre_hook(_fill_tied_duplicate)
         self.set_trainable(["vision_encoder", "mask_decoder"])
@@ -317,7 +313,7 @@ class SlotNet(nn.Module):
         batch = pixel_start.shape[0]
         embeddings = self.sam.vision_encoder(pixel_values=torch.cat([pixel_start, pixel_prompt], dim=0)).last_hidden_state
         image_embeddings, prompt_embeddings = embeddings[:batch], embeddings[batch:]
-        return image_embeddings, self.prompt_projection(prompt_embeddings)
+        return image_embeddings, self.prompt_projection(prompt_embeddings, image_embeddings)
 
     def decode(self, image_embeddings: torch.Tensor, prompt_embeddings: torch.Tensor) -> torch.Tensor:
         """(B,C,g,g) x2 -> low-res logits (B,1,4g,4g): SAM's decoder, dense prompt only, one mask."""

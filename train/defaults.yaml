@@ -46,6 +46,9 @@ model:
   rel_pos: null                   # false: no relative position bias in ViT attention (the fast SDPA kernel); null = the preset's
   init_from: null                 # null (random init) | SAM source (HF folder or segment-anything .pth) | Slot-Net folder
   prompt: diff                    # diff (gray |start - end|) | end | signed (colour end - start) | diff_end ([diff, gray end, gray start])
+  prompt_projection: linear       # linear (identity-init 1x1 conv on the prompt embedding) | none | fusion (linear + two
+                                  # 3x3 convs on [start, prompt] embeddings, zero-init: mixes where START shows the object)
+                                  # (random init or SAM weights; a Slot-Net model.init_from keeps its own)
   train_parts: [vision_encoder, mask_decoder]   # everything else (prompt encoder, IoU head, unused tokens) frozen
   gradient_checkpointing: false
 loss:
@@ -54,6 +57,8 @@ loss:
   dice_eps: 1.0                   # smoothing of the soft Dice (SAM: 1); small slots on a coarse grid want less
   resolution: low                 # low: at the low-res logit grid (4 x embedding grid, target area-downsampled)
                                   # input: logits upscaled bilinearly to image_size, nearest-resized mask
+  change_negative_weight: 0.0     # BCE weight 1 + w on pixels that changed between START and END but are no slot
+                                  # (in a video-style pair: where the object lay at the start); 0 = plain BCE
 train:
   max_steps: 1000                 # optimizer steps (iteration based)
   batch_size: 8                   # per process, per micro-batch

@@ -35,7 +35,7 @@ import torch
 from slotnet.config import Config
 from slotnet.errors import UserError
 from train.checkpointing import copy_export, export_model, gather_objects, save_checkpoint
-from train.losses import mask_loss
+from train.losses import changed_negatives, mask_loss
 from train.setup import TrainingRun, lr_lambda, setup_run
 from train.validation import scores_line, validate
 
@@ -128,6 +128,8 @@ def train_step(run: TrainingRun, keys_file: TextIO | None = None) -> StepOutput:
             losses = mask_loss(
                 low_res, mask, image_size=unwrapped.image_size, resolution=loss.resolution,
                 dice_weight=loss.dice_weight, bce_weight=loss.bce_weight, dice_eps=loss.dice_eps,
+                negatives=changed_negatives(start, end, mask) if loss.change_negative_weight > 0 else None,
+                negative_weight=loss.change_negative_weight,
             )
             check_finite(accelerator, losses["loss"], run.state.step + 1, batch["keys"])
             accelerator.backward(losses["loss"])

@@ -9,6 +9,12 @@ Resolution (``loss.resolution``):
   compared with the S x S mask.
 
 Both losses are computed in float32 (also under bf16 autocast) and averaged over the batch.
+
+``loss.change_negative_weight`` (w, default 0 = off) weighs the BCE of the pixels that changed between
+START and END but are no slot by 1 + w (the others by 1): in a video-style pair that is where the
+object lay at the start, the second blob of the difference, which the tiny model marked as often as the
+slot (docs/results.md). Every such pixel is a true negative, so the weight changes the emphasis, not
+the labels. :func:`changed_negatives` finds them from the uint8 frames the model sees.
 """
 from __future__ import annotations
 
@@ -43,6 +49,35 @@ def bce_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return F.binary_cross_entropy_with_logits(logits.float(), target.float())
 
 
+# A pixel changed when its largest channel difference, less the frame's median difference per channel (a global
+# exposure offset of the pair augmentation), exceeds both of these (0-255 scale; as slotnet.framing's defaults).
+CHANGE_THRESHOLD = 12.0
+CHANGE_RELATIVE = 0.25
+SLOT_MARGIN = 1 / 48  # the slot grown by this share of the side (one logit cell of the 192 px model) is no negative
+OPENING = 1 / 48  # changed regions thinner than 2 x this share of the side are dropped: the edges a camera shake
+                  # between the frames draws (a 4 px opening at 192 px); the place an object left is ~10-30 px wide
+
+
+def changed_negatives(start: torch.Tensor, end: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """bool (B, S, S): pixels where uint8 (B, 3, S, S) ``start`` and ``end`` differ and that are not within
+    :data:`SLOT_MARGIN` of the slot ``mask`` (B, S, S)."""
+    diff = end.float() - start.float()
+    diff = diff - diff.flatten(2).median(dim=2).values[..., None, None]
+    change = diff.abs().amax(dim=1)
+    peak = change.flatten(1).amax(dim=1).view(-1, 1, 1)
+    changed = (change > torch.clamp(CHANGE_RELATIVE * peak, min=CHANGE_THRESHOLD)).float().unsqueeze(1)
+    side = int(mask.shape[-1])
+    opening = max(1, round(OPENING * side))
+    changed = _grow(-_grow(-changed, opening), opening)  # erode, then dilate: a morphological opening
+    near_slot = _grow(mask.float().unsqueeze(1), max(1, round(SLOT_MARGIN * side)))
+    return (changed[:, 0] > 0) & ~(near_slot[:, 0] > 0)
+
+
+def _grow(image: torch.Tensor, radius: int) -> torch.Tensor:
+    """(B, 1, S, S) -> the maximum over each pixel's (2 radius + 1)^2 square (a dilation of a 0/1 image)."""
+    return F.max_pool2d(image, 2 * radius + 1, stride=1, padding=radius)
+
+
 def mask_loss(
     low_res_logits: torch.Tensor,
     mask: torch.Tensor,
@@ -52,8 +87,11 @@ def mask_loss(
     dice_weight: float = 1.0,
     bce_weight: float = 1.0,
     dice_eps: float = 1.0,
+    negatives: torch.Tensor | None = None,
+    negative_weight: float = 0.0,
 ) -> dict[str, torch.Tensor]:
-    """``{"loss", "dice", "bce"}`` for low-res logits (B, 1, s, s) and the mask (B, S, S)."""
+    """``{"loss", "dice", "bce"}`` for low-res logits (B, 1, s, s) and the mask (B, S, S); ``negatives`` (bool
+    (B, S, S), :func:`changed_negatives`) get BCE weight 1 + ``negative_weight``."""
     if resolution == "low":
         logits = low_res_logits
         target = target_at(mask, int(low_res_logits.shape[-1]))
@@ -63,5 +101,9 @@ def mask_loss(
     else:
         raise ValueError(f"loss.resolution must be 'low' or 'input', got {resolution!r}")
     dice = dice_loss(logits, target, eps=dice_eps)
-    bce = bce_loss(logits, target)
+    if negatives is None or negative_weight <= 0:
+        bce = bce_loss(logits, target)
+    else:
+        weight = 1.0 + negative_weight * target_at(negatives, int(logits.shape[-1]))
+        bce = F.binary_cross_entropy_with_logits(logits.float(), target.float(), weight=weight)
     return {"loss": dice_weight * dice + bce_weight * bce, "dice": dice, "bce": bce}

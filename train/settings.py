@@ -8,6 +8,7 @@ from typing import Any, Mapping
 
 from slotnet.errors import UserError
 from slotnet.framing import MODES as FRAMING_MODES
+from slotnet.prompt_fusion import PROMPT_PROJECTIONS
 from slotnet.sections import build_section, setting
 from train.augmentation import Augmentation
 
@@ -68,6 +69,7 @@ class LossSettings:
     bce_weight: float = setting(lo=0.0)
     dice_eps: float = setting(lo=0.0)
     resolution: str = setting(choices=("low", "input"))
+    change_negative_weight: float = setting(lo=0.0)  # extra BCE weight on changed pixels that are no slot
 
 
 def train_settings(cfg: Mapping[str, Any]) -> TrainSettings:
@@ -96,6 +98,9 @@ def check_config(cfg: Mapping[str, Any]) -> RunSettings:
     """Every section built and range-checked (one-line :class:`UserError` naming the key), data.train set."""
     settings = RunSettings(train_settings(cfg), data_settings(cfg), Augmentation.from_config(cfg["data"]["augment"]),
                            loss_settings(cfg))
+    projection = cfg["model"]["prompt_projection"]
+    if projection not in PROMPT_PROJECTIONS:  # checked before any data is read or a model is built
+        raise UserError(f"model.prompt_projection {projection!r} is unknown (use one of {', '.join(PROMPT_PROJECTIONS)})")
     if settings.data.train in (None, "", []):
         raise UserError("data.train is not set (a datagen output folder, a glob or a list of shards)")
     return settings

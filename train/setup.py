@@ -120,7 +120,8 @@ def build_model(cfg: Config) -> Any:  # SlotNet
     init_from = model_cfg.init_from
     if init_from in (None, ""):
         model = SlotNet(SlotNetConfig.from_preset(
-            model_cfg.preset, prompt=model_cfg.prompt, image_size=model_cfg.image_size, patch_size=model_cfg.patch_size,
+            model_cfg.preset, prompt=model_cfg.prompt, prompt_projection=model_cfg.prompt_projection,
+            image_size=model_cfg.image_size, patch_size=model_cfg.patch_size,
             global_attention=model_cfg.global_attention, rel_pos=model_cfg.rel_pos,
         ))
     else:
@@ -136,8 +137,11 @@ def build_model(cfg: Config) -> Any:  # SlotNet
             model = SlotNet.from_pretrained(source)
             if model.prompt != model_cfg.prompt:
                 raise UserError(f"model.prompt is {model_cfg.prompt!r} but the checkpoint {source} uses {model.prompt!r}")
+            if model.config.prompt_projection != model_cfg.prompt_projection:
+                raise UserError(f"model.prompt_projection is {model_cfg.prompt_projection!r} but the checkpoint {source} "
+                                f"uses {model.config.prompt_projection!r}")
         else:
-            model = slotnet_from_sam(source, prompt=model_cfg.prompt)
+            model = slotnet_from_sam(source, prompt=model_cfg.prompt, prompt_projection=model_cfg.prompt_projection)
         if model_cfg.image_size is not None and int(model_cfg.image_size) != model.image_size:
             raise UserError(
                 f"model.image_size is {model_cfg.image_size} but model.init_from {source} is a {model.image_size} px model"

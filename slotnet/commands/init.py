@@ -5,6 +5,7 @@ import argparse
 from pathlib import Path
 
 from slotnet.preprocessing import PROMPT_MODES
+from slotnet.prompt_fusion import PROMPT_PROJECTIONS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,8 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="CKPT", help="checkpoint folder to write")
     parser.add_argument("--prompt", choices=list(PROMPT_MODES), default="diff",
                         help="prompt image: gray |start-end| (paper) or the end image (ablation)")
-    parser.add_argument("--prompt-projection", choices=["linear", "none"], default="linear",
-                        help="identity-initialised 1x1 conv on the prompt embedding, or none")
+    parser.add_argument("--prompt-projection", choices=list(PROMPT_PROJECTIONS), default="linear",
+                        help="identity-initialised 1x1 conv on the prompt embedding, none, or fusion "
+                             "(the conv plus a zero-initialised mix of the start and prompt embeddings)")
     parser.add_argument("--image-size", type=int, default=None, help="with --preset: override the input side")
 
 
