@@ -1,7 +1,8 @@
 # The CPU recipe: a tiny Slot-Net trained from scratch on 2 CPU cores (README "The CPU workflow"):
 #   datagen build --task all --config configs/datagen_cpu_tiny.yaml --out D workers=2
 #   train slotnet --config configs/slotnet_cpu_tiny.yaml data.train=D data.val=D output_dir=R
-# 192 px input, ViT patch 16 (12 x 12 tokens), 48 x 48 logits, 2400 steps; 1 compute thread + 1 loader worker.
+# 192 px input, ViT patch 16 (12 x 12 tokens), 48 x 48 logits, 2400 steps; 1 compute thread + 1 loader worker;
+# the fusion prompt projection (slotnet/prompt_fusion.py).
 # Chosen by ablation on the photographic dev set (benchmarks/devset/): 128 px for 3600
 # steps beat 256 px for 1200 steps (equal wall time) on video-style pairs (40.3 vs 34.0 IoU), lost on
 # removal-style ones (52.0 vs 55.1); lr 3e-4 left the model at empty predictions for 1000+ steps,
@@ -31,6 +32,9 @@ model:
                                   # above the 128 px recipe at 4800 steps too (10.7 / 29.0; 50.0 / 39.1; one seed each)
   prompt: signed                  # colour end - start keeps which blob left and which arrived: +4.7 removal / +3.8 video
                                   # on the hard dev set, +4.0 own val IoU (one seed each); the paper's gray |diff| is `diff`
+  prompt_projection: fusion       # + two 3x3 convs on [start, prompt] embeddings (SAM's decoder only adds them): on the
+                                  # 3-D human frames' change crop 29.8 -> 38.8 (48 tuning scenes; predicted pixels on the
+                                  # object's start place 39 -> 24 %), dev set 2 52.1 / 38.1 -> 53.7 / 47.3; +7.6 % step time
 loss:
   resolution: input               # the input size: small slots cover too few cells of the logit grid
 train:

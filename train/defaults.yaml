@@ -48,7 +48,7 @@ model:
   prompt: diff                    # diff (gray |start - end|) | end | signed (colour end - start) | diff_end ([diff, gray end, gray start])
   prompt_projection: linear       # linear (identity-init 1x1 conv on the prompt embedding) | none | fusion (linear + two
                                   # 3x3 convs on [start, prompt] embeddings, zero-init: mixes where START shows the object)
-                                  # (random init or SAM weights; a Slot-Net model.init_from keeps its own)
+                                  # (random init or SAM weights; a Slot-Net model.init_from must have the same)
   train_parts: [vision_encoder, mask_decoder]   # everything else (prompt encoder, IoU head, unused tokens) frozen
   gradient_checkpointing: false
 loss:

@@ -99,3 +99,14 @@ def test_training_configs_build_the_fusion_projection_and_refuse_unknown_ones(ca
     assert main(["slotnet", "data.train=/nonexistent", "model.prompt_projection=mlp"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "model.prompt_projection 'mlp' is unknown" in err
+
+
+def test_a_slotnet_init_from_must_have_the_configured_projection(tmp_path: Path) -> None:
+    from train.cli import load_train_config
+    from train.setup import build_model
+
+    _model("linear").save_pretrained(tmp_path / "linear")
+    base = [f"model.init_from={tmp_path / 'linear'}", "model.prompt=signed"]
+    assert isinstance(build_model(load_train_config(None, base)).prompt_projection, LinearPromptProjection)
+    with pytest.raises(UserError, match="model.prompt_projection is 'fusion' but the checkpoint .* uses 'linear'"):
+        build_model(load_train_config(None, [*base, "model.prompt_projection=fusion"]))

@@ -247,7 +247,8 @@ def test_train_validation_iou_equals_evaluate_and_checkpoint_predicts(tmp_path: 
     run = tmp_path / "new" / "nested" / "run"
     caplog.set_level(logging.WARNING)
     code = train_main(["slotnet", "--config", str(CPU_TINY), f"data.train={data}", f"data.val={data}", f"output_dir={run}",
-                       f"model.init_from={_save_boosted(tmp_path / 'init')}", "model.prompt=diff", "train.lr=1e-5",
+                       f"model.init_from={_save_boosted(tmp_path / 'init')}", "model.prompt=diff",
+                       "model.prompt_projection=linear", "train.lr=1e-5",
                        "train.max_steps=20", "train.checkpointing_steps=20", "train.validation_steps=20",
                        "train.log_with=none", *FAST])
     assert code == 0
