@@ -75,11 +75,11 @@ def within_distance(mask: np.ndarray, radius_px: float) -> np.ndarray:
     whose cost does not grow with the radius: context discs here are hundreds of pixels wide, where
     a kernel dilation takes seconds.
     """
-    import cv2
+    from slotnet.imageio import exact_distance
 
     if not mask.any():
         return np.zeros_like(mask, dtype=bool)
     if radius_px <= 0:
         return mask.astype(bool).copy()
-    distance = cv2.distanceTransform((~mask.astype(bool)).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    distance = exact_distance((~mask.astype(bool)).astype(np.uint8))  # the same bits whatever the process did before
     return distance <= radius_px

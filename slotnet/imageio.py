@@ -163,6 +163,25 @@ def dilate_mask(mask: np.ndarray, radius_px: int) -> np.ndarray:
     return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
+def exact_distance(image: np.ndarray) -> np.ndarray:
+    """float32 (H, W): the exact Euclidean distance (px) from each nonzero pixel of the uint8 (H, W)
+    ``image`` to the nearest zero pixel (0 on the zeros), bit for bit the same in every process.
+
+    ``cv2.distanceTransform(.., DIST_L2, DIST_MASK_PRECISE)`` hands the work to Intel IPP when OpenCV
+    runs one thread (or the image is small), and IPP's square roots are off by one ulp or not
+    depending on where the output rows lie in memory: the same mask gave other distances after the
+    process had allocated other arrays (a build's bytes depended on what a worker built before).
+    OpenCV's own exact transform (integer squared distances, an IEEE square root) does not, and is
+    no slower: IPP is off for this call only (a per-thread switch of OpenCV's).
+    """
+    use_ipp = cv2.ipp.useIPP()
+    cv2.ipp.setUseIPP(False)
+    try:
+        return cv2.distanceTransform(np.ascontiguousarray(image, dtype=np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    finally:
+        cv2.ipp.setUseIPP(use_ipp)
+
+
 def to_gray(image: np.ndarray) -> np.ndarray:
     """RGB uint8 -> gray uint8 with the ITU-R 601 weights cv2 uses."""
     return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)

@@ -14,6 +14,8 @@ from typing import Sequence
 import cv2
 import numpy as np
 
+from slotnet.imageio import exact_distance
+
 SHIFT = 4  # cv2 fixed-point bits: coordinates are multiplied by 16
 _SCALE = 1 << SHIFT
 Color = tuple[float, float, float]
@@ -80,7 +82,7 @@ def inner_distance(coverage: np.ndarray) -> np.ndarray:
     """Distance (px, float32) from each inside pixel to the shape's edge; 0 outside."""
     inside = (coverage >= 0.5).astype(np.uint8)
     # the exact Euclidean transform: the 5x5 approximation leaves facets that show in the shading
-    return cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) + (coverage - 0.5).clip(0, 0.5)
+    return exact_distance(inside) + (coverage - 0.5).clip(0, 0.5)
 
 
 def dome_height(coverage: np.ndarray, radius: float, height: float) -> np.ndarray:
