@@ -187,6 +187,16 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
 
 
+_CHANNEL_SUM = np.ones((1, 3), np.float32)
+
+
+def differing_pixels(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """bool (H, W): where two (H, W, 3) uint8 images differ in any channel; ``np.any(a != b,
+    axis=2)`` in two cv2 passes (the saturating sum of the channels' absolute differences is 0
+    only where all three are): ~8x faster than numpy's reduction over the short last axis."""
+    return cv2.transform(cv2.absdiff(a, b), _CHANNEL_SUM) > 0
+
+
 def gray_difference(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """|gray(start) - gray(end)| as uint8 (H, W): the paper's difference image (before 3-channel copy)."""
     if start.shape != end.shape:

@@ -39,7 +39,7 @@ from datagen.canvas.camera import (
     motion_blur,
     scene_light,
 )
-from datagen.canvas.composite import PlacedCrop, PlacedPair, composite_pair, warp_crop
+from datagen.canvas.composite import NO_CHANGE, PlacedCrop, PlacedPair, composite_pair, start_change_box, warp_crop
 from datagen.canvas.geometry import (
     CanvasTransform,
     Roi,
@@ -82,12 +82,12 @@ from datagen.canvas.video import (
 )
 
 __all__ = [
-    "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightGain", "LightSettings", "PlacedCrop",
+    "NO_CHANGE", "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightGain", "LightSettings", "PlacedCrop",
     "PlacedPair", "PlacementSettings", "Roi", "StyleSettings", "affine_matrix", "apply_style", "bbox_roi", "blend",
     "defocus", "defocus_factor", "composite_pair", "cutout", "differing_box", "edge_centres", "free_table", "full_mask",
     "keepout_mask", "light_frame", "light_pair", "line_kernel", "motion_blur", "move_from_other_slot", "noise_bank", "object_box",
     "paste_clutter", "paste_free", "paste_roi", "photometric_jitter", "place_object_elsewhere",
     "place_pick_object_in_start", "roi_matrix", "sample_style", "sample_transform", "scene_light", "stack_masks",
-    "sub_roi", "transform_points", "video_where_order", "warp_alpha", "warp_crop", "warp_image", "warp_mask_stack",
+    "start_change_box", "sub_roi", "transform_points", "video_where_order", "warp_alpha", "warp_crop", "warp_image", "warp_mask_stack",
     "warp_masks",
 ]

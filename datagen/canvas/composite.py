@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from datagen.canvas.geometry import CanvasTransform, blend, full_mask, sub_roi, warp_alpha, warp_image, warp_mask_stack
+from datagen.canvas.camera import differing_box
+from datagen.canvas.geometry import CanvasTransform, Roi, blend, full_mask, sub_roi, warp_alpha, warp_image, warp_mask_stack
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
 from slotnet.errors import SampleError
 
@@ -61,6 +62,10 @@ class PlacedPair:
     # stored, with start / end the frames before it
     start_jpeg: bytes | None = None
     end_jpeg: bytes | None = None
+    # a box (x0, y0, x1, y1) outside which START == END (empty: equal everywhere), widened by every
+    # step that changes one frame alone (:meth:`mark_changed`); None: not tracked (then the frames
+    # are compared: a full-frame pass)
+    differs: Roi | None = None
 
     @property
     def transform(self) -> CanvasTransform:
@@ -74,6 +79,18 @@ class PlacedPair:
     def size(self) -> int:
         return self.crop.transform.canvas_size
 
+    def mark_changed(self, roi: Roi) -> None:
+        """One frame alone changed inside ``roi``: widen :attr:`differs` to cover it."""
+        if self.differs is None:
+            return
+        x0, y0, x1, y1 = self.differs
+        self.differs = roi if x0 >= x1 or y0 >= y1 else (min(x0, roi[0]), min(y0, roi[1]), max(x1, roi[2]), max(y1, roi[3]))
+
+    def differing_box(self) -> Roi | None:
+        """A box outside which START == END, or None when they are equal everywhere."""
+        box = self.differs if self.differs is not None else differing_box(self.start, self.end)
+        return None if box is None or box[0] >= box[2] or box[1] >= box[3] else box
+
     def slot_mask(self) -> np.ndarray:
         """bool (S, S): the target slot on the canvas."""
         return full_mask(self.crop.slot_roi, self.transform.roi, self.size)
@@ -83,11 +100,20 @@ class PlacedPair:
         return full_mask(self.crop.object_roi, self.transform.roi, self.size)
 
 
+NO_CHANGE: Roi = (0, 0, 0, 0)  # :attr:`PlacedPair.differs` of frames equal everywhere
+
+
+def start_change_box(crop: PlacedCrop) -> Roi:
+    """The canvas box outside which :func:`composite_pair` makes START == END (:data:`NO_CHANGE`:
+    nowhere): the box of the crop's change mask."""
+    return sub_roi(crop.transform.roi, crop.change_roi) or NO_CHANGE
+
+
 def composite_pair(background: np.ndarray, crop: PlacedCrop, start_crop: np.ndarray,
                    start_alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """END and START composited on the SAME ``background`` (S, S, 3) uint8: START == END wherever
-    the crops agree; START gets its own crop (``start_crop``, ``start_alpha``) where they differ.
-    ``background`` may be drawn into (a fresh array of the caller's)."""
+    the crops agree (outside :func:`start_change_box`); START gets its own crop (``start_crop``,
+    ``start_alpha``) where they differ. ``background`` may be drawn into (a fresh array of the caller's)."""
     transform = crop.transform
     matrix, roi = transform.matrix, transform.roi
     x0, y0, x1, y1 = roi

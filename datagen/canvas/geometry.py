@@ -1,7 +1,7 @@
 """Canvas geometry: the crop -> canvas affine, its sampling, and the ROI warps.
 
 The start crop, the end crop, the foreground alpha, the slot mask and the pick-object mask all get
-the SAME 2x3 affine (crop pixel -> canvas pixel). Images are warped bilinear (replicated border,
+the SAME 2x3 affine (crop pixel -> canvas pixel). Images are warped bilinear (the crop's edge replicated,
 so there is no dark fringe under the alpha edge), alpha bilinear (zero border), masks nearest
 (zero border), so a mask stays exactly binary. Only the region of interest (ROI: the canvas
 bounding box of the placed crop) is ever warped.
@@ -174,8 +174,19 @@ def _dsize(roi: Roi) -> tuple[int, int]:
 
 
 def warp_image(image: np.ndarray, matrix: np.ndarray, roi: Roi) -> np.ndarray:
-    """RGB uint8 crop (h, w, 3) -> (roi_h, roi_w, 3), bilinear, replicated border."""
-    return cv2.warpAffine(image, roi_matrix(matrix, roi), _dsize(roi), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    """RGB uint8 crop (h, w, 3) -> (roi_h, roi_w, 3), bilinear; the crop's edge is replicated one
+    pixel out and 0 lies beyond: every pixel the warped alpha (zero border) gives a weight is the
+    one a replicated border gives, and elsewhere the pixel is never read (alpha 0).
+
+    Why not ``BORDER_REPLICATE``: OpenCV samples every destination pixel near or past the crop's
+    edge (a turned crop's ROI has four such corners) one by one with it; a constant border takes
+    its fast path: 2-4x faster on a turned 1024² placement."""
+    padded = cv2.copyMakeBorder(image, 1, 1, 1, 1, cv2.BORDER_REPLICATE)
+    # OpenCV's own inverse of the alpha's matrix, moved one pixel: crop pixel (x, y) is padded (x + 1, y + 1)
+    inverse = cv2.invertAffineTransform(roi_matrix(matrix, roi))
+    inverse[:, 2] += 1.0
+    return cv2.warpAffine(padded, inverse, _dsize(roi), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
 def warp_alpha(alpha: np.ndarray, matrix: np.ndarray, roi: Roi) -> np.ndarray:

@@ -104,11 +104,12 @@ def paste_free(
             continue
         warped = warp_image(patch, matrix, roi)
         shade, shadow_info = _contact_shadow(warped_alpha, roi, free, rng) if shadow else (None, None)
+        shade3 = None if shade is None else cv2.merge([shade, shade, shade])
         for frame in frames:
             region = frame[roi[1]:roi[3], roi[0]:roi[2]]
-            if shade is not None:
+            if shade3 is not None:
                 # the float products of ``region * shade[..., None]``; cv2's multiply has a fast path, numpy's broadcast none
-                region[...] = cv2.convertScaleAbs(cv2.multiply(region.astype(np.float32), cv2.merge([shade, shade, shade])))
+                region[...] = cv2.convertScaleAbs(cv2.multiply(region.astype(np.float32), shade3))
             region[...] = blend(warped, region, warped_alpha)
         if update_free:
             free[roi[1]:roi[3], roi[0]:roi[2]] &= ~body

@@ -3,17 +3,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from datagen.canvas.camera import (
-    DEFOCUS_MIN_SIGMA_PX,
-    LightGain,
-    apply_motion_blur,
-    draw_motion_blur,
-    light_frame,
-    light_pair,
-    scene_light,
-)
+from datagen.canvas.camera import DEFOCUS_MIN_SIGMA_PX, apply_motion_blur, draw_motion_blur, light_pair, scene_light
 from datagen.canvas.composite import PlacedPair
 from datagen.canvas.jitter import photometric_jitter
 from datagen.canvas.paste import free_table, paste_clutter
@@ -22,29 +12,22 @@ from datagen.canvas.video import place_pick_object_in_start, sample_style
 from slotnet.seeding import derive_seed
 
 
-def _camera(pair: PlacedPair, settings: CameraSettings, light: LightGain | None, glare: np.ndarray | None) -> dict[str, Any]:
+def _camera(pair: PlacedPair, settings: CameraSettings) -> dict[str, Any]:
     """Motion blur and the photometric jitter, drawn independently for START and END (in ``pair``;
     with the jitter on, the camera's JPEG of each frame goes to ``pair.start_jpeg`` / ``end_jpeg``).
-    ``light``, ``glare``: the scene light still to put on both frames (there was no defocus blur),
-    first: inside the jitter's call, or before a motion blur."""
+    The scene light is on both frames already."""
     camera: dict[str, Any] = {}
     for name in ("start", "end"):
         frame = pair.start if name == "start" else pair.end
         frame_seed = derive_seed(pair.seed, "camera", name)
-        frame_light, frame_glare = light, glare
         streak = draw_motion_blur(frame_seed, settings, frame.shape[0])
         blur = None
         if streak is not None:
-            if light is not None or glare is not None:
-                frame = light_frame(frame, light, glare, 0.0)
-            frame_light = frame_glare = None
             frame, blur = apply_motion_blur(frame, *streak)
         record: dict[str, Any] = {"motion_blur": blur}
         jpeg = None
         if settings.photometric_jitter:
-            frame, record["photometric_jitter"], jpeg = photometric_jitter(frame, frame_seed, settings, frame_light, frame_glare)
-        elif frame_light is not None or frame_glare is not None:
-            frame = light_frame(frame, frame_light, frame_glare, 0.0)
+            frame, record["photometric_jitter"], jpeg = photometric_jitter(frame, frame_seed, settings)
         camera[name] = record
         if name == "start":
             pair.start, pair.start_jpeg = frame, jpeg
@@ -74,8 +57,9 @@ def apply_style(pair: PlacedPair, settings: CanvasSettings) -> dict[str, Any]:
     gain, glare, sigma, light_info = scene_light(pair.size, pair.seed, settings.light)
     if light_info:
         extras["scene_light"] = light_info
-    if sigma > DEFOCUS_MIN_SIGMA_PX:  # a blur mixes pixels: whole frames, START only where it differs
-        pair.start, pair.end = light_pair(pair.start, pair.end, gain, glare, sigma)
-        gain = glare = None
-    extras["camera"] = _camera(pair, settings.camera, gain, glare)
+    if sigma > DEFOCUS_MIN_SIGMA_PX or gain is not None or glare is not None:
+        # the light is the same on both frames: END whole, START only where it differs (a blur
+        # mixes pixels: that region grown by its reach); what the camera would have done per frame
+        pair.start, pair.end = light_pair(pair.start, pair.end, gain, glare, sigma, pair.differing_box())
+    extras["camera"] = _camera(pair, settings.camera)
     return extras

@@ -12,6 +12,7 @@ from datagen.canvas.geometry import CanvasTransform, blend, dilated_full_mask, f
 from datagen.canvas.paste import cutout, paste_free
 from datagen.canvas.settings import VIDEO_WHERE, StyleSettings
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
+from slotnet.imageio import differing_pixels
 from slotnet.seeding import derive_fraction, derive_seed
 
 
@@ -70,7 +71,7 @@ def move_from_other_slot(
                 and (other.start_alpha is None or np.array_equal(other.start_alpha, image.foreground_alpha))]
     for index in rng.permutation(len(partners)):
         other = partners[int(index)]
-        changed = np.any(other.start_image != image.end_image, axis=2)
+        changed = differing_pixels(other.start_image, image.end_image)
         if not changed.any():
             continue
         soft = cv2.GaussianBlur(cv2.dilate(changed.view(np.uint8), np.ones((5, 5), np.uint8)).astype(np.float32), (3, 3), 0)
@@ -167,6 +168,7 @@ def place_pick_object_in_start(pair: PlacedPair, free: np.ndarray, settings: Sty
             if info["placed"]:
                 info["where"] = where
         if info["placed"]:
+            pair.mark_changed((info["roi"][0], info["roi"][1], info["roi"][2], info["roi"][3]))  # START or END alone
             if tried:
                 info["fallback_from"] = [t["where"] for t in tried]
             return info

@@ -26,7 +26,7 @@ from datagen.stage_types import (
     SlotAnnotation,
 )
 from slotnet.errors import SampleError
-from slotnet.imageio import dilate_mask
+from slotnet.imageio import differing_pixels, dilate_mask
 from slotnet.seeding import derive_seed
 from slotnet.triplets import encode_triplet, slugify
 
@@ -107,7 +107,7 @@ def prepare_slot(image: ObjectCentricImage, slot: SlotAnnotation, result: Remova
     # A source may know that the START foreground differs (an object sticking out of the placement)
     alpha = image.foreground_alpha.astype(np.float32, copy=False)
     start_alpha = alpha if slot.start_alpha is None else np.asarray(slot.start_alpha, dtype=np.float32)
-    differs = np.any(start != image.end_image, axis=2) | (start_alpha != alpha)
+    differs = differing_pixels(start, image.end_image) | (start_alpha != alpha)
     change = dilate_mask(differs, CHANGE_DILATE_PX)
     mask_stack = canvas.stack_masks([slot.slot_mask, slot.object_mask, change])
     keep_alpha = None if start_alpha is alpha else np.minimum(alpha, start_alpha)
@@ -206,7 +206,7 @@ def finish_triplet(image: ObjectCentricImage, work: SlotWork, p: Placement, back
     (recorded in the sample json).
     """
     start, end = canvas.composite_pair(background, p.crop, work.start_crop, work.start_alpha)
-    pair = canvas.PlacedPair(start, end, image, work.slot, p.crop, p.seed)
+    pair = canvas.PlacedPair(start, end, image, work.slot, p.crop, p.seed, differs=canvas.start_change_box(p.crop))
     extras = canvas.apply_style(pair, settings)
     meta = {
         "task": image.task,

@@ -4,7 +4,17 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from datagen.canvas.geometry import dilated_full_mask, full_mask
+from datagen.canvas.geometry import (
+    affine_matrix,
+    bbox_roi,
+    dilated_full_mask,
+    full_mask,
+    roi_matrix,
+    transform_points,
+    warp_alpha,
+    warp_image,
+)
+from slotnet.imageio import differing_pixels
 
 
 def test_a_mask_dilated_over_its_roi_is_the_whole_frame_dilation() -> None:
@@ -42,3 +52,39 @@ def test_start_patch_copied_through_its_change_mask_as_boolean_indexing_did() ->
     region = frame[20:51, 30:77]
     region[...] = cv2.copyTo(blended, np.ascontiguousarray(inside).view(np.uint8), np.ascontiguousarray(region))
     np.testing.assert_array_equal(frame, expected)
+
+
+def _replicated_warp(image: np.ndarray, matrix: np.ndarray, roi: tuple[int, int, int, int]) -> np.ndarray:
+    """The warp :func:`warp_image` replaces: the whole crop warped with OpenCV's replicated border."""
+    return cv2.warpAffine(image, roi_matrix(matrix, roi), (roi[2] - roi[0], roi[3] - roi[1]), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def test_an_image_warp_gives_the_replicated_border_pixels_wherever_the_alpha_reaches() -> None:
+    rng = np.random.default_rng(5)
+    exact = reached = 0
+    for _ in range(80):
+        h, w = (int(v) for v in rng.integers(8, 160, 2))
+        image = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        alpha = np.ones((h, w), np.float32)  # the worst case: a foreground up to the crop's edge
+        matrix = affine_matrix((h, w), float(rng.uniform(0.3, 2.5)), float(rng.uniform(-180, 180)),
+                               (float(rng.uniform(0, 256)), float(rng.uniform(0, 256))))
+        corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+        roi = bbox_roi(transform_points(matrix, corners), 256, pad=1)
+        if roi[2] <= roi[0] or roi[3] <= roi[1]:
+            continue
+        where = warp_alpha(alpha, matrix, roi) > 0
+        diff = np.abs(warp_image(image, matrix, roi).astype(int) - _replicated_warp(image, matrix, roi)).max(axis=2)[where]
+        assert diff.max() <= 1  # a rounding of the moved inverse, at most; no dark fringe from the zero beyond
+        exact, reached = exact + int((diff == 0).sum()), reached + int(where.sum())
+    assert reached > 100_000 and exact / reached > 0.999
+
+
+def test_differing_pixels_is_numpys_any_over_the_channels() -> None:
+    rng = np.random.default_rng(8)
+    a = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    b = a.copy()
+    for channel in range(3):  # one channel at a time, by 1 and by 255
+        b[rng.random((37, 53)) < 0.1, channel] += np.uint8(1 if channel else 255)
+    np.testing.assert_array_equal(differing_pixels(a, b), np.any(a != b, axis=2))
+    assert not differing_pixels(a, a.copy()).any()
