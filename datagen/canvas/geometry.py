@@ -249,9 +249,16 @@ def dilated_full_mask(patch: np.ndarray, roi: Roi, canvas_size: int, grow: int) 
 
 
 def blend(foreground: np.ndarray, background: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """``foreground * alpha + background * (1 - alpha)``, rounded: uint8 (h, w, 3) x2 + float32 (h, w)."""
+    """``foreground * alpha + background * (1 - alpha)``, rounded: uint8 (h, w, 3) x2 + float32 (h, w)
+    -> uint8, or float32 (h, w, 3) x2 -> float32. Exactly ``foreground`` where alpha is 1 and
+    ``background`` where it is 0.
+
+    As ``background + (foreground - background) * alpha`` in three cv2 passes: half the time of
+    ``cv2.blendLinear`` (which divides every pixel by its weights' sum); within rounding of it."""
     alpha = alpha.astype(np.float32, copy=False)
-    return cv2.blendLinear(foreground, background, alpha, 1.0 - alpha)
+    diff = cv2.subtract(foreground, background, dtype=cv2.CV_32F)
+    cv2.multiply(diff, cv2.merge([alpha, alpha, alpha]), dst=diff)
+    return cv2.add(diff, background, dtype=cv2.CV_8U if background.dtype == np.uint8 else cv2.CV_32F)
 
 
 def sub_roi(roi: Roi, mask_patch: np.ndarray, pad: int = 1) -> Roi | None:

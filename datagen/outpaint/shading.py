@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from datagen.canvas.camera import defocus, defocus_factor
+from datagen.canvas.geometry import blend
 
 
 def tinted(grey: np.ndarray, rgb: np.ndarray) -> np.ndarray:
@@ -54,7 +55,7 @@ def shade_fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: s
             rgb_map = tinted(lit, rgb)
     else:
         rgb_map = np.ascontiguousarray(rgb) if rgb.ndim == 3 else np.full(region.shape, rgb, np.float32)
-    region[...] = cv2.blendLinear(rgb_map, np.ascontiguousarray(region), sub, 1 - sub)
+    region[...] = blend(rgb_map, region, sub)
 
 
 def soft_shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:

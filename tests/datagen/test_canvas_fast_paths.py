@@ -7,6 +7,7 @@ import numpy as np
 from datagen.canvas.geometry import (
     affine_matrix,
     bbox_roi,
+    blend,
     dilated_full_mask,
     full_mask,
     roi_matrix,
@@ -88,3 +89,23 @@ def test_differing_pixels_is_numpys_any_over_the_channels() -> None:
         b[rng.random((37, 53)) < 0.1, channel] += np.uint8(1 if channel else 255)
     np.testing.assert_array_equal(differing_pixels(a, b), np.any(a != b, axis=2))
     assert not differing_pixels(a, a.copy()).any()
+
+
+def test_blend_is_blendlinear_within_rounding_and_exact_where_alpha_is_0_or_1() -> None:
+    rng = np.random.default_rng(9)
+    fg = rng.integers(0, 256, (63, 71, 3), dtype=np.uint8)
+    bg = rng.integers(0, 256, (63, 71, 3), dtype=np.uint8)
+    alpha = rng.random((63, 71)).astype(np.float32)
+    alpha[:20] = 1.0
+    alpha[40:] = 0.0
+    out = blend(fg, bg, alpha)
+    reference = cv2.blendLinear(fg, bg, alpha, 1.0 - alpha)
+    assert out.dtype == np.uint8 and np.abs(out.astype(int) - reference).max() <= 1
+    np.testing.assert_array_equal(out[:20], fg[:20])
+    np.testing.assert_array_equal(out[40:], bg[40:])
+    region = np.zeros((80, 90, 3), np.uint8)
+    region[5:68, 9:80] = bg
+    np.testing.assert_array_equal(blend(fg, region[5:68, 9:80], alpha), out)  # a view of a frame, as the canvas passes it
+    fg_f, bg_f = fg.astype(np.float32) / 255, bg.astype(np.float32) / 255  # float32 (the procedural background's)
+    out_f = blend(fg_f, bg_f, alpha)
+    assert out_f.dtype == np.float32 and np.abs(out_f - cv2.blendLinear(fg_f, bg_f, alpha, 1.0 - alpha)).max() < 1e-4
