@@ -219,7 +219,7 @@ def line_kernel(length: float, angle_deg: float) -> np.ndarray:
     return kernel
 
 
-MOTION_BLUR_FULL_MAX_PX = 12.0  # longer streaks are drawn at half resolution (a kernel of 13+ px makes filter2D use the DFT)
+MOTION_BLUR_FULL_MAX_PX = 12.0  # longer streaks are drawn at half resolution (a streak costs about its length in taps per pixel)
 
 
 def draw_motion_blur(seed: int, settings: CameraSettings, height: int) -> tuple[float, float] | None:
@@ -234,15 +234,28 @@ def draw_motion_blur(seed: int, settings: CameraSettings, height: int) -> tuple[
     return length, float(rng.uniform(0, 180))
 
 
+def filter_line(image: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``cv2.filter2D`` of ``image`` with a square line ``kernel`` (reflected border), through the
+    kernel's non-zero box with the square's centre as its anchor: the same sums, and never OpenCV's
+    DFT path, which a 13 x 13 kernel takes (10x slower than the direct sum of a line's taps)."""
+    ys, xs = np.nonzero(kernel)
+    if not len(ys):
+        return image.copy()
+    y0, x0 = int(ys.min()), int(xs.min())
+    box = np.ascontiguousarray(kernel[y0:int(ys.max()) + 1, x0:int(xs.max()) + 1])
+    centre = (kernel.shape[1] // 2 - x0, kernel.shape[0] // 2 - y0)
+    return cv2.filter2D(image, -1, box, anchor=centre, borderType=cv2.BORDER_REFLECT)
+
+
 def apply_motion_blur(image: np.ndarray, length: float, angle: float) -> tuple[np.ndarray, dict[str, Any]]:
     """A streak of ``length`` px at ``angle`` over ``image`` (a line kernel; a long streak is drawn at
     half resolution), and its record."""
     record = {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
     h, w = image.shape[:2]
     if length <= MOTION_BLUR_FULL_MAX_PX or h % 2 or w % 2:
-        return cv2.filter2D(image, -1, line_kernel(length, angle), borderType=cv2.BORDER_REFLECT), record
+        return filter_line(image, line_kernel(length, angle)), record
     small = cv2.resize(image, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-    small = cv2.filter2D(small, -1, line_kernel(length / 2, angle), borderType=cv2.BORDER_REFLECT)
+    small = filter_line(small, line_kernel(length / 2, angle))
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), dict(record, resolution=0.5)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from datagen.canvas.camera import filter_line, line_kernel
 from datagen.canvas.geometry import (
     affine_matrix,
     bbox_roi,
@@ -109,3 +110,15 @@ def test_blend_is_blendlinear_within_rounding_and_exact_where_alpha_is_0_or_1() 
     fg_f, bg_f = fg.astype(np.float32) / 255, bg.astype(np.float32) / 255  # float32 (the procedural background's)
     out_f = blend(fg_f, bg_f, alpha)
     assert out_f.dtype == np.float32 and np.abs(out_f - cv2.blendLinear(fg_f, bg_f, alpha, 1.0 - alpha)).max() < 1e-4
+
+
+def test_a_line_filtered_through_its_nonzero_box_is_the_square_kernels_filter() -> None:
+    rng = np.random.default_rng(12)
+    image = cv2.resize(rng.integers(0, 256, (16, 16, 3), dtype=np.uint8), (96, 80), interpolation=cv2.INTER_CUBIC)
+    for length in (1.6, 4.2, 7.5, 10.9, 11.3, 12.0):  # 11.3 and 12: a 13 x 13 square, which filter2D sums by DFT
+        for angle in (0.0, 17.0, 45.0, 90.0, 133.0):
+            kernel = line_kernel(length, angle)
+            expected = cv2.filter2D(image, -1, kernel, borderType=cv2.BORDER_REFLECT)
+            diff = np.abs(filter_line(image, kernel).astype(int) - expected)
+            assert diff.max() <= (0 if kernel.shape[0] <= 11 else 1), (length, angle)
+
