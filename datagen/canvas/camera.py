@@ -131,11 +131,18 @@ def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[LightGai
 DEFOCUS_MIN_SIGMA_PX = 0.3  # a defocus sigma up to this is not drawn (the frame stays sharp)
 
 
+# (divisor, smallest sigma px): a blur this wide runs on a grid this much smaller. From sigma 2 the
+# half-resolution blur is the full one within 0.25 grey levels on average, with the same Laplacian
+# std (tests/datagen/test_canvas.py); a sigma 2 blur at full resolution costs 4-5 ms a 1024² frame
+DEFOCUS_GRIDS = ((4, 6.0), (2, 2.0))
+
+
 def defocus_factor(sigma: float, shape: tuple[int, ...]) -> int:
     """The resolution divisor of a defocus blur of ``sigma`` px on a frame of ``shape``: a large blur
-    runs on a 2x or 4x smaller frame (when both sides allow), a small one at full resolution."""
-    for factor in (4, 2):
-        if sigma >= 1.5 * factor and shape[0] % factor == 0 and shape[1] % factor == 0:
+    runs on a 2x or 4x smaller frame (when both sides allow, :data:`DEFOCUS_GRIDS`), a small one at
+    full resolution."""
+    for factor, smallest in DEFOCUS_GRIDS:
+        if sigma >= smallest and shape[0] % factor == 0 and shape[1] % factor == 0:
             return factor
     return 1
 

@@ -342,27 +342,38 @@ def test_a_long_motion_streak_at_half_resolution_is_close_to_the_full_one() -> N
     assert halves >= 2
 
 
-@pytest.mark.parametrize("sigma", [3.0, 6.0, 12.0])
+@pytest.mark.parametrize("sigma", [2.0, 2.5, 3.0, 6.0, 12.0])
 def test_a_large_defocus_on_a_smaller_grid_is_close_to_the_full_resolution_blur(sigma: float) -> None:
     rng = np.random.default_rng(7)
     image = cv2.resize(rng.integers(0, 256, (32, 32, 3), dtype=np.uint8), (256, 256), interpolation=cv2.INTER_CUBIC)
     image[100:160, 60:200] = (250, 20, 30)  # hard edges too
-    full = cv2.GaussianBlur(image, (0, 0), sigma).astype(int)
+    image = cv2.add(image, rng.integers(0, 6, image.shape, dtype=np.uint8))  # and a sensor's grain
+    full = cv2.GaussianBlur(image, (0, 0), sigma)
     factor = canvas.defocus_factor(sigma, image.shape)
     assert factor > 1
-    reduced = canvas.defocus(image, sigma, factor).astype(int)
+    reduced = canvas.defocus(image, sigma, factor)
     inner = (slice(16, -16), slice(16, -16))  # away from the border rules
-    assert np.abs(reduced - full)[inner].mean() < 1.0 and np.abs(reduced - full)[inner].max() <= 12
+    diff = np.abs(reduced.astype(int) - full)[inner]
+    assert diff.mean() < (0.5 if sigma < 3 else 1.0) and diff.max() <= 12
+    # the blur's strength: the Laplacian std of the grey frame within 3 % (2x grid; 5 %: 4x) of the full blur's
+    def laplacian_std(frame: np.ndarray) -> float:
+        return float(cv2.Laplacian(cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY), cv2.CV_32F)[inner].std())
+    assert abs(laplacian_std(reduced) / laplacian_std(full) - 1) < (0.03 if factor == 2 else 0.05)
 
 
-@pytest.mark.parametrize("sigma", [0.0, 2.5, 3.5, 7.0])
+def test_a_small_defocus_stays_at_full_resolution() -> None:
+    assert canvas.defocus_factor(1.9, (256, 256, 3)) == 1 and canvas.defocus_factor(2.0, (256, 256, 3)) == 2
+    assert canvas.defocus_factor(2.0, (255, 256, 3)) == 1  # a side the grid does not divide
+
+
+@pytest.mark.parametrize("sigma", [0.0, 1.5, 3.5, 7.0])
 def test_lighting_start_only_where_it_differs_equals_lighting_it_whole(sigma: float) -> None:
     rng = np.random.default_rng(4)
     end = rng.integers(0, 256, (96, 96, 3), dtype=np.uint8)
     gain, glare, _, _ = canvas.scene_light(96, 3, _settings({"light_gradient": 0.5, "shadow_prob": 1.0, "glare_prob": 1.0}).light)
     assert gain is not None and glare is not None
     factor = canvas.defocus_factor(sigma, end.shape)
-    assert factor == {0.0: 1, 2.5: 1, 3.5: 2, 7.0: 4}[sigma]  # the large blurs run on a smaller grid
+    assert factor == {0.0: 1, 1.5: 1, 3.5: 2, 7.0: 4}[sigma]  # the large blurs run on a smaller grid
     for box in ((40, 30, 52, 41), (0, 0, 5, 90), (90, 80, 96, 96), (13, 57, 14, 58)):
         start = end.copy()
         start[box[1]:box[3], box[0]:box[2]] = rng.integers(0, 256, (box[3] - box[1], box[2] - box[0], 3))
