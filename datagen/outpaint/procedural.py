@@ -156,7 +156,11 @@ def _draw_pattern(surface: str, n: int, variant: int) -> np.ndarray:
         along = math.cos(a) * xx + math.sin(a) * yy
         # each plank has its own grain phase; the grain wavers gently along the plank
         plank_index = np.floor(across / plank)
-        phase = (np.sin(plank_index * 12.9898) * 43758.5453) % 1.0
+        # the phase hash of each plank, on its few whole plank numbers, then looked up: the same
+        # float32 ops on the same values as over the whole grid (sin of 262K floats: most of the pattern's cost)
+        first = float(plank_index.min())
+        planks = np.arange(first, float(plank_index.max()) + 1.0, dtype=np.float32)
+        phase = ((np.sin(planks * 12.9898) * 43758.5453) % 1.0)[(plank_index - first).astype(np.intp)]
         warp = _smooth_noise(rng, n, n / 3, 2) * period * 0.6 + np.sin(along * rng.uniform(4, 9) + phase * 6.28) * period * 0.3
         t = 0.5 + 0.5 * np.sin((across + warp) * (2 * np.pi / period) + phase * 6.28)
         streaks = cv2.blur(rng.standard_normal(shape, dtype=np.float32), (15, 1))
