@@ -52,11 +52,8 @@ def noise_grid(rng: np.random.Generator, shape: tuple[int, int], cell_px: float)
     """One octave of value noise (h, w) float32: a standard normal grid of cell ``cell_px`` px, bicubic."""
     h, w = shape
     cell = max(1.0, float(cell_px))
-    if cell <= 1.5:  # per-pixel grain: no grid to upsample; cv2's normals (4x faster than numpy's), seeded from ``rng``
-        grain = np.empty((h, w), np.float32)
-        cv2.setRNGSeed(int(rng.integers(0, 1 << 31)))
-        cv2.randn(grain, 0.0, 1.0)
-        return grain
+    if cell <= 1.5:  # per-pixel grain: no grid to upsample
+        return rng.standard_normal((h, w), dtype=np.float32)
     gh, gw = int(np.ceil(h / cell)) + 3, int(np.ceil(w / cell)) + 3
     grid = rng.standard_normal((gh, gw), dtype=np.float32)
     big = cv2.resize(grid, (int(np.ceil(gw * cell)), int(np.ceil(gh * cell))), interpolation=cv2.INTER_CUBIC)

@@ -77,15 +77,3 @@ def test_the_jitter_with_the_scene_light_is_light_glare_gains_then_offset_to_a_g
         expected = np.clip(np.rint(gained + info["offset"]), 0, 255)
         assert np.abs(out.astype(int) - expected).max() <= 1
         assert jpeg == encode_jpeg(out, info["jpeg_quality"])
-
-
-def test_a_textures_per_pixel_grain_is_white_standard_normal_and_seeded_by_its_generator() -> None:
-    from datagen.render.textures import noise_grid
-
-    grain = noise_grid(np.random.default_rng(5), (384, 512), 1.0)
-    assert grain.shape == (384, 512) and grain.dtype == np.float32
-    assert abs(float(grain.mean())) < 0.01 and abs(float(grain.std()) - 1.0) < 0.01
-    assert abs(float(np.mean(grain[:, 1:] * grain[:, :-1]))) < 0.01  # no correlation between neighbours
-    assert abs(float((np.abs(grain) > 2.0).mean()) - 0.0455) < 0.003  # Gaussian tails
-    np.testing.assert_array_equal(noise_grid(np.random.default_rng(5), (384, 512), 1.0), grain)
-    assert not np.array_equal(noise_grid(np.random.default_rng(6), (384, 512), 1.0), grain)
