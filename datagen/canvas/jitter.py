@@ -71,15 +71,17 @@ def draw_jitter(seed: int, settings: CameraSettings) -> Jitter:
     return Jitter((gains[0], gains[1], gains[2]), offset, noise_sigma, window, quality, record)
 
 
-def add_noise_and_offset(image: np.ndarray, jitter: Jitter) -> np.ndarray:
-    """``image + offset + sigma x noise``, rounded and saturated, in one pass (uint8 (h, w, 3) -> new)."""
+def add_noise_and_offset(image: np.ndarray, jitter: Jitter, in_place: bool = False) -> np.ndarray:
+    """``image + offset + sigma x noise``, rounded and saturated, in one pass (uint8 (h, w, 3) -> new,
+    or into ``image`` itself with ``in_place``: no fresh 3 MB frame to write)."""
+    dst = image if in_place else None
     if jitter.noise_sigma <= 0:
-        return cv2.add(image, (jitter.offset,) * 3 + (0.0,))
+        return cv2.add(image, (jitter.offset,) * 3 + (0.0,), dst=dst)
     h, w = image.shape[:2]
     oy, ox, sign = jitter.noise_window
     window = noise_bank(max(h, w))[oy:oy + h, ox:ox + w]
     weight = sign * jitter.noise_sigma / NOISE_BANK_SCALE
-    return cv2.addWeighted(image, 1.0, window, weight, jitter.offset - NOISE_BANK_BIAS * weight)
+    return cv2.addWeighted(image, 1.0, window, weight, jitter.offset - NOISE_BANK_BIAS * weight, dst=dst)
 
 
 def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings, light: LightGain | None = None,
@@ -95,7 +97,7 @@ def photometric_jitter(image: np.ndarray, seed: int, settings: CameraSettings, l
     out = image if light is None else light.apply(image)
     if glare is not None:
         out = cv2.add(out, glare)  # saturating
-    bgr = add_noise_and_offset(cv2.transform(out, swapped_gains(jitter.gains)), jitter)
+    bgr = add_noise_and_offset(cv2.transform(out, swapped_gains(jitter.gains)), jitter, in_place=True)  # the transform's own frame
     return bgr[:, :, ::-1], dict(jitter.record), encode_jpeg_bgr(bgr, jitter.quality)
 
 
