@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -131,11 +131,18 @@ def scene_light(size: int, seed: int, settings: LightSettings) -> tuple[LightGai
 DEFOCUS_MIN_SIGMA_PX = 0.3  # a defocus sigma up to this is not drawn (the frame stays sharp)
 
 
+# (divisor, smallest sigma px): a blur this wide runs on a grid this much smaller. From sigma 2 the
+# half-resolution blur is the full one within 0.25 grey levels on average, with the same Laplacian
+# std (tests/datagen/test_canvas.py); a sigma 2 blur at full resolution costs 4-5 ms a 1024² frame
+DEFOCUS_GRIDS = ((4, 6.0), (2, 2.0))
+
+
 def defocus_factor(sigma: float, shape: tuple[int, ...]) -> int:
     """The resolution divisor of a defocus blur of ``sigma`` px on a frame of ``shape``: a large blur
-    runs on a 2x or 4x smaller frame (when both sides allow), a small one at full resolution."""
-    for factor in (4, 2):
-        if sigma >= 1.5 * factor and shape[0] % factor == 0 and shape[1] % factor == 0:
+    runs on a 2x or 4x smaller frame (when both sides allow, :data:`DEFOCUS_GRIDS`), a small one at
+    full resolution."""
+    for factor, smallest in DEFOCUS_GRIDS:
+        if sigma >= smallest and shape[0] % factor == 0 and shape[1] % factor == 0:
             return factor
     return 1
 
@@ -183,13 +190,16 @@ def _grow(box: tuple[int, int, int, int], pad: int, h: int, w: int, align: int) 
 
 
 def light_pair(start: np.ndarray, end: np.ndarray, gain: LightGain | None, glare: np.ndarray | None,
-               sigma: float) -> tuple[np.ndarray, np.ndarray]:
+               sigma: float, box: tuple[int, int, int, int] | None | Literal["compare"] = "compare") -> tuple[np.ndarray, np.ndarray]:
     """:func:`light_frame` of both frames, lighting END whole and START only where it differs from
-    END (the frames are equal elsewhere): pixel for pixel the same as lighting both whole."""
+    END (the frames are equal elsewhere): pixel for pixel the same as lighting both whole. ``box``:
+    (x0, y0, x1, y1) outside which the frames are known to be equal (None: equal everywhere), or
+    ``"compare"``: found by comparing them (:func:`differing_box`, a full-frame pass)."""
     h, w = end.shape[:2]
     factor = defocus_factor(sigma, end.shape)
     lit_end = light_frame(end, gain, glare, sigma, factor)
-    box = differing_box(start, end)
+    if box == "compare":
+        box = differing_box(start, end)
     lit_start = lit_end.copy()
     if box is None:
         return lit_start, lit_end
@@ -216,7 +226,7 @@ def line_kernel(length: float, angle_deg: float) -> np.ndarray:
     return kernel
 
 
-MOTION_BLUR_FULL_MAX_PX = 12.0  # longer streaks are drawn at half resolution (a kernel of 13+ px makes filter2D use the DFT)
+MOTION_BLUR_FULL_MAX_PX = 12.0  # longer streaks are drawn at half resolution (a streak costs about its length in taps per pixel)
 
 
 def draw_motion_blur(seed: int, settings: CameraSettings, height: int) -> tuple[float, float] | None:
@@ -231,15 +241,28 @@ def draw_motion_blur(seed: int, settings: CameraSettings, height: int) -> tuple[
     return length, float(rng.uniform(0, 180))
 
 
+def filter_line(image: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``cv2.filter2D`` of ``image`` with a square line ``kernel`` (reflected border), through the
+    kernel's non-zero box with the square's centre as its anchor: the same sums, and never OpenCV's
+    DFT path, which a 13 x 13 kernel takes (10x slower than the direct sum of a line's taps)."""
+    ys, xs = np.nonzero(kernel)
+    if not len(ys):
+        return image.copy()
+    y0, x0 = int(ys.min()), int(xs.min())
+    box = np.ascontiguousarray(kernel[y0:int(ys.max()) + 1, x0:int(xs.max()) + 1])
+    centre = (kernel.shape[1] // 2 - x0, kernel.shape[0] // 2 - y0)
+    return cv2.filter2D(image, -1, box, anchor=centre, borderType=cv2.BORDER_REFLECT)
+
+
 def apply_motion_blur(image: np.ndarray, length: float, angle: float) -> tuple[np.ndarray, dict[str, Any]]:
     """A streak of ``length`` px at ``angle`` over ``image`` (a line kernel; a long streak is drawn at
     half resolution), and its record."""
     record = {"length_px": round(length, 3), "angle_deg": round(angle, 3)}
     h, w = image.shape[:2]
     if length <= MOTION_BLUR_FULL_MAX_PX or h % 2 or w % 2:
-        return cv2.filter2D(image, -1, line_kernel(length, angle), borderType=cv2.BORDER_REFLECT), record
+        return filter_line(image, line_kernel(length, angle)), record
     small = cv2.resize(image, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-    small = cv2.filter2D(small, -1, line_kernel(length / 2, angle), borderType=cv2.BORDER_REFLECT)
+    small = filter_line(small, line_kernel(length / 2, angle))
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), dict(record, resolution=0.5)
 
 

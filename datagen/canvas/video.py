@@ -12,6 +12,7 @@ from datagen.canvas.geometry import CanvasTransform, blend, dilated_full_mask, f
 from datagen.canvas.paste import cutout, paste_free
 from datagen.canvas.settings import VIDEO_WHERE, StyleSettings
 from datagen.stage_types import ObjectCentricImage, SlotAnnotation
+from slotnet.imageio import differing_pixels
 from slotnet.seeding import derive_fraction, derive_seed
 
 
@@ -42,7 +43,8 @@ def keepout_mask(crop: PlacedCrop) -> np.ndarray:
     quarter of the object's size: what a START object must not cover (the slot has to stay visible
     and empty)."""
     transform = crop.transform
-    grow = max(2, int(round(0.25 * math.sqrt(max(1, int(crop.object_roi.sum()))))))
+    area = cv2.countNonZero(np.ascontiguousarray(crop.object_roi).view(np.uint8))  # = object_roi.sum(), 20x faster
+    grow = max(2, int(round(0.25 * math.sqrt(max(1, area)))))
     return dilated_full_mask(crop.slot_roi | crop.object_roi, transform.roi, transform.canvas_size, grow)
 
 
@@ -70,7 +72,7 @@ def move_from_other_slot(
                 and (other.start_alpha is None or np.array_equal(other.start_alpha, image.foreground_alpha))]
     for index in rng.permutation(len(partners)):
         other = partners[int(index)]
-        changed = np.any(other.start_image != image.end_image, axis=2)
+        changed = differing_pixels(other.start_image, image.end_image)
         if not changed.any():
             continue
         soft = cv2.GaussianBlur(cv2.dilate(changed.view(np.uint8), np.ones((5, 5), np.uint8)).astype(np.float32), (3, 3), 0)
@@ -167,6 +169,7 @@ def place_pick_object_in_start(pair: PlacedPair, free: np.ndarray, settings: Sty
             if info["placed"]:
                 info["where"] = where
         if info["placed"]:
+            pair.mark_changed((info["roi"][0], info["roi"][1], info["roi"][2], info["roi"][3]))  # START or END alone
             if tried:
                 info["fallback_from"] = [t["where"] for t in tried]
             return info
