@@ -49,6 +49,7 @@ STATIC_FEATURES = 1000
 STATIC_ITERATIONS = 150
 STATIC_INLIER_M = 0.006
 STATIC_NORMAL_DEG = 6.0  # the static motion must carry one table normal onto the other within this
+SELF_TWIN_APART_M = 0.02  # a feature's twin in its own view lies at least this far from it (not the same blob again)
 
 
 @dataclass
@@ -297,35 +298,75 @@ def table_mask(tabletop: Tabletop) -> np.ndarray:
     return tabletop.valid & (np.abs(tabletop.height) < TABLE_BAND_M) & ~standing
 
 
+def table_features(view: View) -> tuple[np.ndarray, np.ndarray]:
+    """SIFT on the bare table at STATIC_SCALE (its texture is coarse, and SIFT's cost goes with the pixels):
+    (points (N, 2) in full-resolution px, descriptors (N, 128))."""
+    from slerp.features import sift_features
+
+    mask = cv2.resize(table_mask(view.tabletop).astype(np.uint8), None, fx=STATIC_SCALE, fy=STATIC_SCALE,
+                      interpolation=cv2.INTER_NEAREST) > 0
+    small = cv2.resize(view.image, (mask.shape[1], mask.shape[0]), interpolation=cv2.INTER_AREA)
+    points, descriptors = sift_features(small, mask, STATIC_FEATURES)
+    return (points + 0.5) / STATIC_SCALE - 0.5, descriptors
+
+
+def lift_points(view: View, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 3-D points (N, 3) under pixel positions (N, 2) and whether each has depth."""
+    cols = np.clip(np.rint(points[:, 0]).astype(np.int64), 0, view.gray.shape[1] - 1)
+    rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, view.gray.shape[0] - 1)
+    return view.tabletop.points[rows, cols].astype(np.float64), view.tabletop.valid[rows, cols]
+
+
+def turned_self_similarity(view: View, points: np.ndarray, descriptors: np.ndarray, seed: int = 0) -> float | None:
+    """The turn (degrees about the table normal) of a rigid motion carrying the table's texture onto itself, or None.
+    Each feature's nearest other feature in the same view (ratio test against the next) is a twin; a turn past
+    DISTINCT_TURN_DEG supported by STATIC_MIN_INLIERS twins means the texture repeats turned (checks, tiles, dots,
+    stripes, a mirrored repeat: symmetric about a point), so that a match across views can land on the turned twin
+    as readily as on the point itself: from a camera across the table the turned twin even looks more alike."""
+    if len(descriptors) < 3:
+        return None
+    pairs = []
+    for candidates in cv2.BFMatcher(cv2.NORM_L2).knnMatch(descriptors, descriptors, k=3):
+        others = [m for m in candidates if m.trainIdx != m.queryIdx]
+        if len(others) >= 2 and others[0].distance < 0.8 * others[1].distance:
+            pairs.append((others[0].queryIdx, others[0].trainIdx))
+    if len(pairs) < STATIC_MIN_INLIERS:
+        return None
+    pair_array = np.array(pairs, np.int64)
+    lifted, valid = lift_points(view, points)
+    keep = valid[pair_array[:, 0]] & valid[pair_array[:, 1]]
+    a, b = lifted[pair_array[keep, 0]], lifted[pair_array[keep, 1]]
+    apart = np.linalg.norm(a - b, axis=1) > SELF_TWIN_APART_M  # not one blob's two detections
+    fit = ransac_rigid(a[apart], b[apart], STATIC_INLIER_M, STATIC_MIN_INLIERS, STATIC_ITERATIONS, seed)
+    if fit.transform is None:
+        return None
+    turn = turn_about_normal(fit.transform, view.tabletop.plane.normal)
+    return turn if abs(turn) > DISTINCT_TURN_DEG else None
+
+
 def static_motion(source: View, target: View, seed: int = 0) -> np.ndarray | None:
     """The camera motion between the views from the table alone (``p_target = S · p_source`` for points that
-    stay put), or None when the table is not the same (too few consistent SIFT matches). Cached by name."""
+    stay put), or None when the table is not the same (too few consistent SIFT matches) or when its texture
+    repeats turned in either view (:func:`turned_self_similarity`: the motion's turn is then a guess between the
+    texture's twins). Cached by name."""
     if target.name and target.name in source.motions:
         return source.motions[target.name]
-    from slerp.features import match_descriptors, sift_features
+    from slerp.features import match_descriptors
 
     found = None
-    features = []
-    for view in (source, target):  # at STATIC_SCALE: the table's texture is coarse, and SIFT's cost goes with the pixels
-        mask = cv2.resize(table_mask(view.tabletop).astype(np.uint8), None, fx=STATIC_SCALE, fy=STATIC_SCALE,
-                          interpolation=cv2.INTER_NEAREST) > 0
-        small = cv2.resize(view.image, (mask.shape[1], mask.shape[0]), interpolation=cv2.INTER_AREA)
-        points, descriptors = sift_features(small, mask, STATIC_FEATURES)
-        features.append(((points + 0.5) / STATIC_SCALE - 0.5, descriptors))
-    (points_a, desc_a), (points_b, desc_b) = features
+    (points_a, desc_a), (points_b, desc_b) = table_features(source), table_features(target)
     pairs, _ = match_descriptors(desc_a, desc_b, 0.8, True)
     if len(pairs) >= STATIC_MIN_INLIERS:
-        lifted = []
-        for view, points in ((source, points_a[pairs[:, 0]]), (target, points_b[pairs[:, 1]])):
-            cols = np.clip(np.rint(points[:, 0]).astype(np.int64), 0, view.gray.shape[1] - 1)
-            rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, view.gray.shape[0] - 1)
-            lifted.append((view.tabletop.points[rows, cols].astype(np.float64), view.tabletop.valid[rows, cols]))
-        valid = lifted[0][1] & lifted[1][1]
-        fit = ransac_rigid(lifted[0][0][valid], lifted[1][0][valid], STATIC_INLIER_M, STATIC_MIN_INLIERS, STATIC_ITERATIONS, seed)
+        (lifted_a, valid_a), (lifted_b, valid_b) = lift_points(source, points_a[pairs[:, 0]]), lift_points(target, points_b[pairs[:, 1]])
+        valid = valid_a & valid_b
+        fit = ransac_rigid(lifted_a[valid], lifted_b[valid], STATIC_INLIER_M, STATIC_MIN_INLIERS, STATIC_ITERATIONS, seed)
         if fit.transform is not None:
             carried = fit.transform[:3, :3] @ source.tabletop.plane.normal
             if np.degrees(np.arccos(np.clip(carried @ target.tabletop.plane.normal, -1.0, 1.0))) < STATIC_NORMAL_DEG:
                 found = fit.transform
+    if found is not None and any(turned_self_similarity(view, points, descriptors, seed) is not None
+                                 for view, points, descriptors in ((source, points_a, desc_a), (target, points_b, desc_b))):
+        found = None
     if target.name:
         source.motions[target.name] = found
     return found

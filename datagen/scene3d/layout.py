@@ -19,6 +19,9 @@ from datagen.scene3d.tray import Tray, pose_xy_yaw, sample_tray
 
 IMAGE_SIZE = (480, 640)  # (H, W)
 TABLE_HALF_EXTENT_M = 1.6
+# the table texture covers this around the scene's centre unrepeated (both axes): of the table pixels of the 96 views
+# of tuning seed 22500's benchmark, 1.5 % lie beyond it on average, 13 % in the widest view
+TABLE_TEXTURE_HALF_M = 0.8
 CAMERA_DISTANCE_M = (0.4, 1.0)
 CAMERA_TILT_DEG = (0.0, 50.0)  # off vertical
 VIEW_MARGIN_PX = 12
@@ -173,7 +176,15 @@ def sample_view(rng: np.random.Generator, spec_tray: Tray, obj: ObjectSpec, dist
 
 
 def table_material(rng: np.random.Generator) -> Material:
-    return textured_material(rng, TABLE_KINDS, 512, float(rng.uniform(0.0015, 0.004)))
+    """A table texture of 1.5-4 mm texels covering TABLE_TEXTURE_HALF_M around the scene's centre (the texture
+    coordinates are the world x, y) without repeating. A texture repeated mirrored in both directions is symmetric
+    under a half turn about each corner where two folds meet: with 512 texels (0.8-2 m) folds crossed the tabletop
+    the cameras see, and the camera motion matched on the table came out turned by 180 degrees."""
+    texel = float(rng.uniform(0.0015, 0.004))
+    side = int(np.ceil(2 * TABLE_TEXTURE_HALF_M / texel))
+    material = textured_material(rng, TABLE_KINDS, side, texel)
+    material.origin_m = -TABLE_TEXTURE_HALF_M
+    return material
 
 
 def sample_scene(seed: int, variation: Variation, image_size: tuple[int, int] = IMAGE_SIZE,

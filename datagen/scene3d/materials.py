@@ -2,9 +2,11 @@
 ambient, white balance, exposure).
 
 Textures come from :func:`datagen.render.textures.random_texture` (procedural; no photographs). A
-textured material looks its texture up at ``uv / texel_m`` (nearest texel, mirrored repeat); each face is
-offset in the texture so that faces differ. A weakly textured material is its colour times a faint
-grain: near uniform, with no marks for any matcher.
+textured material looks its texture up at ``(uv - origin_m) / texel_m`` (nearest texel, mirrored repeat past its
+edges); each face is offset in the texture so that faces differ. A mirrored repeat in both directions is symmetric
+under a half turn about every corner where two folds meet, so the table's texture is drawn large enough to cover
+the table that the cameras see without a fold (:func:`datagen.scene3d.layout.table_material`). A weakly textured
+material is its colour times a faint grain: near uniform, with no marks for any matcher.
 """
 from __future__ import annotations
 
@@ -33,13 +35,14 @@ class Material:
     texel_m: float
     grain: float = 0.0
     gloss: float = 0.0
+    origin_m: float = 0.0  # the texture coordinate (both axes, metres) of the first texel's corner
 
     def albedo(self, uv: np.ndarray, face: np.ndarray) -> np.ndarray:
         """Albedo (n, 3) float32 at texture coordinates ``uv`` (n, 2) metres on faces ``face`` (n,)."""
         if self.texture is None and self.grain <= 0:
             return np.broadcast_to(self.color.astype(np.float32), (len(uv), 3))
-        iu = np.floor(uv[:, 0] / self.texel_m).astype(np.int64) + FACE_OFFSET_TEXELS * face
-        iv = np.floor(uv[:, 1] / self.texel_m).astype(np.int64) + 31 * face
+        iu = np.floor((uv[:, 0] - self.origin_m) / self.texel_m).astype(np.int64) + FACE_OFFSET_TEXELS * face
+        iv = np.floor((uv[:, 1] - self.origin_m) / self.texel_m).astype(np.int64) + 31 * face
         if self.texture is not None:
             h, w = self.texture.shape[:2]
             return self.texture[_mirror(iv, h), _mirror(iu, w)]

@@ -69,7 +69,7 @@ class TablePlane(Primitive):
     def surface(self, points: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         normals = np.zeros_like(points)
         normals[:, 2] = 1.0
-        return normals, points[:, :2] + self.half_extent
+        return normals, points[:, :2]  # texture coordinates: the world x, y (the material sets where its texture starts)
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """Tray turns and what stands in the slots: the boxes standing in a tray's slots (or on seats) usually stay where
 they are between the views, so a turn that carries the human view's boxes onto the robot view's, of about their
-size, gains a bonus (:class:`OccupantCheck`, :func:`with_occupants`); the demonstrated slot is free in the robot
+size, one each with none left over in either view, gains a bonus (:class:`OccupantCheck`, :func:`with_occupants`); where
+no turn lines them all up the boxes moved, and they say nothing about the turn. The demonstrated slot is free in the robot
 view, so of the turns scoring near the best the first whose slot is free is taken (:func:`first_free`)."""
 from __future__ import annotations
 
@@ -69,37 +70,61 @@ class OccupantCheck:
         self.target = self.target_labels > 0
         self.intrinsics = robot.tabletop.intrinsics
 
-    def agreement(self, transform: np.ndarray) -> float:
-        """Share of the human boxes that ``transform`` carries onto a robot box of about their height and footprint
-        (0 when the human tray holds none): a half turn that swaps a tall and a low box, or a wide and a thin one, is
-        no agreement."""
-        if not len(self.centres):
-            return 0.0
+    def landings(self, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each human box carried by ``transform``: whether it lands on a robot box of about its height and
+        footprint (a half turn that swaps a tall and a low box, or a wide and a thin one, lands on none), and that
+        robot box's label (1-based; 0 where it lands on none)."""
         pixels, in_front = project_points(apply_transform(transform, self.centres), self.intrinsics)
         h, w = self.target.shape
         cols, rows = np.rint(pixels[:, 0]).astype(np.int64), np.rint(pixels[:, 1]).astype(np.int64)
         inside = in_front & (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
         hits = inside.copy()
         hits[inside] = self.target[rows[inside], cols[inside]]
-        if self.sizes is not None and self.target_labels is not None and self.target_sizes is not None and len(self.target_sizes):
-            seen = self.target_labels[rows[inside], cols[inside]]
+        labels = np.zeros(len(self.centres), np.int64)
+        if self.target_labels is not None:
+            labels[inside] = self.target_labels[rows[inside], cols[inside]]
+        if self.sizes is not None and self.target_sizes is not None and len(self.target_sizes):
             wanted = self.sizes[inside]
-            found = self.target_sizes[np.maximum(seen - 1, 0)]
+            found = self.target_sizes[np.maximum(labels[inside] - 1, 0)]
             unknown = np.isnan(found[:, 0]) | np.isnan(wanted[:, 0])  # a filled cavity: any box will do
             with np.errstate(invalid="ignore"):
                 alike = unknown | ((np.abs(found[:, 0] - wanted[:, 0]) <= OCCUPANT_HEIGHT_SHARE * wanted[:, 0] + 0.005) & (
                     np.abs(np.log((found[:, 1] + 1e-6) / (wanted[:, 1] + 1e-6))) <= OCCUPANT_FOOTPRINT_LOG))
             hits[inside] &= alike
-        return float(hits.mean())
+        return hits, np.where(hits, labels, 0)
+
+    def agreement(self, transform: np.ndarray) -> float:
+        """Share of the human boxes that ``transform`` carries onto a robot box of about their height and footprint
+        (0 when the human tray holds none)."""
+        if not len(self.centres):
+            return 0.0
+        return float(self.landings(transform)[0].mean())
+
+    def correspondence(self, transform: np.ndarray) -> int:
+        """How many boxes ``transform`` lines up when the occupancy stayed as it was under it: every human box lands on
+        an alike robot box and every robot box is landed on (one each); 0 when any box of either view is left over.
+        A turn that lines up only some shows that the boxes moved (other slots occupied), and then where they stand
+        says nothing about the turn: such partial agreements favoured a wrong turn as often as the right one."""
+        robot_boxes = 0 if self.target_sizes is None else len(self.target_sizes)
+        if not len(self.centres) or len(self.centres) != robot_boxes:
+            return 0
+        hits, labels = self.landings(transform)
+        return len(self.centres) if hits.all() and len(set(labels.tolist())) == robot_boxes else 0
+
+    def bonus(self, transform: np.ndarray) -> float:
+        """OCCUPANT_WEIGHT x (1 - 2^-n) for n boxes lined up (:meth:`correspondence`): each box standing where the turn
+        says halves the chance that a wrong turn lines them all up by chance (one box alone: a half of the weight)."""
+        lined_up = self.correspondence(transform)
+        return OCCUPANT_WEIGHT * (1.0 - 0.5 ** lined_up) if lined_up else 0.0
 
 
 Ranked = list[tuple[float, np.ndarray, str]]  # (score, transform, name) of each turn, best first
 
 
 def with_occupants(turns: list[TurnScore], check: OccupantCheck) -> tuple[list[tuple[float, TurnScore]], Ranked]:
-    """Each turn's standing-box bonus (OCCUPANT_WEIGHT x :meth:`OccupantCheck.agreement`), and (score + bonus,
-    transform, name) of every turn, best first."""
-    scored = [(OCCUPANT_WEIGHT * check.agreement(t.transform), t) for t in turns]
+    """Each turn's standing-box bonus (:meth:`OccupantCheck.bonus`), and (score + bonus, transform, name) of every
+    turn, best first."""
+    scored = [(check.bonus(t.transform), t) for t in turns]
     return scored, sorted(((t.score + bonus, t.transform, t.name) for bonus, t in scored), key=lambda r: -r[0])
 
 

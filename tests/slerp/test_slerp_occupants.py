@@ -131,3 +131,25 @@ def test_a_tall_box_standing_in_a_slot_is_no_object_candidate_though_it_shows_ou
     reid = GeometricReid(default_config())
     mask, _, _ = reid.find_object(make_view(h_rgb, human_table), h_labels == 1, make_view(rgb, robot_table))
     assert (mask & (labels == 1)).sum() > 0.8 * (labels == 1).sum() and not (mask & shown).any()
+
+
+def test_only_a_turn_that_lines_up_every_box_of_both_views_gains_the_bonus() -> None:
+    """Other slots occupied: the robot tray holds boxes the human one did not. A turn that carries the one human box onto
+    one of two robot boxes is no evidence (the previous bonus gave it the whole weight, and wrong turns won so in the
+    occupancy setting); with the occupancy unchanged, the turn lining up both boxes gains 3/4 of the weight, one box
+    alone a half."""
+    from slerp.registration import TurnScore
+    from slerp.reid.occupants import OCCUPANT_WEIGHT, with_occupants
+
+    check = two_box_check()
+    assert check.correspondence(np.eye(4)) == 2 and check.bonus(np.eye(4)) == 0.75 * OCCUPANT_WEIGHT
+    swap = make_transform(np.diag([-1.0, -1.0, 1.0]), np.array([0.1, 0.0, 0.0]))
+    assert check.bonus(swap) == 0.0  # each box on the other, of another height
+    check.centres, check.sizes = check.centres[:1], check.sizes[:1]  # the human tray held the tall box only
+    assert check.agreement(np.eye(4)) == 1.0  # it lands on the robot's tall box ...
+    assert check.correspondence(np.eye(4)) == 0 and check.bonus(np.eye(4)) == 0.0  # ... but the low one is left over
+    (bonus, _), = with_occupants([TurnScore(2.0, np.eye(4), "frames turn 0", {})], check)[0]
+    assert bonus == 0.0
+    check.target_labels = np.where(check.target_labels == 1, 1, 0).astype(np.int32)  # the robot tray: the tall box alone
+    check.target, check.target_sizes = check.target_labels > 0, check.target_sizes[:1]
+    assert check.correspondence(np.eye(4)) == 1 and check.bonus(np.eye(4)) == 0.5 * OCCUPANT_WEIGHT

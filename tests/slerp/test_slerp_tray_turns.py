@@ -155,10 +155,11 @@ def test_the_viewer_tie_break_is_left_out_for_a_robot_camera_standing_elsewhere(
 
 
 def test_a_rendered_view_scene_s_cameras_are_read_as_standing_apart(tmp_path) -> None:  # noqa: ANN001 - pytest's tmp_path
-    """A `view` benchmark scene (tuning seed 22000, scene 1): the robot camera, 40-180 degrees of azimuth away, looks
-    at the same tilt as the human's but from 18 % nearer. Each camera's tilt and distance read from its view's table
-    plane match the renderer's, and the cameras are read as standing apart, so the viewer tie-break is left out (with
-    it, this scene's plain symmetric tray went onto the mirror slot; without it the tray's own cues pick the turn)."""
+    """A `view` benchmark scene (tuning seed 22000, scene 19): the robot camera, 145 degrees of azimuth away, looks at
+    the same tilt as the human's (20 degrees) but from 35 % nearer. Each camera's tilt and distance read from its view's
+    table plane match the renderer's, and the cameras are read as standing apart, so the viewer tie-break is left out
+    (in such a scene, before the table texture stopped repeating, a plain symmetric tray went onto the mirror slot
+    with it; without it the tray's own cues pick the turn)."""
     import json
 
     from slerp.benchmark import build_scene
@@ -166,8 +167,8 @@ def test_a_rendered_view_scene_s_cameras_are_read_as_standing_apart(tmp_path) ->
     from slerp.scene import load_scene
     from slotnet.seeding import derive_seed
 
-    folder = tmp_path / "view_0001"
-    build_scene(folder, "view", derive_seed(22000, "slerp-benchmark", "view", 1))
+    folder = tmp_path / "view_0019"
+    build_scene(folder, "view", derive_seed(22000, "slerp-benchmark", "view", 19))
     scene = load_scene(folder, human_source="stills")
     cameras = json.loads((folder / "gt.json").read_text())["cameras"]
     views = {}

@@ -1,0 +1,68 @@
+"""slerp.registration's static scene: the camera motion matched on the bare table, and a table whose texture repeats
+turned (symmetric under a half turn about a point: checks, tiles, a texture repeated mirrored both ways), where the
+match lands on the texture's turned twin and the motion comes out turned by 180 degrees."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from slerp.geometry import Intrinsics, invert_transform
+from slerp.registration import View, make_view, rotation_gap_deg, static_motion, table_features, turned_self_similarity
+from slerp.tabletop import build_tabletop
+from tests.slerp.synthetic_tabletop import camera_pose
+
+WIDTH, HEIGHT = 640, 480
+K = Intrinsics(520.0, 520.0, WIDTH / 2, HEIGHT / 2)
+TEXEL_M = 0.004
+HUMAN_CAMERA = camera_pose(np.array([0.05, -0.35, 0.5]), np.array([0.02, 0.0, 0.0]))
+ROBOT_CAMERA = camera_pose(np.array([-0.1, 0.38, 0.55]), np.array([0.03, 0.02, 0.0]))  # across the table
+
+
+def blotches() -> np.ndarray:
+    """(400, 400, 3) unit-variance colour noise, blurred: a table texture with no repeat."""
+    noise = cv2.GaussianBlur(np.random.default_rng(5).standard_normal((400, 400, 3)).astype(np.float32), (0, 0), 1.5)
+    return (noise - noise.mean()) / noise.std()
+
+
+def table_view(camera: np.ndarray, texture: np.ndarray, symmetric: bool, name: str) -> View:
+    """A bare table (z = 0) seen by ``camera``; ``symmetric``: the texture mirrored about both axes through the
+    origin, so that a half turn about the origin maps it onto itself."""
+    u, v = np.meshgrid(np.arange(WIDTH) + 0.0, np.arange(HEIGHT) + 0.0)
+    rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], -1).reshape(-1, 3)
+    directions = rays @ camera[:3, :3].T
+    t = -camera[2, 3] / directions[:, 2]
+    hit = camera[:3, 3][None] + t[:, None] * directions
+    x, y = (np.abs(hit[:, 0]), np.abs(hit[:, 1])) if symmetric else (hit[:, 0], hit[:, 1])
+    rows = np.clip(np.floor(y / TEXEL_M).astype(np.int64) + 200, 0, 399)
+    cols = np.clip(np.floor(x / TEXEL_M).astype(np.int64) + 200, 0, 399)
+    rgb = np.clip(128 + 45 * texture[rows, cols], 0, 255).reshape(HEIGHT, WIDTH, 3).astype(np.uint8)
+    table = build_tabletop((t * rays[:, 2]).reshape(HEIGHT, WIDTH).astype(np.float32), K, 0)
+    assert table is not None
+    return make_view(rgb, table, name)
+
+
+@pytest.fixture(scope="module")
+def texture() -> np.ndarray:
+    return blotches()
+
+
+def test_the_camera_motion_is_matched_on_a_table_whose_texture_does_not_repeat(texture: np.ndarray) -> None:
+    human = table_view(HUMAN_CAMERA, texture, False, "human_start")
+    robot = table_view(ROBOT_CAMERA, texture, False, "robot")
+    points, descriptors = table_features(human)
+    assert turned_self_similarity(human, points, descriptors) is None
+    motion = static_motion(human, robot)
+    assert motion is not None and rotation_gap_deg(motion, invert_transform(ROBOT_CAMERA) @ HUMAN_CAMERA) < 1.0
+
+
+def test_a_table_symmetric_under_a_half_turn_gives_no_camera_motion(texture: np.ndarray) -> None:
+    """Seen from across the table, the texture's turned twin looks more like the point than the point itself: the
+    matches all fit the motion turned by 180 degrees (the previous code returned it, 180 degrees off), which then
+    set the tray's turn prior the wrong way round. The texture's self-similarity says that the turn is a guess."""
+    human = table_view(HUMAN_CAMERA, texture, True, "human_start")
+    robot = table_view(ROBOT_CAMERA, texture, True, "robot")
+    points, descriptors = table_features(human)
+    twin_turn = turned_self_similarity(human, points, descriptors)
+    assert twin_turn is not None and abs(twin_turn) == pytest.approx(180.0, abs=2.0)
+    assert static_motion(human, robot) is None
