@@ -25,7 +25,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slerp.geometry import apply_transform, make_transform, project_points, ransac_rigid, rotation_z
+from slerp.geometry import apply_transform, make_transform, project_points, rotation_z
+from slerp.static_table import DISTINCT_TURN_DEG, table_motion, turn_about_normal
 from slerp.tabletop import Tabletop, plane_basis
 
 TOP_FACE_M = 0.006  # points within this of a thing's top height belong to its top face
@@ -38,18 +39,9 @@ VIEW_PRIOR_WEIGHT = 0.1  # without the table: a tie-break, the cost of a half tu
 SAME_PLACE_TILT_DEG = 12.0
 SAME_PLACE_NEARER = 0.85
 AMBIGUOUS_MARGIN = 0.15  # turns whose joint scores differ less than this cannot be told apart
-DISTINCT_TURN_DEG = 45.0  # hypotheses whose rotations differ more than this are different turns
-TABLE_BAND_M = 0.004  # table pixels: this close to the plane, away from everything standing on it
 BAND_SIGMAS_PX = (1.5, 6.0)  # the top face's detail: print, grain, a label
 SHIFT_PX = 2  # the detail is compared at the best of the target shifts within this (a fit is a few px off)
-STATIC_MIN_INLIERS = 10  # a plain table gives few matches; with the normal check below, 10 inliers within 6 mm were right to 0.5 deg
 WHITE_REFERENCE_MIN_PX = 2000
-STATIC_SCALE = 0.5
-STATIC_FEATURES = 1000
-STATIC_ITERATIONS = 150
-STATIC_INLIER_M = 0.006
-STATIC_NORMAL_DEG = 6.0  # the static motion must carry one table normal onto the other within this
-SELF_TWIN_APART_M = 0.02  # a feature's twin in its own view lies at least this far from it (not the same blob again)
 
 
 @dataclass
@@ -288,95 +280,15 @@ def top_face_agreement(transform: np.ndarray, source: View, faces: tuple[tuple[n
     return best
 
 
-def table_mask(tabletop: Tabletop) -> np.ndarray:
-    """Pixels of the bare table: on the plane, away from every region standing on it (the tray included)."""
-    standing = np.zeros(tabletop.depth.shape, bool)
-    for region in tabletop.regions:
-        standing |= region.mask
-    standing |= tabletop.outline
-    standing = cv2.dilate(standing.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0
-    return tabletop.valid & (np.abs(tabletop.height) < TABLE_BAND_M) & ~standing
-
-
-def table_features(view: View) -> tuple[np.ndarray, np.ndarray]:
-    """SIFT on the bare table at STATIC_SCALE (its texture is coarse, and SIFT's cost goes with the pixels):
-    (points (N, 2) in full-resolution px, descriptors (N, 128))."""
-    from slerp.features import sift_features
-
-    mask = cv2.resize(table_mask(view.tabletop).astype(np.uint8), None, fx=STATIC_SCALE, fy=STATIC_SCALE,
-                      interpolation=cv2.INTER_NEAREST) > 0
-    small = cv2.resize(view.image, (mask.shape[1], mask.shape[0]), interpolation=cv2.INTER_AREA)
-    points, descriptors = sift_features(small, mask, STATIC_FEATURES)
-    return (points + 0.5) / STATIC_SCALE - 0.5, descriptors
-
-
-def lift_points(view: View, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The 3-D points (N, 3) under pixel positions (N, 2) and whether each has depth."""
-    cols = np.clip(np.rint(points[:, 0]).astype(np.int64), 0, view.gray.shape[1] - 1)
-    rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, view.gray.shape[0] - 1)
-    return view.tabletop.points[rows, cols].astype(np.float64), view.tabletop.valid[rows, cols]
-
-
-def turned_self_similarity(view: View, points: np.ndarray, descriptors: np.ndarray, seed: int = 0) -> float | None:
-    """The turn (degrees about the table normal) of a rigid motion carrying the table's texture onto itself, or None.
-    Each feature's nearest other feature in the same view (ratio test against the next) is a twin; a turn past
-    DISTINCT_TURN_DEG supported by STATIC_MIN_INLIERS twins means the texture repeats turned (checks, tiles, dots,
-    stripes, a mirrored repeat: symmetric about a point), so that a match across views can land on the turned twin
-    as readily as on the point itself: from a camera across the table the turned twin even looks more alike."""
-    if len(descriptors) < 3:
-        return None
-    pairs = []
-    for candidates in cv2.BFMatcher(cv2.NORM_L2).knnMatch(descriptors, descriptors, k=3):
-        others = [m for m in candidates if m.trainIdx != m.queryIdx]
-        if len(others) >= 2 and others[0].distance < 0.8 * others[1].distance:
-            pairs.append((others[0].queryIdx, others[0].trainIdx))
-    if len(pairs) < STATIC_MIN_INLIERS:
-        return None
-    pair_array = np.array(pairs, np.int64)
-    lifted, valid = lift_points(view, points)
-    keep = valid[pair_array[:, 0]] & valid[pair_array[:, 1]]
-    a, b = lifted[pair_array[keep, 0]], lifted[pair_array[keep, 1]]
-    apart = np.linalg.norm(a - b, axis=1) > SELF_TWIN_APART_M  # not one blob's two detections
-    fit = ransac_rigid(a[apart], b[apart], STATIC_INLIER_M, STATIC_MIN_INLIERS, STATIC_ITERATIONS, seed)
-    if fit.transform is None:
-        return None
-    turn = turn_about_normal(fit.transform, view.tabletop.plane.normal)
-    return turn if abs(turn) > DISTINCT_TURN_DEG else None
-
-
 def static_motion(source: View, target: View, seed: int = 0) -> np.ndarray | None:
-    """The camera motion between the views from the table alone (``p_target = S · p_source`` for points that
-    stay put), or None when the table is not the same (too few consistent SIFT matches) or when its texture
-    repeats turned in either view (:func:`turned_self_similarity`: the motion's turn is then a guess between the
-    texture's twins). Cached by name."""
+    """The camera motion between the views from the bare table alone (``p_target = S · p_source`` for points that
+    stay put; :func:`slerp.static_table.table_motion`), or None. Cached by name."""
     if target.name and target.name in source.motions:
         return source.motions[target.name]
-    from slerp.features import match_descriptors
-
-    found = None
-    (points_a, desc_a), (points_b, desc_b) = table_features(source), table_features(target)
-    pairs, _ = match_descriptors(desc_a, desc_b, 0.8, True)
-    if len(pairs) >= STATIC_MIN_INLIERS:
-        (lifted_a, valid_a), (lifted_b, valid_b) = lift_points(source, points_a[pairs[:, 0]]), lift_points(target, points_b[pairs[:, 1]])
-        valid = valid_a & valid_b
-        fit = ransac_rigid(lifted_a[valid], lifted_b[valid], STATIC_INLIER_M, STATIC_MIN_INLIERS, STATIC_ITERATIONS, seed)
-        if fit.transform is not None:
-            carried = fit.transform[:3, :3] @ source.tabletop.plane.normal
-            if np.degrees(np.arccos(np.clip(carried @ target.tabletop.plane.normal, -1.0, 1.0))) < STATIC_NORMAL_DEG:
-                found = fit.transform
-    if found is not None and any(turned_self_similarity(view, points, descriptors, seed) is not None
-                                 for view, points, descriptors in ((source, points_a, desc_a), (target, points_b, desc_b))):
-        found = None
+    found = table_motion((source.image, source.tabletop), (target.image, target.tabletop), seed)
     if target.name:
         source.motions[target.name] = found
     return found
-
-
-def turn_about_normal(transform: np.ndarray, normal: np.ndarray) -> float:
-    """The rotation angle (degrees, in (-180, 180]) of ``transform`` about the unit ``normal``."""
-    axis = plane_basis(normal)[0]
-    turned = transform[:3, :3] @ axis
-    return float(np.degrees(np.arctan2(np.cross(axis, turned) @ normal, axis @ turned)))
 
 
 def rotation_gap_deg(a: np.ndarray, b: np.ndarray) -> float:

@@ -1,4 +1,4 @@
-"""slerp.registration's static scene: the camera motion matched on the bare table, and a table whose texture repeats
+"""slerp.static_table: the camera motion matched on the bare table, and a table whose texture repeats
 turned (symmetric under a half turn about a point: checks, tiles, a texture repeated mirrored both ways), where the
 match lands on the texture's turned twin and the motion comes out turned by 180 degrees."""
 from __future__ import annotations
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from slerp.geometry import Intrinsics, invert_transform
-from slerp.registration import View, make_view, rotation_gap_deg, static_motion, table_features, turned_self_similarity
+from slerp.registration import View, make_view, rotation_gap_deg, static_motion
+from slerp.static_table import table_features, turned_self_similarity
 from slerp.tabletop import build_tabletop
 from tests.slerp.synthetic_tabletop import camera_pose
 
@@ -50,8 +51,8 @@ def texture() -> np.ndarray:
 def test_the_camera_motion_is_matched_on_a_table_whose_texture_does_not_repeat(texture: np.ndarray) -> None:
     human = table_view(HUMAN_CAMERA, texture, False, "human_start")
     robot = table_view(ROBOT_CAMERA, texture, False, "robot")
-    points, descriptors = table_features(human)
-    assert turned_self_similarity(human, points, descriptors) is None
+    points, descriptors = table_features(human.image, human.tabletop)
+    assert turned_self_similarity(human.tabletop.plane.normal, points, descriptors) is None
     motion = static_motion(human, robot)
     assert motion is not None and rotation_gap_deg(motion, invert_transform(ROBOT_CAMERA) @ HUMAN_CAMERA) < 1.0
 
@@ -62,7 +63,7 @@ def test_a_table_symmetric_under_a_half_turn_gives_no_camera_motion(texture: np.
     set the tray's turn prior the wrong way round. The texture's self-similarity says that the turn is a guess."""
     human = table_view(HUMAN_CAMERA, texture, True, "human_start")
     robot = table_view(ROBOT_CAMERA, texture, True, "robot")
-    points, descriptors = table_features(human)
-    twin_turn = turned_self_similarity(human, points, descriptors)
+    points, descriptors = table_features(human.image, human.tabletop)
+    twin_turn = turned_self_similarity(human.tabletop.plane.normal, points, descriptors)
     assert twin_turn is not None and abs(twin_turn) == pytest.approx(180.0, abs=2.0)
     assert static_motion(human, robot) is None
