@@ -112,10 +112,9 @@ class OccupantCheck:
         return len(self.centres) if hits.all() and len(set(labels.tolist())) == robot_boxes else 0
 
     def bonus(self, transform: np.ndarray) -> float:
-        """OCCUPANT_WEIGHT x (1 - 2^-n) for n boxes lined up (:meth:`correspondence`): each box standing where the turn
-        says halves the chance that a wrong turn lines them all up by chance (one box alone: a half of the weight)."""
-        lined_up = self.correspondence(transform)
-        return OCCUPANT_WEIGHT * (1.0 - 0.5 ** lined_up) if lined_up else 0.0
+        """OCCUPANT_WEIGHT for two or more boxes lined up (:meth:`correspondence`), half of it for one: a wrong turn
+        lines up a single box by chance far more often (a small tray, one box in each view) than two."""
+        return OCCUPANT_WEIGHT * min(self.correspondence(transform), 2) / 2.0
 
 
 Ranked = list[tuple[float, np.ndarray, str]]  # (score, transform, name) of each turn, best first

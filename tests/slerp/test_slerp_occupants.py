@@ -136,13 +136,13 @@ def test_a_tall_box_standing_in_a_slot_is_no_object_candidate_though_it_shows_ou
 def test_only_a_turn_that_lines_up_every_box_of_both_views_gains_the_bonus() -> None:
     """Other slots occupied: the robot tray holds boxes the human one did not. A turn that carries the one human box onto
     one of two robot boxes is no evidence (the previous bonus gave it the whole weight, and wrong turns won so in the
-    occupancy setting); with the occupancy unchanged, the turn lining up both boxes gains 3/4 of the weight, one box
+    occupancy setting); with the occupancy unchanged, the turn lining up both boxes gains the whole weight, one box
     alone a half."""
     from slerp.registration import TurnScore
     from slerp.reid.occupants import OCCUPANT_WEIGHT, with_occupants
 
     check = two_box_check()
-    assert check.correspondence(np.eye(4)) == 2 and check.bonus(np.eye(4)) == 0.75 * OCCUPANT_WEIGHT
+    assert check.correspondence(np.eye(4)) == 2 and check.bonus(np.eye(4)) == OCCUPANT_WEIGHT
     swap = make_transform(np.diag([-1.0, -1.0, 1.0]), np.array([0.1, 0.0, 0.0]))
     assert check.bonus(swap) == 0.0  # each box on the other, of another height
     check.centres, check.sizes = check.centres[:1], check.sizes[:1]  # the human tray held the tall box only

@@ -14,8 +14,12 @@ from slotnet.seeding import derive_seed
 
 SCENES = {  # name: (setting, base seed, index) of `slerp benchmark --setting S --seed B`'s scene S_<index>
     "round_seats_on_a_striped_tray": ("occupancy", 18000, 0),  # 6 round seats on a tray printed in three stripes
-    "ten_seats_on_the_table": ("view", 18000, 4),  # 2 x 5 seats lying on the table, turned by 92 degrees
-    "plain_tray_turned_by_its_symmetry": ("view", 18000, 5),  # 2 x 2 plain cavities, a box in one of them
+    # 2 x 5 seats lying on the table, two of them occupied, turned by 179 degrees: only the two boxes standing on
+    # their seats, lined up by the right turn, tell it from the mirror turn that the table's turn prior favours
+    "ten_seats_on_the_table": ("view", 18000, 4),
+    # 2 x 2 plain cavities, a box in one of them (turned by 92 degrees before the table texture stopped repeating in
+    # 2026-12-25, which changed every draw after the table's; now by 24)
+    "plain_tray_turned_by_its_symmetry": ("view", 18000, 5),
 }
 
 
