@@ -14,11 +14,11 @@ from slotnet.seeding import derive_seed
 
 SCENES = {  # name: (setting, base seed, index) of `slerp benchmark --setting S --seed B`'s scene S_<index>
     "round_seats_on_a_striped_tray": ("occupancy", 18000, 0),  # 6 round seats on a tray printed in three stripes
-    # 2 x 5 seats lying on the table, two of them occupied, turned by 179 degrees: only the two boxes standing on
-    # their seats, lined up by the right turn, tell it from the mirror turn that the table's turn prior favours
+    # 2 x 5 seats lying on the table, two of them occupied, turned by 179 degrees (92 before the table texture stopped
+    # repeating, 2026-12-25, which changed every draw after the table's): only the two boxes standing on their seats,
+    # lined up by the right turn, tell it from the mirror turn that the table's turn prior favours
     "ten_seats_on_the_table": ("view", 18000, 4),
-    # 2 x 2 plain cavities, a box in one of them (turned by 92 degrees before the table texture stopped repeating in
-    # 2026-12-25, which changed every draw after the table's; now by 24)
+    # 2 x 2 plain cavities, a box in one of them; since the table texture change turned by 24 degrees, within its symmetry
     "plain_tray_turned_by_its_symmetry": ("view", 18000, 5),
 }
 
