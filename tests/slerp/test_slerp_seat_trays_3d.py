@@ -18,8 +18,10 @@ SCENES = {  # name: (setting, base seed, index) of `slerp benchmark --setting S 
     # repeating, 2026-12-25, which changed every draw after the table's): only the two boxes standing on their seats,
     # lined up by the right turn, tell it from the mirror turn that the table's turn prior favours
     "ten_seats_on_the_table": ("view", 18000, 4),
-    # 2 x 2 plain cavities, a box in one of them; since the table texture change turned by 24 degrees, within its symmetry
-    "plain_tray_turned_by_its_symmetry": ("view", 18000, 5),
+    # 3 x 4 round cavities on a plain tray with no detail (a half-turn symmetry), turned by 93 degrees: past half its
+    # symmetry angle, so the nearest turn is the mirror one (the scene "turned by its symmetry" before the table texture change
+    turned by only 24 degrees after it)
+    "plain_tray_turned_by_its_symmetry": ("view", 14000, 8),
 }
 
 
