@@ -59,6 +59,8 @@ loss:
                                   # input: logits upscaled bilinearly to image_size, nearest-resized mask
   change_negative_weight: 0.0     # BCE weight 1 + w on pixels that changed between START and END but are no slot
                                   # (in a video-style pair: where the object lay at the start); 0 = plain BCE
+  change_negative_ramp_steps: 0   # the weight rises linearly from 0 to change_negative_weight over these first steps
+                                  # (0 = the full weight from step 1): the model first learns where the change is
 train:
   max_steps: 1000                 # optimizer steps (iteration based)
   batch_size: 8                   # per process, per micro-batch

@@ -110,6 +110,7 @@ def train_step(run: TrainingRun, keys_file: TextIO | None = None) -> StepOutput:
     model.train()
     sums = {"loss": 0.0, "dice": 0.0, "bce": 0.0}
     low_res: torch.Tensor | None = None
+    negative_weight = loss.negative_weight_at(run.state.step + 1)
     batch: dict[str, Any] = {}
     for _micro in range(run.accumulation):
         batch = next(run.batches)
@@ -128,8 +129,8 @@ def train_step(run: TrainingRun, keys_file: TextIO | None = None) -> StepOutput:
             losses = mask_loss(
                 low_res, mask, image_size=unwrapped.image_size, resolution=loss.resolution,
                 dice_weight=loss.dice_weight, bce_weight=loss.bce_weight, dice_eps=loss.dice_eps,
-                negatives=changed_negatives(start, end, mask) if loss.change_negative_weight > 0 else None,
-                negative_weight=loss.change_negative_weight,
+                negatives=changed_negatives(start, end, mask) if negative_weight > 0 else None,
+                negative_weight=negative_weight,
             )
             check_finite(accelerator, losses["loss"], run.state.step + 1, batch["keys"])
             accelerator.backward(losses["loss"])

@@ -70,6 +70,13 @@ class LossSettings:
     dice_eps: float = setting(lo=0.0)
     resolution: str = setting(choices=("low", "input"))
     change_negative_weight: float = setting(lo=0.0)  # extra BCE weight on changed pixels that are no slot
+    change_negative_ramp_steps: int = setting(lo=0)  # the weight ramps up from 0 over these first steps (0 = none)
+
+    def negative_weight_at(self, step: int) -> float:
+        """The changed-negative BCE weight at optimizer step ``step`` (1-based): linear from 0 over the ramp."""
+        if self.change_negative_ramp_steps <= 0:
+            return self.change_negative_weight
+        return self.change_negative_weight * min(1.0, step / self.change_negative_ramp_steps)
 
 
 def train_settings(cfg: Mapping[str, Any]) -> TrainSettings:

@@ -98,3 +98,43 @@ def test_a_negative_weight_below_zero_is_one_line_and_exit_2(tmp_path: Path, cap
     assert train_main(["slotnet", f"data.train={tmp_path}", "loss.change_negative_weight=-1"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "loss.change_negative_weight" in err
+
+
+def test_the_ramp_raises_the_weight_linearly_from_zero() -> None:
+    ramped = loss_settings(load_train_config(None, ["loss.change_negative_weight=6",
+                                                    "loss.change_negative_ramp_steps=300"]))
+    assert [ramped.negative_weight_at(step) for step in (1, 150, 300, 301, 2400)] == [0.02, 3.0, 6.0, 6.0, 6.0]
+    flat = loss_settings(load_train_config(None, ["loss.change_negative_weight=6"]))
+    assert flat.change_negative_ramp_steps == 0 and flat.negative_weight_at(1) == 6.0  # no ramp: full weight at once
+    with pytest.raises(UserError, match="loss.change_negative_ramp_steps"):
+        loss_settings(load_train_config(None, ["loss.change_negative_ramp_steps=-1"]))
+
+
+def test_the_loop_uses_the_ramped_weight_of_the_step(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from accelerate.state import AcceleratorState, GradientState
+
+    from train import loop
+    from train.setup import setup_run
+    from train.testing import write_toy_dataset
+
+    data = write_toy_dataset(tmp_path / "d", splits=("train",), per_shard=4, size=64)
+    weights: list[float] = []
+    plain_loss = loop.mask_loss
+
+    def recording_loss(*args: object, negative_weight: float = 0.0, **kwargs: object) -> dict[str, torch.Tensor]:
+        weights.append(negative_weight)
+        return plain_loss(*args, negative_weight=negative_weight, **kwargs)
+
+    monkeypatch.setattr(loop, "mask_loss", recording_loss)
+    AcceleratorState._reset_state(reset_partial_state=True)
+    GradientState._reset_state()
+    run = setup_run(load_train_config(None, [
+        f"data.train={data}", "data.val=null", f"output_dir={tmp_path / 'r'}", "train.log_with=none",
+        "model.image_size=64", "train.batch_size=2", "data.num_workers=0", "data.shuffle_buffer=4",
+        "data.shuffle_initial=2", "loss.change_negative_weight=4", "loss.change_negative_ramp_steps=4"]))
+    for _ in range(5):
+        loop.train_step(run)
+    run.accelerator.end_training()
+    AcceleratorState._reset_state(reset_partial_state=True)
+    GradientState._reset_state()
+    assert weights == [1.0, 2.0, 3.0, 4.0, 4.0]
