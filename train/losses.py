@@ -15,6 +15,7 @@ START and END but are no slot by 1 + w (the others by 1): in a video-style pair 
 object lay at the start, the second blob of the difference, which the tiny model marked as often as the
 slot (docs/results.md). Every such pixel is a true negative, so the weight changes the emphasis, not
 the labels. :func:`changed_negatives` finds them from the uint8 frames the model sees.
+``loss.change_negative_ramp_steps`` raises w linearly from 0 over the first steps (the loop passes the step's w).
 """
 from __future__ import annotations
 
