@@ -20,7 +20,7 @@ SCENES = {  # name: (setting, base seed, index) of `slerp benchmark --setting S 
     "ten_seats_on_the_table": ("view", 18000, 4),
     # 3 x 4 round cavities on a plain tray with no detail (a half-turn symmetry), turned by 93 degrees: past half its
     # symmetry angle, so the nearest turn is the mirror one (the scene "turned by its symmetry" before the table texture change
-    turned by only 24 degrees after it)
+    # turned by only 24 degrees after it)
     "plain_tray_turned_by_its_symmetry": ("view", 14000, 8),
 }
 
