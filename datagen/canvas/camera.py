@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import cv2
 import numpy as np
@@ -190,16 +190,14 @@ def _grow(box: tuple[int, int, int, int], pad: int, h: int, w: int, align: int) 
 
 
 def light_pair(start: np.ndarray, end: np.ndarray, gain: LightGain | None, glare: np.ndarray | None,
-               sigma: float, box: tuple[int, int, int, int] | None | Literal["compare"] = "compare") -> tuple[np.ndarray, np.ndarray]:
+               sigma: float, box: tuple[int, int, int, int] | None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`light_frame` of both frames, lighting END whole and START only where it differs from
     END (the frames are equal elsewhere): pixel for pixel the same as lighting both whole. ``box``:
-    (x0, y0, x1, y1) outside which the frames are known to be equal (None: equal everywhere), or
-    ``"compare"``: found by comparing them (:func:`differing_box`, a full-frame pass)."""
+    (x0, y0, x1, y1) outside which the frames are known to be equal (None: equal everywhere), e.g.
+    :func:`differing_box` or :meth:`datagen.canvas.composite.PlacedPair.differing_box`."""
     h, w = end.shape[:2]
     factor = defocus_factor(sigma, end.shape)
     lit_end = light_frame(end, gain, glare, sigma, factor)
-    if box == "compare":
-        box = differing_box(start, end)
     lit_start = lit_end.copy()
     if box is None:
         return lit_start, lit_end

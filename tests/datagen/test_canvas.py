@@ -377,11 +377,12 @@ def test_lighting_start_only_where_it_differs_equals_lighting_it_whole(sigma: fl
     for box in ((40, 30, 52, 41), (0, 0, 5, 90), (90, 80, 96, 96), (13, 57, 14, 58)):
         start = end.copy()
         start[box[1]:box[3], box[0]:box[2]] = rng.integers(0, 256, (box[3] - box[1], box[2] - box[0], 3))
-        assert canvas.differing_box(start, end) is not None
-        lit_start, lit_end = canvas.light_pair(start, end, gain, glare, sigma)
+        differs = canvas.differing_box(start, end)
+        assert differs is not None
+        lit_start, lit_end = canvas.light_pair(start, end, gain, glare, sigma, differs)
         np.testing.assert_array_equal(lit_end, canvas.light_frame(end, gain, glare, sigma, factor))
         np.testing.assert_array_equal(lit_start, canvas.light_frame(start, gain, glare, sigma, factor))
-    same_start, _ = canvas.light_pair(end.copy(), end, gain, glare, sigma)
+    same_start, _ = canvas.light_pair(end.copy(), end, gain, glare, sigma, canvas.differing_box(end.copy(), end))
     np.testing.assert_array_equal(same_start, canvas.light_frame(end, gain, glare, sigma, factor))
 
 

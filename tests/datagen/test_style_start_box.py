@@ -28,7 +28,7 @@ def test_the_tracked_box_covers_every_differing_pixel_and_lights_as_whole_frames
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, styles: list[str]) -> None:
     seen: list[tuple[Any, Any]] = []
 
-    def checked(start: np.ndarray, end: np.ndarray, gain: Any, glare: Any, sigma: float, box: Any = "compare") -> Any:
+    def checked(start: np.ndarray, end: np.ndarray, gain: Any, glare: Any, sigma: float, box: Any) -> Any:
         actual = differing_box(start, end)
         seen.append((box, actual))
         if actual is not None:
