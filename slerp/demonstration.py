@@ -112,10 +112,10 @@ def seat_footprint(table: Tabletop, end_object: np.ndarray, end_table: Tabletop 
     top = tray_top_height(table)
     standing = heights > top + FOOTPRINT_ABOVE_M  # pixels at the object's depth edges see the surface behind it
     if standing.sum() >= 3:
-        points, heights = points[standing], heights[standing]
+        points = points[standing]
     if len(points) < 3:
         return end_object.copy()
-    dropped = points - (heights - top)[:, None] * source.plane.normal[None, :]
+    dropped = source.plane.drop(points, top)
     pixels, in_front = project_points(dropped, table.intrinsics)
     h, w = end_object.shape
     mask = np.zeros((h, w), bool)

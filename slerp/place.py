@@ -391,8 +391,7 @@ def _slot_centre(table: Any, mask: np.ndarray, top_m: float) -> np.ndarray | Non
     points = table.points[mask & table.valid].astype(np.float64)
     if len(points) == 0:
         return None
-    heights = table.plane.height(points)
-    return (points - (heights - top_m)[:, None] * table.plane.normal[None, :]).mean(axis=0)
+    return table.plane.drop(points, top_m).mean(axis=0)
 
 
 def _in_mask(points: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -30,6 +30,10 @@ class Plane:
     def height(self, points: np.ndarray) -> np.ndarray:
         return points @ self.normal + self.offset
 
+    def drop(self, points: np.ndarray, to_height_m: float = 0.0) -> np.ndarray:
+        """``points`` (N, 3) moved along the normal to ``to_height_m`` above the plane: where they stand on it."""
+        return points - (self.height(points) - to_height_m)[:, None] * self.normal[None, :]
+
 
 @dataclass
 class Region:

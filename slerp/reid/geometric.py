@@ -113,7 +113,7 @@ def dropped_pixels(tabletop: Tabletop, mask: np.ndarray) -> tuple[np.ndarray, np
     """(rows, cols) of the points under ``mask`` dropped onto the table plane and projected (those landing in the
     image), and how many points there were: where a thing stands, whatever its height does to where it shows."""
     points = tabletop.points[mask & tabletop.valid].astype(np.float64)
-    dropped = points - tabletop.plane.height(points)[:, None] * tabletop.plane.normal[None, :]
+    dropped = tabletop.plane.drop(points)
     pixels, in_front = project_points(dropped, tabletop.intrinsics) if len(points) else (np.zeros((0, 2)), np.zeros(0, bool))
     cols, rows = np.rint(pixels[:, 0]).astype(np.int64), np.rint(pixels[:, 1]).astype(np.int64)
     h, w = mask.shape

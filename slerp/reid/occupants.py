@@ -37,7 +37,7 @@ def occupants(table: Tabletop, exclude: np.ndarray, area: np.ndarray | None = No
 
 class OccupantCheck:
     """The human tray's standing boxes (their centres, heights and footprints) and the robot tray's (a mask and each
-    pixel's box), found once per scene; :meth:`agreement` scores one tray hypothesis. ``areas``: where each view's
+    pixel's box), found once per scene; :meth:`bonus` scores one tray hypothesis. ``areas``: where each view's
     occupants stand (default the tray outlines; seats on the table: their layout's hull)."""
 
     sizes: np.ndarray | None = None  # (N, 2): each human box's height (m) and footprint (m²); None: any robot box will do
