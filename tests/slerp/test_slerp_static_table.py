@@ -1,6 +1,7 @@
 """slerp.static_table: the camera motion matched on the bare table, and a table whose texture repeats
 turned (symmetric under a half turn about a point: checks, tiles, a texture repeated mirrored both ways), where the
-match lands on the texture's turned twin and the motion comes out turned by 180 degrees."""
+match lands on the texture's turned twin and the motion comes out turned by 180 degrees; the dense search over turns
+of the rectified tables where SIFT finds nothing (a camera across the table, a texture of soft blotches)."""
 from __future__ import annotations
 
 import cv2
@@ -9,7 +10,7 @@ import pytest
 
 from slerp.geometry import Intrinsics, invert_transform
 from slerp.registration import View, make_view, rotation_gap_deg, static_motion
-from slerp.static_table import table_features, turned_self_similarity
+from slerp.static_table import dense_table_motion, table_features, table_motion, turned_self_similarity
 from slerp.tabletop import build_tabletop
 from tests.slerp.synthetic_tabletop import camera_pose
 
@@ -20,9 +21,9 @@ HUMAN_CAMERA = camera_pose(np.array([0.05, -0.35, 0.5]), np.array([0.02, 0.0, 0.
 ROBOT_CAMERA = camera_pose(np.array([-0.1, 0.38, 0.55]), np.array([0.03, 0.02, 0.0]))  # across the table
 
 
-def blotches() -> np.ndarray:
+def blotches(seed: int = 5, blur_texels: float = 1.5) -> np.ndarray:
     """(400, 400, 3) unit-variance colour noise, blurred: a table texture with no repeat."""
-    noise = cv2.GaussianBlur(np.random.default_rng(5).standard_normal((400, 400, 3)).astype(np.float32), (0, 0), 1.5)
+    noise = cv2.GaussianBlur(np.random.default_rng(seed).standard_normal((400, 400, 3)).astype(np.float32), (0, 0), blur_texels)
     return (noise - noise.mean()) / noise.std()
 
 
@@ -67,3 +68,37 @@ def test_a_table_symmetric_under_a_half_turn_gives_no_camera_motion(texture: np.
     twin_turn = turned_self_similarity(human.tabletop.plane.normal, points, descriptors)
     assert twin_turn is not None and abs(twin_turn) == pytest.approx(180.0, abs=2.0)
     assert static_motion(human, robot) is None
+
+
+SIDE_CAMERA = camera_pose(np.array([0.45, 0.1, 0.5]), np.array([0.03, 0.02, 0.0]))  # a quarter turn round the table
+FAR_CAMERA = camera_pose(np.array([-0.1, 0.45, 0.45]), np.array([0.03, 0.02, 0.0]))  # across it, lower
+
+
+def motion_error(motion: np.ndarray, robot_camera: np.ndarray) -> tuple[float, float]:
+    """(degrees, metres) between ``motion`` and the true camera motion from HUMAN_CAMERA to ``robot_camera``."""
+    truth = invert_transform(robot_camera) @ HUMAN_CAMERA
+    return rotation_gap_deg(motion, truth), float(np.linalg.norm(motion[:3, 3] - truth[:3, 3]))
+
+
+@pytest.mark.parametrize("robot_camera", [SIDE_CAMERA, FAR_CAMERA], ids=["side", "across"])
+def test_soft_blotches_from_around_the_table_give_the_motion_by_the_dense_search(robot_camera: np.ndarray) -> None:
+    """Blotches 3 cm across give SIFT too few consistent matches between cameras 90-180 degrees apart (the code before
+    the dense search returned None); the dense search finds the turn to its 5-degree step and the shift to 2 cm."""
+    soft = blotches(5, 8.0)
+    human, robot = table_view(HUMAN_CAMERA, soft, False, "human_start"), table_view(robot_camera, soft, False, "robot")
+    motion = table_motion((human.image, human.tabletop), (robot.image, robot.tabletop))
+    assert motion is not None
+    turn_deg, shift_m = motion_error(motion, robot_camera)
+    assert turn_deg < 2.5 and shift_m < 0.02
+
+
+def test_the_dense_search_refuses_another_table_and_a_texture_repeated_turned() -> None:
+    soft = blotches(5, 3.0)
+    human = table_view(HUMAN_CAMERA, soft, False, "human_start")
+    robot = table_view(FAR_CAMERA, soft, False, "robot")
+    motion = dense_table_motion((human.image, human.tabletop), (robot.image, robot.tabletop))
+    assert motion is not None and motion_error(motion, FAR_CAMERA)[0] < 2.5
+    other = table_view(FAR_CAMERA, blotches(9, 3.0), False, "robot")  # the background setting: a new table
+    assert dense_table_motion((human.image, human.tabletop), (other.image, other.tabletop)) is None
+    human, robot = table_view(HUMAN_CAMERA, soft, True, "human_start"), table_view(FAR_CAMERA, soft, True, "robot")
+    assert dense_table_motion((human.image, human.tabletop), (robot.image, robot.tabletop)) is None
