@@ -9,7 +9,7 @@ regions inside its outline lower than its top surface.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -67,6 +67,10 @@ class Tabletop:
     def objects(self) -> list[Region]:
         """Every region but the tray."""
         return self.regions[1:] if self.tray is not None else list(self.regions)
+
+    def without_tray(self) -> Tabletop:
+        """The same view with its tray taken for one more region standing on the table (seats lying on the table)."""
+        return replace(self, outline=np.zeros(self.depth.shape, bool), top_m=0.0, top_spread_m=0.0, has_tray=False)
 
     def plane_coordinates(self, mask: np.ndarray) -> np.ndarray:
         """(N, 2) metres: the mask's points in an orthonormal basis of the table plane."""
@@ -195,7 +199,9 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
 
 
 TRAY_MIN_FOOTPRINT_M2 = 0.006  # a tray covers at least about 8 x 8 cm
-BOARD_WIDER = 2.0  # a board footprint this many times the tray-like region's replaces it as the tray
+BOARD_WIDER = 1.3  # a board footprint this many times the tray-like region's replaces it as the tray (2.0 took two boxes
+# side by side, 12 cm high and 0.039 m² of footprint, for the tray beside a seat plate of 0.053 m²; 1.3 changed no other
+# of 240 tuning scenes)
 TRAY_FLATNESS = 1.5  # and is this many times wider (sqrt of its footprint) than high
 BOARD_HEIGHT_M = 0.003  # a thin board (flat seats on a plate) stands at least this far above the table (4 mm splits a
 # 4-5 mm board at 1 m, where the sensor noise is 2 mm)

@@ -12,7 +12,7 @@ of the same size that are empty in depth are the similar slots.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from typing import Any, Callable, ClassVar, Generic, Iterable, Iterator, TypeVar
 
@@ -159,6 +159,12 @@ def empty_in_depth(tabletop: Tabletop, mask: np.ndarray, clearance_m: float = 0.
     return float((tabletop.height[mask] > tray_top_height(tabletop) + clearance_m).mean()) < max_share
 
 
+def slot_on_tray(tabletop: Tabletop, slot_mask: np.ndarray, share: float = 0.5) -> bool:
+    """Whether ``share`` of the slot lies within 3 px of the tray's outline: where the seats lie on the table, a
+    wide flat box (a distractor) passes for a tray, and its turns say nothing about the slot."""
+    return float((slot_mask & within_distance(tray_outline(tabletop), 3)).sum()) >= share * max(float(slot_mask.sum()), 1.0)
+
+
 def seat_is_free(table: Tabletop, seat: np.ndarray, object_mask: np.ndarray) -> bool:
     """Nothing stands on the flat seat, judged over its convex hull (:func:`empty_in_depth`): a seat's pixels come
     without those of a box or of the robot's object standing on it, which the hull takes back in; and the object
@@ -230,6 +236,10 @@ class GeometricReid:
         if not human_slot_mask.any():
             notes.append("slot: the human slot mask is empty")
             return Reidentification(object_mask, slot_mask, object_score, slot_score, notes)
+        if human_tray is not None and robot_tray is not None and not slot_on_tray(human.tabletop, human_slot_mask):
+            # a wide flat box passed for the tray, and the seats lie on the table: register them as pads
+            human, robot = (replace(view, tabletop=view.tabletop.without_tray()) for view in (human, robot))
+            human_tray = robot_tray = None
         if human_tray is None or robot_tray is None:
             found = self.find_pads(human, human_slot_mask, robot, object_mask, human_object_mask)
             if found is None:

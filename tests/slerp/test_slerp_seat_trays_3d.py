@@ -1,6 +1,6 @@
 """Seat trays and symmetric trays on `slerp benchmark` 3-D scenes (tuning seeds): with the human masks given,
-the placement lands in the demonstrated slot where a striped tray's colours, seats on the table, or a tray's
-half turn used to send it elsewhere."""
+the placement lands in the demonstrated slot where a striped tray's colours, seats on the table (beside a box that
+passes for a tray), or a tray's half turn used to send it elsewhere."""
 from __future__ import annotations
 
 import json
@@ -22,6 +22,12 @@ SCENES = {  # name: (setting, base seed, index) of `slerp benchmark --setting S 
     # symmetry angle, so the nearest turn is the mirror one (the scene "turned by its symmetry" before the table texture change
     # turned by only 24 degrees after it)
     "plain_tray_turned_by_its_symmetry": ("view", 14000, 8),
+    # 2 x 5 seats lying on the table, three more occupied in the robot view, beside a grey box 9 x 8 x 4 cm that passes
+    # for a tray in both views: registering the box sent the slot nowhere (IoU 0); the slot does not lie on it
+    "seats_on_the_table_beside_a_wide_box": ("occupancy", 22500, 7),
+    # 2 x 3 round seats on a plate 5 mm thick, four of them occupied in the robot view, where two boxes side by side
+    # (12 cm high, 0.039 m² of footprint) passed for the tray instead of the plate (0.053 m²): no tray frame, IoU 0
+    "seats_on_a_plate_beside_two_boxes": ("occupancy", 22500, 1),
 }
 
 
