@@ -10,7 +10,7 @@ import pytest
 
 from slerp.geometry import Intrinsics, invert_transform
 from slerp.registration import View, make_view, rotation_gap_deg, static_motion
-from slerp.static_table import dense_table_motion, table_features, table_motion, turned_self_similarity
+from slerp.static_table import MaskedCorrelation, dense_table_motion, table_features, table_motion, turned_self_similarity
 from slerp.tabletop import build_tabletop
 from tests.slerp.synthetic_tabletop import camera_pose
 
@@ -102,3 +102,26 @@ def test_the_dense_search_refuses_another_table_and_a_texture_repeated_turned() 
     assert dense_table_motion((human.image, human.tabletop), (other.image, other.tabletop)) is None
     human, robot = table_view(HUMAN_CAMERA, soft, True, "human_start"), table_view(FAR_CAMERA, soft, True, "robot")
     assert dense_table_motion((human.image, human.tabletop), (robot.image, robot.tabletop)) is None
+
+
+def test_the_masked_correlation_matches_a_direct_computation_at_every_shift() -> None:
+    """Padfield's FFT form against the NCC of the overlapping masked pixels computed one shift at a time."""
+    rng = np.random.default_rng(3)
+    fixed, moving = rng.standard_normal((9, 11)).astype(np.float32), rng.standard_normal((7, 8)).astype(np.float32)
+    fixed_mask = (rng.random(fixed.shape) > 0.3).astype(np.float32)
+    moving_mask = (rng.random(moving.shape) > 0.3).astype(np.float32)
+    ncc, overlap = MaskedCorrelation(fixed, fixed_mask, moving.shape)(moving, moving_mask)
+    height, width = ncc.shape
+    checked = 0
+    for dy in range(-moving.shape[0] + 1, fixed.shape[0]):
+        for dx in range(-moving.shape[1] + 1, fixed.shape[1]):
+            pairs = [(fixed[y + dy, x + dx], moving[y, x]) for y in range(moving.shape[0]) for x in range(moving.shape[1])
+                     if 0 <= y + dy < fixed.shape[0] and 0 <= x + dx < fixed.shape[1] and fixed_mask[y + dy, x + dx] and moving_mask[y, x]]
+            assert overlap[dy % height, dx % width] == max(len(pairs), 1)
+            if len(pairs) < 3:
+                continue
+            a, b = np.array(pairs, np.float64).T
+            direct = ((a - a.mean()) * (b - b.mean())).sum() / np.sqrt(((a - a.mean()) ** 2).sum() * ((b - b.mean()) ** 2).sum())
+            assert ncc[dy % height, dx % width] == pytest.approx(direct, abs=1e-3)
+            checked += 1
+    assert checked > 100
