@@ -226,8 +226,11 @@ def dense_table_motion(source: tuple[np.ndarray, Tabletop], target: tuple[np.nda
     rival = max(s for s, deg, _, _ in scored if abs((deg - best_deg + 180.0) % 360.0 - 180.0) >= DISTINCT_TURN_DEG)
     if not np.isfinite(score) or score <= 0 or rival > DENSE_RIVAL_RATIO * score:
         return None
+    # shifts run from -(side - 1) to the fixed table's size - 1; the FFT shape exceeds their span, so an index past the
+    # fixed table's size is a negative shift
     height, width = correlation.shape
-    shift_x, shift_y = (dx - width if dx > width // 2 else dx), (dy - height if dy > height // 2 else dy)
+    shift_x = dx - width if dx >= fixed.texture.shape[1] else dx
+    shift_y = dy - height if dy >= fixed.texture.shape[0] else dy
     shift = np.array([[1.0, 0.0, shift_x], [0.0, 1.0, shift_y], [0.0, 0.0, 1.0]])
     to_canvas = np.array([[1.0, 0.0, pad_x], [0.0, 1.0, pad_y], [0.0, 0.0, 1.0]])
 
