@@ -199,9 +199,8 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
 
 
 TRAY_MIN_FOOTPRINT_M2 = 0.006  # a tray covers at least about 8 x 8 cm
-BOARD_WIDER = 1.3  # a board footprint this many times the tray-like region's replaces it as the tray (2.0 took two boxes
-# side by side, 12 cm high and 0.039 m² of footprint, for the tray beside a seat plate of 0.053 m²; 1.3 changed no other
-# of 240 tuning scenes)
+BOARD_WIDER = 1.3  # a board footprint this many times the tray-like region's replaces it as the tray: two boxes side by
+# side (12 cm high, 0.039 m²) are wide and flat enough to pass for a tray beside a seat plate of 0.053 m²
 TRAY_FLATNESS = 1.5  # and is this many times wider (sqrt of its footprint) than high
 BOARD_HEIGHT_M = 0.003  # a thin board (flat seats on a plate) stands at least this far above the table (4 mm splits a
 # 4-5 mm board at 1 m, where the sensor noise is 2 mm)
