@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from slerp.features import match_descriptors, sift_features
-from slerp.geometry import project_points, ransac_rigid
+from slerp.geometry import make_transform, project_points, ransac_rigid
 from slerp.tabletop import Tabletop, plane_basis
 from slotnet.imageio import to_gray
 
@@ -136,11 +136,7 @@ def plane_frame(tabletop: Tabletop) -> np.ndarray:
     """4x4 plane coordinates -> camera frame: x, y along :func:`plane_basis`, z along the normal (right-handed in
     every view, so that two views' rectified tables differ by a turn and a shift, never a mirror)."""
     normal = tabletop.plane.normal
-    frame = np.eye(4)
-    frame[:3, :2] = plane_basis(normal).T
-    frame[:3, 2] = normal
-    frame[:3, 3] = -tabletop.plane.offset * normal
-    return frame
+    return make_transform(np.column_stack([*plane_basis(normal), normal]), -tabletop.plane.offset * normal)
 
 
 def rectified_table(image: np.ndarray, tabletop: Tabletop, cell_m: float = DENSE_CELL_M) -> RectifiedTable | None:
@@ -150,7 +146,7 @@ def rectified_table(image: np.ndarray, tabletop: Tabletop, cell_m: float = DENSE
     if mask.sum() < 100:
         return None
     frame = plane_frame(tabletop)
-    coords = (tabletop.points[mask].astype(np.float64) - frame[:3, 3]) @ frame[:3, :2]
+    coords = tabletop.plane_coordinates(mask)  # the frame's x, y: its origin lies along the normal
     low, high = np.percentile(coords, 0.5, axis=0), np.percentile(coords, 99.5, axis=0)
     half = np.minimum((high - low) / 2, DENSE_MAX_SIDE_M / 2)
     corner = (low + high) / 2 - half
