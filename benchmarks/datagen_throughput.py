@@ -2,12 +2,15 @@
 template prompts, procedural outpaint) at ``canvas.size`` 1024, with 1 and 2 workers, and in the same
 run the encode floor of one triplet: cv2-encoding its two 1024² JPEGs (q95) and one PNG mask.
 
-    .venv/bin/python -m benchmarks.datagen_throughput [--num-sources 4] [--per-slot 4] [--workers 1 2]
+    .venv/bin/python -m benchmarks.datagen_throughput [--num-sources 8] [--per-slot 4] [--workers 1 2] [--repeat 3]
 
 Prints per-triplet times, the one-worker build's time per stage (each stage's function timed in
 this process) next to the floor, ``ratio = floor / per-triplet time`` (target >= 0.25 with one
-worker) and the speed-up of 2 workers over 1 (target >= 1.5 on 2 cores), with the encode floor's
-own 2-process speed-up as its ceiling. Machine load is printed too: on a shared machine compare only
+worker; each one-worker build is divided by the floor measured right before and after it, since a
+VM's speed drifts by 1.5x within minutes) and the speed-up of 2 workers over 1 (target >= 1.5 on 2 cores), with the encode floor's
+own 2-process speed-up as its ceiling. A warm-up build at the timed size fills the per-process
+caches first (imports, the background's texture pool): the timed builds are the steady state of a
+long build; the warm-up's own ms per triplet is the cold figure. Machine load is printed too: on a shared machine compare only
 figures of the same run.
 """
 from __future__ import annotations
@@ -202,11 +205,11 @@ def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="egg in egg carton")
     parser.add_argument("--size", type=int, default=1024)
-    parser.add_argument("--num-sources", type=int, default=4)
+    parser.add_argument("--num-sources", type=int, default=8)  # datagen/defaults.yaml's num_sources
     parser.add_argument("--per-slot", type=int, default=4)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--floor-repeats", type=int, default=30)
-    parser.add_argument("--repeat", type=int, default=1, help="run each worker count this many times, interleaved; keep the fastest")
+    parser.add_argument("--repeat", type=int, default=3, help="run each worker count this many times, interleaved; keep the fastest")
     parser.add_argument("--keep", type=Path, help="keep the outputs under this folder")
     return parser.parse_args()
 
@@ -239,31 +242,55 @@ def main() -> int:
     root = Path(tempfile.mkdtemp(prefix="datagen_bench_")) if args.keep is None else args.keep
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     best: dict[int, Run] = {}
-    floor = floor_cpu = None
+    ratios: list[float] = []  # each one-worker build over the floor measured just before and after it
+    floors: list[tuple[float, float]] = []  # (wall, CPU) ms of every floor measurement
     floor_speedup = float("nan")
     try:
-        # warm-up: imports and first-use costs of every backend are paid once per process, not per triplet
-        warm = load_config(DEFAULTS, None, [*EMBEDDED, "canvas.size=128", "num_sources=1", "per_slot=1"])
-        build(warm, [args.task], root / "warmup", log=lambda m: None, progress=False, rank_world=(0, 1))
+        # warm-up at the timed size: imports, first-use costs and the background's cached texture pool
+        # and patterns (one set per work size) are paid once per process, not per triplet
+        warm = load_config(DEFAULTS, None, [*EMBEDDED, f"canvas.size={args.size}", "num_sources=4", "per_slot=4",
+                                            "shards.max_samples=100000"])
+        t0 = time.perf_counter()
+        warm_result = build(warm, [args.task], root / "warmup", log=lambda m: None, progress=False, rank_world=(0, 1))
+        assert warm_result.manifest is not None
+        print(f"warm-up build ({warm_result.written} triplets, caches cold): "
+              f"{(time.perf_counter() - t0) / max(1, warm_result.written) * 1000:.1f} ms/triplet")
+        floor_shard = root / "warmup" / warm_result.manifest["shards"][0]["name"]
+        # the encode floor drifts with the machine (a VM's speed changes by 1.5x within minutes):
+        # measured right before and right after each one-worker build, and that build is divided by
+        # the mean of the two
+        floors.append(encode_floor_ms(floor_shard, args.floor_repeats))
         for workers in [w for _ in range(args.repeat) for w in args.workers]:
             run = timed_build(args, root, workers)
             n = max(1, run.triplets)
+            ms = run.seconds / n * 1000
+            note = ""
+            if workers == 1:
+                before = floors[-1]
+                floors.append(encode_floor_ms(floor_shard, args.floor_repeats))
+                bracket = (before[0] + floors[-1][0]) / 2
+                ratios.append(bracket / ms)
+                note = f"; floor before / after {before[0]:.2f} / {floors[-1][0]:.2f} ms: ratio {ratios[-1]:.3f}"
+            print(f"workers={workers}: {run.triplets} triplets in {run.seconds:.2f} s = {run.triplets / run.seconds:.2f} triplets/s, "
+                  f"{ms:.1f} ms/triplet wall; CPU {run.cpu_s / n * 1000:.1f} ms/triplet; "
+                  f"load average {os.getloadavg()[0]:.2f}{note}")
             if workers in best and best[workers].seconds / best[workers].triplets <= run.seconds / n:
-                print(f"workers={workers}: {run.seconds:.2f} s (slower repeat, not kept)")
                 continue
             best[workers] = run
-            print(f"workers={workers}: {run.triplets} triplets in {run.seconds:.2f} s = {run.triplets / run.seconds:.2f} triplets/s, "
-                  f"{run.seconds / n * 1000:.1f} ms/triplet wall; CPU {run.cpu_s / n * 1000:.1f} ms/triplet; "
-                  f"load average {os.getloadavg()[0]:.2f}")
-            if floor is None:
-                floor, floor_cpu = encode_floor_ms(run.shard, args.floor_repeats)
-                print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²): {floor:.2f} ms wall, {floor_cpu:.2f} ms CPU per triplet")
-                floor_speedup = floor_scaling(run.shard, args.floor_repeats)
-                print(f"encode floor, 2 processes / 1 process = {floor_speedup:.2f}x (the memory-bound ceiling of this machine)")
-        assert floor is not None and floor_cpu is not None
+        floor_speedup = floor_scaling(floor_shard, args.floor_repeats)
+        print(f"encode floor, 2 processes / 1 process = {floor_speedup:.2f}x (the memory-bound ceiling of this machine)")
+        floor = statistics.median(f[0] for f in floors)
+        floor_cpu = statistics.median(f[1] for f in floors)
+        print(f"encode floor (2 JPEG q95 + 1 PNG mask, {args.size}²), {len(floors)} measurements: "
+              f"median {floor:.2f} ms wall, {floor_cpu:.2f} ms CPU per triplet "
+              f"(range {min(f[0] for f in floors):.2f}-{max(f[0] for f in floors):.2f})")
         if 1 in best and best[1].stages is not None:
             print_stages(best[1].stages, best[1], floor, floor_cpu)
         print_summary(best, floor, floor_cpu, floor_speedup)
+        if ratios:
+            print(f"bracketed ratio (each one-worker build / the floor just before and after it): "
+                  f"median {statistics.median(ratios):.3f} of {len(ratios)} ({', '.join(f'{r:.3f}' for r in ratios)})"
+                  f"  <- the figure to read (target >= 0.25)")
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)
