@@ -12,7 +12,10 @@ the change (white balance and brightness normalised on what stands on the table;
 whole image; chromaticity alone), tried in turn, and :func:`matching_seats` finds the other view's
 seats in two steps: pads near the colour with lightness weighed down and of the slot's size on the
 table plane, then the pads of that view's own seat colour (the median over the first ones), so that
-a table texture that only comes near the colour does not pass.
+a table texture that only comes near the colour does not pass. The seat a placement goes to, partly in
+a cast shadow, is completed by :func:`with_shade`: the darker pixels beside it of its scaled
+chromaticity (a shadow scales RGB; Lab's a*, b* shrink with the lightness, a*/L and b*/L stay). The
+pads that register a layout are left as found (their shaded parts are where the light differs).
 """
 from __future__ import annotations
 
@@ -42,6 +45,11 @@ ANY_COLOUR_MODES = 6  # the surface colours tried as the seat colour where no li
 SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
 SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
 SURROUND_SHARE = 0.5  # a seed whose colour covers more of its ring than this is no seat (the ring is surface)
+SHADE_REACH = 0.5  # a seat's shaded part lies within this share of its side of its lit part
+SHADE_MIN_DROP = 8.0  # ... and darker than the lit part by at least this much lightness (L*)
+SHADE_CHROMA = 12.0  # ... and within this distance of its scaled chromaticity
+SHADE_RING_SHARE = 0.5  # no completion when more of the surface around the seat than this has the seat's chromaticity
+SHADE_MAX_GROWTH = 1.3  # ... or when the completed seat covers more than this times the slot's footprint
 CHROMATICITY_MIN_L = 48.0  # darker pixels' a*, b* are mostly noise: they are not scaled up further
 
 
@@ -186,7 +194,8 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     """The seats of another view's seat ``colour`` (Lab, from :func:`comparable_labs`) and footprint ``shape`` in
     this view (module docstring): near the colour with lightness weighed down, then of this view's own seat colour
     within ``colour_tolerance`` in ``own_lab`` (the view's own Lab image, :func:`lab_image` of its grey-world
-    image; default ``lab``), and the seats of the first step that the second misses."""
+    image; default ``lab``; lightness weighed down too: a seat's lit and shaded parts differ mostly in it), and
+    the seats of the first step that the second misses."""
     top = tray_top_mask(table, height_tolerance_m)
     if top.sum() < 20:
         return []
@@ -198,9 +207,56 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
         return []
     own_lab = lab if own_lab is None else own_lab
     own = np.median(own_lab[np.logical_or.reduce(found) & top], axis=0)
-    refined = sized_regions(table, nearer_than_surface(own_lab, top, own, colour_tolerance), shape, min_px)
+    refined = sized_regions(table, nearer_than_surface(own_lab, top, own, colour_tolerance, weights), shape, min_px)
     # the second step's seats, and those of the first that it missed (its tolerance is tight for a seat in shade)
     return refined + [region for region in found if best_overlap(refined, region) is None]
+
+
+def scaled_chroma(lab: np.ndarray) -> np.ndarray:
+    """float32 (..., 2): a*, b* scaled by mid-grey over the lightness (at least CHROMATICITY_MIN_L): under a shadow
+    that scales a surface's RGB, Lab's a*, b* shrink with its lightness; these stay about put."""
+    scale = REFERENCE_GREY / np.maximum(lab[..., :1], CHROMATICITY_MIN_L)
+    return (lab[..., 1:] - REFERENCE_GREY) * scale
+
+
+def with_shade(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.ndarray, shape: SlotShape) -> np.ndarray:
+    """``seat`` with the part of it in shade: the tray-top pixels next to it (within SHADE_REACH of its side) that
+    are darker than it by SHADE_MIN_DROP or more but of its scaled chromaticity (:func:`scaled_chroma`, within
+    SHADE_CHROMA), joined to it, as one convex hull; ``seat`` itself when the completed seat is larger than
+    SHADE_MAX_GROWTH times the slot's footprint (the tray's own surface matched), or the surface around the seat
+    is of its chromaticity too (no shade can be told from it)."""
+    side = int(np.sqrt(float(seat.sum())))
+    reach = int(SHADE_REACH * side)
+    if reach < 2 or shape.area_m2 <= 0:
+        return seat
+    x, y, w, h = cv2.boundingRect(seat.astype(np.uint8))
+    y0, x0, y1, x1 = max(0, y - reach), max(0, x - reach), min(seat.shape[0], y + h + reach), min(seat.shape[1], x + w + reach)
+    box_lab, box_seat, box_top = lab[y0:y1, x0:x1], seat[y0:y1, x0:x1], top[y0:y1, x0:x1]
+    inside = box_seat & box_top
+    if inside.sum() < 5:
+        return seat
+    chroma = scaled_chroma(box_lab)
+    seat_chroma = np.median(chroma[inside], axis=0)
+    seat_lightness = float(np.median(box_lab[..., 0][inside]))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
+    near = (cv2.dilate(box_seat.astype(np.uint8), kernel) > 0) & box_top & ~box_seat
+    same_chroma = np.linalg.norm(chroma - seat_chroma, axis=2) < SHADE_CHROMA
+    shaded = near & same_chroma & (box_lab[..., 0] < seat_lightness - SHADE_MIN_DROP)
+    # the surface just around the seat (lit or not) must differ from it in chromaticity
+    ring = near & ~shaded
+    if not ring.any() or float(same_chroma[ring].mean()) > SHADE_RING_SHARE:
+        return seat
+    shaded = cv2.morphologyEx(shaded.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    count, labels = cv2.connectedComponents((shaded | box_seat).astype(np.uint8), connectivity=8)
+    joined = np.isin(labels, np.unique(labels[box_seat])) & (labels > 0)
+    if not (joined & shaded).any():
+        return seat
+    grown = np.zeros(seat.shape, bool)
+    grown[y0:y1, x0:x1] = joined
+    grown = convex_hull_mask(grown | seat)
+    if slot_shape(table, grown, on_surface=True).area_m2 > SHADE_MAX_GROWTH * shape.area_m2:
+        return seat
+    return grown
 
 
 def colour_modes(pixels: np.ndarray, count: int) -> np.ndarray:

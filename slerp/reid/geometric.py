@@ -39,6 +39,7 @@ from slerp.seats import (
     seats_of_any_colour,
     slot_shape,
     tray_top_mask,
+    with_shade,
 )
 from slerp.tabletop import (
     Region,
@@ -352,7 +353,7 @@ class GeometricReid:
         layout = self.pad_layouts(human, human_slot_mask, robot, object_mask)
         if layout is None:
             return None
-        pads_h, pads_r = layout
+        pads_h, pads_r, seat = layout
         union_h, union_r = np.logical_or.reduce(pads_h), np.logical_or.reduce(pads_r)
         tops = (float(np.median(human.tabletop.height[union_h])), float(np.median(robot.tabletop.height[union_r])))
         turns = fixture_turns(human, union_h, robot, union_r, tops)
@@ -372,18 +373,20 @@ class GeometricReid:
         rank, score, transform, which, (carried, index) = first_free(ranked, attempt)
         if index is None:
             return carried, [], transform, f"slot: seats on the table registered by {which}, none under the carried slot"
+        pads_r = in_full(seat, robot.tabletop, pads_r, object_mask)
         slot = pads_r[index]
         similar = similar_free_seats(robot.tabletop, pads_r, index, object_mask)
         return slot, similar, transform, (f"slot: seat {index} of {len(pads_r)} on the table (registered by {which}, hypothesis "
                                           f"{rank + 1} of {len(ranked)}, score {score:.3f}); {len(similar)} similar empty")
 
     def pad_layouts(self, human: View, human_slot_mask: np.ndarray, robot: View,
-                    object_mask: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
-        """The human layout's pads and the robot's (within its extent), or None. Of the light models, the one that
-        finds the most robot pads (the likelier first on a tie: one that finds only some registers the layout by a
-        part of it); where none finds any, a wider colour tolerance, then the robot surface's own colours
-        (:func:`slerp.seats.seats_of_any_colour`); the layout and the pads' shape still have to match."""
-        layouts: list[tuple[list[np.ndarray], list[np.ndarray]]] = []
+                    object_mask: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray], HumanSeat] | None:
+        """The human layout's pads and the robot's (within its extent), and the light model's seat that found them, or
+        None. Of the light models, the one that finds the most robot pads (the likelier first on a tie: one that finds
+        only some registers the layout by a part of it); where none finds any, a wider colour tolerance, then the robot
+        surface's own colours (:func:`slerp.seats.seats_of_any_colour`); the layout and the pads' shape still have to
+        match."""
+        layouts: list[tuple[list[np.ndarray], list[np.ndarray], HumanSeat]] = []
         seats = self.human_seats(human, human_slot_mask, robot)
         humans: dict[int, tuple[list[np.ndarray], float]] = {}  # each model's human layout and its extent (m)
 
@@ -398,7 +401,7 @@ class GeometricReid:
                 pads_h, extent = human_layout(index, seat)
                 pads_r = pads_within(robot.tabletop, seat.in_robot(robot.tabletop, object_mask, tolerance), extent)
                 if pads_h and pads_r:
-                    layouts.append((pads_h, pads_r))
+                    layouts.append((pads_h, pads_r, seat))
                     if len(pads_r) >= len(pads_h):
                         break
             if layouts:
@@ -409,7 +412,7 @@ class GeometricReid:
         pads_h, extent = human_layout(0, first)
         found = seats_of_any_colour(first.robot_own_lab, robot.tabletop, first.colour, first.shape)
         pads_r = pads_within(robot.tabletop, [r & ~object_mask for r in found], extent)
-        return (pads_h, pads_r) if pads_r else None
+        return (pads_h, pads_r, first) if pads_r else None
 
     def find_seats(self, seats: Iterable[HumanSeat], robot: View, carried: np.ndarray, object_mask: np.ndarray,
                    cavity_count: int, robot_lab: np.ndarray) -> tuple[np.ndarray, list[SlotCandidate] | None, str]:
@@ -423,6 +426,7 @@ class GeometricReid:
             regions = seat.in_robot(robot.tabletop, object_mask)
             index = nearest_seat(regions, carried)
             if index is not None:
+                regions = in_full(seat, robot.tabletop, regions, object_mask)
                 break
         how = "of the slot's colour"
         if index is None:
@@ -471,6 +475,13 @@ class HumanSeat:
         """The robot view's seats of this colour and shape, less the object's pixels."""
         return [r & ~object_mask for r in matching_seats(self.robot_lab, table, self.colour, self.shape, self.robot_own_lab,
                                                           across_tolerance=across_tolerance)]
+
+
+def in_full(seat: HumanSeat, table: Tabletop, regions: list[np.ndarray], object_mask: np.ndarray) -> list[np.ndarray]:
+    """The robot view's ``regions`` of ``seat`` with their parts in shade (:func:`slerp.seats.with_shade`), less the
+    object's pixels: the seats a placement goes to, as whole as their outline."""
+    top = tray_top_mask(table, 0.005)
+    return [with_shade(seat.robot_own_lab, table, top, region, seat.shape) & ~object_mask for region in regions]
 
 
 LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise

@@ -1,6 +1,6 @@
 """Flat seats across two views: the human seat's colour finds the robot's seats under another light, stray
-patches of the colour are no seats, a layout keeps its pads, a low board is the tray, and the whole placement
-lands in the demonstrated seat."""
+patches of the colour are no seats, a seat half in shadow is found whole, a layout keeps its pads, a low board is
+the tray, and the whole placement lands in the demonstrated seat."""
 from __future__ import annotations
 
 import json
@@ -10,12 +10,14 @@ import cv2
 import numpy as np
 import pytest
 
+import slerp.seats as seats_module
 import tests.slerp.synthetic_tabletop as synth
 from slerp.geometry import Intrinsics
 from slerp.place import DEFAULTS, Placer
+from slerp.reid.geometric import HumanSeat, in_full
 from slerp.scene import load_scene
-from slerp.seats import SlotShape, lab_image, pad_cluster, pads_within, seat_colour, seat_regions, tray_top_mask
-from slerp.tabletop import build_tabletop, cavities
+from slerp.seats import SlotShape, lab_image, pad_cluster, pads_within, seat_colour, seat_regions, slot_shape, tray_top_mask
+from slerp.tabletop import Tabletop, build_tabletop, cavities
 from slotnet.config import load_config
 from slotnet.imageio import read_mask
 
@@ -145,3 +147,49 @@ def test_cavities_joined_where_walls_lost_their_depth_are_split_by_the_expected_
         truth = np.zeros((h, w), bool)
         truth[85:115, 65 + 45 * c:95 + 45 * c] = True
         assert sum(int((part & truth).sum()) > 0.95 * truth.sum() and part.sum() < 1.3 * truth.sum() for part in split) == 1
+
+
+def seat_board(shade: float) -> tuple[Tabletop, np.ndarray, list[np.ndarray], SlotShape]:
+    """A 1.5 cm board 0.6 m below the camera with four 30 px pink pads on its yellow top, the first with a cast
+    shadow (RGB times ``shade``) over two fifths of it and the board beside it: the tabletop, the Lab image, the
+    pads' true masks and their shape."""
+    h, w = 240, 320
+    k = Intrinsics(300.0, 300.0, w / 2, h / 2)
+    depth = np.full((h, w), 0.6, np.float32)
+    depth[70:170, 60:260] -= 0.015
+    table = build_tabletop(depth, k, seed=0, object_height_m=0.01, min_region_px=40)
+    assert table is not None and table.has_tray
+    rgb = np.zeros((h, w, 3), np.uint8)
+    rgb[...] = (210, 200, 150)  # a yellow top
+    pads = [square((h, w), 75 + 45 * c, 105, 30) for c in range(4)]
+    for pad in pads:
+        rgb[pad] = (200, 90, 140)
+    shadow = np.zeros((h, w), bool)
+    shadow[95:145, 65:87] = True  # the left 12 px of the first pad (x 75-104) and the top beside it
+    rgb[shadow] = (rgb[shadow] * shade).astype(np.uint8)
+    shape = slot_shape(table, pads[1], on_surface=True)
+    return table, lab_image(rgb), pads, shape
+
+
+def test_a_seat_half_in_shadow_is_found_whole() -> None:
+    table, lab, pads, shape = seat_board(0.5)
+    seat = HumanSeat(lab, lab, np.median(lab[pads[1]], axis=0), shape, [])
+    nothing = np.zeros(lab.shape[:2], bool)
+    found = seat.in_robot(table, nothing)
+    assert len(found) == 4
+    # by colour alone (what registers a layout) only the shaded pad's lit part is a seat
+    assert max(iou(f, pads[0]) for f in found) < 0.65  # 18 of its 30 columns
+    # the seats a placement goes to: the shaded pad as whole as the others, and those in full light as they were
+    whole = in_full(seat, table, found, nothing)
+    assert min(max(iou(f, pad) for f in whole) for pad in pads) > 0.9
+    assert all(np.array_equal(w, f) for w, f in zip(whole, found, strict=True) if iou(f, pads[0]) == 0)
+
+
+def test_a_seat_of_the_surface_chromaticity_is_not_grown() -> None:
+    """A light grey pad on a darker grey top: the top is "the seat in shade" by chromaticity, and is not taken."""
+    table, _, pads, shape = seat_board(1.0)
+    grey = np.zeros((*pads[0].shape, 3), np.uint8)
+    grey[...] = 90
+    grey[pads[0]] = 170
+    lab = lab_image(grey)
+    assert seats_module.with_shade(lab, table, tray_top_mask(table, 0.005), pads[0], shape) is pads[0]
