@@ -45,6 +45,8 @@ ANY_COLOUR_MODES = 6  # the surface colours tried as the seat colour where no li
 SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
 SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
 SURROUND_SHARE = 0.5  # a seed whose colour covers more of its ring than this is no seat (the ring is surface)
+EDGE_STEPS = 2  # a seat's outline: up to this many rings of mostly-seat pixels taken back (with_edge)
+EDGE_SURFACE_PX = 4  # the surface colour beside a seat: the median of a ring this wide beyond those
 SHADE_REACH = 0.5  # a seat's shaded part lies within this share of its side of its lit part
 SHADE_MIN_DROP = 8.0  # ... and darker than the lit part by at least this much lightness (L*)
 SHADE_CHROMA = 12.0  # ... and within this distance of its scaled chromaticity
@@ -217,6 +219,33 @@ def scaled_chroma(lab: np.ndarray) -> np.ndarray:
     that scales a surface's RGB, Lab's a*, b* shrink with its lightness; these stay about put."""
     scale = REFERENCE_GREY / np.maximum(lab[..., :1], CHROMATICITY_MIN_L)
     return (lab[..., 1:] - REFERENCE_GREY) * scale
+
+
+def with_edge(lab: np.ndarray, top: np.ndarray, seat: np.ndarray, steps: int = EDGE_STEPS) -> np.ndarray:
+    """``seat`` with its edge: a colour region loses the pixels its outline crosses (their colour is a mix of the
+    seat's and the surface's, and of JPEG's ringing). One ring of pixels at a time, ``steps`` times, the tray-top
+    pixels just outside it that are nearer the seat's median colour than the surface's just beyond it (the pixels
+    that are mostly seat) are taken in."""
+    x, y, w, h = cv2.boundingRect(seat.astype(np.uint8))
+    pad = steps + EDGE_SURFACE_PX + 2
+    y0, x0, y1, x1 = max(0, y - pad), max(0, x - pad), min(seat.shape[0], y + h + pad), min(seat.shape[1], x + w + pad)
+    box_lab, box_top = lab[y0:y1, x0:x1], top[y0:y1, x0:x1]
+    grown = seat[y0:y1, x0:x1].copy()
+    inner = cv2.erode(grown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    beyond = (cv2.dilate(grown.astype(np.uint8), np.ones((2 * pad - 1, 2 * pad - 1), np.uint8)) > 0) & box_top
+    beyond &= ~(cv2.dilate(grown.astype(np.uint8), np.ones((2 * steps + 3, 2 * steps + 3), np.uint8)) > 0)
+    if inner.sum() < 5 or beyond.sum() < 5:
+        return seat
+    seat_colour, surface_colour = np.median(box_lab[inner], axis=0), np.median(box_lab[beyond], axis=0)
+    nearer = np.linalg.norm(box_lab - seat_colour, axis=2) < np.linalg.norm(box_lab - surface_colour, axis=2)
+    for _ in range(steps):
+        ring = (cv2.dilate(grown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0) & ~grown & box_top & nearer
+        if not ring.any():
+            break
+        grown |= ring
+    out = seat.copy()
+    out[y0:y1, x0:x1] = grown
+    return out
 
 
 def with_shade(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.ndarray, shape: SlotShape) -> np.ndarray:

@@ -39,6 +39,7 @@ from slerp.seats import (
     seats_of_any_colour,
     slot_shape,
     tray_top_mask,
+    with_edge,
     with_shade,
 )
 from slerp.tabletop import (
@@ -478,10 +479,12 @@ class HumanSeat:
 
 
 def in_full(seat: HumanSeat, table: Tabletop, regions: list[np.ndarray], object_mask: np.ndarray) -> list[np.ndarray]:
-    """The robot view's ``regions`` of ``seat`` with their parts in shade (:func:`slerp.seats.with_shade`), less the
-    object's pixels: the seats a placement goes to, as whole as their outline."""
+    """The robot view's ``regions`` of ``seat`` with their parts in shade (:func:`slerp.seats.with_shade`) and their
+    edges (:func:`slerp.seats.with_edge`), less the object's pixels: the seats a placement goes to, as whole as
+    their outline."""
     top = tray_top_mask(table, 0.005)
-    return [with_shade(seat.robot_own_lab, table, top, region, seat.shape) & ~object_mask for region in regions]
+    return [with_edge(seat.robot_own_lab, top, with_shade(seat.robot_own_lab, table, top, region, seat.shape)) & ~object_mask
+            for region in regions]
 
 
 LAYOUT_SLACK = 1.2  # the robot's pads of one layout lie within its human extent, with this slack for noise

@@ -193,3 +193,21 @@ def test_a_seat_of_the_surface_chromaticity_is_not_grown() -> None:
     grey[pads[0]] = 170
     lab = lab_image(grey)
     assert seats_module.with_shade(lab, table, tray_top_mask(table, 0.005), pads[0], shape) is pads[0]
+
+
+def test_a_seat_found_by_colour_gets_its_edge_back() -> None:
+    """A 12 px round seat drawn anti-aliased and seen through a lens blur: its colour region (a tight tolerance) loses
+    the outline's mixed pixels, which with_edge takes back, and not a pixel of the plain surface beyond."""
+    h, w, scale = 80, 80, 8
+    fine = np.zeros((h * scale, w * scale, 3), np.uint8)
+    fine[...] = (210, 200, 150)
+    cv2.circle(fine, (40 * scale, 40 * scale), 12 * scale, (200, 90, 140), -1)
+    rgb = cv2.GaussianBlur(cv2.resize(fine, (w, h), interpolation=cv2.INTER_AREA), (0, 0), 1.0)
+    lab = lab_image(rgb)
+    yy, xx = np.mgrid[0:h, 0:w]
+    truth = (xx + 0.5 - 40) ** 2 + (yy + 0.5 - 40) ** 2 <= 12**2  # the pixels whose centre lies on the seat
+    core = np.linalg.norm(lab - lab[40, 40], axis=2) < 8
+    assert iou(core, truth) < 0.85
+    grown = seats_module.with_edge(lab, np.ones((h, w), bool), core)
+    assert iou(grown, truth) > 0.95
+    assert not (grown & ~cv2.dilate(truth.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)).any()
