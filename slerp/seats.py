@@ -12,10 +12,11 @@ the change (white balance and brightness normalised on what stands on the table;
 whole image; chromaticity alone), tried in turn, and :func:`matching_seats` finds the other view's
 seats in two steps: pads near the colour with lightness weighed down and of the slot's size on the
 table plane, then the pads of that view's own seat colour (the median over the first ones), so that
-a table texture that only comes near the colour does not pass. The seat a placement goes to, partly in
-a cast shadow, is completed by :func:`with_shade`: the darker pixels beside it of its scaled
-chromaticity (a shadow scales RGB; Lab's a*, b* shrink with the lightness, a*/L and b*/L stay). The
-pads that register a layout are left as found (their shaded parts are where the light differs).
+a table texture that only comes near the colour does not pass. The seat a placement goes to is then
+completed by :func:`with_lost_part`: the part of it in a cast shadow (darker pixels beside it of its
+scaled chromaticity: a shadow scales RGB; Lab's a*, b* shrink with the lightness, a*/L and b*/L stay)
+and the part read too high for the tray top (a raised plate under depth noise), and by
+:func:`with_edge`: its outline's mixed pixels. The pads that register a layout are left as found.
 """
 from __future__ import annotations
 
@@ -45,11 +46,13 @@ ANY_COLOUR_MODES = 6  # the surface colours tried as the seat colour where no li
 SPLIT_SHARES = (0.15, 0.25, 0.35)  # seats joined by bridges thinner than these shares of their side are split apart
 SURROUND_WIDTH = 0.2  # the ring around a seed, as a share of its side: the gap between neighbouring seats
 SURROUND_SHARE = 0.5  # a seed whose colour covers more of its ring than this is no seat (the ring is surface)
+RAISED_SEAT_SLACK = 2.0  # a tray top's pixels lie up to this many times the tolerance above its height (raised seats)
 EDGE_STEPS = 2  # a seat's outline: up to this many rings of mostly-seat pixels taken back (with_edge)
 EDGE_SURFACE_PX = 4  # the surface colour beside a seat: the median of a ring this wide beyond those
 SHADE_REACH = 0.5  # a seat's shaded part lies within this share of its side of its lit part
 SHADE_MIN_DROP = 8.0  # ... and darker than the lit part by at least this much lightness (L*)
 SHADE_CHROMA = 12.0  # ... and within this distance of its scaled chromaticity
+SHADE_COLOUR = 20.0  # (or of its colour within this, lightness weighed down: a part left off the tray top by depth noise)
 SHADE_RING_SHARE = 0.5  # no completion when more of the surface around the seat than this has the seat's chromaticity
 SHADE_MAX_GROWTH = 1.3  # ... or when the completed seat covers more than this times the slot's footprint
 CHROMATICITY_MIN_L = 48.0  # darker pixels' a*, b* are mostly noise: they are not scaled up further
@@ -248,12 +251,13 @@ def with_edge(lab: np.ndarray, top: np.ndarray, seat: np.ndarray, steps: int = E
     return out
 
 
-def with_shade(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.ndarray, shape: SlotShape) -> np.ndarray:
-    """``seat`` with the part of it in shade: the tray-top pixels next to it (within SHADE_REACH of its side) that
-    are darker than it by SHADE_MIN_DROP or more but of its scaled chromaticity (:func:`scaled_chroma`, within
-    SHADE_CHROMA), joined to it, as one convex hull; ``seat`` itself when the completed seat is larger than
-    SHADE_MAX_GROWTH times the slot's footprint (the tray's own surface matched), or the surface around the seat
-    is of its chromaticity too (no shade can be told from it)."""
+def with_lost_part(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.ndarray, shape: SlotShape) -> np.ndarray:
+    """``seat`` with the part of it its colour region lost: the ``top`` pixels next to it (within SHADE_REACH of its
+    side) that are darker than it by SHADE_MIN_DROP or more but of its scaled chromaticity (:func:`scaled_chroma`,
+    within SHADE_CHROMA: in shade), or of its colour within SHADE_COLOUR (left off by the colour step's tighter tray
+    top), joined to it, as one convex hull; ``seat`` itself when the completed seat is larger than SHADE_MAX_GROWTH
+    times the slot's footprint (the tray's own surface matched), or the surface around the seat is of its
+    chromaticity too (no shade can be told from it)."""
     side = int(np.sqrt(float(seat.sum())))
     reach = int(SHADE_REACH * side)
     if reach < 2 or shape.area_m2 <= 0:
@@ -270,7 +274,9 @@ def with_shade(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.ndarr
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
     near = (cv2.dilate(box_seat.astype(np.uint8), kernel) > 0) & box_top & ~box_seat
     same_chroma = np.linalg.norm(chroma - seat_chroma, axis=2) < SHADE_CHROMA
-    shaded = near & same_chroma & (box_lab[..., 0] < seat_lightness - SHADE_MIN_DROP)
+    seat_colour = np.median(box_lab[inside], axis=0)
+    same_colour = np.linalg.norm((box_lab - seat_colour) * LAB_WEIGHTS, axis=2) < SHADE_COLOUR
+    shaded = near & ((same_chroma & (box_lab[..., 0] < seat_lightness - SHADE_MIN_DROP)) | same_colour)
     # the surface just around the seat (lit or not) must differ from it in chromaticity
     ring = near & ~shaded
     if not ring.any() or float(same_chroma[ring].mean()) > SHADE_RING_SHARE:
@@ -400,15 +406,19 @@ def pads_within(table: Tabletop, pads: list[np.ndarray], extent_m: float) -> lis
     return [p for k, p in enumerate(pads) if keep[k]]
 
 
-def tray_top_mask(table: Tabletop, tolerance_m: float) -> np.ndarray:
-    """bool (H, W): the tray's top surface (within ``tolerance_m`` of its top height, inside its outline); without
-    a tray, the bare table (seats lying on it)."""
+def tray_top_mask(table: Tabletop, tolerance_m: float, raised: bool = False) -> np.ndarray:
+    """bool (H, W): the tray's top surface (within ``tolerance_m`` of its top height, inside its outline; with
+    ``raised``, up to RAISED_SEAT_SLACK times that above it: a seat may be a plate a few mm thick, its far side
+    read higher still under depth noise); without a tray, the bare table (seats lying on it)."""
     if table.tray is None:
         standing = np.zeros(table.height.shape, bool)
         for region in table.regions:
             standing |= region.mask
-        return (np.abs(table.height) < tolerance_m) & ~standing
-    return tray_outline(table) & (np.abs(table.height - tray_top_height(table)) < tolerance_m)
+        above = table.height
+    else:
+        standing = ~tray_outline(table)
+        above = table.height - tray_top_height(table)
+    return (above > -tolerance_m) & (above < (RAISED_SEAT_SLACK if raised else 1.0) * tolerance_m) & ~standing
 
 
 def seed_core(seed: np.ndarray) -> np.ndarray:

@@ -40,7 +40,7 @@ from slerp.seats import (
     slot_shape,
     tray_top_mask,
     with_edge,
-    with_shade,
+    with_lost_part,
 )
 from slerp.tabletop import (
     Region,
@@ -479,11 +479,12 @@ class HumanSeat:
 
 
 def in_full(seat: HumanSeat, table: Tabletop, regions: list[np.ndarray], object_mask: np.ndarray) -> list[np.ndarray]:
-    """The robot view's ``regions`` of ``seat`` with their parts in shade (:func:`slerp.seats.with_shade`) and their
-    edges (:func:`slerp.seats.with_edge`), less the object's pixels: the seats a placement goes to, as whole as
-    their outline."""
-    top = tray_top_mask(table, 0.005)
-    return [with_edge(seat.robot_own_lab, top, with_shade(seat.robot_own_lab, table, top, region, seat.shape)) & ~object_mask
+    """The robot view's ``regions`` of ``seat`` with the parts their colour regions lost, in shade or read above the
+    tray top (:func:`slerp.seats.with_lost_part`, over the top of a raised seat), and their edges
+    (:func:`slerp.seats.with_edge`), less the object's pixels: the seats a placement goes to, as whole as their
+    outline."""
+    top = tray_top_mask(table, 0.005, raised=True)
+    return [with_edge(seat.robot_own_lab, top, with_lost_part(seat.robot_own_lab, table, top, region, seat.shape)) & ~object_mask
             for region in regions]
 
 

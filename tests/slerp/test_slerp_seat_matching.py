@@ -1,5 +1,5 @@
 """Flat seats across two views: the human seat's colour finds the robot's seats under another light, stray
-patches of the colour are no seats, a seat half in shadow is found whole, a layout keeps its pads, a low board is
+patches of the colour are no seats, a seat partly in shadow or raised is found whole, a layout keeps its pads, a low board is
 the tray, and the whole placement lands in the demonstrated seat."""
 from __future__ import annotations
 
@@ -149,14 +149,16 @@ def test_cavities_joined_where_walls_lost_their_depth_are_split_by_the_expected_
         assert sum(int((part & truth).sum()) > 0.95 * truth.sum() and part.sum() < 1.3 * truth.sum() for part in split) == 1
 
 
-def seat_board(shade: float) -> tuple[Tabletop, np.ndarray, list[np.ndarray], SlotShape]:
+def seat_board(shade: float, raised_m: float = 0.0) -> tuple[Tabletop, np.ndarray, list[np.ndarray], SlotShape]:
     """A 1.5 cm board 0.6 m below the camera with four 30 px pink pads on its yellow top, the first with a cast
-    shadow (RGB times ``shade``) over two fifths of it and the board beside it: the tabletop, the Lab image, the
-    pads' true masks and their shape."""
+    shadow (RGB times ``shade``) over two fifths of it and the board beside it, and those two fifths read
+    ``raised_m`` above the board (a raised plate under depth noise): the tabletop, the Lab image, the pads' true
+    masks and their shape."""
     h, w = 240, 320
     k = Intrinsics(300.0, 300.0, w / 2, h / 2)
     depth = np.full((h, w), 0.6, np.float32)
     depth[70:170, 60:260] -= 0.015
+    depth[105:135, 75:87] -= raised_m
     table = build_tabletop(depth, k, seed=0, object_height_m=0.01, min_region_px=40)
     assert table is not None and table.has_tray
     rgb = np.zeros((h, w, 3), np.uint8)
@@ -171,15 +173,16 @@ def seat_board(shade: float) -> tuple[Tabletop, np.ndarray, list[np.ndarray], Sl
     return table, lab_image(rgb), pads, shape
 
 
-def test_a_seat_half_in_shadow_is_found_whole() -> None:
-    table, lab, pads, shape = seat_board(0.5)
+@pytest.mark.parametrize("lost", ["in shadow", "read above the tray top"])
+def test_a_seat_partly_lost_by_its_colour_region_is_found_whole(lost: str) -> None:
+    table, lab, pads, shape = seat_board(0.5, 0.0) if lost == "in shadow" else seat_board(1.0, 0.008)
     seat = HumanSeat(lab, lab, np.median(lab[pads[1]], axis=0), shape, [])
     nothing = np.zeros(lab.shape[:2], bool)
     found = seat.in_robot(table, nothing)
     assert len(found) == 4
-    # by colour alone (what registers a layout) only the shaded pad's lit part is a seat
+    # the colour step (what registers a layout) keeps only the rest of the first pad
     assert max(iou(f, pads[0]) for f in found) < 0.65  # 18 of its 30 columns
-    # the seats a placement goes to: the shaded pad as whole as the others, and those in full light as they were
+    # the seats a placement goes to: the first pad as whole as the others, and those whole already as they were
     whole = in_full(seat, table, found, nothing)
     assert min(max(iou(f, pad) for f in whole) for pad in pads) > 0.9
     assert all(np.array_equal(w, f) for w, f in zip(whole, found, strict=True) if iou(f, pads[0]) == 0)
@@ -192,7 +195,7 @@ def test_a_seat_of_the_surface_chromaticity_is_not_grown() -> None:
     grey[...] = 90
     grey[pads[0]] = 170
     lab = lab_image(grey)
-    assert seats_module.with_shade(lab, table, tray_top_mask(table, 0.005), pads[0], shape) is pads[0]
+    assert seats_module.with_lost_part(lab, table, tray_top_mask(table, 0.005), pads[0], shape) is pads[0]
 
 
 def test_a_seat_found_by_colour_gets_its_edge_back() -> None:
