@@ -1,8 +1,9 @@
 """Tray turns and what stands in the slots: the boxes standing in a tray's slots (or on seats) usually stay where
 they are between the views, so a turn that carries the human view's boxes onto the robot view's, of about their
 size, one each with none left over in either view, gains a bonus (:class:`OccupantCheck`, :func:`with_occupants`); where
-no turn lines them all up the boxes moved, and they say nothing about the turn. The demonstrated slot is free in the robot
-view, so of the turns scoring near the best the first whose slot is free is taken (:func:`first_free`)."""
+no turn lines them all up some boxes moved, and only a turn lining up two or more of those that stayed, more than any
+other turn, gains it. The demonstrated slot is free in the robot view, so of the turns scoring near the best the first
+whose slot is free is taken (:func:`first_free`)."""
 from __future__ import annotations
 
 from typing import Any, Callable
@@ -17,6 +18,7 @@ from slerp.types import within_distance
 
 SYMMETRY_MARGIN = 1.0  # tray hypotheses scoring within this of the best are checked for a free slot (the demonstrated one is)
 OCCUPANT_WEIGHT = 0.5
+PARTIAL_LINE_UP = 2  # boxes a turn must line up, more than any other turn, for the bonus when others are left over
 # a box in a slot stands this far above the tray's top, as an object stands above the table (reid.object_height_m);
 # seats stand 1.5-4 mm above their board, whose top's noise adds a few mm more
 OCCUPANT_ABOVE_TOP_M = 0.01
@@ -111,6 +113,11 @@ class OccupantCheck:
         hits, labels = self.landings(transform)
         return len(self.centres) if hits.all() and len(set(labels.tolist())) == robot_boxes else 0
 
+    def lined_up(self, transform: np.ndarray) -> int:
+        """How many robot boxes ``transform`` carries an alike human box onto, one each, whatever else is left over."""
+        hits, labels = self.landings(transform)
+        return len(set(labels[hits].tolist()))
+
     def bonus(self, transform: np.ndarray) -> float:
         """OCCUPANT_WEIGHT for two or more boxes lined up (:meth:`correspondence`), half of it for one: a wrong turn
         lines up a single box by chance far more often (a small tray, one box in each view) than two."""
@@ -121,9 +128,16 @@ Ranked = list[tuple[float, np.ndarray, str]]  # (score, transform, name) of each
 
 
 def with_occupants(turns: list[TurnScore], check: OccupantCheck) -> tuple[list[tuple[float, TurnScore]], Ranked]:
-    """Each turn's standing-box bonus (:meth:`OccupantCheck.bonus`), and (score + bonus, transform, name) of every
-    turn, best first."""
-    scored = [(check.bonus(t.transform), t) for t in turns]
+    """Each turn's standing-box bonus (:meth:`OccupantCheck.bonus`; the whole weight also for the one turn that lines
+    up more boxes than any other, PARTIAL_LINE_UP or more: other slots were occupied or emptied, and the boxes that
+    stayed still line up under the right turn, two or more of them seldom under a wrong one), and (score + bonus,
+    transform, name) of every turn, best first."""
+    bonuses = [check.bonus(t.transform) for t in turns]
+    lined = [check.lined_up(t.transform) for t in turns]
+    most = max(lined, default=0)
+    if most >= PARTIAL_LINE_UP and lined.count(most) == 1:
+        bonuses[lined.index(most)] = max(bonuses[lined.index(most)], OCCUPANT_WEIGHT)
+    scored = list(zip(bonuses, turns, strict=True))
     return scored, sorted(((t.score + bonus, t.transform, t.name) for bonus, t in scored), key=lambda r: -r[0])
 
 

@@ -153,3 +153,30 @@ def test_only_a_turn_that_lines_up_every_box_of_both_views_gains_the_bonus() -> 
     check.target_labels = np.where(check.target_labels == 1, 1, 0).astype(np.int32)  # the robot tray: the tall box alone
     check.target, check.target_sizes = check.target_labels > 0, check.target_sizes[:1]
     assert check.correspondence(np.eye(4)) == 1 and check.bonus(np.eye(4)) == 0.5 * OCCUPANT_WEIGHT
+
+
+def test_a_turn_lining_up_the_boxes_that_stayed_gains_the_bonus_when_it_alone_does() -> None:
+    """Other slots occupied: a third human box moved away and a third robot box came. The turn that lines up the two
+    boxes that stayed (more than any other turn) gains the whole weight; where another turn lines up as many, neither
+    does; and one box lined up is no evidence."""
+    from slerp.registration import TurnScore
+    from slerp.reid.occupants import OCCUPANT_WEIGHT, with_occupants
+
+    check = two_box_check()
+    check.centres = np.vstack([check.centres, [[-0.1, 0.0, 0.5]]])  # a box 30 px left of the tall one, gone in the robot view
+    check.sizes = np.vstack([check.sizes, [[0.05, 0.0016]]])
+    check.target_labels[55:66, 20:31] = 3  # a new robot box, 60 px left of the tall one
+    check.target, check.target_sizes = check.target_labels > 0, np.vstack([check.target_sizes, [[0.05, 0.0016]]])
+    swap = make_transform(np.diag([-1.0, -1.0, 1.0]), np.array([0.1, 0.0, 0.0]))
+    assert check.correspondence(np.eye(4)) == 0 and check.lined_up(np.eye(4)) == 2 and check.lined_up(swap) == 0
+    turns = [TurnScore(2.0, swap, "frames turn 1", {}), TurnScore(1.8, np.eye(4), "frames turn 0", {})]
+    scored, ranked = with_occupants(turns, check)
+    assert [bonus for bonus, _ in scored] == [0.0, OCCUPANT_WEIGHT]
+    assert ranked[0][2] == "frames turn 0"
+    # another turn lining up two boxes as well: neither gains
+    (first, _), (second, _) = with_occupants([turns[1], TurnScore(1.8, np.eye(4), "frames turn 2", {})], check)[0]
+    assert first == second == 0.0
+    # one box lined up (the low one moved too): no bonus
+    check.centres, check.sizes = check.centres[[0, 2]], check.sizes[[0, 2]]
+    assert check.lined_up(np.eye(4)) == 1
+    assert [bonus for bonus, _ in with_occupants(turns, check)[0]] == [0.0, 0.0]
