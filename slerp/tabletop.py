@@ -198,6 +198,7 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
     return (out > 0) | mask
 
 
+MEASURED_SHARE = 0.5  # a region stands on the table where at least this share of its pixels had a depth
 TRAY_MIN_FOOTPRINT_M2 = 0.006  # a tray covers at least about 8 x 8 cm
 BOARD_WIDER = 1.3  # a board footprint this many times the tray-like region's replaces it as the tray: two boxes side by
 # side (12 cm high, 0.039 m²) are wide and flat enough to pass for a tray beside a seat plate of 0.053 m²
@@ -207,8 +208,11 @@ BOARD_HEIGHT_M = 0.003  # a thin board (flat seats on a plate) stands at least t
 
 
 def raised_regions(height: np.ndarray, points: np.ndarray, edges: np.ndarray, basis: np.ndarray, threshold_m: float,
-                   min_px: int) -> list[Region]:
-    """Connected regions more than ``threshold_m`` above the table, cut at depth edges, largest footprint first."""
+                   min_px: int, valid: np.ndarray | None = None) -> list[Region]:
+    """Connected regions more than ``threshold_m`` above the table, cut at depth edges, largest footprint first;
+    without those of which under MEASURED_SHARE of the pixels had a depth (``valid``: the sensor's own pixels): the
+    smoothing fills holes from their neighbours, and a wide hole (the sky beyond a table's far edge) filled so becomes
+    a flat region above the table that passes for a tray."""
     above = (height > threshold_m) & ~edges
     count, labels, stats, _ = cv2.connectedComponentsWithStats(above.astype(np.uint8), connectivity=4)
     regions: list[Region] = []
@@ -218,6 +222,8 @@ def raised_regions(height: np.ndarray, points: np.ndarray, edges: np.ndarray, ba
         x, y, w, h = stats[label, :4]
         mask = np.zeros(height.shape, bool)
         mask[y:y + h, x:x + w] = labels[y:y + h, x:x + w] == label
+        if valid is not None and float(valid[mask].mean()) < MEASURED_SHARE:
+            continue
         footprint = footprint_area(points[mask] @ basis.T)
         regions.append(Region(mask, float(np.percentile(height[mask], 95)), footprint))
     return sorted(regions, key=lambda r: -r.footprint_m2)
@@ -243,8 +249,8 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
     height = (points @ plane.normal.astype(np.float32) + np.float32(plane.offset)).astype(np.float32)
     edges = depth_edges(depth)
     basis = plane_basis(plane.normal).astype(np.float32)
-    regions = raised_regions(height, points, edges, basis, object_height_m, min_region_px)
-    boards = [r for r in raised_regions(height, points, edges, basis, BOARD_HEIGHT_M, min_region_px) if is_tray(r)]
+    regions = raised_regions(height, points, edges, basis, object_height_m, min_region_px, valid)
+    boards = [r for r in raised_regions(height, points, edges, basis, BOARD_HEIGHT_M, min_region_px, valid) if is_tray(r)]
     # a board under flat seats is lower than any object: a tray-like region above object height whose footprint
     # is far smaller than the board's is a sliver (a distractor's rim, a fragment), not the tray
     if boards and (not regions or not is_tray(regions[0]) or boards[0].footprint_m2 > BOARD_WIDER * regions[0].footprint_m2):

@@ -1,6 +1,6 @@
 """Flat seats across two views: the human seat's colour finds the robot's seats under another light, stray
 patches of the colour are no seats, a seat partly in shadow or raised is found whole, a layout keeps its pads, a low board is
-the tray, and the whole placement lands in the demonstrated seat."""
+the tray and a wide hole in the depth is none, and the whole placement lands in the demonstrated seat."""
 from __future__ import annotations
 
 import json
@@ -214,3 +214,20 @@ def test_a_seat_found_by_colour_gets_its_edge_back() -> None:
     grown = seats_module.with_edge(lab, np.ones((h, w), bool), core)
     assert iou(grown, truth) > 0.95
     assert not (grown & ~cv2.dilate(truth.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)).any()
+
+
+def test_a_wide_hole_beyond_the_table_is_no_tray() -> None:
+    """A camera looking obliquely at a bare table whose far part beyond 40 rows has no depth (the sky beyond its edge):
+    the holes filled from the table's far edge read up to centimetres above the plane along those rays, a wide flat
+    region that passed for the tray before; the regions keep to what the sensor measured."""
+    h, w = 240, 320
+    k = Intrinsics(300.0, 300.0, w / 2, h / 2)
+    tilt = np.deg2rad(50.0)
+    normal = np.array([0.0, -np.sin(tilt), -np.cos(tilt)])
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float64)
+    rays = np.stack([(cols - k.cx) / k.fx, (rows - k.cy) / k.fy, np.ones((h, w))], axis=-1)
+    depth = (normal @ np.array([0.0, 0.0, 1.0]) / (rays @ normal)).astype(np.float32)  # the plane through (0, 0, 1 m)
+    depth[:40] = 0.0
+    table = build_tabletop(depth, k, seed=0, object_height_m=0.01, min_region_px=40)
+    assert table is not None
+    assert not table.has_tray and not table.regions
