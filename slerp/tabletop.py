@@ -198,6 +198,8 @@ def convex_hull_mask(mask: np.ndarray) -> np.ndarray:
     return (out > 0) | mask
 
 
+OUTLINE_ABOVE_TOP_M = 0.01  # the tray's outline: its region's pixels up to this above its top (what stands on it is not)
+OUTLINE_KEPT_SHARE = 0.5  # ... when they are at least this share of the region (else the region's hull: no top to trust)
 MEASURED_SHARE = 0.5  # a region stands on the table where at least this share of its pixels had a depth
 TRAY_MIN_FOOTPRINT_M2 = 0.006  # a tray covers at least about 8 x 8 cm
 BOARD_WIDER = 1.3  # a board footprint this many times the tray-like region's replaces it as the tray: two boxes side by
@@ -260,6 +262,12 @@ def build_tabletop(depth_m: np.ndarray, intrinsics: Intrinsics, seed: int, objec
         return Tabletop(depth, valid, points, plane, height, regions, intrinsics, np.zeros(depth.shape, bool), 0.0, 0.0, False)
     outline = convex_hull_mask(regions[0].mask)
     top, spread = top_height(height, regions, outline)
+    # boxes standing on the tray's edge are part of its region, and their tops, seen in perspective, stick out past
+    # its outline: the outline is the hull of the region's pixels no higher than its top (plus a box's least height)
+    own = regions[0].mask & (height < top + OUTLINE_ABOVE_TOP_M)
+    if own.sum() >= OUTLINE_KEPT_SHARE * regions[0].mask.sum():
+        outline = convex_hull_mask(own)
+        top, spread = top_height(height, regions, outline)
     return Tabletop(depth, valid, points, plane, height, regions, intrinsics, outline, top, spread)
 
 

@@ -231,3 +231,21 @@ def test_a_wide_hole_beyond_the_table_is_no_tray() -> None:
     table = build_tabletop(depth, k, seed=0, object_height_m=0.01, min_region_px=40)
     assert table is not None
     assert not table.has_tray and not table.regions
+
+
+def test_a_box_standing_over_the_tray_edge_does_not_widen_its_outline() -> None:
+    """A 2 cm tray with an 8 cm box standing over its right edge, its side seen aslant (no depth jump to cut it off):
+    the box is part of the tray's region, and the outline is the tray's own (the hull of what is no higher than its
+    top), not the box's part beyond it too."""
+    h, w = 240, 320
+    k = Intrinsics(300.0, 300.0, w / 2, h / 2)
+    depth = np.full((h, w), 1.0, np.float32)
+    tray = np.zeros((h, w), bool)
+    tray[70:170, 60:200] = True
+    depth[tray] -= 0.02
+    depth[100:130, 185:225] = 1.0 - 0.08
+    depth[100:130, 185:197] = np.linspace(1.0 - 0.02, 1.0 - 0.08, 12, dtype=np.float32)  # its side seen aslant: no jump
+    table = build_tabletop(depth, k, seed=0, object_height_m=0.01, min_region_px=40)
+    assert table is not None and table.has_tray
+    assert (table.outline & ~tray).sum() < 0.02 * tray.sum()
+    assert (table.outline & tray).sum() > 0.95 * tray.sum()
