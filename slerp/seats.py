@@ -83,14 +83,20 @@ def comparable_labs(human: View, robot: View, whole: tuple[np.ndarray, np.ndarra
     return [*pairs, (chromaticity_lab(human), chromaticity_lab(robot))]
 
 
+def scaled_chroma(lab: np.ndarray) -> np.ndarray:
+    """float32 (..., 2): a*, b* scaled by mid-grey over the lightness (at least CHROMATICITY_MIN_L): under a shadow
+    that scales a surface's RGB, Lab's a*, b* shrink with its lightness; these stay about put."""
+    scale = REFERENCE_GREY / np.maximum(lab[..., :1], CHROMATICITY_MIN_L)
+    return (lab[..., 1:] - REFERENCE_GREY) * scale
+
+
 def chromaticity_lab(view: View) -> np.ndarray:
     """A Lab-shaped image of the view's chromaticity alone: lightness set to mid-grey and a*, b* scaled to it (a
     darker light shrinks a* and b* with the lightness). The last model: a saturated seat under a far darker or
     brighter light, where nothing else matches; a grey seat has no chromaticity to match."""
     lab = lab_image(view.matched)
-    scale = REFERENCE_GREY / np.maximum(lab[..., :1], CHROMATICITY_MIN_L)
     out = np.full_like(lab, REFERENCE_GREY)
-    out[..., 1:] = np.clip(REFERENCE_GREY + (lab[..., 1:] - REFERENCE_GREY) * scale, 0, 255)
+    out[..., 1:] = np.clip(REFERENCE_GREY + scaled_chroma(lab), 0, 255)
     return out
 
 
@@ -217,11 +223,10 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     return refined + [region for region in found if best_overlap(refined, region) is None]
 
 
-def scaled_chroma(lab: np.ndarray) -> np.ndarray:
-    """float32 (..., 2): a*, b* scaled by mid-grey over the lightness (at least CHROMATICITY_MIN_L): under a shadow
-    that scales a surface's RGB, Lab's a*, b* shrink with its lightness; these stay about put."""
-    scale = REFERENCE_GREY / np.maximum(lab[..., :1], CHROMATICITY_MIN_L)
-    return (lab[..., 1:] - REFERENCE_GREY) * scale
+def box_around(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
+    """(rows, cols) of ``mask``'s bounding box grown by ``pad`` pixels, clipped to the image."""
+    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    return slice(max(0, y - pad), min(mask.shape[0], y + h + pad)), slice(max(0, x - pad), min(mask.shape[1], x + w + pad))
 
 
 def with_edge(lab: np.ndarray, top: np.ndarray, seat: np.ndarray, steps: int = EDGE_STEPS) -> np.ndarray:
@@ -229,11 +234,10 @@ def with_edge(lab: np.ndarray, top: np.ndarray, seat: np.ndarray, steps: int = E
     seat's and the surface's, and of JPEG's ringing). One ring of pixels at a time, ``steps`` times, the tray-top
     pixels just outside it that are nearer the seat's median colour than the surface's just beyond it (the pixels
     that are mostly seat) are taken in."""
-    x, y, w, h = cv2.boundingRect(seat.astype(np.uint8))
     pad = steps + EDGE_SURFACE_PX + 2
-    y0, x0, y1, x1 = max(0, y - pad), max(0, x - pad), min(seat.shape[0], y + h + pad), min(seat.shape[1], x + w + pad)
-    box_lab, box_top = lab[y0:y1, x0:x1], top[y0:y1, x0:x1]
-    grown = seat[y0:y1, x0:x1].copy()
+    box = box_around(seat, pad)
+    box_lab, box_top = lab[box], top[box]
+    grown = seat[box].copy()
     inner = cv2.erode(grown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     beyond = (cv2.dilate(grown.astype(np.uint8), np.ones((2 * pad - 1, 2 * pad - 1), np.uint8)) > 0) & box_top
     beyond &= ~(cv2.dilate(grown.astype(np.uint8), np.ones((2 * steps + 3, 2 * steps + 3), np.uint8)) > 0)
@@ -247,7 +251,7 @@ def with_edge(lab: np.ndarray, top: np.ndarray, seat: np.ndarray, steps: int = E
             break
         grown |= ring
     out = seat.copy()
-    out[y0:y1, x0:x1] = grown
+    out[box] = grown
     return out
 
 
@@ -262,21 +266,19 @@ def with_lost_part(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.n
     reach = int(SHADE_REACH * side)
     if reach < 2 or shape.area_m2 <= 0:
         return seat
-    x, y, w, h = cv2.boundingRect(seat.astype(np.uint8))
-    y0, x0, y1, x1 = max(0, y - reach), max(0, x - reach), min(seat.shape[0], y + h + reach), min(seat.shape[1], x + w + reach)
-    box_lab, box_seat, box_top = lab[y0:y1, x0:x1], seat[y0:y1, x0:x1], top[y0:y1, x0:x1]
+    box = box_around(seat, reach)
+    box_lab, box_seat, box_top = lab[box], seat[box], top[box]
     inside = box_seat & box_top
     if inside.sum() < 5:
         return seat
     chroma = scaled_chroma(box_lab)
     seat_chroma = np.median(chroma[inside], axis=0)
-    seat_lightness = float(np.median(box_lab[..., 0][inside]))
+    seat_colour = np.median(box_lab[inside], axis=0)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
     near = (cv2.dilate(box_seat.astype(np.uint8), kernel) > 0) & box_top & ~box_seat
     same_chroma = np.linalg.norm(chroma - seat_chroma, axis=2) < SHADE_CHROMA
-    seat_colour = np.median(box_lab[inside], axis=0)
     same_colour = np.linalg.norm((box_lab - seat_colour) * LAB_WEIGHTS, axis=2) < SHADE_COLOUR
-    shaded = near & ((same_chroma & (box_lab[..., 0] < seat_lightness - SHADE_MIN_DROP)) | same_colour)
+    shaded = near & ((same_chroma & (box_lab[..., 0] < seat_colour[0] - SHADE_MIN_DROP)) | same_colour)
     # the surface just around the seat (lit or not) must differ from it in chromaticity
     ring = near & ~shaded
     if not ring.any() or float(same_chroma[ring].mean()) > SHADE_RING_SHARE:
@@ -287,7 +289,7 @@ def with_lost_part(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.n
     if not (joined & shaded).any():
         return seat
     grown = np.zeros(seat.shape, bool)
-    grown[y0:y1, x0:x1] = joined
+    grown[box] = joined
     grown = convex_hull_mask(grown | seat)
     if slot_shape(table, grown, on_surface=True).area_m2 > SHADE_MAX_GROWTH * shape.area_m2:
         return seat
@@ -411,14 +413,14 @@ def tray_top_mask(table: Tabletop, tolerance_m: float, raised: bool = False) -> 
     ``raised``, up to RAISED_SEAT_SLACK times that above it: a seat may be a plate a few mm thick, its far side
     read higher still under depth noise); without a tray, the bare table (seats lying on it)."""
     if table.tray is None:
-        standing = np.zeros(table.height.shape, bool)
+        elsewhere = np.zeros(table.height.shape, bool)  # what stands on the table
         for region in table.regions:
-            standing |= region.mask
+            elsewhere |= region.mask
         above = table.height
     else:
-        standing = ~tray_outline(table)
+        elsewhere = ~tray_outline(table)
         above = table.height - tray_top_height(table)
-    return (above > -tolerance_m) & (above < (RAISED_SEAT_SLACK if raised else 1.0) * tolerance_m) & ~standing
+    return (above > -tolerance_m) & (above < (RAISED_SEAT_SLACK if raised else 1.0) * tolerance_m) & ~elsewhere
 
 
 def seed_core(seed: np.ndarray) -> np.ndarray:
