@@ -182,6 +182,19 @@ def exact_distance(image: np.ndarray) -> np.ndarray:
         cv2.ipp.setUseIPP(use_ipp)
 
 
+def upsample_linear(image: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``cv2.resize(image, (width, height), interpolation=cv2.INTER_LINEAR)`` for an upsampling (the
+    same pixel-centre alignment and clamped edges, uint8 results within one grey level), through
+    ``cv2.warpAffine``: OpenCV's bilinear resize takes 2-3x as long as its bilinear warp on the same
+    grid for uint8 (1024² from 256² or 512², one or three channels), 1.5x for a small float32 one
+    (``benchmarks/resample_speed.py``).
+    The warp rounds source positions to 1/32 px: exact for the 2x and 4x steps datagen takes."""
+    sy, sx = image.shape[0] / height, image.shape[1] / width
+    to_source = np.float32([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5]])
+    return cv2.warpAffine(image, to_source, (width, height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
 def to_gray(image: np.ndarray) -> np.ndarray:
     """RGB uint8 -> gray uint8 with the ITU-R 601 weights cv2 uses."""
     return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)

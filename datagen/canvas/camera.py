@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from datagen.canvas.settings import CameraSettings, LightSettings
+from slotnet.imageio import upsample_linear
 from slotnet.seeding import derive_seed
 
 
@@ -21,7 +22,7 @@ def _smooth_field(rng: np.random.Generator, size: int, cells: int = 4) -> np.nda
     field = 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
     noise = cv2.resize(rng.standard_normal((cells, cells)).astype(np.float32), (coarse, coarse), interpolation=cv2.INTER_CUBIC)
     field = 0.6 * field + 0.4 * np.clip(noise, -2, 2) / 2
-    return cv2.resize(field.astype(np.float32), (size, size), interpolation=cv2.INTER_LINEAR)
+    return upsample_linear(field.astype(np.float32), size, size)
 
 
 def _cast_shadow(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, Any]]:
@@ -68,7 +69,7 @@ def _glare(rng: np.random.Generator, size: int) -> tuple[np.ndarray, dict[str, A
     # grey: one channel, cubic to the light's work side, then bilinear (cheap on uint8) to S
     mid = light_work_side(size)
     grey = cv2.resize(np.clip(spots, 0, 1.5) * amplitude, (mid, mid), interpolation=cv2.INTER_CUBIC)
-    grey = cv2.resize(cv2.convertScaleAbs(grey), (size, size), interpolation=cv2.INTER_LINEAR)
+    grey = upsample_linear(cv2.convertScaleAbs(grey), size, size)
     return cv2.merge([grey, grey, grey]), {"spots": count, "amplitude": round(amplitude, 3)}
 
 
@@ -92,7 +93,7 @@ class LightGain:
         resized, then merged: half the time of resizing three)."""
         gain = np.maximum(gain, 0.0)
         peak = max(float(gain.max()), 1e-6)
-        grey = cv2.resize(cv2.convertScaleAbs(gain, alpha=255.0 / peak), (size, size), interpolation=cv2.INTER_LINEAR)
+        grey = upsample_linear(cv2.convertScaleAbs(gain, alpha=255.0 / peak), size, size)
         return cls(cv2.merge([grey, grey, grey]), peak / 255.0)
 
     def window(self, x0: int, y0: int, x1: int, y1: int) -> "LightGain":
@@ -156,7 +157,7 @@ def defocus(image: np.ndarray, sigma: float, factor: int) -> np.ndarray:
     h, w = image.shape[:2]
     small = cv2.resize(image, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
     low = math.sqrt(max(sigma * sigma - factor * factor / 4.0, 0.25 * factor * factor)) / factor
-    return cv2.resize(cv2.GaussianBlur(small, (0, 0), low), (w, h), interpolation=cv2.INTER_LINEAR)
+    return upsample_linear(cv2.GaussianBlur(small, (0, 0), low), w, h)
 
 
 def light_frame(image: np.ndarray, gain: LightGain | None, glare: np.ndarray | None, sigma: float,
@@ -261,7 +262,7 @@ def apply_motion_blur(image: np.ndarray, length: float, angle: float) -> tuple[n
         return filter_line(image, line_kernel(length, angle)), record
     small = cv2.resize(image, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
     small = filter_line(small, line_kernel(length / 2, angle))
-    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), dict(record, resolution=0.5)
+    return upsample_linear(small, w, h), dict(record, resolution=0.5)
 
 
 def motion_blur(image: np.ndarray, seed: int, settings: CameraSettings) -> tuple[np.ndarray, dict[str, Any] | None]:

@@ -30,6 +30,7 @@ from datagen.outpaint.shading import tinted
 from datagen.render.draw import hsv, value_noise
 from datagen.render.textures import random_palette, random_texture
 from datagen.shared_arrays import shared_array
+from slotnet.imageio import upsample_linear
 from slotnet.sections import build_section, setting
 
 SURFACES = ("wood", "marble", "stone", "cloth", "checkered", "plain")
@@ -360,7 +361,7 @@ class ProceduralOutpaint:
         for d in params["distractors"]:
             self._distractor(img, d, work, params)
         small = cv2.convertScaleAbs(img, alpha=255.0)
-        return cv2.resize(small, (size, size), interpolation=cv2.INTER_LINEAR), params
+        return upsample_linear(small, size, size), params
 
     def outpaint(
         self, canvas_end: np.ndarray, canvas_alpha: np.ndarray, prompt: dict[str, str], seed: int
@@ -426,7 +427,7 @@ class ProceduralOutpaint:
         ramp = 1.0 + p["light_falloff"] * 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
         vignette = 1.0 - p["vignette"] * 2.0 * (xx * xx + yy * yy)
         gain = ((ramp * vignette * p["brightness"])[..., None] * np.asarray(p["tint"])).astype(np.float32)
-        gain = cv2.resize(gain, (n, n), interpolation=cv2.INTER_LINEAR)  # (n, n, 3): tint folded in
+        gain = upsample_linear(gain, n, n)  # (n, n, 3): tint folded in
         cv2.multiply(img, gain, dst=img)
         np.clip(img, 0.0, 1.0, out=img)
 
