@@ -109,34 +109,44 @@ def format_setting_table(table: dict[str, dict[str, float | None]], counts: dict
 
 
 CROPS = {"none": ("none",), "change": ("change",), "both": ("none", "change")}
+SELECTS = {"all": ("all",), "arrival": ("arrival",), "both": ("all", "arrival")}
 
 
-def checkpoint_rows(checkpoints: list[str], crops: tuple[str, ...], device: str) -> list[Any]:
-    """What evaluate takes for each checkpoint and crop: the folder itself (no crop), or a named framed model."""
+def checkpoint_rows(checkpoints: list[str], crops: tuple[str, ...], device: str,
+                    selects: tuple[str, ...] = ("all",)) -> list[Any]:
+    """What evaluate takes for each checkpoint, crop and select (:mod:`slotnet.arrival`): the folder itself
+    (no crop, the whole mask), or a named framed model."""
+    from slotnet.arrival import ArrivalSelect
     from slotnet.framing import FramedSlotNet
     from slotnet.model import SlotNet
 
     rows: list[Any] = []
     for checkpoint in checkpoints:
         for crop in crops:
-            if crop == "none":
-                rows.append(checkpoint)
-            else:
+            for select in selects:
+                if crop == "none" and select == "all":
+                    rows.append(checkpoint)
+                    continue
                 name = f"{Path(checkpoint).resolve().parent.name}/{Path(checkpoint).name} crop={crop}"
-                rows.append((name, FramedSlotNet(SlotNet.from_pretrained(checkpoint, device=device), crop)))
+                model: Any = FramedSlotNet(SlotNet.from_pretrained(checkpoint, device=device), crop)
+                if select == "arrival":
+                    name, model = f"{name} select=arrival", ArrivalSelect(model)
+                rows.append((name, model))
     return rows
 
 
 def measure(roots: list[str], checkpoints: list[str], device: str = "cpu",
-            batch_size: int | None = None, crops: tuple[str, ...] = ("none",)) -> tuple[str, dict[str, Any]]:
-    """Score ``checkpoints`` (once per crop mode) and the baselines on every scene of ``roots``; returns
-    (table text, JSON payload)."""
+            batch_size: int | None = None, crops: tuple[str, ...] = ("none",),
+            selects: tuple[str, ...] = ("all",)) -> tuple[str, dict[str, Any]]:
+    """Score ``checkpoints`` (once per crop mode and select) and the baselines on every scene of ``roots``;
+    returns (table text, JSON payload)."""
     from slotnet.evaluate import evaluate
 
     with tempfile.TemporaryDirectory(prefix="scene3d_slot_iou_") as tmp:
         stage = Path(tmp)
         counts = stage_scenes(roots, stage)
-        result = evaluate([str(stage)], checkpoints=checkpoint_rows(checkpoints, crops, device), baselines=list(BASELINES), split="test",
+        rows = checkpoint_rows(checkpoints, crops, device, selects)
+        result = evaluate([str(stage)], checkpoints=rows, baselines=list(BASELINES), split="test",
                           batch_size=batch_size, device=device)
     skipped = next(iter(result["datasets"].values()))["skipped"]
     if skipped["count"]:
@@ -155,9 +165,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batch-size", type=int, default=None)
     parser.add_argument("--crop", choices=sorted(CROPS), default="none",
                         help="Slot-Net on the whole frame (none), on the crop around the change, or both rows")
+    parser.add_argument("--select", choices=sorted(SELECTS), default="all",
+                        help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
     parser.add_argument("--json", default=None, help="also write the table and evaluate's result as JSON")
     args = parser.parse_args(argv)
-    text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size, CROPS[args.crop])
+    text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size, CROPS[args.crop],
+                            SELECTS[args.select])
     print("slot IoU (%) on the human start frames, per setting")
     print(text)
     if args.json:

@@ -8,3 +8,7 @@ framing:                 # the crop around the start/end change (slotnet predict
   margin: 0.1            # the change box grows by this x its long side on every side: 0.1 beat 0.25 on the 3-D
                          # human frames for the recipe (29.0 vs 25.4 IoU, 48 tuning scenes; 27.8 vs 23.2 on 24 others)
   min_side: 0.25         # the square crop's side is at least this share of the frame's short side
+
+arrival:                 # select=arrival: the predicted slot off the object's start place (slotnet/arrival.py)
+  both_share: 0.3        # only when the slot has this share of its pixels in each of the two changed regions
+  grow: 0.01             # a region reaches this share of the frame's long side past its changed pixels (6 px at 640)

@@ -74,25 +74,42 @@ def parse_crop(text: str) -> str | Box:
     return values[0], values[1], values[2], values[3]
 
 
+def exposure_gain(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """(3,) float: the per-channel gain that brings ``end``'s exposure and white balance to ``start``'s
+    (the ratio of their medians, float32: most of a frame is unchanged)."""
+    a, b = (np.asarray(f).reshape(-1, 3).astype(np.float32, copy=False) for f in (start, end))
+    return np.median(a, axis=0) / np.maximum(np.median(b, axis=0), np.float32(1.0))
+
+
 def change_mask(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> np.ndarray:
     """Bool (H, W): where start and end differ significantly (see the module docstring)."""
     a, b = start.astype(np.float32), end.astype(np.float32)
-    gain = np.median(a.reshape(-1, 3), axis=0) / np.maximum(np.median(b.reshape(-1, 3), axis=0), 1.0)
-    diff = np.abs(a - b * gain).max(axis=2)
+    diff = np.abs(a - b * exposure_gain(a, b)).max(axis=2)
     sigma = settings.blur * max(diff.shape)
     if sigma > 0:
         diff = cv2.GaussianBlur(diff, (0, 0), sigma)
     return diff > max(settings.threshold, settings.relative * float(diff.max()))
 
 
+def change_regions(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, kept): the changed regions' int32 labels (H, W) and the ``cv2.connectedComponentsWithStats``
+    rows of those at least ``keep`` x the largest, largest first, their label in an appended last column
+    ((0, 6) when nothing changed)."""
+    changed = change_mask(start, end, settings).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    rows = np.concatenate([stats, np.arange(count, dtype=stats.dtype)[:, None]], axis=1)[1:]
+    if not len(rows):
+        return labels, rows
+    areas = rows[:, cv2.CC_STAT_AREA]
+    kept = rows[areas >= settings.keep * areas.max()]
+    return labels, kept[np.argsort(-kept[:, cv2.CC_STAT_AREA], kind="stable")]
+
+
 def change_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
     """The bounding box of the changed regions that are at least ``keep`` x the largest; None when nothing changed."""
-    changed = change_mask(start, end, settings).astype(np.uint8)
-    count, _, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
-    if count < 2:
+    _, kept = change_regions(start, end, settings)
+    if not len(kept):
         return None
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    kept = stats[1:][areas >= settings.keep * areas.max()]
     x0, y0 = kept[:, cv2.CC_STAT_LEFT], kept[:, cv2.CC_STAT_TOP]
     x1, y1 = x0 + kept[:, cv2.CC_STAT_WIDTH], y0 + kept[:, cv2.CC_STAT_HEIGHT]
     return int(x0.min()), int(y0.min()), int(x1.max()), int(y1.max())

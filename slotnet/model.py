@@ -373,7 +373,7 @@ class SlotNet(nn.Module):
                         low_res = self(*self.prepare_inputs(start_u8, end_u8))
                         logits = self.postprocess_logits(low_res.float(), size)[:, 0].cpu().numpy()
                         for row, index in enumerate(chunk):
-                            results[index] = _to_prediction(logits[row])
+                            results[index] = prediction_from_logits(logits[row])
         finally:
             self.train(was_training)
         return [r for r in results if r is not None]
@@ -478,7 +478,7 @@ def _fill_tied_duplicate(module: nn.Module, state: dict[str, Any], prefix: str, 
         state[prefix + _TIED_KEY] = state[prefix + _TIED_SOURCE]
 
 
-def _to_prediction(logits: np.ndarray) -> SlotPrediction:
+def prediction_from_logits(logits: np.ndarray) -> SlotPrediction:
     """float (H, W) logits -> SlotPrediction (mask = logits > 0, score = mean probability in the mask)."""
     mask = logits > 0
     if mask.any():

@@ -1,6 +1,7 @@
 """The dev-set tables: Slot-Net, image-diff and object-mask IoU per style and per hard-case kind.
 
-    python -m benchmarks.devset.report --data DIR [--checkpoint RUN/final ...] [--crop none|change|both] [--json FILE]
+    python -m benchmarks.devset.report --data DIR [--checkpoint RUN/final ...] [--crop none|change|both]
+        [--select all|arrival|both] [--json FILE]
 
 Runs :func:`slotnet.evaluate.evaluate` (the code behind ``slotnet evaluate``) on the dev set. Each
 sample's task is ``devset_<style>`` (generator 1) or ``devset_<style>_<hard case>`` (generator 2),
@@ -19,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.devset.compose import STYLES
-from benchmarks.scene3d_slot_iou import CROPS, checkpoint_rows
+from benchmarks.scene3d_slot_iou import CROPS, SELECTS, checkpoint_rows
 from slotnet.errors import UserError, cli_entry
 
 Table = dict[str, dict[str, float | None]]
@@ -85,10 +86,10 @@ def kind_columns(counts: dict[str, int]) -> tuple[list[str], list[str]]:
 
 
 def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: int | None = None,
-           crops: tuple[str, ...] = ("none",)) -> tuple[str, dict[str, Any]]:
+           crops: tuple[str, ...] = ("none",), selects: tuple[str, ...] = ("all",)) -> tuple[str, dict[str, Any]]:
     from slotnet.evaluate import evaluate
 
-    rows = checkpoint_rows(checkpoints, crops, device)
+    rows = checkpoint_rows(checkpoints, crops, device, selects)
     result = evaluate([data], checkpoints=rows, baselines=["image-diff", "object-mask"], split="test",
                       batch_size=batch_size, device=device)
     table, counts = grouped(result, data)
@@ -118,11 +119,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batch-size", type=int, default=None)
     parser.add_argument("--crop", choices=sorted(CROPS), default="none",
                         help="Slot-Net on the whole pair (none), on the crop around the change (slotnet.framing), or both rows")
+    parser.add_argument("--select", choices=sorted(SELECTS), default="all",
+                        help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
     parser.add_argument("--json", default=None, help="also write the tables and evaluate's result as JSON")
     args = parser.parse_args(argv)
     if not Path(args.data).is_dir():
         raise UserError(f"--data {args.data}: not a folder")
-    text, payload = report(args.data, args.checkpoint, args.device, args.batch_size, CROPS[args.crop])
+    text, payload = report(args.data, args.checkpoint, args.device, args.batch_size, CROPS[args.crop],
+                           SELECTS[args.select])
     print("IoU (%) per style on " + args.data)
     print(text)
     if args.json:

@@ -17,12 +17,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--crop", default="none", metavar="none|change|X0,Y0,X1,Y1",
                         help="predict on a crop and paste the mask back: change = around where start and end differ "
                              "(grown and squared, settings in slotnet/defaults.yaml's framing), or a pixel box (default none)")
+    parser.add_argument("--select", default="all", choices=("all", "arrival"),
+                        help="arrival: where the slot covers both changed regions (the object's start place and its "
+                             "slot), take it off the start place, told by which frame shows the object where "
+                             "(slotnet/arrival.py; default all: the model's mask as it is)")
     parser.add_argument("--device", default="cpu", help="auto, cpu, cuda or cuda:N (default cpu)")
     parser.add_argument("--dtype", default="fp32",
                         help="fp32, bf16 (autocast; emulated and slow on a CPU without native bf16) or auto (default fp32)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from slotnet.arrival import ArrivalSelect
     from slotnet.devices import autocast_dtype, resolve_device, resolve_dtype
     from slotnet.errors import UserError
     from slotnet.framing import FramedSlotNet, parse_crop
@@ -48,14 +53,16 @@ def run(args: argparse.Namespace) -> int:
 
     from slotnet.model import SlotNet
 
-    model = FramedSlotNet(SlotNet.from_pretrained(args.checkpoint, device=device), crop)
+    framed = FramedSlotNet(SlotNet.from_pretrained(args.checkpoint, device=device), crop)
+    model = ArrivalSelect(framed) if args.select == "arrival" else framed
     prediction = model.predict(start, end, dtype=dtype)
-    x0, y0, x1, y1 = model.last_boxes[0]
+    x0, y0, x1, y1 = framed.last_boxes[0]
+    dropped = isinstance(model, ArrivalSelect) and model.last_dropped[0]
     write_image(out, prediction.mask)  # missing parent folders are created, like mkdir -p
     if args.overlay:
         write_image(args.overlay, overlay_mask(start, prediction.mask))
     area = float(prediction.mask.mean()) * 100
     print(f"score {prediction.score:.4f} (mean slot probability), mask {prediction.mask.shape[1]}x"
           f"{prediction.mask.shape[0]}, {area:.2f}% of the image, predicted on the crop "
-          f"x {x0}:{x1}, y {y0}:{y1} -> {out}")
+          f"x {x0}:{x1}, y {y0}:{y1}{', the start place taken off' if dropped else ''} -> {out}")
     return 0

@@ -85,3 +85,22 @@ def test_crop_both_scores_each_checkpoint_on_the_frame_and_on_the_change_crop(sc
     mask = FramedSlotNet(SlotNet.from_pretrained(checkpoint), "change").predict(start, end).mask
     slot = _mask(slice(0, 8), slice(8, 16)) > 0
     assert rows["slotnet:run/final crop=change"]["occupancy"] == pytest.approx(100 * (mask & slot).sum() / (mask | slot).sum())
+
+
+def test_select_both_adds_the_arrival_row_for_each_crop(scenes: Path, tmp_path: Path) -> None:
+    from slotnet.arrival import ArrivalSelect
+    from slotnet.framing import FramedSlotNet
+    from slotnet.model import SlotNet, SlotNetConfig
+
+    checkpoint = tmp_path / "run" / "final"
+    SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).save_pretrained(checkpoint)
+    _, payload = measure([str(scenes)], checkpoints=[str(checkpoint)], crops=("change",), selects=("all", "arrival"))
+    rows = payload["iou"]
+    assert set(rows) >= {"slotnet:run/final crop=change", "slotnet:run/final crop=change select=arrival"}
+    start = cv2.cvtColor(cv2.imread(str(scenes / "occupancy_0" / "human_start.jpg")), cv2.COLOR_BGR2RGB)
+    end = cv2.cvtColor(cv2.imread(str(scenes / "occupancy_0" / "human_end.jpg")), cv2.COLOR_BGR2RGB)
+    mask = ArrivalSelect(FramedSlotNet(SlotNet.from_pretrained(checkpoint), "change")).predict(start, end).mask
+    slot = _mask(slice(0, 8), slice(8, 16)) > 0
+    union = (mask | slot).sum()
+    expected = 100 * (mask & slot).sum() / union if union else 0.0
+    assert rows["slotnet:run/final crop=change select=arrival"]["occupancy"] == pytest.approx(expected)

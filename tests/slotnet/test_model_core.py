@@ -13,7 +13,7 @@ from safetensors.torch import load_file
 from slotnet import preprocessing as prep
 from slotnet.errors import UserError
 from slotnet.imageio import gray_difference
-from slotnet.model import SlotNet, SlotNetConfig, _to_prediction
+from slotnet.model import SlotNet, SlotNetConfig, prediction_from_logits
 from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE, read_safetensors_metadata
 from tests.helpers.arrays import batch_tensor
 
@@ -97,10 +97,10 @@ def test_logits_to_original_crops_padding_then_resizes() -> None:
 
 
 def test_prediction_score_is_mean_probability_in_mask() -> None:
-    prediction = _to_prediction(np.array([[0.0, 2.0], [-1.0, 2.0]], dtype=np.float32))
+    prediction = prediction_from_logits(np.array([[0.0, 2.0], [-1.0, 2.0]], dtype=np.float32))
     assert prediction.mask.tolist() == [[False, True], [False, True]]
     assert prediction.score == pytest.approx(1 / (1 + np.exp(-2.0)))
-    assert _to_prediction(np.full((3, 3), -1.0, dtype=np.float32)).score == 0.0
+    assert prediction_from_logits(np.full((3, 3), -1.0, dtype=np.float32)).score == 0.0
 
 
 # ---- model --------------------------------------------------------------------------------------

@@ -1,0 +1,127 @@
+"""slotnet.arrival: which changed region the object arrived in, and the slot taken off its start place."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slotnet.arrival import ArrivalSelect, ArrivalSettings, arrival_regions, departure_to_drop
+from slotnet.cli import main
+from slotnet.errors import UserError
+from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, change_regions
+from slotnet.imageio import write_image
+from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
+
+EXACT = FramingSettings.from_mapping({"blur": 0.0, "threshold": 20.0, "relative": 0.0, "keep": 0.1, "margin": 0.5,
+                                      "min_side": 0.0})
+NO_GROWTH = ArrivalSettings.from_mapping({"grow": 0.0, "both_share": 0.3})
+START_PLACE = (slice(100, 124), slice(30, 54))  # on the table
+SLOT = (slice(63, 87), slice(153, 177))  # inside the empty slot's floor (y 60:90, x 150:180)
+
+
+def _demonstration() -> tuple[np.ndarray, np.ndarray]:
+    """A 160 x 240 noisy grey table with a dark empty slot; a red object with a yellow band lies on the
+    table in START and in the slot in END, which is 10 % brighter (the light changed)."""
+    rng = np.random.default_rng(4)
+    table = rng.integers(95, 110, (160, 240, 3)).astype(np.uint8)
+    table[60:90, 150:180] = (40, 40, 60)
+    block = np.zeros((24, 24, 3), np.uint8)
+    block[:] = (200, 40, 40)
+    block[8:14] = (220, 200, 40)
+    start, end = table.copy(), table.copy()
+    start[START_PLACE] = block
+    end[SLOT] = block
+    end = np.clip(end.astype(np.float32) * 1.1, 0, 255).astype(np.uint8)
+    return start, end
+
+
+def _region_of(box: tuple[slice, slice]) -> np.ndarray:
+    region = np.zeros((160, 240), bool)
+    region[box] = True
+    return region
+
+
+def test_change_regions_are_the_kept_ones_largest_first_with_their_labels() -> None:
+    start, end = _demonstration()
+    end[10:14, 200:204] = 255  # a 16 px speck: under keep (10 %) of the largest
+    labels, kept = change_regions(start, end, EXACT)
+    assert len(kept) == 2 and kept[0, 4] >= kept[1, 4]  # cv2's area column, largest first
+    assert {tuple(np.argwhere(labels == row[-1]).min(axis=0)) for row in kept} == {(100, 30), (63, 153)}
+    _, none = change_regions(start, start.copy(), EXACT)
+    assert none.shape == (0, 6)
+
+
+def test_the_object_arrived_where_end_shows_what_start_showed_elsewhere() -> None:
+    start, end = _demonstration()
+    regions = arrival_regions(start, end, EXACT)
+    assert regions is not None and regions.evidence > 0.3
+    assert np.array_equal(regions.arrival, _region_of(SLOT)) and np.array_equal(regions.departure, _region_of(START_PLACE))
+    # the same pair played backwards: the object went from the slot to the table
+    backwards = arrival_regions(end, start, EXACT)
+    assert backwards is not None
+    assert np.array_equal(backwards.arrival, _region_of(START_PLACE)) and np.array_equal(backwards.departure, _region_of(SLOT))
+    removal = start.copy()
+    removal[START_PLACE] = end[START_PLACE]  # no object on the table: one changed region
+    assert arrival_regions(removal, end, EXACT) is None
+
+
+class MarkingModel:
+    """A stand-in Slot-Net whose logits are +5 on ``marked`` and -5 elsewhere."""
+
+    prompt = "diff"
+    image_size = 64
+
+    def __init__(self, marked: np.ndarray) -> None:
+        self.marked = marked
+
+    def predict_batch(self, starts, ends, dtype=None, batch_size=None) -> list[SlotPrediction]:
+        logits = np.where(self.marked, 5.0, -5.0).astype(np.float32)
+        return [SlotPrediction(self.marked.copy(), 0.5, logits) for _ in starts]
+
+
+def test_a_slot_on_both_regions_is_taken_off_the_start_place() -> None:
+    start, end = _demonstration()
+    both = _region_of(SLOT) | _region_of(START_PLACE)
+    select = ArrivalSelect(MarkingModel(both), EXACT, NO_GROWTH)
+    prediction = select.predict(start, end)
+    assert select.last_dropped == [True]
+    assert np.array_equal(prediction.mask, _region_of(SLOT))
+    assert (prediction.logits[START_PLACE] == OUTSIDE_LOGIT).all() and (prediction.logits[SLOT] == 5.0).all()
+    assert prediction.score == pytest.approx(1.0 / (1.0 + np.exp(-5.0)))  # the mean probability of what is left
+    # grown regions: the drop reaches 2 px past the start place (0.01 x 240) and never into the arrival
+    drop = departure_to_drop(both, start, end, EXACT, ArrivalSettings.from_mapping({"grow": 0.01}))
+    assert drop is not None and drop[START_PLACE].all() and not (drop & _region_of(SLOT)).any()
+    assert drop[98, 40] and drop[125, 40] and drop[110, 28] and drop[110, 55] and not drop[97, 40] and not drop[110, 27]
+
+
+def test_a_slot_the_model_put_in_one_region_is_left_as_it_is() -> None:
+    start, end = _demonstration()
+    mostly_slot = _region_of(SLOT)
+    mostly_slot[100:104, 30:54] = True  # 96 px of 672 on the start place: a share of 0.14 < 0.3
+    select = ArrivalSelect(MarkingModel(mostly_slot), EXACT, NO_GROWTH)
+    assert np.array_equal(select.predict(start, end).mask, mostly_slot) and select.last_dropped == [False]
+    removal = start.copy()
+    removal[START_PLACE] = end[START_PLACE]
+    both = _region_of(SLOT) | _region_of(START_PLACE)
+    assert departure_to_drop(both, removal, end, EXACT, NO_GROWTH) is None  # one region changed: nothing to tell apart
+    assert departure_to_drop(np.zeros((160, 240), bool), start, end, EXACT, NO_GROWTH) is None
+
+
+def test_bad_settings_name_the_key() -> None:
+    with pytest.raises(UserError, match=r"arrival\.both_share must be in \[0, 0\.5\]"):
+        ArrivalSettings.from_mapping({"both_share": 0.9})
+
+
+def test_predict_cli_select_arrival(tmp_path: Path, capsys) -> None:
+    checkpoint = tmp_path / "ckpt"
+    SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).save_pretrained(checkpoint)
+    start, end = _demonstration()
+    write_image(tmp_path / "s.png", start)
+    write_image(tmp_path / "e.png", end)
+    argv = ["predict", "--checkpoint", str(checkpoint), "--start", str(tmp_path / "s.png"), "--end", str(tmp_path / "e.png"),
+            "--out", str(tmp_path / "m.png"), "--crop", "change"]
+    assert main(argv + ["--select", "arrival"]) == 0
+    assert "predicted on the crop x " in capsys.readouterr().out and (tmp_path / "m.png").is_file()
+    assert main(argv + ["--select", "nearest"]) == 2
+    assert "--select" in capsys.readouterr().err
