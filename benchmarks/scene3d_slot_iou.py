@@ -27,7 +27,7 @@ from typing import Any
 from slotnet.errors import UserError, cli_entry
 from slotnet.fsutil import read_json_object
 
-BASELINES = ("image-diff", "object-mask")
+BASELINES = ("image-diff", "object-mask", "arrival-region")
 STILLS = {"start.jpg": "human_start.jpg", "end.jpg": "human_end.jpg"}
 
 

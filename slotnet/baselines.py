@@ -4,6 +4,8 @@
   (``cv2.IMREAD_GRAYSCALE``: libjpeg's Y channel for JPEG), whatever other methods are evaluated.
 * ``object-mask`` - the ground-truth pick-object mask (``objmask.png``) used as the slot.
   Samples without objmask are not scored; a dataset without any objmask gets a note instead of a row.
+* ``arrival-region`` - not the paper's: the changed region the object arrived in, from the RGB pair
+  alone (:func:`slotnet.arrival.arrival_regions`; the largest changed region when only one changed).
 * ``object-box``  - the objmask's bounding box as a SAM box prompt on the start image (a
   transformers SAM folder given with ``--sam``). SAM preprocessing without torchvision, from
   :mod:`slotnet.preprocessing`: resize the long side to the encoder size, SAM mean/std, zero-pad.
@@ -20,10 +22,12 @@ from typing import Any, ClassVar, Protocol, Sequence
 import cv2
 import numpy as np
 
+from slotnet.arrival import arrival_regions
 from slotnet.datasets import EvalSample
 from slotnet.errors import UserError
+from slotnet.framing import FramingSettings, change_regions
 
-BASELINE_NAMES = ("image-diff", "object-mask", "object-box")
+BASELINE_NAMES = ("image-diff", "object-mask", "arrival-region", "object-box")
 DEFAULT_DIFF_THRESHOLD = 50
 
 
@@ -77,6 +81,34 @@ class ObjectMaskBaseline:
 
     def predict(self, batch: Sequence[EvalSample]) -> list[np.ndarray | None]:
         return [sample.object_mask for sample in batch]
+
+
+class ArrivalRegionBaseline:
+    """Slot = the changed region (:mod:`slotnet.framing`'s change mask) the object arrived in, told from its
+    start place by which frame shows the object where (:mod:`slotnet.arrival`); the largest changed region
+    when only one changed (a removal-style pair), empty when nothing did. Needs no weights and no masks."""
+
+    name: ClassVar[str] = "arrival-region"
+    label = "arrival-region"
+    needs_color = True
+    needs_gray = False
+    needs_objmask = False
+
+    def __init__(self) -> None:
+        self.framing = FramingSettings.defaults()
+        self.info = {"kind": "baseline"}
+
+    def predict(self, batch: Sequence[EvalSample]) -> list[np.ndarray | None]:
+        out: list[np.ndarray | None] = []
+        for sample in batch:
+            assert sample.start is not None and sample.end is not None
+            regions = arrival_regions(sample.start, sample.end, self.framing)
+            if regions is not None:
+                out.append(regions.arrival)
+                continue
+            labels, kept = change_regions(sample.start, sample.end, self.framing)
+            out.append(labels == kept[0, -1] if len(kept) else np.zeros(sample.shape, dtype=bool))
+        return out
 
 
 def mask_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
@@ -190,6 +222,8 @@ def build_baseline(name: str, diff_threshold: int = DEFAULT_DIFF_THRESHOLD, sam:
         return ImageDiffBaseline(diff_threshold)
     if name == "object-mask":
         return ObjectMaskBaseline()
+    if name == "arrival-region":
+        return ArrivalRegionBaseline()
     if name == "object-box":
         if not sam:
             raise UserError("baseline object-box needs a SAM folder (--sam DIR)")

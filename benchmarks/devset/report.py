@@ -90,7 +90,7 @@ def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: i
     from slotnet.evaluate import evaluate
 
     rows = checkpoint_rows(checkpoints, crops, device, selects)
-    result = evaluate([data], checkpoints=rows, baselines=["image-diff", "object-mask"], split="test",
+    result = evaluate([data], checkpoints=rows, baselines=["image-diff", "object-mask", "arrival-region"], split="test",
                       batch_size=batch_size, device=device)
     table, counts = grouped(result, data)
     styled = sum(counts.get(s, 0) for s in STYLES)

@@ -125,3 +125,21 @@ def test_predict_cli_select_arrival(tmp_path: Path, capsys) -> None:
     assert "predicted on the crop x " in capsys.readouterr().out and (tmp_path / "m.png").is_file()
     assert main(argv + ["--select", "nearest"]) == 2
     assert "--select" in capsys.readouterr().err
+
+
+def test_the_arrival_region_baseline_is_the_slot_region_or_the_one_change() -> None:
+    from slotnet.baselines import build_baseline
+    from slotnet.datasets import EvalSample
+
+    start, end = _demonstration()
+    removal = start.copy()
+    removal[START_PLACE] = end[START_PLACE]
+    empty = np.zeros((160, 240), bool)
+    samples = [EvalSample(key, "test", empty, None, {}, start=s, end=e)
+               for key, s, e in (("video", start, end), ("removal", removal, end), ("still", start, start.copy()))]
+    baseline = build_baseline("arrival-region")
+    video, one_region, nothing = baseline.predict(samples)
+    # the framing defaults (a 2 px blur of the difference) widen each region by about a pixel
+    for mask in (video, one_region):
+        assert mask[SLOT].all() and mask.sum() < 1.2 * _region_of(SLOT).sum() and not mask[START_PLACE].any()
+    assert nothing is not None and not nothing.any()
