@@ -187,7 +187,7 @@ def upsample_linear(image: np.ndarray, width: int, height: int) -> np.ndarray:
     same pixel-centre alignment and clamped edges, uint8 results within one grey level), through
     ``cv2.warpAffine``: OpenCV's bilinear resize takes 2-3x as long as its bilinear warp on the same
     grid for uint8 (1024² from 256² or 512², one or three channels), 1.5x for a small float32 one
-    (``benchmarks/resample_speed.py``).
+    (``benchmarks/image_ops_speed.py``).
     The warp rounds source positions to 1/32 px: exact for the 2x and 4x steps datagen takes."""
     sy, sx = image.shape[0] / height, image.shape[1] / width
     to_source = np.float32([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5]])

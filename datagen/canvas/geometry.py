@@ -251,11 +251,21 @@ def dilated_full_mask(patch: np.ndarray, roi: Roi, canvas_size: int, grow: int) 
 def blend(foreground: np.ndarray, background: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """``foreground * alpha + background * (1 - alpha)``, rounded: uint8 (h, w, 3) x2 + float32 (h, w)
     -> uint8, or float32 (h, w, 3) x2 -> float32. Exactly ``foreground`` where alpha is 1 and
-    ``background`` where it is 0.
+    ``background`` where it is 0, within one grey level of ``cv2.blendLinear`` elsewhere.
 
-    As ``background + (foreground - background) * alpha`` in three cv2 passes: half the time of
-    ``cv2.blendLinear`` (which divides every pixel by its weights' sum); within rounding of it."""
+    uint8: in 8-bit fixed point, ``foreground * a / 255 + background * (255 - a) / 255`` with ``a`` the
+    alpha in 1/255 steps (uint8 multiplies, a saturating add): 1.1-1.3x faster than the float path below
+    on a 256²-700² region in a build's steady state, 4-6x where a fresh float32 frame page-faults
+    (``benchmarks/image_ops_speed.py``); the composite stage 0.84 -> 0.67 ms a triplet. float32:
+    ``background + (foreground - background) * alpha`` in three cv2 passes, half the time of
+    ``cv2.blendLinear`` (which divides every pixel by its weights' sum)."""
     alpha = alpha.astype(np.float32, copy=False)
+    if foreground.dtype == np.uint8 and background.dtype == np.uint8:
+        weight = cv2.convertScaleAbs(alpha, alpha=255.0)  # alpha in [0, 1]: rounded and saturated to 0..255
+        weight = cv2.merge([weight, weight, weight])
+        ahead = cv2.multiply(foreground, weight, scale=1.0 / 255.0)
+        behind = cv2.multiply(background, cv2.bitwise_not(weight), scale=1.0 / 255.0)  # 255 - a
+        return cv2.add(ahead, behind)
     diff = cv2.subtract(foreground, background, dtype=cv2.CV_32F)
     cv2.multiply(diff, cv2.merge([alpha, alpha, alpha]), dst=diff)
     return cv2.add(diff, background, dtype=cv2.CV_8U if background.dtype == np.uint8 else cv2.CV_32F)
