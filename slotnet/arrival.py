@@ -16,16 +16,14 @@ slot in each region: where it chose one itself, it is left alone (``FramedSlotNe
 """
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Any
 
 import cv2
 import numpy as np
 
-from slotnet.config import read_yaml
-from slotnet.framing import DEFAULTS_YAML, OUTSIDE_LOGIT, FramingSettings, change_regions, exposure_gain
-from slotnet.sections import build_section, setting
+from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, change_regions, defaults_section, exposure_gain
+from slotnet.sections import setting
 
 SELECTS = ("all", "arrival")  # the predicted slot as the model gives it, or with the departure taken off
 HISTOGRAM_BINS = [6, 8, 8]  # L*, a*, b*: lightness coarser (the two frames' light differs)
@@ -45,12 +43,7 @@ class ArrivalSettings:
     @classmethod
     def from_mapping(cls, given: dict[str, Any]) -> "ArrivalSettings":
         """``arrival`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
-        return build_section(cls, {**_defaults()["arrival"], **given}, "arrival")
-
-
-@functools.lru_cache(maxsize=1)
-def _defaults() -> dict[str, Any]:
-    return read_yaml(DEFAULTS_YAML)
+        return defaults_section(cls, "arrival", given)
 
 
 @dataclass(frozen=True)

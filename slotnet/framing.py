@@ -19,7 +19,7 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import cv2
 import numpy as np
@@ -32,6 +32,7 @@ DEFAULTS_YAML = Path(__file__).resolve().with_name("defaults.yaml")
 MODES = ("none", "change")  # the crop: the whole frame, or around the change
 OUTSIDE_LOGIT = -1.0e4  # the logit pasted outside the crop (sigmoid 0: no slot there)
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, x1 / y1 exclusive
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -52,12 +53,18 @@ class FramingSettings:
     @classmethod
     def from_mapping(cls, given: dict[str, Any]) -> "FramingSettings":
         """``framing`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
-        return build_section(cls, {**_defaults()["framing"], **given}, "framing")
+        return defaults_section(cls, "framing", given)
 
 
 @functools.lru_cache(maxsize=1)
 def _defaults() -> dict[str, Any]:
     return read_yaml(DEFAULTS_YAML)
+
+
+def defaults_section(cls: type[T], name: str, given: dict[str, Any]) -> T:
+    """Section ``name`` of slotnet/defaults.yaml with the keys of ``given`` over it, built as ``cls``
+    (:func:`slotnet.sections.build_section`: one-line :class:`UserError` naming ``name.key``)."""
+    return build_section(cls, {**_defaults()[name], **given}, name)
 
 
 def parse_crop(text: str) -> str | Box:

@@ -10,8 +10,8 @@ from slotnet.arrival import ArrivalSelect, ArrivalSettings, arrival_regions, dep
 from slotnet.cli import main
 from slotnet.errors import UserError
 from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, change_regions
-from slotnet.imageio import write_image
-from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
+from slotnet.model import SlotPrediction
+from tests.helpers.predict_cli import predict_argv
 
 EXACT = FramingSettings.from_mapping({"blur": 0.0, "threshold": 20.0, "relative": 0.0, "keep": 0.1, "margin": 0.5,
                                       "min_side": 0.0})
@@ -114,13 +114,7 @@ def test_bad_settings_name_the_key() -> None:
 
 
 def test_predict_cli_select_arrival(tmp_path: Path, capsys) -> None:
-    checkpoint = tmp_path / "ckpt"
-    SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).save_pretrained(checkpoint)
-    start, end = _demonstration()
-    write_image(tmp_path / "s.png", start)
-    write_image(tmp_path / "e.png", end)
-    argv = ["predict", "--checkpoint", str(checkpoint), "--start", str(tmp_path / "s.png"), "--end", str(tmp_path / "e.png"),
-            "--out", str(tmp_path / "m.png"), "--crop", "change"]
+    argv = predict_argv(tmp_path, *_demonstration()) + ["--crop", "change"]
     assert main(argv + ["--select", "arrival"]) == 0
     assert "predicted on the crop x " in capsys.readouterr().out and (tmp_path / "m.png").is_file()
     assert main(argv + ["--select", "nearest"]) == 2

@@ -10,8 +10,8 @@ import pytest
 from slotnet.cli import main
 from slotnet.errors import UserError
 from slotnet.framing import OUTSIDE_LOGIT, FramedSlotNet, FramingSettings, change_box, crop_box, frame_box, parse_crop
-from slotnet.imageio import write_image
 from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
+from tests.helpers.predict_cli import predict_argv
 
 EXACT = FramingSettings.from_mapping({"blur": 0.0, "threshold": 20.0, "relative": 0.0, "keep": 0.1, "margin": 0.5,
                                       "min_side": 0.0})
@@ -114,13 +114,7 @@ def test_parse_crop_and_bad_settings() -> None:
 
 
 def test_predict_cli_crops_and_names_the_crop(tmp_path: Path, capsys) -> None:
-    checkpoint = tmp_path / "ckpt"
-    SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).save_pretrained(checkpoint)
-    start, end = _pair()
-    write_image(tmp_path / "s.png", start)
-    write_image(tmp_path / "e.png", end)
-    argv = ["predict", "--checkpoint", str(checkpoint), "--start", str(tmp_path / "s.png"), "--end", str(tmp_path / "e.png"),
-            "--out", str(tmp_path / "m.png")]
+    argv = predict_argv(tmp_path, *_pair())
     assert main(argv + ["--crop", "10,20,74,84"]) == 0
     assert "predicted on the crop x 10:74, y 20:84" in capsys.readouterr().out
     mask = cv2.imread(str(tmp_path / "m.png"), cv2.IMREAD_UNCHANGED)
