@@ -118,7 +118,8 @@ def test_predict_cli_select_arrival(tmp_path: Path, capsys) -> None:
     assert main(argv + ["--select", "arrival"]) == 0
     assert "predicted on the crop x " in capsys.readouterr().out and (tmp_path / "m.png").is_file()
     assert main(argv + ["--select", "nearest"]) == 2
-    assert "--select" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "argument --select: invalid choice: 'nearest'" in err and err.count("\n") == 1
 
 
 def test_the_arrival_region_baseline_is_the_slot_region_or_the_one_change() -> None:
