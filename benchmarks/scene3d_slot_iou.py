@@ -108,7 +108,8 @@ def format_setting_table(table: dict[str, dict[str, float | None]], counts: dict
     return "\n".join(lines)
 
 
-CROPS = {"none": ("none",), "change": ("change",), "both": ("none", "change")}
+CROPS = {"none": ("none",), "change": ("change",), "arrival": ("arrival",), "both": ("none", "change"),
+         "all": ("none", "change", "arrival")}
 SELECTS = {"all": ("all",), "arrival": ("arrival",), "both": ("all", "arrival")}
 
 
@@ -164,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch-size", type=int, default=None)
     parser.add_argument("--crop", choices=sorted(CROPS), default="none",
-                        help="Slot-Net on the whole frame (none), on the crop around the change, or both rows")
+                        help="Slot-Net on the whole frame (none), on the crop around the change or the arrival region "
+                             "(slotnet.framing), both (none and change) or all three rows")
     parser.add_argument("--select", choices=sorted(SELECTS), default="all",
                         help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
     parser.add_argument("--json", default=None, help="also write the table and evaluate's result as JSON")

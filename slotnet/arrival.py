@@ -1,18 +1,14 @@
-"""Where the pick object arrived, told from where it left, with the RGB start/end pair alone.
+"""The predicted slot taken off the object's start place.
 
-In a video-style pair (the object elsewhere in the start frame) the start/end change has two regions:
-the object's start place and the slot it went to. Their contents swap between the frames: the object
-is in START at its start place and in END in the slot, the bare table and the empty slot are in the
-other two. So START at the departure looks like END at the arrival (the same object), while START at
-the arrival (an empty slot) need not look like END at the departure (bare table). The colour
-histograms of the two cross pairs (Lab, 6 x 8 x 8 bins, intersection; END brought to START's
-exposure first) say which region is which.
-
-A Slot-Net model that cannot tell the two apart marks both (measured: on the 3-D benchmark's human
-frames the CPU recipe's slot covers both in most scenes). :func:`departure_to_drop` gives the
-departure region to take off its mask, but only where the model put at least ``both_share`` of its
-slot in each region: where it chose one itself, it is left alone (``FramedSlotNet(select="arrival")``,
-``slotnet predict --select arrival``).
+In a video-style pair (the object elsewhere in the start frame) the start/end change has two regions,
+the object's start place and the slot it went to; :func:`slotnet.framing.arrival_regions` tells them
+apart from the RGB pair (START at the departure looks like END at the arrival). A Slot-Net model that
+cannot tell them apart marks both (measured: on the 3-D benchmark's human frames the CPU recipe's slot
+covers both in half the scenes). :func:`departure_to_drop` gives the departure region to take off its
+mask, but only where the model put at least ``both_share`` of its slot in each region: where it chose
+one itself, it is left alone (:class:`ArrivalSelect`, ``slotnet predict --select arrival``). The crop
+around the arrival region alone (``--crop arrival``, :mod:`slotnet.framing`) keeps most of the start
+place out of the model's view in the first place.
 """
 from __future__ import annotations
 
@@ -22,11 +18,10 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, change_regions, defaults_section, exposure_gain
+from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, arrival_regions, defaults_section
 from slotnet.sections import setting
 
 SELECTS = ("all", "arrival")  # the predicted slot as the model gives it, or with the departure taken off
-HISTOGRAM_BINS = [6, 8, 8]  # L*, a*, b*: lightness coarser (the two frames' light differs)
 
 
 @dataclass(frozen=True)
@@ -44,44 +39,6 @@ class ArrivalSettings:
     def from_mapping(cls, given: dict[str, Any]) -> "ArrivalSettings":
         """``arrival`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
         return defaults_section(cls, "arrival", given)
-
-
-@dataclass(frozen=True)
-class Regions:
-    """The two largest changed regions of a pair, told apart: bool (H, W) masks, and the histogram
-    evidence (> 0: ``arrival`` is the arrival; its size says how clearly)."""
-
-    arrival: np.ndarray
-    departure: np.ndarray
-    evidence: float
-
-
-def _histogram(lab: np.ndarray, region: np.ndarray) -> np.ndarray:
-    counts = cv2.calcHist([lab], [0, 1, 2], region.view(np.uint8), HISTOGRAM_BINS, [0, 256, 0, 256, 0, 256])
-    return cv2.normalize(counts, None, 1.0, 0.0, cv2.NORM_L1)
-
-
-def _alike(a: np.ndarray, b: np.ndarray) -> float:
-    return float(cv2.compareHist(a, b, cv2.HISTCMP_INTERSECT))
-
-
-def arrival_regions(start: np.ndarray, end: np.ndarray, framing: FramingSettings) -> Regions | None:
-    """The arrival and departure among the two largest changed regions of an RGB uint8 pair
-    (:func:`slotnet.framing.change_regions`); None when fewer than two regions changed."""
-    labels, kept = change_regions(start, end, framing)
-    if len(kept) < 2:
-        return None
-    first, second = (labels == kept[0, -1]), (labels == kept[1, -1])
-    matched_end = np.clip(end.astype(np.float32) * exposure_gain(start, end), 0, 255).astype(np.uint8)
-    lab_start = cv2.cvtColor(start, cv2.COLOR_RGB2LAB)
-    lab_end = cv2.cvtColor(matched_end, cv2.COLOR_RGB2LAB)
-    # the object left the first region for the second: START there looks like END here
-    into_second = _alike(_histogram(lab_start, first), _histogram(lab_end, second))
-    into_first = _alike(_histogram(lab_start, second), _histogram(lab_end, first))
-    evidence = into_second - into_first
-    if evidence > 0:
-        return Regions(second, first, evidence)
-    return Regions(first, second, -evidence)
 
 
 def grown(region: np.ndarray, settings: ArrivalSettings) -> np.ndarray:

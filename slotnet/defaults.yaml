@@ -7,6 +7,9 @@ framing:                 # the crop around the start/end change (slotnet predict
   keep: 0.1              # changed regions smaller than this share of the largest one are noise
   margin: 0.1            # the change box grows by this x its long side on every side: 0.1 beat 0.25 on the 3-D
                          # human frames for the recipe (29.0 vs 25.4 IoU, 48 tuning scenes; 27.8 vs 23.2 on 24 others)
+  arrival_margin: 0.75   # crop arrival: the arrival region's box grows by this x its long side on every side (the
+                         # tray around the slot in view): 0.5 / 0.75 / 1.0 read 49.0 / - / 48.5 and 52.2 / 54.9 / 53.3 on
+                         # two 48-scene tuning sets of 3-D human frames (recipe checkpoint)
   min_side: 0.25         # the square crop's side is at least this share of the frame's short side
 
 arrival:                 # select=arrival: the predicted slot off the object's start place (slotnet/arrival.py)

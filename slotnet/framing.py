@@ -8,8 +8,16 @@ balance change, and a small blur against sensor noise), grown by a margin so the
 in view, squared and clamped to the frame; or a box the user gives. The mask predicted on the crop is
 pasted back into the full frame (outside the crop: no slot).
 
+Crop ``arrival`` frames the region the object arrived in alone. In a video-style pair the change has two
+regions, the object's start place and the slot it went to, and their contents swap between the frames:
+the object is in START at its start place and in END in the slot, the bare table and the empty slot are
+in the other two. So START at the departure looks like END at the arrival (the same object), while
+START at the arrival (an empty slot) need not look like END at the departure (bare table): the colour
+histograms of the two cross pairs (Lab, 6 x 8 x 8 bins, intersection; END brought to START's exposure
+first) say which region is which (:func:`arrival_regions`). With one changed region, that region.
+
     settings = FramingSettings.defaults()                 # slotnet/defaults.yaml, section framing
-    framed = FramedSlotNet(model, "change", settings)     # a SlotNet, or a box (x0, y0, x1, y1)
+    framed = FramedSlotNet(model, "change", settings)     # or "arrival", "none", a box (x0, y0, x1, y1)
     prediction = framed.predict(start, end)               # SlotPrediction at the full frame's size
     box = framed.last_boxes[0]                            # the crop it used
 """
@@ -17,7 +25,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -29,7 +37,8 @@ from slotnet.errors import UserError
 from slotnet.sections import build_section, setting
 
 DEFAULTS_YAML = Path(__file__).resolve().with_name("defaults.yaml")
-MODES = ("none", "change")  # the crop: the whole frame, or around the change
+MODES = ("none", "change", "arrival")  # the crop: the whole frame, around the change, or around where the object arrived
+HISTOGRAM_BINS = [6, 8, 8]  # L*, a*, b* of arrival_regions: lightness coarser (the two frames' light differs)
 OUTSIDE_LOGIT = -1.0e4  # the logit pasted outside the crop (sigmoid 0: no slot there)
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, x1 / y1 exclusive
 T = TypeVar("T")
@@ -44,6 +53,7 @@ class FramingSettings:
     blur: float = setting(lo=0.0, hi=0.05)  # Gaussian sigma of the difference, share of the frame's long side
     keep: float = setting(lo=0.0, hi=1.0)  # changed regions smaller than this share of the largest are noise
     margin: float = setting(lo=0.0, hi=4.0)  # the box grows by this x its long side on every side
+    arrival_margin: float = setting(lo=0.0, hi=4.0)  # ... the arrival region's box (crop ``arrival``) by this
     min_side: float = setting(lo=0.0, hi=1.0)  # the crop's side is at least this share of the frame's short side
 
     @classmethod
@@ -77,7 +87,7 @@ def parse_crop(text: str) -> str | Box:
     except ValueError:
         values = []
     if len(values) != 4 or values[0] < 0 or values[1] < 0 or values[2] <= values[0] or values[3] <= values[1]:
-        raise UserError(f"--crop {text}: must be none, change or X0,Y0,X1,Y1 (integer pixels, 0 <= x0 < x1, 0 <= y0 < y1)")
+        raise UserError(f"--crop {text}: must be none, change, arrival or X0,Y0,X1,Y1 (integer pixels, 0 <= x0 < x1, 0 <= y0 < y1)")
     return values[0], values[1], values[2], values[3]
 
 
@@ -110,6 +120,59 @@ def change_regions(start: np.ndarray, end: np.ndarray, settings: FramingSettings
     areas = rows[:, cv2.CC_STAT_AREA]
     kept = rows[areas >= settings.keep * areas.max()]
     return labels, kept[np.argsort(-kept[:, cv2.CC_STAT_AREA], kind="stable")]
+
+
+@dataclass(frozen=True)
+class Regions:
+    """The two largest changed regions of a pair, told apart: bool (H, W) masks, and the histogram
+    evidence (> 0: ``arrival`` is the arrival; its size says how clearly)."""
+
+    arrival: np.ndarray
+    departure: np.ndarray
+    evidence: float
+
+
+def _histogram(lab: np.ndarray, region: np.ndarray) -> np.ndarray:
+    counts = cv2.calcHist([lab], [0, 1, 2], region.view(np.uint8), HISTOGRAM_BINS, [0, 256, 0, 256, 0, 256])
+    return cv2.normalize(counts, None, 1.0, 0.0, cv2.NORM_L1)
+
+
+def _alike(a: np.ndarray, b: np.ndarray) -> float:
+    return float(cv2.compareHist(a, b, cv2.HISTCMP_INTERSECT))
+
+
+def arrival_regions(start: np.ndarray, end: np.ndarray, framing: FramingSettings) -> Regions | None:
+    """The arrival and departure among the two largest changed regions of an RGB uint8 pair
+    (:func:`slotnet.framing.change_regions`); None when fewer than two regions changed."""
+    labels, kept = change_regions(start, end, framing)
+    if len(kept) < 2:
+        return None
+    first, second = (labels == kept[0, -1]), (labels == kept[1, -1])
+    matched_end = np.clip(end.astype(np.float32) * exposure_gain(start, end), 0, 255).astype(np.uint8)
+    lab_start = cv2.cvtColor(start, cv2.COLOR_RGB2LAB)
+    lab_end = cv2.cvtColor(matched_end, cv2.COLOR_RGB2LAB)
+    # the object left the first region for the second: START there looks like END here
+    into_second = _alike(_histogram(lab_start, first), _histogram(lab_end, second))
+    into_first = _alike(_histogram(lab_start, second), _histogram(lab_end, first))
+    evidence = into_second - into_first
+    if evidence > 0:
+        return Regions(second, first, evidence)
+    return Regions(first, second, -evidence)
+
+
+def arrival_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
+    """The bounding box of the changed region the object arrived in (:func:`arrival_regions`), of the largest
+    changed region when only one changed, or None when nothing changed."""
+    regions = arrival_regions(start, end, settings)
+    if regions is not None:
+        region = regions.arrival
+    else:
+        labels, kept = change_regions(start, end, settings)
+        if not len(kept):
+            return None
+        region = labels == kept[0, -1]
+    x, y, w, h = cv2.boundingRect(region.view(np.uint8))
+    return x, y, x + w, y + h
 
 
 def change_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
@@ -155,8 +218,8 @@ def clamp_box(box: Box, shape: tuple[int, int]) -> Box:
 
 
 def frame_box(start: np.ndarray, end: np.ndarray, crop: str | Box, settings: FramingSettings) -> Box:
-    """The crop of one pair: the whole frame (``none``, or ``change`` with nothing changed), around the change, or
-    the given box."""
+    """The crop of one pair: the whole frame (``none``, or ``change`` / ``arrival`` with nothing changed), around
+    the change, around the region the object arrived in (grown by ``arrival_margin``), or the given box."""
     shape = start.shape[:2]
     full = (0, 0, shape[1], shape[0])
     if crop == "none":
@@ -164,6 +227,9 @@ def frame_box(start: np.ndarray, end: np.ndarray, crop: str | Box, settings: Fra
     if crop == "change":
         box = change_box(start, end, settings)
         return full if box is None else crop_box(box, shape, settings)
+    if crop == "arrival":
+        box = arrival_box(start, end, settings)
+        return full if box is None else crop_box(box, shape, replace(settings, margin=settings.arrival_margin))
     if isinstance(crop, tuple):
         return clamp_box(crop, shape)
     raise UserError(f"crop {crop!r}: must be one of {', '.join(MODES)} or a box (x0, y0, x1, y1)")

@@ -39,5 +39,8 @@ def test_the_slot_is_predicted_on_the_change_crop_and_pasted_back() -> None:
     assert xs.min() < 150 and xs.max() >= 190 and ys.min() < 100 and ys.max() >= 140 and mask.mean() < 0.5
     whole, _ = predict_slot(model, start, end, "none")
     assert whole.all() and model.seen[-1] == (240, 320)
-    with pytest.raises(UserError, match="demo.slotnet_crop must be 'none' or 'change'"):
+    # one changed region: the arrival crop frames it as the change crop does, with the wider arrival margin
+    around, _ = predict_slot(model, start, end, "arrival")
+    assert around.sum() > mask.sum() and around[100:140, 150:190].all() and not around.all()
+    with pytest.raises(UserError, match="demo.slotnet_crop must be 'none', 'change' or 'arrival'"):
         predict_slot(model, start, end, "tray")

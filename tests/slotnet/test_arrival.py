@@ -138,3 +138,20 @@ def test_the_arrival_region_baseline_is_the_slot_region_or_the_one_change() -> N
     for mask in (video, one_region):
         assert mask[SLOT].all() and mask.sum() < 1.2 * _region_of(SLOT).sum() and not mask[START_PLACE].any()
     assert nothing is not None and not nothing.any()
+
+
+def test_the_arrival_crop_frames_the_slot_region_not_the_start_place() -> None:
+    from slotnet.framing import frame_box
+
+    start, end = _demonstration()
+    settings = FramingSettings.from_mapping({**vars(EXACT), "arrival_margin": 0.5})
+    # the slot region x 153:177, y 63:87 (24 px): a 48 px square around its centre
+    assert frame_box(start, end, "arrival", settings) == (141, 51, 189, 99)
+    assert frame_box(end, start, "arrival", settings) == (18, 88, 66, 136)  # played backwards: the table place
+    removal = start.copy()
+    removal[START_PLACE] = end[START_PLACE]
+    assert frame_box(removal, end, "arrival", settings) == (141, 51, 189, 99)  # one region: that one
+    assert frame_box(start, start.copy(), "arrival", settings) == (0, 0, 240, 160)  # nothing changed: the whole frame
+    # the change crop holds both places
+    x0, y0, x1, y1 = frame_box(start, end, "change", settings)
+    assert x0 <= 30 and x1 >= 177 and y0 <= 63 and y1 >= 124
