@@ -19,8 +19,9 @@ data:
                                   # checkpoint needs no replay)
   val_max_samples: null           # validate on the first N val samples, all processes together (null = the whole split)
   framing: none                   # none: the whole triplet | change: the crop around the start/end change, as
-                                  # `slotnet predict --crop change` frames a pair (slotnet/defaults.yaml framing);
-                                  # validation predicts on the same crop
+                                  # `slotnet predict --crop change` frames a pair (slotnet/defaults.yaml framing) |
+                                  # arrival: the crop around the changed region the object arrived in (--crop
+                                  # arrival); validation predicts on the same crop
   augment:
     hflip: 0.5                    # probability of a horizontal flip (the same for start, end and mask)
     vflip: 0.0
