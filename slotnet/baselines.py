@@ -5,7 +5,7 @@
 * ``object-mask`` - the ground-truth pick-object mask (``objmask.png``) used as the slot.
   Samples without objmask are not scored; a dataset without any objmask gets a note instead of a row.
 * ``arrival-region`` - not the paper's: the changed region the object arrived in, from the RGB pair
-  alone (:func:`slotnet.arrival.arrival_regions`; the largest changed region when only one changed).
+  alone (:func:`slotnet.framing.arrival_region`; the largest changed region when only one changed).
 * ``object-box``  - the objmask's bounding box as a SAM box prompt on the start image (a
   transformers SAM folder given with ``--sam``). SAM preprocessing without torchvision, from
   :mod:`slotnet.preprocessing`: resize the long side to the encoder size, SAM mean/std, zero-pad.
@@ -22,10 +22,9 @@ from typing import Any, ClassVar, Protocol, Sequence
 import cv2
 import numpy as np
 
-from slotnet.arrival import arrival_regions
 from slotnet.datasets import EvalSample
 from slotnet.errors import UserError
-from slotnet.framing import FramingSettings, change_regions
+from slotnet.framing import FramingSettings, arrival_region
 
 BASELINE_NAMES = ("image-diff", "object-mask", "arrival-region", "object-box")
 DEFAULT_DIFF_THRESHOLD = 50
@@ -84,9 +83,9 @@ class ObjectMaskBaseline:
 
 
 class ArrivalRegionBaseline:
-    """Slot = the changed region (:mod:`slotnet.framing`'s change mask) the object arrived in, told from its
-    start place by which frame shows the object where (:mod:`slotnet.arrival`); the largest changed region
-    when only one changed (a removal-style pair), empty when nothing did. Needs no weights and no masks."""
+    """Slot = the changed region the object arrived in, told from its start place by which frame shows the
+    object where (:func:`slotnet.framing.arrival_region`); the largest changed region when only one changed (a
+    removal-style pair), empty when nothing did. Needs no weights and no masks."""
 
     name: ClassVar[str] = "arrival-region"
     label = "arrival-region"
@@ -102,12 +101,8 @@ class ArrivalRegionBaseline:
         out: list[np.ndarray | None] = []
         for sample in batch:
             assert sample.start is not None and sample.end is not None
-            regions = arrival_regions(sample.start, sample.end, self.framing)
-            if regions is not None:
-                out.append(regions.arrival)
-                continue
-            labels, kept = change_regions(sample.start, sample.end, self.framing)
-            out.append(labels == kept[0, -1] if len(kept) else np.zeros(sample.shape, dtype=bool))
+            region = arrival_region(sample.start, sample.end, self.framing)
+            out.append(np.zeros(sample.shape, dtype=bool) if region is None else region)
         return out
 
 

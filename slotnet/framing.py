@@ -143,8 +143,11 @@ def _alike(a: np.ndarray, b: np.ndarray) -> float:
 
 def arrival_regions(start: np.ndarray, end: np.ndarray, framing: FramingSettings) -> Regions | None:
     """The arrival and departure among the two largest changed regions of an RGB uint8 pair
-    (:func:`slotnet.framing.change_regions`); None when fewer than two regions changed."""
-    labels, kept = change_regions(start, end, framing)
+    (:func:`change_regions`); None when fewer than two regions changed."""
+    return _told_apart(start, end, *change_regions(start, end, framing))
+
+
+def _told_apart(start: np.ndarray, end: np.ndarray, labels: np.ndarray, kept: np.ndarray) -> Regions | None:
     if len(kept) < 2:
         return None
     first, second = (labels == kept[0, -1]), (labels == kept[1, -1])
@@ -160,17 +163,21 @@ def arrival_regions(start: np.ndarray, end: np.ndarray, framing: FramingSettings
     return Regions(first, second, -evidence)
 
 
+def arrival_region(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> np.ndarray | None:
+    """Bool (H, W): the changed region the object arrived in (:func:`arrival_regions`), the largest changed
+    region when only one changed, or None when nothing changed."""
+    labels, kept = change_regions(start, end, settings)
+    if not len(kept):
+        return None
+    regions = _told_apart(start, end, labels, kept)
+    return labels == kept[0, -1] if regions is None else regions.arrival
+
+
 def arrival_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
-    """The bounding box of the changed region the object arrived in (:func:`arrival_regions`), of the largest
-    changed region when only one changed, or None when nothing changed."""
-    regions = arrival_regions(start, end, settings)
-    if regions is not None:
-        region = regions.arrival
-    else:
-        labels, kept = change_regions(start, end, settings)
-        if not len(kept):
-            return None
-        region = labels == kept[0, -1]
+    """The bounding box of :func:`arrival_region`, or None when nothing changed."""
+    region = arrival_region(start, end, settings)
+    if region is None:
+        return None
     x, y, w, h = cv2.boundingRect(region.view(np.uint8))
     return x, y, x + w, y + h
 
