@@ -13,6 +13,12 @@
 # Only what differs from train/defaults.yaml is listed (preset tiny, batch 8, Dice + CE are the defaults).
 output_dir: runs/slotnet_cpu_tiny
 data:
+  # Trained (and validated) on the crop around the changed region the object arrived in (slotnet.framing's
+  # arrival crop, also what slotnet predict / evaluate and slerp then frame pairs with: config.json's framing).
+  # Against the same data, seed and steps on the whole triplet (the 9eb198e fresh-clone run): dev set 2
+  # removal / video 50.1 / 41.4 (whole frame) -> 65.5 / 57.2 (arrival crop; 63.6 / 41.0 on the whole frame),
+  # 3-D human frames of two tuning seeds 52.8 -> 53.5 (both on the arrival crop; 30.0 on the change crop before).
+  framing: arrival
   num_workers: 1
   cache_mb: 1024                  # ~3,200 decoded 192 px train samples are ~0.85 GB: later epochs skip JPEG decoding
   val_max_samples: 256

@@ -10,10 +10,11 @@ demo:                        # the human demonstration (masks on human_start / h
   shadow_flat_m: 0.0025      # ... when its depth changed by less than this; shadows do not grow the object masks
   min_object_px: 30          # a depth-change blob smaller than this is not the object
   slot_from_depth: true      # the slot from the tray cavity (or seat) under the end object; false: Slot-Net's slot, unchecked
-  slotnet_crop: none         # change: Slot-Net predicts on the crop around the start/end change (slotnet/framing.py);
-                             # arrival: on the crop around the changed region the object arrived in; none: on the
-                             # whole frame (change let poor Slot-Net slots pass the check above on seat scenes: human
-                             # slot IoU 87.7 -> 83.6 with the CPU recipe, docs/results.md; arrival reads as none)
+  slotnet_crop: auto         # auto: the crop the checkpoint was trained on (its config.json framing); change: Slot-Net
+                             # predicts on the crop around the start/end change (slotnet/framing.py); arrival: on the
+                             # crop around the changed region the object arrived in; none: on the whole frame (change
+                             # let poor Slot-Net slots of a whole-frame model pass the check above on seat scenes:
+                             # human slot IoU 87.7 -> 83.6, docs/results.md)
   slotnet_on_end: 0.5        # where depth finds no slot, Slot-Net's is used when this share of it lies under the end
                              # object and it covers this share of the end object (a lax 0.2 let the CPU recipe's
                              # slots, 5x the object, replace a seat found in depth: human slot 94 -> 18)

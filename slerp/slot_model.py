@@ -16,11 +16,11 @@ def load_slotnet(checkpoint: str | Path, device: str = "cpu"):  # -> slotnet.mod
 def predict_slot(model, start_rgb: np.ndarray, end_rgb: np.ndarray, crop: str = "none") -> tuple[np.ndarray, float]:
     """RGB uint8 (H, W, 3) start and end -> (slot mask bool (H, W), score), predicted on the crop around the
     start/end change (``crop="change"``, :mod:`slotnet.framing`; ``demo.slotnet_crop``), on the crop around the changed
-    region the object arrived in (``arrival``) or the whole frame (``none``)."""
+    region the object arrived in (``arrival``), the whole frame (``none``) or as the checkpoint was trained (``auto``)."""
     from slotnet.errors import UserError
     from slotnet.framing import FramedSlotNet
 
-    if crop not in ("none", "change", "arrival"):
-        raise UserError(f"config: demo.slotnet_crop must be 'none', 'change' or 'arrival', got {crop!r}")
+    if crop not in ("auto", "none", "change", "arrival"):
+        raise UserError(f"config: demo.slotnet_crop must be 'auto', 'none', 'change' or 'arrival', got {crop!r}")
     prediction = FramedSlotNet(model, crop).predict(start_rgb, end_rgb)
     return prediction.mask, float(prediction.score)

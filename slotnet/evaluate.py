@@ -60,9 +60,11 @@ class SlotNetMethod:
         self.prompt = str(model.prompt)
         self.dtype = dtype
         self.batch_size = batch_size
-        self.label = f"{name} (prompt={self.prompt})"
+        crop = getattr(model, "crop", "none")
+        crop = crop if isinstance(crop, str) else "box"
+        self.label = f"{name} (prompt={self.prompt})" if crop == "none" else f"{name} (prompt={self.prompt}, crop={crop})"
         self.info: dict[str, Any] = {"kind": "slotnet", "prompt": self.prompt, "checkpoint": checkpoint,
-                                     "image_size": int(model.image_size)}
+                                     "image_size": int(model.image_size), "crop": crop}
 
     def predict(self, batch: Sequence[EvalSample]) -> list[np.ndarray | None]:
         starts = [sample.start for sample in batch]
@@ -89,6 +91,10 @@ def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype:
             from slotnet.model import SlotNet
 
             model = SlotNet.from_pretrained(path, device=device)
+            if model.framing != "none":  # a model trained on crops predicts on the same crops
+                from slotnet.framing import FramedSlotNet
+
+                model = FramedSlotNet(model, "auto")
             hub_id = parse_hub_id(str(item)) if not Path(item).exists() else None
             entries.append((hub_id.repo_id if hub_id else path.resolve().name or str(path), model, str(item)))
         elif isinstance(item, tuple) and len(item) == 2:

@@ -78,8 +78,9 @@ def defaults_section(cls: type[T], name: str, given: dict[str, Any]) -> T:
 
 
 def parse_crop(text: str) -> str | Box:
-    """``none`` | ``change`` | ``X0,Y0,X1,Y1`` (a pixel box, x1 / y1 exclusive) -> the mode or the box."""
-    if text in MODES:
+    """``auto`` (the crop the model was trained on) | ``none`` | ``change`` | ``arrival`` | ``X0,Y0,X1,Y1`` (a
+    pixel box, x1 / y1 exclusive) -> the mode or the box."""
+    if text in MODES or text == "auto":
         return text
     parts = text.split(",")
     try:
@@ -87,7 +88,8 @@ def parse_crop(text: str) -> str | Box:
     except ValueError:
         values = []
     if len(values) != 4 or values[0] < 0 or values[1] < 0 or values[2] <= values[0] or values[3] <= values[1]:
-        raise UserError(f"--crop {text}: must be none, change, arrival or X0,Y0,X1,Y1 (integer pixels, 0 <= x0 < x1, 0 <= y0 < y1)")
+        raise UserError(f"--crop {text}: must be auto, none, change, arrival or X0,Y0,X1,Y1 (integer pixels, 0 <= x0 < x1, "
+                        "0 <= y0 < y1)")
     return values[0], values[1], values[2], values[3]
 
 
@@ -265,7 +267,7 @@ class FramedSlotNet:
 
     def __init__(self, model: Any, crop: str | Box = "change", settings: FramingSettings | None = None) -> None:
         self.model = model
-        self.crop = crop
+        self.crop = str(getattr(model, "framing", "none")) if crop == "auto" else crop  # auto: as it was trained
         self.settings = settings or FramingSettings.defaults()
         self.prompt = model.prompt
         self.image_size = model.image_size

@@ -33,6 +33,7 @@ from torch import nn
 from slotnet import preprocessing as prep
 from slotnet import state_dicts
 from slotnet.errors import UserError
+from slotnet.framing import MODES as FRAMINGS  # the crops a model can be trained on
 from slotnet.hub import resolve
 from slotnet.model_card import CardFacts, CardSource, write_model_card
 from slotnet.prompt_fusion import PROMPT_PROJECTIONS, build_prompt_projection
@@ -150,6 +151,7 @@ class SlotNetConfig:
     prompt: str = "diff"
     prompt_projection: str = "linear"
     sam: dict[str, Any] = field(default_factory=dict)
+    framing: str = "none"  # the crop the model was trained on (train's data.framing): inference frames pairs alike
 
     def __post_init__(self) -> None:
         if self.prompt not in PROMPT_MODES:
@@ -157,6 +159,8 @@ class SlotNetConfig:
         if self.prompt_projection not in PROMPT_PROJECTIONS:
             raise UserError(f"model.prompt_projection {self.prompt_projection!r} is unknown "
                             f"(use one of {', '.join(PROMPT_PROJECTIONS)})")
+        if self.framing not in FRAMINGS:
+            raise UserError(f"framing {self.framing!r} is unknown (use one of {', '.join(FRAMINGS)})")
         if not self.sam:
             self.sam = _sam_dicts(self.preset, None, None)
 
@@ -189,8 +193,11 @@ class SlotNetConfig:
         return int(self.sam["vision_config"].get("image_size", 1024))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"model_type": "slotnet", "format_version": 1, "preset": self.preset, "prompt": self.prompt,
-                "prompt_projection": self.prompt_projection, "sam_config": copy.deepcopy(self.sam)}
+        out = {"model_type": "slotnet", "format_version": 1, "preset": self.preset, "prompt": self.prompt,
+               "prompt_projection": self.prompt_projection, "sam_config": copy.deepcopy(self.sam)}
+        if self.framing != "none":  # a whole-frame model's config.json stays as it was
+            out["framing"] = self.framing
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "config.json") -> "SlotNetConfig":
@@ -199,7 +206,8 @@ class SlotNetConfig:
         if not isinstance(data.get("sam_config"), dict):
             raise UserError(f"{source}: field sam_config is missing")
         return cls(preset=str(data.get("preset", "custom")), prompt=str(data.get("prompt", "diff")),
-                   prompt_projection=str(data.get("prompt_projection", "linear")), sam=dict(data["sam_config"]))
+                   prompt_projection=str(data.get("prompt_projection", "linear")), sam=dict(data["sam_config"]),
+                   framing=str(data.get("framing", "none")))
 
 
 @dataclass
@@ -265,6 +273,11 @@ class SlotNet(nn.Module):
     @property
     def prompt(self) -> str:
         return self.config.prompt
+
+    @property
+    def framing(self) -> str:
+        """The crop the model was trained on (``none``: whole triplets); ``FramedSlotNet(model, "auto")`` uses it."""
+        return self.config.framing
 
     @property
     def device(self) -> torch.device:

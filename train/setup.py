@@ -146,6 +146,7 @@ def build_model(cfg: Config) -> Any:  # SlotNet
             raise UserError(
                 f"model.image_size is {model_cfg.image_size} but model.init_from {source} is a {model.image_size} px model"
             )
+    model.config.framing = str(cfg.data.framing)  # saved with every checkpoint: inference frames pairs as training did
     model.set_trainable(list(model_cfg.train_parts))
     if model_cfg.gradient_checkpointing:
         model.gradient_checkpointing_enable()

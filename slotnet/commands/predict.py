@@ -14,10 +14,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--end-frame", type=int, default=-1, help="with --video: end frame index, negative from the end")
     parser.add_argument("--out", required=True, metavar="MASK.png", help="binary 0/255 mask PNG at the input size")
     parser.add_argument("--overlay", metavar="PICTURE", help="also write the start image with the mask tinted")
-    parser.add_argument("--crop", default="none", metavar="none|change|arrival|X0,Y0,X1,Y1",
+    parser.add_argument("--crop", default="auto", metavar="auto|none|change|arrival|X0,Y0,X1,Y1",
                         help="predict on a crop and paste the mask back: change = around where start and end differ, "
                              "arrival = around the changed region the object arrived in (not its start place) "
-                             "(grown and squared, settings in slotnet/defaults.yaml's framing), or a pixel box (default none)")
+                             "(grown and squared, settings in slotnet/defaults.yaml's framing), or a pixel box; "
+                             "auto (default) = the crop the checkpoint was trained on (config.json's framing; none when unset)")
     parser.add_argument("--select", default="all", choices=("all", "arrival"),
                         help="arrival: where the slot covers both changed regions (the object's start place and its "
                              "slot), take it off the start place, told by which frame shows the object where "

@@ -42,5 +42,5 @@ def test_the_slot_is_predicted_on_the_change_crop_and_pasted_back() -> None:
     # one changed region: the arrival crop frames it as the change crop does, with the wider arrival margin
     around, _ = predict_slot(model, start, end, "arrival")
     assert around.sum() > mask.sum() and around[100:140, 150:190].all() and not around.all()
-    with pytest.raises(UserError, match="demo.slotnet_crop must be 'none', 'change' or 'arrival'"):
+    with pytest.raises(UserError, match="demo.slotnet_crop must be 'auto', 'none', 'change' or 'arrival'"):
         predict_slot(model, start, end, "tray")

@@ -1,6 +1,7 @@
 """slotnet.arrival: which changed region the object arrived in, and the slot taken off its start place."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -155,3 +156,40 @@ def test_the_arrival_crop_frames_the_slot_region_not_the_start_place() -> None:
     # the change crop holds both places
     x0, y0, x1, y1 = frame_box(start, end, "change", settings)
     assert x0 <= 30 and x1 >= 177 and y0 <= 63 and y1 >= 124
+
+
+def test_a_checkpoint_keeps_the_crop_it_was_trained_on_and_inference_frames_alike(tmp_path: Path, capsys) -> None:
+    import json
+
+    from slotnet.evaluate import load_slotnet_methods
+    from slotnet.framing import FramedSlotNet
+    from slotnet.model import SlotNet, SlotNetConfig
+    from train.cli import load_train_config
+    from train.setup import build_model
+
+    assert build_model(load_train_config(None, ["model.image_size=64", "data.framing=arrival"])).framing == "arrival"
+    plain = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8))
+    plain.save_pretrained(tmp_path / "plain")
+    assert "framing" not in json.loads((tmp_path / "plain" / "config.json").read_text())  # as before: the whole frame
+    assert SlotNet.from_pretrained(tmp_path / "plain").framing == "none"
+    plain.config.framing = "arrival"
+    plain.save_pretrained(tmp_path / "cropped")
+    loaded = SlotNet.from_pretrained(tmp_path / "cropped")
+    assert json.loads((tmp_path / "cropped" / "config.json").read_text())["framing"] == "arrival"
+    assert loaded.framing == "arrival" and FramedSlotNet(loaded, "auto").crop == "arrival"
+    assert FramedSlotNet(SlotNet.from_pretrained(tmp_path / "plain"), "auto").crop == "none"
+    # slotnet evaluate frames a cropped checkpoint's pairs as it was trained; predict --crop auto too
+    (method,) = load_slotnet_methods([str(tmp_path / "cropped")])
+    assert method.info["crop"] == "arrival" and method.label.endswith("crop=arrival)")
+    start, end = _demonstration()
+    expected = FramedSlotNet(loaded, "arrival").predict(start, end).mask
+    assert np.array_equal(method.model.predict(start, end).mask, expected)
+    argv = predict_argv(tmp_path / "cli", start, end)
+    argv[argv.index("--checkpoint") + 1] = str(tmp_path / "cropped")
+    capsys.readouterr()
+    assert main(argv) == 0
+    x0, x1, y0, y1 = (int(v) for v in re.search(r"crop x (\d+):(\d+), y (\d+):(\d+)", capsys.readouterr().out).groups())
+    # the arrival crop around the slot region (centre 165, 75; about 25 px grown by 0.75 x that on each side)
+    assert abs((x0 + x1) / 2 - 165) <= 2 and abs((y0 + y1) / 2 - 75) <= 2 and 50 <= x1 - x0 <= 70 and x1 - x0 == y1 - y0
+    with pytest.raises(UserError, match="framing 'tray' is unknown"):
+        SlotNetConfig(framing="tray")

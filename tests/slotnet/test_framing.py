@@ -123,4 +123,4 @@ def test_predict_cli_crops_and_names_the_crop(tmp_path: Path, capsys) -> None:
     assert "predicted on the crop x " in capsys.readouterr().out
     assert main(argv + ["--crop", "9,9"]) == 2
     err = capsys.readouterr().err
-    assert "--crop 9,9: must be none, change, arrival or X0,Y0,X1,Y1" in err and err.count("\n") == 1
+    assert "--crop 9,9: must be auto, none, change, arrival or X0,Y0,X1,Y1" in err and err.count("\n") == 1
