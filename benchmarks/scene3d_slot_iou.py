@@ -116,20 +116,22 @@ SELECTS = {"all": ("all",), "arrival": ("arrival",), "both": ("all", "arrival")}
 def checkpoint_rows(checkpoints: list[str], crops: tuple[str, ...], device: str,
                     selects: tuple[str, ...] = ("all",)) -> list[Any]:
     """What evaluate takes for each checkpoint, crop and select (:mod:`slotnet.arrival`): the folder itself
-    (no crop, the whole mask), or a named framed model."""
+    (no crop and the whole mask, for a model trained on whole frames), or a named framed model (``crop=none`` is
+    the whole frame also for a model trained on crops, which evaluate would frame as it was trained)."""
     from slotnet.arrival import ArrivalSelect
     from slotnet.framing import FramedSlotNet
     from slotnet.model import SlotNet
 
     rows: list[Any] = []
     for checkpoint in checkpoints:
+        loaded = SlotNet.from_pretrained(checkpoint, device=device)
         for crop in crops:
             for select in selects:
-                if crop == "none" and select == "all":
-                    rows.append(checkpoint)
+                if crop == "none" and select == "all" and loaded.framing == "none":
+                    rows.append(checkpoint)  # evaluate's own row: the whole frame, as the model was trained
                     continue
                 name = f"{Path(checkpoint).resolve().parent.name}/{Path(checkpoint).name} crop={crop}"
-                model: Any = FramedSlotNet(SlotNet.from_pretrained(checkpoint, device=device), crop)
+                model: Any = FramedSlotNet(loaded, crop)
                 if select == "arrival":
                     name, model = f"{name} select=arrival", ArrivalSelect(model)
                 rows.append((name, model))
