@@ -278,8 +278,6 @@ class FramedSlotNet:
 
     def predict_batch(self, starts: Sequence[np.ndarray], ends: Sequence[np.ndarray], dtype: Any = None,
                       batch_size: int | None = None) -> list:
-        from slotnet.model import SlotPrediction
-
         if len(starts) != len(ends):
             raise UserError(f"{len(starts)} start images but {len(ends)} end images")
         for index, (start, end) in enumerate(zip(starts, ends, strict=True)):
@@ -293,6 +291,7 @@ class FramedSlotNet:
         out = []
         for start, box, pred in zip(starts, boxes, predictions, strict=True):
             shape = start.shape[:2]
-            out.append(SlotPrediction(paste(pred.mask, box, shape, False), pred.score,
-                                      paste(pred.logits.astype(np.float32), box, shape, np.float32(OUTSIDE_LOGIT))))
+            # the wrapped model's own prediction type (slotnet.model.SlotPrediction), at the full frame's size
+            out.append(replace(pred, mask=paste(pred.mask, box, shape, False),
+                               logits=paste(pred.logits.astype(np.float32), box, shape, np.float32(OUTSIDE_LOGIT))))
         return out
