@@ -79,6 +79,7 @@ class ArrivalSelect:
         self.settings = settings or ArrivalSettings.defaults()
         self.prompt = model.prompt
         self.image_size = model.image_size
+        self.crop = getattr(model, "crop", "none")  # the wrapped model's crop (slotnet evaluate names it)
         self.last_dropped: list[bool] = []
 
     def predict(self, start_rgb: np.ndarray, end_rgb: np.ndarray, dtype: Any = None):  # -> SlotPrediction

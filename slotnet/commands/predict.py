@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slotnet.arrival import SELECTS
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="Slot-Net checkpoint folder or hub id (org/name[@revision])")
@@ -19,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "arrival = around the changed region the object arrived in (not its start place) "
                              "(grown and squared, settings in slotnet/defaults.yaml's framing), or a pixel box; "
                              "auto (default) = the crop the checkpoint was trained on (config.json's framing; none when unset)")
-    parser.add_argument("--select", default="all", choices=("all", "arrival"),
+    parser.add_argument("--select", default="all", choices=SELECTS,
                         help="arrival: where the slot covers both changed regions (the object's start place and its "
                              "slot), take it off the start place, told by which frame shows the object where "
                              "(slotnet/arrival.py; default all: the model's mask as it is)")
