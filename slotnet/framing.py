@@ -100,21 +100,23 @@ def exposure_gain(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     return np.median(a, axis=0) / np.maximum(np.median(b, axis=0), np.float32(1.0))
 
 
-def change_mask(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> np.ndarray:
-    """Bool (H, W): where start and end differ significantly (see the module docstring)."""
+def change_mask(start: np.ndarray, end: np.ndarray, settings: FramingSettings, gain: np.ndarray | None = None) -> np.ndarray:
+    """Bool (H, W): where start and end differ significantly (see the module docstring); ``gain``: their
+    :func:`exposure_gain` when the caller has it already."""
     a, b = start.astype(np.float32), end.astype(np.float32)
-    diff = np.abs(a - b * exposure_gain(a, b)).max(axis=2)
+    diff = np.abs(a - b * (exposure_gain(a, b) if gain is None else gain)).max(axis=2)
     sigma = settings.blur * max(diff.shape)
     if sigma > 0:
         diff = cv2.GaussianBlur(diff, (0, 0), sigma)
     return diff > max(settings.threshold, settings.relative * float(diff.max()))
 
 
-def change_regions(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> tuple[np.ndarray, np.ndarray]:
+def change_regions(start: np.ndarray, end: np.ndarray, settings: FramingSettings,
+                   gain: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(labels, kept): the changed regions' int32 labels (H, W) and the ``cv2.connectedComponentsWithStats``
     rows of those at least ``keep`` x the largest, largest first, their label in an appended last column
-    ((0, 6) when nothing changed)."""
-    changed = change_mask(start, end, settings).astype(np.uint8)
+    ((0, 6) when nothing changed). ``gain``: as :func:`change_mask`'s."""
+    changed = change_mask(start, end, settings, gain).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
     rows = np.concatenate([stats, np.arange(count, dtype=stats.dtype)[:, None]], axis=1)[1:]
     if not len(rows):
@@ -146,14 +148,16 @@ def _alike(a: np.ndarray, b: np.ndarray) -> float:
 def arrival_regions(start: np.ndarray, end: np.ndarray, framing: FramingSettings) -> Regions | None:
     """The arrival and departure among the two largest changed regions of an RGB uint8 pair
     (:func:`change_regions`); None when fewer than two regions changed."""
-    return _told_apart(start, end, *change_regions(start, end, framing))
+    gain = exposure_gain(start, end)  # once: the change mask and the histograms both use it
+    return _told_apart(start, end, *change_regions(start, end, framing, gain), gain)
 
 
-def _told_apart(start: np.ndarray, end: np.ndarray, labels: np.ndarray, kept: np.ndarray) -> Regions | None:
+def _told_apart(start: np.ndarray, end: np.ndarray, labels: np.ndarray, kept: np.ndarray,
+                gain: np.ndarray) -> Regions | None:
     if len(kept) < 2:
         return None
     first, second = (labels == kept[0, -1]), (labels == kept[1, -1])
-    matched_end = np.clip(end.astype(np.float32) * exposure_gain(start, end), 0, 255).astype(np.uint8)
+    matched_end = np.clip(end.astype(np.float32) * gain, 0, 255).astype(np.uint8)
     lab_start = cv2.cvtColor(start, cv2.COLOR_RGB2LAB)
     lab_end = cv2.cvtColor(matched_end, cv2.COLOR_RGB2LAB)
     # the object left the first region for the second: START there looks like END here
@@ -168,10 +172,11 @@ def _told_apart(start: np.ndarray, end: np.ndarray, labels: np.ndarray, kept: np
 def arrival_region(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> np.ndarray | None:
     """Bool (H, W): the changed region the object arrived in (:func:`arrival_regions`), the largest changed
     region when only one changed, or None when nothing changed."""
-    labels, kept = change_regions(start, end, settings)
+    gain = exposure_gain(start, end)
+    labels, kept = change_regions(start, end, settings, gain)
     if not len(kept):
         return None
-    regions = _told_apart(start, end, labels, kept)
+    regions = _told_apart(start, end, labels, kept, gain)
     return labels == kept[0, -1] if regions is None else regions.arrival
 
 
