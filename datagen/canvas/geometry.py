@@ -268,7 +268,7 @@ def blend(foreground: np.ndarray, background: np.ndarray, alpha: np.ndarray) -> 
         return cv2.add(ahead, behind)
     diff = cv2.subtract(foreground, background, dtype=cv2.CV_32F)
     cv2.multiply(diff, cv2.merge([alpha, alpha, alpha]), dst=diff)
-    return cv2.add(diff, background, dtype=cv2.CV_8U if background.dtype == np.uint8 else cv2.CV_32F)
+    return cv2.add(diff, background, dtype=cv2.CV_32F)
 
 
 def sub_roi(roi: Roi, mask_patch: np.ndarray, pad: int = 1) -> Roi | None:
