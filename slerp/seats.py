@@ -27,6 +27,7 @@ import numpy as np
 
 from slerp.registration import View, white_reference
 from slerp.tabletop import Tabletop, convex_hull_mask, footprint_area, plane_basis, tray_outline, tray_top_height
+from slotnet.imageio import padded_box
 
 CORE_SHARE = 0.15  # the seed's core: eroded by this share of its side (its rim may lie off the seat)
 LIGHTNESS_WEIGHT = 0.35  # across views: a seat's lightness moves with the light far more than its hue
@@ -223,19 +224,15 @@ def matching_seats(lab: np.ndarray, table: Tabletop, colour: np.ndarray, shape: 
     return refined + [region for region in found if best_overlap(refined, region) is None]
 
 
-def box_around(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
-    """(rows, cols) of ``mask``'s bounding box grown by ``pad`` pixels, clipped to the image."""
-    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
-    return slice(max(0, y - pad), min(mask.shape[0], y + h + pad)), slice(max(0, x - pad), min(mask.shape[1], x + w + pad))
-
-
 def with_edge(lab: np.ndarray, top: np.ndarray, seat: np.ndarray, steps: int = EDGE_STEPS) -> np.ndarray:
     """``seat`` with its edge: a colour region loses the pixels its outline crosses (their colour is a mix of the
     seat's and the surface's, and of JPEG's ringing). One ring of pixels at a time, ``steps`` times, the tray-top
     pixels just outside it that are nearer the seat's median colour than the surface's just beyond it (the pixels
     that are mostly seat) are taken in."""
     pad = steps + EDGE_SURFACE_PX + 2
-    box = box_around(seat, pad)
+    box = padded_box(seat, pad)
+    if box is None:
+        return seat
     box_lab, box_top = lab[box], top[box]
     grown = seat[box].copy()
     inner = cv2.erode(grown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
@@ -266,7 +263,9 @@ def with_lost_part(lab: np.ndarray, table: Tabletop, top: np.ndarray, seat: np.n
     reach = int(SHADE_REACH * side)
     if reach < 2 or shape.area_m2 <= 0:
         return seat
-    box = box_around(seat, reach)
+    box = padded_box(seat, reach)
+    if box is None:
+        return seat
     box_lab, box_seat, box_top = lab[box], seat[box], top[box]
     inside = box_seat & box_top
     if inside.sum() < 5:

@@ -182,6 +182,15 @@ def exact_distance(image: np.ndarray) -> np.ndarray:
         cv2.ipp.setUseIPP(use_ipp)
 
 
+def padded_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
+    """(rows, cols) of the bounding box of ``mask``'s non-zero pixels (bool or uint8 (H, W)) grown by ``pad``
+    pixels and clipped to the image, or None when it has none."""
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8) if mask.dtype == bool else mask)
+    if not w or not h:
+        return None
+    return slice(max(0, y - pad), min(mask.shape[0], y + h + pad)), slice(max(0, x - pad), min(mask.shape[1], x + w + pad))
+
+
 def upsample_linear(image: np.ndarray, width: int, height: int) -> np.ndarray:
     """``cv2.resize(image, (width, height), interpolation=cv2.INTER_LINEAR)`` for an upsampling (the
     same pixel-centre alignment and clamped edges, uint8 results within one grey level), through

@@ -9,6 +9,7 @@ import numpy as np
 
 from datagen.canvas.camera import defocus, defocus_factor
 from datagen.canvas.geometry import blend
+from slotnet.imageio import padded_box
 
 
 def tinted(grey: np.ndarray, rgb: np.ndarray) -> np.ndarray:
@@ -19,19 +20,11 @@ def tinted(grey: np.ndarray, rgb: np.ndarray) -> np.ndarray:
     return cv2.merge([grey * r, grey * g, grey * b])
 
 
-def _shape_box(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
-    """The bounding box of ``mask``'s non-zero pixels grown by ``pad`` px (clipped), or None."""
-    x, y, w, h = cv2.boundingRect(mask)
-    if not w or not h:
-        return None
-    return slice(max(0, y - pad), min(mask.shape[0], y + h + pad)), slice(max(0, x - pad), min(mask.shape[1], x + w + pad))
-
-
 def shade_fill(region: np.ndarray, mask: np.ndarray, rgb: np.ndarray, profile: str, light_dir: float) -> None:
     """Paint ``rgb`` (a colour or an albedo map of the region) through the uint8 ``mask``, shaded
     as a dome / bevel lit from ``light_dir`` (or flat). Only the shape's box (plus a 2 px empty
     ring: distances and slopes there are those of the whole region) is computed."""
-    box = _shape_box(mask, 2)
+    box = padded_box(mask, 2)
     if box is None:
         return
     region, sub_u8 = region[box], mask[box]
@@ -62,7 +55,7 @@ def soft_shadow(region: np.ndarray, mask: np.ndarray, sigma: float) -> None:
     """Darken ``region`` under the Gaussian-blurred uint8 ``mask`` (up to 40 %), computed only over
     the mask's box grown past the blur's reach (beyond it the blur of an empty mask is 0); a wide
     blur runs on a 2x or 4x smaller grid (the box edge-padded to a multiple of 4 for it)."""
-    box = _shape_box(mask, int(4 * sigma) + 3)
+    box = padded_box(mask, int(4 * sigma) + 3)
     if box is None:
         return
     sub = mask[box]
