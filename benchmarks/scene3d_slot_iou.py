@@ -111,36 +111,40 @@ def format_setting_table(table: dict[str, dict[str, float | None]], counts: dict
 CROPS = {"none": ("none",), "change": ("change",), "arrival": ("arrival",), "both": ("none", "change"),
          "all": ("none", "change", "arrival")}
 SELECTS = {"all": ("all",), "arrival": ("arrival",), "both": ("all", "arrival")}
+REFINES = {"guided": ("guided",), "none": ("none",), "both": ("none", "guided")}
 
 
 def checkpoint_rows(checkpoints: list[str], crops: tuple[str, ...], device: str,
-                    selects: tuple[str, ...] = ("all",)) -> list[Any]:
-    """What evaluate takes for each checkpoint, crop and select (:mod:`slotnet.arrival`): the folder itself
-    (no crop and the whole mask, for a model trained on whole frames), or a named framed model (``crop=none`` is
-    the whole frame also for a model trained on crops, which evaluate would frame as it was trained)."""
+                    selects: tuple[str, ...] = ("all",), refines: tuple[str, ...] = ("guided",)) -> list[Any]:
+    """What evaluate takes for each checkpoint, crop, select (:mod:`slotnet.arrival`) and refine mode
+    (:mod:`slotnet.refine`): the folder itself (no crop, the whole mask, refined as by default, for a model trained
+    on whole frames), or a named framed model (``crop=none`` is the whole frame also for a model trained on
+    crops, which evaluate would frame as it was trained)."""
     from slotnet.arrival import ArrivalSelect
     from slotnet.framing import FramedSlotNet
     from slotnet.model import SlotNet
+    from slotnet.refine import RefineSettings
 
     rows: list[Any] = []
     for checkpoint in checkpoints:
         loaded = SlotNet.from_pretrained(checkpoint, device=device)
         for crop in crops:
             for select in selects:
-                if crop == "none" and select == "all" and loaded.framing == "none":
-                    rows.append(checkpoint)  # evaluate's own row: the whole frame, as the model was trained
-                    continue
-                name = f"{Path(checkpoint).resolve().parent.name}/{Path(checkpoint).name} crop={crop}"
-                model: Any = FramedSlotNet(loaded, crop)
-                if select == "arrival":
-                    name, model = f"{name} select=arrival", ArrivalSelect(model)
-                rows.append((name, model))
+                for refine in refines:
+                    if crop == "none" and select == "all" and refine == "guided" and loaded.framing == "none":
+                        rows.append(checkpoint)  # evaluate's own row: the whole frame, as the model was trained
+                        continue
+                    name = f"{Path(checkpoint).resolve().parent.name}/{Path(checkpoint).name} crop={crop}"
+                    model: Any = FramedSlotNet(loaded, crop, refine=RefineSettings.from_mapping({"mode": refine}))
+                    if select == "arrival":
+                        name, model = f"{name} select=arrival", ArrivalSelect(model)
+                    rows.append((f"{name} refine=none" if refine == "none" else name, model))
     return rows
 
 
 def measure(roots: list[str], checkpoints: list[str], device: str = "cpu",
             batch_size: int | None = None, crops: tuple[str, ...] = ("none",),
-            selects: tuple[str, ...] = ("all",)) -> tuple[str, dict[str, Any]]:
+            selects: tuple[str, ...] = ("all",), refines: tuple[str, ...] = ("guided",)) -> tuple[str, dict[str, Any]]:
     """Score ``checkpoints`` (once per crop mode and select) and the baselines on every scene of ``roots``;
     returns (table text, JSON payload)."""
     from slotnet.evaluate import evaluate
@@ -148,7 +152,7 @@ def measure(roots: list[str], checkpoints: list[str], device: str = "cpu",
     with tempfile.TemporaryDirectory(prefix="scene3d_slot_iou_") as tmp:
         stage = Path(tmp)
         counts = stage_scenes(roots, stage)
-        rows = checkpoint_rows(checkpoints, crops, device, selects)
+        rows = checkpoint_rows(checkpoints, crops, device, selects, refines)
         result = evaluate([str(stage)], checkpoints=rows, baselines=list(BASELINES), split="test",
                           batch_size=batch_size, device=device)
     skipped = next(iter(result["datasets"].values()))["skipped"]
@@ -171,10 +175,13 @@ def main(argv: list[str] | None = None) -> int:
                              "(slotnet.framing), both (none and change) or all three rows")
     parser.add_argument("--select", choices=sorted(SELECTS), default="all",
                         help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
+    parser.add_argument("--refine", choices=sorted(REFINES), default="guided",
+                        help="Slot-Net's mask snapped to the start frame's edges (guided, slotnet/refine.py), as the model "
+                             "gives it (none), or both rows")
     parser.add_argument("--json", default=None, help="also write the table and evaluate's result as JSON")
     args = parser.parse_args(argv)
     text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size, CROPS[args.crop],
-                            SELECTS[args.select])
+                            SELECTS[args.select], REFINES[args.refine])
     print("slot IoU (%) on the human start frames, per setting")
     print(text)
     if args.json:

@@ -19,6 +19,11 @@ data:
   # removal / video 50.1 / 41.4 (whole frame) -> 65.5 / 57.2 (arrival crop; 63.6 / 41.0 on the whole frame),
   # 3-D human frames of two tuning seeds 52.8 -> 53.5 (both on the arrival crop; 30.0 on the change crop before).
   framing: arrival
+  # A training crop that misses the slot (the arrival region not found, or the departure taken for it: 38 % of
+  # the scene3d items fell back to the whole 256 px frame) is replaced by the crop around the slot and the object
+  # in END. Same data, seed and steps (unrefined masks): 3-D human frames of two tuning seeds 51.0 -> 57.0, dev set
+  # 2 removal / video 65.5 / 57.0 -> 68.3 / 59.0.
+  framing_miss: slot
   num_workers: 1
   cache_mb: 1024                  # ~3,200 decoded 192 px train samples are ~0.85 GB: later epochs skip JPEG decoding
   val_max_samples: 256

@@ -15,6 +15,7 @@ demo:                        # the human demonstration (masks on human_start / h
                              # crop around the changed region the object arrived in; none: on the whole frame (change
                              # let poor Slot-Net slots of a whole-frame model pass the check above on seat scenes:
                              # human slot IoU 87.7 -> 83.6, docs/results.md)
+  slotnet_refine: guided     # guided: Slot-Net's mask snapped to the start frame's edges (slotnet/refine.py); none: as given
   slotnet_on_end: 0.5        # where depth finds no slot, Slot-Net's is used when this share of it lies under the end
                              # object and it covers this share of the end object (a lax 0.2 let the CPU recipe's
                              # slots, 5x the object, replace a seat found in depth: human slot 94 -> 18)

@@ -239,6 +239,7 @@ def build_demonstration(start: np.ndarray, end: np.ndarray, cfg: Any, slot_mask:
     if slotnet_model is not None:
         from slerp.slot_model import predict_slot
 
-        predicted, slot_score = predict_slot(slotnet_model, start, end, str(cfg.demo.slotnet_crop))
+        predicted, slot_score = predict_slot(slotnet_model, start, end, str(cfg.demo.slotnet_crop),
+                                              str(cfg.demo.slotnet_refine))
         slot_mask, sources["slot_mask"] = choose_slot(depth_slot, kind, predicted, object_mask, end_object_mask, cfg, notes)
     return Demonstration(slot_mask, object_mask, end_object_mask, sources, slot_score, notes, track)

@@ -18,7 +18,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, arrival_regions, defaults_section
+from slotnet.defaults import defaults_section
+from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, arrival_regions
+from slotnet.prediction import prediction_from_logits
 from slotnet.sections import setting
 
 SELECTS = ("all", "arrival")  # the predicted slot as the model gives it, or with the departure taken off
@@ -86,8 +88,6 @@ class ArrivalSelect:
         return self.predict_batch([start_rgb], [end_rgb], dtype=dtype)[0]
 
     def predict_batch(self, starts: Any, ends: Any, dtype: Any = None, batch_size: int | None = None) -> list:
-        from slotnet.model import prediction_from_logits
-
         predictions = self.model.predict_batch(starts, ends, dtype=dtype, batch_size=batch_size)
         out, dropped = [], []
         for start, end, prediction in zip(starts, ends, predictions, strict=True):

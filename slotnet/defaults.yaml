@@ -15,3 +15,10 @@ framing:                 # the crop around the start/end change (slotnet predict
 arrival:                 # select=arrival: the predicted slot off the object's start place (slotnet/arrival.py)
   both_share: 0.3        # only when the slot has this share of its pixels in each of the two changed regions
   grow: 0.01             # a region reaches this share of the frame's long side past its changed pixels (6 px at 640)
+
+refine:                  # Slot-Net's mask snapped to START's edges (slotnet/refine.py), after framing, before paste-back
+  mode: guided           # none: the mask as the model gives it | guided: a guided filter of its probability, START's colour the guide
+  radius: 0.75           # window radius in the model's tokens (12 px at 192 px / patch 16): 0.5 / 0.75 / 1.0 / 1.5 read
+                         # 54.0 / 54.9 / 55.2 / 53.4 on 96 tuning 3-D human frames (51.0 unrefined), 64.4 / 64.7 / 64.3 /
+                         # 61.6 on photographic dev set 2 (61.3 unrefined), the CPU recipe's checkpoint
+  eps: 0.001             # regulariser on the guide's colour variance (colours in [0, 1]): 1e-4 / 1e-3 read alike, 1e-2 less

@@ -62,9 +62,12 @@ class SlotNetMethod:
         self.batch_size = batch_size
         crop = getattr(model, "crop", "none")
         crop = crop if isinstance(crop, str) else "box"
-        self.label = f"{name} (prompt={self.prompt})" if crop == "none" else f"{name} (prompt={self.prompt}, crop={crop})"
+        refine = getattr(getattr(model, "refine", None), "mode", "none")  # a bare SlotNet row is not refined
+        details = [f"prompt={self.prompt}"] + ([f"crop={crop}"] if crop != "none" else [])
+        details += ["refine=none"] if refine == "none" else []
+        self.label = f"{name} ({', '.join(details)})"
         self.info: dict[str, Any] = {"kind": "slotnet", "prompt": self.prompt, "checkpoint": checkpoint,
-                                     "image_size": int(model.image_size), "crop": crop}
+                                     "image_size": int(model.image_size), "crop": crop, "refine": refine}
 
     def predict(self, batch: Sequence[EvalSample]) -> list[np.ndarray | None]:
         starts = [sample.start for sample in batch]
@@ -74,7 +77,7 @@ class SlotNetMethod:
 
 
 def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype: str | None = None,
-                         batch_size: int | None = None) -> list[SlotNetMethod]:
+                         batch_size: int | None = None, refine: Any = None) -> list[SlotNetMethod]:
     """Checkpoint folders (or loaded models, or ``(name, model)`` pairs) -> Slot-Net rows.
 
     Two folders with the same name (``a/final``, ``b/final``) get ``slotnet:a/final``, ``slotnet:b/final``.
@@ -88,13 +91,12 @@ def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype:
             path = Path(resolve(item, "--checkpoint"))  # a folder, or a hub id (its snapshot folder)
             if not path.is_dir():
                 raise UserError(f"--checkpoint {item}: not a folder (a Slot-Net checkpoint is a folder with config.json)")
+            from slotnet.framing import FramedSlotNet
             from slotnet.model import SlotNet
 
-            model = SlotNet.from_pretrained(path, device=device)
-            if model.framing != "none":  # a model trained on crops predicts on the same crops
-                from slotnet.framing import FramedSlotNet
-
-                model = FramedSlotNet(model, "auto")
+            # the crop it was trained on (none: the whole frame), the mask refined (``refine``: slotnet.refine's
+            # RefineSettings, None: slotnet/defaults.yaml's)
+            model = FramedSlotNet(SlotNet.from_pretrained(path, device=device), "auto", refine=refine)
             hub_id = parse_hub_id(str(item)) if not Path(item).exists() else None
             entries.append((hub_id.repo_id if hub_id else path.resolve().name or str(path), model, str(item)))
         elif isinstance(item, tuple) and len(item) == 2:
@@ -282,13 +284,16 @@ def evaluate(
     sheet_method: str | None = None,
     workers: int = 2,
     echo: bool = False,
+    refine: Any = None,
 ) -> dict[str, Any]:
     """Evaluate Slot-Net checkpoints and baselines on each data spec; returns the JSON contract dict.
 
     ``baselines``: names, a comma list, or None (image-diff, object-mask, and object-box when ``sam``
     is given). ``checkpoints``: folders, loaded :class:`~slotnet.model.SlotNet` models or
-    ``(name, model)`` pairs. ``worst``/``sheet``: keep the ``worst`` lowest-IoU cases of the sheet
-    method (listed under ``"worst"``) and write them as a contact sheet to ``sheet``.
+    ``(name, model)`` pairs; a folder predicts on the crop it was trained on, refined by ``refine``
+    (:class:`slotnet.refine.RefineSettings`, None: slotnet/defaults.yaml's). ``worst``/``sheet``: keep the
+    ``worst`` lowest-IoU cases of the sheet method (listed under ``"worst"``) and write them as a contact
+    sheet to ``sheet``.
     """
     datasets = [str(d) for d in datasets]
     if not datasets:
@@ -306,7 +311,7 @@ def evaluate(
     needs_torch = bool(checkpoints) or "object-box" in names
     resolved_device = str(resolve_device(device)) if needs_torch else "cpu"
     methods: list[Method] = [build_baseline(n, diff_threshold, sam, resolved_device) for n in names]
-    methods += load_slotnet_methods(checkpoints, resolved_device, dtype, batch_size)
+    methods += load_slotnet_methods(checkpoints, resolved_device, dtype, batch_size, refine)
     if not methods:
         raise UserError("nothing to evaluate: give --checkpoint or --baselines")
     method_names = [m.name for m in methods]

@@ -23,25 +23,23 @@ first) say which region is which (:func:`arrival_regions`). With one changed reg
 """
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import cv2
 import numpy as np
 
-from slotnet.config import read_yaml
+from slotnet.defaults import defaults_section
 from slotnet.errors import UserError
-from slotnet.sections import build_section, setting
+from slotnet.prediction import prediction_from_logits
+from slotnet.refine import RefineSettings, refined_logits
+from slotnet.sections import setting
 
-DEFAULTS_YAML = Path(__file__).resolve().with_name("defaults.yaml")
 MODES = ("none", "change", "arrival")  # the crop: the whole frame, around the change, or around where the object arrived
 HISTOGRAM_BINS = [6, 8, 8]  # L*, a*, b* of arrival_regions: lightness coarser (the two frames' light differs)
 OUTSIDE_LOGIT = -1.0e4  # the logit pasted outside the crop (sigmoid 0: no slot there)
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, x1 / y1 exclusive
-T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -64,17 +62,6 @@ class FramingSettings:
     def from_mapping(cls, given: dict[str, Any]) -> "FramingSettings":
         """``framing`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
         return defaults_section(cls, "framing", given)
-
-
-@functools.lru_cache(maxsize=1)
-def _defaults() -> dict[str, Any]:
-    return read_yaml(DEFAULTS_YAML)
-
-
-def defaults_section(cls: type[T], name: str, given: dict[str, Any]) -> T:
-    """Section ``name`` of slotnet/defaults.yaml with the keys of ``given`` over it, built as ``cls``
-    (:func:`slotnet.sections.build_section`: one-line :class:`UserError` naming ``name.key``)."""
-    return build_section(cls, {**_defaults()[name], **given}, name)
 
 
 def parse_crop(text: str) -> str | Box:
@@ -264,16 +251,19 @@ def paste(values: np.ndarray, box: Box, shape: tuple[int, int], outside: Any) ->
 
 
 class FramedSlotNet:
-    """A Slot-Net model that predicts on the framed crop of each pair and answers at the full frame's size.
+    """A Slot-Net model that predicts on the framed crop of each pair and answers at the full frame's size,
+    its mask refined on the crop's START (:mod:`slotnet.refine`; ``refine`` None: slotnet/defaults.yaml's).
 
     ``predict`` / ``predict_batch`` take and return what :class:`slotnet.model.SlotNet`'s do, so it can
     stand where a model does (``slotnet.evaluate``'s ``(name, model)`` rows, slerp's Slot-Net call);
     ``last_boxes`` holds the crops of the latest call."""
 
-    def __init__(self, model: Any, crop: str | Box = "change", settings: FramingSettings | None = None) -> None:
+    def __init__(self, model: Any, crop: str | Box = "change", settings: FramingSettings | None = None,
+                 refine: RefineSettings | None = None) -> None:
         self.model = model
         self.crop = str(getattr(model, "framing", "none")) if crop == "auto" else crop  # auto: as it was trained
         self.settings = settings or FramingSettings.defaults()
+        self.refine = refine or RefineSettings.defaults()
         self.prompt = model.prompt
         self.image_size = model.image_size
         self.last_boxes: list[Box] = []
@@ -294,9 +284,16 @@ class FramedSlotNet:
         predictions = self.model.predict_batch(crops_s, crops_e, dtype=dtype, batch_size=batch_size)
         self.last_boxes = boxes
         out = []
-        for start, box, pred in zip(starts, boxes, predictions, strict=True):
+        for start, crop_start, box, pred in zip(starts, crops_s, boxes, predictions, strict=True):
             shape = start.shape[:2]
+            if self.refine.mode != "none":
+                pred = self._refined(pred, crop_start)
             # the wrapped model's own prediction type (slotnet.model.SlotPrediction), at the full frame's size
             out.append(replace(pred, mask=paste(pred.mask, box, shape, False),
                                logits=paste(pred.logits.astype(np.float32), box, shape, np.float32(OUTSIDE_LOGIT))))
         return out
+
+    def _refined(self, prediction: Any, crop_start: np.ndarray) -> Any:
+        token_px = self.model.patch_size * max(crop_start.shape[:2]) / self.image_size  # one token, in crop pixels
+        logits = refined_logits(prediction.logits, crop_start, self.refine, token_px)
+        return prediction if logits is prediction.logits else prediction_from_logits(logits)

@@ -36,6 +36,7 @@ from slotnet.errors import UserError
 from slotnet.framing import MODES as FRAMINGS  # the crops a model can be trained on
 from slotnet.hub import resolve
 from slotnet.model_card import CardFacts, CardSource, write_model_card
+from slotnet.prediction import SlotPrediction, prediction_from_logits
 from slotnet.prompt_fusion import PROMPT_PROJECTIONS, build_prompt_projection
 from slotnet.state_dicts import SAM_TIED_KEY, SAM_TIED_SOURCE
 
@@ -208,20 +209,6 @@ class SlotNetConfig:
         return cls(preset=str(data.get("preset", "custom")), prompt=str(data.get("prompt", "diff")),
                    prompt_projection=str(data.get("prompt_projection", "linear")), sam=dict(data["sam_config"]),
                    framing=str(data.get("framing", "none")))
-
-
-@dataclass
-class SlotPrediction:
-    """One prediction at the input's own size.
-
-    ``mask`` bool (H, W): logits > 0. ``score``: the mean sigmoid probability over the predicted
-    mask pixels (0.0 for an empty mask) - a confidence, not SAM's IoU-head estimate (that head is
-    not trained in Slot-Net). ``logits`` float32 (H, W).
-    """
-
-    mask: np.ndarray
-    score: float
-    logits: np.ndarray
 
 
 @contextlib.contextmanager
@@ -489,17 +476,6 @@ def _fill_tied_duplicate(module: nn.Module, state: dict[str, Any], prefix: str, 
     """load_state_dict pre-hook: the tied name takes the source's tensor (it is the same parameter)."""
     if prefix + _TIED_KEY not in state and prefix + _TIED_SOURCE in state:
         state[prefix + _TIED_KEY] = state[prefix + _TIED_SOURCE]
-
-
-def prediction_from_logits(logits: np.ndarray) -> SlotPrediction:
-    """float (H, W) logits -> SlotPrediction (mask = logits > 0, score = mean probability in the mask)."""
-    mask = logits > 0
-    if mask.any():
-        probability = 1.0 / (1.0 + np.exp(-logits[mask].astype(np.float64)))
-        score = float(probability.mean())
-    else:
-        score = 0.0
-    return SlotPrediction(mask=mask, score=score, logits=logits.astype(np.float32, copy=False))
 
 
 def count_parameters(model: nn.Module) -> int:

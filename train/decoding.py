@@ -12,17 +12,23 @@ compares at the original resolution.
 With ``data.framing: change`` every triplet is first cut to the crop around its start/end change
 (:func:`slotnet.framing.frame_box`, the ``framing`` settings of slotnet/defaults.yaml): the crop
 ``FramedSlotNet(model, "change")`` predicts on, so the model trains at the scale it is used at.
+``data.framing_miss: slot`` replaces a crop that misses the slot (under :data:`MISS_COVER` of its pixels
+inside, or no change found: the whole frame) by the crop around the slot and the object in END: the crop
+the framing makes when it finds the arrival. Such a crop cannot be right at inference either, and
+training on it teaches only "mark nothing" (or the whole frame, at a scale the model does not resolve).
 
 Shapes: ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S); batched (B, 3, S, S) and (B, S, S).
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Sequence
 
+import cv2
 import numpy as np
 import torch
 
-from slotnet.framing import FramingSettings, cut, frame_box
+from slotnet.framing import Box, FramingSettings, crop_box, cut, frame_box
 from slotnet.preprocessing import letterbox_masks, letterbox_uint8
 from slotnet.shardio import normalise_fields
 from slotnet.triplets import decode_triplet
@@ -47,12 +53,38 @@ def letterbox_mask(mask: np.ndarray, size: int) -> np.ndarray:
     return target[0, 0].numpy() > 0.5
 
 
-def framed_triplet(start: np.ndarray, end: np.ndarray, mask: np.ndarray, framing: str
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The triplet cut to the crop ``FramedSlotNet(model, framing)`` predicts on (``none``: as it is)."""
+MISS_MODES = ("keep", "slot")  # data.framing_miss: a crop that misses the slot is trained on as it is, or re-centred
+MISS_COVER = 0.9  # a crop with under this share of the slot's pixels inside misses it
+
+
+def missed(box: Box, mask: np.ndarray) -> bool:
+    """Whether the crop ``box`` misses the slot ``mask``: under :data:`MISS_COVER` of it inside, or the whole
+    frame (the framing found no change) around a slot that a crop of its own would frame smaller."""
+    total = int(mask.sum())
+    if not total:
+        return False
+    x0, y0, x1, y1 = box
+    return int(mask[y0:y1, x0:x1].sum()) < MISS_COVER * total or (x1 - x0, y1 - y0) == (mask.shape[1], mask.shape[0])
+
+
+def slot_box(mask: np.ndarray, object_mask: np.ndarray | None, framing: str, settings: FramingSettings) -> Box:
+    """The crop ``framing`` makes around the slot and the object in END (where the object arrived)."""
+    region = mask if object_mask is None else mask | object_mask
+    x, y, w, h = cv2.boundingRect(region.view(np.uint8))
+    margin = settings.arrival_margin if framing == "arrival" else settings.margin
+    return crop_box((x, y, x + w, y + h), mask.shape, replace(settings, margin=margin))
+
+
+def framed_triplet(start: np.ndarray, end: np.ndarray, mask: np.ndarray, framing: str, miss: str = "keep",
+                   object_mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The triplet cut to the crop ``FramedSlotNet(model, framing)`` predicts on (``none``: as it is); with
+    ``miss="slot"``, a crop that misses the slot (:func:`missed`) is the one around the slot (:func:`slot_box`)."""
     if framing == "none":
         return start, end, mask
-    box = frame_box(start, end, framing, FramingSettings.defaults())
+    settings = FramingSettings.defaults()
+    box = frame_box(start, end, framing, settings)
+    if miss == "slot" and missed(box, mask):
+        box = slot_box(mask, object_mask, framing, settings)
     framed_start, framed_end, framed_mask = cut(box, start, end, mask)
     return framed_start, framed_end, framed_mask
 
@@ -68,21 +100,22 @@ def reversible(meta: dict[str, Any]) -> bool:
 
 def decode_for_training(
     raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None,
-    framing: str = "none",
+    framing: str = "none", framing_miss: str = "keep",
 ) -> dict[str, Any]:
     """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
 
     ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w).
     Raises :class:`SampleError` on a bad sample. The mask is decoded with cv2 ourselves (webdataset's
-    ``rgb8`` would make it 3-channel); the object mask is not needed for training and not decoded.
+    ``rgb8`` would make it 3-channel); the object mask is decoded only for ``framing_miss="slot"``.
     JPEGs are decoded in full, never at a reduced DCT scale: a reduced decode gives other pixels
     than the decoder of ``slotnet evaluate`` / ``predict`` (see the module doc).
     """
     raw = normalise_fields(raw)  # start.jpeg / START.JPG members decode like start.jpg (as in evaluation)
-    slim = {k: v for k, v in raw.items() if k != "objmask.png"}
-    triplet = decode_triplet(slim)
+    wanted = raw if framing != "none" and framing_miss == "slot" else {k: v for k, v in raw.items() if k != "objmask.png"}
+    triplet = decode_triplet(wanted)
     key, task = triplet.key, triplet.task
-    start, end, mask = framed_triplet(triplet.start, triplet.end, triplet.slot_mask, framing)
+    start, end, mask = framed_triplet(triplet.start, triplet.end, triplet.slot_mask, framing, framing_miss,
+                                      triplet.object_mask)
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.crop(start, end, mask, rng)
     start, end, valid_hw = letterbox_pair(start, end, image_size)
@@ -111,9 +144,10 @@ class DecodedCache:
     still runs on every use, so batches are exactly those of an uncached stream. Samples are kept
     read-only. Keyed by (shard url, sample key): two datasets may hold equal keys."""
 
-    def __init__(self, limit_bytes: int, framing: str = "none") -> None:
+    def __init__(self, limit_bytes: int, framing: str = "none", framing_miss: str = "keep") -> None:
         self.limit_bytes = int(limit_bytes)
         self.framing = framing
+        self.framing_miss = framing_miss
         self.used_bytes = 0
         self.hits = 0
         self._entries: dict[tuple[str, str], dict[str, Any]] = {}
@@ -128,7 +162,7 @@ class DecodedCache:
         if cached is not None:
             self.hits += 1
             return cached
-        sample = decode_for_training(raw, image_size, None, None, self.framing)
+        sample = decode_for_training(raw, image_size, None, None, self.framing, self.framing_miss)
         size = sum(sample[name].nbytes for name in ("start", "end", "mask"))
         if self.used_bytes + size <= self.limit_bytes:
             for name in ("start", "end", "mask"):

@@ -22,6 +22,9 @@ data:
                                   # `slotnet predict --crop change` frames a pair (slotnet/defaults.yaml framing) |
                                   # arrival: the crop around the changed region the object arrived in (--crop
                                   # arrival); validation predicts on the same crop
+  framing_miss: keep              # a training crop that misses the slot (under 90 % of it inside, or no change found):
+                                  # keep: train on it as inference frames it | slot: the crop around the slot and
+                                  # the object in END instead (train.decoding.framed_triplet); validation keeps its crop
   augment:
     hflip: 0.5                    # probability of a horizontal flip (the same for start, end and mask)
     vflip: 0.0

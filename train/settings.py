@@ -11,6 +11,7 @@ from slotnet.framing import MODES as FRAMING_MODES
 from slotnet.prompt_fusion import PROMPT_PROJECTIONS
 from slotnet.sections import build_section, setting
 from train.augmentation import Augmentation
+from train.decoding import MISS_MODES
 
 MAX_CACHE_MB = 2**20
 
@@ -59,6 +60,7 @@ class DataSettings:
     reseed_steps: int | None = setting(lo=1, nullable=True)
     val_max_samples: int | None = setting(lo=1, nullable=True)
     framing: str = setting(choices=FRAMING_MODES)  # the crop the model trains (and validates) on
+    framing_miss: str = setting(choices=MISS_MODES)  # a training crop that misses the slot: kept, or re-centred on it
 
 
 @dataclass(frozen=True)

@@ -145,6 +145,7 @@ class TripletStream(torch.utils.data.IterableDataset):
         shuffle_initial: int,
         cache_mb: float,
         framing: str = "none",  # data.framing: the crop around the change (slotnet.framing) or the whole triplet
+        framing_miss: str = "keep",  # data.framing_miss: a crop that misses the slot kept, or re-centred on it
     ) -> None:
         super().__init__()
         if not shards:
@@ -164,12 +165,12 @@ class TripletStream(torch.utils.data.IterableDataset):
         self.shuffle_initial = int(shuffle_initial)
         # a zooming crop happens before the letterbox: nothing decoded is reusable then
         zooms = augmentation is not None and augmentation.zooms
-        self.framing = framing
-        self.cache = DecodedCache(int(cache_mb * 2**20), framing) if cache_mb > 0 and not zooms else None
+        self.framing, self.framing_miss = framing, framing_miss
+        self.cache = DecodedCache(int(cache_mb * 2**20), framing, framing_miss) if cache_mb > 0 and not zooms else None
 
     def _decode(self, raw: dict[str, Any], rng: np.random.Generator | None) -> dict[str, Any]:
         if self.cache is None:
-            return decode_for_training(raw, self.image_size, self.augmentation, rng, self.framing)
+            return decode_for_training(raw, self.image_size, self.augmentation, rng, self.framing, self.framing_miss)
         return augment_letterboxed(self.cache.decode(raw, self.image_size), self.image_size, self.augmentation, rng)
 
     def __len__(self) -> int:
@@ -291,6 +292,7 @@ def make_train_loader(
         shuffle_initial=data.shuffle_initial,
         cache_mb=data.cache_mb,
         framing=data.framing,
+        framing_miss=data.framing_miss,
     )
     if dataset.shared:
         log.warning("only %d train shards for %d processes: every rank streams all of them", len(shards), world_size)

@@ -109,7 +109,8 @@ def score_rank(model: "SlotNet", data: ValidationData, rank: int = 0, world_size
     from slotnet.evaluate import SlotNetMethod
     from slotnet.framing import FramedSlotNet
 
-    method = SlotNetMethod(model if data.framing == "none" else FramedSlotNet(model, data.framing), "slotnet:validation")
+    # framed and refined as slotnet evaluate frames and refines the saved checkpoint (slotnet/defaults.yaml's refine)
+    method = SlotNetMethod(FramedSlotNet(model, data.framing), "slotnet:validation")
     report = SkipReport()
     mine = itertools.islice(data.raw_samples(report), rank, None, world_size)
     mean = MeanScores()

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.devset.compose import STYLES
-from benchmarks.scene3d_slot_iou import CROPS, SELECTS, checkpoint_rows
+from benchmarks.scene3d_slot_iou import CROPS, REFINES, SELECTS, checkpoint_rows
 from slotnet.errors import UserError, cli_entry
 
 Table = dict[str, dict[str, float | None]]
@@ -86,10 +86,11 @@ def kind_columns(counts: dict[str, int]) -> tuple[list[str], list[str]]:
 
 
 def report(data: str, checkpoints: list[str], device: str = "cpu", batch_size: int | None = None,
-           crops: tuple[str, ...] = ("none",), selects: tuple[str, ...] = ("all",)) -> tuple[str, dict[str, Any]]:
+           crops: tuple[str, ...] = ("none",), selects: tuple[str, ...] = ("all",),
+           refines: tuple[str, ...] = ("guided",)) -> tuple[str, dict[str, Any]]:
     from slotnet.evaluate import evaluate
 
-    rows = checkpoint_rows(checkpoints, crops, device, selects)
+    rows = checkpoint_rows(checkpoints, crops, device, selects, refines)
     result = evaluate([data], checkpoints=rows, baselines=["image-diff", "object-mask", "arrival-region"], split="test",
                       batch_size=batch_size, device=device)
     table, counts = grouped(result, data)
@@ -122,12 +123,15 @@ def main(argv: list[str] | None = None) -> int:
                              "(slotnet.framing), both (none and change) or all three rows")
     parser.add_argument("--select", choices=sorted(SELECTS), default="all",
                         help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
+    parser.add_argument("--refine", choices=sorted(REFINES), default="guided",
+                        help="Slot-Net's mask snapped to the start image's edges (guided, slotnet/refine.py), as the model "
+                             "gives it (none), or both rows")
     parser.add_argument("--json", default=None, help="also write the tables and evaluate's result as JSON")
     args = parser.parse_args(argv)
     if not Path(args.data).is_dir():
         raise UserError(f"--data {args.data}: not a folder")
     text, payload = report(args.data, args.checkpoint, args.device, args.batch_size, CROPS[args.crop],
-                           SELECTS[args.select])
+                           SELECTS[args.select], REFINES[args.refine])
     print("IoU (%) per style on " + args.data)
     print(text)
     if args.json:

@@ -14,6 +14,7 @@ class ShapeModel:
 
     prompt = "diff"
     image_size = 64
+    patch_size = 8
 
     def __init__(self) -> None:
         self.seen: list[tuple[int, int]] = []
@@ -31,16 +32,18 @@ def test_the_slot_is_predicted_on_the_change_crop_and_pasted_back() -> None:
     end = start.copy()
     end[100:140, 150:190] = 200  # the object arrived: a 40 px change
     model = ShapeModel()
-    mask, score = predict_slot(model, start, end, "change")
+    mask, score = predict_slot(model, start, end, "change", "none")
     assert score == 0.5 and mask.shape == (240, 320)
     ys, xs = np.nonzero(mask)
     # the crop is a square around the change, larger than it (margin) and smaller than the frame
     assert model.seen[0][0] == model.seen[0][1] == int(mask.sum() ** 0.5)
     assert xs.min() < 150 and xs.max() >= 190 and ys.min() < 100 and ys.max() >= 140 and mask.mean() < 0.5
-    whole, _ = predict_slot(model, start, end, "none")
+    whole, _ = predict_slot(model, start, end, "none", "none")
     assert whole.all() and model.seen[-1] == (240, 320)
     # one changed region: the arrival crop frames it as the change crop does, with the wider arrival margin
-    around, _ = predict_slot(model, start, end, "arrival")
+    around, _ = predict_slot(model, start, end, "arrival", "none")
     assert around.sum() > mask.sum() and around[100:140, 150:190].all() and not around.all()
     with pytest.raises(UserError, match="demo.slotnet_crop must be 'auto', 'none', 'change' or 'arrival'"):
         predict_slot(model, start, end, "tray")
+    with pytest.raises(UserError, match="demo.slotnet_refine must be 'none' or 'guided', got 'sharp'"):
+        predict_slot(model, start, end, "change", "sharp")

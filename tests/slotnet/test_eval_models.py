@@ -10,6 +10,8 @@ import pytest
 from slotnet.baselines import mask_box, sam_box
 from slotnet.cli import main as slotnet_main
 from slotnet.evaluate import evaluate
+from slotnet.framing import FramedSlotNet
+from slotnet.refine import RefineSettings
 from tests.helpers.arrays import iou_f1
 from tests.helpers.eval_data import make_triplets, write_plain
 
@@ -49,12 +51,19 @@ def test_slotnet_rows_agree_with_model_predict(tmp_path: Path, tiny_checkpoints:
     assert result["methods"]["slotnet:tiny_diff"]["prompt"] == "diff"
     assert result["methods"]["slotnet:tiny_end"]["label"] == "slotnet:tiny_end (prompt=end)"
     assert result["worst"]["method"] == "slotnet:tiny_diff"  # the first Slot-Net gets the worst list
-    # Independent check: one model.predict per sample and hand-written IoU/F1 means.
+    unrefined = evaluate([str(folder)], checkpoints=[str(p) for p in tiny_checkpoints.values()], baselines="none",
+                         batch_size=2, device="cpu", refine=RefineSettings.from_mapping({"mode": "none"}))
+    assert unrefined["methods"]["slotnet:tiny_end"]["label"] == "slotnet:tiny_end (prompt=end, refine=none)"
+    # Independent check: one model.predict per sample (refined on START by default: slotnet.refine) and hand-written
+    # IoU/F1 means.
     for name, path in tiny_checkpoints.items():
         model = SlotNet.from_pretrained(path)
-        scores = [iou_f1(model.predict(t["start"], t["end"]).mask, t["slot"]) for t in triplets]
-        assert methods[f"slotnet:{name}"]["iou"] == pytest.approx(100 * np.mean([s[0] for s in scores]), abs=0.1)
-        assert methods[f"slotnet:{name}"]["f1"] == pytest.approx(100 * np.mean([s[1] for s in scores]), abs=0.1)
+        for rows, predict in ((methods, FramedSlotNet(model, "none").predict),
+                              (unrefined["datasets"][str(folder)]["methods"], model.predict)):
+            scores = [iou_f1(predict(t["start"], t["end"]).mask, t["slot"]) for t in triplets]
+            assert rows[f"slotnet:{name}"]["iou"] == pytest.approx(100 * np.mean([s[0] for s in scores]), abs=0.1)
+            assert rows[f"slotnet:{name}"]["f1"] == pytest.approx(100 * np.mean([s[1] for s in scores]), abs=0.1)
+    assert methods["slotnet:tiny_diff"]["iou"] != unrefined["datasets"][str(folder)]["methods"]["slotnet:tiny_diff"]["iou"]
 
 
 def test_cli_slotnet_row_sheet_and_same_named_checkpoints(tmp_path: Path, tiny_checkpoints: dict[str, Path],

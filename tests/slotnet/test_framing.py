@@ -11,8 +11,10 @@ from slotnet.cli import main
 from slotnet.errors import UserError
 from slotnet.framing import OUTSIDE_LOGIT, FramedSlotNet, FramingSettings, change_box, crop_box, frame_box, parse_crop
 from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
+from slotnet.refine import RefineSettings, refined_logits
 from tests.helpers.predict_cli import predict_argv
 
+UNREFINED = RefineSettings.from_mapping({"mode": "none"})
 EXACT = FramingSettings.from_mapping({"blur": 0.0, "threshold": 20.0, "relative": 0.0, "keep": 0.1, "margin": 0.5,
                                       "min_side": 0.0})
 
@@ -60,6 +62,7 @@ class ThresholdModel:
 
     prompt = "diff"
     image_size = 64
+    patch_size = 8
 
     def __init__(self) -> None:
         self.seen: list[tuple[int, int]] = []
@@ -79,7 +82,7 @@ def test_crop_and_paste_maps_the_mask_exactly_back() -> None:
         frame[45:55, 60:80] = level  # inside the crop (x 55:115, y 20:80)
         frame[150:160, 10:20] = level  # outside the crop: no slot there
     model = ThresholdModel()
-    framed = FramedSlotNet(model, "change", EXACT)
+    framed = FramedSlotNet(model, "change", EXACT, UNREFINED)
     prediction = framed.predict(start, end)
     assert framed.last_boxes == [(55, 20, 115, 80)] and model.seen == [(60, 60)]
     expected = np.zeros((200, 300), bool)
@@ -94,13 +97,18 @@ def test_crop_and_paste_maps_the_mask_exactly_back() -> None:
         framed.predict(start, end[:20, :30])
 
 
-def test_no_crop_is_the_model_itself() -> None:
+def test_no_crop_is_the_model_itself_and_refined_by_default() -> None:
     model = SlotNet(SlotNetConfig.from_preset("tiny", image_size=64, patch_size=8)).eval()
     start, end = _pair()
     direct = model.predict(start, end)
-    framed = FramedSlotNet(model, "none").predict(start, end)
+    framed = FramedSlotNet(model, "none", refine=UNREFINED).predict(start, end)
     assert np.array_equal(framed.mask, direct.mask) and np.array_equal(framed.logits, direct.logits)
     assert framed.score == direct.score
+    # by default (slotnet/defaults.yaml's refine) the model's logits are refined on START, one token = 8 x 300 / 64 px
+    refined = FramedSlotNet(model, "none").predict(start, end)
+    expected = refined_logits(direct.logits, start, RefineSettings.defaults(), 8 * 300 / 64)
+    assert np.array_equal(refined.logits, expected) and np.array_equal(refined.mask, expected > 0)
+    assert not np.array_equal(refined.logits, direct.logits)
 
 
 def test_parse_crop_and_bad_settings() -> None:

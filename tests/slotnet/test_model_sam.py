@@ -179,7 +179,7 @@ def test_init_from_both_layouts_gives_identical_state_dicts_and_masks(sam_source
     for name in ("c1", "c2"):
         code, out, _ = _run(["predict", "--checkpoint", tmp_path / name, "--start", sam_sources["start"],
                              "--end", sam_sources["end"], "--out", tmp_path / f"{name}.png",
-                             "--overlay", tmp_path / f"{name}_overlay.jpg"], capsys)
+                             "--overlay", tmp_path / f"{name}_overlay.jpg", "--refine", "none"], capsys)
         assert code == 0 and out.startswith("score 0.")
     mask_bytes = (tmp_path / "c1.png").read_bytes()
     assert mask_bytes == (tmp_path / "c2.png").read_bytes()

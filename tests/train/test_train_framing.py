@@ -1,4 +1,4 @@
-"""data.framing (training on the crop that ``FramedSlotNet`` predicts on) and data.augment.reverse."""
+"""data.framing (training on the crop that ``FramedSlotNet`` predicts on), data.framing_miss and data.augment.reverse."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,7 +14,7 @@ from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
 from slotnet.preprocessing import images_to_tensor, letterbox_masks
 from train.augmentation import Augmentation
 from train.cli import load_train_config
-from train.decoding import reversible
+from train.decoding import MISS_COVER, framed_triplet, missed, reversible, slot_box
 from train.settings import data_settings
 from train.stream import TripletStream
 
@@ -46,10 +46,11 @@ def _shard(folder: Path, triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray
     return [str(path)]
 
 
-def _stream(shards: list[str], framing: str, augmentation: Augmentation | None = None, n: int = 2) -> TripletStream:
+def _stream(shards: list[str], framing: str, augmentation: Augmentation | None = None, n: int = 2,
+            framing_miss: str = "keep", cache_mb: float = 0) -> TripletStream:
     return TripletStream(shards, batch_size=1, image_size=64, seed=3, rank=0, world_size=1, num_streams=1,
                          segment_batches=4, start_batch=0, end_batch=n, augmentation=augmentation, shuffle_buffer=0,
-                         shuffle_initial=0, cache_mb=0, framing=framing)
+                         shuffle_initial=0, cache_mb=cache_mb, framing=framing, framing_miss=framing_miss)
 
 
 class _Recorder:
@@ -57,6 +58,7 @@ class _Recorder:
 
     prompt = "signed"
     image_size = 64
+    patch_size = 8
 
     def __init__(self) -> None:
         self.crops: list[tuple[np.ndarray, np.ndarray]] = []
@@ -99,7 +101,80 @@ def test_data_framing_is_checked() -> None:
     cfg = load_train_config(None, ["data.train=x", "data.framing=zoom"])
     with pytest.raises(UserError, match="data.framing"):
         data_settings(cfg)
-    assert data_settings(load_train_config(None, ["data.train=x"])).framing == "none"
+    with pytest.raises(UserError, match="data.framing_miss"):
+        data_settings(load_train_config(None, ["data.train=x", "data.framing_miss=always"]))
+    defaults = data_settings(load_train_config(None, ["data.train=x"]))
+    assert (defaults.framing, defaults.framing_miss) == ("none", "keep")
+
+
+def _missed_pair() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The change is a block at (30, 40); the slot, labelled, is at (150, 240): the arrival crop misses it.
+    The object in END is drawn 6 px above the slot (it stands up out of it, as in a perspective view)."""
+    start, end, _ = _pair(30, 40)
+    slot = np.zeros(start.shape[:2], bool)
+    slot[150:174, 240:270] = True
+    object_mask = np.zeros_like(slot)
+    object_mask[144:170, 240:270] = True
+    return start, end, slot, object_mask
+
+
+def test_a_training_crop_that_misses_the_slot_is_recentred_on_it_with_framing_miss_slot() -> None:
+    start, end, slot, object_mask = _missed_pair()
+    settings = FramingSettings.defaults()
+    box = frame_box(start, end, "arrival", settings)
+    assert missed(box, slot) and slot[box[1]:box[3], box[0]:box[2]].sum() == 0
+    kept = framed_triplet(start, end, slot, "arrival", "keep", object_mask)
+    assert kept[0].shape[:2] == (box[3] - box[1], box[2] - box[0]) and not kept[2].any()  # as inference frames it
+    x0, y0, x1, y1 = slot_box(slot, object_mask, "arrival", settings)
+    # around slot | object (rows 144..173, 30 px wide) grown by the arrival margin, squared: the whole slot inside
+    side = max(round(30 * (1 + 2 * settings.arrival_margin)), round(settings.min_side * 200))
+    assert (x1 - x0, y1 - y0) == (side, side) and (x0 + x1) / 2 == pytest.approx(255, abs=1)
+    assert (y0 + y1) / 2 == pytest.approx(159, abs=1)
+    framed_start, framed_end, framed_slot = framed_triplet(start, end, slot, "arrival", "slot", object_mask)
+    assert np.array_equal(framed_start, start[y0:y1, x0:x1]) and np.array_equal(framed_end, end[y0:y1, x0:x1])
+    assert framed_slot.sum() == slot.sum()
+    # without the object mask the crop is the slot's own
+    assert slot_box(slot, None, "arrival", settings)[1] > y0
+
+
+def test_framing_miss_leaves_a_crop_that_holds_the_slot_and_covers_the_whole_frame_case() -> None:
+    start, end, slot = _pair(30, 40)  # the change is the slot: the crop holds it
+    for miss in ("keep", "slot"):
+        out = framed_triplet(start, end, slot, "arrival", miss, slot)
+        box = frame_box(start, end, "arrival", FramingSettings.defaults())
+        assert np.array_equal(out[0], start[box[1]:box[3], box[0]:box[2]]) and out[2].sum() == slot.sum()
+    # a crop holding under MISS_COVER of the slot misses it; an empty slot never does
+    box = (0, 0, 300, 200)
+    cut_slot = slot.copy()
+    assert not missed((35, 25, 80, 60), cut_slot)
+    assert missed((40, 30, 40 + int(30 * MISS_COVER) - 1, 54), cut_slot)
+    assert not missed(box, np.zeros_like(slot))
+    # nothing changed: frame_box gives the whole frame, which misses a small slot; slot re-centres on it
+    assert missed(box, slot)
+    x0, y0, x1, y1 = slot_box(slot, None, "arrival", FramingSettings.defaults())
+    assert np.array_equal(framed_triplet(start, start, slot, "arrival", "slot", None)[0], start[y0:y1, x0:x1])
+    assert (x1 - x0, y1 - y0) != (300, 200)
+    assert framed_triplet(start, start, slot, "arrival", "keep", None)[0].shape == start.shape
+
+
+def test_the_stream_recentres_missed_crops_cached_or_not(tmp_path: Path) -> None:
+    start, end, slot, object_mask = _missed_pair()
+    import webdataset as wds
+
+    from slotnet.triplets import encode_triplet
+
+    folder = tmp_path / "m"
+    folder.mkdir()
+    shard = folder / "train-0000.tar"
+    with wds.TarWriter(str(shard)) as writer:
+        writer.write(encode_triplet("t000", start, end, slot, object_mask, {"task": "framing", "style": "video"}))
+    kept = next(iter(_stream([str(shard)], "arrival", n=1)))
+    assert not kept["mask"].any()
+    for cache_mb in (0, 64):
+        recentred = next(iter(_stream([str(shard)], "arrival", n=1, framing_miss="slot", cache_mb=cache_mb)))
+        expected = framed_triplet(start, end, slot, "arrival", "slot", object_mask)[2]
+        target, _ = letterbox_masks(torch.from_numpy(np.ascontiguousarray(expected))[None], 64)
+        assert torch.equal(recentred["mask"][0], target[0, 0] > 0.5) and recentred["mask"][0].any()
 
 
 def test_reverse_plays_a_removal_triplet_backwards_with_an_empty_target() -> None:
