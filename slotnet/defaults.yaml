@@ -21,4 +21,7 @@ refine:                  # Slot-Net's mask snapped to START's edges (slotnet/ref
   radius: 0.75           # window radius in the model's tokens (12 px at 192 px / patch 16): 0.5 / 0.75 / 1.0 / 1.5 read
                          # 54.0 / 54.9 / 55.2 / 53.4 on 96 tuning 3-D human frames (51.0 unrefined), 64.4 / 64.7 / 64.3 /
                          # 61.6 on photographic dev set 2 (61.3 unrefined), the CPU recipe's checkpoint
+  max_share: 0.25        # ... but at most this x the square root of the predicted mask's area: a whole-frame model's small
+                         # slots (tuning 3-D whole frames 10.1 -> 12.7, 11.2 unrefined; its dev set 2 50.0 / 43.2 -> 52.5 / 46.1),
+                         # the arrival crop's unchanged (61.2; dev set 2 72.8 / 61.7 -> 73.1 / 61.9)
   eps: 0.001             # regulariser on the guide's colour variance (colours in [0, 1]): 1e-4 / 1e-3 read alike, 1e-2 less

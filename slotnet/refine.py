@@ -12,7 +12,9 @@ the model resolves.
 Measured with the CPU recipe's checkpoint (arrival crop; colour guide, ``eps`` 1e-3): radius 0.5 / 0.75
 / 1.0 / 1.5 tokens read 54.0 / 54.9 / 55.2 / 53.4 on the human start frames of 96 tuning 3-D scenes
 (51.0 unrefined) and 64.4 / 64.7 / 64.3 / 61.6 on photographic dev set 2 (61.3 unrefined); a grey guide
-read 54.9 / 64.5 at 0.75 tokens (docs/results.md).
+read 54.9 / 64.5 at 0.75 tokens. A whole-frame model on whole 640 x 480 frames, where a token is 53 px and
+the slot 40, lost a point (11.2 -> 10.1) until the radius was capped at a quarter of the square root of the
+mask's area (12.7; docs/results.md).
 
     settings = RefineSettings.defaults()                       # slotnet/defaults.yaml, section refine
     prediction = refined(prediction, start_rgb, settings, patch_px)
@@ -39,6 +41,7 @@ class RefineSettings:
 
     mode: str = setting(choices=MODES)
     radius: float = setting(lo=0.0, hi=8.0)  # the filter's window radius, in the model's tokens
+    max_share: float = setting(lo=0.0, hi=4.0)  # ... at most this x the square root of the predicted mask's area
     eps: float = setting(lo=1.0e-8, hi=1.0)  # the filter's regulariser on the guide's variance (colours in [0, 1])
 
     @classmethod
@@ -75,8 +78,11 @@ def guided_filter(guide_rgb: np.ndarray, values: np.ndarray, radius: int, eps: f
 def refined_logits(logits: np.ndarray, start_rgb: np.ndarray, settings: RefineSettings, token_px: float) -> np.ndarray:
     """float32 (H, W) logits of a slot predicted on ``start_rgb`` (H, W, 3) -> the refined logits (a new array).
 
-    ``token_px``: the size of one model token in this image's pixels (patch x side / image_size)."""
-    radius = int(round(settings.radius * token_px))
+    ``token_px``: the size of one model token in this image's pixels (patch x side / image_size). The radius is
+    capped by ``max_share`` x the square root of the predicted mask's area, so a slot a few tokens wide is not
+    smoothed away (a whole-frame model's slot of 0.5 % of the frame) and an empty prediction stays empty."""
+    area = int(np.count_nonzero(logits > 0))
+    radius = min(int(round(settings.radius * token_px)), int(round(settings.max_share * area ** 0.5)))
     if settings.mode == "none" or radius < 1:
         return logits
     probability = 1.0 / (1.0 + np.exp(-np.clip(logits, -60.0, 60.0).astype(np.float32)))

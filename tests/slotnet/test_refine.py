@@ -10,7 +10,7 @@ from slotnet.framing import FramedSlotNet
 from slotnet.model import SlotPrediction
 from slotnet.refine import RefineSettings, guided_filter, refined_logits
 
-GUIDED = RefineSettings.from_mapping({"mode": "guided", "radius": 1.0, "eps": 1e-3})
+GUIDED = RefineSettings.from_mapping({"mode": "guided", "radius": 1.0, "eps": 1e-3, "max_share": 0.25})
 
 
 def _edge_and_ramp() -> tuple[np.ndarray, np.ndarray]:
@@ -56,6 +56,18 @@ def test_refined_logits_keep_what_they_do_not_filter() -> None:
     assert out is not logits and np.array_equal(out[:, :7], logits[:, :7])  # the box starts 17 px left of column 24
     assert (out[12:52, 34:] > 0).all() and (out[12:52, :34] < 0).all()
     assert np.isfinite(out).all()
+
+
+def test_the_radius_is_capped_by_the_mask_size_and_an_empty_mask_stays_empty() -> None:
+    guide, _ = _edge_and_ramp()
+    logits = np.full((64, 64), -8.0, np.float32)
+    logits[30:34, 40:44] = 6.0  # a 4 x 4 slot: the cap is 0.25 x 4 = 1 px, not the 8 px of a token
+    capped = refined_logits(logits, guide, GUIDED, 8.0)
+    one_px = RefineSettings.from_mapping({"mode": "guided", "radius": 1.0, "eps": 1e-3, "max_share": 4.0})
+    assert np.array_equal(capped, refined_logits(logits, guide, one_px, 1.0))
+    assert not np.array_equal(capped, refined_logits(logits, guide, one_px, 8.0))
+    faint = np.full((64, 64), -1.0, np.float32)  # probability 0.27 everywhere, nothing predicted
+    assert refined_logits(faint, guide, GUIDED, 8.0) is faint
 
 
 def test_framed_slotnet_refines_on_the_crop_start_with_the_radius_in_tokens() -> None:
