@@ -114,6 +114,24 @@ SELECTS = {"all": ("all",), "arrival": ("arrival",), "both": ("all", "arrival")}
 REFINES = {"guided": ("guided",), "none": ("none",), "both": ("none", "guided")}
 
 
+def add_row_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--crop``, ``--select`` and ``--refine``: which Slot-Net rows :func:`checkpoint_rows` makes per checkpoint
+    (this script's and ``benchmarks.devset.report``'s)."""
+    parser.add_argument("--crop", choices=sorted(CROPS), default="none",
+                        help="Slot-Net on the whole frame (none), on the crop around the change or the arrival region "
+                             "(slotnet.framing), both (none and change) or all three rows")
+    parser.add_argument("--select", choices=sorted(SELECTS), default="all",
+                        help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
+    parser.add_argument("--refine", choices=sorted(REFINES), default="guided",
+                        help="Slot-Net's mask snapped to the start image's edges (guided, slotnet/refine.py), as the model "
+                             "gives it (none), or both rows")
+
+
+def row_modes(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    """The crops, selects and refine modes that :func:`add_row_arguments`' options ask for."""
+    return CROPS[args.crop], SELECTS[args.select], REFINES[args.refine]
+
+
 def checkpoint_rows(checkpoints: list[str], crops: tuple[str, ...], device: str,
                     selects: tuple[str, ...] = ("all",), refines: tuple[str, ...] = ("guided",)) -> list[Any]:
     """What evaluate takes for each checkpoint, crop, select (:mod:`slotnet.arrival`) and refine mode
@@ -170,18 +188,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", action="append", default=[], help="Slot-Net checkpoint folder (repeatable)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch-size", type=int, default=None)
-    parser.add_argument("--crop", choices=sorted(CROPS), default="none",
-                        help="Slot-Net on the whole frame (none), on the crop around the change or the arrival region "
-                             "(slotnet.framing), both (none and change) or all three rows")
-    parser.add_argument("--select", choices=sorted(SELECTS), default="all",
-                        help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
-    parser.add_argument("--refine", choices=sorted(REFINES), default="guided",
-                        help="Slot-Net's mask snapped to the start frame's edges (guided, slotnet/refine.py), as the model "
-                             "gives it (none), or both rows")
+    add_row_arguments(parser)
     parser.add_argument("--json", default=None, help="also write the table and evaluate's result as JSON")
     args = parser.parse_args(argv)
-    text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size, CROPS[args.crop],
-                            SELECTS[args.select], REFINES[args.refine])
+    text, payload = measure(args.scenes, args.checkpoint, args.device, args.batch_size, *row_modes(args))
     print("slot IoU (%) on the human start frames, per setting")
     print(text)
     if args.json:

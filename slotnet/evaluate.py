@@ -27,7 +27,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -42,6 +42,9 @@ from slotnet.imageio import decode_image, to_gray
 from slotnet.metrics import METRIC_NAMES, MeanScores, mask_scores
 from slotnet.progress import progress_bar
 from slotnet.sheet import DEFAULT_CELL, SheetRow, mask_thumbnail, thumbnail, write_sheet
+
+if TYPE_CHECKING:
+    from slotnet.refine import RefineSettings
 
 SLOTNET_PREFIX = "slotnet:"
 
@@ -77,7 +80,7 @@ class SlotNetMethod:
 
 
 def load_slotnet_methods(checkpoints: Sequence[Any], device: str = "cpu", dtype: str | None = None,
-                         batch_size: int | None = None, refine: Any = None) -> list[SlotNetMethod]:
+                         batch_size: int | None = None, refine: "RefineSettings | None" = None) -> list[SlotNetMethod]:
     """Checkpoint folders (or loaded models, or ``(name, model)`` pairs) -> Slot-Net rows.
 
     Two folders with the same name (``a/final``, ``b/final``) get ``slotnet:a/final``, ``slotnet:b/final``.
@@ -284,7 +287,7 @@ def evaluate(
     sheet_method: str | None = None,
     workers: int = 2,
     echo: bool = False,
-    refine: Any = None,
+    refine: "RefineSettings | None" = None,
 ) -> dict[str, Any]:
     """Evaluate Slot-Net checkpoints and baselines on each data spec; returns the JSON contract dict.
 

@@ -17,7 +17,7 @@ the slot 40, lost a point (11.2 -> 10.1) until the radius was capped at a quarte
 mask's area (12.7; docs/results.md).
 
     settings = RefineSettings.defaults()                       # slotnet/defaults.yaml, section refine
-    prediction = refined(prediction, start_rgb, settings, patch_px)
+    logits = refined_logits(prediction.logits, start_rgb, settings, token_px)   # token_px: patch x side / image_size
 """
 from __future__ import annotations
 
@@ -81,9 +81,11 @@ def refined_logits(logits: np.ndarray, start_rgb: np.ndarray, settings: RefineSe
     ``token_px``: the size of one model token in this image's pixels (patch x side / image_size). The radius is
     capped by ``max_share`` x the square root of the predicted mask's area, so a slot a few tokens wide is not
     smoothed away (a whole-frame model's slot of 0.5 % of the frame) and an empty prediction stays empty."""
+    if settings.mode == "none":
+        return logits
     area = int(np.count_nonzero(logits > 0))
     radius = min(int(round(settings.radius * token_px)), int(round(settings.max_share * area ** 0.5)))
-    if settings.mode == "none" or radius < 1:
+    if radius < 1:
         return logits
     probability = 1.0 / (1.0 + np.exp(-np.clip(logits, -60.0, 60.0).astype(np.float32)))
     rows, cols = np.nonzero(probability > MIN_PROBABILITY)

@@ -58,8 +58,8 @@ MISS_COVER = 0.9  # a crop with under this share of the slot's pixels inside mis
 
 
 def missed(box: Box, mask: np.ndarray) -> bool:
-    """Whether the crop ``box`` misses the slot ``mask``: under :data:`MISS_COVER` of it inside, or the whole
-    frame (the framing found no change) around a slot that a crop of its own would frame smaller."""
+    """Whether the crop ``box`` misses the (non-empty) slot ``mask``: under :data:`MISS_COVER` of it inside, or
+    the whole frame (the framing found no change)."""
     total = int(mask.sum())
     if not total:
         return False

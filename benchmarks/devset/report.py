@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.devset.compose import STYLES
-from benchmarks.scene3d_slot_iou import CROPS, REFINES, SELECTS, checkpoint_rows
+from benchmarks.scene3d_slot_iou import add_row_arguments, checkpoint_rows, row_modes
 from slotnet.errors import UserError, cli_entry
 
 Table = dict[str, dict[str, float | None]]
@@ -118,24 +118,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", action="append", default=[], help="Slot-Net checkpoint folder (repeatable)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch-size", type=int, default=None)
-    parser.add_argument("--crop", choices=sorted(CROPS), default="none",
-                        help="Slot-Net on the whole frame (none), on the crop around the change or the arrival region "
-                             "(slotnet.framing), both (none and change) or all three rows")
-    parser.add_argument("--select", choices=sorted(SELECTS), default="all",
-                        help="Slot-Net's whole mask (all), taken off the object's start place (arrival: slotnet/arrival.py), or both rows")
-    parser.add_argument("--refine", choices=sorted(REFINES), default="guided",
-                        help="Slot-Net's mask snapped to the start image's edges (guided, slotnet/refine.py), as the model "
-                             "gives it (none), or both rows")
+    add_row_arguments(parser)
     parser.add_argument("--json", default=None, help="also write the tables and evaluate's result as JSON")
     args = parser.parse_args(argv)
     if not Path(args.data).is_dir():
         raise UserError(f"--data {args.data}: not a folder")
-    text, payload = report(args.data, args.checkpoint, args.device, args.batch_size, CROPS[args.crop],
-                           SELECTS[args.select], REFINES[args.refine])
+    text, payload = report(args.data, args.checkpoint, args.device, args.batch_size, *row_modes(args))
     print("IoU (%) per style on " + args.data)
     print(text)
     if args.json:
-        Path(args.json).write_text(json.dumps(payload, indent=1, allow_nan=False) + "\n")
+        from slotnet.fsutil import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(payload, indent=1, allow_nan=False) + "\n")
     return 0
 
 
