@@ -47,3 +47,21 @@ def test_the_slot_is_predicted_on_the_change_crop_and_pasted_back() -> None:
         predict_slot(model, start, end, "tray")
     with pytest.raises(UserError, match="demo.slotnet_refine must be 'none' or 'guided', got 'sharp'"):
         predict_slot(model, start, end, "change", "sharp")
+
+
+def test_demo_slotnet_refine_snaps_the_slot_to_the_start_frame_or_leaves_it() -> None:
+    from slotnet.refine import RefineSettings, refined_logits
+
+    start = np.full((64, 64, 3), 40, np.uint8)
+    start[:, 34:] = 200  # START's edge at column 34; the model's soft edge is at 30
+    ramp = np.broadcast_to(((np.arange(64) - 30) / 3).astype(np.float32), (64, 64)).copy()
+
+    class Ramp(ShapeModel):
+        def predict_batch(self, starts, ends, dtype=None, batch_size=None) -> list[SlotPrediction]:
+            return [SlotPrediction(ramp > 0, 0.5, ramp) for _ in starts]
+
+    raw, _ = predict_slot(Ramp(), start, start.copy(), "none", "none")
+    refined, _ = predict_slot(Ramp(), start, start.copy(), "none", "guided")
+    assert np.array_equal(raw, ramp > 0)
+    expected = refined_logits(ramp, start, RefineSettings.defaults(), 8 * 64 / 64) > 0
+    assert np.array_equal(refined, expected) and not np.array_equal(refined, raw)
