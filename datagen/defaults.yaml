@@ -94,7 +94,7 @@ canvas:
   photometric_jitter: true     # exposure, white balance, sensor noise and JPEG differences, per frame:
   jitter_exposure: 0.1         #   gain in [1 - e, 1 + e]
   jitter_white_balance: 0.04   #   per-channel gain in [1 - w, 1 + w]
-  jitter_noise: 4.0            #   Gaussian noise sigma up to this, grey levels
+  jitter_noise: 4.0            #   Gaussian noise sigma up to this, grey levels (drawn on a 0.25 grid)
   jitter_jpeg: [60, 95]        #   the camera's JPEG, at a quality in this range: the stored bytes
 outpaint:
   backend: auto           # auto | procedural | sdxl

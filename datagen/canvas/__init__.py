@@ -59,7 +59,7 @@ from datagen.canvas.geometry import (
     warp_mask_stack,
     warp_masks,
 )
-from datagen.canvas.jitter import noise_bank, photometric_jitter
+from datagen.canvas.jitter import noise_bank, noise_normals, photometric_jitter
 from datagen.canvas.paste import cutout, free_table, paste_clutter, paste_free
 from datagen.canvas.settings import (
     STYLES,
@@ -85,7 +85,8 @@ __all__ = [
     "NO_CHANGE", "STYLES", "VIDEO_WHERE", "CameraSettings", "CanvasSettings", "CanvasTransform", "LightGain", "LightSettings", "PlacedCrop",
     "PlacedPair", "PlacementSettings", "Roi", "StyleSettings", "affine_matrix", "apply_style", "bbox_roi", "blend",
     "defocus", "defocus_factor", "composite_pair", "cutout", "differing_box", "edge_centres", "free_table", "full_mask",
-    "keepout_mask", "light_frame", "light_pair", "line_kernel", "motion_blur", "move_from_other_slot", "noise_bank", "object_box",
+    "keepout_mask", "light_frame", "light_pair", "line_kernel", "motion_blur", "move_from_other_slot", "noise_bank", "noise_normals",
+    "object_box",
     "paste_clutter", "paste_free", "paste_roi", "photometric_jitter", "place_object_elsewhere",
     "place_pick_object_in_start", "roi_matrix", "sample_style", "sample_transform", "scene_light", "stack_masks",
     "start_change_box", "sub_roi", "transform_points", "video_where_order", "warp_alpha", "warp_crop", "warp_image", "warp_mask_stack",

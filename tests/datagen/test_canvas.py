@@ -258,8 +258,8 @@ def test_photometric_jitter_without_noise_is_exactly_the_per_channel_gain_and_of
     for seed in range(20):
         out, info, _ = canvas.photometric_jitter(image, seed, settings)
         gains = info["gain"] * np.asarray(info["white_balance"])
-        # the gains saturate first (the sensor clips), then the offset (its black level)
-        expected = np.clip(np.rint(np.clip(np.rint(image * gains), 0, 255) + info["offset"]), 0, 255)
+        # the gains and the offset in one rounding and one saturation
+        expected = np.clip(np.rint(image * gains + info["offset"]), 0, 255)
         assert np.abs(out.astype(int) - expected).max() <= 1  # the record is rounded to 6 digits
         assert info["noise_sigma"] == 0.0 and info["jpeg_quality"] == 100
 
@@ -286,11 +286,12 @@ def test_sensor_noise_has_the_recorded_std_and_no_bias() -> None:
     checked = 0
     for seed in range(12):
         out, info, _ = canvas.photometric_jitter(image, seed, settings)
-        residual = out.astype(np.float64) - (128 + info["offset"])  # offset and noise are rounded together
+        residual = out.astype(np.float64) - np.rint(128 + info["offset"])  # the noise-free frame, rounded
         sigma = info["noise_sigma"]
+        assert sigma / canvas.jitter.NOISE_SIGMA_STEP == round(sigma / canvas.jitter.NOISE_SIGMA_STEP)  # on the grid
         expected = np.sqrt(sigma ** 2 + 1 / 12)  # the noise, and its rounding to grey levels (sigma >= 1)
-        if sigma < 1:  # too little noise to dither the rounding of the offset
-            assert residual.std() < 1 and abs(residual.mean()) <= 0.5
+        if sigma < 1:
+            assert residual.std() < 1.1 and abs(residual.mean()) < 0.02
             continue
         checked += 1
         assert abs(residual.std() - expected) < 0.02 * expected + 0.02, (seed, residual.std(), sigma)
@@ -299,6 +300,9 @@ def test_sensor_noise_has_the_recorded_std_and_no_bias() -> None:
             assert abs(residual[..., c].std() - expected) < 0.03 * expected + 0.03
         if sigma > 2:
             assert abs(np.corrcoef(residual[..., 0].ravel(), residual[..., 1].ravel())[0, 1]) < 0.02
+            # each quadrant has its own window of the bank: no two of them repeat each other
+            quads = [residual[y0:y0 + 128, x0:x0 + 128, 0].ravel() for y0 in (0, 128) for x0 in (0, 128)]
+            assert max(abs(np.corrcoef(a, b)[0, 1]) for i, a in enumerate(quads) for b in quads[i + 1:]) < 0.05
     assert checked >= 8
     # two frames of one pair get different noise
     a = canvas.photometric_jitter(image, 1, settings)[0].astype(int) - 128

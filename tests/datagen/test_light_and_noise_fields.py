@@ -49,20 +49,46 @@ def test_scene_light_gives_an_8_bit_gain_and_a_uint8_glare_that_brightens_only()
         assert (lit.astype(int) - 100 == np.minimum(glare.astype(int), 155)).all()  # added, saturated
 
 
-def test_the_noise_bank_is_uint8_standard_normals_at_its_scale_and_the_same_every_time() -> None:
-    bank = jitter.noise_bank(256)
-    assert bank.dtype == np.uint8 and bank.shape == (256 + jitter.NOISE_BANK_MARGIN,) * 2 + (3,)
-    assert not bank.flags.writeable
-    normals = (bank.astype(np.float64) - jitter.NOISE_BANK_BIAS) / jitter.NOISE_BANK_SCALE
-    assert abs(normals.mean()) < 0.01 and abs(normals.std() - 1) < 0.005
-    assert normals.min() >= -4.0 and normals.max() <= 4.0 and (np.abs(normals) > 3.9).mean() < 1e-3  # clipped at 4 sigma only
+def test_the_noise_bank_is_the_rounded_noise_split_into_uint8_parts_and_the_same_every_time() -> None:
+    normals = jitter.noise_normals(256)
+    assert normals.dtype == np.float32 and normals.shape == (256, 256, 3) and not normals.flags.writeable
+    assert abs(float(normals.mean())) < 0.01 and abs(float(normals.std()) - 1) < 0.005
+    assert np.abs(normals).max() <= jitter.NOISE_CLIP_SIGMA and (np.abs(normals) > 3.9).mean() < 1e-3  # clipped at 4 sigma only
+    positive, negative = jitter.noise_bank(256, 2.75)
+    assert positive.dtype == negative.dtype == np.uint8 and not positive.flags.writeable
+    np.testing.assert_array_equal(positive.astype(int) - negative, np.rint(2.75 * normals.astype(np.float64)))
+    assert not ((positive > 0) & (negative > 0)).any()
+    jitter.noise_normals.cache_clear()
     jitter.noise_bank.cache_clear()
-    np.testing.assert_array_equal(jitter.noise_bank(256), bank)
+    np.testing.assert_array_equal(jitter.noise_normals(256), normals)
+    np.testing.assert_array_equal(jitter.noise_bank(256, 2.75)[1], negative)
+    assert jitter.noise_bank_side(1024, 768) == 512 + jitter.NOISE_BANK_MARGIN  # a quadrant's window, anywhere in the margin
 
 
-def test_the_jitter_with_the_scene_light_is_light_glare_gains_then_offset_to_a_grey_level() -> None:
+def test_the_noise_is_added_per_quadrant_from_each_window_and_saturated() -> None:
+    """:func:`jitter.add_noise` on a frame of odd sides: every quadrant is its window of the bank
+    added (with the drawn sign) and saturated at 0 and 255."""
+    settings = _settings({"jitter_noise": 40.0}).camera
+    frame = np.full((37, 51, 3), 128, np.uint8)
+    frame[:, :5] = 250  # saturates above
+    frame[:, -5:] = 3  # and below
+    for seed in range(6):
+        drawn = jitter.draw_jitter(seed, settings)
+        if drawn.noise_sigma == 0:
+            continue
+        positive, negative = jitter.noise_bank(jitter.noise_bank_side(37, 51), drawn.noise_sigma)
+        noise = drawn.noise_sign * (positive.astype(int) - negative)
+        out = jitter.add_noise(frame.copy(), drawn)
+        quadrants = jitter.quadrants(37, 51)
+        assert sum((y1 - y0) * (x1 - x0) for y0, y1, x0, x1 in quadrants) == 37 * 51
+        for (y0, y1, x0, x1), (oy, ox) in zip(quadrants, drawn.noise_windows, strict=True):
+            window = noise[oy:oy + y1 - y0, ox:ox + x1 - x0]
+            np.testing.assert_array_equal(out[y0:y1, x0:x1], np.clip(frame[y0:y1, x0:x1] + window, 0, 255))
+
+
+def test_the_jitter_with_the_scene_light_is_light_glare_then_gains_and_offset_to_a_grey_level() -> None:
     """One frame through the camera with the scene light handed to it (as apply_style does without
-    a defocus blur): the light, the glare, the channel gains (each saturated), then the offset; the
+    a defocus blur): the light, the glare (each saturated), then the channel gains and the offset; the
     same bytes as lighting the frame first, and within a grey level of the float chain."""
     lit = _settings({"light_gradient": 0.5, "shadow_prob": 1.0, "glare_prob": 1.0, "jitter_noise": 0.0})
     image = _image(96, 5)
@@ -73,7 +99,6 @@ def test_the_jitter_with_the_scene_light_is_light_glare_gains_then_offset_to_a_g
         lit_first = canvas.light_frame(image, gain, glare, 0.0)
         np.testing.assert_array_equal(out, canvas.photometric_jitter(lit_first, seed, lit.camera)[0])
         gains = info["gain"] * np.asarray(info["white_balance"])
-        gained = np.clip(np.rint(lit_first * gains), 0, 255)
-        expected = np.clip(np.rint(gained + info["offset"]), 0, 255)
+        expected = np.clip(np.rint(lit_first * gains + info["offset"]), 0, 255)  # one rounding, one saturation
         assert np.abs(out.astype(int) - expected).max() <= 1
         assert jpeg == encode_jpeg(out, info["jpeg_quality"])
