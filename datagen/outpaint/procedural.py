@@ -357,10 +357,10 @@ class ProceduralOutpaint:
         params = self.scene_params(size, canvas_alpha, prompt, seed, alpha_box)
         work = self.work_size(size)
         img = self._surface(params, work)
-        self._lighting(img, params, work)
         for d in params["distractors"]:
             self._distractor(img, d, work, params)
-        small = cv2.convertScaleAbs(img, alpha=255.0)
+        # the room's light falls on the distractors too; lit, scaled to grey levels and saturated in one pass
+        small = cv2.multiply(img, self._lighting(params, work), scale=255.0, dtype=cv2.CV_8U)
         return upsample_linear(small, size, size), params
 
     def outpaint(
@@ -419,17 +419,16 @@ class ProceduralOutpaint:
         return img
 
     @staticmethod
-    def _lighting(img: np.ndarray, p: dict[str, Any], n: int) -> None:
-        """Directional fall-off, vignette, brightness and colour tint (computed coarse: it is smooth)."""
+    def _lighting(p: dict[str, Any], n: int) -> np.ndarray:
+        """The room's light, (n, n, 3) float32: directional fall-off, vignette, brightness and colour
+        tint (computed coarse: it is smooth)."""
         coarse = 32
         xx, yy = _centred_grid(coarse)
         a = p["light_dir_rad"]
         ramp = 1.0 + p["light_falloff"] * 2.0 * (np.cos(a) * xx + np.sin(a) * yy)
         vignette = 1.0 - p["vignette"] * 2.0 * (xx * xx + yy * yy)
         gain = ((ramp * vignette * p["brightness"])[..., None] * np.asarray(p["tint"])).astype(np.float32)
-        gain = upsample_linear(gain, n, n)  # (n, n, 3): tint folded in
-        cv2.multiply(img, gain, dst=img)
-        np.clip(img, 0.0, 1.0, out=img)
+        return upsample_linear(gain, n, n)  # tint folded in
 
     @staticmethod
     def _distractor(img: np.ndarray, d: dict[str, Any], n: int, p: dict[str, Any]) -> None:

@@ -78,3 +78,23 @@ def test_distractors_keep_clear_of_the_object_unless_drawn_near() -> None:
                 else:
                     assert np.hypot(dx, dy) > d["r"]
         assert (close > 0) == (near > 0)  # clutter_near lets some come right up to (under) the object
+
+
+def test_the_room_light_falls_on_the_distractors_too(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The background's brightness halved: every pixel, the distractors' included, is halved (the
+    light is applied after they are drawn, in one pass to grey levels)."""
+    backend = ProceduralOutpaint({})
+    _, alpha = _canvas()
+    params = backend.scene_params(S, alpha, PROMPT, 3)
+    assert params["distractors"], "the prompt names a mug and books: the scene has distractors"
+    original = ProceduralOutpaint.scene_params
+
+    def dimmed(self: ProceduralOutpaint, *args: object, **kwargs: object) -> dict:
+        out = original(self, *args, **kwargs)  # type: ignore[arg-type]
+        return dict(out, brightness=out["brightness"] * 0.5)
+
+    bright, _ = backend.background(S, alpha, PROMPT, 3)
+    monkeypatch.setattr(ProceduralOutpaint, "scene_params", dimmed)
+    dim, _ = backend.background(S, alpha, PROMPT, 3)
+    lit = bright < 250  # not saturated before
+    assert np.abs(dim[lit].astype(float) - bright[lit] / 2).max() <= 1.5
