@@ -11,6 +11,12 @@ framing:                 # the crop around the start/end change (slotnet predict
                          # tray around the slot in view): 0.5 / 0.75 / 1.0 read 49.0 / - / 48.5 and 52.2 / 54.9 / 53.3 on
                          # two 48-scene tuning sets of 3-D human frames (recipe checkpoint)
   min_side: 0.25         # the square crop's side is at least this share of the frame's short side
+  vote: 1.5              # crop arrival, two changed regions: Slot-Net predicts on the crop around each, and the region
+                         # with the larger share of the predicted probability in it, + vote x the histogram evidence,
+                         # is the arrival (null: the histograms alone). Tuning dev set (seed 5678, 240 pairs) removal /
+                         # video, then 96 tuning 3-D human frames, two checkpoints: null 70.2 / 63.7, 68.6 / 61.1; 61.2,
+                         # 59.0 | 1.0: 77.4 / 68.7, 74.5 / 66.4; 59.8, 59.0 | 1.5: 77.0 / 67.7, 74.8 / 64.3; 61.2, 59.0 |
+                         # 2.0: 75.7 / 67.7, 74.1 / 64.3. One more forward pass for such a pair
 
 arrival:                 # select=arrival: the predicted slot off the object's start place (slotnet/arrival.py)
   both_share: 0.3        # only when the slot has this share of its pixels in each of the two changed regions

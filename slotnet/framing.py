@@ -16,6 +16,13 @@ START at the arrival (an empty slot) need not look like END at the departure (ba
 histograms of the two cross pairs (Lab, 6 x 8 x 8 bins, intersection; END brought to START's exposure
 first) say which region is which (:func:`arrival_regions`). With one changed region, that region.
 
+The histograms cannot tell the two regions apart where both cross pairs look alike: an object moved from
+one slot to another (an empty cavity on both sides), or a removal-style pair whose second region is a
+shadow or a camera shift. So :class:`FramedSlotNet` lets the model vote (``framing.vote``): it predicts
+on the crop around each of the two regions, and the region with the larger share of the predicted
+probability inside it, plus ``vote`` x the histogram evidence, is the arrival (one extra forward pass
+for such a pair; ``frame_box``, which training's crops use, keeps the histograms alone).
+
     settings = FramingSettings.defaults()                 # slotnet/defaults.yaml, section framing
     framed = FramedSlotNet(model, "change", settings)     # or "arrival", "none", a box (x0, y0, x1, y1)
     prediction = framed.predict(start, end)               # SlotPrediction at the full frame's size
@@ -53,6 +60,9 @@ class FramingSettings:
     margin: float = setting(lo=0.0, hi=4.0)  # the box grows by this x its long side on every side
     arrival_margin: float = setting(lo=0.0, hi=4.0)  # ... the arrival region's box (crop ``arrival``) by this
     min_side: float = setting(lo=0.0, hi=1.0)  # the crop's side is at least this share of the frame's short side
+    # crop ``arrival`` with two changed regions in FramedSlotNet: the model's share of the predicted probability in
+    # each region + this x the histogram evidence picks the arrival; null: the histograms alone
+    vote: float | None = setting(lo=0.0, hi=100.0, nullable=True)
 
     @classmethod
     def defaults(cls) -> "FramingSettings":
@@ -170,10 +180,54 @@ def arrival_region(start: np.ndarray, end: np.ndarray, settings: FramingSettings
 def arrival_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
     """The bounding box of :func:`arrival_region`, or None when nothing changed."""
     region = arrival_region(start, end, settings)
-    if region is None:
-        return None
+    return None if region is None else region_box(region)
+
+
+def region_box(region: np.ndarray) -> Box:
+    """The bounding box of a bool (H, W) region."""
     x, y, w, h = cv2.boundingRect(region.view(np.uint8))
     return x, y, x + w, y + h
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """The two crops ``crop arrival`` chooses between (the first one: the histograms' arrival), the
+    regions they are around, and the histograms' evidence for the first."""
+
+    boxes: tuple[Box, Box]
+    regions: tuple[np.ndarray, np.ndarray]
+    evidence: float
+
+
+def arrival_candidates(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Candidates | None:
+    """The crops around the arrival and the departure that :func:`arrival_regions` tells apart, or None
+    when fewer than two regions changed."""
+    regions = arrival_regions(start, end, settings)
+    if regions is None:
+        return None
+    around = replace(settings, margin=settings.arrival_margin)
+    boxes = tuple(crop_box(region_box(r), start.shape[:2], around) for r in (regions.arrival, regions.departure))
+    return Candidates((boxes[0], boxes[1]), (regions.arrival, regions.departure), regions.evidence)
+
+
+def sigmoid(logits: np.ndarray) -> np.ndarray:
+    """float32 probabilities of logits (clipped: no overflow warning for the pasted -1e4)."""
+    return 1.0 / (1.0 + np.exp(-np.clip(logits.astype(np.float32), -60.0, 60.0)))
+
+
+def vote_scores(candidates: Candidates, probabilities: Sequence[np.ndarray], weight: float) -> np.ndarray:
+    """(2,) the vote of each candidate: its share of the predicted probability that lies in its own region
+    (grown by 1 % of the frame's long side; ``probabilities``: each crop's sigmoid, at its crop's size),
+    plus ``weight`` x the histogram evidence (+ for the histograms' arrival, - for the other)."""
+    height, width = candidates.regions[0].shape
+    grow = max(1, int(round(0.01 * max(height, width))))
+    kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
+    mass = np.zeros(2)
+    for index, (box, region, probability) in enumerate(zip(candidates.boxes, candidates.regions, probabilities, strict=True)):
+        inside = cv2.dilate(cut(box, region.view(np.uint8))[0], kernel) > 0
+        mass[index] = float(probability[inside].sum())
+    share = mass / mass.sum() if mass.sum() > 0 else np.full(2, 0.5)
+    return share + weight * candidates.evidence * np.array([1.0, -1.0])
 
 
 def change_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
@@ -278,10 +332,21 @@ class FramedSlotNet:
         for index, (start, end) in enumerate(zip(starts, ends, strict=True)):
             if start.shape != end.shape:
                 raise UserError(f"pair {index}: start is {start.shape[1]}x{start.shape[0]} but end is {end.shape[1]}x{end.shape[0]}")
-        boxes = [frame_box(s, e, self.crop, self.settings) for s, e in zip(starts, ends, strict=True)]
-        crops = [cut(box, s, e) for s, e, box in zip(starts, ends, boxes, strict=True)]
-        crops_s, crops_e = [c[0] for c in crops], [c[1] for c in crops]
-        predictions = self.model.predict_batch(crops_s, crops_e, dtype=dtype, batch_size=batch_size)
+        voting = self.crop == "arrival" and self.settings.vote is not None
+        candidates = [arrival_candidates(s, e, self.settings) if voting else None for s, e in zip(starts, ends, strict=True)]
+        boxes = [frame_box(s, e, self.crop, self.settings) if c is None else c.boxes[0]
+                 for s, e, c in zip(starts, ends, candidates, strict=True)]
+        # each pair's crop, and the departure's crop of a pair the model votes on, in one batch
+        jobs = [(i, box) for i, box in enumerate(boxes)] + [(i, c.boxes[1]) for i, c in enumerate(candidates) if c is not None]
+        crops = [cut(box, starts[i], ends[i]) for i, box in jobs]
+        predicted = self.model.predict_batch([c[0] for c in crops], [c[1] for c in crops], dtype=dtype, batch_size=batch_size)
+        predictions, crops_s = list(predicted[:len(boxes)]), [c[0] for c in crops[:len(boxes)]]
+        for (i, box), crop, other in zip(jobs[len(boxes):], crops[len(boxes):], predicted[len(boxes):], strict=True):
+            candidate, weight = candidates[i], self.settings.vote
+            assert candidate is not None and weight is not None
+            scores = vote_scores(candidate, [sigmoid(p.logits) for p in (predictions[i], other)], weight)
+            if scores[1] > scores[0]:  # the model says the histograms' departure is the arrival
+                boxes[i], predictions[i], crops_s[i] = box, other, crop[0]
         self.last_boxes = boxes
         out = []
         for start, crop_start, box, pred in zip(starts, crops_s, boxes, predictions, strict=True):

@@ -132,3 +132,48 @@ def test_predict_cli_crops_and_names_the_crop(tmp_path: Path, capsys) -> None:
     assert main(argv + ["--crop", "9,9"]) == 2
     err = capsys.readouterr().err
     assert "--crop 9,9: must be auto, none, change, arrival or X0,Y0,X1,Y1" in err and err.count("\n") == 1
+
+
+def _moved_pair() -> tuple[np.ndarray, np.ndarray]:
+    """A 200 x 300 grey pair in which a bright block left y 120:140, x 200:230 (bright in START) and arrived at
+    y 40:60, x 30:60 (bright in END): the histograms' arrival is the latter, by a small margin."""
+    rng = np.random.default_rng(1)
+    start = rng.integers(90, 110, (200, 300, 3)).astype(np.uint8)
+    end = start.copy()
+    start[120:140, 200:230] = 230
+    end[40:60, 30:60] = 230
+    return start, end
+
+
+def test_the_model_votes_between_the_two_changed_regions() -> None:
+    from slotnet.framing import arrival_candidates, vote_scores
+
+    start, end = _moved_pair()
+    candidates = arrival_candidates(start, end, EXACT)
+    # both cross pairs look alike (block to block, grey to grey): the histograms barely tell them apart
+    assert candidates is not None and 0 < candidates.evidence < 0.1
+    arrival, departure = candidates.boxes
+    assert arrival[0] < 60 < departure[0]  # the histograms' arrival is the END block's crop
+    # the stand-in marks START's bright pixels: all its probability lies in the departure's crop
+    for vote, chosen, calls in ((None, arrival, 1), (100.0, arrival, 2), (0.1, departure, 2)):
+        model = ThresholdModel()
+        settings = FramingSettings.from_mapping({**vars(EXACT), "vote": vote})
+        prediction = FramedSlotNet(model, "arrival", settings, UNREFINED).predict(start, end)
+        assert len(model.seen) == calls
+        x0, y0, x1, y1 = chosen
+        assert prediction.mask[y0:y1, x0:x1].sum() == (prediction.mask.sum() if chosen == departure else 0)
+        outside = np.ones((200, 300), bool)
+        outside[y0:y1, x0:x1] = False
+        assert (prediction.logits[outside] == OUTSIDE_LOGIT).all()  # the chosen crop's prediction, pasted there
+    # the scores by hand: each crop's probability mass inside its own region (grown by 3 px), as shares,
+    # + weight x evidence for the first; the second crop's mass lies in its corner, outside its region
+    first = np.full((arrival[3] - arrival[1], arrival[2] - arrival[0]), 0.5, np.float32)
+    second = np.zeros((departure[3] - departure[1], departure[2] - departure[0]), np.float32)
+    second[:5, :5] = 1.0
+    np.testing.assert_allclose(vote_scores(candidates, [first, second], 2.0), [1 + 2 * candidates.evidence, -2 * candidates.evidence],
+                               rtol=1e-6)
+    second[120 - departure[1] - 3, 200 - departure[0] - 3] = 1.0  # the grown region's corner: inside
+    grown = (20 + 6) * (30 + 6) * 0.5
+    np.testing.assert_allclose(vote_scores(candidates, [first, second], 0.0), [grown / (grown + 1), 1 / (grown + 1)], rtol=1e-6)
+    with pytest.raises(UserError, match=r"framing\.vote"):
+        FramingSettings.from_mapping({"vote": -1.0})
