@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slotnet.defaults import defaults_section
+from slotnet.defaults import DefaultsSection
 from slotnet.framing import OUTSIDE_LOGIT, FramingSettings, arrival_regions
 from slotnet.prediction import prediction_from_logits
 from slotnet.sections import setting
@@ -27,20 +27,13 @@ SELECTS = ("all", "arrival")  # the predicted slot as the model gives it, or wit
 
 
 @dataclass(frozen=True)
-class ArrivalSettings:
+class ArrivalSettings(DefaultsSection):
     """``arrival.*`` keys (slotnet/defaults.yaml)."""
+
+    SECTION = "arrival"
 
     both_share: float = setting(lo=0.0, hi=0.5)  # the departure is dropped only when the slot has this share in each region
     grow: float = setting(lo=0.0, hi=0.1)  # a region reaches this share of the frame's long side past its changed pixels
-
-    @classmethod
-    def defaults(cls) -> "ArrivalSettings":
-        return cls.from_mapping({})
-
-    @classmethod
-    def from_mapping(cls, given: dict[str, Any]) -> "ArrivalSettings":
-        """``arrival`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
-        return defaults_section(cls, "arrival", given)
 
 
 def grown(region: np.ndarray, settings: ArrivalSettings) -> np.ndarray:

@@ -37,9 +37,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from slotnet.defaults import defaults_section
+from slotnet.defaults import DefaultsSection
 from slotnet.errors import UserError
-from slotnet.prediction import prediction_from_logits
+from slotnet.prediction import prediction_from_logits, sigmoid
 from slotnet.refine import RefineSettings, refined_logits
 from slotnet.sections import setting
 
@@ -50,8 +50,10 @@ Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, x1 / y1 exclusive
 
 
 @dataclass(frozen=True)
-class FramingSettings:
+class FramingSettings(DefaultsSection):
     """How the change box is found and grown into the crop (``framing.*`` keys)."""
+
+    SECTION = "framing"
 
     threshold: float = setting(lo=0.0, hi=255.0)  # a pixel changed: its largest channel difference exceeds this
     relative: float = setting(lo=0.0, hi=1.0)  # ... and this share of the frame's largest difference
@@ -63,15 +65,6 @@ class FramingSettings:
     # crop ``arrival`` with two changed regions in FramedSlotNet: the model's share of the predicted probability in
     # each region + this x the histogram evidence picks the arrival; null: the histograms alone
     vote: float | None = setting(lo=0.0, hi=100.0, nullable=True)
-
-    @classmethod
-    def defaults(cls) -> "FramingSettings":
-        return cls.from_mapping({})
-
-    @classmethod
-    def from_mapping(cls, given: dict[str, Any]) -> "FramingSettings":
-        """``framing`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
-        return defaults_section(cls, "framing", given)
 
 
 def parse_crop(text: str) -> str | Box:
@@ -169,18 +162,8 @@ def _told_apart(start: np.ndarray, end: np.ndarray, labels: np.ndarray, kept: np
 def arrival_region(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> np.ndarray | None:
     """Bool (H, W): the changed region the object arrived in (:func:`arrival_regions`), the largest changed
     region when only one changed, or None when nothing changed."""
-    gain = exposure_gain(start, end)
-    labels, kept = change_regions(start, end, settings, gain)
-    if not len(kept):
-        return None
-    regions = _told_apart(start, end, labels, kept, gain)
-    return labels == kept[0, -1] if regions is None else regions.arrival
-
-
-def arrival_box(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Box | None:
-    """The bounding box of :func:`arrival_region`, or None when nothing changed."""
-    region = arrival_region(start, end, settings)
-    return None if region is None else region_box(region)
+    candidates = arrival_candidates(start, end, settings)
+    return None if candidates is None else candidates.regions[0]
 
 
 def region_box(region: np.ndarray) -> Box:
@@ -191,28 +174,27 @@ def region_box(region: np.ndarray) -> Box:
 
 @dataclass(frozen=True)
 class Candidates:
-    """The two crops ``crop arrival`` chooses between (the first one: the histograms' arrival), the
-    regions they are around, and the histograms' evidence for the first."""
+    """The crops ``crop arrival`` may take: first the arrival's (the histograms' choice, or the one changed
+    region), then, where two regions changed, the departure's; the regions they are around, and the
+    histograms' evidence for the first (0 with one region)."""
 
-    boxes: tuple[Box, Box]
-    regions: tuple[np.ndarray, np.ndarray]
+    boxes: tuple[Box, ...]
+    regions: tuple[np.ndarray, ...]
     evidence: float
 
 
 def arrival_candidates(start: np.ndarray, end: np.ndarray, settings: FramingSettings) -> Candidates | None:
-    """The crops around the arrival and the departure that :func:`arrival_regions` tells apart, or None
-    when fewer than two regions changed."""
-    regions = arrival_regions(start, end, settings)
-    if regions is None:
+    """The crops around the arrival and, where two regions changed, the departure (:func:`arrival_regions`),
+    each grown by ``arrival_margin``; None when nothing changed."""
+    gain = exposure_gain(start, end)
+    labels, kept = change_regions(start, end, settings, gain)
+    if not len(kept):
         return None
+    told = _told_apart(start, end, labels, kept, gain)
+    regions = (labels == kept[0, -1],) if told is None else (told.arrival, told.departure)
     around = replace(settings, margin=settings.arrival_margin)
-    boxes = tuple(crop_box(region_box(r), start.shape[:2], around) for r in (regions.arrival, regions.departure))
-    return Candidates((boxes[0], boxes[1]), (regions.arrival, regions.departure), regions.evidence)
-
-
-def sigmoid(logits: np.ndarray) -> np.ndarray:
-    """float32 probabilities of logits (clipped: no overflow warning for the pasted -1e4)."""
-    return 1.0 / (1.0 + np.exp(-np.clip(logits.astype(np.float32), -60.0, 60.0)))
+    boxes = tuple(crop_box(region_box(region), start.shape[:2], around) for region in regions)
+    return Candidates(boxes, regions, 0.0 if told is None else told.evidence)
 
 
 def vote_scores(candidates: Candidates, probabilities: Sequence[np.ndarray], weight: float) -> np.ndarray:
@@ -283,8 +265,8 @@ def frame_box(start: np.ndarray, end: np.ndarray, crop: str | Box, settings: Fra
         box = change_box(start, end, settings)
         return full if box is None else crop_box(box, shape, settings)
     if crop == "arrival":
-        box = arrival_box(start, end, settings)
-        return full if box is None else crop_box(box, shape, replace(settings, margin=settings.arrival_margin))
+        candidates = arrival_candidates(start, end, settings)
+        return full if candidates is None else candidates.boxes[0]
     if isinstance(crop, tuple):
         return clamp_box(crop, shape)
     raise UserError(f"crop {crop!r}: must be one of {', '.join(MODES)} or a box (x0, y0, x1, y1)")
@@ -332,12 +314,16 @@ class FramedSlotNet:
         for index, (start, end) in enumerate(zip(starts, ends, strict=True)):
             if start.shape != end.shape:
                 raise UserError(f"pair {index}: start is {start.shape[1]}x{start.shape[0]} but end is {end.shape[1]}x{end.shape[0]}")
-        voting = self.crop == "arrival" and self.settings.vote is not None
-        candidates = [arrival_candidates(s, e, self.settings) if voting else None for s, e in zip(starts, ends, strict=True)]
-        boxes = [frame_box(s, e, self.crop, self.settings) if c is None else c.boxes[0]
-                 for s, e, c in zip(starts, ends, candidates, strict=True)]
+        if self.crop == "arrival":  # the candidates once: the crop, and the departure's crop the model may vote for
+            candidates = [arrival_candidates(s, e, self.settings) for s, e in zip(starts, ends, strict=True)]
+            boxes = [(0, 0, s.shape[1], s.shape[0]) if c is None else c.boxes[0] for s, c in zip(starts, candidates, strict=True)]
+        else:
+            candidates = [None] * len(starts)
+            boxes = [frame_box(s, e, self.crop, self.settings) for s, e in zip(starts, ends, strict=True)]
+        voting = self.settings.vote is not None
+        voted = [(i, c.boxes[1]) for i, c in enumerate(candidates) if voting and c is not None and len(c.boxes) == 2]
         # each pair's crop, and the departure's crop of a pair the model votes on, in one batch
-        jobs = [(i, box) for i, box in enumerate(boxes)] + [(i, c.boxes[1]) for i, c in enumerate(candidates) if c is not None]
+        jobs = [(i, box) for i, box in enumerate(boxes)] + voted
         crops = [cut(box, starts[i], ends[i]) for i, box in jobs]
         predicted = self.model.predict_batch([c[0] for c in crops], [c[1] for c in crops], dtype=dtype, batch_size=batch_size)
         predictions, crops_s = list(predicted[:len(boxes)]), [c[0] for c in crops[:len(boxes)]]

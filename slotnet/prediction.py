@@ -30,3 +30,8 @@ def prediction_from_logits(logits: np.ndarray) -> SlotPrediction:
     else:
         score = 0.0
     return SlotPrediction(mask=mask, score=score, logits=logits.astype(np.float32, copy=False))
+
+
+def sigmoid(logits: np.ndarray) -> np.ndarray:
+    """float32 probabilities of logits, clipped at +-60 first (no overflow for the -1e4 pasted outside a crop)."""
+    return 1.0 / (1.0 + np.exp(-np.clip(logits.astype(np.float32, copy=False), -60.0, 60.0)))

@@ -22,13 +22,17 @@ mask's area (12.7; docs/results.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from slotnet.defaults import defaults_section
+from slotnet.defaults import DefaultsSection
+from slotnet.prediction import sigmoid
 from slotnet.sections import setting
+
+if TYPE_CHECKING:
+    import argparse
 
 MODES = ("none", "guided")  # refine.mode: the mask as the model gives it, or guided-filtered on START
 MIN_PROBABILITY = 0.02  # the filter runs on the box of the pixels above this (grown by its window): elsewhere no slot
@@ -36,22 +40,27 @@ LOGIT_CLIP = 1.0e-4  # refined probabilities are kept inside [clip, 1 - clip] be
 
 
 @dataclass(frozen=True)
-class RefineSettings:
+class RefineSettings(DefaultsSection):
     """``refine.*`` keys (slotnet/defaults.yaml)."""
+
+    SECTION = "refine"
 
     mode: str = setting(choices=MODES)
     radius: float = setting(lo=0.0, hi=8.0)  # the filter's window radius, in the model's tokens
     max_share: float = setting(lo=0.0, hi=4.0)  # ... at most this x the square root of the predicted mask's area
     eps: float = setting(lo=1.0e-8, hi=1.0)  # the filter's regulariser on the guide's variance (colours in [0, 1])
 
-    @classmethod
-    def defaults(cls) -> "RefineSettings":
-        return cls.from_mapping({})
 
-    @classmethod
-    def from_mapping(cls, given: dict[str, Any]) -> "RefineSettings":
-        """``refine`` keys of ``given`` over slotnet/defaults.yaml's; one-line :class:`UserError` on a bad value."""
-        return defaults_section(cls, "refine", given)
+def add_refine_argument(parser: "argparse.ArgumentParser") -> None:
+    """``--refine guided|none`` of `slotnet predict` and `slotnet evaluate` (read by :func:`refine_option`)."""
+    parser.add_argument("--refine", default=None, choices=MODES,
+                        help="guided: Slot-Net's mask snapped to the start image's edges (slotnet/refine.py); none: as the "
+                             "model gives it (default slotnet/defaults.yaml's refine.mode, guided)")
+
+
+def refine_option(mode: str | None) -> RefineSettings | None:
+    """The settings of a ``--refine`` value: that mode over slotnet/defaults.yaml's section, None when not given."""
+    return None if mode is None else RefineSettings.from_mapping({"mode": mode})
 
 
 def guided_filter(guide_rgb: np.ndarray, values: np.ndarray, radius: int, eps: float) -> np.ndarray:
@@ -87,7 +96,7 @@ def refined_logits(logits: np.ndarray, start_rgb: np.ndarray, settings: RefineSe
     radius = min(int(round(settings.radius * token_px)), int(round(settings.max_share * area ** 0.5)))
     if radius < 1:
         return logits
-    probability = 1.0 / (1.0 + np.exp(-np.clip(logits, -60.0, 60.0).astype(np.float32)))
+    probability = sigmoid(logits)
     rows, cols = np.nonzero(probability > MIN_PROBABILITY)
     out = logits.astype(np.float32, copy=True)
     if not len(rows):

@@ -24,11 +24,10 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any, Sequence
 
-import cv2
 import numpy as np
 import torch
 
-from slotnet.framing import Box, FramingSettings, crop_box, cut, frame_box
+from slotnet.framing import Box, FramingSettings, crop_box, cut, frame_box, region_box
 from slotnet.preprocessing import letterbox_masks, letterbox_uint8
 from slotnet.shardio import normalise_fields
 from slotnet.triplets import decode_triplet
@@ -70,9 +69,8 @@ def missed(box: Box, mask: np.ndarray) -> bool:
 def slot_box(mask: np.ndarray, object_mask: np.ndarray | None, framing: str, settings: FramingSettings) -> Box:
     """The crop ``framing`` makes around the slot and the object in END (where the object arrived)."""
     region = mask if object_mask is None else mask | object_mask
-    x, y, w, h = cv2.boundingRect(region.view(np.uint8))
     margin = settings.arrival_margin if framing == "arrival" else settings.margin
-    return crop_box((x, y, x + w, y + h), mask.shape, replace(settings, margin=margin))
+    return crop_box(region_box(region), mask.shape, replace(settings, margin=margin))
 
 
 def framed_triplet(start: np.ndarray, end: np.ndarray, mask: np.ndarray, framing: str, miss: str = "keep",

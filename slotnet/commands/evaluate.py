@@ -6,8 +6,7 @@ from pathlib import Path
 
 from slotnet.baselines import BASELINE_NAMES, DEFAULT_DIFF_THRESHOLD
 from slotnet.errors import UserError
-from slotnet.refine import MODES as REFINE_MODES
-from slotnet.refine import RefineSettings
+from slotnet.refine import add_refine_argument, refine_option
 
 EPILOG = """\
 D is a datagen output folder (its --split shards), a shard path, glob or brace list
@@ -44,9 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sam", default=None, metavar="DIR", help="transformers SAM folder or hub id for the object-box baseline")
     parser.add_argument("--diff-threshold", type=int, default=DEFAULT_DIFF_THRESHOLD, metavar="T",
                         help=f"image-diff: gray |start - end| > T (default {DEFAULT_DIFF_THRESHOLD})")
-    parser.add_argument("--refine", default=None, choices=REFINE_MODES,
-                        help="Slot-Net's mask snapped to the start image's edges (guided) or as the model gives it "
-                             "(none); default slotnet/defaults.yaml's refine.mode (guided)")
+    add_refine_argument(parser)
     parser.add_argument("--workers", type=int, default=2, metavar="N", help="decode threads (0: decode inline)")
     parser.add_argument("--quiet", action="store_true", help="print only the table")
 
@@ -90,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         sheet_method=args.sheet_method,
         workers=args.workers,
         echo=not args.quiet,
-        refine=None if args.refine is None else RefineSettings.from_mapping({"mode": args.refine}),
+        refine=refine_option(args.refine),
     )
     print(ev.format_table(result))
     tasks = ev.format_task_tables(result)

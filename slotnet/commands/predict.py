@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from slotnet.arrival import SELECTS
-from slotnet.refine import MODES as REFINE_MODES
+from slotnet.refine import add_refine_argument, refine_option
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,9 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="arrival: where the slot covers both changed regions (the object's start place and its "
                              "slot), take it off the start place, told by which frame shows the object where "
                              "(slotnet/arrival.py; default all: the model's mask as it is)")
-    parser.add_argument("--refine", default=None, choices=REFINE_MODES,
-                        help="guided: the mask snapped to the start image's edges (slotnet/refine.py); none: as the model "
-                             "gives it (default slotnet/defaults.yaml's refine.mode, guided)")
+    add_refine_argument(parser)
     parser.add_argument("--device", default="cpu", help="auto, cpu, cuda or cuda:N (default cpu)")
     parser.add_argument("--dtype", default="fp32",
                         help="fp32, bf16 (autocast; emulated and slow on a CPU without native bf16) or auto (default fp32)")
@@ -60,10 +58,8 @@ def run(args: argparse.Namespace) -> int:
         start, end = read_pair(args.start, args.end)
 
     from slotnet.model import SlotNet
-    from slotnet.refine import RefineSettings
 
-    refine = None if args.refine is None else RefineSettings.from_mapping({"mode": args.refine})
-    framed = FramedSlotNet(SlotNet.from_pretrained(args.checkpoint, device=device), crop, refine=refine)
+    framed = FramedSlotNet(SlotNet.from_pretrained(args.checkpoint, device=device), crop, refine=refine_option(args.refine))
     model = ArrivalSelect(framed) if args.select == "arrival" else framed
     prediction = model.predict(start, end, dtype=dtype)
     x0, y0, x1, y1 = framed.last_boxes[0]
