@@ -10,7 +10,7 @@
 # augmentation: 3,576 triplets, every one from its own render and placement (variety beats repeats).
 # Per task 2 items go to val and 2 to test: ~180 triplets each (< 256: the training loop validates on
 # all of val, so its IoU is the one `slotnet evaluate --split val` gives) and ~3,200 to train (about
-# 12 epochs of 4,800 x 8 samples).
+# 6 epochs of the recipe's 2,400 steps x 8 samples).
 # Chosen on the photographic dev set (benchmarks/devset/): slots_per_source 2 +
 # canvas.fill beat every slot of 20 renders with the crop scale [0.4, 0.95] by 10 / 5 IoU points
 # (removal / video).

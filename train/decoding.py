@@ -16,6 +16,9 @@ With ``data.framing: change`` every triplet is first cut to the crop around its 
 inside, or no change found: the whole frame) by the crop around the slot and the object in END: the crop
 the framing makes when it finds the arrival. Such a crop cannot be right at inference either, and
 training on it teaches only "mark nothing" (or the whole frame, at a scale the model does not resolve).
+``data.framing_departure`` (with ``framing: arrival``) trains that share of the pairs with two changed regions
+on the crop around the one the object did not arrive in (the departure), the slot's part of it as the target
+(mostly nothing): the crop ``framing.vote`` shows the model at inference, asking where the object arrived.
 
 Shapes: ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S); batched (B, 3, S, S) and (B, S, S).
 """
@@ -27,7 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from slotnet.framing import Box, FramingSettings, crop_box, cut, frame_box, region_box
+from slotnet.framing import Box, FramingSettings, arrival_candidates, crop_box, cut, frame_box, region_box
 from slotnet.preprocessing import letterbox_masks, letterbox_uint8
 from slotnet.shardio import normalise_fields
 from slotnet.triplets import decode_triplet
@@ -73,13 +76,31 @@ def slot_box(mask: np.ndarray, object_mask: np.ndarray | None, framing: str, set
     return crop_box(region_box(region), mask.shape, replace(settings, margin=margin))
 
 
+def departure_box(start: np.ndarray, end: np.ndarray, mask: np.ndarray, settings: FramingSettings) -> Box | None:
+    """Of the two arrival-crop candidates (:func:`slotnet.framing.arrival_candidates`), the one holding less of
+    the slot: the crop the model's vote also predicts on. None with fewer than two changed regions."""
+    candidates = arrival_candidates(start, end, settings)
+    if candidates is None or len(candidates.boxes) < 2:
+        return None
+    inside = [int(mask[y0:y1, x0:x1].sum()) for x0, y0, x1, y1 in candidates.boxes]
+    return candidates.boxes[int(np.argmin(inside))]  # a tie (the slot in neither, or in both): the first
+
+
 def framed_triplet(start: np.ndarray, end: np.ndarray, mask: np.ndarray, framing: str, miss: str = "keep",
-                   object_mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   object_mask: np.ndarray | None = None, departure: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The triplet cut to the crop ``FramedSlotNet(model, framing)`` predicts on (``none``: as it is); with
-    ``miss="slot"``, a crop that misses the slot (:func:`missed`) is the one around the slot (:func:`slot_box`)."""
+    ``miss="slot"``, a crop that misses the slot (:func:`missed`) is the one around the slot (:func:`slot_box`).
+    ``departure`` (``framing="arrival"`` only): the crop around the departure (:func:`departure_box`) with the
+    slot's part of it as the mask, where two regions changed; otherwise the crop as without it."""
     if framing == "none":
         return start, end, mask
     settings = FramingSettings.defaults()
+    if departure:
+        if framing != "arrival":
+            raise ValueError(f"a departure crop needs framing 'arrival', not {framing!r}")
+        box = departure_box(start, end, mask, settings)
+        if box is not None:
+            return cut(box, start, end, mask)
     box = frame_box(start, end, framing, settings)
     if miss == "slot" and missed(box, mask):
         box = slot_box(mask, object_mask, framing, settings)
@@ -98,22 +119,22 @@ def reversible(meta: dict[str, Any]) -> bool:
 
 def decode_for_training(
     raw: dict[str, Any], image_size: int, augmentation: Augmentation | None, rng: np.random.Generator | None,
-    framing: str = "none", framing_miss: str = "keep",
+    framing: str = "none", framing_miss: str = "keep", departure: bool = False,
 ) -> dict[str, Any]:
     """Raw webdataset sample -> ``{"key", "task", "start", "end", "mask", "valid_hw"}`` at ``image_size``.
 
     ``start``/``end`` uint8 (S, S, 3), ``mask`` bool (S, S), ``valid_hw`` the unpadded (h, w).
     Raises :class:`SampleError` on a bad sample. The mask is decoded with cv2 ourselves (webdataset's
     ``rgb8`` would make it 3-channel); the object mask is decoded only for ``framing_miss="slot"``.
-    JPEGs are decoded in full, never at a reduced DCT scale: a reduced decode gives other pixels
-    than the decoder of ``slotnet evaluate`` / ``predict`` (see the module doc).
+    ``departure``: the departure crop (:func:`framed_triplet`). JPEGs are decoded in full, never at a reduced
+    DCT scale: a reduced decode gives other pixels than the decoder of ``slotnet evaluate`` / ``predict`` (see the module doc).
     """
     raw = normalise_fields(raw)  # start.jpeg / START.JPG members decode like start.jpg (as in evaluation)
     wanted = raw if framing != "none" and framing_miss == "slot" else {k: v for k, v in raw.items() if k != "objmask.png"}
     triplet = decode_triplet(wanted)
     key, task = triplet.key, triplet.task
     start, end, mask = framed_triplet(triplet.start, triplet.end, triplet.slot_mask, framing, framing_miss,
-                                      triplet.object_mask)
+                                      triplet.object_mask, departure)
     if augmentation is not None and rng is not None:
         start, end, mask = augmentation.crop(start, end, mask, rng)
     start, end, valid_hw = letterbox_pair(start, end, image_size)

@@ -25,6 +25,9 @@ data:
   framing_miss: keep              # a training crop that misses the slot (under 90 % of it inside, or no change found):
                                   # keep: train on it as inference frames it | slot: the crop around the slot and
                                   # the object in END instead (train.decoding.framed_triplet); validation keeps its crop
+  framing_departure: 0.0          # with framing arrival: this share of the pairs with two changed regions is trained on
+                                  # the crop around the one the object did not arrive in (the departure), the slot's
+                                  # part of it as the target: the crop framing.vote also shows the model at inference
   augment:
     hflip: 0.5                    # probability of a horizontal flip (the same for start, end and mask)
     vflip: 0.0

@@ -61,6 +61,7 @@ class DataSettings:
     val_max_samples: int | None = setting(lo=1, nullable=True)
     framing: str = setting(choices=FRAMING_MODES)  # the crop the model trains (and validates) on
     framing_miss: str = setting(choices=MISS_MODES)  # a training crop that misses the slot: kept, or re-centred on it
+    framing_departure: float = setting(lo=0.0, hi=1.0)  # share of two-region pairs trained on the departure's crop
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,9 @@ def check_config(cfg: Mapping[str, Any]) -> RunSettings:
     projection = cfg["model"]["prompt_projection"]
     if projection not in PROMPT_PROJECTIONS:  # checked before any data is read or a model is built
         raise UserError(f"model.prompt_projection {projection!r} is unknown (use one of {', '.join(PROMPT_PROJECTIONS)})")
+    if settings.data.framing_departure > 0 and settings.data.framing != "arrival":
+        raise UserError(f"data.framing_departure {settings.data.framing_departure:g} needs data.framing arrival "
+                        f"(not {settings.data.framing}): the departure is the arrival crop's other candidate")
     if settings.data.train in (None, "", []):
         raise UserError("data.train is not set (a datagen output folder, a glob or a list of shards)")
     return settings

@@ -146,6 +146,7 @@ class TripletStream(torch.utils.data.IterableDataset):
         cache_mb: float,
         framing: str = "none",  # data.framing: the crop around the change (slotnet.framing) or the whole triplet
         framing_miss: str = "keep",  # data.framing_miss: a crop that misses the slot kept, or re-centred on it
+        framing_departure: float = 0.0,  # data.framing_departure: the share of two-region pairs cut to the departure
     ) -> None:
         super().__init__()
         if not shards:
@@ -165,12 +166,13 @@ class TripletStream(torch.utils.data.IterableDataset):
         self.shuffle_initial = int(shuffle_initial)
         # a zooming crop happens before the letterbox: nothing decoded is reusable then
         zooms = augmentation is not None and augmentation.zooms
-        self.framing, self.framing_miss = framing, framing_miss
+        self.framing, self.framing_miss, self.framing_departure = framing, framing_miss, float(framing_departure)
         self.cache = DecodedCache(int(cache_mb * 2**20), framing, framing_miss) if cache_mb > 0 and not zooms else None
 
-    def _decode(self, raw: dict[str, Any], rng: np.random.Generator | None) -> dict[str, Any]:
-        if self.cache is None:
-            return decode_for_training(raw, self.image_size, self.augmentation, rng, self.framing, self.framing_miss)
+    def _decode(self, raw: dict[str, Any], rng: np.random.Generator | None, departure: bool = False) -> dict[str, Any]:
+        if self.cache is None or departure:  # the cache holds each sample's own crop; a departure crop is cut anew
+            return decode_for_training(raw, self.image_size, self.augmentation, rng, self.framing, self.framing_miss,
+                                       departure)
         return augment_letterboxed(self.cache.decode(raw, self.image_size), self.image_size, self.augmentation, rng)
 
     def __len__(self) -> int:
@@ -217,8 +219,11 @@ class TripletStream(torch.utils.data.IterableDataset):
                 rng = None
                 if self.augmentation is not None:
                     rng = np.random.default_rng(derive_seed(self.seed, self.rank, stream, segment, raw_pos, "aug"))
+                # its own draw, so the augmentation's stays as it is without departure crops
+                departure = self.framing_departure > 0 and np.random.default_rng(
+                    derive_seed(self.seed, self.rank, stream, segment, raw_pos, "departure")).random() < self.framing_departure
                 try:
-                    samples.append(self._decode(raw, rng))
+                    samples.append(self._decode(raw, rng, departure))
                 except SampleError as err:
                     bad += 1
                     if len(errors) < 5:
@@ -293,6 +298,7 @@ def make_train_loader(
         cache_mb=data.cache_mb,
         framing=data.framing,
         framing_miss=data.framing_miss,
+        framing_departure=data.framing_departure,
     )
     if dataset.shared:
         log.warning("only %d train shards for %d processes: every rank streams all of them", len(shards), world_size)

@@ -1,4 +1,5 @@
-"""data.framing (training on the crop that ``FramedSlotNet`` predicts on), data.framing_miss and data.augment.reverse."""
+"""data.framing (training on the crop that ``FramedSlotNet`` predicts on), data.framing_miss, data.framing_departure
+and data.augment.reverse."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,12 +10,12 @@ import pytest
 import torch
 
 from slotnet.errors import UserError
-from slotnet.framing import FramedSlotNet, FramingSettings, frame_box
+from slotnet.framing import FramedSlotNet, FramingSettings, arrival_candidates, frame_box
 from slotnet.model import SlotNet, SlotNetConfig, SlotPrediction
 from slotnet.preprocessing import images_to_tensor, letterbox_masks
 from train.augmentation import Augmentation
 from train.cli import load_train_config
-from train.decoding import MISS_COVER, framed_triplet, missed, reversible, slot_box
+from train.decoding import MISS_COVER, departure_box, framed_triplet, missed, reversible, slot_box
 from train.settings import data_settings
 from train.stream import TripletStream
 
@@ -47,10 +48,11 @@ def _shard(folder: Path, triplets: list[tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def _stream(shards: list[str], framing: str, augmentation: Augmentation | None = None, n: int = 2,
-            framing_miss: str = "keep", cache_mb: float = 0) -> TripletStream:
+            framing_miss: str = "keep", cache_mb: float = 0, framing_departure: float = 0.0) -> TripletStream:
     return TripletStream(shards, batch_size=1, image_size=64, seed=3, rank=0, world_size=1, num_streams=1,
                          segment_batches=4, start_batch=0, end_batch=n, augmentation=augmentation, shuffle_buffer=0,
-                         shuffle_initial=0, cache_mb=cache_mb, framing=framing, framing_miss=framing_miss)
+                         shuffle_initial=0, cache_mb=cache_mb, framing=framing, framing_miss=framing_miss,
+                         framing_departure=framing_departure)
 
 
 class _Recorder:
@@ -175,6 +177,66 @@ def test_the_stream_recentres_missed_crops_cached_or_not(tmp_path: Path) -> None
         expected = framed_triplet(start, end, slot, "arrival", "slot", object_mask)[2]
         target, _ = letterbox_masks(torch.from_numpy(np.ascontiguousarray(expected))[None], 64)
         assert torch.equal(recentred["mask"][0], target[0, 0] > 0.5) and recentred["mask"][0].any()
+
+
+def _moved_pair() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An object-sized block leaves (50, 40) and arrives at (120, 230), the slot: two changed regions."""
+    start, _, _ = _pair(50, 40)
+    end = start.copy()
+    start[50:74, 40:70] = np.clip(start[50:74, 40:70].astype(np.int32) + 120, 0, 255).astype(np.uint8)
+    end[120:144, 230:260] = np.clip(end[120:144, 230:260].astype(np.int32) + 120, 0, 255).astype(np.uint8)
+    slot = np.zeros(start.shape[:2], bool)
+    slot[120:144, 230:260] = True
+    return start, end, slot
+
+
+def test_a_departure_crop_is_the_candidate_without_the_slot_with_its_share_of_the_slot_as_target() -> None:
+    start, end, slot = _moved_pair()
+    settings = FramingSettings.defaults()
+    candidates = arrival_candidates(start, end, settings)
+    assert candidates is not None and len(candidates.boxes) == 2
+    box = departure_box(start, end, slot, settings)
+    x0, y0, x1, y1 = box  # type: ignore[misc]
+    assert box in candidates.boxes and not slot[y0:y1, x0:x1].any() and x1 < 150  # around the block that left
+    framed_start, framed_end, framed_slot = framed_triplet(start, end, slot, "arrival", "slot", slot, departure=True)
+    assert np.array_equal(framed_start, start[y0:y1, x0:x1]) and np.array_equal(framed_end, end[y0:y1, x0:x1])
+    assert framed_slot.shape == (y1 - y0, x1 - x0) and not framed_slot.any()
+    # without the departure the crop holds the slot; one changed region: the departure crop is that crop
+    assert framed_triplet(start, end, slot, "arrival", "slot", slot)[2].sum() == slot.sum()
+    one_start, one_end, one_slot = _pair(30, 40)
+    assert departure_box(one_start, one_end, one_slot, settings) is None
+    for out, expected in zip(framed_triplet(one_start, one_end, one_slot, "arrival", "slot", one_slot, departure=True),
+                             framed_triplet(one_start, one_end, one_slot, "arrival", "slot", one_slot), strict=True):
+        assert np.array_equal(out, expected)
+    with pytest.raises(ValueError, match="arrival"):
+        framed_triplet(start, end, slot, "change", "slot", slot, departure=True)
+
+
+def test_the_stream_cuts_the_drawn_share_to_departure_crops_cached_or_not(tmp_path: Path) -> None:
+    start, end, slot = _moved_pair()
+    shards = _shard(tmp_path / "d", [(start, end, slot)] * 40, {"style": "video"})
+    for cache_mb in (0, 64):
+        plain = list(_stream(shards, "arrival", n=40, framing_miss="slot", cache_mb=cache_mb))
+        assert all(b["mask"][0].any() for b in plain)  # without departure crops every target holds the slot
+        mixed = list(_stream(shards, "arrival", n=40, framing_miss="slot", cache_mb=cache_mb, framing_departure=0.5))
+        empty = [not b["mask"][0].any() for b in mixed]
+        assert 8 <= sum(empty) <= 32  # the share drawn per sample, about half
+        for a, b, is_departure in zip(plain, mixed, empty, strict=True):
+            assert torch.equal(a["start"], b["start"]) != is_departure  # the rest are the very same samples
+        again = list(_stream(shards, "arrival", n=40, framing_miss="slot", cache_mb=cache_mb, framing_departure=0.5))
+        assert [not b["mask"][0].any() for b in again] == empty  # the draw is the seed's
+    assert all(not b["mask"][0].any() for b in _stream(shards, "arrival", n=5, framing_departure=1.0))
+
+
+def test_framing_departure_needs_the_arrival_framing() -> None:
+    from train.settings import check_config
+
+    with pytest.raises(UserError, match="data.framing_departure 0.3 needs data.framing arrival"):
+        check_config(load_train_config(None, ["data.train=x", "data.framing=change", "data.framing_departure=0.3"]))
+    with pytest.raises(UserError, match="data.framing_departure"):
+        data_settings(load_train_config(None, ["data.train=x", "data.framing=arrival", "data.framing_departure=1.5"]))
+    assert check_config(load_train_config(None, ["data.train=x", "data.framing=arrival",
+                                                 "data.framing_departure=0.3"])).data.framing_departure == 0.3
 
 
 def test_reverse_plays_a_removal_triplet_backwards_with_an_empty_target() -> None:
