@@ -6,15 +6,18 @@
 # video-style pairs (the pick object on the table, on the placement object, in another slot or at
 # the frame edge in START) and half removal-style ones.
 #
-# Sizes: 59 tasks x 40 items (32 procedural renders x 2 filled slots, 8 scene3d frames x 1 slot) x 1
-# augmentation: 3,576 triplets, every one from its own render and placement (variety beats repeats).
-# Per task 2 items go to val and 2 to test: ~180 triplets each (< 256: the training loop validates on
-# all of val, so its IoU is the one `slotnet evaluate --split val` gives) and ~3,200 to train (about
-# 6 epochs of the recipe's 2,400 steps x 8 samples).
+# Sizes: 59 tasks x 80 items (64 procedural renders x 2 filled slots, 16 scene3d frames x 1 slot) x 1
+# augmentation: 7,189 triplets, every one from its own render and placement (variety beats repeats).
+# Per task 4 items go to val and 4 to test: ~370 triplets each (the training loop validates on the first
+# 256 of val, data.val_max_samples) and ~6,470 to train (about 3 epochs of the recipe's 2,400 steps x 8).
 # Chosen on the photographic dev set (benchmarks/devset/): slots_per_source 2 +
 # canvas.fill beat every slot of 20 renders with the crop scale [0.4, 0.95] by 10 / 5 IoU points
 # (removal / video).
-num_sources: 40
+# 80 sources per task, not 40 (the first 40 are the 40-source build's own, byte for byte), with the same
+# training steps: on two datagen seeds the tuning dev set +2.6 / +2.8 and +4.3 / +3.4 (removal / video),
+# dev set 2 +2.6 / +2.5 and +5.0 / +3.8, the 96 tuning 3-D frames -1.6 and -0.5; the two builds 2.7 points
+# apart on dev set 2's removal pairs instead of 5.1 (docs/results.md). Datagen takes twice as long (~2 min).
+num_sources: 80
 per_slot: 1
 # At most 2 filled slots per render: a 12-slot egg carton does not make 12 near-identical
 # triplets of small slots for every one of a coaster (median slot 0.75 -> 1.7 % of the frame).
@@ -23,7 +26,7 @@ source:
   size: 256               # the placed object is at most ~0.9 x 256 px wide: more resolution would be thrown away
   # 20 % of each task's items are 3-D placement scenes (the renderer of `slerp benchmark`: perspective
   # trays with cavities, the object elsewhere on the table at the start, light and camera changes),
-  # framed as canvas.fill frames the renders and taken by the canvas as they are: 472 of 3,576 triplets.
+  # framed as canvas.fill frames the renders and taken by the canvas as they are: 944 of 7,189 triplets.
   # Against the same build without them (same training seed and steps): photographic dev set 2
   # +0.9 removal / +2.5 video, 3-D benchmark human frames +4.6 whole frame / +3.7 on the change crop
   # (docs/results.md). The 38 % hand-made mix of an earlier recipe cost the dev set 5 points.

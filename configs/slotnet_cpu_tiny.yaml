@@ -25,7 +25,7 @@ data:
   # 2 removal / video 65.5 / 57.0 -> 68.3 / 59.0.
   framing_miss: slot
   num_workers: 1
-  cache_mb: 1024                  # ~3,200 decoded 192 px train samples are ~0.85 GB: later epochs skip JPEG decoding
+  cache_mb: 2048                  # ~6,470 decoded 192 px train samples are ~1.7 GB: later epochs skip JPEG decoding
   val_max_samples: 256
   augment:
     vflip: 0.5

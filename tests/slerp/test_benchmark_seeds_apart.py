@@ -13,7 +13,8 @@ from slotnet.seeding import derive_seed
 
 ROOT = Path(__file__).resolve().parents[2]
 # the base seeds of the benchmark figures reported for the project (and the tuning bases of the docs)
-REPORTED_BASES = (0, 5000, 6000, 7000, 10000, 11000, 12500, 16000, *range(17000, 18000), 18000, 18500)
+# (every multiple of 500 up to 35000 holds the later tuning and report seeds: 1000-3000, 8000, 9000, 12000-34000)
+REPORTED_BASES = (*range(0, 35000, 500), *range(17000, 18000))
 SCENES_PER_SETTING = 40
 
 
