@@ -197,6 +197,12 @@ def arrival_candidates(start: np.ndarray, end: np.ndarray, settings: FramingSett
     return Candidates(boxes, regions, 0.0 if told is None else told.evidence)
 
 
+def arrival_crop(candidates: Candidates | None, shape: tuple[int, ...]) -> Box:
+    """The crop ``crop arrival`` takes before any vote: the first candidate's, or the whole (H, W, ...) frame
+    when nothing changed (``candidates`` None)."""
+    return (0, 0, shape[1], shape[0]) if candidates is None else candidates.boxes[0]
+
+
 def vote_scores(candidates: Candidates, probabilities: Sequence[np.ndarray], weight: float) -> np.ndarray:
     """(2,) the vote of each candidate: its share of the predicted probability that lies in its own region
     (grown by 1 % of the frame's long side; ``probabilities``: each crop's sigmoid, at its crop's size),
@@ -265,8 +271,7 @@ def frame_box(start: np.ndarray, end: np.ndarray, crop: str | Box, settings: Fra
         box = change_box(start, end, settings)
         return full if box is None else crop_box(box, shape, settings)
     if crop == "arrival":
-        candidates = arrival_candidates(start, end, settings)
-        return full if candidates is None else candidates.boxes[0]
+        return arrival_crop(arrival_candidates(start, end, settings), shape)
     if isinstance(crop, tuple):
         return clamp_box(crop, shape)
     raise UserError(f"crop {crop!r}: must be one of {', '.join(MODES)} or a box (x0, y0, x1, y1)")
@@ -316,7 +321,7 @@ class FramedSlotNet:
                 raise UserError(f"pair {index}: start is {start.shape[1]}x{start.shape[0]} but end is {end.shape[1]}x{end.shape[0]}")
         if self.crop == "arrival":  # the candidates once: the crop, and the departure's crop the model may vote for
             candidates = [arrival_candidates(s, e, self.settings) for s, e in zip(starts, ends, strict=True)]
-            boxes = [(0, 0, s.shape[1], s.shape[0]) if c is None else c.boxes[0] for s, c in zip(starts, candidates, strict=True)]
+            boxes = [arrival_crop(c, s.shape) for s, c in zip(starts, candidates, strict=True)]
         else:
             candidates = [None] * len(starts)
             boxes = [frame_box(s, e, self.crop, self.settings) for s, e in zip(starts, ends, strict=True)]

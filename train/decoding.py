@@ -30,7 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from slotnet.framing import Box, FramingSettings, arrival_candidates, crop_box, cut, frame_box, region_box
+from slotnet.framing import Box, Candidates, FramingSettings, arrival_candidates, arrival_crop, crop_box, cut, frame_box, region_box
 from slotnet.preprocessing import letterbox_masks, letterbox_uint8
 from slotnet.shardio import normalise_fields
 from slotnet.triplets import decode_triplet
@@ -59,6 +59,12 @@ MISS_MODES = ("keep", "slot")  # data.framing_miss: a crop that misses the slot 
 MISS_COVER = 0.9  # a crop with under this share of the slot's pixels inside misses it
 
 
+def pixels_inside(box: Box, mask: np.ndarray) -> int:
+    """How many of ``mask``'s pixels lie in the crop ``box``."""
+    x0, y0, x1, y1 = box
+    return int(mask[y0:y1, x0:x1].sum())
+
+
 def missed(box: Box, mask: np.ndarray) -> bool:
     """Whether the crop ``box`` misses the (non-empty) slot ``mask``: under :data:`MISS_COVER` of it inside, or
     the whole frame (the framing found no change)."""
@@ -66,7 +72,7 @@ def missed(box: Box, mask: np.ndarray) -> bool:
     if not total:
         return False
     x0, y0, x1, y1 = box
-    return int(mask[y0:y1, x0:x1].sum()) < MISS_COVER * total or (x1 - x0, y1 - y0) == (mask.shape[1], mask.shape[0])
+    return pixels_inside(box, mask) < MISS_COVER * total or (x1 - x0, y1 - y0) == (mask.shape[1], mask.shape[0])
 
 
 def slot_box(mask: np.ndarray, object_mask: np.ndarray | None, framing: str, settings: FramingSettings) -> Box:
@@ -76,13 +82,12 @@ def slot_box(mask: np.ndarray, object_mask: np.ndarray | None, framing: str, set
     return crop_box(region_box(region), mask.shape, replace(settings, margin=margin))
 
 
-def departure_box(start: np.ndarray, end: np.ndarray, mask: np.ndarray, settings: FramingSettings) -> Box | None:
+def departure_box(candidates: Candidates | None, mask: np.ndarray) -> Box | None:
     """Of the two arrival-crop candidates (:func:`slotnet.framing.arrival_candidates`), the one holding less of
     the slot: the crop the model's vote also predicts on. None with fewer than two changed regions."""
-    candidates = arrival_candidates(start, end, settings)
     if candidates is None or len(candidates.boxes) < 2:
         return None
-    inside = [int(mask[y0:y1, x0:x1].sum()) for x0, y0, x1, y1 in candidates.boxes]
+    inside = [pixels_inside(box, mask) for box in candidates.boxes]
     return candidates.boxes[int(np.argmin(inside))]  # a tie (the slot in neither, or in both): the first
 
 
@@ -98,10 +103,13 @@ def framed_triplet(start: np.ndarray, end: np.ndarray, mask: np.ndarray, framing
     if departure:
         if framing != "arrival":
             raise ValueError(f"a departure crop needs framing 'arrival', not {framing!r}")
-        box = departure_box(start, end, mask, settings)
+        candidates = arrival_candidates(start, end, settings)  # once: the departure's crop, or else the arrival's
+        box = departure_box(candidates, mask)
         if box is not None:
             return cut(box, start, end, mask)
-    box = frame_box(start, end, framing, settings)
+        box = arrival_crop(candidates, start.shape)
+    else:
+        box = frame_box(start, end, framing, settings)
     if miss == "slot" and missed(box, mask):
         box = slot_box(mask, object_mask, framing, settings)
     framed_start, framed_end, framed_mask = cut(box, start, end, mask)

@@ -195,7 +195,7 @@ def test_a_departure_crop_is_the_candidate_without_the_slot_with_its_share_of_th
     settings = FramingSettings.defaults()
     candidates = arrival_candidates(start, end, settings)
     assert candidates is not None and len(candidates.boxes) == 2
-    box = departure_box(start, end, slot, settings)
+    box = departure_box(candidates, slot)
     x0, y0, x1, y1 = box  # type: ignore[misc]
     assert box in candidates.boxes and not slot[y0:y1, x0:x1].any() and x1 < 150  # around the block that left
     framed_start, framed_end, framed_slot = framed_triplet(start, end, slot, "arrival", "slot", slot, departure=True)
@@ -204,7 +204,7 @@ def test_a_departure_crop_is_the_candidate_without_the_slot_with_its_share_of_th
     # without the departure the crop holds the slot; one changed region: the departure crop is that crop
     assert framed_triplet(start, end, slot, "arrival", "slot", slot)[2].sum() == slot.sum()
     one_start, one_end, one_slot = _pair(30, 40)
-    assert departure_box(one_start, one_end, one_slot, settings) is None
+    assert departure_box(arrival_candidates(one_start, one_end, settings), one_slot) is None
     for out, expected in zip(framed_triplet(one_start, one_end, one_slot, "arrival", "slot", one_slot, departure=True),
                              framed_triplet(one_start, one_end, one_slot, "arrival", "slot", one_slot), strict=True):
         assert np.array_equal(out, expected)
